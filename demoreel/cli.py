@@ -1,0 +1,74 @@
+"""The ``demoreel`` command: a thin layer over library functions.
+
+Subcommands are contributed by the packages and imported only when invoked, so light
+commands (``info``, ``inspect``) never pay for importing torch or rerun.
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.util
+import sys
+
+import click
+
+from demoreel import __version__
+from demoreel.errors import InputError
+
+# name -> "module:attribute" of a click command.
+COMMANDS = {
+    "synth": "recorder.cli:synth",
+    "import": "recorder.cli:import_",
+    "record": "recorder.cli:record",
+    "stream-synth": "recorder.cli:stream_synth",
+    "recover": "recorder.cli:recover",
+    "info": "recorder.cli:info",
+    "process": "pipeline.cli:process",
+    "view": "replay.cli:view",
+    "inspect": "replay.cli:inspect",
+    "demo": "demoreel.demo:demo",
+}
+
+
+class LazyGroup(click.Group):
+    def list_commands(self, ctx: click.Context) -> list[str]:
+        return [name for name in COMMANDS if self._available(name)]
+
+    @staticmethod
+    def _available(name: str) -> bool:
+        module = COMMANDS[name].partition(":")[0]
+        return importlib.util.find_spec(module) is not None
+
+    def get_command(self, ctx: click.Context, name: str) -> click.Command | None:
+        if name not in COMMANDS or not self._available(name):
+            return None
+        module, _, attr = COMMANDS[name].partition(":")
+        return getattr(importlib.import_module(module), attr)
+
+
+@click.group(cls=LazyGroup, context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(__version__, prog_name="demoreel")
+def cli() -> None:
+    """Record, clean, retarget (Baxter IK), learn (DMP) and replay arm demonstrations."""
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point: bad input is one line on stderr and exit status 2, never a traceback."""
+    try:
+        cli.main(args=argv, prog_name="demoreel", standalone_mode=False)
+    except InputError as err:
+        click.echo(f"demoreel: {err}", err=True)
+        return 2
+    except click.exceptions.Abort:
+        click.echo("demoreel: aborted", err=True)
+        return 130
+    except click.ClickException as err:
+        err.show()
+        return 2 if err.exit_code in (1, 2) else err.exit_code
+    except click.exceptions.Exit as err:
+        return err.exit_code
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""Batch stages over take arrays: frames, cleaning, orientation, smoothing, IK, DMP; the runner."""

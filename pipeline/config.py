@@ -1,0 +1,188 @@
+"""Stage configs: one dataclass per stage, all loaded from one TOML file.
+
+A TOML file has one table per stage (``[clean]``, ``[ik]``, ...). Unknown keys and wrong types
+are ``InputError``s that name the key; missing keys take the documented defaults (README,
+"Configuration"). ``preset = "pick-place"`` at the top level starts from a named preset.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import tomllib
+import types
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+from demoreel.errors import InputError
+
+PRESET_DIR = Path(__file__).parent / "presets"
+
+
+@dataclass(frozen=True)
+class CleanConfig:
+    """Stages 1-6: robot frame, windows, cosine and median filters, orientation, smoothing."""
+
+    window_s: float = 0.5
+    cosine_max: float = 0.95
+    origin: Literal["frame", "median"] = "frame"
+    offsets: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    gaussian_sigma: float = 1.0
+    reject_not_tracked: bool = False
+
+    def check(self, where: str) -> None:
+        _require(self.window_s > 0, where, "window_s", "must be > 0")
+        _require(-1.0 <= self.cosine_max <= 1.0, where, "cosine_max", "must be in [-1, 1]")
+        _require(self.gaussian_sigma >= 0, where, "gaussian_sigma", "must be >= 0")
+
+
+@dataclass(frozen=True)
+class IkConfig:
+    """Stage 7: Baxter right-arm inverse kinematics."""
+
+    enabled: bool = True
+    tip: Literal["right_gripper", "right_hand_link", "right_wrist"] = "right_gripper"
+    mode: Literal["tracks", "sequential"] = "tracks"
+    tracks: int = 12
+    first_seed: tuple[float, float, float, float, float, float, float] = (
+        0.0, -0.55, 0.0, 0.75, 0.0, 1.26, 0.0,
+    )  # fmt: skip
+    position_tolerance_m: float = 0.001
+    orientation_tolerance_deg: float = 1.0
+    limit_margin_rad: float = 0.05
+    max_iterations: int = 100
+    retries: int = 10
+    seed: int = 0
+
+    def check(self, where: str) -> None:
+        _require(8 <= self.tracks <= 16, where, "tracks", "must be between 8 and 16")
+        _require(self.position_tolerance_m > 0, where, "position_tolerance_m", "must be > 0")
+        _require(self.orientation_tolerance_deg > 0, where, "orientation_tolerance_deg", "must be > 0")
+
+
+@dataclass(frozen=True)
+class PipelineConfig:
+    """Every stage's config; the ``provenance`` of a derived file records it whole."""
+
+    clean: CleanConfig = field(default_factory=CleanConfig)
+    ik: IkConfig = field(default_factory=IkConfig)
+
+    def to_json(self) -> str:
+        """Canonical JSON (sorted keys): the text whose sha256 identifies this config."""
+        return json.dumps(dataclasses.asdict(self), sort_keys=True, separators=(",", ":"))
+
+    def sha256(self) -> str:
+        return hashlib.sha256(self.to_json().encode()).hexdigest()
+
+
+def _require(ok: bool, where: str, key: str, what: str) -> None:
+    if not ok:
+        raise InputError(where, key, what)
+
+
+def _coerce(value: Any, tp: Any, where: str, key: str) -> Any:
+    """Check ``value`` against the annotation ``tp``; return it converted (lists -> tuples)."""
+    origin = typing.get_origin(tp)
+    if origin is Literal:
+        if value not in typing.get_args(tp):
+            choices = ", ".join(repr(a) for a in typing.get_args(tp))
+            raise InputError(where, key, f"must be one of {choices}, not {value!r}")
+        return value
+    if origin is tuple:
+        args = typing.get_args(tp)
+        if not isinstance(value, (list, tuple)):
+            raise InputError(where, key, f"must be an array of {len(args)} numbers, not {value!r}")
+        if len(args) == 2 and args[1] is Ellipsis:
+            return tuple(_coerce(v, args[0], where, f"{key}[{i}]") for i, v in enumerate(value))
+        if len(value) != len(args):
+            raise InputError(where, key, f"must have {len(args)} elements, not {len(value)}")
+        return tuple(_coerce(v, a, where, f"{key}[{i}]") for i, (v, a) in enumerate(zip(value, args)))
+    if origin in (types.UnionType, typing.Union):
+        for arg in typing.get_args(tp):
+            try:
+                return _coerce(value, arg, where, key)
+            except InputError:
+                continue
+        raise InputError(where, key, f"has the wrong type: {value!r}")
+    if tp is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise InputError(where, key, f"must be a number, not {value!r}")
+        return float(value)
+    if tp is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise InputError(where, key, f"must be an integer, not {value!r}")
+        return value
+    if tp is bool:
+        if not isinstance(value, bool):
+            raise InputError(where, key, f"must be true or false, not {value!r}")
+        return value
+    if tp is str:
+        if not isinstance(value, str):
+            raise InputError(where, key, f"must be a string, not {value!r}")
+        return value
+    if tp is type(None):
+        if value is not None:
+            raise InputError(where, key, "must be empty")
+        return None
+    if dataclasses.is_dataclass(tp):
+        return section_from_dict(tp, value, where, key)
+    raise TypeError(f"unsupported config annotation {tp!r}")
+
+
+def section_from_dict(cls: type, data: Any, where: str, prefix: str) -> Any:
+    """Build config dataclass ``cls`` from a TOML table, naming any bad key ``prefix.key``."""
+    if not isinstance(data, dict):
+        raise InputError(where, prefix, "must be a table")
+    hints = typing.get_type_hints(cls)
+    names = {f.name for f in dataclasses.fields(cls)}
+    for key in data:
+        if key not in names:
+            raise InputError(where, f"{prefix}.{key}" if prefix else key,
+                             f"unknown key (known: {', '.join(sorted(names))})")
+    kw = {k: _coerce(v, hints[k], where, f"{prefix}.{k}" if prefix else k) for k, v in data.items()}
+    obj = cls(**kw)
+    if hasattr(obj, "check"):
+        obj.check(where)
+    return obj
+
+
+def _merge(base: dict, over: dict) -> dict:
+    out = dict(base)
+    for k, v in over.items():
+        out[k] = _merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
+    return out
+
+
+def preset_names() -> list[str]:
+    return sorted(p.stem for p in PRESET_DIR.glob("*.toml"))
+
+
+def _read_toml(path: Path) -> dict:
+    try:
+        return tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise InputError(path, "", "no such file") from None
+    except tomllib.TOMLDecodeError as err:
+        raise InputError(path, "", f"invalid TOML: {err}") from None
+
+
+def config_from_dict(data: dict, where: str = "<config>") -> PipelineConfig:
+    """A :class:`PipelineConfig` from parsed TOML, honouring a top-level ``preset`` key."""
+    data = dict(data)
+    preset = data.pop("preset", None)
+    if preset is not None:
+        if preset not in preset_names():
+            raise InputError(where, "preset", f"unknown preset {preset!r} (known: {', '.join(preset_names())})")
+        data = _merge(_read_toml(PRESET_DIR / f"{preset}.toml"), data)
+    return section_from_dict(PipelineConfig, data, where, "")
+
+
+def load_config(path: str | Path | None = None, preset: str | None = None) -> PipelineConfig:
+    """Load the TOML at ``path`` (defaults if None), optionally on top of a named preset."""
+    data = {} if path is None else _read_toml(Path(path))
+    if preset is not None and "preset" not in data:
+        data["preset"] = preset
+    return config_from_dict(data, str(path) if path else "<defaults>")

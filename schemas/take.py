@@ -1,0 +1,176 @@
+"""A take: one demonstration as recorded, ``NAME.mcap``, written once and never modified.
+
+Channels: ``/skeleton`` (``demoreel_msgs/SkeletonFrame``, one per tracker frame) and, for
+synthetic takes, ``/ground_truth/pose`` (``geometry_msgs/PoseStamped``, robot frame ``base``).
+Metadata: ``take`` (who, what, how), ``layout.<name>`` (joint names, JSON) and, for synthetic
+takes, ``generator`` (its parameters, JSON).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from demoreel.errors import InputError
+from schemas import codec, registry
+from schemas.codec import PoseSeries, SkeletonFrames
+from schemas.mcapfile import McapContents, McapWriter, read_mcap
+
+SKELETON_TOPIC = "/skeleton"
+GROUND_TRUTH_TOPIC = "/ground_truth/pose"
+
+
+@dataclass(frozen=True)
+class TakeMeta:
+    """The ``take`` metadata record. ``recorded_at`` is ISO 8601 UTC."""
+
+    subject: str = "unknown"
+    label: str = ""
+    take: int = 1
+    source: str = ""
+    device: str = "kinect_v2"
+    frame_rate: float = 30.0
+    recorded_at: str = ""
+    notes: str = ""
+
+    def to_record(self) -> dict[str, str]:
+        return {k: str(v) for k, v in dataclasses.asdict(self).items()}
+
+    @classmethod
+    def from_record(cls, record: dict[str, str]) -> "TakeMeta":
+        kw: dict = {}
+        for f in dataclasses.fields(cls):
+            if f.name in record:
+                kw[f.name] = int(record[f.name]) if f.type in ("int", int) else (
+                    float(record[f.name]) if f.type in ("float", float) else record[f.name]
+                )
+        return cls(**kw)
+
+
+@dataclass(frozen=True)
+class Take:
+    """A take loaded into arrays.
+
+    Attributes
+    ----------
+    path : the file
+    skeleton : all frames of ``/skeleton``
+    joint_names : the layout's joint names, index order
+    log_time_ns : (N,) int64, MCAP log time of each frame
+    meta : the ``take`` record
+    ground_truth : ``/ground_truth/pose`` (robot frame) or None
+    generator : synthetic generator parameters or None
+    metadata : every metadata record, raw
+    """
+
+    path: Path
+    skeleton: SkeletonFrames
+    joint_names: tuple[str, ...]
+    log_time_ns: np.ndarray
+    meta: TakeMeta
+    ground_truth: PoseSeries | None
+    generator: dict | None
+    metadata: dict[str, dict[str, str]]
+
+    def joint_index(self, name: str) -> int:
+        return self.joint_names.index(name)
+
+    @property
+    def time_s(self) -> np.ndarray:
+        """(N,) float64 device time in seconds since the first frame."""
+        st = self.skeleton.stamp_ns
+        return (st - st[0]) / 1e9 if len(st) else np.zeros(0)
+
+
+def write_take(
+    path: str | Path,
+    frames: SkeletonFrames,
+    joint_names: tuple[str, ...] | list[str],
+    meta: TakeMeta,
+    *,
+    log_time_ns: np.ndarray | None = None,
+    ground_truth: PoseSeries | None = None,
+    generator: dict | None = None,
+) -> Path:
+    """Write a complete take atomically (temporary name, then rename).
+
+    ``log_time_ns`` defaults to the device stamps.
+    """
+    log_time = frames.stamp_ns if log_time_ns is None else np.asarray(log_time_ns, np.int64)
+    with McapWriter(path) as w:
+        w.add_metadata("take", meta.to_record())
+        w.add_metadata(f"layout.{frames.layout}", {"joints": json.dumps(list(joint_names))})
+        if generator is not None:
+            w.add_metadata("generator", {"params": json.dumps(generator, sort_keys=True)})
+        w.add_channel(SKELETON_TOPIC, registry.SKELETON)
+        skeleton_payloads = codec.encode_skeleton_frames(frames)
+        if ground_truth is not None:
+            w.add_channel(GROUND_TRUTH_TOPIC, registry.POSE_STAMPED)
+            gt_payloads = codec.encode_pose_series(ground_truth)
+            gt_log = np.asarray(ground_truth.stamp_ns, np.int64) - frames.stamp_ns[0] + log_time[0]
+            # interleave by log time so readers streaming the file see both channels together
+            merged = sorted(
+                [(t, 0, i) for i, t in enumerate(log_time.tolist())]
+                + [(t, 1, i) for i, t in enumerate(gt_log.tolist())]
+            )
+            for t, kind, i in merged:
+                if kind == 0:
+                    w.write(SKELETON_TOPIC, skeleton_payloads[i], t)
+                else:
+                    w.write(GROUND_TRUTH_TOPIC, gt_payloads[i], t)
+        else:
+            w.write_many(SKELETON_TOPIC, skeleton_payloads, log_time)
+    return Path(path)
+
+
+def take_from_contents(contents: McapContents) -> Take:
+    """Build a :class:`Take` from a read file; ``InputError`` if it is not a take."""
+    path = contents.path
+    sk = contents.channels.get(SKELETON_TOPIC)
+    if sk is None or sk.typename != registry.SKELETON:
+        raise InputError(path, "", f"not a take: no {SKELETON_TOPIC} channel of {registry.SKELETON}")
+    if not sk.payloads:
+        raise InputError(path, SKELETON_TOPIC, "the take has no frames")
+    try:
+        frames = codec.decode_skeleton_frames(sk.payloads)
+    except ValueError as err:
+        raise InputError(path, f"{SKELETON_TOPIC} {err}".split(" has ")[0], str(err)) from None
+    layout = contents.metadata.get(f"layout.{frames.layout}")
+    if layout is None:
+        raise InputError(path, "metadata", f"no joint names for layout {frames.layout!r}")
+    names = tuple(json.loads(layout["joints"]))
+    if len(names) != frames.positions.shape[1]:
+        raise InputError(path, "metadata", f"layout {frames.layout!r} names {len(names)} joints, "
+                         f"frames have {frames.positions.shape[1]}")
+    gt_channel = contents.channels.get(GROUND_TRUTH_TOPIC)
+    ground_truth = codec.decode_pose_series(gt_channel.payloads) if gt_channel and gt_channel.payloads else None
+    generator = contents.json_metadata("generator", "params")
+    return Take(
+        path=path,
+        skeleton=frames,
+        joint_names=names,
+        log_time_ns=sk.log_time_ns,
+        meta=TakeMeta.from_record(contents.metadata.get("take", {})),
+        ground_truth=ground_truth,
+        generator=generator,
+        metadata=contents.metadata,
+    )
+
+
+def read_take(path: str | Path) -> Take:
+    """Load a take into arrays (bulk CDR decode, no per-frame deserialiser)."""
+    return take_from_contents(read_mcap(path, topics=[SKELETON_TOPIC, GROUND_TRUTH_TOPIC]))
+
+
+def sha256_file(path: str | Path) -> str:
+    """Hex sha256 of a file's bytes (provenance of derived files)."""
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
