@@ -18,10 +18,10 @@ from demoreel.errors import InputError
 # name -> "module:attribute" of a click command.
 COMMANDS = {
     "synth": "recorder.cli:synth",
-    "import": "recorder.cli:import_",
-    "record": "recorder.cli:record",
-    "stream-synth": "recorder.cli:stream_synth",
-    "recover": "recorder.cli:recover",
+    "import": "recorder.capture_cli:import_",
+    "record": "recorder.capture_cli:record",
+    "stream-synth": "recorder.capture_cli:stream_synth",
+    "recover": "recorder.capture_cli:recover",
     "info": "recorder.cli:info",
     "process": "pipeline.cli:process",
     "view": "replay.cli:view",

@@ -1,0 +1,1 @@
+"""Sources of takes: synthetic demonstrator, importers, live recorder, recovery."""

@@ -1,0 +1,1 @@
+"""Replay: Rerun recordings and viewer, frame-by-frame inspection."""
