@@ -1,0 +1,406 @@
+"""A derived file, ``NAME.derived.mcap``: everything the batch stages made of one take.
+
+Channels (DESIGN.md, "Files and channels"):
+
+- ``/clean/windows``    ``demoreel_msgs/msg/WindowStats``, one per window
+- ``/clean/pose``       ``geometry_msgs/msg/PoseStamped`` frame ``base``, one per window with a pose
+- ``/clean/histograms`` ``demoreel_msgs/msg/HistogramSet``, one message over the take's windows
+- ``/ik/joint_states``  ``sensor_msgs/msg/JointState``, one per IK'd pose (when IK ran)
+- ``/ik/status``        ``demoreel_msgs/msg/IkStatus``, one per IK'd pose (when IK ran)
+- ``/dmp/plan/QUERY``   ``trajectory_msgs/msg/JointTrajectory``, one message per plan
+
+Metadata ``provenance``: ``config`` (the full stage config, canonical JSON), ``config_sha256``,
+``code_version``, ``input`` (the take's file name), ``input_sha256``, ``made_at`` (ISO 8601 UTC).
+
+:class:`Derived` is both what :func:`read_derived` returns and what :func:`write_derived`
+writes: every field that is not None becomes its channel(s). Messages are a function of the
+arrays only, so the same arrays give the same bytes.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from demoreel.errors import InputError
+from schemas import codec, registry
+from schemas.codec import PoseSeries
+from schemas.mcapfile import McapContents, McapWriter, read_mcap
+
+WINDOWS_TOPIC = "/clean/windows"
+POSE_TOPIC = "/clean/pose"
+HISTOGRAMS_TOPIC = "/clean/histograms"
+JOINT_STATES_TOPIC = "/ik/joint_states"
+IK_STATUS_TOPIC = "/ik/status"
+PLAN_PREFIX = "/dmp/plan/"
+PROVENANCE = "provenance"
+
+ROBOT_FRAME = "base"
+# The three tracked points of the right arm, in the order of the (K, 3, 3) statistics arrays.
+POINTS: tuple[str, ...] = ("wrist", "hand", "thumb")
+AXES: tuple[str, ...] = ("x", "y", "z")
+
+
+def derived_path_for(take_path: str | Path, out_dir: str | Path | None = None) -> Path:
+    """``NAME.derived.mcap`` beside the take ``NAME.mcap`` (or inside ``out_dir``)."""
+    take_path = Path(take_path)
+    name = take_path.name.removesuffix(".mcap") + ".derived.mcap"
+    return (Path(out_dir) if out_dir is not None else take_path.parent) / name
+
+
+@dataclass(frozen=True)
+class WindowStats:
+    """Cleaning statistics of K windows (robot frame, metres).
+
+    Attributes
+    ----------
+    index : (K,) int64, window k covers ``[start_ns, end_ns)``
+    stamp_ns : (K,) int64, the window's centre, in the take's time base
+    start_ns, end_ns : (K,) int64
+    records_in : (K,) int64, records whose time falls in the window
+    records_discarded : (K,) int64, by the cosine, finiteness or tracking-state rule
+    discarded_fraction : (K,) float32, ``records_discarded / records_in`` (NaN for an empty window)
+    has_pose : (K,) bool, false when no record was kept (or the medians give no orientation)
+    range_m : (K, 3, 3) float64, max - min over kept records, ``[window, point, axis]`` with
+        points :data:`POINTS` and axes x, y, z; NaN where no record was kept
+    std_m : (K, 3, 3) float64, population std (ddof = 0), same layout
+    """
+
+    index: np.ndarray
+    stamp_ns: np.ndarray
+    start_ns: np.ndarray
+    end_ns: np.ndarray
+    records_in: np.ndarray
+    records_discarded: np.ndarray
+    discarded_fraction: np.ndarray
+    has_pose: np.ndarray
+    range_m: np.ndarray
+    std_m: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.index)
+
+
+@dataclass(frozen=True)
+class Histogram:
+    """Counts of one statistic over a take's windows; ``len(bin_edges) == len(counts) + 1``."""
+
+    name: str
+    unit: str
+    bin_edges: np.ndarray
+    counts: np.ndarray
+
+
+@dataclass(frozen=True)
+class JointStates:
+    """N joint configurations. ``position`` (N, J) float64 rad, columns named by ``name``."""
+
+    stamp_ns: np.ndarray
+    name: tuple[str, ...]
+    position: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.stamp_ns)
+
+
+@dataclass(frozen=True)
+class IkStatus:
+    """Outcome of IK per pose (``demoreel_msgs/IkStatus``), N entries.
+
+    Attributes
+    ----------
+    stamp_ns : (N,) int64, the pose's stamp
+    index : (N,) int64, index of the ``/clean/pose`` message solved
+    success : (N,) bool
+    position_residual_m, orientation_residual_deg : (N,) float64
+    reason : (N,) str, one of ``ok``, ``unreachable``, ``joint_limits``, ``not_converged``
+    tip : the tip link (the header's frame id)
+    """
+
+    stamp_ns: np.ndarray
+    index: np.ndarray
+    success: np.ndarray
+    position_residual_m: np.ndarray
+    orientation_residual_deg: np.ndarray
+    reason: tuple[str, ...]
+    tip: str
+
+    def __len__(self) -> int:
+        return len(self.stamp_ns)
+
+
+@dataclass(frozen=True)
+class JointPlan:
+    """One ``trajectory_msgs/JointTrajectory``: M waypoints of J joints.
+
+    ``time_from_start_s`` (M,), ``positions`` (M, J) rad, ``velocities`` (M, J) rad/s or None.
+    """
+
+    stamp_ns: int
+    joint_names: tuple[str, ...]
+    time_from_start_s: np.ndarray
+    positions: np.ndarray
+    velocities: np.ndarray | None = None
+
+
+@dataclass(frozen=True)
+class Derived:
+    """Everything in one derived file; fields of stages that did not run are None."""
+
+    windows: WindowStats
+    pose: PoseSeries
+    histograms: dict[str, Histogram]
+    provenance: dict[str, str] = field(default_factory=dict)
+    ik_joint_states: JointStates | None = None
+    ik_status: IkStatus | None = None
+    dmp_plans: dict[str, JointPlan] | None = None
+    path: Path | None = None
+
+
+# ---------------------------------------------------------------------------------- encoding
+
+
+def _vec3(v: np.ndarray):
+    return codec.msg_class("geometry_msgs/msg/Vector3")(x=float(v[0]), y=float(v[1]), z=float(v[2]))
+
+
+def encode_windows(ws: WindowStats) -> list[bytes]:
+    """``WindowStats`` payloads, one per window. K is small (7,200 an hour), so rosbags'
+    serialiser is fast enough here."""
+    cls = codec.msg_class(registry.WINDOW_STATS)
+    out = []
+    for k in range(len(ws)):
+        r, s = ws.range_m[k], ws.std_m[k]
+        msg = cls(
+            header=codec.header_msg(ws.stamp_ns[k], ROBOT_FRAME),
+            index=int(ws.index[k]),
+            start=codec.stamp_msg(ws.start_ns[k]),
+            end=codec.stamp_msg(ws.end_ns[k]),
+            records_in=int(ws.records_in[k]),
+            records_discarded=int(ws.records_discarded[k]),
+            discarded_fraction=float(ws.discarded_fraction[k]),
+            has_pose=bool(ws.has_pose[k]),
+            wrist_range=_vec3(r[0]), hand_range=_vec3(r[1]), thumb_range=_vec3(r[2]),
+            wrist_std=_vec3(s[0]), hand_std=_vec3(s[1]), thumb_std=_vec3(s[2]),
+        )  # fmt: skip
+        out.append(codec.encode(registry.WINDOW_STATS, msg))
+    return out
+
+
+def _xyz(v) -> tuple[float, float, float]:
+    return (v.x, v.y, v.z)
+
+
+def decode_windows(payloads: list[bytes]) -> WindowStats:
+    msgs = [codec.decode(registry.WINDOW_STATS, p) for p in payloads]
+    k = len(msgs)
+    ns = lambda get: np.fromiter((codec.stamp_ns_of(get(m)) for m in msgs), np.int64, k)  # noqa: E731
+    ints = lambda attr: np.fromiter((getattr(m, attr) for m in msgs), np.int64, k)  # noqa: E731
+    vec = lambda *attrs: np.array(  # noqa: E731
+        [[_xyz(getattr(m, a)) for a in attrs] for m in msgs], np.float64
+    ).reshape(k, 3, 3)
+    return WindowStats(
+        index=ints("index"),
+        stamp_ns=ns(lambda m: m.header.stamp),
+        start_ns=ns(lambda m: m.start),
+        end_ns=ns(lambda m: m.end),
+        records_in=ints("records_in"),
+        records_discarded=ints("records_discarded"),
+        discarded_fraction=np.fromiter((m.discarded_fraction for m in msgs), np.float32, k),
+        has_pose=np.fromiter((m.has_pose for m in msgs), bool, k),
+        range_m=vec("wrist_range", "hand_range", "thumb_range"),
+        std_m=vec("wrist_std", "hand_std", "thumb_std"),
+    )
+
+
+def encode_histograms(histograms: dict[str, Histogram], stamp_ns: int, windows: int) -> bytes:
+    """One ``HistogramSet`` payload, histograms in the dict's order."""
+    h_cls = codec.msg_class("demoreel_msgs/msg/Histogram")
+    items = [
+        h_cls(name=h.name, unit=h.unit, bin_edges=np.asarray(h.bin_edges, np.float64),
+              counts=np.asarray(h.counts, np.uint32))
+        for h in histograms.values()
+    ]  # fmt: skip
+    msg = codec.msg_class(registry.HISTOGRAM_SET)(
+        header=codec.header_msg(stamp_ns, ROBOT_FRAME), windows=int(windows), histograms=items
+    )
+    return codec.encode(registry.HISTOGRAM_SET, msg)
+
+
+def decode_histograms(payload: bytes) -> dict[str, Histogram]:
+    msg = codec.decode(registry.HISTOGRAM_SET, payload)
+    return {
+        h.name: Histogram(h.name, h.unit, np.asarray(h.bin_edges, np.float64).copy(),
+                          np.asarray(h.counts, np.int64).copy())
+        for h in msg.histograms
+    }  # fmt: skip
+
+
+def encode_joint_states(js: JointStates) -> list[bytes]:
+    cls = codec.msg_class(registry.JOINT_STATE)
+    empty = np.zeros(0, np.float64)
+    return [
+        codec.encode(registry.JOINT_STATE, cls(
+            header=codec.header_msg(js.stamp_ns[i], ROBOT_FRAME), name=list(js.name),
+            position=np.asarray(js.position[i], np.float64), velocity=empty, effort=empty,
+        ))
+        for i in range(len(js))
+    ]  # fmt: skip
+
+
+def decode_joint_states(payloads: list[bytes]) -> JointStates:
+    msgs = [codec.decode(registry.JOINT_STATE, p) for p in payloads]
+    names = tuple(msgs[0].name) if msgs else ()
+    return JointStates(
+        stamp_ns=np.fromiter((codec.stamp_ns_of(m.header.stamp) for m in msgs), np.int64, len(msgs)),
+        name=names,
+        position=np.array([m.position for m in msgs], np.float64).reshape(len(msgs), len(names)),
+    )
+
+
+def encode_ik_status(st: IkStatus) -> list[bytes]:
+    cls = codec.msg_class(registry.IK_STATUS)
+    return [
+        codec.encode(registry.IK_STATUS, cls(
+            header=codec.header_msg(st.stamp_ns[i], st.tip), index=int(st.index[i]),
+            success=bool(st.success[i]), position_residual_m=float(st.position_residual_m[i]),
+            orientation_residual_deg=float(st.orientation_residual_deg[i]), reason=st.reason[i],
+        ))
+        for i in range(len(st))
+    ]  # fmt: skip
+
+
+def decode_ik_status(payloads: list[bytes]) -> IkStatus:
+    msgs = [codec.decode(registry.IK_STATUS, p) for p in payloads]
+    n = len(msgs)
+    col = lambda attr, dt: np.fromiter((getattr(m, attr) for m in msgs), dt, n)  # noqa: E731
+    return IkStatus(
+        stamp_ns=np.fromiter((codec.stamp_ns_of(m.header.stamp) for m in msgs), np.int64, n),
+        index=col("index", np.int64),
+        success=col("success", bool),
+        position_residual_m=col("position_residual_m", np.float64),
+        orientation_residual_deg=col("orientation_residual_deg", np.float64),
+        reason=tuple(m.reason for m in msgs),
+        tip=msgs[0].header.frame_id if msgs else "",
+    )
+
+
+def _duration(seconds: float):
+    sec, nanosec = divmod(int(round(seconds * 1e9)), codec.NS)
+    return codec.msg_class("builtin_interfaces/msg/Duration")(sec=sec, nanosec=nanosec)
+
+
+def encode_plan(plan: JointPlan) -> bytes:
+    point = codec.msg_class("trajectory_msgs/msg/JointTrajectoryPoint")
+    empty = np.zeros(0, np.float64)
+    vel = plan.velocities
+    points = [
+        point(positions=np.asarray(plan.positions[i], np.float64),
+              velocities=empty if vel is None else np.asarray(vel[i], np.float64),
+              accelerations=empty, effort=empty, time_from_start=_duration(plan.time_from_start_s[i]))
+        for i in range(len(plan.time_from_start_s))
+    ]  # fmt: skip
+    msg = codec.msg_class(registry.JOINT_TRAJECTORY)(
+        header=codec.header_msg(plan.stamp_ns, ROBOT_FRAME), joint_names=list(plan.joint_names), points=points
+    )
+    return codec.encode(registry.JOINT_TRAJECTORY, msg)
+
+
+def decode_plan(payload: bytes) -> JointPlan:
+    msg = codec.decode(registry.JOINT_TRAJECTORY, payload)
+    m, j = len(msg.points), len(msg.joint_names)
+    vel = [p.velocities for p in msg.points]
+    has_vel = m > 0 and all(len(v) == j for v in vel)
+    return JointPlan(
+        stamp_ns=codec.stamp_ns_of(msg.header.stamp),
+        joint_names=tuple(msg.joint_names),
+        time_from_start_s=np.array([p.time_from_start.sec + p.time_from_start.nanosec / 1e9 for p in msg.points]),
+        positions=np.array([p.positions for p in msg.points], np.float64).reshape(m, j),
+        velocities=np.array(vel, np.float64).reshape(m, j) if has_vel else None,
+    )
+
+
+# --------------------------------------------------------------------------------- file I/O
+
+
+def write_derived(path: str | Path, derived: Derived) -> Path:
+    """Write ``derived`` atomically (temporary name, then rename); returns the path.
+
+    Log times are the messages' own stamps, so the file sorts on the take's timeline.
+    """
+    ws, pose = derived.windows, derived.pose
+    with McapWriter(path) as w:
+        w.add_metadata(PROVENANCE, {k: str(v) for k, v in derived.provenance.items()})
+        w.add_channel(WINDOWS_TOPIC, registry.WINDOW_STATS)
+        w.write_many(WINDOWS_TOPIC, encode_windows(ws), ws.stamp_ns)
+        w.add_channel(POSE_TOPIC, registry.POSE_STAMPED)
+        w.write_many(POSE_TOPIC, codec.encode_pose_series(pose), pose.stamp_ns)
+        w.add_channel(HISTOGRAMS_TOPIC, registry.HISTOGRAM_SET)
+        first = int(ws.start_ns[0]) if len(ws) else 0
+        w.write(HISTOGRAMS_TOPIC, encode_histograms(derived.histograms, first, len(ws)), first)
+        if derived.ik_joint_states is not None:
+            w.add_channel(JOINT_STATES_TOPIC, registry.JOINT_STATE)
+            js = derived.ik_joint_states
+            w.write_many(JOINT_STATES_TOPIC, encode_joint_states(js), js.stamp_ns)
+        if derived.ik_status is not None:
+            w.add_channel(IK_STATUS_TOPIC, registry.IK_STATUS)
+            w.write_many(IK_STATUS_TOPIC, encode_ik_status(derived.ik_status), derived.ik_status.stamp_ns)
+        for query, plan in sorted((derived.dmp_plans or {}).items()):
+            topic = PLAN_PREFIX + query
+            w.add_channel(topic, registry.JOINT_TRAJECTORY)
+            w.write(topic, encode_plan(plan), plan.stamp_ns)
+    return Path(path)
+
+
+def _payloads(contents: McapContents, topic: str, typename: str) -> list[bytes] | None:
+    ch = contents.channels.get(topic)
+    if ch is None:
+        return None
+    if ch.typename != typename:
+        raise InputError(contents.path, topic, f"has type {ch.typename}, expected {typename}")
+    return ch.payloads
+
+
+def read_provenance(path: str | Path) -> dict[str, str]:
+    """Only the ``provenance`` record (cheap: no messages decoded)."""
+    contents = read_mcap(path, topics=[])
+    return dict(contents.metadata.get(PROVENANCE, {}))
+
+
+def read_derived(path: str | Path) -> Derived:
+    """Load a derived file into arrays; ``InputError`` if it is not one."""
+    contents = read_mcap(path)
+    path = contents.path
+    windows = _payloads(contents, WINDOWS_TOPIC, registry.WINDOW_STATS)
+    poses = _payloads(contents, POSE_TOPIC, registry.POSE_STAMPED)
+    hists = _payloads(contents, HISTOGRAMS_TOPIC, registry.HISTOGRAM_SET)
+    if windows is None or poses is None or hists is None:
+        raise InputError(path, "", f"not a derived file: needs {WINDOWS_TOPIC}, {POSE_TOPIC} and {HISTOGRAMS_TOPIC}")
+    pose = codec.decode_pose_series(poses)
+    if not poses:
+        pose = PoseSeries(pose.stamp_ns, pose.position, pose.quat_xyzw, ROBOT_FRAME)
+    js = _payloads(contents, JOINT_STATES_TOPIC, registry.JOINT_STATE)
+    st = _payloads(contents, IK_STATUS_TOPIC, registry.IK_STATUS)
+    plans = {
+        topic.removeprefix(PLAN_PREFIX): decode_plan(ch.payloads[0])
+        for topic, ch in sorted(contents.channels.items())
+        if topic.startswith(PLAN_PREFIX) and ch.typename == registry.JOINT_TRAJECTORY and ch.payloads
+    }
+    return Derived(
+        windows=decode_windows(windows),
+        pose=pose,
+        histograms=decode_histograms(hists[0]) if hists else {},
+        provenance=dict(contents.metadata.get(PROVENANCE, {})),
+        ik_joint_states=None if js is None else decode_joint_states(js),
+        ik_status=None if st is None else decode_ik_status(st),
+        dmp_plans=plans or None,
+        path=path,
+    )
+
+
+def provenance_config(derived: Derived) -> dict:
+    """The stage config recorded in the provenance, parsed."""
+    return json.loads(derived.provenance.get("config", "{}"))
