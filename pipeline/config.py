@@ -54,13 +54,27 @@ class IkConfig:
     orientation_tolerance_deg: float = 1.0
     limit_margin_rad: float = 0.05
     max_iterations: int = 100
+    # Iterations of a seeded track step; a track that has not converged by then is re-seeded.
+    track_iterations: int = 20
+    # Random seeds (plus first_seed) for the first solvable pose; the tracks start from them.
+    first_pose_seeds: int = 64
     retries: int = 10
+    reseed_noise_rad: float = 0.3
+    # Fixed rotation (fixed-axis roll, pitch, yaw in degrees) from the hand frame R = [n o a]
+    # of /clean/pose to the tip link's frame: tip target = hand rotation * this rotation.
+    tool_rotation_rpy_deg: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    torch_threads: int = 1
     seed: int = 0
 
     def check(self, where: str) -> None:
         _require(8 <= self.tracks <= 16, where, "tracks", "must be between 8 and 16")
         _require(self.position_tolerance_m > 0, where, "position_tolerance_m", "must be > 0")
         _require(self.orientation_tolerance_deg > 0, where, "orientation_tolerance_deg", "must be > 0")
+        _require(self.limit_margin_rad >= 0, where, "limit_margin_rad", "must be >= 0")
+        for key in ("max_iterations", "track_iterations", "first_pose_seeds", "torch_threads"):
+            _require(getattr(self, key) >= 1, where, key, "must be >= 1")
+        _require(self.retries >= 0, where, "retries", "must be >= 0")
+        _require(self.reseed_noise_rad >= 0, where, "reseed_noise_rad", "must be >= 0")
 
 
 @dataclass(frozen=True)
