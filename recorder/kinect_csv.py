@@ -1,0 +1,233 @@
+"""Import the CSV files the thesis's modified BodyBasics recorder saved.
+
+Format (README, "import"): one header row; a time column ``timestamp`` (seconds) or
+``time_ticks`` (Kinect 100 ns ticks; taken when both are present); per recorded joint
+``<Joint>_x``, ``<Joint>_y``, ``<Joint>_z`` (metres, camera frame) and optionally
+``<Joint>_state`` (0 NotTracked, 1 Inferred, 2 Tracked; a missing column means Tracked); an
+optional ``body_id`` column. Joint names are Kinect v2 ``JointType`` names, matched
+case-insensitively; any subset that holds SpineBase, WristRight, HandRight and ThumbRight.
+Other columns are ignored.
+
+The file is read in one vectorised pass (pandas); only when something is wrong is the first bad
+cell located, so the error names its line and column.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from demoreel.errors import InputError
+from schemas.codec import SkeletonFrames
+from schemas.layouts import KINECT_V2, KINECT_V2_JOINTS, NOT_TRACKED, REQUIRED_JOINTS, TRACKED
+
+CAMERA_FRAME = "kinect_v2_camera"
+TIME_COLUMNS = ("time_ticks", "timestamp")  # preference order
+BODY_COLUMNS = ("body_id", "body")
+_JOINT_COLUMN = re.compile(r"^(?P<joint>.+)_(?P<axis>x|y|z|state)$")
+_BY_LOWER = {name.lower(): i for i, name in enumerate(KINECT_V2_JOINTS)}
+
+
+@dataclass(frozen=True)
+class CsvColumns:
+    """Where things are in the header: positions of columns, 0-based.
+
+    Attributes
+    ----------
+    names : the header's column names as written
+    time : the time column, and whether it holds ticks (else seconds)
+    body : the body id column or None
+    xyz : joint index -> (x, y, z) column positions
+    state : joint index -> state column position
+    """
+
+    names: tuple[str, ...]
+    time: int
+    time_is_ticks: bool
+    body: int | None
+    xyz: dict[int, tuple[int, int, int]]
+    state: dict[int, int]
+
+
+def looks_like_kinect_csv(head: str) -> bool:
+    """True when the first line of ``head`` is a header with a time and a joint column."""
+    first = head.lstrip("\ufeff").split("\n", 1)[0].lower()
+    cells = {c.strip().strip('"') for c in first.split(",")}
+    return bool(cells & set(TIME_COLUMNS)) and any(_JOINT_COLUMN.match(c) for c in cells)
+
+
+def parse_header(path: Path, line: str) -> CsvColumns:
+    """Map the header row to columns; ``InputError`` at ``line 1`` for anything unusable."""
+    names = tuple(c.strip() for c in next(csv.reader([line])))
+    lower = [n.lower() for n in names]
+    seen: dict[str, int] = {}
+    for pos, name in enumerate(lower):
+        if name in seen:
+            raise InputError(path, "line 1", f"column {pos + 1} {names[pos]!r} repeats column "
+                             f"{seen[name] + 1} {names[seen[name]]!r} (names are case-insensitive)")
+        seen[name] = pos
+    time_col = next((t for t in TIME_COLUMNS if t in seen), None)
+    if time_col is None:
+        raise InputError(path, "line 1", "no time column: need 'timestamp' (seconds) or "
+                         "'time_ticks' (100 ns ticks)")
+    axes: dict[int, dict[str, int]] = {}
+    for pos, name in enumerate(lower):
+        m = _JOINT_COLUMN.match(name)
+        if m is None:
+            continue
+        joint = _BY_LOWER.get(m["joint"])
+        if joint is None:
+            raise InputError(path, "line 1", f"column {pos + 1} {names[pos]!r}: "
+                             f"{m['joint']!r} is not a Kinect v2 joint")
+        axes.setdefault(joint, {})[m["axis"]] = pos
+    for joint, have in sorted(axes.items()):
+        missing = [a for a in "xyz" if a not in have]
+        if missing:
+            jn = KINECT_V2_JOINTS[joint]
+            raise InputError(path, "line 1", f"joint {jn} has no column "
+                             + ", ".join(f"{jn}_{a}" for a in missing))
+    absent = [j for j in REQUIRED_JOINTS if KINECT_V2_JOINTS.index(j) not in axes]
+    if absent:
+        raise InputError(path, "line 1", "missing required joints: " + ", ".join(absent)
+                         + f" (a take needs {', '.join(REQUIRED_JOINTS)})")
+    body = next((seen[b] for b in BODY_COLUMNS if b in seen), None)
+    return CsvColumns(
+        names=names,
+        time=seen[time_col],
+        time_is_ticks=time_col == "time_ticks",
+        body=body,
+        xyz={j: (a["x"], a["y"], a["z"]) for j, a in sorted(axes.items())},
+        state={j: a["state"] for j, a in sorted(axes.items()) if "state" in a},
+    )
+
+
+class _Problems:
+    """The earliest bad cell found so far, by (row, column): the one the error names."""
+
+    def __init__(self) -> None:
+        self.first: tuple[int, int, str] | None = None
+
+    def add(self, bad: np.ndarray, col: int, message) -> None:
+        """``bad`` is a (N,) mask over rows; ``message(row)`` describes the first bad row."""
+        rows = np.flatnonzero(bad)
+        if len(rows):
+            cand = (int(rows[0]), col, "")
+            if self.first is None or cand[:2] < self.first[:2]:
+                self.first = (cand[0], col, message(cand[0]))
+
+
+def _numeric(frame: pd.DataFrame, col: int, problems: _Problems, names) -> np.ndarray:
+    """Column ``col`` as float64 (NaN where empty); text cells are reported as problems."""
+    raw = frame[col]
+    if raw.dtype.kind in "fiub":
+        return raw.to_numpy(np.float64)
+    values = pd.to_numeric(raw, errors="coerce")
+    text = (values.isna() & raw.notna()).to_numpy()
+    cells = raw.to_numpy()
+    problems.add(text, col, lambda r: f"column {names[col]}: {str(cells[r])!r} is not a number")
+    return values.to_numpy(np.float64)
+
+
+def read_kinect_csv(path: str | Path) -> SkeletonFrames:
+    """Read a Kinect CSV into frames of the full Kinect v2 layout.
+
+    Returns
+    -------
+    SkeletonFrames with N frames of the 25 Kinect v2 joints: ``positions`` (N, 25, 3) float32
+    in metres, camera frame; joints absent from the file are NaN with state 0 NotTracked.
+    ``stamp_ns`` from the time column.
+
+    Raises
+    ------
+    InputError naming the line (and column) of the first problem: empty file, bad header,
+    text or NaN where a number is needed, a state other than 0/1/2, a time stamp that does not
+    increase.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8-sig")
+    except FileNotFoundError:
+        raise InputError(path, "", "no such file") from None
+    except UnicodeDecodeError as err:
+        raise InputError(path, f"byte {err.start}", "not a text file (not UTF-8)") from None
+    if not text.strip():
+        raise InputError(path, "line 1", "empty file")
+    header_line = text.split("\n", 1)[0].rstrip("\r")
+    cols = parse_header(path, header_line)
+    try:
+        frame = pd.read_csv(
+            io.StringIO(text), header=0, names=range(len(cols.names)), skip_blank_lines=False,
+            skipinitialspace=True, low_memory=False,
+        )
+    except pd.errors.ParserError as err:
+        m = re.search(r"Expected (\d+) fields in line (\d+), saw (\d+)", str(err))
+        where = f"line {m[2]}" if m else ""
+        what = f"{m[3]} fields, the header has {m[1]}" if m else f"cannot parse CSV ({err})"
+        raise InputError(path, where, what) from None
+    # trailing blank lines are an editor's habit, not missing frames
+    filled = frame.notna().any(axis=1).to_numpy()
+    n = int(np.flatnonzero(filled)[-1]) + 1 if filled.any() else 0
+    frame = frame.iloc[:n]
+    if n == 0:
+        raise InputError(path, "line 2", "no frames after the header")
+    names = cols.names
+    problems = _Problems()
+
+    t = _numeric(frame, cols.time, problems, names)
+    problems.add(~np.isfinite(t), cols.time, lambda r: f"column {names[cols.time]}: no time stamp")
+    if cols.time_is_ticks:
+        problems.add(np.isfinite(t) & (t != np.round(t)), cols.time,
+                     lambda r: f"column {names[cols.time]}: {t[r]!r} ticks is not a whole number")
+        stamp_ns = np.nan_to_num(t).astype(np.int64) * 100
+    else:
+        stamp_ns = np.round(np.nan_to_num(t) * 1e9).astype(np.int64)
+    step = np.diff(stamp_ns)
+    unit = "ticks" if cols.time_is_ticks else "s"
+    problems.add(np.r_[False, step == 0], cols.time,
+                 lambda r: f"duplicate time stamp {t[r]:g} {unit} (also on line {r + 1})")
+    problems.add(np.r_[False, step < 0], cols.time,
+                 lambda r: f"time stamp {t[r]:g} {unit} goes back (line {r + 1} has {t[r - 1]:g})")
+
+    n_joints = len(KINECT_V2_JOINTS)
+    positions = np.full((n, n_joints, 3), np.nan, np.float32)
+    states = np.full((n, n_joints), NOT_TRACKED, np.uint8)
+    for joint, state_col in cols.state.items():
+        s = _numeric(frame, state_col, problems, names)
+        problems.add(~np.isin(s, (0, 1, 2)), state_col, lambda r, s=s, c=state_col: f"column {names[c]}: "
+                     + ("no tracking state" if np.isnan(s[r]) else f"{s[r]:g} is not a tracking state")
+                     + " (0 NotTracked, 1 Inferred, 2 Tracked)")
+        states[:, joint] = np.where(np.isin(s, (0, 1, 2)), s, NOT_TRACKED).astype(np.uint8)
+    for joint, xyz in cols.xyz.items():
+        if joint not in cols.state:
+            states[:, joint] = TRACKED
+        tracked = states[:, joint] != NOT_TRACKED
+        jn = KINECT_V2_JOINTS[joint]
+        for axis, col in enumerate(xyz):
+            v = _numeric(frame, col, problems, names)
+            # Kinect writes NaN for joints it does not track; anywhere else NaN is an error
+            problems.add(~np.isfinite(v) & tracked, col, lambda r, v=v, c=col, j=joint: f"column {names[c]}: "
+                         + (f"{v[r]:g}" if not np.isnan(v[r]) else "no number (empty or NaN)")
+                         + f" but {jn} is {'tracked' if states[r, j] == TRACKED else 'inferred'}"
+                         f" (state {states[r, j]})")
+            positions[:, joint, axis] = v
+    body = np.zeros(n, np.uint64)
+    if cols.body is not None:
+        b = _numeric(frame, cols.body, problems, names)
+        problems.add(~(np.isfinite(b) & (b >= 0) & (b == np.round(b))), cols.body,
+                     lambda r: f"column {names[cols.body]}: {b[r]!r} is not a body id")
+        # ids are 64-bit: re-read the column exactly, floats lose the low bits of large ids
+        if problems.first is None:
+            body = frame[cols.body].astype("uint64").to_numpy()
+    if problems.first is not None:
+        row, _, what = problems.first
+        raise InputError(path, f"line {row + 2}", what)
+    return SkeletonFrames(
+        stamp_ns=stamp_ns, body_id=body, positions=positions, tracking_state=states,
+        layout=KINECT_V2, frame_id=CAMERA_FRAME,
+    )

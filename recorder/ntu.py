@@ -1,0 +1,202 @@
+"""Import NTU RGB+D ``.skeleton`` text files (Kinect v2, 25 joints, 30 Hz, no time stamps).
+
+Layout of a file (DESIGN.md, "Kinect v2 facts"): the frame count; per frame a body count; per
+body a line ``bodyID clippedEdges handLeftConfidence handLeftState handRightConfidence
+handRightState isRestricted leanX leanY trackingState``, the joint count (25) and one line per
+joint ``x y z depthX depthY colorX colorY orientW orientX orientY orientZ trackingState``.
+
+One body is imported: the N-th distinct ``bodyID`` in order of first appearance. Frame k is
+stamped ``k / 30`` s; frames without that body are skipped, so their absence shows as a gap.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from demoreel.errors import InputError
+from recorder.kinect_csv import CAMERA_FRAME
+from schemas.codec import NS, SkeletonFrames
+from schemas.layouts import KINECT_V2, KINECT_V2_JOINTS, NOT_TRACKED
+
+FRAME_RATE = 30.0
+N_JOINTS = len(KINECT_V2_JOINTS)
+JOINT_FIELDS = 12  # x y z depthX depthY colorX colorY orientW orientX orientY orientZ state
+BODY_FIELDS = 10
+# NTU file names: setup, camera, performer, replication, action (e.g. S001C002P003R002A013)
+NAME_PATTERN = re.compile(r"S(\d{3})C(\d{3})P(\d{3})R(\d{3})A(\d{3})")
+
+
+@dataclass(frozen=True)
+class NtuBodies:
+    """Where each body's joint lines are, found by walking the file's counts.
+
+    Attributes
+    ----------
+    n_frames : frames the file holds
+    frame : (B,) int64, frame index of each body entry
+    body_id : (B,) uint64, its bodyID
+    first_line : (B,) int64, 0-based line of its first joint line
+    """
+
+    n_frames: int
+    frame: np.ndarray
+    body_id: np.ndarray
+    first_line: np.ndarray
+
+
+def looks_like_ntu(head: str) -> bool:
+    """True when ``head`` starts like a ``.skeleton`` file: a frame count, then a body count."""
+    lines = head.lstrip("\ufeff").split("\n", 2)
+    return len(lines) >= 2 and all(l.strip().isdigit() for l in lines[:2])
+
+
+def _int(path: Path, lines: list[str], i: int, what: str, frame: int | None) -> int:
+    where = f"line {i + 1}"
+    at = f"frame {frame}: " if frame is not None else ""
+    if i >= len(lines):
+        raise InputError(path, where, f"{at}file ends where the {what} should be (truncated)")
+    text = lines[i].strip()
+    try:
+        return int(text)
+    except ValueError:
+        raise InputError(path, where, f"{at}{what} {text!r} is not a whole number") from None
+
+
+def scan_bodies(path: Path, lines: list[str]) -> NtuBodies:
+    """Walk the counts of the file; ``InputError`` at the line where the structure breaks.
+
+    Each frame's start depends on the body counts before it, so this one walk is sequential;
+    it touches only count and body lines, the joint lines are parsed in bulk afterwards.
+    """
+    n_frames = _int(path, lines, 0, "frame count", None)
+    frames, ids, starts = [], [], []
+    i = 1
+    for f in range(n_frames):
+        n_bodies = _int(path, lines, i, "body count", f)
+        i += 1
+        for b in range(n_bodies):
+            if i >= len(lines):
+                raise InputError(path, f"line {i + 1}", f"frame {f}: file ends before body {b} "
+                                 "(truncated)")
+            info = lines[i].split()
+            if len(info) != BODY_FIELDS or not info[0].isdigit():
+                raise InputError(path, f"line {i + 1}", f"frame {f}: body {b}: expected "
+                                 f"{BODY_FIELDS} body fields starting with the bodyID, got "
+                                 f"{lines[i].strip()[:60]!r}")
+            n_joints = _int(path, lines, i + 1, "joint count", f)
+            if n_joints != N_JOINTS:
+                raise InputError(path, f"line {i + 2}", f"frame {f}: body {b}: {n_joints} "
+                                 f"joints, Kinect v2 has {N_JOINTS}")
+            if i + 2 + N_JOINTS > len(lines):
+                raise InputError(path, f"line {len(lines) + 1}", f"frame {f}: body {b}: file "
+                                 f"ends after {len(lines) - i - 2} of {N_JOINTS} joint lines "
+                                 "(truncated)")
+            frames.append(f)
+            ids.append(int(info[0]))
+            starts.append(i + 2)
+            i += 2 + N_JOINTS
+    rest = next((k for k in range(i, len(lines)) if lines[k].strip()), None)
+    if rest is not None:
+        raise InputError(path, f"line {rest + 1}", f"text after the last of {n_frames} frames")
+    return NtuBodies(
+        n_frames=n_frames,
+        frame=np.asarray(frames, np.int64),
+        body_id=np.asarray(ids, np.uint64),
+        first_line=np.asarray(starts, np.int64),
+    )
+
+
+def _joint_values(path: Path, lines: list[str], first: np.ndarray, frame: np.ndarray) -> np.ndarray:
+    """(M, 25, 12) float64 of the joint lines of M body entries, parsed in one go."""
+    idx = (first[:, None] + np.arange(N_JOINTS)).ravel()
+    chosen = [lines[k] for k in idx.tolist()]
+    tokens = " ".join(chosen).split()
+    try:
+        if len(tokens) != len(chosen) * JOINT_FIELDS:
+            raise ValueError
+        return np.asarray(tokens, np.float64).reshape(len(first), N_JOINTS, JOINT_FIELDS)
+    except ValueError:
+        pass
+    # something is wrong: find the first bad line to name it
+    for n, k in enumerate(idx.tolist()):
+        fields = lines[k].split()
+        where, at = f"line {k + 1}", f"frame {frame[n // N_JOINTS]}: joint {KINECT_V2_JOINTS[n % N_JOINTS]}"
+        if len(fields) != JOINT_FIELDS:
+            raise InputError(path, where, f"{at}: {len(fields)} fields, expected {JOINT_FIELDS}")
+        for field in fields:
+            try:
+                float(field)
+            except ValueError:
+                raise InputError(path, where, f"{at}: {field!r} is not a number") from None
+    raise AssertionError("unreachable: joint lines parsed on the second look")
+
+
+def read_ntu(path: str | Path, body: int = 0) -> SkeletonFrames:
+    """Read one body of an NTU ``.skeleton`` file.
+
+    Parameters
+    ----------
+    body : which body, 0 = the first bodyID to appear in the file
+
+    Returns
+    -------
+    SkeletonFrames of the frames where that body is present: ``stamp_ns`` = frame index / 30 Hz,
+    ``positions`` (N, 25, 3) float32 metres in the camera frame, ``tracking_state`` (N, 25),
+    ``body_id`` the NTU bodyID.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8-sig")
+    except FileNotFoundError:
+        raise InputError(path, "", "no such file") from None
+    except UnicodeDecodeError as err:
+        raise InputError(path, f"byte {err.start}", "not a text file (not UTF-8)") from None
+    if not text.strip():
+        raise InputError(path, "line 1", "empty file")
+    lines = text.split("\n")
+    bodies = scan_bodies(path, lines)
+    if bodies.n_frames == 0:
+        raise InputError(path, "line 1", "the file has no frames")
+    distinct = list(dict.fromkeys(bodies.body_id.tolist()))
+    if not 0 <= body < len(distinct):
+        raise InputError(path, "", f"no body {body}: the file has {len(distinct)} "
+                         f"(bodies are numbered from 0 in order of appearance)")
+    pick = np.flatnonzero(bodies.body_id == np.uint64(distinct[body]))
+    frame = bodies.frame[pick]
+    if np.any(np.diff(frame) == 0):
+        dup = int(frame[np.flatnonzero(np.diff(frame) == 0)[0]])
+        raise InputError(path, f"frame {dup}", f"bodyID {distinct[body]} appears twice")
+    values = _joint_values(path, lines, bodies.first_line[pick], frame)
+    positions = values[:, :, :3]
+    state = values[:, :, 11]
+    bad_state = ~np.isin(state, (0, 1, 2))
+    bad_pos = ~np.isfinite(positions).all(axis=2) & (state != NOT_TRACKED)
+    bad = bad_state | bad_pos
+    if bad.any():
+        e, j = np.argwhere(bad)[0]
+        line = int(bodies.first_line[pick][e]) + j + 1
+        what = (f"tracking state {state[e, j]:g} is not 0, 1 or 2" if bad_state[e, j]
+                else "non-finite position of a tracked joint")
+        raise InputError(path, f"line {line}", f"frame {frame[e]}: joint {KINECT_V2_JOINTS[j]}: {what}")
+    return SkeletonFrames(
+        stamp_ns=frame * NS // int(FRAME_RATE),
+        body_id=bodies.body_id[pick],
+        positions=positions.astype(np.float32),
+        tracking_state=state.astype(np.uint8),
+        layout=KINECT_V2,
+        frame_id=CAMERA_FRAME,
+    )
+
+
+def meta_from_name(path: str | Path) -> dict[str, str | int]:
+    """Take metadata an NTU file name encodes (``S001C002P003R002A013``), empty if none."""
+    m = NAME_PATTERN.search(Path(path).name)
+    if m is None:
+        return {}
+    setup, camera, performer, replication, action = m.groups()
+    return {"subject": f"P{performer}", "label": f"A{action}", "take": int(replication),
+            "notes": f"NTU RGB+D setup S{setup} camera C{camera}"}
