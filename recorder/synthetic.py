@@ -131,7 +131,7 @@ JITTER_DEFAULT_M = 0.005
 KINECT_NOISE = {
     "jitter_m": JITTER_M, "jitter_default_m": JITTER_DEFAULT_M, "jitter_lag1": 0.3,
     "spike_rate_hz": 0.3, "spike_m": (0.04, 0.10),
-    "thumb_collapse_rate_hz": {"pick-place": 0.25, "pour": 0.6}, "thumb_collapse_frames": (1, 12),
+    "thumb_collapse_rate_hz": {"pick-place": 0.25, "pour": 0.4}, "thumb_collapse_frames": (1, 12),
     "burst_rate_per_min": 3.0, "burst_s": (0.5, 8.0), "burst_max_fraction": 0.2,
     "burst_not_tracked_fraction": 0.3,
     "stamp_jitter_s": 0.001, "stamp_jitter_clip_s": 0.003,
