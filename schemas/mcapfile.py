@@ -69,13 +69,17 @@ class McapWriter:
         self._last_flush = time.monotonic()
         self.closed = False
 
-    def add_channel(self, topic: str, typename: str) -> int:
-        """Register ``topic`` with message type ``typename`` (once) and return its id."""
+    def add_channel(self, topic: str, typename: str, definition: str | None = None) -> int:
+        """Register ``topic`` with message type ``typename`` (once) and return its id.
+
+        ``definition`` overrides the registry's text (recovery copies a file's own schemas).
+        """
         if topic in self._channels:
             return self._channels[topic]
         if typename not in self._schemas:
+            text = registry.definition(typename) if definition is None else definition
             self._schemas[typename] = self._writer.register_schema(
-                name=typename, encoding="ros2msg", data=registry.definition(typename).encode()
+                name=typename, encoding="ros2msg", data=text.encode()
             )
         cid = self._writer.register_channel(
             topic=topic, message_encoding="cdr", schema_id=self._schemas[typename]
@@ -245,6 +249,7 @@ class StreamedRecords:
     messages: list[Message]
     metadata: list[Metadata]
     error: str | None  # why the stream stopped early, None if the file was complete
+    valid_bytes: int = 0  # where the last complete record ends: the rest was cut off
 
 
 def stream_records(path: str | Path) -> StreamedRecords:
@@ -256,9 +261,11 @@ def stream_records(path: str | Path) -> StreamedRecords:
     messages: list[Message] = []
     metadata: list[Metadata] = []
     error = None
+    valid = 0
     with open(path, "rb") as f:
         try:
             for record in StreamReader(f, skip_magic=False).records:
+                valid = f.tell()  # records inside a chunk come after the whole chunk is read
                 if isinstance(record, Schema):
                     schemas[record.id] = record
                 elif isinstance(record, Channel):
@@ -269,7 +276,7 @@ def stream_records(path: str | Path) -> StreamedRecords:
                     metadata.append(record)
         except Exception as err:  # the tail of a killed writer: keep what was complete
             error = f"{err.__class__.__name__}: {err}"
-    return StreamedRecords(schemas, channels, messages, metadata, error)
+    return StreamedRecords(schemas, channels, messages, metadata, error, valid)
 
 
 def iter_topics(contents: McapContents) -> Iterator[tuple[str, ChannelData]]:
