@@ -32,9 +32,12 @@ class CleanConfig:
     offsets: tuple[float, float, float] = (0.0, 0.0, 0.0)
     gaussian_sigma: float = 1.0
     reject_not_tracked: bool = False
+    reject_inferred: bool = False
+    histogram_bins: int = 20
 
     def check(self, where: str) -> None:
         _require(self.window_s > 0, where, "window_s", "must be > 0")
+        _require(self.histogram_bins >= 1, where, "histogram_bins", "must be >= 1")
         _require(-1.0 <= self.cosine_max <= 1.0, where, "cosine_max", "must be in [-1, 1]")
         _require(self.gaussian_sigma >= 0, where, "gaussian_sigma", "must be >= 0")
 

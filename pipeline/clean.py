@@ -1,0 +1,221 @@
+"""Stages 2-4: windows, the cosine filter, and per-window medians and statistics.
+
+Records are grouped by device time into windows ``[t0 + k*w, t0 + (k+1)*w)``, t0 the first
+frame's stamp (DESIGN.md step 2). A record is discarded when cos(WT, WH) > ``cosine_max``,
+when W, H or T is non-finite, when WH or WT has zero length (step 3), or, with
+``reject_not_tracked`` (``reject_inferred``), when a joint it uses (SpineBase, W, H, T) is
+NotTracked (NotTracked or Inferred). Per window and coordinate, the median,
+range (max - min) and population std are taken over the kept records (step 4).
+
+Everything is one pass of array operations over all records: an integer window index, one
+stable sort by it, ``np.add.reduceat`` for sums, and medians from one row-wise sort of a
+(windows, records-per-window) block padded with NaN (NumPy sorts NaN last).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from pipeline.config import CleanConfig
+from pipeline.derived import AXES, POINTS, Histogram, WindowStats
+from pipeline.frames import ArmRecords, TakeError
+from schemas.layouts import INFERRED, NOT_TRACKED
+
+
+@dataclass(frozen=True)
+class Windows:
+    """Assignment of N records to K windows.
+
+    Attributes
+    ----------
+    index : (N,) int64, window of each record
+    t0_ns : stamp of the first frame
+    window_ns : window length, ns
+    count : K, number of windows (the last one holds the last record)
+    """
+
+    index: np.ndarray
+    t0_ns: int
+    window_ns: int
+    count: int
+
+    def start_ns(self) -> np.ndarray:
+        return self.t0_ns + np.arange(self.count, dtype=np.int64) * self.window_ns
+
+    def centre_ns(self) -> np.ndarray:
+        """(K,) int64 window centres ``t0 + (k + 1/2) w`` (rounded down to the ns)."""
+        return self.t0_ns + (2 * np.arange(self.count, dtype=np.int64) + 1) * self.window_ns // 2
+
+
+@dataclass(frozen=True)
+class WindowedArm:
+    """Output of stages 2-4.
+
+    Attributes
+    ----------
+    windows : the record-to-window assignment
+    stats : per-window statistics; ``has_pose`` here means "some record kept"
+    median_m : (K, 3, 3) float64 median per ``[window, point, axis]``, NaN where nothing kept
+    keep : (N,) bool, the records that passed the filters
+    """
+
+    windows: Windows
+    stats: WindowStats
+    median_m: np.ndarray
+    keep: np.ndarray
+
+
+def assign_windows(stamp_ns: np.ndarray, window_s: float) -> Windows:
+    """Window index of every record; ``TakeError`` if the take is shorter than one window or
+    a stamp precedes the first frame's."""
+    st = np.asarray(stamp_ns, np.int64)
+    window_ns = int(round(window_s * 1e9))
+    t0 = int(st[0])
+    rel = st - t0
+    if (rel < 0).any():
+        bad = int(np.flatnonzero(rel < 0)[0])
+        raise TakeError(f"frame {bad}", "device time precedes the first frame's")
+    # The span of N frames is N frame periods: 15 frames at 30 Hz fill one 0.5 s window.
+    period = int(np.median(np.diff(st))) if len(st) > 1 else 0
+    span = int(rel.max()) + period
+    if span < window_ns:
+        raise TakeError("/skeleton", f"the take spans {span / 1e9:.3f} s, shorter than one "
+                        f"window ({window_s} s)")
+    index = rel // window_ns
+    return Windows(index, t0, window_ns, int(index.max()) + 1)
+
+
+def cosine_keep(points_m: np.ndarray, cosine_max: float) -> tuple[np.ndarray, np.ndarray]:
+    """Records that pass the cosine filter (eq. 3.9-3.10).
+
+    Parameters
+    ----------
+    points_m : (N, 3, 3) ``[record, point, axis]``, points wrist, hand, thumb (any frame: the
+        cosine is frame independent)
+    cosine_max : discard when cos(WT, WH) exceeds it
+
+    Returns
+    -------
+    keep : (N,) bool
+    cosine : (N,) float64, NaN where undefined (non-finite point or zero-length vector)
+    """
+    wh = points_m[:, 1] - points_m[:, 0]
+    wt = points_m[:, 2] - points_m[:, 0]
+    norm = np.sqrt((wh * wh).sum(axis=1) * (wt * wt).sum(axis=1))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        cosine = np.where(norm > 0, (wh * wt).sum(axis=1) / norm, np.nan)
+    return np.isfinite(cosine) & (cosine <= cosine_max), cosine
+
+
+def grouped_stats(group: np.ndarray, values: np.ndarray, n_groups: int) -> tuple[np.ndarray, ...]:
+    """Median, range, population std and count per group of rows.
+
+    Parameters
+    ----------
+    group : (M,) int64 group of each row, sorted ascending
+    values : (M, C) finite float64
+    n_groups : G
+
+    Returns
+    -------
+    median, range, std : (G, C) float64, NaN for groups without rows
+    count : (G,) int64
+    """
+    m, c = values.shape
+    count = np.bincount(group, minlength=n_groups)
+    median = np.full((n_groups, c), np.nan)
+    rng, std = median.copy(), median.copy()
+    if m == 0:
+        return median, rng, std, count
+    start = np.concatenate([[0], np.cumsum(count)[:-1]])
+    nonempty = np.flatnonzero(count)
+    cnt = count[nonempty][:, None]
+    mean = np.add.reduceat(values, start[nonempty], axis=0) / cnt
+    dev = values - np.repeat(mean, count[nonempty], axis=0)
+    std[nonempty] = np.sqrt(np.add.reduceat(dev * dev, start[nonempty], axis=0) / cnt)
+    # one padded block: row g holds group g's values, NaN after them; a row-wise sort leaves
+    # min first, max at count-1, and the median at the middle position(s)
+    rank = np.arange(m) - start[group]
+    block = np.full((len(nonempty), int(cnt.max()), c), np.nan)
+    slot = np.searchsorted(nonempty, group)
+    block[slot, rank] = values
+    block.sort(axis=1)
+    n = cnt[:, :, None]
+    lo = np.take_along_axis(block, (n - 1) // 2, axis=1)[:, 0]
+    hi = np.take_along_axis(block, n // 2, axis=1)[:, 0]
+    median[nonempty] = 0.5 * (lo + hi)
+    last = np.take_along_axis(block, n - 1, axis=1)[:, 0]
+    rng[nonempty] = last - block[:, 0]
+    return median, rng, std, count
+
+
+def clean_windows(arm: ArmRecords, config: CleanConfig) -> tuple[WindowedArm, dict]:
+    """Stages 2-4 on one take's arm records.
+
+    Returns the windowed arm and ``{"windows", "windows_without_records_kept", "records_in",
+    "records_discarded", "discarded_by_cosine", "discarded_by_tracking_state"}`` (a record
+    both rules reject counts as the cosine's).
+    """
+    win = assign_windows(arm.stamp_ns, config.window_s)
+    keep, _ = cosine_keep(arm.points_robot_m, config.cosine_max)
+    by_cosine = int((~keep).sum())
+    min_state = INFERRED + 1 if config.reject_inferred else NOT_TRACKED + 1 if config.reject_not_tracked else 0
+    by_state = keep & (arm.min_state < min_state)
+    keep = keep & ~by_state
+    order = np.argsort(win.index, kind="stable")
+    if not (np.diff(win.index) >= 0).all():
+        win_idx, kept, pts = win.index[order], keep[order], arm.points_robot_m[order]
+    else:
+        win_idx, kept, pts = win.index, keep, arm.points_robot_m
+    k = win.count
+    median, rng, std, kept_count = grouped_stats(win_idx[kept], pts[kept].reshape(-1, 9), k)
+    records_in = np.bincount(win.index, minlength=k)
+    discarded = records_in - kept_count
+    with np.errstate(invalid="ignore", divide="ignore"):
+        fraction = (discarded / records_in).astype(np.float32)
+    start = win.start_ns()
+    ws = WindowStats(
+        index=np.arange(k, dtype=np.int64),
+        stamp_ns=win.centre_ns(),
+        start_ns=start,
+        end_ns=start + win.window_ns,
+        records_in=records_in,
+        records_discarded=discarded,
+        discarded_fraction=fraction,
+        has_pose=kept_count > 0,
+        range_m=rng.reshape(k, 3, 3),
+        std_m=std.reshape(k, 3, 3),
+    )
+    stats = {
+        "windows": k,
+        "windows_without_records_kept": int((kept_count == 0).sum()),
+        "records_in": int(len(arm)),
+        "records_discarded": int(len(arm) - keep.sum()),
+        "discarded_by_cosine": by_cosine,
+        "discarded_by_tracking_state": int(by_state.sum()),
+    }
+    return WindowedArm(win, ws, median.reshape(k, 3, 3), keep), stats
+
+
+def histograms(ws: WindowStats, bins: int) -> dict[str, Histogram]:
+    """Histograms over a take's windows: the thesis's Figures 5.2-5.4 as data.
+
+    ``discarded_fraction`` over windows with records, edges on [0, 1]; ``range/POINT/AXIS``
+    and ``std/POINT/AXIS`` over windows with a pose, edges on [0, the largest range (std) of
+    any point and axis], shared by all range (std) histograms so they compare at a glance.
+    """
+    out: dict[str, Histogram] = {}
+    frac = ws.discarded_fraction[ws.records_in > 0].astype(np.float64)
+    counts, edges = np.histogram(frac, bins=bins, range=(0.0, 1.0))
+    out["discarded_fraction"] = Histogram("discarded_fraction", "1", edges, counts)
+    for kind, arr in (("range", ws.range_m), ("std", ws.std_m)):
+        vals = arr[ws.has_pose]
+        top = float(vals.max()) if vals.size and vals.max() > 0 else 1e-3
+        for p, point in enumerate(POINTS):
+            for a, axis in enumerate(AXES):
+                name = f"{kind}/{point}/{axis}"
+                counts, edges = np.histogram(vals[:, p, a], bins=bins, range=(0.0, top))
+                out[name] = Histogram(name, "m", edges, counts)
+    return out

@@ -1,0 +1,82 @@
+"""``demoreel process``: takes -> derived files, a thin layer over :mod:`pipeline.runner`."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import click
+
+from pipeline.config import load_config
+from pipeline.runner import ProcessResult, process_take
+
+
+def _cm(x: float | None) -> str:
+    return "-" if x is None else f"{100 * x:.2f}"
+
+
+def _table(results: list[ProcessResult]):
+    from rich.table import Table
+
+    table = Table(title="cleaning", title_justify="left")
+    # medians over windows; RMSE against ground truth where the take has it
+    for col in ("take", "windows", "no pose", "records", "discarded", "disc/win mean max",
+                "wrist std cm x y z", "thumb range cm x y z", "RMSE cm", "RMSE deg"):
+        table.add_column(col, justify="left" if col == "take" else "right")  # fmt: skip
+    for r in results:
+        s = r.summary
+        frac = s["discarded_fraction"]
+        acc = s.get("accuracy") or {}
+        wstd = " ".join(_cm(s["std_m"]["wrist"][a]["median"]) for a in "xyz")
+        trng = " ".join(_cm(s["range_m"]["thumb"][a]["median"]) for a in "xyz")
+        pos, ori = acc.get("position_rmse_cm"), acc.get("orientation_rmse_deg")
+        table.add_row(
+            r.take.name + (" (up to date)" if r.skipped else ""),
+            str(s["windows"]), str(s["windows_without_pose"]), str(s["records_in"]),
+            str(s["records_discarded"]),
+            "-" if frac["mean"] is None else f"{frac['mean']:.2f} {frac['max']:.2f}",
+            wstd, trng,
+            "-" if pos is None else f"{pos:.2f}", "-" if ori is None else f"{ori:.1f}",
+        )  # fmt: skip
+    return table
+
+
+@click.command()
+@click.argument("takes", nargs=-1, required=True, type=click.Path(path_type=Path))
+@click.option("-o", "--out", "out_dir", type=click.Path(file_okay=False, path_type=Path),
+              help="Write derived files into this folder (default: beside each take).")
+@click.option("--config", "config_path", type=click.Path(path_type=Path),
+              help="Stage config (TOML); keys and defaults in the README.")
+@click.option("--preset", help="Start from a named preset (pipeline/presets/NAME.toml).")
+@click.option("--force", is_flag=True, help="Reprocess even when the derived file is up to date.")
+@click.option("--json", "as_json", is_flag=True, help="Print per-take statistics as JSON.")
+def process(takes: tuple[Path, ...], out_dir: Path | None, config_path: Path | None,
+            preset: str | None, force: bool, as_json: bool) -> None:  # fmt: skip
+    """Clean TAKES into NAME.derived.mcap: /clean/windows, /clean/pose, /clean/histograms."""
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    config = load_config(config_path, preset)
+    err = Console(stderr=True)
+    results: list[ProcessResult] = []
+    with Progress(TextColumn("[bold]process"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                  TextColumn("{task.description}"), console=err, transient=True) as bar:  # fmt: skip
+        task = bar.add_task("", total=len(takes))
+        for take in takes:
+            bar.update(task, description=take.name)
+            result = process_take(take, config, out_dir=out_dir, force=force)
+            if result.skipped:
+                bar.console.print(f"{result.derived}: up to date, skipped (--force reprocesses)")
+            results.append(result)
+            bar.advance(task)
+    if as_json:
+        doc = [{"take": str(r.take), "derived": str(r.derived), "skipped": r.skipped, **r.summary}
+               for r in results]  # fmt: skip
+        json.dump(doc, sys.stdout, indent=2)
+        sys.stdout.write("\n")
+    else:
+        Console(width=None if sys.stdout.isatty() else 160).print(_table(results))
+        for r in results:
+            if not r.skipped:
+                click.echo(f"wrote {r.derived}")

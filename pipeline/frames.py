@@ -1,0 +1,116 @@
+"""Stage 1: the right arm's wrist, hand and thumb from the camera frame into the robot frame.
+
+The robot frame (Baxter's ``base`` orientation: +x forward from the demonstrator, +y to the
+demonstrator's left, +z up) has its origin at the demonstrator's SpineBase. With t the
+SpineBase in camera coordinates (DESIGN.md, method step 1, thesis eq. 3.6)::
+
+    x_robot = t_z - z_cam,   y_robot = t_x - x_cam,   z_robot = y_cam - t_y
+
+i.e. ``p_robot = CAMERA_TO_ROBOT @ (p_cam - t)``, a proper rotation (det +1), so angles and
+cosines are the same in both frames.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+from schemas.codec import SkeletonFrames
+from schemas.layouts import INFERRED, NOT_TRACKED, REQUIRED_JOINTS
+
+# Rows: robot axes in camera coordinates (robot x = -camera z, y = -camera x, z = camera y).
+CAMERA_TO_ROBOT = np.array([[0.0, 0.0, -1.0], [-1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+
+ARM_JOINTS: tuple[str, str, str] = ("WristRight", "HandRight", "ThumbRight")
+
+
+class TakeError(ValueError):
+    """Arrays a stage cannot work on; the runner reports it as ``InputError(take, where, what)``."""
+
+    def __init__(self, where: str, what: str) -> None:
+        self.where, self.what = where, what
+        super().__init__(f"{where}: {what}")
+
+
+@dataclass(frozen=True)
+class ArmRecords:
+    """N records of the right arm in the robot frame, relative to the SpineBase origin.
+
+    Attributes
+    ----------
+    stamp_ns : (N,) int64, device time
+    points_robot_m : (N, 3, 3) float64, ``[record, point, axis]``, points wrist, hand, thumb;
+        non-finite where the tracker (or the origin) gave no number
+    min_state : (N,) uint8, the lowest tracking state of SpineBase, wrist, hand and thumb
+        (0 NotTracked, 1 Inferred, 2 Tracked)
+    origin_cam_m : (N, 3) float64, the origin used for each record, camera frame
+    """
+
+    stamp_ns: np.ndarray
+    points_robot_m: np.ndarray
+    min_state: np.ndarray
+    origin_cam_m: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.stamp_ns)
+
+
+def camera_to_robot(points_cam_m: np.ndarray, origin_cam_m: np.ndarray) -> np.ndarray:
+    """Robot-frame coordinates of camera-frame points.
+
+    Parameters
+    ----------
+    points_cam_m : (..., 3) metres, camera frame
+    origin_cam_m : (..., 3) metres, camera frame, broadcast against ``points_cam_m``
+
+    Returns
+    -------
+    (..., 3) float64 metres, robot frame, origin at ``origin_cam_m``
+    """
+    d = np.asarray(points_cam_m, np.float64) - np.asarray(origin_cam_m, np.float64)
+    return d @ CAMERA_TO_ROBOT.T
+
+
+def robot_to_camera(points_robot_m: np.ndarray, origin_cam_m: np.ndarray) -> np.ndarray:
+    """Inverse of :func:`camera_to_robot` (for generators and tests)."""
+    return np.asarray(points_robot_m, np.float64) @ CAMERA_TO_ROBOT + np.asarray(origin_cam_m, np.float64)
+
+
+def origin_of(spine_base_cam_m: np.ndarray, mode: Literal["frame", "median"]) -> np.ndarray:
+    """(N, 3) origin per frame: each frame's own SpineBase, or the take's median SpineBase
+    (per coordinate, over frames where it is finite) repeated."""
+    sb = np.asarray(spine_base_cam_m, np.float64)
+    if mode == "frame":
+        return sb
+    finite = np.isfinite(sb).all(axis=1)
+    if not finite.any():
+        raise TakeError("SpineBase", "no frame has a finite SpineBase for the median origin")
+    return np.broadcast_to(np.median(sb[finite], axis=0), sb.shape)
+
+
+def arm_in_robot_frame(
+    frames: SkeletonFrames, joint_names: tuple[str, ...], origin: Literal["frame", "median"] = "frame"
+) -> tuple[ArmRecords, dict]:
+    """Stage 1: wrist, hand and thumb of every frame in the robot frame.
+
+    Returns the records and ``{"records": N, "not_tracked": n, "inferred": n, "non_finite": n}``
+    (records where the least-tracked of those joints is NotTracked, Inferred); a
+    ``TakeError`` when the layout lacks a joint of ``schemas.layouts.REQUIRED_JOINTS``.
+    """
+    missing = [j for j in REQUIRED_JOINTS if j not in joint_names]
+    if missing:
+        raise TakeError(f"layout {frames.layout}", f"lacks the joint(s) {', '.join(missing)} the cleaning needs")
+    idx = [joint_names.index(j) for j in ARM_JOINTS]
+    sb = joint_names.index("SpineBase")
+    org = origin_of(frames.positions[:, sb], origin)
+    pts = camera_to_robot(frames.positions[:, idx], org[:, None, :])
+    min_state = frames.tracking_state[:, [sb, *idx]].min(axis=1)
+    stats = {
+        "records": int(len(frames)),
+        "not_tracked": int((min_state == NOT_TRACKED).sum()),
+        "inferred": int((min_state == INFERRED).sum()),
+        "non_finite": int((~np.isfinite(pts).all(axis=(1, 2))).sum()),
+    }
+    return ArmRecords(np.asarray(frames.stamp_ns, np.int64), pts, min_state, np.asarray(org)), stats

@@ -1,0 +1,244 @@
+"""The runner: read a take, run the stages, write ``NAME.derived.mcap`` with provenance.
+
+The stages are plain functions over arrays (``pipeline.frames``, ``clean``, ``orientation``,
+``smooth``); :func:`clean_take` composes stages 1-6 without any I/O. The runner's pipeline is
+the list :data:`STEPS`: each step takes the take, the :class:`~pipeline.derived.Derived` built
+so far and the config, and returns the extended ``Derived`` and its statistics. A later stage
+(IK, DMP) is one function and one ``Step`` appended to the list.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import datetime as dt
+import functools
+import hashlib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+from scipy.spatial.transform import Rotation, Slerp
+
+from demoreel import __version__
+from demoreel.errors import InputError
+from pipeline import clean, frames, orientation, smooth
+from pipeline.config import CleanConfig, PipelineConfig
+from pipeline.derived import (
+    AXES, POINTS, ROBOT_FRAME, Derived, Histogram, WindowStats, derived_path_for, read_derived,
+    read_provenance, write_derived,
+)  # fmt: skip
+from schemas.codec import PoseSeries
+from schemas.take import Take, read_take, sha256_file
+
+
+@dataclass(frozen=True)
+class CleanOutput:
+    """Stages 1-6 of one take: per-window statistics, poses and histograms."""
+
+    windows: WindowStats
+    pose: PoseSeries
+    histograms: dict[str, Histogram]
+
+
+def clean_take(
+    skeleton, joint_names: tuple[str, ...], config: CleanConfig
+) -> tuple[CleanOutput, dict]:
+    """Stages 1-6 on arrays: robot frame, windows, cosine filter, medians, orientation,
+    offsets and smoothing.
+
+    Parameters
+    ----------
+    skeleton : ``schemas.codec.SkeletonFrames`` of the take
+    joint_names : the layout's joint names
+    config : the ``[clean]`` section
+
+    Returns
+    -------
+    The output and ``{"frames": ..., "clean": ..., "orientation": ..., "smooth": ...}``;
+    ``pipeline.frames.TakeError`` for a take the stages cannot use.
+    """
+    arm, s_frames = frames.arm_in_robot_frame(skeleton, joint_names, config.origin)
+    win, s_clean = clean.clean_windows(arm, config)
+    quat, valid, s_orient = orientation.orientation(win.median_m)
+    wrist, s_smooth = smooth.offset_and_smooth(win.median_m[valid, 0], config.offsets, config.gaussian_sigma)
+    ws = dataclasses.replace(win.stats, has_pose=valid)
+    pose = PoseSeries(ws.stamp_ns[valid], wrist, quat, ROBOT_FRAME)
+    stats = {"frames": s_frames, "clean": s_clean, "orientation": s_orient, "smooth": s_smooth}
+    return CleanOutput(ws, pose, clean.histograms(ws, config.histogram_bins)), stats
+
+
+# ------------------------------------------------------------------------------------- steps
+
+
+@dataclass(frozen=True)
+class Step:
+    """One stage of the runner: ``run(take, derived_so_far, config) -> (derived, stats)``;
+    ``derived_so_far`` is None for the first step. Skipped when ``enabled(config)`` is false."""
+
+    name: str
+    run: Callable[[Take, Derived | None, PipelineConfig], tuple[Derived, dict]]
+    enabled: Callable[[PipelineConfig], bool] = lambda config: True
+
+
+def _clean_step(take: Take, _: Derived | None, config: PipelineConfig) -> tuple[Derived, dict]:
+    out, stats = clean_take(take.skeleton, take.joint_names, config.clean)
+    return Derived(windows=out.windows, pose=out.pose, histograms=out.histograms), stats
+
+
+STEPS: list[Step] = [Step("clean", _clean_step)]
+
+
+# -------------------------------------------------------------------------------- provenance
+
+
+@functools.cache
+def code_version() -> str:
+    """The package version plus a digest of the sources that make derived files, so a change
+    to a stage (or a message definition) makes older derived files out of date."""
+    root = Path(__file__).resolve().parent.parent
+    h = hashlib.sha256()
+    for sub, pattern in (("pipeline", "*.py"), ("schemas", "*.py"), ("schemas/msg", "*.msg")):
+        for p in sorted((root / sub).glob(pattern)):
+            h.update(p.name.encode() + b"\0" + p.read_bytes())
+    return f"{__version__}+src.{h.hexdigest()[:12]}"
+
+
+def provenance(config: PipelineConfig, take_path: Path, take_sha256: str) -> dict[str, str]:
+    """The ``provenance`` metadata record of a derived file (DESIGN.md)."""
+    return {
+        "config": config.to_json(),
+        "config_sha256": config.sha256(),
+        "code_version": code_version(),
+        "input": Path(take_path).name,
+        "input_sha256": take_sha256,
+        "made_at": dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),
+    }
+
+
+def is_up_to_date(take: str | Path, derived: str | Path, config: PipelineConfig) -> bool:
+    """Whether ``derived`` was made from exactly this take's bytes, this config and this code."""
+    derived = Path(derived)
+    if not derived.is_file():
+        return False
+    try:
+        prov = read_provenance(derived)
+    except InputError:
+        return False
+    return (
+        prov.get("config_sha256") == config.sha256()
+        and prov.get("code_version") == code_version()
+        and prov.get("input_sha256") == sha256_file(take)
+    )
+
+
+# ---------------------------------------------------------------------------------- summary
+
+
+def _distribution(values: np.ndarray) -> dict[str, float | None]:
+    v = np.asarray(values, np.float64)
+    v = v[np.isfinite(v)]
+    if not v.size:
+        return {"mean": None, "median": None, "p95": None, "max": None}
+    return {"mean": float(v.mean()), "median": float(np.median(v)),
+            "p95": float(np.percentile(v, 95)), "max": float(v.max())}  # fmt: skip
+
+
+def accuracy(pose: PoseSeries, ground_truth: PoseSeries, offsets_m) -> dict[str, float | int | None]:
+    """RMSE of ``pose`` against the ground truth taken at the pose stamps.
+
+    Ground truth has no offsets, so the configured offsets are subtracted from ``pose``
+    first. The ground truth is interpolated to the pose stamps (linear in position, slerp in
+    orientation; stamps outside its span take its end values).
+
+    Returns ``{"position_rmse_cm", "orientation_rmse_deg", "poses"}``.
+    """
+    if len(pose) == 0 or len(ground_truth) < 2:
+        return {"position_rmse_cm": None, "orientation_rmse_deg": None, "poses": int(len(pose))}
+    gt_t = (ground_truth.stamp_ns - ground_truth.stamp_ns[0]) / 1e9
+    t = np.clip((pose.stamp_ns - ground_truth.stamp_ns[0]) / 1e9, gt_t[0], gt_t[-1])
+    gt_p = np.column_stack([np.interp(t, gt_t, ground_truth.position[:, i]) for i in range(3)])
+    gt_r = Slerp(gt_t, Rotation.from_quat(ground_truth.quat_xyzw))(t)
+    err_p = pose.position - np.asarray(offsets_m, np.float64) - gt_p
+    angle = (Rotation.from_quat(pose.quat_xyzw) * gt_r.inv()).magnitude()
+    return {
+        "position_rmse_cm": float(100 * np.sqrt((err_p**2).sum(axis=1).mean())),
+        "orientation_rmse_deg": float(np.degrees(np.sqrt((angle**2).mean()))),
+        "poses": int(len(pose)),
+    }
+
+
+def summarize(derived: Derived, config: PipelineConfig, ground_truth: PoseSeries | None = None) -> dict:
+    """Cleaning statistics (and accuracy, with ground truth) of one derived file, as JSON-ready
+    numbers: read from the file's arrays, so fresh and up-to-date outputs report alike."""
+    ws = derived.windows
+    h = derived.histograms.get("discarded_fraction")
+    out: dict = {
+        "windows": int(len(ws)),
+        "windows_without_pose": int((~ws.has_pose).sum()),
+        "records_in": int(ws.records_in.sum()),
+        "records_discarded": int(ws.records_discarded.sum()),
+        "discarded_fraction": {
+            **_distribution(ws.discarded_fraction[ws.records_in > 0]),
+            "histogram": None if h is None else {"bin_edges": h.bin_edges.tolist(), "counts": h.counts.tolist()},
+        },
+    }
+    for kind, arr in (("range_m", ws.range_m), ("std_m", ws.std_m)):
+        sel = arr[ws.has_pose]
+        out[kind] = {
+            point: {axis: _distribution(sel[:, p, a]) for a, axis in enumerate(AXES)}
+            for p, point in enumerate(POINTS)
+        }
+    if ground_truth is not None:
+        out["accuracy"] = accuracy(derived.pose, ground_truth, config.clean.offsets)
+    return out
+
+
+# ------------------------------------------------------------------------------------ runner
+
+
+@dataclass(frozen=True)
+class ProcessResult:
+    """What :func:`process_take` did for one take."""
+
+    take: Path
+    derived: Path
+    skipped: bool  # the derived file was up to date and left alone
+    summary: dict
+    stats: dict  # per-step statistics; empty when skipped
+
+
+def run_steps(take: Take, config: PipelineConfig, steps: list[Step] | None = None) -> tuple[Derived, dict]:
+    """Every enabled step on a loaded take (no I/O); stage ``TakeError``s become
+    ``InputError``s naming the take."""
+    derived: Derived | None = None
+    stats: dict = {}
+    for step in STEPS if steps is None else steps:
+        if not step.enabled(config):
+            continue
+        try:
+            derived, stats[step.name] = step.run(take, derived, config)
+        except frames.TakeError as err:
+            raise InputError(take.path, err.where, err.what) from None
+    assert derived is not None, "the first step makes the derived data"
+    return derived, stats
+
+
+def process_take(
+    take_path: str | Path, config: PipelineConfig, *, out_dir: str | Path | None = None,
+    force: bool = False,
+) -> ProcessResult:  # fmt: skip
+    """Process one take into its derived file (beside it, or in ``out_dir``).
+
+    An up-to-date derived file (same take bytes, config and code, see :func:`is_up_to_date`)
+    is left alone unless ``force``. The take is only read.
+    """
+    take_path = Path(take_path)
+    out = derived_path_for(take_path, out_dir)
+    take = read_take(take_path)
+    if not force and is_up_to_date(take_path, out, config):
+        return ProcessResult(take_path, out, True, summarize(read_derived(out), config, take.ground_truth), {})
+    derived, stats = run_steps(take, config)
+    derived = dataclasses.replace(derived, provenance=provenance(config, take_path, sha256_file(take_path)))
+    write_derived(out, derived)
+    return ProcessResult(take_path, out, False, summarize(derived, config, take.ground_truth), stats)
