@@ -232,8 +232,9 @@ def synthesize(
         "noise": noise,
         "duration_s": round(float(total_s), 6),
         "frame_rate": FRAME_RATE,
-        "script": {k: [[round(float(a), 6), round(float(b), 6)] for a, b in zip(*v)] for k, v in knots.items()},
-        "body": {k: (np.round(v, 6).tolist() if isinstance(v, np.ndarray) else v) for k, v in body.items()},
+        # Exact floats (JSON keeps every digit): true_joints() rebuilds the motion from them.
+        "script": {k: [[float(a), float(b)] for a, b in zip(*v)] for k, v in knots.items()},
+        "body": {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in body.items()},
         "bones_m": {"upper_arm": UPPER_ARM_M, "forearm": FOREARM_M, "hand": HAND_M,
                     "hand_tip": HAND_TIP_M, "thumb": THUMB_M},
         "noise_model": _jsonable(KINECT_NOISE) if noise == "kinect" else None,
@@ -259,6 +260,18 @@ def write_synthetic(
     st = synthesize(demo, seed=seed, noise=noise, duration_s=duration_s)
     return write_take(path, st.frames, st.joint_names, st.meta, log_time_ns=st.log_time_ns,
                       ground_truth=st.ground_truth, generator=st.generator)  # fmt: skip
+
+
+def true_joints(generator: dict, stamp_ns: np.ndarray) -> np.ndarray:
+    """The exact joints ``(N, 25, 3)`` (camera frame, metres, float64) of a synthetic take.
+
+    Rebuilt from the take's ``generator`` metadata at its frames' stamps ``(N,)`` ns: what the
+    ``kinect`` noise model started from, e.g. to measure a cleaning stage's error per joint.
+    """
+    knots = {k: tuple(np.array(c, np.float64) for c in zip(*v)) for k, v in generator["script"].items()}
+    body = {k: (np.array(v) if isinstance(v, list) else v) for k, v in generator["body"].items()}
+    st = np.asarray(stamp_ns, np.int64)
+    return _true_joints_cam((st - st[0]) / 1e9, knots, body)
 
 
 # --- camera <-> robot frame (DESIGN.md step 1, eq. 3.6) ---------------------------------------
@@ -475,7 +488,14 @@ def _kinect_noise(truth: np.ndarray, t_s: np.ndarray, demo: str, rng, events: di
     k = max(1, int(rng.poisson(nz["burst_rate_per_min"] * duration_s / 60.0)))
     max_len = max(0.5, min(nz["burst_s"][1], nz["burst_max_fraction"] * duration_s))
     lengths = np.round(rng.uniform(min(nz["burst_s"][0], max_len), max_len, k) * FRAME_RATE).astype(np.int64)
-    starts = np.sort(rng.integers(0, max(1, n - lengths.max()), k))
+    # Bursts are separate (>= 1 s of good data between them), so none grows past burst_s[1].
+    sep = int(FRAME_RATE)
+    while k > 1 and lengths[:k].sum() + k * sep > n:
+        k -= 1
+    lengths = lengths[:k]
+    free = max(n - int(lengths.sum()) - k * sep, 0)
+    starts = (np.sort(rng.integers(0, free + 1, k)) + np.concatenate([[0], np.cumsum(lengths)[:-1]])
+              + np.arange(k) * sep)  # fmt: skip
     burst = _intervals_mask(n, starts, starts + lengths)
     forearm = _unit(pos[:, w] - pos[:, J["ElbowRight"]])
     nb = int(burst.sum())
