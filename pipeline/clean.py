@@ -77,10 +77,11 @@ def assign_windows(stamp_ns: np.ndarray, window_s: float) -> Windows:
     if (rel < 0).any():
         bad = int(np.flatnonzero(rel < 0)[0])
         raise TakeError(f"frame {bad}", "device time precedes the first frame's")
-    # The span of N frames is N frame periods: 15 frames at 30 Hz fill one 0.5 s window.
+    # The span of N frames is N frame periods: 15 frames at 30 Hz fill one 0.5 s window
+    # (half a period of slack for stamps rounded to the ns).
     period = int(np.median(np.diff(st))) if len(st) > 1 else 0
     span = int(rel.max()) + period
-    if span < window_ns:
+    if span < window_ns - period // 2:
         raise TakeError("/skeleton", f"the take spans {span / 1e9:.3f} s, shorter than one "
                         f"window ({window_s} s)")
     index = rel // window_ns

@@ -1,0 +1,156 @@
+"""Stages 2-4 and 6 against hand-computed cases, and cleaning against ground truth."""
+
+import numpy as np
+import pytest
+
+from pipeline import clean, frames, orientation
+from pipeline.config import CleanConfig
+from pipeline.frames import ArmRecords, TakeError
+from pipeline.runner import accuracy, clean_take
+from pipeline.smooth import offset_and_smooth
+from schemas.codec import PoseSeries
+
+W, H, T = np.zeros(3), np.array([0.0, 0.0, 0.1]), np.array([0.06, 0.0, 0.03])  # cos(WT, WH) ~ 0.447
+
+
+def _arm(points, stamp_ns=None, state=None):
+    points = np.asarray(points, np.float64)
+    n = len(points)
+    st = np.arange(n, dtype=np.int64) * 33_333_334 if stamp_ns is None else np.asarray(stamp_ns, np.int64)
+    return ArmRecords(st, points, np.full(n, 2, np.uint8) if state is None else np.asarray(state, np.uint8),
+                      np.zeros((n, 3)))
+
+
+def test_windows_are_t0_plus_k_half_seconds_stamped_at_their_centres():
+    st = np.array([10, 20, 499_999_999, 500_000_010, 1_600_000_000]) + 7_000_000_000
+    win = clean.assign_windows(st, 0.5)
+    assert win.index.tolist() == [0, 0, 0, 1, 3] and win.count == 4
+    assert win.centre_ns()[1] == 7_000_000_010 + 750_000_000
+
+
+def test_a_take_shorter_than_one_window_is_a_take_error():
+    with pytest.raises(TakeError, match="shorter than one window"):
+        clean.assign_windows(np.arange(14) * 33_333_333, 0.5)
+    clean.assign_windows(np.arange(15) * 33_333_333, 0.5)  # 15 frames at 30 Hz fill it
+
+
+def test_thumb_on_the_wrist_hand_line_is_discarded_and_the_rest_give_exact_statistics():
+    rng = np.random.default_rng(3)
+    pts = np.tile(np.stack([W, H, T]), (15, 1, 1)) + rng.normal(0, 0.002, (15, 3, 3))
+    pts[4, 2] = pts[4, 0] + 0.9 * (pts[4, 1] - pts[4, 0]) + [0.001, 0, 0]  # thumb collapsed: cos ~ 0.99
+    pts[9, 1] = np.nan  # a lost hand
+    out, stats = clean.clean_windows(_arm(pts), CleanConfig())
+    kept = np.delete(pts, [4, 9], axis=0)
+    assert stats["records_discarded"] == 2 and out.stats.records_discarded[0] == 2
+    assert out.stats.discarded_fraction[0] == np.float32(2 / 15)
+    np.testing.assert_allclose(out.median_m[0], np.median(kept, axis=0), rtol=0, atol=1e-15)
+    np.testing.assert_allclose(out.stats.range_m[0], kept.max(0) - kept.min(0), atol=1e-15)
+    np.testing.assert_allclose(out.stats.std_m[0], kept.std(axis=0), atol=1e-15)
+    assert out.keep.tolist() == [i not in (4, 9) for i in range(15)]
+
+
+def test_cosine_rule_boundary_and_degenerate_vectors():
+    pts = np.array([[W, H, T], [W, H, W], [W, W, T], [W, H, H * 2]])
+    keep, cos = clean.cosine_keep(pts, 0.95)
+    assert keep.tolist() == [True, False, False, False]
+    assert cos[0] == pytest.approx(0.03 / np.hypot(0.06, 0.03)) and cos[3] == pytest.approx(1.0)
+    assert np.isnan(cos[1]) and np.isnan(cos[2])
+
+
+def test_an_all_discarded_window_has_no_pose_and_is_flagged():
+    good = np.tile(np.stack([W, H, T]), (15, 1, 1))
+    bad = np.tile(np.stack([W, H, 0.5 * H]), (15, 1, 1))  # every thumb on the line
+    pts = np.concatenate([good, bad, good])
+    st = np.arange(45, dtype=np.int64) * 33_333_334
+    fr = _arm(pts, st)
+    win, stats = clean.clean_windows(fr, CleanConfig())
+    assert win.stats.has_pose.tolist() == [True, False, True]
+    assert win.stats.discarded_fraction[1] == 1.0 and np.isnan(win.stats.std_m[1]).all()
+    assert stats["windows_without_records_kept"] == 1
+    q, valid, _ = orientation.orientation(win.median_m)
+    assert valid.tolist() == [True, False, True] and len(q) == 2
+
+
+def test_grouped_stats_match_per_group_numpy_on_ragged_groups():
+    rng = np.random.default_rng(7)
+    group = np.sort(rng.choice([0, 1, 2, 4, 5, 9], size=200))
+    values = rng.normal(size=(200, 4))
+    med, rng_, std, count = clean.grouped_stats(group, values, 11)
+    for g in range(11):
+        sel = values[group == g]
+        assert count[g] == len(sel)
+        if len(sel):
+            np.testing.assert_allclose(med[g], np.median(sel, axis=0), atol=1e-14)
+            np.testing.assert_allclose(rng_[g], np.ptp(sel, axis=0), atol=1e-14)
+            np.testing.assert_allclose(std[g], sel.std(axis=0), atol=1e-14)
+        else:
+            assert np.isnan(med[g]).all()
+
+
+def test_tracking_state_rules():
+    pts = np.tile(np.stack([W, H, T]), (15, 1, 1))
+    state = [2] * 10 + [1] * 3 + [0] * 2
+    for cfg, discarded in ((CleanConfig(), 0), (CleanConfig(reject_not_tracked=True), 2),
+                           (CleanConfig(reject_inferred=True), 5)):
+        _, stats = clean.clean_windows(_arm(pts, state=state), cfg)
+        assert stats["records_discarded"] == stats["discarded_by_tracking_state"] == discarded
+
+
+def test_offsets_then_gaussian_on_the_wrist():
+    p = np.zeros((9, 3))
+    p[4] = [1.0, 0.0, 0.0]
+    out, _ = offset_and_smooth(p, (0.1, 0.2, 0.3), 1.0)
+    np.testing.assert_allclose(out[:, 1:], np.tile([0.2, 0.3], (9, 1)))
+    assert out[4, 0] == pytest.approx(0.1 + 1 / np.sqrt(2 * np.pi), abs=1e-4) and out[:, 0].sum() == pytest.approx(0.9 + 1.0)
+    same, _ = offset_and_smooth(p, (0, 0, 0), 0.0)
+    np.testing.assert_array_equal(same, p)
+
+
+def test_histograms_count_every_window_once():
+    pts = np.tile(np.stack([W, H, T]), (60, 1, 1)) + np.random.default_rng(0).normal(0, 0.01, (60, 3, 3))
+    win, _ = clean.clean_windows(_arm(pts), CleanConfig())
+    hs = clean.histograms(win.stats, 10)
+    assert len(hs) == 1 + 2 * 9 and hs["discarded_fraction"].counts.sum() == 4
+    assert hs["std/thumb/z"].counts.sum() == 4 and len(hs["std/thumb/z"].bin_edges) == 11
+    assert hs["range/wrist/x"].bin_edges[-1] == pytest.approx(win.stats.range_m.max())
+
+
+# ---------------------------------------------------------------- against ground truth
+
+
+def _uncleaned(st):
+    """No cleaning: the mean of all records of a window, orientation from the means."""
+    arm, _ = frames.arm_in_robot_frame(st.frames, st.joint_names)
+    win = clean.assign_windows(arm.stamp_ns, 0.5)
+    flat = arm.points_robot_m.reshape(-1, 9)
+    fin = np.isfinite(flat).all(axis=1)
+    count = np.bincount(win.index[fin], minlength=win.count)
+    mean = np.stack([np.bincount(win.index[fin], flat[fin, c], minlength=win.count) for c in range(9)], 1)
+    mean = (mean / count[:, None]).reshape(-1, 3, 3)
+    q, valid, _ = orientation.orientation(mean)
+    return PoseSeries(win.centre_ns()[valid], mean[valid, 0], q, "base")
+
+
+@pytest.mark.parametrize("demo", ["pick-place", "pour"])
+def test_cleaning_beats_no_cleaning_against_ground_truth(demo):
+    from recorder.synthetic import synthesize
+
+    st = synthesize(demo, seed=1, duration_s=60)
+    raw = accuracy(_uncleaned(st), st.ground_truth, (0, 0, 0))
+    cfg = CleanConfig(reject_inferred=True, offsets=(0.3, -0.1, 0.2))
+    out, _ = clean_take(st.frames, st.joint_names, cfg)
+    got = accuracy(out.pose, st.ground_truth, cfg.offsets)
+    # the bad-hand bursts (Inferred hand and thumb) ruin the orientation of a plain mean
+    assert got["orientation_rmse_deg"] * 2 < raw["orientation_rmse_deg"]
+    assert got["position_rmse_cm"] < 1.5 * raw["position_rmse_cm"] and got["position_rmse_cm"] < 2.0
+    assert got["poses"] > 0.7 * raw["poses"]
+
+
+def test_noise_free_take_is_recovered_exactly_enough():
+    from recorder.synthetic import synthesize
+
+    st = synthesize("pour", seed=2, noise="none")
+    out, stats = clean_take(st.frames, st.joint_names, CleanConfig(gaussian_sigma=0))
+    acc = accuracy(out.pose, st.ground_truth, (0, 0, 0))
+    assert stats["clean"]["records_discarded"] == 0
+    assert acc["orientation_rmse_deg"] < 1.0 and acc["position_rmse_cm"] < 0.5
