@@ -1,0 +1,113 @@
+"""``demoreel view`` and ``demoreel inspect``: thin click layers over replay's functions.
+
+``inspect`` imports neither torch nor rerun; ``view`` imports rerun only when it runs.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import click
+
+from demoreel.errors import InputError
+
+
+def take_paths(paths: tuple[Path, ...]) -> list[Path]:
+    """The takes named: files as given, folders as their ``*.mcap`` takes (not derived files),
+    sorted by name."""
+    out: list[Path] = []
+    for p in paths:
+        if p.is_dir():
+            found = sorted(f for f in p.glob("*.mcap") if not f.name.endswith(".derived.mcap"))
+            if not found:
+                raise InputError(p, "", "folder holds no take (*.mcap)")
+            out += found
+        else:
+            out.append(p)
+    return out
+
+
+@click.command()
+@click.argument("takes", nargs=-1, required=True, type=click.Path(path_type=Path))
+@click.option("--derived", "derived", type=click.Path(path_type=Path),
+              help="The derived file (one take only). Default: NAME.derived.mcap beside the take, if there.")
+@click.option("--save", "save", type=click.Path(path_type=Path),
+              help="Write OUT.rrd (blueprint embedded) instead of showing; with several takes, a folder "
+                   "that gets NAME.rrd per take.")
+@click.option("--web", is_flag=True, help="Serve the web viewer (and its gRPC server) until Ctrl-C.")
+@click.option("--no-spawn", is_flag=True, help="Send to an already running viewer at --connect instead of starting one.")
+@click.option("--connect", "url", default="rerun+http://127.0.0.1:9876/proxy", show_default=True,
+              help="Viewer to send to with --no-spawn.")
+@click.option("--plan", help="Drive a ghost arm with this DMP plan (/dmp/plan/NAME).")
+@click.option("--person-offset", nargs=3, type=float, default=(0.0, -1.3, 0.0), show_default=True,
+              help="Where the demonstrator's SpineBase stands in the robot's base frame, metres (x y z).")
+def view(takes: tuple[Path, ...], derived: Path | None, save: Path | None, web: bool, no_spawn: bool, url: str,
+         plan: str | None, person_offset: tuple[float, float, float]) -> None:
+    """Show takes in Rerun: skeleton, cleaned poses, the Baxter arm, DMP plans and series.
+
+    Each take is its own recording in the same viewer. TAKES are take files or folders of them.
+    """
+    from replay.inspect import load_view
+    from replay.recording import ViewOptions, build_recording, save_rrd
+
+    paths = take_paths(takes)
+    if derived is not None and len(paths) > 1:
+        raise click.UsageError("--derived names the derived file of one take; give one take")
+    if sum(bool(x) for x in (save, web, no_spawn)) > 1:
+        raise click.UsageError("--save, --web and --no-spawn exclude each other")
+    options = ViewOptions(person_offset_m=tuple(person_offset), plan=plan)
+    views = [load_view(p, derived) for p in paths]
+    if save is not None:
+        for v in views:
+            out = save / f"{v.name}.rrd" if len(views) > 1 or save.is_dir() else save
+            save_rrd(v, out, options)
+            click.echo(f"wrote {out}  (open it: rerun {out})")
+        return
+
+    import rerun as rr
+
+    server: dict[str, str] = {}
+
+    def sink(rec, bp) -> None:
+        if web:
+            if "url" not in server:
+                server["url"] = rec.serve_grpc(default_blueprint=bp)
+            else:
+                rec.connect_grpc(server["url"], default_blueprint=bp)
+        elif no_spawn or server:
+            rec.connect_grpc(url if no_spawn else None, default_blueprint=bp)
+        else:
+            rec.spawn(default_blueprint=bp)
+            server["url"] = "spawned"
+
+    recs = [build_recording(v, options, sink=sink) for v in views]
+    for rec in recs:
+        rec.flush()
+    if web:
+        rr.serve_web_viewer(connect_to=server["url"], open_browser=True)
+        click.echo(f"serving {len(recs)} recording(s) to the web viewer; Ctrl-C to stop")
+        try:
+            while True:
+                time.sleep(1)
+        except KeyboardInterrupt:
+            pass
+    for rec in recs:
+        rec.disconnect()
+    click.echo(f"sent {len(recs)} recording(s) to the viewer")
+
+
+@click.command()
+@click.argument("take", type=click.Path(path_type=Path))
+@click.option("--at", "at_s", type=float, required=True, help="Seconds since the take's first frame.")
+@click.option("--derived", "derived", type=click.Path(path_type=Path),
+              help="The derived file. Default: NAME.derived.mcap beside the take, if there.")
+@click.option("--json", "as_json", is_flag=True, help="Print the report as JSON.")
+def inspect(take: Path, at_s: float, derived: Path | None, as_json: bool) -> None:
+    """One frame of a take: joints and states, its window, the cosine filter's verdict and why,
+    the window's pose, IK solution and residual."""
+    from replay.inspect import format_report, frame_report, load_view
+
+    report = frame_report(load_view(take, derived), at_s)
+    click.echo(json.dumps(report, indent=2) if as_json else format_report(report))

@@ -1,0 +1,296 @@
+"""One take and its derived file as arrays on one time axis, and the report of one frame.
+
+:func:`load_view` is what both the Rerun recording and ``demoreel inspect`` read: the take,
+its derived file (``NAME.derived.mcap`` beside it, when there), and the cleaning stage's own
+functions re-run on the raw frames, so each record's cosine-filter verdict is known. This
+module imports neither torch nor rerun: ``inspect`` stays a fast terminal command.
+
+Times: ``time`` is seconds since the take's first frame (device time); every derived stamp is
+in the take's time base, so ``(stamp_ns - t0_ns) / 1e9`` puts it on the same axis.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from demoreel.errors import InputError
+from pipeline import clean, frames
+from pipeline.config import CleanConfig, PipelineConfig, config_from_dict
+from pipeline.derived import POINTS, Derived, derived_path_for, read_derived
+from schemas import codec, registry
+from schemas.codec import PoseSeries
+from schemas.layouts import REQUIRED_JOINTS
+from schemas.mcapfile import read_mcap
+from schemas.take import Take, read_take
+
+# A plan ``/dmp/plan/NAME`` may come with its endpoint path, ``/dmp/plan/NAME/path``.
+PATH_SUFFIX = "/path"
+PATH_TYPE = "nav_msgs/msg/Path"
+STATE_NAMES = ("NotTracked", "Inferred", "Tracked")
+
+# Why a record was discarded (or not): codes of :attr:`TakeView.verdict`.
+KEPT, COSINE, UNDEFINED, NOT_TRACKED = 0, 1, 2, 3
+VERDICTS = ("kept", "cosine", "undefined", "not_tracked")
+
+
+@dataclass(frozen=True)
+class TakeView:
+    """A take with everything derived from it, as arrays.
+
+    Attributes
+    ----------
+    take : the take
+    derived : its derived file, or None
+    clean : the cleaning config the derived file was made with (defaults without one)
+    skeleton_robot_m : (N, J, 3) float64, every joint in the robot frame (origin SpineBase,
+        eq. 3.6), before the per-demonstration offsets
+    cosine : (N,) float64, cos(WT, WH) of each record, NaN where undefined
+    verdict : (N,) uint8, KEPT, COSINE, UNDEFINED or NOT_TRACKED
+    window : (N,) int64, each record's window index
+    plan_paths : NAME -> the plan's endpoint path (frame ``base``), when the file has one
+    """
+
+    take: Take
+    derived: Derived | None
+    clean: CleanConfig
+    skeleton_robot_m: np.ndarray
+    cosine: np.ndarray
+    verdict: np.ndarray
+    window: np.ndarray
+    plan_paths: dict[str, PoseSeries] = field(default_factory=dict)
+
+    @property
+    def t0_ns(self) -> int:
+        return int(self.take.skeleton.stamp_ns[0])
+
+    @property
+    def time_s(self) -> np.ndarray:
+        """(N,) seconds since the first frame."""
+        return self.take.time_s
+
+    def seconds(self, stamp_ns: np.ndarray | int) -> np.ndarray:
+        """Seconds since the take's first frame of stamps in its time base."""
+        return (np.asarray(stamp_ns, np.int64) - self.t0_ns) / 1e9
+
+    @property
+    def name(self) -> str:
+        return self.take.path.name.removesuffix(".mcap")
+
+
+def _config_of(derived: Derived | None) -> PipelineConfig:
+    if derived is None or "config" not in derived.provenance:
+        return PipelineConfig()
+    try:
+        return config_from_dict(json.loads(derived.provenance["config"]), f"{derived.path}:provenance")
+    except (ValueError, InputError):
+        return PipelineConfig()  # a config from another code version: view it with defaults
+
+
+def read_plan_paths(path: Path) -> dict[str, PoseSeries]:
+    """Endpoint paths ``/dmp/plan/NAME/path`` (``nav_msgs/Path``) of a derived file."""
+    topics = [
+        t for t, ch in read_mcap(path, topics=[]).channels.items()
+        if t.startswith("/dmp/plan/") and t.endswith(PATH_SUFFIX) and ch.typename == PATH_TYPE
+    ]  # fmt: skip
+    if not topics:
+        return {}
+    out = {}
+    for topic, ch in read_mcap(path, topics=topics).channels.items():
+        if topic not in topics or not ch.payloads:
+            continue
+        msg = codec.decode(PATH_TYPE, ch.payloads[0])
+        n = len(msg.poses)
+        out[topic.removeprefix("/dmp/plan/").removesuffix(PATH_SUFFIX)] = PoseSeries(
+            stamp_ns=np.fromiter((codec.stamp_ns_of(p.header.stamp) for p in msg.poses), np.int64, n),
+            position=np.array([[p.pose.position.x, p.pose.position.y, p.pose.position.z] for p in msg.poses]).reshape(n, 3),
+            quat_xyzw=np.array([[p.pose.orientation.x, p.pose.orientation.y, p.pose.orientation.z,
+                                 p.pose.orientation.w] for p in msg.poses]).reshape(n, 4),
+            frame_id=msg.header.frame_id,
+        )  # fmt: skip
+    return out
+
+
+def load_view(take_path: str | Path, derived_path: str | Path | None = None, *, find_derived: bool = True) -> TakeView:
+    """Load a take and its derived file.
+
+    Parameters
+    ----------
+    take_path : ``NAME.mcap``
+    derived_path : the derived file; None looks for ``NAME.derived.mcap`` beside the take
+        (when ``find_derived``)
+    """
+    take = read_take(take_path)
+    missing = [j for j in REQUIRED_JOINTS if j not in take.joint_names]
+    if missing:
+        raise InputError(take.path, "metadata", f"layout lacks the joint(s) {', '.join(missing)}")
+    if derived_path is None and find_derived:
+        beside = derived_path_for(take.path)
+        derived_path = beside if beside.exists() else None
+    derived = read_derived(derived_path) if derived_path is not None else None
+    cfg = _config_of(derived).clean
+    sk = take.skeleton
+    sb = take.joint_index("SpineBase")
+    origin = frames.origin_of(sk.positions[:, sb], cfg.origin)
+    robot = frames.camera_to_robot(sk.positions, origin[:, None, :])
+    arm, _ = frames.arm_in_robot_frame(sk, take.joint_names, cfg.origin)
+    keep, cosine = clean.cosine_keep(arm.points_robot_m, cfg.cosine_max)
+    verdict = np.where(keep, KEPT, np.where(np.isfinite(cosine), COSINE, UNDEFINED)).astype(np.uint8)
+    if cfg.reject_not_tracked:
+        verdict[(verdict == KEPT) & ~arm.tracked] = NOT_TRACKED
+    window = (np.asarray(sk.stamp_ns, np.int64) - int(sk.stamp_ns[0])) // int(round(cfg.window_s * 1e9))
+    return TakeView(
+        take=take, derived=derived, clean=cfg, skeleton_robot_m=robot, cosine=cosine,
+        verdict=verdict, window=window,
+        plan_paths=read_plan_paths(Path(derived_path)) if derived_path is not None else {},
+    )  # fmt: skip
+
+
+# ------------------------------------------------------------------------------- one frame
+
+
+def frame_index(view: TakeView, at_s: float) -> int:
+    """The frame shown at ``at_s`` seconds: the last one at or before it (the first before
+    the take starts)."""
+    return max(int(np.searchsorted(view.time_s, at_s + 1e-9, side="right")) - 1, 0)
+
+
+def _num(x) -> float | None:
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def _vec(v) -> list[float | None]:
+    return [_num(c) for c in v]
+
+
+def _at_or_before(stamps_s: np.ndarray, t: float) -> int | None:
+    i = int(np.searchsorted(stamps_s, t + 1e-9, side="right")) - 1
+    return i if i >= 0 else None
+
+
+def frame_report(view: TakeView, at_s: float) -> dict:
+    """Everything known about the frame at ``at_s``, as JSON-ready values.
+
+    Keys: ``take``, ``at_s``, ``frame`` (index, time, stamp, body, joints with state, camera
+    and robot positions), ``filter`` (cosine, threshold, kept, reason), ``window`` (its
+    statistics, when there is a derived file), ``pose`` (the window's cleaned pose), ``ik``
+    (joint solution and residuals of that pose), ``ground_truth`` (synthetic takes).
+    """
+    take, i = view.take, frame_index(view, at_s)
+    sk = take.skeleton
+    t = float(view.time_s[i])
+    joints = [
+        {"name": name, "state": STATE_NAMES[int(sk.tracking_state[i, j])] if sk.tracking_state[i, j] < 3
+         else str(int(sk.tracking_state[i, j])),
+         "camera_m": _vec(sk.positions[i, j]), "robot_m": _vec(view.skeleton_robot_m[i, j])}
+        for j, name in enumerate(take.joint_names)
+    ]  # fmt: skip
+    v, cos = int(view.verdict[i]), view.cosine[i]
+    why = {
+        KEPT: f"cos(WT, WH) = {cos:.3f} <= {view.clean.cosine_max}",
+        COSINE: f"cos(WT, WH) = {cos:.3f} > {view.clean.cosine_max}: thumb along the hand",
+        UNDEFINED: "cos(WT, WH) undefined: a non-finite wrist, hand or thumb, or a zero-length WH or WT",
+        NOT_TRACKED: f"cos(WT, WH) = {cos:.3f} passes, but a joint is NotTracked (reject_not_tracked)",
+    }[v]
+    report: dict = {
+        "take": str(take.path),
+        "at_s": at_s,
+        "frame": {"index": i, "time_s": t, "stamp_ns": int(sk.stamp_ns[i]), "body_id": int(sk.body_id[i]),
+                  "joints": joints},
+        "filter": {"cosine": _num(cos), "cosine_max": view.clean.cosine_max, "kept": v == KEPT,
+                   "verdict": VERDICTS[v], "why": why},
+        "window": {"index": int(view.window[i]), "window_s": view.clean.window_s},
+    }  # fmt: skip
+    d = view.derived
+    if d is not None:
+        report["derived"] = str(d.path)
+        k = np.flatnonzero(d.windows.index == view.window[i])
+        if len(k):
+            k = int(k[0])
+            ws = d.windows
+            report["window"].update({
+                "start_s": float(view.seconds(ws.start_ns[k])), "end_s": float(view.seconds(ws.end_ns[k])),
+                "records_in": int(ws.records_in[k]), "records_discarded": int(ws.records_discarded[k]),
+                "discarded_fraction": _num(ws.discarded_fraction[k]), "has_pose": bool(ws.has_pose[k]),
+                "range_m": {p: _vec(ws.range_m[k, n]) for n, p in enumerate(POINTS)},
+                "std_m": {p: _vec(ws.std_m[k, n]) for n, p in enumerate(POINTS)},
+            })  # fmt: skip
+            centre = int(ws.stamp_ns[k])
+            p = np.flatnonzero(d.pose.stamp_ns == centre)
+            if len(p):
+                p = int(p[0])
+                report["pose"] = {"index": p, "time_s": float(view.seconds(centre)), "frame_id": d.pose.frame_id,
+                                  "position_m": _vec(d.pose.position[p]), "quat_xyzw": _vec(d.pose.quat_xyzw[p])}
+            if d.ik_joint_states is not None:
+                q = np.flatnonzero(d.ik_joint_states.stamp_ns == centre)
+                if len(q):
+                    q = int(q[0])
+                    js = d.ik_joint_states
+                    report["ik"] = {"joints_rad": dict(zip(js.name, _vec(js.position[q])))}
+            if d.ik_status is not None:
+                s = np.flatnonzero(d.ik_status.stamp_ns == centre)
+                if len(s):
+                    s, st = int(s[0]), d.ik_status
+                    report.setdefault("ik", {}).update({
+                        "success": bool(st.success[s]), "reason": st.reason[s], "tip": st.tip,
+                        "position_residual_m": _num(st.position_residual_m[s]),
+                        "orientation_residual_deg": _num(st.orientation_residual_deg[s]),
+                    })  # fmt: skip
+    gt = take.ground_truth
+    if gt is not None and len(gt):
+        g = _at_or_before(view.seconds(gt.stamp_ns), t)
+        if g is not None:
+            report["ground_truth"] = {"time_s": float(view.seconds(gt.stamp_ns[g])), "frame_id": gt.frame_id,
+                                      "position_m": _vec(gt.position[g]), "quat_xyzw": _vec(gt.quat_xyzw[g])}
+    return report
+
+
+def _fmt(v, unit: str = "", scale: float = 1.0, digits: int = 3) -> str:
+    if v is None:
+        return "—"
+    if isinstance(v, list):
+        return "(" + ", ".join(_fmt(c, "", scale, digits) for c in v) + ")" + (f" {unit}" if unit else "")
+    return f"{v * scale:.{digits}f}" + (f" {unit}" if unit else "")
+
+
+def format_report(r: dict) -> str:
+    """The report as text for a terminal."""
+    f = r["frame"]
+    lines = [f"{r['take']}  frame {f['index']} at {f['time_s']:.3f} s (asked {r['at_s']:g} s), body {f['body_id']}"]
+    lines.append(f"  {'joint':<14} {'state':<11} {'camera (m)':<28} robot frame (m)")
+    for j in f["joints"]:
+        lines.append(f"  {j['name']:<14} {j['state']:<11} {_fmt(j['camera_m']):<28} {_fmt(j['robot_m'])}")
+    flt = r["filter"]
+    lines.append(f"cosine filter: {'KEPT' if flt['kept'] else 'DISCARDED'} — {flt['why']}")
+    w = r["window"]
+    head = f"window {w['index']}"
+    if "start_s" in w:
+        head += (f" [{w['start_s']:.3f}, {w['end_s']:.3f}) s: {w['records_in']} records, "
+                 f"{w['records_discarded']} discarded ({_fmt(w['discarded_fraction'], digits=2)}), "
+                 f"{'pose' if w['has_pose'] else 'NO POSE'}")
+        lines.append(head)
+        for key, label in (("range_m", "range"), ("std_m", "std")):
+            parts = ", ".join(f"{p} {_fmt(v, scale=100, digits=1)}" for p, v in w[key].items())
+            lines.append(f"  {label} (cm, x y z): {parts}")
+    else:
+        lines.append(head + " (no derived file: run `demoreel process`)")
+    if "pose" in r:
+        p = r["pose"]
+        lines.append(f"pose {p['index']} at {p['time_s']:.3f} s in {p['frame_id']}: "
+                     f"position {_fmt(p['position_m'], 'm')}, quat_xyzw {_fmt(p['quat_xyzw'])}")
+    if "ik" in r:
+        ik = r["ik"]
+        if "joints_rad" in ik:
+            lines.append("IK: " + ", ".join(f"{n} {_fmt(q)}" for n, q in ik["joints_rad"].items()) + " rad")
+        if "success" in ik:
+            lines.append(f"  {'ok' if ik['success'] else 'FAILED'} ({ik['reason']}), tip {ik['tip']}: residual "
+                         f"{_fmt(ik['position_residual_m'], 'mm', 1000, 2)}, {_fmt(ik['orientation_residual_deg'], 'deg', digits=2)}")
+    if "ground_truth" in r:
+        g = r["ground_truth"]
+        lines.append(f"ground truth at {g['time_s']:.3f} s: position {_fmt(g['position_m'], 'm')}")
+    return "\n".join(lines)

@@ -1,0 +1,472 @@
+"""The Rerun recording of a take: skeleton, cleaned poses, the Baxter arm, DMP plans, series.
+
+Every entity is on the ``time`` timeline (seconds since the take's first frame); the 30 Hz
+skeleton is also on ``frame``. Everything drawn in 3D hangs off the robot's ``base`` frame:
+the skeleton lives in the named frame ``person`` (robot-frame axes, origin at the
+demonstrator's SpineBase, eq. 3.6), placed beside the robot by one static transform.
+
+Data goes out column-wise (``send_columns``) in blocks of ``block_s`` seconds, so an hour of
+skeleton frames is a few dozen chunks rather than 108,000 log calls.
+
+Entity paths (README, "What the recording shows"):
+
+- ``/robot/...`` the URDF model (GLB meshes), ``/robot/joints/<joint>`` its right arm's joint
+  transforms from ``/ik/joint_states``
+- ``/skeleton/joints`` (points by tracking state), ``/skeleton/bones``,
+  ``/skeleton/right_hand`` (wrist, hand, thumb), ``/skeleton/discarded`` (a ring where the
+  cosine filter dropped the record)
+- ``/clean/pose`` (axes), ``/clean/pose/trail``, ``/ground_truth/pose`` (synthetic takes)
+- ``/plan/<NAME>/path``, ``/plan/<NAME>/tip``; with ``plan=NAME`` a ghost arm ``/plan_arm``
+- ``/series/wrist/<axis>/{raw,clean,truth}``, ``/series/quat/<c>/{clean,truth}``,
+  ``/series/joints/<joint>/{ik,plan/<NAME>}``, ``/series/windows/...``, ``/series/ik/...``
+- ``/summary`` the take's summary (markdown)
+"""
+
+from __future__ import annotations
+
+import os
+import uuid
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Sequence
+
+import numpy as np
+import rerun as rr
+import rerun.blueprint as rrb
+
+from demoreel.errors import InputError
+from pipeline import baxter
+from pipeline.derived import AXES, POINTS
+from replay import robot
+from replay.inspect import COSINE, KEPT, TakeView
+from schemas.layouts import KINECT_V2_BONES, RIGHT_ARM_JOINTS
+
+TIME, FRAME = "time", "frame"
+PERSON_FRAME = "person"
+APPLICATION_ID = "demoreel"
+
+# Tracking states 0 NotTracked, 1 Inferred, 2 Tracked.
+STATE_RGBA = np.array([[230, 40, 40, 255], [250, 190, 30, 255], [120, 200, 120, 255]], np.uint8)
+HAND_RGBA = np.array([[255, 230, 0, 255], [0, 220, 255, 255], [255, 0, 200, 255]], np.uint8)  # wrist, hand, thumb
+AXIS_RGBA = np.array([[230, 40, 40, 255], [40, 200, 40, 255], [50, 90, 255, 255]], np.uint8)
+HAND_JOINTS = ("WristRight", "HandRight", "ThumbRight")
+
+
+@dataclass(frozen=True)
+class ViewOptions:
+    """How a take is shown.
+
+    Attributes
+    ----------
+    person_offset_m : where the demonstrator's SpineBase sits in ``base`` (x forward, y left,
+        z up): by default beside the robot, on its right
+    plan : the DMP plan that drives the ghost arm, or None for no ghost
+    trail_s : length of the cleaned pose's trail
+    block_s : seconds of data per ``send_columns`` call
+    """
+
+    person_offset_m: tuple[float, float, float] = (0.0, -1.3, 0.0)
+    plan: str | None = None
+    trail_s: float = 2.0
+    block_s: float = 180.0
+
+
+def _send(rec: rr.RecordingStream, path: str, time_s: np.ndarray, columns: Callable[[slice], list],
+          *, frames: np.ndarray | None = None, block: int | None = None) -> None:
+    """Send rows ``time_s`` of ``columns(slice)`` in blocks of ``block`` rows."""
+    n = len(time_s)
+    block = block or max(n, 1)
+    for start in range(0, n, block):
+        sl = slice(start, min(start + block, n))
+        idx = [rr.TimeColumn(TIME, duration=time_s[sl])]
+        if frames is not None:
+            idx.append(rr.TimeColumn(FRAME, sequence=frames[sl]))
+        rec.send_columns(path, indexes=idx, columns=columns(sl))
+
+
+def _series(rec: rr.RecordingStream, path: str, time_s: np.ndarray, values: np.ndarray, name: str,
+            color, *, block: int | None = None, frames: np.ndarray | None = None, width: float = 1.5) -> None:
+    """One scalar series; NaN values become gaps."""
+    ok = np.isfinite(values)
+    rec.log(path, rr.SeriesLines(names=name, colors=color, widths=width), static=True)
+    t, v = time_s[ok], np.asarray(values, np.float64)[ok]
+    f = None if frames is None else frames[ok]
+    _send(rec, path, t, lambda sl: rr.Scalars.columns(scalars=v[sl]), frames=f, block=block)
+
+
+def _rows(block_s: float, rate_hz: float) -> int:
+    return max(int(block_s * rate_hz), 1)
+
+
+# ----------------------------------------------------------------------------------- robot
+
+
+def _log_robot(rec: rr.RecordingStream, assets: robot.RobotAssets) -> list:
+    tree = rr.urdf.UrdfTree.from_file_path(assets.urdf, "robot", static_transform_entity_path="/robot/tf_static")
+    tree.log_urdf_to_recording(rec)
+    return robot.arm_joints(tree)
+
+
+def _log_arm(rec: rr.RecordingStream, joints: list, prefix: str, time_s: np.ndarray, q_rad: np.ndarray,
+             block: int) -> None:
+    def cols_of(i: int):
+        return lambda sl: robot.joint_columns([joints[i]], q_rad[sl, i : i + 1])[0]
+
+    for i, joint in enumerate(joints):
+        _send(rec, f"{prefix}/{joint.name}", time_s, cols_of(i), block=block)
+
+
+def _arm_order(names: Sequence[str], q: np.ndarray, where: str) -> np.ndarray:
+    """Columns of ``q`` in ``baxter.RIGHT_ARM_JOINTS`` order."""
+    missing = [n for n in baxter.RIGHT_ARM_JOINTS if n not in names]
+    if missing:
+        raise ValueError(f"{where} lacks the joint(s) {', '.join(missing)}")
+    return q[:, [list(names).index(n) for n in baxter.RIGHT_ARM_JOINTS]]
+
+
+# -------------------------------------------------------------------------------- skeleton
+
+
+def _log_skeleton(rec: rr.RecordingStream, view: TakeView, opt: ViewOptions) -> None:
+    take = view.take
+    n, j = view.skeleton_robot_m.shape[:2]
+    t, frames = view.time_s, np.arange(n)
+    block = _rows(opt.block_s, take.meta.frame_rate or 30.0)
+    rec.log("/tf/person", rr.Transform3D(translation=opt.person_offset_m, parent_frame="base",
+                                         child_frame=PERSON_FRAME), static=True)
+    pts = view.skeleton_robot_m.astype(np.float32)
+    state = np.clip(take.skeleton.tracking_state, 0, 2)
+    colors = STATE_RGBA[state].reshape(n * j, 4)
+    flat = pts.reshape(n * j, 3)
+    rec.log("/skeleton/joints", rr.CoordinateFrame(PERSON_FRAME), rr.Points3D.from_fields(radii=0.02), static=True)
+    _send(rec, "/skeleton/joints", t, lambda sl: rr.Points3D.columns(
+        positions=flat[sl.start * j : sl.stop * j], colors=colors[sl.start * j : sl.stop * j]).partition(
+        np.full(sl.stop - sl.start, j)), frames=frames, block=block)
+
+    names = take.joint_names
+    bones = [(names.index(a), names.index(b)) for a, b in KINECT_V2_BONES if a in names and b in names]
+    ends = np.array(bones)
+    strips = pts[:, ends]  # (N, B, 2, 3)
+    b = len(bones)
+    arm = set(RIGHT_ARM_JOINTS)
+    bone_rgba = [(255, 160, 40, 255) if names[a] in arm and names[c] in arm else (200, 200, 200, 255) for a, c in bones]
+    rec.log("/skeleton/bones", rr.CoordinateFrame(PERSON_FRAME),
+            rr.LineStrips3D.from_fields(colors=bone_rgba, radii=0.008), static=True)
+    _send(rec, "/skeleton/bones", t, lambda sl: rr.LineStrips3D.columns(
+        strips=strips[sl].reshape(-1, 2, 3)).partition(np.full(sl.stop - sl.start, b)), frames=frames, block=block)
+
+    hand = pts[:, [names.index(h) for h in HAND_JOINTS]]
+    rec.log("/skeleton/right_hand", rr.CoordinateFrame(PERSON_FRAME), rr.Points3D.from_fields(
+        colors=HAND_RGBA, radii=[0.035, 0.035, 0.03], labels=["wrist", "hand", "thumb"], show_labels=False), static=True)
+    hand_flat = hand.reshape(-1, 3)
+    _send(rec, "/skeleton/right_hand", t, lambda sl: rr.Points3D.columns(
+        positions=hand_flat[sl.start * 3 : sl.stop * 3]).partition(np.full(sl.stop - sl.start, 3)),
+        frames=frames, block=block)
+
+    # A ring at the hand wherever the record was discarded; an empty batch clears it.
+    dropped = view.verdict != KEPT
+    ring = hand[:, 1]
+    rec.log("/skeleton/discarded", rr.CoordinateFrame(PERSON_FRAME),
+            rr.Points3D.from_fields(colors=[(255, 30, 30, 90)], radii=0.07), static=True)
+    lengths = dropped.astype(np.int64)
+    _send(rec, "/skeleton/discarded", t, lambda sl: rr.Points3D.columns(
+        positions=ring[sl][dropped[sl]]).partition(lengths[sl]), frames=frames, block=block)
+
+
+# ---------------------------------------------------------------------------------- series
+
+
+def _log_wrist_series(rec: rr.RecordingStream, view: TakeView, opt: ViewOptions) -> None:
+    take, d = view.take, view.derived
+    wi = take.joint_index("WristRight")
+    # raw records with the same per-demonstration offset the cleaned poses carry
+    raw = view.skeleton_robot_m[:, wi] + np.asarray(view.clean.offsets)
+    block = _rows(opt.block_s, take.meta.frame_rate or 30.0)
+    frames = np.arange(len(raw))
+    kept = view.verdict == KEPT
+    for a, axis in enumerate(AXES):
+        _series(rec, f"/series/wrist/{axis}/raw", view.time_s, raw[:, a], f"raw {axis}", (150, 150, 150),
+                frames=frames, block=block, width=1.0)
+        _series(rec, f"/series/wrist/{axis}/kept", view.time_s, np.where(kept, raw[:, a], np.nan),
+                f"kept {axis}", (90, 160, 255), frames=frames, block=block, width=1.0)
+        if d is not None and len(d.pose):
+            _series(rec, f"/series/wrist/{axis}/clean", view.seconds(d.pose.stamp_ns), d.pose.position[:, a],
+                    f"clean {axis}", (255, 140, 0), width=2.5)
+        gt = take.ground_truth
+        if gt is not None and len(gt):
+            _series(rec, f"/series/wrist/{axis}/truth", view.seconds(gt.stamp_ns), gt.position[:, a],
+                    f"truth {axis}", (60, 200, 60), width=1.5)
+    for c, comp in enumerate("xyzw"):
+        if d is not None and len(d.pose):
+            _series(rec, f"/series/quat/{comp}/clean", view.seconds(d.pose.stamp_ns), d.pose.quat_xyzw[:, c],
+                    f"clean {comp}", tuple(int(v) for v in (AXIS_RGBA.tolist() + [[200, 200, 200, 255]])[c][:3]))
+        gt = take.ground_truth
+        if gt is not None and len(gt):
+            _series(rec, f"/series/quat/{comp}/truth", view.seconds(gt.stamp_ns), gt.quat_xyzw[:, c],
+                    f"truth {comp}", (60, 200, 60), width=1.0)
+
+
+def _log_window_series(rec: rr.RecordingStream, view: TakeView) -> None:
+    ws = view.derived.windows
+    t = view.seconds(ws.stamp_ns)
+    _series(rec, "/series/windows/discarded_fraction", t, ws.discarded_fraction.astype(np.float64),
+            "discarded fraction", (230, 60, 60))
+    colors = {"wrist": (255, 210, 0), "hand": (0, 200, 255), "thumb": (255, 0, 200)}
+    for stat, arr in (("range_cm", ws.range_m), ("std_cm", ws.std_m)):
+        for p, point in enumerate(POINTS):
+            for a, axis in enumerate(AXES):
+                _series(rec, f"/series/windows/{stat}/{point}/{axis}", t, 100 * arr[:, p, a],
+                        f"{stat.split('_')[0]} {point} {axis}", colors[point], width=1.0)
+
+
+def _log_ik(rec: rr.RecordingStream, view: TakeView, joints: list, opt: ViewOptions) -> None:
+    d = view.derived
+    palette = [(230, 25, 75), (60, 180, 75), (255, 225, 25), (0, 130, 200), (245, 130, 48), (145, 30, 180), (70, 240, 240)]
+    if d.ik_joint_states is not None and len(d.ik_joint_states):
+        js = d.ik_joint_states
+        q = _arm_order(js.name, js.position, f"{d.path}:/ik/joint_states")
+        t = view.seconds(js.stamp_ns)
+        _log_arm(rec, joints, "/robot/joints", t, q, _rows(opt.block_s, 2.0) * 4)
+        for i, name in enumerate(baxter.RIGHT_ARM_JOINTS):
+            _series(rec, f"/series/joints/{name}/ik", t, q[:, i], f"{name} ik", palette[i], width=2.0)
+    if d.ik_status is not None and len(d.ik_status):
+        st = d.ik_status
+        t = view.seconds(st.stamp_ns)
+        _series(rec, "/series/ik/position_residual_mm", t, 1000 * st.position_residual_m, "position residual (mm)",
+                (255, 140, 0))
+        _series(rec, "/series/ik/orientation_residual_deg", t, st.orientation_residual_deg,
+                "orientation residual (deg)", (0, 160, 255))
+        _series(rec, "/series/ik/failed", t, (~st.success).astype(np.float64), "failed (1)", (230, 40, 40))
+
+
+def _plan_tip(view: TakeView) -> str:
+    d = view.derived
+    if d.ik_status is not None and d.ik_status.tip in baxter.TIP_LINKS:
+        return d.ik_status.tip
+    from pipeline.config import IkConfig
+
+    return IkConfig().tip
+
+
+def _log_plans(rec: rr.RecordingStream, view: TakeView, opt: ViewOptions, assets: robot.RobotAssets) -> None:
+    from pipeline import kinematics
+
+    d = view.derived
+    plans = d.dmp_plans or {}
+    palette = [(230, 25, 75), (60, 180, 75), (255, 225, 25), (0, 130, 200), (245, 130, 48), (145, 30, 180), (70, 240, 240)]
+    chain = None
+    for name, plan in sorted(plans.items()):
+        q = _arm_order(plan.joint_names, plan.positions, f"{d.path}:/dmp/plan/{name}")
+        # A plan's header stamp says where it starts in the take's time base; one stamped
+        # before the take (e.g. 0) starts with the take.
+        start = max(float(view.seconds(plan.stamp_ns)), 0.0)
+        t = start + plan.time_from_start_s
+        for i, jn in enumerate(baxter.RIGHT_ARM_JOINTS):
+            _series(rec, f"/series/joints/{jn}/plan/{name}", t, q[:, i], f"{jn} plan {name}", palette[i], width=1.0)
+        path = view.plan_paths.get(name)
+        if path is not None and len(path):
+            xyz = path.position
+            pt = view.seconds(path.stamp_ns) if (path.stamp_ns > 0).any() else t[: len(xyz)]
+        else:  # no stored path: the plan's tip by forward kinematics
+            chain = chain or kinematics.baxter_right_arm(_plan_tip(view))
+            xyz, _ = kinematics.forward_kinematics(chain, q)
+            pt = t
+        rec.log(f"/plan/{name}/path", rr.CoordinateFrame("base"),
+                rr.LineStrips3D([xyz], colors=[(255, 140, 0)], radii=0.006, labels=[name]), static=True)
+        rec.log(f"/plan/{name}/tip", rr.CoordinateFrame("base"),
+                rr.Points3D.from_fields(colors=[(255, 140, 0)], radii=0.025), static=True)
+        _send(rec, f"/plan/{name}/tip", pt, lambda sl: rr.Points3D.columns(positions=xyz[sl]))
+        if opt.plan == name:
+            ghost = rr.urdf.UrdfTree.from_file_path(assets.ghost_urdf, "plan_arm", frame_prefix=robot.GHOST_PREFIX,
+                                                    static_transform_entity_path="/plan_arm/tf_static")
+            ghost.log_urdf_to_recording(rec)
+            rec.log("/plan_arm/joints/base", rr.Transform3D(parent_frame="base",
+                                                           child_frame=robot.GHOST_PREFIX + "base"), static=True)
+            _log_arm(rec, robot.arm_joints(ghost), "/plan_arm/joints", t, q, len(t))
+
+
+def _log_poses(rec: rr.RecordingStream, view: TakeView, opt: ViewOptions) -> None:
+    from scipy.spatial.transform import Rotation
+
+    d = view.derived
+    pose = d.pose
+    if not len(pose):
+        return
+    t = view.seconds(pose.stamp_ns)
+    k = len(pose)
+    rot = Rotation.from_quat(pose.quat_xyzw).as_matrix()  # (K, 3, 3), columns n o a
+    origins = np.repeat(pose.position, 3, axis=0)
+    vectors = 0.12 * np.swapaxes(rot, 1, 2).reshape(k * 3, 3)
+    rec.log("/clean/pose", rr.CoordinateFrame("base"), rr.Arrows3D.from_fields(colors=AXIS_RGBA, radii=0.006),
+            static=True)
+    _send(rec, "/clean/pose", t, lambda sl: rr.Arrows3D.columns(
+        origins=origins[sl.start * 3 : sl.stop * 3], vectors=vectors[sl.start * 3 : sl.stop * 3]).partition(
+        np.full(sl.stop - sl.start, 3)), block=_rows(opt.block_s, 2.0))
+    # the last `trail_s` of poses, padded at the start by repeating the first
+    period = float(np.median(np.diff(t))) if k > 1 else 1.0
+    m = max(int(round(opt.trail_s / period)) + 1, 2)
+    idx = np.clip(np.arange(k)[:, None] - np.arange(m - 1, -1, -1)[None, :], 0, None)
+    trail = pose.position[idx]
+    rec.log("/clean/pose/trail", rr.CoordinateFrame("base"),
+            rr.LineStrips3D.from_fields(colors=[(255, 140, 0)], radii=0.004), static=True)
+    _send(rec, "/clean/pose/trail", t, lambda sl: rr.LineStrips3D.columns(strips=trail[sl]),
+          block=_rows(opt.block_s, 2.0))
+
+
+def _log_ground_truth(rec: rr.RecordingStream, view: TakeView) -> None:
+    gt = view.take.ground_truth
+    if gt is None or not len(gt):
+        return
+    rec.log("/ground_truth/path", rr.CoordinateFrame("base"),
+            rr.LineStrips3D([gt.position], colors=[(60, 200, 60)], radii=0.002), static=True)
+
+
+# --------------------------------------------------------------------------------- summary
+
+
+def summary_markdown(view: TakeView) -> str:
+    """The text panel: what the take is, how clean it was, how IK and plans went."""
+    take, d, m = view.take, view.derived, view.take.meta
+    n = len(take.skeleton)
+    dur = float(view.time_s[-1]) if n else 0.0
+    lines = [f"# {view.name}", "",
+             f"- **subject** {m.subject} · **demonstration** {m.label or '—'} · **take** {m.take}",
+             f"- **source** {m.source or '—'} · **device** {m.device} · {m.frame_rate:g} Hz · recorded {m.recorded_at or '—'}",
+             f"- {n} frames, {dur:.1f} s, layout {take.skeleton.layout}"]  # fmt: skip
+    if m.notes:
+        lines.append(f"- notes: {m.notes}")
+    kept = view.verdict == KEPT
+    lines += ["", "## Cleaning", f"- cosine filter (cos > {view.clean.cosine_max}): {int((view.verdict == COSINE).sum())} "
+              f"records discarded, {int((~kept).sum())} in all ({100 * (1 - kept.mean()):.1f} %)"]
+    if d is None:
+        lines.append("- no derived file: run `demoreel process` on the take")
+    else:
+        ws = d.windows
+        lines.append(f"- {len(ws)} windows of {view.clean.window_s:g} s, {int((~ws.has_pose).sum())} without a pose; "
+                     f"max range wrist {100 * np.nanmax(ws.range_m[:, 0], initial=0):.1f} cm, "
+                     f"max std {100 * np.nanmax(ws.std_m[:, 0], initial=0):.1f} cm")
+        gt = take.ground_truth
+        if gt is not None and len(gt) and len(d.pose):
+            truth = np.stack([np.interp(d.pose.stamp_ns, gt.stamp_ns, gt.position[:, a]) for a in range(3)], 1)
+            err = np.linalg.norm(d.pose.position - truth, axis=1)
+            lines += ["", "## Accuracy against ground truth",
+                      f"- wrist position error: RMS {100 * np.sqrt(np.mean(err ** 2)):.2f} cm, "
+                      f"max {100 * err.max():.2f} cm over {len(err)} poses"]
+        if d.ik_status is not None and len(d.ik_status):
+            st = d.ik_status
+            reasons = {r: st.reason.count(r) for r in sorted(set(st.reason))}
+            lines += ["", "## IK", f"- tip {st.tip}: {int(st.success.sum())}/{len(st)} poses solved; "
+                      + ", ".join(f"{r} {c}" for r, c in reasons.items()),
+                      f"- residual: median {1000 * np.median(st.position_residual_m):.2f} mm, "
+                      f"max {1000 * st.position_residual_m.max():.2f} mm, "
+                      f"max {st.orientation_residual_deg.max():.2f} deg"]
+        if d.dmp_plans:
+            lines += ["", "## DMP plans"] + [
+                f"- `{name}`: {len(p.time_from_start_s)} points over {p.time_from_start_s[-1]:.2f} s"
+                if len(p.time_from_start_s) else f"- `{name}`: empty" for name, p in sorted(d.dmp_plans.items())]
+        prov = d.provenance
+        if prov:
+            lines += ["", "## Provenance", f"- {d.path.name if d.path else ''}: code {prov.get('code_version', '?')}, "
+                      f"config sha256 {prov.get('config_sha256', '?')[:12]}, made {prov.get('made_at', '?')}"]
+    return "\n".join(lines) + "\n"
+
+
+# ------------------------------------------------------------------------------- blueprint
+
+
+def blueprint(view: TakeView) -> rrb.Blueprint:
+    """3D view and summary on the left, time series on the right, ``time`` selected."""
+    d = view.derived
+    tabs = [rrb.TimeSeriesView(name="quaternion", origin="/series/quat")]
+    if d is not None and (d.ik_joint_states is not None or d.dmp_plans):
+        tabs.insert(0, rrb.TimeSeriesView(name="joints: IK vs plans (rad)", origin="/series/joints"))
+    if d is not None:
+        tabs += [rrb.TimeSeriesView(name="windows: discarded fraction", origin="/series/windows/discarded_fraction"),
+                 rrb.TimeSeriesView(name="windows: range (cm)", origin="/series/windows/range_cm"),
+                 rrb.TimeSeriesView(name="windows: std (cm)", origin="/series/windows/std_cm")]
+        if d.ik_status is not None:
+            tabs.append(rrb.TimeSeriesView(name="IK residuals", origin="/series/ik"))
+    eye = rrb.EyeControls3D(position=(2.3, -2.9, 1.1), look_target=(0.3, -0.7, 0.0), eye_up=(0, 0, 1))
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            rrb.Vertical(
+                rrb.Spatial3DView(name="robot and demonstrator", origin="/", eye_controls=eye, contents=[
+                    "/robot/**", "/skeleton/**", "/clean/**", "/plan/**", "/plan_arm/**", "/ground_truth/**"]),
+                rrb.TextDocumentView(name="summary", origin="/summary"),
+                row_shares=[3, 1],
+            ),
+            rrb.Vertical(
+                *[rrb.TimeSeriesView(name=f"wrist {a} (m): raw, kept, clean", origin=f"/series/wrist/{a}") for a in AXES],
+                rrb.Tabs(*tabs),
+                row_shares=[1, 1, 1, 2],
+            ),
+            column_shares=[3, 2],
+        ),
+        rrb.TimePanel(timeline=TIME),
+        collapse_panels=False,
+    )
+
+
+# --------------------------------------------------------------------------------- builder
+
+
+def recording_id_of(view: TakeView) -> str:
+    """Stable per take file: reopening a take replaces its recording instead of adding one."""
+    return str(uuid.uuid5(uuid.NAMESPACE_URL, str(view.take.path.resolve())))
+
+
+def build_recording(view: TakeView, options: ViewOptions = ViewOptions(), *,
+                    sink: Callable[[rr.RecordingStream, rrb.Blueprint], None] | None = None,
+                    assets: robot.RobotAssets | None = None, recording_id: str | None = None,
+                    application_id: str = APPLICATION_ID) -> rr.RecordingStream:
+    """Log one take into a new recording stream.
+
+    Parameters
+    ----------
+    view : the take and its derived data
+    options : how to show it
+    sink : called with the stream and its blueprint before anything is logged, to attach a
+        sink (``rec.save(path, default_blueprint=bp)``, ``rec.spawn(...)``,
+        ``rec.connect_grpc(...)``); without one the stream buffers in memory
+    assets : the converted robot model (default: :func:`robot.robot_assets`)
+    recording_id : default :func:`recording_id_of`
+    """
+    d = view.derived
+    if options.plan is not None and (d is None or options.plan not in (d.dmp_plans or {})):
+        known = ", ".join(sorted((d.dmp_plans or {}) if d else {})) or "none"
+        raise InputError(d.path if d is not None and d.path else view.take.path, f"/dmp/plan/{options.plan}",
+                         f"no such plan (plans: {known})")
+    assets = assets or robot.robot_assets()
+    rec = rr.RecordingStream(application_id, recording_id=recording_id or recording_id_of(view), make_default=False)
+    rr.set_log_time_enabled(False, recording=rec)
+    if sink is not None:
+        sink(rec, blueprint(view))
+    rec.send_property("take", rr.AnyValues(name=view.name, path=str(view.take.path), label=view.take.meta.label))
+    rec.log("/", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+    joints = _log_robot(rec, assets)
+    _log_skeleton(rec, view, options)
+    _log_wrist_series(rec, view, options)
+    _log_ground_truth(rec, view)
+    if d is not None:
+        _log_poses(rec, view, options)
+        _log_window_series(rec, view)
+        _log_ik(rec, view, joints, options)
+        _log_plans(rec, view, options, assets)
+    rec.log("/summary", rr.TextDocument(summary_markdown(view), media_type=rr.MediaType.MARKDOWN), static=True)
+    return rec
+
+
+def save_rrd(view: TakeView, out: str | Path, options: ViewOptions = ViewOptions(), **kw) -> Path:
+    """Write the take's recording to ``out`` with its blueprint embedded as the default
+    (temporary name, then rename)."""
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(f".{out.name}.tmp-{os.getpid()}")
+    try:
+        rec = build_recording(view, options, sink=lambda r, bp: r.save(tmp, default_blueprint=bp), **kw)
+        rec.flush()
+        rec.disconnect()
+        tmp.replace(out)
+    finally:
+        tmp.unlink(missing_ok=True)
+    return out
