@@ -1,0 +1,116 @@
+"""Recover a take whose writer died: keep every complete record, write a proper file.
+
+A killed ``demoreel record`` leaves ``TAKE.mcap.part``: a valid start, chunks flushed at least
+every half second, then a torn tail. A streaming read keeps every complete chunk; the schemas
+(with their own definition texts), channels, messages (log and publish times unchanged) and
+metadata are rewritten into a complete file with a summary, so every reader opens it.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from dataclasses import dataclass
+from pathlib import Path
+
+from demoreel.errors import InputError
+from schemas.mcapfile import McapWriter, check_magic, stream_records
+
+PART_SUFFIX = ".part"
+
+
+@dataclass(frozen=True)
+class Recovery:
+    """What :func:`recover` found and wrote.
+
+    Attributes
+    ----------
+    source : the file read (the ``.part`` when only that existed)
+    out : the file written
+    note : how the source was chosen, empty when it was the path given
+    messages : messages written, per topic in ``per_topic``
+    metadata : metadata records written
+    size : bytes in the source
+    valid_bytes : where its last complete record ends
+    cut : why the read stopped early, None when the source was a complete file
+    first_log_ns, last_log_ns : log-time span of the recovered messages (None if none)
+    """
+
+    source: Path
+    out: Path
+    note: str
+    messages: int
+    per_topic: dict[str, int]
+    metadata: int
+    size: int
+    valid_bytes: int
+    cut: str | None
+    first_log_ns: int | None
+    last_log_ns: int | None
+
+    def summary(self) -> str:
+        topics = ", ".join(f"{t} {n}" for t, n in sorted(self.per_topic.items())) or "none"
+        if self.cut is None:
+            where = f"{self.source} was complete ({self.size} bytes)"
+        else:
+            where = (f"{self.source} was cut at byte {self.size}; the last complete record ends "
+                     f"at byte {self.valid_bytes}, {self.size - self.valid_bytes} bytes dropped")
+        span = ""
+        if self.first_log_ns is not None:
+            span = f" spanning {(self.last_log_ns - self.first_log_ns) / 1e9:.2f} s"
+        lead = f"{self.note}; " if self.note else ""
+        return (f"{lead}{where}. Recovered {self.messages} messages ({topics}){span} and "
+                f"{self.metadata} metadata records into {self.out}")
+
+
+def resolve_source(path: str | Path) -> tuple[Path, str]:
+    """The file to read for ``path``: itself, or ``path + ".part"`` when only that exists."""
+    path = Path(path)
+    if path.exists():
+        return path, ""
+    part = path.with_name(path.name + PART_SUFFIX)
+    if part.exists():
+        return part, f"{path} does not exist, using {part}"
+    raise InputError(path, "", f"no such file (nor {part.name})")
+
+
+def recover(path: str | Path, out: str | Path) -> Recovery:
+    """Rewrite the complete records of ``path`` (a take or its ``.part``) into ``out``.
+
+    Raises
+    ------
+    InputError : not an MCAP file, nothing complete in it, or ``out`` would replace the source
+    """
+    source, note = resolve_source(path)
+    out = Path(out)
+    if out.exists() and out.resolve() == source.resolve():
+        raise InputError(out, "", "the output would replace the file being recovered")
+    check_magic(source)
+    rec = stream_records(source)
+    size = source.stat().st_size
+    channels = {}
+    for cid, ch in rec.channels.items():
+        schema = rec.schemas.get(ch.schema_id)
+        if schema is None or schema.encoding != "ros2msg" or ch.message_encoding != "cdr":
+            raise InputError(source, f"channel {ch.topic}", "not a ros2/cdr channel with a "
+                             "ros2msg schema: not a demoreel file")
+        channels[cid] = (ch.topic, schema.name, schema.data.decode())
+    kept = [m for m in rec.messages if m.channel_id in channels]
+    if not kept and not rec.metadata:
+        raise InputError(source, f"byte {rec.valid_bytes}", "nothing to recover: no complete "
+                         "chunk or metadata record before the cut")
+    per_topic: Counter = Counter()
+    with McapWriter(out) as w:
+        for name, values in ((m.name, m.metadata) for m in rec.metadata):
+            w.add_metadata(name, dict(values))
+        for topic, typename, definition in channels.values():
+            w.add_channel(topic, typename, definition)
+        for m in kept:
+            topic = channels[m.channel_id][0]
+            w.write(topic, m.data, m.log_time, m.publish_time)
+            per_topic[topic] += 1
+    times = [m.log_time for m in kept]
+    return Recovery(
+        source=source, out=out, note=note, messages=len(kept), per_topic=dict(per_topic),
+        metadata=len(rec.metadata), size=size, valid_bytes=rec.valid_bytes, cut=rec.error,
+        first_log_ns=min(times) if times else None, last_log_ns=max(times) if times else None,
+    )

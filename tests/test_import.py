@@ -1,0 +1,172 @@
+"""Importers: Kinect CSV and NTU .skeleton files -> takes, read back by demoreel and by rosbags."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from rosbags.highlevel import AnyReader
+
+from recorder import importers, kinect_csv, ntu
+from recorder.synthetic import synthesize
+from schemas.layouts import KINECT_V2_JOINTS
+from schemas.take import read_take
+
+J = {name: i for i, name in enumerate(KINECT_V2_JOINTS)}
+
+
+def write_csv(path: Path, stamps, positions, states=None, joints=KINECT_V2_JOINTS, *,
+              time_col="timestamp", case=str, state_cols=None, extra=None) -> Path:
+    """A Kinect CSV as the BodyBasics recorder writes it: ``positions`` (N, len(joints), 3)."""
+    state_cols = joints if state_cols is None else state_cols
+    header = [time_col]
+    for j in joints:
+        header += [case(f"{j}_{a}") for a in "xyz"]
+        if j in state_cols:
+            header.append(case(f"{j}_state"))
+    rows = []
+    for i, t in enumerate(stamps):
+        row = [repr(float(t)) if isinstance(t, float) else str(t)]
+        for k, j in enumerate(joints):
+            row += [repr(float(v)) for v in positions[i, k]]
+            if j in state_cols:
+                row.append(str(int(states[i, k])))
+        rows.append(",".join(row))
+    path.write_text(",".join(header + list(extra or [])) + "\n" + "\n".join(rows) + "\n")
+    return path
+
+
+def write_ntu(path: Path, bodies_per_frame, rng) -> dict:
+    """An NTU .skeleton file; ``bodies_per_frame[k]`` lists the bodyIDs in frame k.
+
+    Returns {bodyID: (frame indices, (M, 25, 3) float32 positions, (M, 25) states)}.
+    """
+    truth: dict = {}
+    lines = [str(len(bodies_per_frame))]
+    for k, ids in enumerate(bodies_per_frame):
+        lines.append(str(len(ids)))
+        for body in ids:
+            p = rng.normal([0, 0, 2.5], 0.4, (25, 3)).astype(np.float32)
+            s = rng.choice([1, 2], 25, p=[0.2, 0.8])
+            lines.append(f"{body} 0 1 2 1 2 0 0.01 -0.02 2")
+            lines.append("25")
+            for q, st in zip(p, s):
+                lines.append(" ".join(repr(float(v)) for v in q) + " 250.1 200.2 900.3 500.4 0.5 0.5 0.5 0.5 " + str(st))
+            f, ps, ss = truth.setdefault(body, ([], [], []))
+            f.append(k), ps.append(p), ss.append(s)
+    path.write_text("\n".join(lines) + "\n")
+    return {b: (np.array(f), np.stack(p), np.stack(s)) for b, (f, p, s) in truth.items()}
+
+
+def rosbags_messages(path: Path) -> dict[str, list]:
+    """Every message of every channel, decoded by rosbags from the definitions stored in the file."""
+    out: dict[str, list] = {}
+    with AnyReader([Path(path)]) as reader:  # no default typestore: only the file's definitions
+        for conn, _, raw in reader.messages(connections=reader.connections):
+            out.setdefault(conn.topic, []).append(reader.deserialize(raw, conn.msgtype))
+    return out
+
+
+def test_csv_round_trip_subset_of_joints_mixed_case(tmp_path):
+    rng = np.random.default_rng(3)
+    joints = ("SpineBase", "ElbowRight", "WristRight", "HandRight", "ThumbRight", "HandTipRight")
+    n = 120
+    positions = rng.normal(size=(n, len(joints), 3)).astype(np.float32)
+    states = rng.integers(0, 3, (n, len(joints)))
+    states[:, -1] = 2  # HandTipRight gets no _state column
+    positions[states == 0] = np.nan  # Kinect writes NaN for joints it does not track
+    stamps = 1234.5 + np.arange(n) / 30
+    csv = write_csv(tmp_path / "take.csv", stamps, positions, states, joints,
+                    case=lambda s: s.upper() if "Wrist" in s else s.lower(),
+                    state_cols=joints[:-1], extra=[])
+    out, _ = importers.import_take(csv, tmp_path / "take.mcap", subject="ann", label="pour", take=4)
+    take = read_take(out)
+    idx = [J[j] for j in joints]
+    sk = take.skeleton
+    np.testing.assert_array_equal(sk.positions[:, idx], positions)
+    np.testing.assert_array_equal(sk.tracking_state[:, idx[:-1]], states[:, :-1])
+    assert (sk.tracking_state[:, J["HandTipRight"]] == 2).all()  # no _state column: Tracked
+    absent = [i for i in range(25) if i not in idx]
+    assert np.isnan(sk.positions[:, absent]).all() and (sk.tracking_state[:, absent] == 0).all()
+    np.testing.assert_array_equal(sk.stamp_ns, np.round(stamps * 1e9).astype(np.int64))
+    assert take.joint_names == KINECT_V2_JOINTS and sk.frame_id == "kinect_v2_camera"
+    assert (take.meta.subject, take.meta.label, take.meta.take) == ("ann", "pour", 4)
+    assert take.meta.source == "kinect-csv take.csv" and take.meta.frame_rate == pytest.approx(30, abs=1e-3)
+
+
+def test_csv_time_ticks_are_exact_and_ignored_columns_pass(tmp_path):
+    rng = np.random.default_rng(4)
+    joints = ("SpineBase", "WristRight", "HandRight", "ThumbRight")
+    ticks = 5_000_000_000_000 + np.cumsum(rng.integers(330_000, 340_000, 50))
+    pos = rng.normal(size=(50, 4, 3)).astype(np.float32)
+    csv = write_csv(tmp_path / "t.csv", ticks.tolist(), pos, np.full((50, 4), 2), joints,
+                    time_col="time_ticks")
+    frames = kinect_csv.read_kinect_csv(csv)
+    np.testing.assert_array_equal(frames.stamp_ns, ticks * 100)
+    np.testing.assert_array_equal(frames.positions[:, [J[j] for j in joints]], pos)
+
+
+def test_synthetic_take_through_csv_equals_itself(tmp_path):
+    synth = synthesize("pick-place", seed=2, duration_s=3.0)
+    fr = synth.frames
+    csv = write_csv(tmp_path / "s.csv", (fr.stamp_ns / 1e9).tolist(), fr.positions, fr.tracking_state)
+    out, _ = importers.import_take(csv, tmp_path / "s.mcap")
+    back = read_take(out).skeleton
+    np.testing.assert_array_equal(back.positions, fr.positions)  # NaN where the noise dropped joints
+    np.testing.assert_array_equal(back.tracking_state, fr.tracking_state)
+    np.testing.assert_array_equal(back.stamp_ns, fr.stamp_ns)
+
+
+def test_ntu_round_trip_body_selection_and_gaps(tmp_path):
+    rng = np.random.default_rng(5)
+    a, b = 72057594037931101, 72057594037931222
+    per_frame = [[a]] * 5 + [[b, a]] * 3 + [[b]] * 4 + [[a, b]] * 6
+    path = tmp_path / "S001C002P003R002A013.skeleton"
+    truth = write_ntu(path, per_frame, rng)
+    for body, bid in ((0, a), (1, b)):
+        frames_idx, pos, st = truth[bid]
+        got = ntu.read_ntu(path, body=body)
+        np.testing.assert_array_equal(got.stamp_ns, frames_idx * 1_000_000_000 // 30)
+        np.testing.assert_array_equal(got.positions, pos)
+        np.testing.assert_array_equal(got.tracking_state, st)
+        assert (got.body_id == bid).all()
+    gap = np.diff(ntu.read_ntu(path).stamp_ns).max()  # body 0 is absent from frames 8-11
+    assert gap == 12 * 1_000_000_000 // 30 - 7 * 1_000_000_000 // 30
+    out, _ = importers.import_take(path, tmp_path / "n.mcap", body=1)
+    take = read_take(out)
+    assert len(take.skeleton) == 13 and take.skeleton.body_id[0] == b
+    assert (take.meta.subject, take.meta.label, take.meta.take) == ("P003", "A013", 2)
+
+
+def test_format_guess(tmp_path):
+    rng = np.random.default_rng(6)
+    write_ntu(tmp_path / "x.txt", [[1]] * 2, rng)
+    joints = ("SpineBase", "WristRight", "HandRight", "ThumbRight")
+    write_csv(tmp_path / "y.txt", [0.0, 0.1], np.zeros((2, 4, 3)), np.full((2, 4), 2), joints)
+    assert importers.guess_format(tmp_path / "x.txt") == "ntu"
+    assert importers.guess_format(tmp_path / "y.txt") == "kinect-csv"
+
+
+def test_cli_import_guesses_format_and_rosbags_reads_every_channel(tmp_path, cli):
+    rng = np.random.default_rng(7)
+    truth = write_ntu(tmp_path / "a.skeleton", [[9]] * 30, rng)
+    joints = ("SpineBase", "WristRight", "HandRight", "ThumbRight")
+    pos = rng.normal(size=(40, 4, 3)).astype(np.float32)
+    write_csv(tmp_path / "b.csv", (np.arange(40) / 30).tolist(), pos, np.full((40, 4), 1), joints)
+    for src, fmt_args in ((tmp_path / "a.skeleton", []), (tmp_path / "b.csv", ["--format", "kinect-csv"])):
+        out = tmp_path / (src.stem + ".mcap")
+        proc = cli("import", src, "-o", out, "--subject", "bob", "--notes", "lab 2", *fmt_args, check=True)
+        assert str(out) in proc.stdout and "frames" in proc.stdout
+        msgs = rosbags_messages(out)
+        assert set(msgs) == {"/skeleton"}
+        take = read_take(out)
+        assert len(msgs["/skeleton"]) == len(take.skeleton)
+        m = msgs["/skeleton"][-1]
+        np.testing.assert_array_equal(m.positions.reshape(25, 3), take.skeleton.positions[-1])
+        assert m.layout == "kinect_v2" and m.header.frame_id == "kinect_v2_camera"
+        assert take.meta.subject == "bob" and take.meta.notes == "lab 2"
+    np.testing.assert_array_equal(read_take(tmp_path / "a.mcap").skeleton.positions, truth[9][1])
+    back = read_take(tmp_path / "b.mcap").skeleton
+    np.testing.assert_array_equal(back.positions[:, [J[j] for j in joints]], pos)
+    assert (back.tracking_state[:, [J[j] for j in joints]] == 1).all()
