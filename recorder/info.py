@@ -25,7 +25,7 @@ def take_info(path: str | Path, *, gap_s: float = GAP_S) -> dict:
     (topic, type, messages, rate_hz over log time, first/last log time ns), ``metadata`` (every
     record; JSON values decoded). A take adds ``duration_s`` (device time, first to last frame),
     ``frames``, ``layout``, ``joints``, ``frame_id``, ``tracking`` (per right-arm joint: the
-    fraction of frames Tracked, Inferred, NotTracked), ``gaps`` (consecutive frames more than
+    fraction of frames Tracked, Inferred, NotTracked), ``gap_threshold_s`` and ``gaps`` (consecutive frames more than
     ``gap_s`` apart: after which frame, from/to in seconds since the first frame, length) and
     ``warnings``. Bad or broken files raise ``InputError``.
     """
@@ -69,6 +69,7 @@ def take_info(path: str | Path, *, gap_s: float = GAP_S) -> dict:
         "frame_id": sk.frame_id,
         "ground_truth": take.ground_truth is not None,
         "tracking": tracking_fractions(sk.tracking_state, take.joint_names),
+        "gap_threshold_s": gap_s,
         "gaps": frame_gaps(stamp_s, gap_s),
     })  # fmt: skip
     if info["gaps"]:
@@ -149,7 +150,7 @@ def format_info(info: dict) -> str:
             lines.append(f"  {name:<14} {100 * f['tracked']:8.1f}%  {100 * f['inferred']:7.1f}%"
                          f"  {100 * f['not_tracked']:10.1f}%")  # fmt: skip
         if not info["gaps"]:
-            lines.append(f"gaps > {GAP_S:g} s: none")
+            lines.append(f"gaps > {info['gap_threshold_s']:g} s: none")
     for w in info["warnings"]:
         lines.append(f"warning: {w}")
     for g in info.get("gaps", []):
