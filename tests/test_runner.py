@@ -1,0 +1,169 @@
+"""The runner, ``demoreel process`` and the derived file read back by us and by rosbags."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from rosbags.highlevel import AnyReader
+
+from pipeline import derived as dv
+from pipeline.config import PipelineConfig, config_from_dict, load_config
+from pipeline.runner import STEPS, Step, code_version, is_up_to_date, process_take, run_steps
+from recorder.synthetic import write_synthetic
+from schemas.codec import PoseSeries, SkeletonFrames
+from schemas.mcapfile import read_mcap
+from schemas.take import TakeMeta, read_take, sha256_file, write_take
+
+CLEAN_TOPICS = (dv.WINDOWS_TOPIC, dv.POSE_TOPIC, dv.HISTOGRAMS_TOPIC)
+
+
+@pytest.fixture(scope="module")
+def takes(tmp_path_factory) -> dict[str, Path]:
+    d = tmp_path_factory.mktemp("takes")
+    return {demo: write_synthetic(d / f"{demo}.mcap", demo, seed=4, duration_s=8) for demo in ("pick-place", "pour")}
+
+
+def _messages(path: Path) -> dict[str, list[bytes]]:
+    c = read_mcap(path)
+    return {t: ch.payloads for t, ch in c.channels.items()}
+
+
+def test_process_writes_the_clean_channels_and_provenance(takes, tmp_path):
+    cfg = load_config(preset="pick-place")
+    res = process_take(takes["pick-place"], cfg, out_dir=tmp_path)
+    assert res.derived == tmp_path / "pick-place.derived.mcap" and not res.skipped
+    d = dv.read_derived(res.derived)
+    ws = d.windows
+    assert len(ws) == res.summary["windows"] == res.stats["clean"]["clean"]["windows"]
+    assert ws.records_in.sum() == len(read_take(takes["pick-place"]).skeleton)
+    assert len(d.pose) == ws.has_pose.sum() and d.pose.frame_id == "base"
+    np.testing.assert_array_equal(d.pose.stamp_ns, ws.stamp_ns[ws.has_pose])
+    assert (np.diff(ws.stamp_ns) == 500_000_000).all() and (ws.end_ns - ws.start_ns == 500_000_000).all()
+    hist = d.histograms["discarded_fraction"]
+    assert hist.counts.sum() == (ws.records_in > 0).sum()
+    assert d.histograms["std/thumb/x"].counts.sum() == ws.has_pose.sum()
+    prov = d.provenance
+    assert prov["input_sha256"] == sha256_file(takes["pick-place"]) and prov["input"] == "pick-place.mcap"
+    assert prov["config_sha256"] == cfg.sha256() and json.loads(prov["config"])["clean"]["offsets"] == list(cfg.clean.offsets)
+    assert prov["code_version"] == code_version() and prov["made_at"].endswith("+00:00")
+    assert d.ik_joint_states is None and d.ik_status is None and d.dmp_plans is None
+    acc = res.summary["accuracy"]
+    assert acc["position_rmse_cm"] < 3 and acc["orientation_rmse_deg"] < 30
+
+
+def test_same_take_and_config_give_the_same_message_bytes(takes, tmp_path):
+    cfg = load_config(preset="pour")
+    a = process_take(takes["pour"], cfg, out_dir=tmp_path / "a").derived
+    b = process_take(takes["pour"], cfg, out_dir=tmp_path / "b").derived
+    ma, mb = _messages(a), _messages(b)
+    assert set(ma) == set(CLEAN_TOPICS) and ma == mb
+    other = process_take(takes["pour"], config_from_dict({"clean": {"gaussian_sigma": 2.0}}), out_dir=tmp_path / "c")
+    assert _messages(other.derived)[dv.POSE_TOPIC] != ma[dv.POSE_TOPIC]
+
+
+def test_rosbags_reads_every_channel_with_only_the_stored_definitions(takes, tmp_path):
+    path = process_take(takes["pick-place"], PipelineConfig(), out_dir=tmp_path).derived
+    d = dv.read_derived(path)
+    got: dict[str, list] = {}
+    with AnyReader([path]) as reader:
+        assert reader.default_typestore is None
+        for conn, _, raw in reader.messages():
+            got.setdefault(conn.topic, []).append(reader.deserialize(raw, conn.msgtype))
+    assert set(got) == set(CLEAN_TOPICS)
+    w = got[dv.WINDOWS_TOPIC]
+    assert [m.index for m in w] == d.windows.index.tolist()
+    k = int(np.flatnonzero(d.windows.has_pose)[3])
+    assert w[k].thumb_std.y == d.windows.std_m[k, 2, 1] and w[k].wrist_range.x == d.windows.range_m[k, 0, 0]
+    assert w[k].records_in == d.windows.records_in[k] and w[k].header.frame_id == "base"
+    p = got[dv.POSE_TOPIC]
+    assert len(p) == len(d.pose) and p[5].pose.orientation.w == d.pose.quat_xyzw[5, 3]
+    (hs,) = got[dv.HISTOGRAMS_TOPIC]
+    assert hs.windows == len(d.windows) and [h.name for h in hs.histograms] == list(d.histograms)
+
+
+def test_derived_round_trip_with_ik_and_plans(tmp_path):
+    k = 4
+    ws = dv.WindowStats(np.arange(k), np.arange(k) * 5 + 2, np.arange(k) * 5, np.arange(k) * 5 + 5,
+                        np.full(k, 15), np.array([0, 15, 2, 1]), np.array([0, 1, 2 / 15, 1 / 15], np.float32),
+                        np.array([True, False, True, True]), np.random.default_rng(0).random((k, 3, 3)),
+                        np.random.default_rng(1).random((k, 3, 3)))  # fmt: skip
+    pose = PoseSeries(ws.stamp_ns[ws.has_pose], np.ones((3, 3)), np.tile([0, 0, 0, 1.0], (3, 1)), "base")
+    names = tuple(f"right_{j}" for j in ("s0", "s1", "e0", "e1", "w0", "w1", "w2"))
+    js = dv.JointStates(pose.stamp_ns, names, np.arange(21.0).reshape(3, 7))
+    st = dv.IkStatus(pose.stamp_ns, np.array([0, 2, 3]), np.array([True, False, True]), np.array([1e-4, 0.2, 0]),
+                     np.array([0.1, 40.0, 0]), ("ok", "unreachable", "ok"), "right_gripper")  # fmt: skip
+    plan = dv.JointPlan(7, names, np.array([0.0, 0.5, 1.0]), np.arange(21.0).reshape(3, 7), np.ones((3, 7)))
+    src = dv.Derived(ws, pose, {}, {"x": "y"}, js, st, {"goal_left": plan})
+    back = dv.read_derived(dv.write_derived(tmp_path / "t.derived.mcap", src))
+    np.testing.assert_array_equal(back.windows.records_discarded, ws.records_discarded)
+    np.testing.assert_array_equal(back.ik_joint_states.position, js.position)
+    assert back.ik_joint_states.name == names and back.ik_status.reason == st.reason
+    assert back.ik_status.tip == "right_gripper" and back.ik_status.success.tolist() == [True, False, True]
+    np.testing.assert_allclose(back.dmp_plans["goal_left"].time_from_start_s, [0, 0.5, 1])
+    np.testing.assert_array_equal(back.dmp_plans["goal_left"].velocities, np.ones((3, 7)))
+    assert back.provenance == {"x": "y"} and back.histograms == {}
+
+
+def test_up_to_date_outputs_are_skipped_unless_forced(takes, tmp_path, cli):
+    take = takes["pour"]
+    before = sha256_file(take)
+    first = cli("process", take, "-o", tmp_path, "--preset", "pour", "--json", check=True)
+    out = tmp_path / "pour.derived.mcap"
+    assert json.loads(first.stdout)[0]["skipped"] is False
+    assert is_up_to_date(take, out, load_config(preset="pour"))
+    assert not is_up_to_date(take, out, config_from_dict({"preset": "pour", "clean": {"gaussian_sigma": 2.0}}))
+    mtime = out.stat().st_mtime_ns
+    again = cli("process", take, "-o", tmp_path, "--preset", "pour", "--json", check=True)
+    doc = json.loads(again.stdout)[0]
+    assert doc["skipped"] is True and "up to date" in again.stderr and out.stat().st_mtime_ns == mtime
+    assert doc["windows"] == json.loads(first.stdout)[0]["windows"]
+    cli("process", take, "-o", tmp_path, "--preset", "pour", "--force", check=True)
+    assert out.stat().st_mtime_ns != mtime
+    assert sha256_file(take) == before  # a take is never modified
+
+
+def test_cli_json_and_table_for_several_takes(takes, tmp_path, cli):
+    proc = cli("process", takes["pick-place"], takes["pour"], "-o", tmp_path, "--json", check=True)
+    docs = json.loads(proc.stdout)
+    assert [Path(d["take"]).name for d in docs] == ["pick-place.mcap", "pour.mcap"]
+    for d in docs:
+        assert d["records_discarded"] <= d["records_in"] and d["windows_without_pose"] < d["windows"]
+        assert set(d["std_m"]) == {"wrist", "hand", "thumb"} and set(d["range_m"]["thumb"]) == {"x", "y", "z"}
+        assert sum(d["discarded_fraction"]["histogram"]["counts"]) == d["windows"]
+        assert d["accuracy"]["poses"] == d["windows"] - d["windows_without_pose"]
+    table = cli("process", takes["pick-place"], "-o", tmp_path, "--force", check=True)
+    assert "pick-place.mcap" in table.stdout and "RMSE" in table.stdout and "wrote" in table.stdout
+
+
+def _frames(n, names):
+    pos = np.random.default_rng(0).normal(size=(n, len(names), 3)).astype(np.float32)
+    return SkeletonFrames(np.arange(n, dtype=np.int64) * 33_333_333, np.zeros(n, np.uint64), pos,
+                          np.full((n, len(names)), 2, np.uint8), "kinect_v2", "cam")  # fmt: skip
+
+
+def test_short_take_and_missing_joints_are_one_line_errors(tmp_path, cli):
+    from schemas.layouts import KINECT_V2_JOINTS
+
+    short = write_take(tmp_path / "short.mcap", _frames(10, KINECT_V2_JOINTS), KINECT_V2_JOINTS, TakeMeta())
+    proc = cli("process", short)
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    assert proc.stderr.strip().startswith(f"demoreel: {short}:/skeleton:") and "shorter than one window" in proc.stderr
+    names = tuple(j for j in KINECT_V2_JOINTS if j != "ThumbRight")
+    lame = write_take(tmp_path / "lame.mcap", _frames(40, names), names, TakeMeta())
+    proc = cli("process", lame)
+    assert proc.returncode == 2 and "ThumbRight" in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "lame.derived.mcap").exists() and not list(tmp_path.glob(".*tmp*"))
+    proc = cli("process", tmp_path / "missing.mcap")
+    assert proc.returncode == 2 and "no such file" in proc.stderr
+
+
+def test_a_later_stage_is_one_step_in_the_list(takes):
+    seen = {}
+
+    def count_poses(take, derived, config):
+        seen["poses"] = len(derived.pose)
+        return derived, {"poses": len(derived.pose)}
+
+    derived, stats = run_steps(read_take(takes["pour"]), PipelineConfig(), [*STEPS, Step("count", count_poses)])
+    assert stats["count"] == {"poses": len(derived.pose)} == seen
