@@ -205,7 +205,7 @@ def synthesize(
     pos32 = truth32.copy()
     state = np.full(truth32.shape[:2], TRACKED, np.uint8)
     if noise == "kinect":
-        pos32, state = _kinect_noise(truth32.astype(np.float64), t_s, demo, noise_rng, events)
+        pos32, state = _kinect_noise(truth32.astype(np.float64), t_s, demo, noise_rng, events, keep)
 
     stamp_ns = ticks * 100
     recorded_at = datetime(2026, 1, 5, 9, 0, tzinfo=timezone.utc) + timedelta(minutes=int(seed) % 500_000)
@@ -455,8 +455,11 @@ def _kept_frames(n: int, rng, events: dict) -> np.ndarray:
     return keep
 
 
-def _kinect_noise(truth: np.ndarray, t_s: np.ndarray, demo: str, rng, events: dict):
-    """Measured joints (N, 25, 3) float32 and states (N, 25) uint8 from exact ``truth``."""
+def _kinect_noise(truth: np.ndarray, t_s: np.ndarray, demo: str, rng, events: dict, keep: np.ndarray):
+    """Measured joints (N, 25, 3) float32 and states (N, 25) uint8 from exact ``truth``.
+
+    ``events`` gets what happened on the frames that ``keep`` (N,) writes.
+    """
     n = len(truth)
     nz = KINECT_NOISE
     sigma = np.array([JITTER_M.get(name, JITTER_DEFAULT_M) for name in KINECT_V2_JOINTS])
@@ -512,12 +515,12 @@ def _kinect_noise(truth: np.ndarray, t_s: np.ndarray, demo: str, rng, events: di
         pos[lost, joint] = pos[lost, w]
 
     events.update({
-        "spikes_s": np.round(t_s[spikes], 3).tolist(),
-        "thumb_collapse_frames": int(collapse.sum()),
+        "spikes_s": np.round(t_s[spikes[keep[spikes]]], 3).tolist(),
+        "thumb_collapse_frames": int((collapse & keep).sum()),
         "bursts_s": [[round(float(t_s[s]), 3), round(float(t_s[min(s + l, n - 1)]), 3)]
                      for s, l in zip(starts.tolist(), lengths.tolist())],
-        "burst_frames": int(burst.sum()),
-        "not_tracked_frames": int(lost.sum()),
+        "burst_frames": int((burst & keep).sum()),
+        "not_tracked_frames": int((lost & keep).sum()),
     })  # fmt: skip
     return pos.astype(np.float32), state
 

@@ -161,6 +161,8 @@ def test_kinect_spikes_on_wrist_robot_x(long_kinect):
     err = _robot(p[:, J["WristRight"]], p[:, J["SpineBase"]]) - _robot(truth[:, J["WristRight"]], truth[:, J["SpineBase"]])
     spikes = np.flatnonzero(np.abs(err[:, 0]) > 0.04)
     assert len(spikes) >= 10  # ~0.3 a second over 2 minutes
+    # the generator's own account of them (spikes under 4 cm can hide in the jitter)
+    assert 0.7 * len(st.generator["events"]["spikes_s"]) <= len(spikes) <= len(st.generator["events"]["spikes_s"]) + 2
     assert np.abs(err[spikes, 0]).max() < 0.15
     # single frames: the neighbours of a spike are ordinary
     isolated = [i for i in spikes if 0 < i < len(p) - 1 and abs(err[i - 1, 0]) < 0.04 and abs(err[i + 1, 0]) < 0.04]

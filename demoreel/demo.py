@@ -1,0 +1,101 @@
+"""``demoreel demo``: what a new user runs first.
+
+One function, :func:`run_demo`, runs a list of steps over a shared summary dict; the click
+command prints as the steps go. Steps so far: make the thesis's two demonstrations as synthetic
+takes (kinect noise, fixed seeds), then summarise them as ``demoreel info`` would. Processing,
+planning, the recording and the report are steps to append to ``STEPS``.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+from typing import Callable
+
+import click
+
+from demoreel.errors import InputError
+
+# The thesis's demonstrations with the seeds the demo always uses (same files every run).
+DEMO_TAKES: tuple[tuple[str, int], ...] = (("pick-place", 1), ("pour", 2))
+
+Echo = Callable[[str], None]
+
+
+def make_takes(out: Path, summary: dict, echo: Echo) -> None:
+    """Write ``DIR/pick-place.mcap`` and ``DIR/pour.mcap``; an existing identical take is kept."""
+    from recorder.synthetic import synthesize
+    from schemas.mcapfile import read_mcap
+    from schemas.take import write_take
+
+    for demo, seed in DEMO_TAKES:
+        path = out / f"{demo}.mcap"
+        st = synthesize(demo, seed=seed, noise="kinect")
+        wanted = json.loads(json.dumps(st.generator, sort_keys=True))
+        status = "wrote"
+        if path.exists():
+            # a take is never modified: only the demo's own, identical take may stand there
+            if read_mcap(path, topics=[]).json_metadata("generator", "params") != wanted:
+                raise InputError(path, "", "exists and is not this demo's take; choose another --out")
+            status = "kept"
+        else:
+            write_take(path, st.frames, st.joint_names, st.meta, log_time_ns=st.log_time_ns,
+                       ground_truth=st.ground_truth, generator=st.generator)  # fmt: skip
+        span = (st.frames.stamp_ns[-1] - st.frames.stamp_ns[0]) / 1e9
+        summary["takes"].append({"demo": demo, "seed": seed, "path": str(path), "frames": len(st.frames),
+                                 "duration_s": round(float(span), 3), "status": status})  # fmt: skip
+        echo(f"{status} {path}: {demo}, {len(st.frames)} frames, {span:.2f} s (synthetic, kinect noise, seed {seed})")
+
+
+def summarise_takes(out: Path, summary: dict, echo: Echo) -> None:
+    """The ``demoreel info`` essentials of each take: tracking of hand and thumb, gaps."""
+    from recorder.info import take_info
+
+    for entry in summary["takes"]:
+        info = take_info(entry["path"])
+        tr = info["tracking"]
+        entry["info"] = {
+            "hand_tracked": tr["HandRight"]["tracked"],
+            "thumb_tracked": tr["ThumbRight"]["tracked"],
+            "gaps": len(info["gaps"]),
+            "channels": {c["topic"]: c["messages"] for c in info["channels"]},
+        }
+        gen = info["metadata"]["generator"]["params"]["events"]
+        echo(f"  {Path(entry['path']).name}: hand tracked {100 * tr['HandRight']['tracked']:.1f}%, "
+             f"thumb tracked {100 * tr['ThumbRight']['tracked']:.1f}%, {len(gen['spikes_s'])} wrist spikes, "
+             f"{len(gen['bursts_s'])} bad-hand bursts, {len(info['gaps'])} gaps > 0.2 s")  # fmt: skip
+
+
+STEPS: list[tuple[str, Callable[[Path, dict, Echo], None]]] = [
+    ("takes", make_takes),
+    ("info", summarise_takes),
+]
+
+
+def run_demo(out: str | Path, *, echo: Echo = lambda line: None) -> dict:
+    """Run every step of the demo into folder ``out``; return the summary.
+
+    Summary keys: ``out``, ``takes`` (per take: demo, seed, path, frames, duration_s, status,
+    info) and ``steps`` (name and wall seconds of each step, in order).
+    """
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise InputError(out, "", "is not a directory")
+    out.mkdir(parents=True, exist_ok=True)
+    summary: dict = {"out": str(out), "takes": [], "steps": []}
+    for name, step in STEPS:
+        t0 = time.perf_counter()
+        step(out, summary, echo)
+        summary["steps"].append({"name": name, "seconds": round(time.perf_counter() - t0, 3)})
+    return summary
+
+
+@click.command("demo")
+@click.option("--out", "out", type=click.Path(file_okay=False, path_type=Path), default=Path("demo-out"),
+              show_default=True, help="folder for everything the demo makes")  # fmt: skip
+def demo(out: Path) -> None:
+    """Make the thesis's two demonstrations (synthetic Kinect takes) and summarise them."""
+    summary = run_demo(out, echo=click.echo)
+    total = sum(s["seconds"] for s in summary["steps"])
+    click.echo(f"done in {total:.1f} s: {len(summary['takes'])} takes in {summary['out']}")

@@ -1,0 +1,51 @@
+"""``demoreel demo``: end to end as a subprocess, and the library function it wraps."""
+
+import hashlib
+
+import pytest
+
+from demoreel.demo import DEMO_TAKES, run_demo
+from demoreel.errors import InputError
+from schemas.take import read_take
+from tests.conftest import run_cli
+
+
+def test_demo_cli_makes_both_thesis_demonstrations(tmp_path):
+    out = tmp_path / "demo-out"
+    proc = run_cli("demo", "--out", out, check=True)
+    for demo, seed in DEMO_TAKES:
+        path = out / f"{demo}.mcap"
+        take = read_take(path)
+        assert take.meta.label == demo and take.generator["seed"] == seed and take.generator["noise"] == "kinect"
+        assert take.ground_truth is not None and len(take.ground_truth) == len(take.skeleton)
+        assert 8 < take.time_s[-1] < 15
+        assert f"wrote {path}: {demo}, {len(take.skeleton)} frames, {take.time_s[-1]:.2f} s" in proc.stdout
+        assert f"{path.name}: hand tracked" in proc.stdout
+    assert "done in" in proc.stdout and proc.stderr == ""
+    # running it again keeps the identical takes untouched
+    before = {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in out.glob("*.mcap")}
+    again = run_cli("demo", "--out", out, check=True)
+    assert again.stdout.count("kept ") == 2
+    assert before == {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in out.glob("*.mcap")}
+
+
+def test_run_demo_summary_and_a_foreign_take_is_never_overwritten(tmp_path):
+    lines = []
+    summary = run_demo(tmp_path, echo=lines.append)
+    assert [s["name"] for s in summary["steps"]] == ["takes", "info"]
+    assert [t["demo"] for t in summary["takes"]] == ["pick-place", "pour"]
+    for t in summary["takes"]:
+        take = read_take(t["path"])
+        assert t["frames"] == len(take.skeleton) and t["status"] == "wrote"
+        assert t["info"]["channels"] == {"/ground_truth/pose": t["frames"], "/skeleton": t["frames"]}
+        assert 0.5 < t["info"]["hand_tracked"] < 1.0  # the kinect noise's bad-hand bursts show
+    assert len(lines) == 4
+    # a different take under the demo's name: refused, not replaced
+    other = tmp_path / "other"
+    run_cli("synth", "pour", "-o", other / "pour.mcap", "--seed", "99", check=True)
+    sha = hashlib.sha256((other / "pour.mcap").read_bytes()).hexdigest()
+    with pytest.raises(InputError, match="not this demo's take"):
+        run_demo(other)
+    proc = run_cli("demo", "--out", other)
+    assert proc.returncode == 2 and "not this demo's take" in proc.stderr and "Traceback" not in proc.stderr
+    assert hashlib.sha256((other / "pour.mcap").read_bytes()).hexdigest() == sha
