@@ -162,7 +162,12 @@ def section_from_dict(cls: type, data: Any, where: str, prefix: str) -> Any:
     kw = {k: _coerce(v, hints[k], where, f"{prefix}.{k}" if prefix else k) for k, v in data.items()}
     obj = cls(**kw)
     if hasattr(obj, "check"):
-        obj.check(where)
+        try:
+            obj.check(where)
+        except InputError as err:  # checks name the bare key; say which section it is in
+            if not prefix or err.where.startswith(prefix + "."):
+                raise
+            raise InputError(err.path, f"{prefix}.{err.where}", err.what) from None
     return obj
 
 
