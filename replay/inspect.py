@@ -22,7 +22,7 @@ from demoreel.errors import InputError
 from pipeline import clean, frames
 from pipeline.config import CleanConfig, PipelineConfig, config_from_dict
 from pipeline.derived import POINTS, Derived, derived_path_for, read_derived
-from schemas import codec, registry
+from schemas import codec
 from schemas.codec import PoseSeries
 from schemas.layouts import REQUIRED_JOINTS
 from schemas.mcapfile import read_mcap
@@ -181,7 +181,11 @@ def frame_report(view: TakeView, at_s: float) -> dict:
     statistics, when there is a derived file), ``pose`` (the window's cleaned pose), ``ik``
     (joint solution and residuals of that pose), ``ground_truth`` (synthetic takes).
     """
-    take, i = view.take, frame_index(view, at_s)
+    take = view.take
+    end = float(view.time_s[-1])
+    if not (-0.5 / (take.meta.frame_rate or 30.0) <= at_s <= end + 0.5 / (take.meta.frame_rate or 30.0)):
+        raise InputError(take.path, "--at", f"{at_s:g} s is outside the take (0 to {end:.3f} s)")
+    i = frame_index(view, at_s)
     sk = take.skeleton
     t = float(view.time_s[i])
     joints = [

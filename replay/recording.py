@@ -10,7 +10,7 @@ skeleton frames is a few dozen chunks rather than 108,000 log calls.
 
 Entity paths (README, "What the recording shows"):
 
-- ``/robot/...`` the URDF model (GLB meshes), ``/robot/joints/<joint>`` its right arm's joint
+- ``/robot/baxter/...`` the URDF model (GLB meshes), ``/robot/joints/<joint>`` its right arm's joint
   transforms from ``/ik/joint_states``
 - ``/skeleton/joints`` (points by tracking state), ``/skeleton/bones``,
   ``/skeleton/right_hand`` (wrist, hand, thumb), ``/skeleton/discarded`` (a ring where the

@@ -1,0 +1,343 @@
+"""The Rerun recording: entity paths, rows per timeline, embedded blueprint, robot model.
+
+Every .rrd made here passes ``rerun rrd verify`` and is read back with rerun's own RrdReader.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pipeline import baxter, kinematics
+from pipeline.derived import (
+    Derived, IkStatus, JointPlan, JointStates, WindowStats, derived_path_for, encode_histograms,
+    encode_ik_status, encode_joint_states, encode_plan, encode_windows,
+)  # fmt: skip
+from recorder.synthetic import write_synthetic
+from schemas import codec, registry
+from schemas.codec import PoseSeries
+from schemas.mcapfile import McapWriter
+from schemas.take import read_take
+
+RERUN = Path(sys.executable).parent / "rerun"
+PLAN = "goal_left"
+PATH_PLAN = "with_path"
+
+
+def arm_motion(t_s: np.ndarray) -> np.ndarray:
+    """(N, 7) a right-arm motion inside the limits that swings the shoulder and elbow widely."""
+    q = np.tile(baxter.NEUTRAL_RAD, (len(t_s), 1))
+    q[:, 0] = -0.9 * np.cos(2 * np.pi * t_s / 12.0)
+    q[:, 3] = 1.2 - 0.7 * np.cos(2 * np.pi * t_s / 8.0)
+    return q
+
+
+def make_derived(take_path: Path, *, path_plan: bool = True) -> Derived:
+    """A derived file beside the take: windows, poses (ground truth at window centres), IK,
+    two DMP plans and, for one of them, its endpoint path ``/dmp/plan/NAME/path``."""
+    take = read_take(take_path)
+    st = take.skeleton.stamp_ns
+    t0, w = int(st[0]), 500_000_000
+    k = int((st[-1] - t0) // w) + 1
+    idx = np.arange(k)
+    start = t0 + idx * w
+    centre = start + w // 2
+    gt = take.ground_truth
+    pos = np.stack([np.interp(centre, gt.stamp_ns, gt.position[:, a]) for a in range(3)], 1)
+    quat = np.tile(gt.quat_xyzw[0], (k, 1))
+    rng = np.random.default_rng(0)
+    records_in = np.full(k, 15)
+    discarded = rng.integers(0, 5, k)
+    ws = WindowStats(idx, centre, start, start + w, records_in, discarded, (discarded / records_in).astype(np.float32),
+                     np.ones(k, bool), rng.random((k, 3, 3)) * 0.03, rng.random((k, 3, 3)) * 0.01)
+    tt = (centre - t0) / 1e9
+    js = JointStates(centre, baxter.RIGHT_ARM_JOINTS, arm_motion(tt))
+    ik = IkStatus(centre, idx, idx % 7 != 3, np.linspace(1e-4, 2e-3, k), np.full(k, 0.2),
+                  tuple("ok" if i % 7 != 3 else "unreachable" for i in idx), "right_gripper")
+    tfs = np.linspace(0.0, 6.0, 61)
+    qp = np.tile(baxter.NEUTRAL_RAD, (61, 1))
+    qp[:, 0] = 0.5 * np.sin(tfs)
+    # joints in a shuffled order: the replay must map them by name
+    order = [6, 5, 4, 3, 2, 1, 0]
+    plans = {
+        PLAN: JointPlan(t0 + 2 * 10**9, tuple(baxter.RIGHT_ARM_JOINTS[i] for i in order), tfs, np.ascontiguousarray(qp[:, order])),
+        PATH_PLAN: JointPlan(t0, baxter.RIGHT_ARM_JOINTS, tfs, qp),
+    }
+    d = Derived(ws, PoseSeries(centre, pos, quat, "base"), {}, {"code_version": "test", "config": "{}"}, js, ik, plans)
+    out = derived_path_for(take_path)
+    with McapWriter(out) as wr:
+        wr.add_metadata("provenance", d.provenance)
+        for topic, typ, payloads, times in (
+            ("/clean/windows", registry.WINDOW_STATS, encode_windows(ws), ws.stamp_ns),
+            ("/clean/pose", registry.POSE_STAMPED, codec.encode_pose_series(d.pose), centre),
+            ("/clean/histograms", registry.HISTOGRAM_SET, [encode_histograms({}, t0, k)], [t0]),
+            ("/ik/joint_states", registry.JOINT_STATE, encode_joint_states(js), centre),
+            ("/ik/status", registry.IK_STATUS, encode_ik_status(ik), centre),
+        ):
+            wr.add_channel(topic, typ)
+            wr.write_many(topic, payloads, times)
+        for name, plan in plans.items():
+            wr.add_channel(f"/dmp/plan/{name}", registry.JOINT_TRAJECTORY)
+            wr.write(f"/dmp/plan/{name}", encode_plan(plan), plan.stamp_ns)
+        if path_plan:
+            chain = kinematics.baxter_right_arm("right_gripper")
+            xyz, rot = kinematics.forward_kinematics(chain, qp)
+            q4 = kinematics.quat_xyzw_from_rotation(rot)
+            pose_cls, ps = codec.msg_class("geometry_msgs/msg/Pose"), codec.msg_class("geometry_msgs/msg/PoseStamped")
+            point, quat_cls = codec.msg_class("geometry_msgs/msg/Point"), codec.msg_class("geometry_msgs/msg/Quaternion")
+            poses = [ps(header=codec.header_msg(t0 + int(tf * 1e9), "base"),
+                        pose=pose_cls(position=point(x=p[0], y=p[1], z=p[2]), orientation=quat_cls(x=q[0], y=q[1], z=q[2], w=q[3])))
+                     for tf, p, q in zip(tfs, xyz + [0.0, 0.0, 0.1], q4)]  # fmt: skip
+            path_msg = codec.msg_class("nav_msgs/msg/Path")(header=codec.header_msg(t0, "base"), poses=poses)
+            wr.add_channel(f"/dmp/plan/{PATH_PLAN}/path", "nav_msgs/msg/Path")
+            wr.write(f"/dmp/plan/{PATH_PLAN}/path", codec.encode("nav_msgs/msg/Path", path_msg), t0)
+    return d
+
+
+def make_take(folder: Path, name: str = "pick", demo: str = "pick-place", seconds: float = 12.0, seed: int = 1) -> Path:
+    path = folder / f"{name}.mcap"
+    write_synthetic(path, demo, seed=seed, duration_s=seconds)
+    make_derived(path)
+    return path
+
+
+@pytest.fixture(scope="module")
+def take(tmp_path_factory) -> Path:
+    return make_take(tmp_path_factory.mktemp("replay"))
+
+
+def verify(rrd: Path) -> None:
+    proc = subprocess.run([str(RERUN), "rrd", "verify", str(rrd)], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+
+
+def read_rrd(rrd: Path):
+    """(recordings, blueprints, {entity: {timeline: rows}}, {entity: [temporal chunks]})."""
+    from rerun.chunk import RrdReader
+
+    reader = RrdReader(rrd)
+    recs, bps = reader.recordings(), reader.blueprints()
+    rows: dict[str, dict[str, int]] = defaultdict(lambda: defaultdict(int))
+    chunks: dict[str, list] = defaultdict(list)
+    for c in reader.stream(store=recs[0]):
+        if c.is_static:
+            rows[c.entity_path]["static"] += c.num_rows
+        else:
+            for tl in c.timeline_names:
+                rows[c.entity_path][tl] += c.num_rows
+            chunks[c.entity_path].append(c.to_record_batch())
+    return recs, bps, rows, chunks
+
+
+@pytest.fixture(scope="module")
+def saved(take, tmp_path_factory):
+    from replay.inspect import load_view
+    from replay.recording import ViewOptions, save_rrd
+
+    view = load_view(take)
+    out = save_rrd(view, tmp_path_factory.mktemp("rrd") / "pick.rrd", ViewOptions(plan=PLAN))
+    return view, out, read_rrd(out)
+
+
+def test_rrd_verifies_and_embeds_the_blueprint(saved):
+    view, out, (recs, bps, rows, _) = saved
+    verify(out)
+    assert len(recs) == 1 and recs[0].application_id == "demoreel"
+    assert len(bps) == 1 and bps[0].application_id == "demoreel"  # the default blueprint travels in the file
+    assert not list(out.parent.glob(".*tmp*"))
+
+
+def test_entities_and_rows_per_timeline(saved):
+    view, _, (_, _, rows, _) = saved
+    n = len(view.take.skeleton)
+    d = view.derived
+    for e in ("/skeleton/joints", "/skeleton/bones", "/skeleton/right_hand", "/skeleton/discarded"):
+        assert rows[e]["time"] == n and rows[e]["frame"] == n, e
+    for axis in "xyz":
+        assert rows[f"/series/wrist/{axis}/raw"]["frame"] == n
+        assert rows[f"/series/wrist/{axis}/kept"]["time"] == int((view.verdict == 0).sum())
+        assert rows[f"/series/wrist/{axis}/clean"]["time"] == len(d.pose)
+        assert "frame" not in rows[f"/series/wrist/{axis}/clean"]  # 2 Hz data is on `time` only
+    assert rows["/clean/pose"]["time"] == len(d.pose) == rows["/clean/pose/trail"]["time"]
+    for j in baxter.RIGHT_ARM_JOINTS:
+        assert rows[f"/robot/joints/{j}"]["time"] == len(d.ik_joint_states)
+        assert rows[f"/series/joints/{j}/ik"]["time"] == len(d.ik_joint_states)
+        for plan in (PLAN, PATH_PLAN):
+            assert rows[f"/series/joints/{j}/plan/{plan}"]["time"] == 61
+        assert rows[f"/plan_arm/joints/{j}"]["time"] == 61  # the ghost follows --plan
+    assert rows[f"/plan/{PLAN}/path"]["static"] == 1 and rows[f"/plan/{PLAN}/tip"]["time"] == 61
+    assert rows["/series/windows/discarded_fraction"]["time"] == len(d.windows)
+    assert rows["/series/windows/range_cm/thumb/z"]["time"] == len(d.windows)
+    assert rows["/series/ik/position_residual_mm"]["time"] == len(d.ik_status)
+    assert rows["/summary"]["static"] == 1
+    arm = [e for e in rows if e.startswith("/robot/baxter/visual_geometries/right_")]
+    assert any("right_upper_shoulder" in e for e in arm) and any("right_wrist" in e for e in arm)
+    assert not any("collision_geometries" in e for e in rows)  # dropped from the converted URDF
+    # the log-time timeline is off: `time` and `frame` are the only timelines
+    assert {tl for r in rows.values() for tl in r} == {"static", "time", "frame"}
+
+
+def _column(chunks, name: str) -> np.ndarray:
+    """One column over a list of record batches: numbers as an array, lists as an object
+    array of Python lists (one per row)."""
+    import pyarrow as pa
+
+    if pa.types.is_list(chunks[0].column(name).type):
+        rows = [row for rb in chunks for row in rb.column(name).to_pylist()]
+        out = np.empty(len(rows), object)
+        for i, row in enumerate(rows):
+            out[i] = row
+        return out
+    return np.concatenate([rb.column(name).to_numpy(zero_copy_only=False) for rb in chunks])
+
+
+def test_times_are_seconds_since_the_take_start(saved):
+    view, _, (_, _, _, chunks) = saved
+    t = np.sort(_column(chunks["/skeleton/joints"], "time").astype(np.int64))
+    assert t[0] == 0
+    np.testing.assert_allclose(t / 1e9, view.time_s, atol=1e-9)
+    f = np.sort(_column(chunks["/skeleton/joints"], "frame").astype(np.int64))
+    np.testing.assert_array_equal(f, np.arange(len(view.time_s)))
+    # a window's pose is stamped at its centre, t0 + (k + 1/2) * 0.5 s
+    tp = np.sort(_column(chunks["/clean/pose"], "time").astype(np.int64))
+    np.testing.assert_allclose(tp[:3] / 1e9, [0.25, 0.75, 1.25], atol=1e-9)
+    # the plan starts at its header stamp, 2 s into the take
+    tq = np.sort(_column(chunks[f"/series/joints/right_s0/plan/{PLAN}"], "time").astype(np.int64))
+    assert tq[0] == 2 * 10**9 and tq[-1] == 8 * 10**9
+
+
+def test_skeleton_rows_hold_every_joint_and_discards_are_marked(saved):
+    view, _, (_, _, _, chunks) = saved
+    pts = _column(chunks["/skeleton/joints"], "Points3D:positions")
+    assert {len(p) for p in pts} == {25}
+    times = _column(chunks["/skeleton/discarded"], "time").astype(np.int64)
+    marks = _column(chunks["/skeleton/discarded"], "Points3D:positions")
+    order = np.argsort(times)
+    dropped = np.array([len(m) for m in marks])[order]
+    np.testing.assert_array_equal(dropped, (view.verdict != 0).astype(int))
+    assert 0 < dropped.sum() < len(dropped)  # the kinect noise model makes the filter work
+    # a discarded record's ring sits on the hand, in the person frame (robot axes, SpineBase origin)
+    hand = view.skeleton_robot_m[:, view.take.joint_index("HandRight")]
+    first = int(np.flatnonzero(dropped)[0])
+    np.testing.assert_allclose(np.array(marks[order][first][0]), hand[first], atol=1e-5)
+
+
+def test_joint_transforms_follow_the_urdf(saved):
+    view, _, (_, _, _, chunks) = saved
+    js = view.derived.ik_joint_states
+    rb = chunks["/robot/joints/right_s0"]
+    t = _column(rb, "time").astype(np.int64)
+    q = np.array([x[0] for x in _column(rb, "Transform3D:quaternion")])[np.argsort(t)]
+    tr = np.array([x[0] for x in _column(rb, "Transform3D:translation")])
+    # right_s0 turns about z after the URDF origin (0.055695, 0, 0.011038), rpy 0
+    s0 = js.position[:, 0]
+    np.testing.assert_allclose(q, np.stack([0 * s0, 0 * s0, np.sin(s0 / 2), np.cos(s0 / 2)], 1), atol=1e-6)
+    np.testing.assert_allclose(tr, np.tile([0.055695, 0, 0.011038], (len(tr), 1)), atol=1e-6)
+    parent = _column(rb, "Transform3D:parent_frame")
+    child = _column(rb, "Transform3D:child_frame")
+    assert {p[0] for p in parent} == {"right_arm_mount"} and {c[0] for c in child} == {"right_upper_shoulder"}
+
+
+def test_plan_path_from_the_file_or_forward_kinematics(saved):
+    view, _, (_, _, _, chunks) = saved
+    assert set(view.plan_paths) == {PATH_PLAN}
+    path = view.plan_paths[PATH_PLAN]
+    assert len(path) == 61 and path.frame_id == "base"
+    # the stored path is the FK lifted 10 cm: the replay shows the stored one, not its own FK
+    chain = kinematics.baxter_right_arm("right_gripper")
+    plan = view.derived.dmp_plans[PATH_PLAN]
+    xyz, _ = kinematics.forward_kinematics(chain, plan.positions)
+    np.testing.assert_allclose(path.position, xyz + [0, 0, 0.1], atol=1e-9)
+    tip = np.array([x[0] for x in _column(chunks[f"/plan/{PATH_PLAN}/tip"], "Points3D:positions")])
+    np.testing.assert_allclose(np.sort(tip[:, 2]), np.sort(xyz[:, 2] + 0.1), atol=1e-5)
+    # the other plan has no path channel: its tip is the FK of its (reordered) joints
+    p2 = view.derived.dmp_plans[PLAN]
+    q2 = p2.positions[:, [p2.joint_names.index(j) for j in baxter.RIGHT_ARM_JOINTS]]
+    xyz2, _ = kinematics.forward_kinematics(chain, q2)
+    t2 = _column(chunks[f"/plan/{PLAN}/tip"], "time").astype(np.int64)
+    tip2 = np.array([x[0] for x in _column(chunks[f"/plan/{PLAN}/tip"], "Points3D:positions")])[np.argsort(t2)]
+    np.testing.assert_allclose(tip2, xyz2, atol=1e-5)
+
+
+def test_summary_reports_take_accuracy_and_ik(saved):
+    from replay.recording import summary_markdown
+
+    view = saved[0]
+    text = summary_markdown(view)
+    assert "pick-place" in text and "Accuracy against ground truth" in text
+    n_ok = int(view.derived.ik_status.success.sum())
+    assert f"{n_ok}/{len(view.derived.ik_status)} poses solved" in text and "unreachable" in text
+
+
+def test_robot_assets_are_glb_cached_outside_the_repo(tmp_path, monkeypatch):
+    import xml.etree.ElementTree as ET
+
+    import trimesh
+
+    from replay import robot
+
+    monkeypatch.setenv("DEMOREEL_CACHE", str(tmp_path / "cache"))
+    assets = robot.robot_assets()
+    assert assets.urdf.is_relative_to(tmp_path) and not assets.urdf.is_relative_to(Path(__file__).parents[1])
+    root = ET.parse(assets.urdf).getroot()
+    meshes = [m.get("filename") for m in root.iter("mesh")]
+    assert meshes and all(f.endswith(".glb") for f in meshes)
+    assert not list(root.iter("collision"))
+    for f in set(meshes):
+        glb = trimesh.load(assets.urdf.parent / f, force="scene")
+        assert sum(len(g.vertices) for g in glb.geometry.values()) > 100, f
+    ghost = ET.parse(assets.ghost_urdf).getroot()
+    links = {link.get("name") for link in ghost.iter("link")}
+    assert set(baxter.RIGHT_ARM_JOINTS) <= {j.get("name") for j in ghost.iter("joint")}
+    assert not any(name.startswith("left_") for name in links)
+    # a second call reuses the cache
+    stamp = (tmp_path / "cache" / "baxter_glb" / "stamp.json").stat().st_mtime_ns
+    robot.robot_assets()
+    assert (tmp_path / "cache" / "baxter_glb" / "stamp.json").stat().st_mtime_ns == stamp
+
+
+def test_view_save_from_the_cli(take, tmp_path, cli):
+    out = tmp_path / "one.rrd"
+    proc = cli("view", take, "--save", out, "--plan", PLAN)
+    assert proc.returncode == 0, proc.stderr
+    assert f"rerun {out}" in proc.stdout
+    verify(out)
+
+
+def test_view_a_folder_makes_one_recording_per_take(take, tmp_path, cli):
+    folder = tmp_path / "session"
+    folder.mkdir()
+    for name, demo in (("a", "pick-place"), ("b", "pour")):
+        write_synthetic(folder / f"{name}.mcap", demo, seed=2, duration_s=4.0)  # no derived file: skeleton only
+    proc = cli("view", folder, "--save", tmp_path / "rrds")
+    assert proc.returncode == 0, proc.stderr
+    ids = set()
+    for name in ("a", "b"):
+        rrd = tmp_path / "rrds" / f"{name}.rrd"
+        verify(rrd)
+        recs, bps, rows, _ = read_rrd(rrd)
+        ids.add(recs[0].recording_id)
+        assert "/skeleton/joints" in rows and "/clean/pose" not in rows and bps
+    assert len(ids) == 2
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["missing.mcap", "--save", "x.rrd"], "missing.mcap: no such file"),
+        (["TAKE", "--save", "x.rrd", "--plan", "nope"], "/dmp/plan/nope: no such plan (plans: goal_left, with_path)"),
+        (["TAKE", "--derived", "TAKE", "--save", "x.rrd"], "not a derived file"),
+    ],
+)
+def test_view_bad_input_is_one_line(take, tmp_path, cli, args, message):
+    args = [str(take) if a == "TAKE" else a for a in args]
+    proc = cli("view", *args, cwd=tmp_path)
+    assert proc.returncode == 2
+    assert proc.stderr.count("\n") == 1 and proc.stderr.startswith("demoreel: ") and message in proc.stderr
+    assert "Traceback" not in proc.stderr and not (tmp_path / "x.rrd").exists()
