@@ -84,7 +84,7 @@ def parse_header(path: Path, line: str) -> CsvColumns:
         joint = _BY_LOWER.get(m["joint"])
         if joint is None:
             raise InputError(path, "line 1", f"column {pos + 1} {names[pos]!r}: "
-                             f"{m['joint']!r} is not a Kinect v2 joint")
+                             f"{names[pos].rsplit('_', 1)[0]!r} is not a Kinect v2 joint")
         axes.setdefault(joint, {})[m["axis"]] = pos
     for joint, have in sorted(axes.items()):
         missing = [a for a in "xyz" if a not in have]
