@@ -20,9 +20,12 @@ import click
               help="rescale the demonstration to this many seconds (default: its own, ~10-13 s)")
 def synth(demo: str, out: Path, seed: int, noise: str, duration_s: float | None) -> None:
     """Write a synthetic Kinect v2 take of DEMO (pick-place or pour) with ground truth."""
+    from demoreel.errors import InputError
     from recorder.synthetic import synthesize
     from schemas.take import write_take
 
+    if out.exists():
+        raise InputError(out, "", "exists; a take is never overwritten (remove it or choose another -o)")
     st = synthesize(demo, seed=seed, noise=noise, duration_s=duration_s)
     path = write_take(out, st.frames, st.joint_names, st.meta, log_time_ns=st.log_time_ns,
                       ground_truth=st.ground_truth, generator=st.generator)  # fmt: skip

@@ -234,6 +234,9 @@ def test_synth_cli_writes_a_take(tmp_path):
     assert take.generator["seed"] == 3 and take.generator["demo"] == "pick-place"
     assert abs(take.time_s[-1] - 12) < 0.05
     assert _sha(out) == _sha(write_synthetic(tmp_path / "again.mcap", "pick-place", seed=3, duration_s=12))
+    before = _sha(out)
+    again = run_cli("synth", "pour", "-o", out)
+    assert again.returncode == 2 and "never overwritten" in again.stderr and _sha(out) == before
     bad = run_cli("synth", "juggle", "-o", tmp_path / "x.mcap")
     assert bad.returncode == 2 and "Traceback" not in bad.stderr
     assert not (tmp_path / "x.mcap").exists()
