@@ -134,22 +134,9 @@ def _numeric(frame: pd.DataFrame, col: int, problems: _Problems, names) -> np.nd
     return values.to_numpy(np.float64)
 
 
-def read_kinect_csv(path: str | Path) -> SkeletonFrames:
-    """Read a Kinect CSV into frames of the full Kinect v2 layout.
-
-    Returns
-    -------
-    SkeletonFrames with N frames of the 25 Kinect v2 joints: ``positions`` (N, 25, 3) float32
-    in metres, camera frame; joints absent from the file are NaN with state 0 NotTracked.
-    ``stamp_ns`` from the time column.
-
-    Raises
-    ------
-    InputError naming the line (and column) of the first problem: empty file, bad header,
-    text or NaN where a number is needed, a state other than 0/1/2, a time stamp that does not
-    increase.
-    """
-    path = Path(path)
+def _read_table(path: Path) -> tuple[CsvColumns, pd.DataFrame, np.ndarray]:
+    """The header's columns, the rows as a frame (columns by position) and a (N,) mask of the
+    rows that are blank lines. Trailing blank lines are dropped: an editor's habit."""
     try:
         text = path.read_text(encoding="utf-8-sig")
     except FileNotFoundError:
@@ -158,72 +145,104 @@ def read_kinect_csv(path: str | Path) -> SkeletonFrames:
         raise InputError(path, f"byte {err.start}", "not a text file (not UTF-8)") from None
     if not text.strip():
         raise InputError(path, "line 1", "empty file")
-    header_line = text.split("\n", 1)[0].rstrip("\r")
-    cols = parse_header(path, header_line)
+    cols = parse_header(path, text.split("\n", 1)[0].rstrip("\r"))
     try:
-        frame = pd.read_csv(
+        table = pd.read_csv(
             io.StringIO(text), header=0, names=range(len(cols.names)), skip_blank_lines=False,
             skipinitialspace=True, low_memory=False,
         )
     except pd.errors.ParserError as err:
         m = re.search(r"Expected (\d+) fields in line (\d+), saw (\d+)", str(err))
-        where = f"line {m[2]}" if m else ""
-        what = f"{m[3]} fields, the header has {m[1]}" if m else f"cannot parse CSV ({err})"
-        raise InputError(path, where, what) from None
-    # trailing blank lines are an editor's habit, not missing frames
-    filled = frame.notna().any(axis=1).to_numpy()
+        if m is None:
+            raise InputError(path, "", f"cannot parse CSV ({err})") from None
+        raise InputError(path, f"line {m[2]}", f"{m[3]} fields, the header has {m[1]}") from None
+    filled = table.notna().any(axis=1).to_numpy()
     n = int(np.flatnonzero(filled)[-1]) + 1 if filled.any() else 0
-    frame = frame.iloc[:n]
     if n == 0:
         raise InputError(path, "line 2", "no frames after the header")
-    names = cols.names
-    problems = _Problems()
+    return cols, table.iloc[:n], ~filled[:n]
 
-    t = _numeric(frame, cols.time, problems, names)
-    problems.add(~np.isfinite(t), cols.time, lambda r: f"column {names[cols.time]}: no time stamp")
+
+def _stamps(table: pd.DataFrame, cols: CsvColumns, problems: _Problems) -> np.ndarray:
+    """(N,) int64 device time in ns; missing, fractional-tick and non-increasing stamps are problems."""
+    c, name = cols.time, cols.names[cols.time]
+    t = _numeric(table, c, problems, cols.names)
+    problems.add(~np.isfinite(t), c, lambda r: f"column {name}: no time stamp")
     if cols.time_is_ticks:
-        problems.add(np.isfinite(t) & (t != np.round(t)), cols.time,
-                     lambda r: f"column {names[cols.time]}: {t[r]!r} ticks is not a whole number")
+        problems.add(np.isfinite(t) & (t != np.round(t)), c,
+                     lambda r: f"column {name}: {t[r]!r} ticks is not a whole number")
         stamp_ns = np.nan_to_num(t).astype(np.int64) * 100
     else:
         stamp_ns = np.round(np.nan_to_num(t) * 1e9).astype(np.int64)
     step = np.diff(stamp_ns)
     unit = "ticks" if cols.time_is_ticks else "s"
-    problems.add(np.r_[False, step == 0], cols.time,
+    problems.add(np.r_[False, step == 0], c,
                  lambda r: f"duplicate time stamp {t[r]:g} {unit} (also on line {r + 1})")
-    problems.add(np.r_[False, step < 0], cols.time,
+    problems.add(np.r_[False, step < 0], c,
                  lambda r: f"time stamp {t[r]:g} {unit} goes back (line {r + 1} has {t[r - 1]:g})")
+    return stamp_ns
 
-    n_joints = len(KINECT_V2_JOINTS)
-    positions = np.full((n, n_joints, 3), np.nan, np.float32)
-    states = np.full((n, n_joints), NOT_TRACKED, np.uint8)
-    for joint, state_col in cols.state.items():
-        s = _numeric(frame, state_col, problems, names)
-        problems.add(~np.isin(s, (0, 1, 2)), state_col, lambda r, s=s, c=state_col: f"column {names[c]}: "
-                     + ("no tracking state" if np.isnan(s[r]) else f"{s[r]:g} is not a tracking state")
-                     + " (0 NotTracked, 1 Inferred, 2 Tracked)")
-        states[:, joint] = np.where(np.isin(s, (0, 1, 2)), s, NOT_TRACKED).astype(np.uint8)
-    for joint, xyz in cols.xyz.items():
-        if joint not in cols.state:
-            states[:, joint] = TRACKED
-        tracked = states[:, joint] != NOT_TRACKED
-        jn = KINECT_V2_JOINTS[joint]
-        for axis, col in enumerate(xyz):
-            v = _numeric(frame, col, problems, names)
+
+def _joints(table: pd.DataFrame, cols: CsvColumns, problems: _Problems) -> tuple[np.ndarray, np.ndarray]:
+    """(N, 25, 3) float32 positions and (N, 25) uint8 states of the full Kinect v2 layout."""
+    n, names = len(table), cols.names
+    positions = np.full((n, len(KINECT_V2_JOINTS), 3), np.nan, np.float32)
+    states = np.full((n, len(KINECT_V2_JOINTS)), NOT_TRACKED, np.uint8)
+
+    def bad_state(r: int, s: np.ndarray, c: int) -> str:
+        what = "no tracking state" if np.isnan(s[r]) else f"{s[r]:g} is not a tracking state"
+        return f"column {names[c]}: {what} (0 NotTracked, 1 Inferred, 2 Tracked)"
+
+    def bad_position(r: int, v: np.ndarray, c: int, j: int) -> str:
+        what = "no number (empty or NaN)" if np.isnan(v[r]) else f"{v[r]:g}"
+        how = "tracked" if states[r, j] == TRACKED else "inferred"
+        return f"column {names[c]}: {what} but {KINECT_V2_JOINTS[j]} is {how} (state {states[r, j]})"
+
+    for j, c in cols.state.items():
+        s = _numeric(table, c, problems, names)
+        ok = np.isin(s, (0, 1, 2))
+        problems.add(~ok, c, lambda r, s=s, c=c: bad_state(r, s, c))
+        states[:, j] = np.where(ok, s, NOT_TRACKED).astype(np.uint8)
+    for j, xyz in cols.xyz.items():
+        if j not in cols.state:
+            states[:, j] = TRACKED
+        tracked = states[:, j] != NOT_TRACKED
+        for axis, c in enumerate(xyz):
+            v = _numeric(table, c, problems, names)
             # Kinect writes NaN for joints it does not track; anywhere else NaN is an error
-            problems.add(~np.isfinite(v) & tracked, col, lambda r, v=v, c=col, j=joint: f"column {names[c]}: "
-                         + (f"{v[r]:g}" if not np.isnan(v[r]) else "no number (empty or NaN)")
-                         + f" but {jn} is {'tracked' if states[r, j] == TRACKED else 'inferred'}"
-                         f" (state {states[r, j]})")
-            positions[:, joint, axis] = v
-    body = np.zeros(n, np.uint64)
+            problems.add(~np.isfinite(v) & tracked, c, lambda r, v=v, c=c, j=j: bad_position(r, v, c, j))
+            positions[:, j, axis] = v
+    return positions, states
+
+
+def read_kinect_csv(path: str | Path) -> SkeletonFrames:
+    """Read a Kinect CSV into frames of the full Kinect v2 layout.
+
+    Returns
+    -------
+    SkeletonFrames with N frames of the 25 Kinect v2 joints: ``positions`` (N, 25, 3) float32
+    in metres, camera frame; joints absent from the file are NaN with state 0 NotTracked.
+    ``stamp_ns`` from the time column; ``body_id`` from ``body_id`` (else 0).
+
+    Raises
+    ------
+    InputError naming the line (and column) of the first problem: empty file, bad header,
+    text or NaN where a number is needed, a state other than 0/1/2, a time stamp that does not
+    increase.
+    """
+    path = Path(path)
+    cols, table, blank = _read_table(path)
+    problems = _Problems()
+    problems.add(blank, -1, lambda r: "empty line")
+    stamp_ns = _stamps(table, cols, problems)
+    positions, states = _joints(table, cols, problems)
+    body = np.zeros(len(table), np.uint64)
     if cols.body is not None:
-        b = _numeric(frame, cols.body, problems, names)
+        b = _numeric(table, cols.body, problems, cols.names)
         problems.add(~(np.isfinite(b) & (b >= 0) & (b == np.round(b))), cols.body,
-                     lambda r: f"column {names[cols.body]}: {b[r]!r} is not a body id")
-        # ids are 64-bit: re-read the column exactly, floats lose the low bits of large ids
-        if problems.first is None:
-            body = frame[cols.body].astype("uint64").to_numpy()
+                     lambda r: f"column {cols.names[cols.body]}: {b[r]!r} is not a body id")
+        if problems.first is None:  # re-read exactly: float64 drops the low bits of 64-bit ids
+            body = table[cols.body].astype("uint64").to_numpy()
     if problems.first is not None:
         row, _, what = problems.first
         raise InputError(path, f"line {row + 2}", what)

@@ -72,7 +72,11 @@ CSV_CASES = {
                   "7 is not a tracking state"),
     "too many fields": (_csv(*GOOD_ROWS[:2], GOOD_ROWS[2] + ",9", *GOOD_ROWS[3:]), "line 4",
                         "18 fields, the header has 17"),
-    "blank line inside": (_csv(*GOOD_ROWS[:2], "", *GOOD_ROWS[2:]), "line 4", "no time stamp"),
+    "blank line inside": (_csv(*GOOD_ROWS[:2], "", *GOOD_ROWS[2:]), "line 4", "empty line"),
+    "row cut short": (_csv(*GOOD_ROWS[:2], GOOD_ROWS[2].rsplit(",", 3)[0], *GOOD_ROWS[3:]), "line 4",
+                      "column ThumbRight_state: no tracking state"),
+    "body id text": (_csv(*[r + (",x" if k == 3 else ",5") for k, r in enumerate(GOOD_ROWS)],
+                          header=HEADER + ",body_id"), "line 5", "column body_id: 'x' is not a number"),
 }
 
 
