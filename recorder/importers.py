@@ -63,15 +63,18 @@ def import_take(
     body: int = 0,
     **meta: str | int | None,
 ) -> tuple[Path, SkeletonFrames]:
-    """Import ``path`` as the take ``out`` (written atomically; nothing is left on failure).
+    """Import ``path`` as the new take ``out`` (written atomically; nothing is left on failure;
+    an existing ``out`` is an error, never overwritten).
 
     ``meta`` overrides fields of :class:`~schemas.take.TakeMeta` (``subject``, ``label``,
     ``take``, ``notes``); ``None`` values are ignored. NTU file names fill in subject (performer),
     label (action) and take (replication) unless given.
     """
     path, out = Path(path), Path(out)
-    if out.exists() and out.resolve() == path.resolve():
-        raise InputError(out, "", "the output would overwrite the input")
+    if out.exists():
+        what = "the output would overwrite the input" if out.resolve() == path.resolve() else (
+            "exists; a take is never overwritten (remove it or choose another -o)")
+        raise InputError(out, "", what)
     fmt = fmt or guess_format(path)
     frames = read_frames(path, fmt, body=body)
     mtime = datetime.fromtimestamp(path.stat().st_mtime, timezone.utc)

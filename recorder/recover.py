@@ -78,12 +78,14 @@ def recover(path: str | Path, out: str | Path) -> Recovery:
 
     Raises
     ------
-    InputError : not an MCAP file, nothing complete in it, or ``out`` would replace the source
+    InputError : not an MCAP file, nothing complete in it, or ``out`` exists
     """
     source, note = resolve_source(path)
     out = Path(out)
-    if out.exists() and out.resolve() == source.resolve():
-        raise InputError(out, "", "the output would replace the file being recovered")
+    if out.exists():
+        what = "the output would replace the file being recovered" if out.resolve() == source.resolve() else (
+            "exists; a take is never overwritten (remove it or choose another -o)")
+        raise InputError(out, "", what)
     check_magic(source)
     rec = stream_records(source)
     size = source.stat().st_size

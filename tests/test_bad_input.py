@@ -185,6 +185,21 @@ def test_failure_while_writing_leaves_nothing(tmp_path, monkeypatch):
     assert wrote and list(out_dir.iterdir()) == []
 
 
+def test_existing_outputs_are_never_overwritten(tmp_path, cli):
+    src = tmp_path / "in.csv"
+    src.write_text(_csv(*GOOD_ROWS))
+    out = tmp_path / "out"
+    out.mkdir()
+    for name in ("t.mcap", "fixed.mcap"):
+        (out / name).write_bytes(b"precious")
+    for args, target in ((("import", src, "-o", out / "t.mcap"), out / "t.mcap"),
+                         (("recover", out / "t.mcap", "-o", out / "fixed.mcap"), out / "fixed.mcap")):
+        proc = cli(*args)
+        assert proc.returncode == 2 and proc.stderr.startswith(f"demoreel: {target}: exists"), proc.stderr
+    assert sorted(p.name for p in out.iterdir()) == ["fixed.mcap", "t.mcap"]
+    assert {p.read_bytes() for p in out.iterdir()} == {b"precious"}
+
+
 def test_output_may_not_replace_the_input(tmp_path):
     src = tmp_path / "in.csv"
     src.write_text(_csv(*GOOD_ROWS))

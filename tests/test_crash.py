@@ -103,6 +103,7 @@ def test_recover_a_file_cut_anywhere_keeps_the_complete_chunks(tmp_path):
     for cut in range(200, len(data), max(1, len(data) // 40)):
         part = tmp_path / "cut.mcap.part"
         part.write_bytes(data[:cut])
+        (tmp_path / "cut.mcap").unlink(missing_ok=True)
         try:
             result = recover(part, tmp_path / "cut.mcap")
         except InputError as err:  # only "nothing to recover" is acceptable
