@@ -63,6 +63,8 @@ class IkConfig:
     first_pose_seeds: int = 64
     retries: int = 10
     reseed_noise_rad: float = 0.3
+    # A best forward path that moves a joint more than this between poses gets backward tracks.
+    repair_jump_rad: float = 0.5
     # Fixed rotation (fixed-axis roll, pitch, yaw in degrees) from the hand frame R = [n o a]
     # of /clean/pose to the tip link's frame: tip target = hand rotation * this rotation.
     tool_rotation_rpy_deg: tuple[float, float, float] = (0.0, 0.0, 0.0)
