@@ -470,3 +470,16 @@ def save_rrd(view: TakeView, out: str | Path, options: ViewOptions = ViewOptions
     finally:
         tmp.unlink(missing_ok=True)
     return out
+
+
+def save_demo_recordings(out: Path, summary: dict, echo: Callable[[str], None]) -> None:
+    """The ``demoreel demo`` step: ``DIR/NAME.rrd`` for each take of the summary (with its
+    derived file when the demo processed it), and how to open it."""
+    from replay.inspect import load_view
+
+    for entry in summary["takes"]:
+        view = load_view(entry["path"])
+        plans = sorted((view.derived.dmp_plans or {}) if view.derived else {})
+        rrd = save_rrd(view, Path(out) / f"{view.name}.rrd", ViewOptions(plan=plans[0] if plans else None))
+        entry["rrd"] = str(rrd)
+        echo(f"recording {rrd}: open it with `rerun {rrd}` (or `demoreel view {entry['path']}`)")
