@@ -121,3 +121,20 @@ def test_headless_viewer_shows_the_arm_move(rrd, viewer, artifacts):
     assert not [r for r in reports if r[1] == "error"], reports
     errors = [e for e in viewer.get_logs() if e.level == "ERROR"]
     assert not errors, errors
+
+
+def test_view_sends_each_take_as_its_own_recording(tmp_path, viewer, cli):
+    """``demoreel view A B --no-spawn`` against the running (headless) viewer."""
+    takes = [make_take(tmp_path, name, demo, seconds=4.0) for name, demo in (("a", "pick-place"), ("b", "pour"))]
+    proc = cli("view", *takes, "--no-spawn", "--connect", viewer.url,
+               env={**os.environ, "PATH": VENV_BIN + os.pathsep + os.environ.get("PATH", "")})
+    assert proc.returncode == 0, proc.stderr
+    deadline = time.monotonic() + 60
+    while True:
+        recs = viewer.get_state().recordings
+        if len(recs) == 2 and all(r.timelines for r in recs):
+            break
+        assert time.monotonic() < deadline, recs
+        time.sleep(0.25)
+    assert len({r.store_id for r in recs}) == 2
+    assert all({t.name for t in r.timelines} == {"time", "frame"} for r in recs)
