@@ -114,13 +114,13 @@ def _joint_values(path: Path, lines: list[str], first: np.ndarray, frame: np.nda
     """(M, 25, 12) float64 of the joint lines of M body entries, parsed in one go."""
     idx = (first[:, None] + np.arange(N_JOINTS)).ravel()
     chosen = [lines[k] for k in idx.tolist()]
-    tokens = " ".join(chosen).split()
     try:
-        if len(tokens) != len(chosen) * JOINT_FIELDS:
-            raise ValueError
-        return np.asarray(tokens, np.float64).reshape(len(first), N_JOINTS, JOINT_FIELDS)
-    except ValueError:
-        pass
+        values = np.fromstring("\n".join(chosen), dtype=np.float64, sep=" ")
+    except ValueError:  # a token that is not a number: located below
+        values = np.zeros(0)
+    if len(values) == len(chosen) * JOINT_FIELDS:
+        # fields moved between lines would put a non-state in the last column: read_ntu checks it
+        return values.reshape(len(first), N_JOINTS, JOINT_FIELDS)
     # something is wrong: find the first bad line to name it
     for n, k in enumerate(idx.tolist()):
         fields = lines[k].split()
