@@ -86,7 +86,20 @@ def _clean_step(take: Take, _: Derived | None, config: PipelineConfig) -> tuple[
     return Derived(windows=out.windows, pose=out.pose, histograms=out.histograms), stats
 
 
-STEPS: list[Step] = [Step("clean", _clean_step)]
+def _ik_step(take: Take, derived: Derived | None, config: PipelineConfig) -> tuple[Derived, dict]:
+    from pipeline.baxter import RIGHT_ARM_JOINTS
+    from pipeline.derived import IkStatus, JointStates
+    from pipeline.ik import solve_ik  # torch is imported only when the IK stage runs
+
+    pose, ws = derived.pose, derived.windows
+    result, stats = solve_ik(pose.position, pose.quat_xyzw, config.ik)
+    js = JointStates(pose.stamp_ns, RIGHT_ARM_JOINTS, result.q_rad)
+    status = IkStatus(pose.stamp_ns, ws.index[ws.has_pose], result.success, result.position_residual_m,
+                      result.orientation_residual_deg, tuple(str(r) for r in result.reason), config.ik.tip)
+    return dataclasses.replace(derived, ik_joint_states=js, ik_status=status), stats
+
+
+STEPS: list[Step] = [Step("clean", _clean_step), Step("ik", _ik_step, lambda config: config.ik.enabled)]
 
 
 # -------------------------------------------------------------------------------- provenance

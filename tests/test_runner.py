@@ -16,6 +16,7 @@ from schemas.mcapfile import read_mcap
 from schemas.take import TakeMeta, read_take, sha256_file, write_take
 
 CLEAN_TOPICS = (dv.WINDOWS_TOPIC, dv.POSE_TOPIC, dv.HISTOGRAMS_TOPIC)
+DERIVED_TOPICS = CLEAN_TOPICS + (dv.JOINT_STATES_TOPIC, dv.IK_STATUS_TOPIC)  # [ik] is on by default
 
 
 @pytest.fixture(scope="module")
@@ -47,7 +48,7 @@ def test_process_writes_the_clean_channels_and_provenance(takes, tmp_path):
     assert prov["input_sha256"] == sha256_file(takes["pick-place"]) and prov["input"] == "pick-place.mcap"
     assert prov["config_sha256"] == cfg.sha256() and json.loads(prov["config"])["clean"]["offsets"] == list(cfg.clean.offsets)
     assert prov["code_version"] == code_version() and prov["made_at"].endswith("+00:00")
-    assert d.ik_joint_states is None and d.ik_status is None and d.dmp_plans is None
+    assert len(d.ik_joint_states) == len(d.ik_status) == len(d.pose) and d.dmp_plans is None
     acc = res.summary["accuracy"]
     assert acc["position_rmse_cm"] < 3 and acc["orientation_rmse_deg"] < 30
 
@@ -57,7 +58,7 @@ def test_same_take_and_config_give_the_same_message_bytes(takes, tmp_path):
     a = process_take(takes["pour"], cfg, out_dir=tmp_path / "a").derived
     b = process_take(takes["pour"], cfg, out_dir=tmp_path / "b").derived
     ma, mb = _messages(a), _messages(b)
-    assert set(ma) == set(CLEAN_TOPICS) and ma == mb
+    assert set(ma) == set(DERIVED_TOPICS) and ma == mb
     other = process_take(takes["pour"], config_from_dict({"clean": {"gaussian_sigma": 2.0}}), out_dir=tmp_path / "c")
     assert _messages(other.derived)[dv.POSE_TOPIC] != ma[dv.POSE_TOPIC]
 
@@ -70,7 +71,7 @@ def test_rosbags_reads_every_channel_with_only_the_stored_definitions(takes, tmp
         assert reader.default_typestore is None
         for conn, _, raw in reader.messages():
             got.setdefault(conn.topic, []).append(reader.deserialize(raw, conn.msgtype))
-    assert set(got) == set(CLEAN_TOPICS)
+    assert set(got) == set(DERIVED_TOPICS)
     w = got[dv.WINDOWS_TOPIC]
     assert [m.index for m in w] == d.windows.index.tolist()
     k = int(np.flatnonzero(d.windows.has_pose)[3])
