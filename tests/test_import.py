@@ -170,3 +170,14 @@ def test_cli_import_guesses_format_and_rosbags_reads_every_channel(tmp_path, cli
     back = read_take(tmp_path / "b.mcap").skeleton
     np.testing.assert_array_equal(back.positions[:, [J[j] for j in joints]], pos)
     assert (back.tracking_state[:, [J[j] for j in joints]] == 1).all()
+
+
+def test_readme_example_csv_imports(tmp_path):
+    readme = (Path(__file__).resolve().parent.parent / "README.md").read_text()
+    example = readme.split("```csv\n", 1)[1].split("```", 1)[0]
+    (tmp_path / "ex.csv").write_text(example)
+    frames = kinect_csv.read_kinect_csv(tmp_path / "ex.csv")
+    assert len(frames) == 2 and frames.stamp_ns[1] == 12_033_300_000
+    assert frames.positions[0, J["WristRight"], 2] == np.float32(1.902)
+    assert frames.tracking_state[1, J["ThumbRight"]] == 0 and np.isnan(frames.positions[1, J["ThumbRight"]]).all()
+    assert frames.tracking_state[1, J["HandRight"]] == 1
