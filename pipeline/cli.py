@@ -78,5 +78,21 @@ def process(takes: tuple[Path, ...], out_dir: Path | None, config_path: Path | N
     else:
         Console(width=None if sys.stdout.isatty() else 160).print(_table(results))
         for r in results:
+            if "ik" in r.summary:
+                click.echo(ik_line(r.take.name, r.summary["ik"]))
+        for r in results:
             if not r.skipped:
                 click.echo(f"wrote {r.derived}")
+
+
+def ik_line(name: str, ik: dict) -> str:
+    """One line of IK results for a take; says so plainly when the first pose failed."""
+    line = f"ik {name}: {ik['solved']}/{ik['poses']} poses solved ({ik['tip']})"
+    if ik["poses"]:
+        line += (f", max residual {ik['max_position_residual_mm']:.2f} mm {ik['max_orientation_residual_deg']:.2f} deg,"
+                 f" max joint step {ik['max_joint_step_rad']:.2f} rad")  # fmt: skip
+    if ik["failures"]:
+        line += ", failed: " + ", ".join(f"{c} {r}" for r, c in ik["failures"].items())
+    if ik["first_pose_solved"] is False:
+        line += "; FIRST POSE NOT SOLVED"
+    return line

@@ -229,6 +229,8 @@ def _dp(states: np.ndarray, ok: np.ndarray, limits_rad: np.ndarray, margin_rad: 
     each step is a (K, K) array op.
     """
     m, k, _ = states.shape
+    if m == 0:
+        return np.zeros(0, dtype=np.int64)
     node = _limit_penalty(states, limits_rad, margin_rad) + _FAIL_COST * ~ok  # (M, K)
     cost = node[0].copy()
     back = np.zeros((m, k), dtype=np.int64)

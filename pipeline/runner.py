@@ -204,7 +204,26 @@ def summarize(derived: Derived, config: PipelineConfig, ground_truth: PoseSeries
         }
     if ground_truth is not None:
         out["accuracy"] = accuracy(derived.pose, ground_truth, config.clean.offsets)
+    if derived.ik_status is not None:
+        out["ik"] = ik_summary(derived.ik_status, derived.ik_joint_states)
     return out
+
+
+def ik_summary(status, joint_states) -> dict:
+    """Success, failure reasons, largest residuals and joint step of the stored IK channels."""
+    n = len(status)
+    reasons, counts = np.unique(np.array(status.reason, dtype=str)[~status.success], return_counts=True)
+    q = joint_states.position
+    return {
+        "poses": n,
+        "solved": int(status.success.sum()),
+        "failures": {str(r): int(c) for r, c in zip(reasons, counts)},
+        "first_pose_solved": bool(status.success[0]) if n else None,
+        "max_position_residual_mm": float(1000 * status.position_residual_m.max()) if n else None,
+        "max_orientation_residual_deg": float(status.orientation_residual_deg.max()) if n else None,
+        "max_joint_step_rad": float(np.abs(np.diff(q, axis=0)).max()) if n > 1 else 0.0,
+        "tip": status.tip,
+    }
 
 
 # ------------------------------------------------------------------------------------ runner
