@@ -8,6 +8,7 @@ from __future__ import annotations
 import json
 import time
 from pathlib import Path
+from urllib.parse import quote
 
 import click
 
@@ -86,8 +87,9 @@ def view(takes: tuple[Path, ...], derived: Path | None, save: Path | None, web: 
     for rec in recs:
         rec.flush()
     if web:
-        rr.serve_web_viewer(connect_to=server["url"], open_browser=True)
-        click.echo(f"serving {len(recs)} recording(s) to the web viewer; Ctrl-C to stop")
+        rr.serve_web_viewer(web_port=9090, connect_to=server["url"], open_browser=True)
+        click.echo(f"serving {len(recs)} recording(s): open http://localhost:9090/?url={quote(server['url'], safe='')}"
+                   "  (Ctrl-C to stop)")
         try:
             while True:
                 time.sleep(1)
