@@ -143,7 +143,7 @@ def _read_table(path: Path) -> tuple[CsvColumns, pd.DataFrame, np.ndarray]:
         raise InputError(path, "", "no such file") from None
     except UnicodeDecodeError as err:
         raise InputError(path, f"byte {err.start}", "not a text file (not UTF-8)") from None
-    if not text.strip():
+    if not text or text.isspace():
         raise InputError(path, "line 1", "empty file")
     cols = parse_header(path, text.split("\n", 1)[0].rstrip("\r"))
     try:
