@@ -11,6 +11,7 @@ in the take's time base, so ``(stamp_ns - t0_ns) / 1e9`` puts it on the same axi
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from dataclasses import dataclass, field
@@ -85,10 +86,17 @@ class TakeView:
 def _config_of(derived: Derived | None) -> PipelineConfig:
     if derived is None or "config" not in derived.provenance:
         return PipelineConfig()
+    data = json.loads(derived.provenance["config"])
     try:
-        return config_from_dict(json.loads(derived.provenance["config"]), f"{derived.path}:provenance")
+        return config_from_dict(data, f"{derived.path}:provenance")
     except (ValueError, InputError):
-        return PipelineConfig()  # a config from another code version: view it with defaults
+        # a config from another code version: keep the cleaning keys this version knows
+        known = {f.name for f in dataclasses.fields(CleanConfig)}
+        clean = {k: v for k, v in data.get("clean", {}).items() if k in known}
+        try:
+            return config_from_dict({"clean": clean}, f"{derived.path}:provenance")
+        except (ValueError, InputError):
+            return PipelineConfig()
 
 
 def read_plan_paths(path: Path) -> dict[str, PoseSeries]:

@@ -9,7 +9,7 @@ import sys
 import numpy as np
 import pytest
 
-from test_replay import make_take
+from test_replay import make_derived, make_take
 
 
 @pytest.fixture(scope="module")
@@ -116,3 +116,18 @@ def test_inspect_imports_neither_torch_nor_rerun(take):
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[]"
+
+
+def test_the_derived_files_cleaning_config_decides_the_verdicts(tmp_path, view):
+    """A derived file made with a stricter cosine threshold (and a key from another code
+    version) re-runs the filter with that threshold."""
+    from replay.inspect import COSINE, load_view
+
+    take = make_take(tmp_path, seconds=12.0)  # the same seed as `view`'s take
+    make_derived(take, config=json.dumps({"clean": {"cosine_max": 0.6, "from_the_future": 1}}))
+    strict = load_view(take)
+    assert strict.clean.cosine_max == 0.6
+    np.testing.assert_allclose(strict.cosine, view.cosine, equal_nan=True)
+    expected = np.isfinite(view.cosine) & (view.cosine > 0.6)
+    np.testing.assert_array_equal(strict.verdict == COSINE, expected)
+    assert (strict.verdict == COSINE).sum() > (view.verdict == COSINE).sum()

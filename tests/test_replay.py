@@ -38,7 +38,7 @@ def arm_motion(t_s: np.ndarray) -> np.ndarray:
     return q
 
 
-def make_derived(take_path: Path, *, path_plan: bool = True) -> Derived:
+def make_derived(take_path: Path, *, path_plan: bool = True, config: str = "{}") -> Derived:
     """A derived file beside the take: windows, poses (ground truth at window centres), IK,
     two DMP plans and, for one of them, its endpoint path ``/dmp/plan/NAME/path``."""
     take = read_take(take_path)
@@ -69,7 +69,7 @@ def make_derived(take_path: Path, *, path_plan: bool = True) -> Derived:
         PLAN: JointPlan(t0 + 2 * 10**9, tuple(baxter.RIGHT_ARM_JOINTS[i] for i in order), tfs, np.ascontiguousarray(qp[:, order])),
         PATH_PLAN: JointPlan(t0, baxter.RIGHT_ARM_JOINTS, tfs, qp),
     }
-    d = Derived(ws, PoseSeries(centre, pos, quat, "base"), {}, {"code_version": "test", "config": "{}"}, js, ik, plans)
+    d = Derived(ws, PoseSeries(centre, pos, quat, "base"), {}, {"code_version": "test", "config": config}, js, ik, plans)
     out = derived_path_for(take_path)
     with McapWriter(out) as wr:
         wr.add_metadata("provenance", d.provenance)
