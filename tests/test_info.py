@@ -1,6 +1,7 @@
 """``demoreel info``: channels, rates, duration, tracking, gaps; derived files; bad input; light imports."""
 
 import dataclasses
+import hashlib
 import json
 
 import numpy as np
@@ -128,3 +129,16 @@ def test_info_imports_neither_torch_nor_rerun(gap_take):
     imported = {line.split("|")[-1].strip().split(".")[0] for line in proc.stderr.splitlines() if "|" in line}
     assert "numpy" in imported and "mcap" in imported  # the import log is real
     assert not imported & {"torch", "rerun", "pytorch_kinematics", "matplotlib", "dask"}
+
+
+def test_info_of_a_derived_file_made_by_process(tmp_path):
+    take = tmp_path / "pick-place.mcap"
+    run_cli("synth", "pick-place", "-o", take, "--seed", "1", "--duration", "6", check=True)
+    run_cli("process", take, "-o", tmp_path / "out", "--preset", "pick-place", check=True)
+    derived = tmp_path / "out" / "pick-place.derived.mcap"
+    data = json.loads(run_cli("info", derived, "--json", check=True).stdout)
+    assert data["kind"] == "derived" and "tracking" not in data
+    topics = {c["topic"]: c for c in data["channels"]}
+    assert {"/clean/windows", "/clean/pose"} <= set(topics)
+    assert topics["/clean/windows"]["rate_hz"] == pytest.approx(2.0, abs=0.01)  # one per 0.5 s window
+    assert data["metadata"]["provenance"]["input_sha256"] == hashlib.sha256(take.read_bytes()).hexdigest()
