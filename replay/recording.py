@@ -194,8 +194,8 @@ def _log_wrist_series(rec: rr.RecordingStream, view: TakeView, opt: ViewOptions)
                     f"clean {axis}", (255, 140, 0), width=2.5)
         gt = take.ground_truth
         if gt is not None and len(gt):
-            _series(rec, f"/series/wrist/{axis}/truth", view.seconds(gt.stamp_ns), gt.position[:, a],
-                    f"truth {axis}", (60, 200, 60), width=1.5)
+            _series(rec, f"/series/wrist/{axis}/truth", view.seconds(gt.stamp_ns),
+                    gt.position[:, a] + view.clean.offsets[a], f"truth {axis}", (60, 200, 60), width=1.5)
     for c, comp in enumerate("xyzw"):
         if d is not None and len(d.pose):
             _series(rec, f"/series/quat/{comp}/clean", view.seconds(d.pose.stamp_ns), d.pose.quat_xyzw[:, c],
@@ -318,7 +318,8 @@ def _log_ground_truth(rec: rr.RecordingStream, view: TakeView) -> None:
     if gt is None or not len(gt):
         return
     rec.log("/ground_truth/path", rr.CoordinateFrame("base"),
-            rr.LineStrips3D([gt.position], colors=[(60, 200, 60)], radii=0.002), static=True)
+            rr.LineStrips3D([gt.position + np.asarray(view.clean.offsets)], colors=[(60, 200, 60)], radii=0.002),
+            static=True)
 
 
 # --------------------------------------------------------------------------------- summary
@@ -346,12 +347,13 @@ def summary_markdown(view: TakeView) -> str:
                      f"max range wrist {100 * np.nanmax(ws.range_m[:, 0], initial=0):.1f} cm, "
                      f"max std {100 * np.nanmax(ws.std_m[:, 0], initial=0):.1f} cm")
         gt = take.ground_truth
-        if gt is not None and len(gt) and len(d.pose):
-            truth = np.stack([np.interp(d.pose.stamp_ns, gt.stamp_ns, gt.position[:, a]) for a in range(3)], 1)
-            err = np.linalg.norm(d.pose.position - truth, axis=1)
+        if gt is not None and len(gt) > 1 and len(d.pose):
+            from pipeline.runner import accuracy
+
+            acc = accuracy(d.pose, gt, view.clean.offsets)
             lines += ["", "## Accuracy against ground truth",
-                      f"- wrist position error: RMS {100 * np.sqrt(np.mean(err ** 2)):.2f} cm, "
-                      f"max {100 * err.max():.2f} cm over {len(err)} poses"]
+                      f"- cleaned wrist pose vs truth over {acc['poses']} poses (offsets removed): position RMSE "
+                      f"{acc['position_rmse_cm']:.2f} cm, orientation RMSE {acc['orientation_rmse_deg']:.1f} deg"]
         if d.ik_status is not None and len(d.ik_status):
             st = d.ik_status
             reasons = {r: st.reason.count(r) for r in sorted(set(st.reason))}

@@ -244,6 +244,18 @@ def test_joint_transforms_follow_the_urdf(saved):
     assert {p[0] for p in parent} == {"right_arm_mount"} and {c[0] for c in child} == {"right_upper_shoulder"}
 
 
+def test_plan_path_channel_reads_with_rosbags(take):
+    """The ``/dmp/plan/NAME/path`` contract is plain ROS 2: an independent reader decodes it."""
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    with AnyReader([derived_path_for(take)], default_typestore=get_typestore(Stores.ROS2_HUMBLE)) as reader:
+        conns = [c for c in reader.connections if c.topic == f"/dmp/plan/{PATH_PLAN}/path"]
+        assert [c.msgtype for c in conns] == ["nav_msgs/msg/Path"]
+        msgs = [reader.deserialize(raw, c.msgtype) for c, _, raw in reader.messages(connections=conns)]
+    assert len(msgs) == 1 and len(msgs[0].poses) == 61 and msgs[0].header.frame_id == "base"
+
+
 def test_plan_path_from_the_file_or_forward_kinematics(saved):
     view, _, (_, _, _, chunks) = saved
     assert set(view.plan_paths) == {PATH_PLAN}
@@ -266,11 +278,14 @@ def test_plan_path_from_the_file_or_forward_kinematics(saved):
 
 
 def test_summary_reports_take_accuracy_and_ik(saved):
+    from pipeline.runner import accuracy
     from replay.recording import summary_markdown
 
     view = saved[0]
     text = summary_markdown(view)
-    assert "pick-place" in text and "Accuracy against ground truth" in text
+    acc = accuracy(view.derived.pose, view.take.ground_truth, (0.0, 0.0, 0.0))
+    assert 0 < acc["position_rmse_cm"] < 5
+    assert "pick-place" in text and f"position RMSE {acc['position_rmse_cm']:.2f} cm" in text
     n_ok = int(view.derived.ik_status.success.sum())
     assert f"{n_ok}/{len(view.derived.ik_status)} poses solved" in text and "unreachable" in text
 

@@ -61,8 +61,12 @@ def rrd(tmp_path_factory) -> Path:
     from replay.inspect import load_view
     from replay.recording import save_rrd
 
+    from test_replay import verify
+
     folder = tmp_path_factory.mktemp("viewer")
-    return save_rrd(load_view(make_take(folder)), folder / "pick.rrd")
+    out = save_rrd(load_view(make_take(folder)), folder / "pick.rrd")
+    verify(out)
+    return out
 
 
 @pytest.fixture
