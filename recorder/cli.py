@@ -12,7 +12,7 @@ import click
 @click.argument("demo", type=click.Choice(["pick-place", "pour"]))
 @click.option("-o", "--out", type=click.Path(dir_okay=False, path_type=Path), required=True,
               help="the take to write (TAKE.mcap)")
-@click.option("--seed", type=int, default=0, show_default=True,
+@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True,
               help="body placement, motion perturbation and noise; same seed, same bytes")
 @click.option("--noise", type=click.Choice(["none", "kinect"]), default="kinect", show_default=True,
               help="kinect: jitter, spikes, thumb errors, bad-hand bursts, stamp jitter, drops")

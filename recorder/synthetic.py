@@ -177,6 +177,8 @@ def synthesize(
         raise ValueError(f"unknown demonstration {demo!r}; choose from {', '.join(DEMONSTRATIONS)}")
     if noise not in NOISE_MODELS:
         raise ValueError(f"unknown noise model {noise!r}; choose from {', '.join(NOISE_MODELS)}")
+    if int(seed) < 0:
+        raise ValueError(f"seed must be >= 0, not {seed}")
     if duration_s is not None and not duration_s > 0:
         raise ValueError(f"duration must be > 0, not {duration_s}")
     # Separate streams: the motion of a seed is the same with and without noise.

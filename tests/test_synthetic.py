@@ -224,6 +224,10 @@ def test_bad_arguments():
         synthesize("juggle")
     with pytest.raises(ValueError, match="noise"):
         synthesize("pour", noise="loud")
+    with pytest.raises(ValueError, match="seed"):
+        synthesize("pour", seed=-1)
+    with pytest.raises(ValueError, match="duration"):
+        synthesize("pour", duration_s=0)
 
 
 def test_synth_cli_writes_a_take(tmp_path):
