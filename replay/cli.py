@@ -6,6 +6,8 @@
 from __future__ import annotations
 
 import json
+import os
+import sys
 import time
 from pathlib import Path
 from urllib.parse import quote
@@ -69,6 +71,11 @@ def view(takes: tuple[Path, ...], derived: Path | None, save: Path | None, web: 
 
     import rerun as rr
 
+    # `rec.spawn` runs the `rerun` found on PATH: the one installed beside this interpreter
+    # (.venv/bin) goes first, so `.venv/bin/demoreel view` works without activating the venv.
+    bindir = str(Path(sys.executable).parent)
+    if (Path(bindir) / "rerun").exists() and bindir not in os.environ.get("PATH", "").split(os.pathsep):
+        os.environ["PATH"] = bindir + os.pathsep + os.environ.get("PATH", "")
     server: dict[str, str] = {}
 
     def sink(rec, bp) -> None:
