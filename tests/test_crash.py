@@ -11,7 +11,6 @@ import threading
 import time
 
 import numpy as np
-import pytest
 
 from demoreel.errors import InputError
 from recorder import live
