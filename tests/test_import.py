@@ -181,3 +181,18 @@ def test_readme_example_csv_imports(tmp_path):
     assert frames.positions[0, J["WristRight"], 2] == np.float32(1.902)
     assert frames.tracking_state[1, J["ThumbRight"]] == 0 and np.isnan(frames.positions[1, J["ThumbRight"]]).all()
     assert frames.tracking_state[1, J["HandRight"]] == 1
+
+
+def test_windows_line_endings(tmp_path):
+    """Files saved on the tracker's Windows machine end lines with CR LF."""
+    rng = np.random.default_rng(8)
+    truth = write_ntu(tmp_path / "a.skeleton", [[1], [1, 2], [2]], rng)
+    joints = ("SpineBase", "WristRight", "HandRight", "ThumbRight")
+    pos = rng.normal(size=(3, 4, 3)).astype(np.float32)
+    write_csv(tmp_path / "a.csv", [0.0, 0.1, 0.2], pos, np.full((3, 4), 2), joints)
+    for name in ("a.skeleton", "a.csv"):
+        (tmp_path / f"crlf-{name}").write_bytes((tmp_path / name).read_bytes().replace(b"\n", b"\r\n"))
+    np.testing.assert_array_equal(importers.read_frames(tmp_path / "crlf-a.skeleton").positions, truth[1][1])
+    back = importers.read_frames(tmp_path / "crlf-a.csv")
+    np.testing.assert_array_equal(back.positions[:, [J[j] for j in joints]], pos)
+    np.testing.assert_array_equal(back.stamp_ns, [0, 100_000_000, 200_000_000])
