@@ -91,11 +91,16 @@ def _series(rec: rr.RecordingStream, path: str, time_s: np.ndarray, values: np.n
     rec.log(path, rr.SeriesLines(names=name, colors=color, widths=width), static=True)
     t, v = time_s[ok], np.asarray(values, np.float64)[ok]
     f = None if frames is None else frames[ok]
-    _send(rec, path, t, lambda sl: rr.Scalars.columns(scalars=v[sl]), frames=f, block=block)
+    _send(rec, path, t, lambda sl: rr.Scalars.columns(scalars=v[sl]), frames=f,
+          block=block or _rows(t, ViewOptions.block_s))
 
 
-def _rows(block_s: float, rate_hz: float) -> int:
-    return max(int(block_s * rate_hz), 1)
+def _rows(time_s: np.ndarray, block_s: float) -> int:
+    """Rows that span about ``block_s`` seconds of ``time_s`` (one ``send_columns`` block)."""
+    if len(time_s) < 2:
+        return 1
+    period = float(np.median(np.diff(time_s)))
+    return max(int(block_s / period), 1) if period > 0 else len(time_s)
 
 
 # ----------------------------------------------------------------------------------- robot
@@ -116,11 +121,11 @@ def _log_arm(rec: rr.RecordingStream, joints: list, prefix: str, time_s: np.ndar
         _send(rec, f"{prefix}/{joint.name}", time_s, cols_of(i), block=block)
 
 
-def _arm_order(names: Sequence[str], q: np.ndarray, where: str) -> np.ndarray:
-    """Columns of ``q`` in ``baxter.RIGHT_ARM_JOINTS`` order."""
+def _arm_order(names: Sequence[str], q: np.ndarray, path, topic: str) -> np.ndarray:
+    """Columns of ``q`` in ``baxter.RIGHT_ARM_JOINTS`` order; ``InputError`` if one is missing."""
     missing = [n for n in baxter.RIGHT_ARM_JOINTS if n not in names]
     if missing:
-        raise ValueError(f"{where} lacks the joint(s) {', '.join(missing)}")
+        raise InputError(path, topic, f"lacks the joint(s) {', '.join(missing)}")
     return q[:, [list(names).index(n) for n in baxter.RIGHT_ARM_JOINTS]]
 
 
@@ -131,7 +136,7 @@ def _log_skeleton(rec: rr.RecordingStream, view: TakeView, opt: ViewOptions) -> 
     take = view.take
     n, j = view.skeleton_robot_m.shape[:2]
     t, frames = view.time_s, np.arange(n)
-    block = _rows(opt.block_s, take.meta.frame_rate or 30.0)
+    block = _rows(t, opt.block_s)
     rec.log("/tf/person", rr.Transform3D(translation=opt.person_offset_m, parent_frame="base",
                                          child_frame=PERSON_FRAME), static=True)
     pts = view.skeleton_robot_m.astype(np.float32)
@@ -181,7 +186,7 @@ def _log_wrist_series(rec: rr.RecordingStream, view: TakeView, opt: ViewOptions)
     wi = take.joint_index("WristRight")
     # raw records with the same per-demonstration offset the cleaned poses carry
     raw = view.skeleton_robot_m[:, wi] + np.asarray(view.clean.offsets)
-    block = _rows(opt.block_s, take.meta.frame_rate or 30.0)
+    block = _rows(view.time_s, opt.block_s)
     frames = np.arange(len(raw))
     kept = view.verdict == KEPT
     for a, axis in enumerate(AXES):
@@ -224,9 +229,9 @@ def _log_ik(rec: rr.RecordingStream, view: TakeView, joints: list, opt: ViewOpti
     palette = [(230, 25, 75), (60, 180, 75), (255, 225, 25), (0, 130, 200), (245, 130, 48), (145, 30, 180), (70, 240, 240)]
     if d.ik_joint_states is not None and len(d.ik_joint_states):
         js = d.ik_joint_states
-        q = _arm_order(js.name, js.position, f"{d.path}:/ik/joint_states")
+        q = _arm_order(js.name, js.position, d.path, "/ik/joint_states")
         t = view.seconds(js.stamp_ns)
-        _log_arm(rec, joints, "/robot/joints", t, q, _rows(opt.block_s, 2.0) * 4)
+        _log_arm(rec, joints, "/robot/joints", t, q, _rows(t, opt.block_s))
         for i, name in enumerate(baxter.RIGHT_ARM_JOINTS):
             _series(rec, f"/series/joints/{name}/ik", t, q[:, i], f"{name} ik", palette[i], width=2.0)
     if d.ik_status is not None and len(d.ik_status):
@@ -256,7 +261,7 @@ def _log_plans(rec: rr.RecordingStream, view: TakeView, opt: ViewOptions, assets
     palette = [(230, 25, 75), (60, 180, 75), (255, 225, 25), (0, 130, 200), (245, 130, 48), (145, 30, 180), (70, 240, 240)]
     chain = None
     for name, plan in sorted(plans.items()):
-        q = _arm_order(plan.joint_names, plan.positions, f"{d.path}:/dmp/plan/{name}")
+        q = _arm_order(plan.joint_names, plan.positions, d.path, f"/dmp/plan/{name}")
         # A plan's header stamp says where it starts in the take's time base; one stamped
         # before the take (e.g. 0) starts with the take.
         start = max(float(view.seconds(plan.stamp_ns)), 0.0)
@@ -301,7 +306,7 @@ def _log_poses(rec: rr.RecordingStream, view: TakeView, opt: ViewOptions) -> Non
             static=True)
     _send(rec, "/clean/pose", t, lambda sl: rr.Arrows3D.columns(
         origins=origins[sl.start * 3 : sl.stop * 3], vectors=vectors[sl.start * 3 : sl.stop * 3]).partition(
-        np.full(sl.stop - sl.start, 3)), block=_rows(opt.block_s, 2.0))
+        np.full(sl.stop - sl.start, 3)), block=_rows(t, opt.block_s))
     # the last `trail_s` of poses, padded at the start by repeating the first
     period = float(np.median(np.diff(t))) if k > 1 else 1.0
     m = max(int(round(opt.trail_s / period)) + 1, 2)
@@ -310,7 +315,7 @@ def _log_poses(rec: rr.RecordingStream, view: TakeView, opt: ViewOptions) -> Non
     rec.log("/clean/pose/trail", rr.CoordinateFrame("base"),
             rr.LineStrips3D.from_fields(colors=[(255, 140, 0)], radii=0.004), static=True)
     _send(rec, "/clean/pose/trail", t, lambda sl: rr.LineStrips3D.columns(strips=trail[sl]),
-          block=_rows(opt.block_s, 2.0))
+          block=_rows(t, opt.block_s))
 
 
 def _log_ground_truth(rec: rr.RecordingStream, view: TakeView) -> None:

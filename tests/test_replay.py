@@ -356,3 +356,19 @@ def test_view_bad_input_is_one_line(take, tmp_path, cli, args, message):
     assert proc.returncode == 2
     assert proc.stderr.count("\n") == 1 and proc.stderr.startswith("demoreel: ") and message in proc.stderr
     assert "Traceback" not in proc.stderr and not (tmp_path / "x.rrd").exists()
+
+
+def test_joint_states_without_an_arm_joint_are_bad_input(tmp_path, cli):
+    import dataclasses
+
+    from pipeline.derived import read_derived, write_derived
+
+    take = make_take(tmp_path, seconds=3.0)
+    d = read_derived(derived_path_for(take))
+    js = d.ik_joint_states
+    d = dataclasses.replace(d, ik_joint_states=JointStates(js.stamp_ns, js.name[:6], np.ascontiguousarray(js.position[:, :6])))
+    write_derived(tmp_path / "six.derived.mcap", d)
+    proc = cli("view", take, "--derived", tmp_path / "six.derived.mcap", "--save", tmp_path / "x.rrd")
+    assert proc.returncode == 2, proc.stderr
+    assert proc.stderr.strip() == f"demoreel: {tmp_path / 'six.derived.mcap'}:/ik/joint_states: lacks the joint(s) right_w2"
+    assert not (tmp_path / "x.rrd").exists() and not list(tmp_path.glob(".x.rrd*"))
