@@ -372,3 +372,33 @@ def test_joint_states_without_an_arm_joint_are_bad_input(tmp_path, cli):
     assert proc.returncode == 2, proc.stderr
     assert proc.stderr.strip() == f"demoreel: {tmp_path / 'six.derived.mcap'}:/ik/joint_states: lacks the joint(s) right_w2"
     assert not (tmp_path / "x.rrd").exists() and not list(tmp_path.glob(".x.rrd*"))
+
+
+def test_rerun_joint_transforms_compose_to_the_ik_forward_kinematics():
+    """The arm Rerun draws from the joint transforms puts the gripper where pipeline.kinematics
+    (the IK's own float64 FK) says: same URDF semantics on both sides."""
+    import rerun as rr
+    from scipy.spatial.transform import Rotation
+
+    from replay import robot
+
+    tree = rr.urdf.UrdfTree.from_file_path(robot.robot_assets().urdf)
+    by_child = {j.child_link: j for j in tree.joints()}
+    chain, link = [], "right_gripper"
+    while link != "base":
+        chain.append(by_child[link])
+        link = by_child[link].parent_link
+    chain.reverse()
+    rng = np.random.default_rng(3)
+    lo, hi = baxter.RIGHT_ARM_LIMITS_RAD.T
+    q = rng.uniform(lo, hi, (20, 7))
+    fk_xyz, fk_rot = kinematics.forward_kinematics(kinematics.baxter_right_arm("right_gripper"), q)
+    for m in range(len(q)):
+        rot, xyz = Rotation.identity(), np.zeros(3)
+        for joint in chain:
+            value = float(q[m, baxter.RIGHT_ARM_JOINTS.index(joint.name)]) if joint.name in baxter.RIGHT_ARM_JOINTS else 0.0
+            tf = joint.compute_transform(value, clamp=False)
+            xyz = xyz + rot.apply(tf.translation.as_arrow_array().to_pylist()[0])
+            rot = rot * Rotation.from_quat(tf.quaternion.as_arrow_array().to_pylist()[0])
+        np.testing.assert_allclose(xyz, fk_xyz[m], atol=2e-5)
+        np.testing.assert_allclose(rot.as_matrix(), fk_rot[m], atol=2e-5)
