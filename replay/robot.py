@@ -74,7 +74,7 @@ def _mesh_to_glb(src: Path, dst: Path, rgba: tuple[int, int, int, int] | None) -
     scene.export(dst, file_type="glb")
 
 
-def _rewrite(root: ET.Element, out_dir: Path, *, ghost: bool) -> set[str]:
+def _rewrite(root: ET.Element, *, ghost: bool) -> set[str]:
     """Drop collisions (and, for the ghost, every link and joint off the right arm); point
     visual meshes at ``meshes/*.glb``. Returns the package-relative COLLADA paths used."""
     used: set[str] = set()
@@ -109,7 +109,7 @@ def _build(out_dir: Path) -> None:
     src_dir = baxter.description_dir()
     for ghost, name in ((False, "baxter.urdf"), (True, "baxter_ghost.urdf")):
         root = ET.fromstring(baxter.urdf_text())
-        used = _rewrite(root, out_dir, ghost=ghost)
+        used = _rewrite(root, ghost=ghost)
         mesh_dir = out_dir / ("ghost" if ghost else "")
         for rel in sorted(used):
             _mesh_to_glb(src_dir / rel, (mesh_dir / rel).with_suffix(".glb"), GHOST_RGBA if ghost else None)
@@ -119,26 +119,33 @@ def _build(out_dir: Path) -> None:
 def robot_assets(cache: Path | None = None) -> RobotAssets:
     """The GLB robot model, converting the meshes on first use (about 2 s).
 
-    Parallel callers are safe: each builds in its own temporary folder and the first rename
-    wins.
+    Parallel callers are safe: each builds in its own temporary folder; a current build found
+    after building wins over one's own.
     """
     out = (cache or cache_root()) / "baxter_glb"
     key = _cache_key()
-    stamp = out / "stamp.json"
     assets = RobotAssets(out / "baxter.urdf", out / "ghost" / "baxter_ghost.urdf")
-    try:
-        if json.loads(stamp.read_text()).get("key") == key and assets.urdf.is_file() and assets.ghost_urdf.is_file():
-            return assets
-    except (OSError, ValueError):
-        pass
+
+    def current() -> bool:
+        try:
+            stamp = json.loads((out / "stamp.json").read_text())
+        except (OSError, ValueError):
+            return False
+        return stamp.get("key") == key and assets.urdf.is_file() and assets.ghost_urdf.is_file()
+
+    if current():
+        return assets
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.parent / f".baxter_glb.tmp-{os.getpid()}"
     shutil.rmtree(tmp, ignore_errors=True)
     (tmp / "ghost").mkdir(parents=True)
     _build(tmp)
     (tmp / "stamp.json").write_text(json.dumps({"key": key, "source": str(baxter.urdf_path())}))
+    if current():  # another process finished first: keep its build in place
+        shutil.rmtree(tmp, ignore_errors=True)
+        return assets
     old = out.parent / f".baxter_glb.old-{os.getpid()}"
-    if out.exists():
+    if out.exists():  # a stale build (other URDF or trimesh)
         os.replace(out, old)
     try:
         os.replace(tmp, out)
