@@ -11,11 +11,13 @@ stamped ``k / 30`` s; frames without that body are skipped, so their absence sho
 
 from __future__ import annotations
 
+import io
 import re
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 
 from demoreel.errors import InputError
 from recorder.kinect_csv import CAMERA_FRAME
@@ -110,29 +112,47 @@ def scan_bodies(path: Path, lines: list[str]) -> NtuBodies:
     )
 
 
+USED_FIELDS = [0, 1, 2, JOINT_FIELDS - 1]  # x, y, z and trackingState
+
+
 def _joint_values(path: Path, lines: list[str], first: np.ndarray, frame: np.ndarray) -> np.ndarray:
-    """(M, 25, 12) float64 of the joint lines of M body entries, parsed in one go."""
-    idx = (first[:, None] + np.arange(N_JOINTS)).ravel()
-    chosen = [lines[k] for k in idx.tolist()]
+    """(M, 25, 4) float64 x, y, z, trackingState of the joint lines of M body entries.
+
+    One pass of pandas' C parser over all of them; a file it cannot read that way (odd
+    spacing, NaN, a bad line) takes the line-by-line path, which names the first bad line.
+    """
+    idx = (first[:, None] + np.arange(N_JOINTS)).ravel().tolist()
+    chosen = [lines[k] for k in idx]
     try:
-        values = np.fromstring("\n".join(chosen), dtype=np.float64, sep=" ")
-    except ValueError:  # a token that is not a number: located below
-        values = np.zeros(0)
-    if len(values) == len(chosen) * JOINT_FIELDS:
-        # fields moved between lines would put a non-state in the last column: read_ntu checks it
-        return values.reshape(len(first), N_JOINTS, JOINT_FIELDS)
-    # something is wrong: find the first bad line to name it
-    for n, k in enumerate(idx.tolist()):
+        values = pd.read_csv(
+            io.StringIO("\n".join(chosen)), sep=" ", header=None, usecols=USED_FIELDS,
+            dtype=np.float64, engine="c",
+        ).to_numpy()
+        if values.shape == (len(chosen), len(USED_FIELDS)) and not np.isnan(values).any():
+            return values.reshape(len(first), N_JOINTS, len(USED_FIELDS))
+    except (ValueError, pd.errors.ParserError):
+        pass
+    rows = []
+    for n, k in enumerate(idx):
         fields = lines[k].split()
         where, at = f"line {k + 1}", f"frame {frame[n // N_JOINTS]}: joint {KINECT_V2_JOINTS[n % N_JOINTS]}"
         if len(fields) != JOINT_FIELDS:
             raise InputError(path, where, f"{at}: {len(fields)} fields, expected {JOINT_FIELDS}")
-        for field in fields:
-            try:
-                float(field)
-            except ValueError:
-                raise InputError(path, where, f"{at}: {field!r} is not a number") from None
-    raise AssertionError("unreachable: joint lines parsed on the second look")
+        try:
+            numbers = [float(f) for f in fields]
+        except ValueError:
+            bad = next(f for f in fields if not _is_number(f))
+            raise InputError(path, where, f"{at}: {bad!r} is not a number") from None
+        rows.append([numbers[i] for i in USED_FIELDS])
+    return np.asarray(rows, np.float64).reshape(len(first), N_JOINTS, len(USED_FIELDS))
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
 
 
 def read_ntu(path: str | Path, body: int = 0) -> SkeletonFrames:
@@ -172,7 +192,7 @@ def read_ntu(path: str | Path, body: int = 0) -> SkeletonFrames:
         raise InputError(path, f"frame {dup}", f"bodyID {distinct[body]} appears twice")
     values = _joint_values(path, lines, bodies.first_line[pick], frame)
     positions = values[:, :, :3]
-    state = values[:, :, 11]
+    state = values[:, :, 3]
     bad_state = ~np.isin(state, (0, 1, 2))
     bad_pos = ~np.isfinite(positions).all(axis=2) & (state != NOT_TRACKED)
     bad = bad_state | bad_pos

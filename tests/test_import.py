@@ -196,3 +196,19 @@ def test_windows_line_endings(tmp_path):
     back = importers.read_frames(tmp_path / "crlf-a.csv")
     np.testing.assert_array_equal(back.positions[:, [J[j] for j in joints]], pos)
     np.testing.assert_array_equal(back.stamp_ns, [0, 100_000_000, 200_000_000])
+
+
+def test_ntu_irregular_spacing_and_untracked_nan_take_the_careful_path(tmp_path):
+    rng = np.random.default_rng(9)
+    truth = write_ntu(tmp_path / "a.skeleton", [[4]] * 3, rng)
+    lines = (tmp_path / "a.skeleton").read_text().split("\n")
+    lines[4] = "  " + lines[4].replace(" ", "   ")  # frame 0, SpineBase
+    fields = lines[10].split()  # frame 0, WristLeft: not tracked, no position
+    lines[10] = " ".join(["nan"] * 3 + fields[3:11] + ["0"])
+    (tmp_path / "b.skeleton").write_text("\n".join(lines))
+    got = ntu.read_ntu(tmp_path / "b.skeleton")
+    expect = truth[4][1].copy()
+    expect[0, J["WristLeft"]] = np.nan
+    np.testing.assert_array_equal(got.positions, expect)
+    assert got.tracking_state[0, J["WristLeft"]] == 0
+    np.testing.assert_array_equal(got.tracking_state[1:], truth[4][2][1:])
