@@ -8,8 +8,8 @@ NotTracked (NotTracked or Inferred). Per window and coordinate, the median,
 range (max - min) and population std are taken over the kept records (step 4).
 
 Everything is one pass of array operations over all records: an integer window index, one
-stable sort by it, ``np.add.reduceat`` for sums, and medians from one row-wise sort of a
-(windows, records-per-window) block padded with NaN (NumPy sorts NaN last).
+stable sort by it, and one (windows, coordinates, records-per-window) block padded with
++inf whose row sums give means and stds and whose row-wise sort gives min, max and median.
 """
 
 from __future__ import annotations
@@ -79,7 +79,7 @@ def assign_windows(stamp_ns: np.ndarray, window_s: float) -> Windows:
         raise TakeError(f"frame {bad}", "device time precedes the first frame's")
     # The span of N frames is N frame periods: 15 frames at 30 Hz fill one 0.5 s window
     # (half a period of slack for stamps rounded to the ns).
-    period = int(np.median(np.diff(st))) if len(st) > 1 else 0
+    period = (int(st[-1]) - t0) // (len(st) - 1) if len(st) > 1 else 0  # mean frame period
     span = int(rel.max()) + period
     if span < window_ns - period // 2:
         raise TakeError("/skeleton", f"the take spans {span / 1e9:.3f} s, shorter than one "
@@ -102,11 +102,14 @@ def cosine_keep(points_m: np.ndarray, cosine_max: float) -> tuple[np.ndarray, np
     keep : (N,) bool
     cosine : (N,) float64, NaN where undefined (non-finite point or zero-length vector)
     """
-    wh = points_m[:, 1] - points_m[:, 0]
-    wt = points_m[:, 2] - points_m[:, 0]
-    norm = np.sqrt((wh * wh).sum(axis=1) * (wt * wt).sum(axis=1))
+    # (point, axis, record) layout: contiguous arithmetic per coordinate; no copy when the
+    # records come from pipeline.frames, which stores them that way
+    w, h, t = np.ascontiguousarray(np.moveaxis(points_m, 0, 2))
+    wh, wt = h - w, t - w
+    norm = np.sqrt((wh[0] * wh[0] + wh[1] * wh[1] + wh[2] * wh[2]) * (wt[0] * wt[0] + wt[1] * wt[1] + wt[2] * wt[2]))
     with np.errstate(invalid="ignore", divide="ignore"):
-        cosine = np.where(norm > 0, (wh * wt).sum(axis=1) / norm, np.nan)
+        cosine = (wh[0] * wt[0] + wh[1] * wt[1] + wh[2] * wt[2]) / norm
+    cosine[~(norm > 0)] = np.nan
     return np.isfinite(cosine) & (cosine <= cosine_max), cosine
 
 
@@ -126,30 +129,39 @@ def grouped_stats(group: np.ndarray, values: np.ndarray, n_groups: int) -> tuple
     """
     m, c = values.shape
     count = np.bincount(group, minlength=n_groups)
-    median = np.full((n_groups, c), np.nan)
-    rng, std = median.copy(), median.copy()
+    empty = count == 0
     if m == 0:
-        return median, rng, std, count
-    start = np.concatenate([[0], np.cumsum(count)[:-1]])
-    nonempty = np.flatnonzero(count)
-    cnt = count[nonempty][:, None]
-    mean = np.add.reduceat(values, start[nonempty], axis=0) / cnt
-    dev = values - np.repeat(mean, count[nonempty], axis=0)
-    std[nonempty] = np.sqrt(np.add.reduceat(dev * dev, start[nonempty], axis=0) / cnt)
-    # one padded block: row g holds group g's values, NaN after them; a row-wise sort leaves
-    # min first, max at count-1, and the median at the middle position(s)
+        nan = np.full((n_groups, c), np.nan)
+        return nan, nan.copy(), nan.copy(), count
+    # a padded block: row (column, g) holds group g's values, then padding, sorted along the
+    # contiguous last axis
+    start = np.cumsum(count) - count
     rank = np.arange(m) - start[group]
-    block = np.full((len(nonempty), int(cnt.max()), c), np.nan)
-    slot = np.searchsorted(nonempty, group)
-    block[slot, rank] = values
-    block.sort(axis=1)
-    n = cnt[:, :, None]
-    lo = np.take_along_axis(block, (n - 1) // 2, axis=1)[:, 0]
-    hi = np.take_along_axis(block, n // 2, axis=1)[:, 0]
-    median[nonempty] = 0.5 * (lo + hi)
-    last = np.take_along_axis(block, n - 1, axis=1)[:, 0]
-    rng[nonempty] = last - block[:, 0]
-    return median, rng, std, count
+    width = max(int(count.max()), 1)
+    vt = np.ascontiguousarray(values.T)  # (C, M): no copy for clean_windows' input
+    # sums over each group's run of rows (group is sorted); two passes for a stable std
+    nonempty = np.flatnonzero(count)
+    runs, n_run = start[nonempty], count[nonempty]
+    mean_run = np.add.reduceat(vt, runs, axis=1) / n_run
+    dev = vt - np.repeat(mean_run, n_run, axis=1)
+    dev *= dev
+    std = np.zeros((c, n_groups))
+    std[:, nonempty] = np.sqrt(np.add.reduceat(dev, runs, axis=1) / n_run)
+    # +inf padding sorts last: min first, max at count-1, the median in the middle
+    block = np.full((c, n_groups, width), np.inf)
+    block[:, group, rank] = vt
+    block.sort(axis=2)
+    flat = block.reshape(-1)
+    base = np.arange(c * n_groups) * width
+    n = np.tile(count, c)
+    at = lambda pos: flat[base + pos].reshape(c, n_groups)  # noqa: E731
+    lo, hi, last = at(np.maximum(n - 1, 0) // 2), at(n // 2), at(np.maximum(n - 1, 0))
+    median = 0.5 * (lo + hi)
+    with np.errstate(invalid="ignore"):  # inf - inf in empty groups, set to NaN below
+        rng = last - block[:, :, 0]
+    for arr in (median, rng, std):
+        arr[:, empty] = np.nan
+    return median.T, rng.T, std.T, count
 
 
 def clean_windows(arm: ArmRecords, config: CleanConfig) -> tuple[WindowedArm, dict]:
@@ -165,13 +177,12 @@ def clean_windows(arm: ArmRecords, config: CleanConfig) -> tuple[WindowedArm, di
     min_state = INFERRED + 1 if config.reject_inferred else NOT_TRACKED + 1 if config.reject_not_tracked else 0
     by_state = keep & (arm.min_state < min_state)
     keep = keep & ~by_state
-    order = np.argsort(win.index, kind="stable")
-    if not (np.diff(win.index) >= 0).all():
-        win_idx, kept, pts = win.index[order], keep[order], arm.points_robot_m[order]
-    else:
-        win_idx, kept, pts = win.index, keep, arm.points_robot_m
+    rows = np.flatnonzero(keep)  # np.take of row numbers: far cheaper than a boolean mask
+    if not (np.diff(win.index) >= 0).all():  # stamps out of order: group by a stable sort
+        rows = rows[np.argsort(win.index[rows], kind="stable")]
     k = win.count
-    median, rng, std, kept_count = grouped_stats(win_idx[kept], pts[kept].reshape(-1, 9), k)
+    coords = np.ascontiguousarray(np.moveaxis(arm.points_robot_m, 0, 2)).reshape(9, -1)  # no copy from frames
+    median, rng, std, kept_count = grouped_stats(win.index[rows], np.take(coords, rows, axis=1).T, k)
     records_in = np.bincount(win.index, minlength=k)
     discarded = records_in - kept_count
     with np.errstate(invalid="ignore", divide="ignore"):

@@ -23,6 +23,9 @@ from schemas.layouts import INFERRED, NOT_TRACKED, REQUIRED_JOINTS
 # Rows: robot axes in camera coordinates (robot x = -camera z, y = -camera x, z = camera y).
 CAMERA_TO_ROBOT = np.array([[0.0, 0.0, -1.0], [-1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
 
+_ROBOT_AXES = np.argmax(np.abs(CAMERA_TO_ROBOT), axis=1)
+_ROBOT_SIGNS = CAMERA_TO_ROBOT[np.arange(3), _ROBOT_AXES]
+
 ARM_JOINTS: tuple[str, str, str] = ("WristRight", "HandRight", "ThumbRight")
 
 
@@ -42,7 +45,9 @@ class ArmRecords:
     ----------
     stamp_ns : (N,) int64, device time
     points_robot_m : (N, 3, 3) float64, ``[record, point, axis]``, points wrist, hand, thumb;
-        non-finite where the tracker (or the origin) gave no number
+        non-finite where the tracker (or the origin) gave no number. From
+        :func:`arm_in_robot_frame` it is a view of a (3, 3, N) array, which the cleaning uses
+        for contiguous per-record arithmetic
     min_state : (N,) uint8, the lowest tracking state of SpineBase, wrist, hand and thumb
         (0 NotTracked, 1 Inferred, 2 Tracked)
     origin_cam_m : (N, 3) float64, the origin used for each record, camera frame
@@ -69,8 +74,12 @@ def camera_to_robot(points_cam_m: np.ndarray, origin_cam_m: np.ndarray) -> np.nd
     -------
     (..., 3) float64 metres, robot frame, origin at ``origin_cam_m``
     """
-    d = np.asarray(points_cam_m, np.float64) - np.asarray(origin_cam_m, np.float64)
-    return d @ CAMERA_TO_ROBOT.T
+    # CAMERA_TO_ROBOT is a signed permutation; applying it as one (a gather and a sign) is
+    # several times faster than a matmul over 3-vectors and gives the same numbers
+    p = np.asarray(points_cam_m, np.float64)[..., _ROBOT_AXES]
+    d = p - np.asarray(origin_cam_m, np.float64)[..., _ROBOT_AXES]
+    d *= _ROBOT_SIGNS
+    return d
 
 
 def robot_to_camera(points_robot_m: np.ndarray, origin_cam_m: np.ndarray) -> np.ndarray:
@@ -102,15 +111,22 @@ def arm_in_robot_frame(
     missing = [j for j in REQUIRED_JOINTS if j not in joint_names]
     if missing:
         raise TakeError(f"layout {frames.layout}", f"lacks the joint(s) {', '.join(missing)} the cleaning needs")
-    idx = [joint_names.index(j) for j in ARM_JOINTS]
-    sb = joint_names.index("SpineBase")
-    org = origin_of(frames.positions[:, sb], origin)
-    pts = camera_to_robot(frames.positions[:, idx], org[:, None, :])
-    min_state = frames.tracking_state[:, [sb, *idx]].min(axis=1)
+    cols = [joint_names.index(j) for j in ("SpineBase", *ARM_JOINTS)]
+    # one gather of the four joints, then a (joint, axis, record) float64 layout so that every
+    # per-record operation here and in the cleaning runs over contiguous memory
+    soa = np.ascontiguousarray(np.take(frames.positions, cols, axis=1).transpose(1, 2, 0), np.float64)
+    org = np.array(origin_of(soa[0].T, origin)).T  # (3, N)
+    robot = np.empty((3, 3, len(frames)))  # (point, robot axis, record)
+    for r, (axis, sign) in enumerate(zip(_ROBOT_AXES, _ROBOT_SIGNS)):  # 3 axes, not records
+        np.subtract(soa[1:, axis], org[axis], out=robot[:, r])
+        robot[:, r] *= sign
+    pts = np.moveaxis(robot, 2, 0)  # = camera_to_robot(points, origin), as an (N, 3, 3) view
+    st = np.take(frames.tracking_state, cols, axis=1)
+    min_state = np.minimum(np.minimum(st[:, 0], st[:, 1]), np.minimum(st[:, 2], st[:, 3]))
     stats = {
         "records": int(len(frames)),
         "not_tracked": int((min_state == NOT_TRACKED).sum()),
         "inferred": int((min_state == INFERRED).sum()),
-        "non_finite": int((~np.isfinite(pts).all(axis=(1, 2))).sum()),
+        "non_finite": int((~np.isfinite(robot.sum(axis=(0, 1)))).sum()),  # NaN or inf sums to one
     }
-    return ArmRecords(np.asarray(frames.stamp_ns, np.int64), pts, min_state, np.asarray(org)), stats
+    return ArmRecords(np.asarray(frames.stamp_ns, np.int64), pts, min_state, org.T), stats

@@ -87,6 +87,11 @@ def test_grouped_stats_match_per_group_numpy_on_ragged_groups():
             assert np.isnan(med[g]).all()
 
 
+def test_a_window_set_with_no_kept_record_at_all():
+    med, rng, std, count = clean.grouped_stats(np.zeros(0, np.int64), np.zeros((0, 9)), 3)
+    assert count.tolist() == [0, 0, 0] and np.isnan(med).all() and np.isnan(std).all() and med.shape == (3, 9)
+
+
 def test_tracking_state_rules():
     pts = np.tile(np.stack([W, H, T]), (15, 1, 1))
     state = [2] * 10 + [1] * 3 + [0] * 2
