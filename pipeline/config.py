@@ -58,7 +58,7 @@ class IkConfig:
     limit_margin_rad: float = 0.05
     max_iterations: int = 100
     # Iterations of a seeded track step; a track that has not converged by then is re-seeded.
-    track_iterations: int = 20
+    track_iterations: int = 10
     # Random seeds (plus first_seed) for the first solvable pose; the tracks start from them.
     first_pose_seeds: int = 64
     retries: int = 10

@@ -1,0 +1,129 @@
+"""IK quality and speed: ``tracks`` against ``sequential`` on smooth reachable trajectories.
+
+The benchmark set: random smooth joint-space paths (a sum of slow sines per joint, inside the
+joint limits by construction) turned into gripper poses by the float64 forward kinematics, so
+every pose is reachable and a continuous solution exists. Printed side by side:
+
+- success and the largest joint jump between consecutive poses, per mode, over the set; how
+  many trajectories jump by more than 0.5 rad;
+- process CPU time of a 200-pose take in ``tracks`` mode (goal: at most 2 s), torch threads 1;
+- poses per second solving the set one take at a time against all takes in one batch
+  (``solve_ik_batch``; goal: at least 10x).
+
+Run: ``.venv/bin/python bench/bench_ik.py [--trajectories 20] [--amplitude 0.2]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import time
+
+import numpy as np
+
+from pipeline import kinematics
+from pipeline.config import IkConfig
+
+JUMP_RAD = 0.5
+
+
+def smooth_joint_paths(n: int, poses: int | tuple[int, int], amplitude: float, seed: int = 0) -> list[np.ndarray]:
+    """``n`` joint paths (M, 7) inside Baxter's right-arm limits, M in ``poses`` (lo, hi).
+
+    Each joint is its range's centre region plus two sines of random phase, 0.3-1.2 periods
+    over the path, of total amplitude ``amplitude`` x its range; clipped 0.05 rad inside the
+    limits (rarely active for amplitude <= 0.25).
+    """
+    rng = np.random.default_rng(seed)
+    limits = kinematics.baxter_right_arm().limits_rad
+    lo, hi = limits[:, 0], limits[:, 1]
+    span = hi - lo
+    out = []
+    for _ in range(n):
+        m = poses if isinstance(poses, int) else int(rng.integers(poses[0], poses[1] + 1))
+        t = np.linspace(0.0, 1.0, m)[:, None]
+        centre = rng.uniform(lo + (0.25 + amplitude) * span * 0.8, hi - (0.25 + amplitude) * span * 0.8)
+        q = centre.copy()
+        for _part in range(2):
+            amp = rng.uniform(0.3, 0.5, 7) * amplitude * span
+            q = q + amp * np.sin(2 * np.pi * rng.uniform(0.3, 1.2, 7) * t + rng.uniform(0, 2 * np.pi, 7))
+        out.append(np.clip(q, lo + 0.05, hi - 0.05))
+    return out
+
+
+def poses_of(paths: list[np.ndarray], tip: str = "right_gripper") -> list[tuple[np.ndarray, np.ndarray]]:
+    """(position_m (M, 3), quat_xyzw (M, 4)) of the tip along each joint path."""
+    chain = kinematics.baxter_right_arm(tip)
+    out = []
+    for q in paths:
+        p, R = kinematics.forward_kinematics(chain, q)
+        out.append((p, kinematics.quat_xyzw_from_rotation(R)))
+    return out
+
+
+def quality(targets, config: IkConfig) -> dict:
+    from pipeline.ik import max_joint_jump_rad, solve_ik
+
+    jumps, success, cpu = [], [], []
+    for p, quat in targets:
+        res, stats = solve_ik(p, quat, config)
+        jumps.append(max_joint_jump_rad(res.q_rad))
+        success.append(res.success.mean())
+        cpu.append(stats["cpu_s"])
+    jumps = np.array(jumps)
+    return {"success": float(np.mean(success)), "min_success": float(np.min(success)),
+            "max_jump": float(jumps.max()), "jumping": int((jumps > JUMP_RAD).sum()),
+            "cpu_s": float(np.sum(cpu))}  # fmt: skip
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--trajectories", type=int, default=20)
+    ap.add_argument("--amplitude", type=float, default=0.2, help="joint motion, fraction of each joint's range")
+    ap.add_argument("--batch-takes", type=int, default=20, help="takes of 200 poses in the batching comparison")
+    args = ap.parse_args()
+
+    import torch
+
+    from pipeline.ik import solve_ik, solve_ik_batch
+
+    cfg = IkConfig()
+    t0 = time.process_time()
+    solve_ik(*poses_of(smooth_joint_paths(1, 10, 0.1, seed=99))[0], cfg)  # imports torch + pk, builds the chain
+    print(f"first call (imports torch and pytorch-kinematics, parses the URDF): {time.process_time() - t0:.2f} s CPU")
+    print(f"torch threads: {cfg.torch_threads} (torch default here: {torch.get_num_threads()})")
+
+    targets = poses_of(smooth_joint_paths(args.trajectories, (100, 200), args.amplitude, seed=1))
+    print(f"\nquality: {len(targets)} smooth reachable trajectories of 100-200 poses, amplitude {args.amplitude} x range")
+    print(f"{'mode':<12}{'success':>10}{'worst take':>12}{'max jump rad':>14}{'takes > 0.5 rad':>17}{'CPU s':>8}")
+    for mode in ("tracks", "sequential"):
+        q = quality(targets, dataclasses.replace(cfg, mode=mode))
+        print(f"{mode:<12}{100 * q['success']:>9.1f}%{100 * q['min_success']:>11.1f}%{q['max_jump']:>14.3f}"
+              f"{q['jumping']:>11} / {len(targets):<4}{q['cpu_s']:>8.2f}")  # fmt: skip
+
+    take200 = poses_of(smooth_joint_paths(5, 200, args.amplitude, seed=2))
+    cpu = []
+    for p, quat in take200:
+        t = time.process_time()
+        solve_ik(p, quat, cfg)
+        cpu.append(time.process_time() - t)
+    print(f"\ntracks, one 200-pose take: CPU {np.median(cpu):.2f} s median, {max(cpu):.2f} s max over 5 takes (goal <= 2 s)")
+
+    batch = poses_of(smooth_joint_paths(args.batch_takes, 200, args.amplitude, seed=3))
+    n = sum(len(p) for p, _ in batch)
+    t = time.perf_counter()
+    for p, quat in batch:
+        solve_ik(p, quat, cfg)
+    one = n / (time.perf_counter() - t)
+    t = time.perf_counter()
+    results, _ = solve_ik_batch(batch, cfg)
+    many = n / (time.perf_counter() - t)
+    ok = np.mean([r.success.mean() for r in results])
+    print(f"\nbatching {len(batch)} takes x 200 poses (tracks):")
+    print(f"{'one take at a time':<24}{one:>10.0f} poses/s")
+    print(f"{'all in one batch':<24}{many:>10.0f} poses/s   success {100 * ok:.1f}%")
+    print(f"ratio {many / one:.1f}x (goal >= 10x)")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,178 @@
+"""Baxter right-arm IK: reachable and unreachable targets, limits, modes, the pipeline channels."""
+
+import dataclasses
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from rosbags.highlevel import AnyReader
+
+from demoreel.errors import InputError
+from pipeline import baxter, ik, kinematics
+from pipeline.config import IkConfig, PipelineConfig, config_from_dict, load_config
+from pipeline.runner import process_take
+from tests.conftest import ROOT
+
+sys.path.insert(0, str(ROOT / "bench"))
+from bench_ik import poses_of, smooth_joint_paths  # noqa: E402
+
+CHAIN = kinematics.baxter_right_arm("right_gripper")
+
+
+def _pose(q_rad, tip="right_gripper"):
+    p, R = kinematics.forward_kinematics(kinematics.baxter_right_arm(tip), np.atleast_2d(q_rad))
+    return p, kinematics.quat_xyzw_from_rotation(R)
+
+
+def _assert_verified(res, p, quat, config):
+    """Independent check of what solve_ik reports: FK of q_rad against the targets."""
+    pos, R = kinematics.forward_kinematics(kinematics.baxter_right_arm(config.tip), res.q_rad)
+    pr, ar = kinematics.pose_residuals(pos, R, p, kinematics.rotation_from_quat_xyzw(quat))
+    np.testing.assert_allclose(res.position_residual_m, pr, atol=1e-12)
+    np.testing.assert_allclose(res.orientation_residual_deg, ar, atol=1e-9)
+    assert kinematics.within_limits(CHAIN, res.q_rad).all()  # failures included: limits always hold
+    ok = (pr <= config.position_tolerance_m) & (ar <= config.orientation_tolerance_deg)
+    assert (res.success == ok).all()
+    assert ((res.reason == "ok") == res.success).all()
+
+
+@pytest.mark.parametrize("mode", ["tracks", "sequential"])
+@pytest.mark.parametrize("tip", ["right_gripper", "right_hand_link"])
+def test_reachable_smooth_trajectory_is_solved_in_tolerance(mode, tip):
+    (q_true,) = smooth_joint_paths(1, 40, 0.15, seed=11)
+    p, quat = _pose(q_true, tip)
+    config = IkConfig(mode=mode, tip=tip)
+    res, stats = ik.solve_ik(p, quat, config)
+    assert res.q_rad.shape == (40, 7) and res.q_rad.dtype == np.float64
+    assert res.success.all() and stats["solved"] == 40 and stats["failures"] == {}
+    assert res.position_residual_m.max() <= 1e-3 and res.orientation_residual_deg.max() <= 1.0
+    assert ik.max_joint_jump_rad(res.q_rad) < 0.5
+    _assert_verified(res, p, quat, config)
+
+
+def test_unreachable_and_joint_limited_targets_fail_with_their_reason():
+    p_ok, quat_ok = _pose(baxter.NEUTRAL_RAD)
+    p_far = p_ok + [2.0, 0.0, 0.0]  # 2 m beyond the neutral pose: out of any reach
+    q_limit = np.array([2.6, -0.55, 0.0, 0.75, 0.0, 1.26, 0.0])  # s0 far beyond its 1.70 rad limit
+    p_lim, quat_lim = _pose(q_limit)
+    p = np.vstack([p_ok, p_far, p_lim, p_ok])
+    quat = np.vstack([quat_ok, quat_ok, quat_lim, quat_ok])
+    for mode in ("tracks", "sequential"):
+        config = IkConfig(mode=mode)
+        res, stats = ik.solve_ik(p, quat, config)
+        assert res.success.tolist() == [True, False, False, True]
+        assert res.reason.tolist() == ["ok", "unreachable", "joint_limits", "ok"]
+        assert res.position_residual_m[1] > 1.0
+        assert stats["failures"] == {"unreachable": 1, "joint_limits": 1}
+        _assert_verified(res, p, quat, config)
+        assert "message" not in stats
+
+
+def test_sequential_first_seed_failure_is_reported_not_chained_from():
+    p_ok, quat_ok = _pose(smooth_joint_paths(1, 6, 0.1, seed=3)[0])
+    far = p_ok[:1] + [0.0, 0.0, 3.0]
+    p, quat = np.vstack([far, p_ok]), np.vstack([quat_ok[:1], quat_ok])
+    res, stats = ik.solve_ik(p, quat, IkConfig(mode="sequential"))
+    assert not res.success[0] and res.reason[0] == "unreachable"
+    assert "first pose not solved from first_seed (unreachable)" in stats["message"]
+    assert stats["first_solved"] == 1
+    # the chain restarts from first_seed, so the reachable poses after it are all solved
+    assert res.success[1:].all()
+
+
+def test_tracks_beat_a_seeded_chain_that_switches_branches():
+    # Large smooth motions (0.3 x each joint's range): along this one the thesis's seeded chain
+    # runs into a limit, loses 45% of the poses and jumps 1.45 rad (found with bench_ik's generator).
+    q_true = smooth_joint_paths(12, 80, 0.3, seed=7)[2]
+    p, quat = _pose(q_true)
+    seq, s_seq = ik.solve_ik(p, quat, IkConfig(mode="sequential"))
+    trk, s_trk = ik.solve_ik(p, quat, IkConfig(mode="tracks"))
+    assert ik.max_joint_jump_rad(seq.q_rad) > 1.0 and seq.success.mean() < 0.8
+    assert trk.success.all() and ik.max_joint_jump_rad(trk.q_rad) < 0.5
+    _assert_verified(trk, p, quat, IkConfig())
+    _assert_verified(seq, p, quat, IkConfig(mode="sequential"))
+
+
+def test_batch_solves_each_take_like_alone():
+    targets = poses_of(smooth_joint_paths(3, (20, 35), 0.15, seed=5))
+    targets.append((np.zeros((0, 3)), np.zeros((0, 4))))  # an empty take is fine too
+    results, stats = ik.solve_ik_batch(targets, IkConfig())
+    assert [len(r.success) for r in results] == [len(p) for p, _ in targets]
+    assert all(r.success.all() for r in results) and len(stats["takes"]) == 4
+    for r, (p, quat) in zip(results, targets):
+        _assert_verified(r, p, quat, IkConfig())
+        assert ik.max_joint_jump_rad(r.q_rad) < 0.5
+
+
+def test_tool_rotation_turns_the_target_frame():
+    q = smooth_joint_paths(1, 10, 0.1, seed=8)[0]
+    p, quat = _pose(q)
+    # Hand frame given as the tool frame turned -90 deg about z; the fixed rotation undoes it.
+    from scipy.spatial.transform import Rotation
+
+    hand = (Rotation.from_quat(quat) * Rotation.from_euler("z", -90, degrees=True)).as_quat()
+    config = IkConfig(tool_rotation_rpy_deg=(0.0, 0.0, 90.0))
+    res, _ = ik.solve_ik(p, hand, config)
+    assert res.success.all()
+    np.testing.assert_allclose(ik.tool_target_rotation(hand, config), kinematics.rotation_from_quat_xyzw(quat), atol=1e-9)
+
+
+def test_bad_targets_and_config_keys():
+    with pytest.raises(ValueError, match="finite"):
+        ik.solve_ik(np.full((2, 3), np.nan), np.tile([0, 0, 0, 1.0], (2, 1)), IkConfig())
+    with pytest.raises(ValueError, match="3 positions but 2"):
+        ik.solve_ik(np.zeros((3, 3)), np.tile([0, 0, 0, 1.0], (2, 1)), IkConfig())
+    with pytest.raises(InputError, match="ik.tracks"):
+        config_from_dict({"ik": {"tracks": 4}})
+    with pytest.raises(InputError, match="ik.tip"):
+        config_from_dict({"ik": {"tip": "left_gripper"}})
+    with pytest.raises(InputError, match="ik.tool_rotation_rpy_deg"):
+        config_from_dict({"ik": {"tool_rotation_rpy_deg": [0, 90]}})
+
+
+def test_importing_the_pipeline_does_not_import_torch():
+    code = "import sys, pipeline.ik, pipeline.runner, pipeline.cli; assert 'torch' not in sys.modules, 'torch'"
+    subprocess.run([sys.executable, "-c", code], check=True, cwd=ROOT)
+
+
+def test_process_writes_ik_channels_that_rosbags_reads(tmp_path, cli):
+    take = tmp_path / "pour.mcap"
+    cli("synth", "pour", "-o", take, "--seed", "2", check=True)
+    config = load_config(preset="pour")
+    res = process_take(take, config, out_dir=tmp_path)
+    assert res.stats["ik"]["success_rate"] == 1.0 and res.summary["ik"]["solved"] == res.summary["ik"]["poses"]
+    got: dict[str, list] = {}
+    with AnyReader([res.derived]) as reader:
+        for conn, _, raw in reader.messages():
+            got.setdefault(conn.topic, []).append((conn.msgtype, reader.deserialize(raw, conn.msgtype)))
+    poses = [m for _, m in got["/clean/pose"]]
+    states = got["/ik/joint_states"]
+    status = got["/ik/status"]
+    assert len(states) == len(status) == len(poses) > 10
+    assert {t for t, _ in states} == {"sensor_msgs/msg/JointState"}
+    assert {t for t, _ in status} == {"demoreel_msgs/msg/IkStatus"}
+    chain = kinematics.baxter_right_arm(config.ik.tip)
+    for pose, (_, js), (_, st) in zip(poses, states, status):
+        assert list(js.name) == list(baxter.RIGHT_ARM_JOINTS)
+        assert (js.header.stamp.sec, js.header.stamp.nanosec) == (pose.header.stamp.sec, pose.header.stamp.nanosec)
+        assert (st.header.stamp.sec, st.header.stamp.nanosec) == (pose.header.stamp.sec, pose.header.stamp.nanosec)
+        assert st.header.frame_id == "right_gripper" and st.success and st.reason == "ok"
+        # the stored joint state really puts the gripper on the stored pose
+        p, R = kinematics.forward_kinematics(chain, np.asarray(js.position))
+        target = np.array([pose.pose.position.x, pose.pose.position.y, pose.pose.position.z])
+        quat = [pose.pose.orientation.x, pose.pose.orientation.y, pose.pose.orientation.z, pose.pose.orientation.w]
+        pr, ar = kinematics.pose_residuals(p, R, target[None], kinematics.rotation_from_quat_xyzw(quat))
+        assert pr[0] == pytest.approx(st.position_residual_m, abs=1e-12) and pr[0] <= 1e-3 and ar[0] <= 1.0
+    idx = [st.index for _, st in status]
+    assert idx == sorted(idx) and len(set(idx)) == len(idx)
+
+    out = cli("process", take, "-o", tmp_path / "cli", "--preset", "pour", check=True).stdout
+    assert f"ik pour.mcap: {len(poses)}/{len(poses)} poses solved (right_gripper)" in out
+
+
+def test_ik_can_be_switched_off():
+    config = dataclasses.replace(PipelineConfig(), ik=IkConfig(enabled=False))
+    from pipeline.runner import STEPS
+
+    assert [s.name for s in STEPS if s.enabled(config)] == ["clean"]

@@ -1,0 +1,101 @@
+"""Float64 forward kinematics of Baxter's right arm against URDF numbers and pytorch-kinematics."""
+
+import contextlib
+import io
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from pipeline import baxter, kinematics
+
+SQRT_HALF = np.sqrt(0.5)
+
+
+def test_chain_has_the_seven_right_arm_joints_and_urdf_limits():
+    chain = kinematics.baxter_right_arm("right_gripper")
+    assert chain.joint_names == baxter.RIGHT_ARM_JOINTS
+    np.testing.assert_allclose(chain.limits_rad, baxter.RIGHT_ARM_LIMITS_RAD, atol=1e-5)
+    assert chain.limits_rad[3].tolist() == [-0.05, 2.618]  # e1, read from the URDF text
+
+
+def test_zero_pose_by_hand_from_the_urdf_origins():
+    # At q = 0 the arm points straight out along the mount's -45 deg yaw. s0's axis sits at
+    # torso->arm mount (0.024645, -0.219645, 0.118588) + Rz(-45 deg) (0.055695, 0, 0.011038);
+    # along the arm: s1 0.069, e0 0.102, e1 0.26242, w0 0.10359, w1 0.2707, w2 0.115975,
+    # hand 0.11355, gripper 0.025 + 0.1327; up: s1 0.27035; down: e1 0.069 and w1 0.01.
+    along = 0.069 + 0.102 + 0.26242 + 0.10359 + 0.2707 + 0.115975 + 0.11355 + 0.025 + 0.1327
+    c, s = np.cos(0.7854), np.sin(0.7854)  # the URDF's yaw is -0.7854, not exactly -pi/4
+    s0 = np.array([0.024645 + 0.055695 * c, -0.219645 - 0.055695 * s, 0.118588 + 0.011038])
+    expected = s0 + np.array([along * c, -along * s, 0.27035 - 0.069 - 0.01])
+    p, R = kinematics.forward_kinematics(kinematics.baxter_right_arm("right_gripper"), np.zeros(7))
+    np.testing.assert_allclose(p[0], expected, atol=1e-9)
+    np.testing.assert_allclose(R[0][:, 2], [c, -s, 0.0], atol=1e-10)  # tool z along the arm
+    np.testing.assert_allclose(R[0][:, 0], [0.0, 0.0, -1.0], atol=1e-9)
+
+
+def test_neutral_pose_matches_pytorch_kinematics_and_known_values():
+    import pytorch_kinematics as pk
+    import torch
+
+    for tip, expected in (("right_gripper", [0.646258, -0.841260, 0.062618]),
+                          ("right_hand_link", [0.633928, -0.828931, 0.219351]),
+                          ("right_wrist", [0.625050, -0.820053, 0.332205])):  # fmt: skip
+        p, R = kinematics.forward_kinematics(kinematics.baxter_right_arm(tip), baxter.NEUTRAL_RAD)
+        np.testing.assert_allclose(p[0], expected, atol=1e-6)
+        with contextlib.redirect_stderr(io.StringIO()):
+            chain = pk.build_serial_chain_from_urdf(baxter.urdf_text(), tip, "base").to(dtype=torch.float64)
+        T = chain.forward_kinematics(torch.tensor(baxter.NEUTRAL_RAD[None])).get_matrix()[0].numpy()
+        # pytorch-kinematics keeps the URDF origins in float32: agreement to ~1e-7, not 1e-15
+        np.testing.assert_allclose(T[:3, 3], p[0], atol=1e-6)
+        np.testing.assert_allclose(T[:3, :3], R[0], atol=1e-6)
+
+
+def test_random_configurations_match_pytorch_kinematics():
+    import pytorch_kinematics as pk
+    import torch
+
+    chain = kinematics.baxter_right_arm("right_gripper")
+    q = np.random.default_rng(0).uniform(chain.limits_rad[:, 0], chain.limits_rad[:, 1], (200, 7))
+    p, R = kinematics.forward_kinematics(chain, q)
+    with contextlib.redirect_stderr(io.StringIO()):
+        ref = pk.build_serial_chain_from_urdf(baxter.urdf_text(), "right_gripper", "base").to(dtype=torch.float64)
+    T = ref.forward_kinematics(torch.tensor(q)).get_matrix().numpy()
+    assert np.abs(T[:, :3, 3] - p).max() < 1e-6 and np.abs(T[:, :3, :3] - R).max() < 1e-6
+
+
+def test_hand_and_gripper_offsets_along_z():
+    q = np.random.default_rng(1).uniform(-1, 1, (50, 7))
+    pw, Rw = kinematics.forward_kinematics(kinematics.baxter_right_arm("right_wrist"), q)
+    ph, Rh = kinematics.forward_kinematics(kinematics.baxter_right_arm("right_hand_link"), q)
+    pg, Rg = kinematics.forward_kinematics(kinematics.baxter_right_arm("right_gripper"), q)
+    np.testing.assert_allclose(ph, pw + 0.11355 * Rw[:, :, 2], atol=1e-12)
+    np.testing.assert_allclose(pg, ph + 0.1577 * Rh[:, :, 2], atol=1e-12)
+    np.testing.assert_allclose(Rg, Rw, atol=1e-12)
+
+
+def test_pose_residuals_and_quaternions():
+    R0 = Rotation.from_euler("xyz", [0.3, -0.2, 1.0]).as_matrix()[None]
+    R1 = (Rotation.from_matrix(R0) * Rotation.from_rotvec([0, 0, np.radians(30)])).as_matrix()
+    pos, ang = kinematics.pose_residuals(np.zeros((1, 3)), R1, np.array([[0.003, 0.004, 0.0]]), R0)
+    assert pos[0] == pytest.approx(0.005) and ang[0] == pytest.approx(30.0)
+    _, tiny = kinematics.pose_residuals(np.zeros((1, 3)), R0, np.zeros((1, 3)),
+                                        (Rotation.from_matrix(R0) * Rotation.from_rotvec([1e-7, 0, 0])).as_matrix())
+    assert tiny[0] == pytest.approx(np.degrees(1e-7), rel=1e-3)  # no arccos noise near zero
+    quat = kinematics.quat_xyzw_from_rotation(R1)
+    assert quat[0, 3] >= 0
+    np.testing.assert_allclose(kinematics.rotation_from_quat_xyzw(quat), R1, atol=1e-12)
+
+
+def test_within_limits_and_bad_chains():
+    chain = kinematics.baxter_right_arm()
+    q = np.tile(baxter.NEUTRAL_RAD, (3, 1))
+    q[1, 3] = -0.06
+    q[2, 0] = 1.70168 + 1e-3
+    assert kinematics.within_limits(chain, q).tolist() == [True, False, False]
+    with pytest.raises(ValueError, match="no link"):
+        kinematics.parse_chain(baxter.urdf_text(), "base", "right_nose")
+    with pytest.raises(ValueError, match="not below"):
+        kinematics.parse_chain(baxter.urdf_text(), "right_wrist", "left_wrist")
+    with pytest.raises(ValueError, match="tip must be"):
+        kinematics.baxter_right_arm("left_gripper")
