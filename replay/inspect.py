@@ -25,7 +25,7 @@ from pipeline.config import CleanConfig, PipelineConfig, config_from_dict
 from pipeline.derived import POINTS, Derived, derived_path_for, read_derived
 from schemas import codec
 from schemas.codec import PoseSeries
-from schemas.layouts import REQUIRED_JOINTS
+from schemas.layouts import INFERRED, NOT_TRACKED, REQUIRED_JOINTS
 from schemas.mcapfile import read_mcap
 from schemas.take import Take, read_take
 
@@ -35,8 +35,8 @@ PATH_TYPE = "nav_msgs/msg/Path"
 STATE_NAMES = ("NotTracked", "Inferred", "Tracked")
 
 # Why a record was discarded (or not): codes of :attr:`TakeView.verdict`.
-KEPT, COSINE, UNDEFINED, NOT_TRACKED = 0, 1, 2, 3
-VERDICTS = ("kept", "cosine", "undefined", "not_tracked")
+KEPT, COSINE, UNDEFINED, TRACKING = 0, 1, 2, 3
+VERDICTS = ("kept", "cosine", "undefined", "tracking_state")
 
 
 @dataclass(frozen=True)
@@ -51,7 +51,7 @@ class TakeView:
     skeleton_robot_m : (N, J, 3) float64, every joint in the robot frame (origin SpineBase,
         eq. 3.6), before the per-demonstration offsets
     cosine : (N,) float64, cos(WT, WH) of each record, NaN where undefined
-    verdict : (N,) uint8, KEPT, COSINE, UNDEFINED or NOT_TRACKED
+    verdict : (N,) uint8, KEPT, COSINE, UNDEFINED or TRACKING (the tracking-state rule)
     window : (N,) int64, each record's window index
     plan_paths : NAME -> the plan's endpoint path (frame ``base``), when the file has one
     """
@@ -148,8 +148,9 @@ def load_view(take_path: str | Path, derived_path: str | Path | None = None, *, 
     arm, _ = frames.arm_in_robot_frame(sk, take.joint_names, cfg.origin)
     keep, cosine = clean.cosine_keep(arm.points_robot_m, cfg.cosine_max)
     verdict = np.where(keep, KEPT, np.where(np.isfinite(cosine), COSINE, UNDEFINED)).astype(np.uint8)
-    if cfg.reject_not_tracked:
-        verdict[(verdict == KEPT) & ~arm.tracked] = NOT_TRACKED
+    # the cleaning's tracking-state rule (pipeline.clean.clean_windows), after the cosine's
+    min_state = INFERRED + 1 if cfg.reject_inferred else NOT_TRACKED + 1 if cfg.reject_not_tracked else 0
+    verdict[(verdict == KEPT) & (arm.min_state < min_state)] = TRACKING
     window = (np.asarray(sk.stamp_ns, np.int64) - int(sk.stamp_ns[0])) // int(round(cfg.window_s * 1e9))
     return TakeView(
         take=take, derived=derived, clean=cfg, skeleton_robot_m=robot, cosine=cosine,
@@ -207,7 +208,9 @@ def frame_report(view: TakeView, at_s: float) -> dict:
         KEPT: f"cos(WT, WH) = {cos:.3f} <= {view.clean.cosine_max}",
         COSINE: f"cos(WT, WH) = {cos:.3f} > {view.clean.cosine_max}: thumb along the hand",
         UNDEFINED: "cos(WT, WH) undefined: a non-finite wrist, hand or thumb, or a zero-length WH or WT",
-        NOT_TRACKED: f"cos(WT, WH) = {cos:.3f} passes, but a joint is NotTracked (reject_not_tracked)",
+        TRACKING: f"cos(WT, WH) = {cos:.3f} passes, but SpineBase, wrist, hand or thumb is "
+                  + ("Inferred or NotTracked (reject_inferred)" if view.clean.reject_inferred
+                     else "NotTracked (reject_not_tracked)"),
     }[v]
     report: dict = {
         "take": str(take.path),

@@ -131,3 +131,24 @@ def test_the_derived_files_cleaning_config_decides_the_verdicts(tmp_path, view):
     expected = np.isfinite(view.cosine) & (view.cosine > 0.6)
     np.testing.assert_array_equal(strict.verdict == COSINE, expected)
     assert (strict.verdict == COSINE).sum() > (view.verdict == COSINE).sum()
+
+
+@pytest.mark.parametrize("clean", [{}, {"reject_not_tracked": True}, {"reject_inferred": True, "cosine_max": 0.8}])
+def test_verdicts_agree_with_the_cleaning_stage(tmp_path, clean):
+    """The replay's per-record verdict is the cleaning stage's keep mask, rule for rule."""
+    from pipeline.clean import clean_windows
+    from pipeline.config import config_from_dict
+    from pipeline.frames import arm_in_robot_frame
+    from replay.inspect import KEPT, TRACKING, load_view
+
+    take = make_take(tmp_path, seconds=20.0, seed=4)
+    make_derived(take, config=json.dumps({"clean": clean}))
+    view = load_view(take)
+    cfg = config_from_dict({"clean": clean}).clean
+    arm, _ = arm_in_robot_frame(view.take.skeleton, view.take.joint_names, cfg.origin)
+    windowed, stats = clean_windows(arm, cfg)
+    np.testing.assert_array_equal(view.verdict == KEPT, windowed.keep)
+    np.testing.assert_array_equal(view.window, windowed.windows.index)
+    assert int((view.verdict == TRACKING).sum()) == stats["discarded_by_tracking_state"]
+    if clean.get("reject_inferred"):  # bad-hand bursts hold Inferred hands with plausible thumbs
+        assert stats["discarded_by_tracking_state"] > 0
