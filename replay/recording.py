@@ -182,33 +182,37 @@ def _log_skeleton(rec: rr.RecordingStream, view: TakeView, opt: ViewOptions) -> 
 
 
 def _log_wrist_series(rec: rr.RecordingStream, view: TakeView, opt: ViewOptions) -> None:
-    take, d = view.take, view.derived
+    take, d, gt = view.take, view.derived, view.take.ground_truth
     wi = take.joint_index("WristRight")
-    # raw records with the same per-demonstration offset the cleaned poses carry
-    raw = view.skeleton_robot_m[:, wi] + np.asarray(view.clean.offsets)
+    offsets = np.asarray(view.clean.offsets)
+    # raw records and truth with the same per-demonstration offset the cleaned poses carry
+    raw = view.skeleton_robot_m[:, wi] + offsets
     block = _rows(view.time_s, opt.block_s)
     frames = np.arange(len(raw))
     kept = view.verdict == KEPT
+    has_gt = gt is not None and len(gt) > 0
+    # synthetic truth is stamped like the frames: then it goes on `frame` too
+    gt_frames = frames if has_gt and np.array_equal(gt.stamp_ns, take.skeleton.stamp_ns) else None
+    has_pose = d is not None and len(d.pose) > 0
     for a, axis in enumerate(AXES):
         _series(rec, f"/series/wrist/{axis}/raw", view.time_s, raw[:, a], f"raw {axis}", (150, 150, 150),
                 frames=frames, block=block, width=1.0)
         _series(rec, f"/series/wrist/{axis}/kept", view.time_s, np.where(kept, raw[:, a], np.nan),
                 f"kept {axis}", (90, 160, 255), frames=frames, block=block, width=1.0)
-        if d is not None and len(d.pose):
+        if has_pose:
             _series(rec, f"/series/wrist/{axis}/clean", view.seconds(d.pose.stamp_ns), d.pose.position[:, a],
                     f"clean {axis}", (255, 140, 0), width=2.5)
-        gt = take.ground_truth
-        if gt is not None and len(gt):
-            _series(rec, f"/series/wrist/{axis}/truth", view.seconds(gt.stamp_ns),
-                    gt.position[:, a] + view.clean.offsets[a], f"truth {axis}", (60, 200, 60), width=1.5)
+        if has_gt:
+            _series(rec, f"/series/wrist/{axis}/truth", view.seconds(gt.stamp_ns), gt.position[:, a] + offsets[a],
+                    f"truth {axis}", (60, 200, 60), frames=gt_frames, width=1.5)
+    quat_rgb = [tuple(int(v) for v in c[:3]) for c in AXIS_RGBA] + [(200, 200, 200)]
     for c, comp in enumerate("xyzw"):
-        if d is not None and len(d.pose):
+        if has_pose:
             _series(rec, f"/series/quat/{comp}/clean", view.seconds(d.pose.stamp_ns), d.pose.quat_xyzw[:, c],
-                    f"clean {comp}", tuple(int(v) for v in (AXIS_RGBA.tolist() + [[200, 200, 200, 255]])[c][:3]))
-        gt = take.ground_truth
-        if gt is not None and len(gt):
+                    f"clean {comp}", quat_rgb[c], width=2.5)
+        if has_gt:
             _series(rec, f"/series/quat/{comp}/truth", view.seconds(gt.stamp_ns), gt.quat_xyzw[:, c],
-                    f"truth {comp}", (60, 200, 60), width=1.0)
+                    f"truth {comp}", quat_rgb[c], frames=gt_frames, width=1.0)
 
 
 def _log_window_series(rec: rr.RecordingStream, view: TakeView) -> None:

@@ -164,6 +164,7 @@ def test_entities_and_rows_per_timeline(saved):
         assert rows[f"/series/wrist/{axis}/kept"]["time"] == int((view.verdict == 0).sum())
         assert rows[f"/series/wrist/{axis}/clean"]["time"] == len(d.pose)
         assert "frame" not in rows[f"/series/wrist/{axis}/clean"]  # 2 Hz data is on `time` only
+        assert rows[f"/series/wrist/{axis}/truth"]["frame"] == n  # synthetic truth: one per frame
     assert rows["/clean/pose"]["time"] == len(d.pose) == rows["/clean/pose/trail"]["time"]
     for j in baxter.RIGHT_ARM_JOINTS:
         assert rows[f"/robot/joints/{j}"]["time"] == len(d.ik_joint_states)
