@@ -50,6 +50,8 @@ STATE_RGBA = np.array([[230, 40, 40, 255], [250, 190, 30, 255], [120, 200, 120, 
 HAND_RGBA = np.array([[255, 230, 0, 255], [0, 220, 255, 255], [255, 0, 200, 255]], np.uint8)  # wrist, hand, thumb
 AXIS_RGBA = np.array([[230, 40, 40, 255], [40, 200, 40, 255], [50, 90, 255, 255]], np.uint8)
 HAND_JOINTS = ("WristRight", "HandRight", "ThumbRight")
+JOINT_RGB = [(230, 25, 75), (60, 180, 75), (255, 225, 25), (0, 130, 200), (245, 130, 48), (145, 30, 180), (70, 240, 240)]
+PLAN_RGB = [(255, 140, 0), (255, 90, 200), (120, 220, 255), (200, 255, 120)]
 
 
 @dataclass(frozen=True)
@@ -230,14 +232,13 @@ def _log_window_series(rec: rr.RecordingStream, view: TakeView) -> None:
 
 def _log_ik(rec: rr.RecordingStream, view: TakeView, joints: list, opt: ViewOptions) -> None:
     d = view.derived
-    palette = [(230, 25, 75), (60, 180, 75), (255, 225, 25), (0, 130, 200), (245, 130, 48), (145, 30, 180), (70, 240, 240)]
     if d.ik_joint_states is not None and len(d.ik_joint_states):
         js = d.ik_joint_states
         q = _arm_order(js.name, js.position, d.path, "/ik/joint_states")
         t = view.seconds(js.stamp_ns)
         _log_arm(rec, joints, "/robot/joints", t, q, _rows(t, opt.block_s))
         for i, name in enumerate(baxter.RIGHT_ARM_JOINTS):
-            _series(rec, f"/series/joints/{name}/ik", t, q[:, i], f"{name} ik", palette[i], width=2.0)
+            _series(rec, f"/series/joints/{name}/ik", t, q[:, i], f"{name} ik", JOINT_RGB[i], width=2.0)
     if d.ik_status is not None and len(d.ik_status):
         st = d.ik_status
         t = view.seconds(st.stamp_ns)
@@ -262,28 +263,29 @@ def _log_plans(rec: rr.RecordingStream, view: TakeView, opt: ViewOptions, assets
 
     d = view.derived
     plans = d.dmp_plans or {}
-    palette = [(230, 25, 75), (60, 180, 75), (255, 225, 25), (0, 130, 200), (245, 130, 48), (145, 30, 180), (70, 240, 240)]
     chain = None
-    for name, plan in sorted(plans.items()):
+    for n_plan, (name, plan) in enumerate(sorted(plans.items())):
         q = _arm_order(plan.joint_names, plan.positions, d.path, f"/dmp/plan/{name}")
         # A plan's header stamp says where it starts in the take's time base; one stamped
         # before the take (e.g. 0) starts with the take.
         start = max(float(view.seconds(plan.stamp_ns)), 0.0)
         t = start + plan.time_from_start_s
         for i, jn in enumerate(baxter.RIGHT_ARM_JOINTS):
-            _series(rec, f"/series/joints/{jn}/plan/{name}", t, q[:, i], f"{jn} plan {name}", palette[i], width=1.0)
+            _series(rec, f"/series/joints/{jn}/plan/{name}", t, q[:, i], f"{jn} plan {name}", JOINT_RGB[i], width=1.0)
         path = view.plan_paths.get(name)
         if path is not None and len(path):
             xyz = path.position
-            pt = view.seconds(path.stamp_ns) if (path.stamp_ns > 0).any() else t[: len(xyz)]
+            # one pose per waypoint: the waypoints' times; otherwise the poses' own stamps
+            pt = t if len(xyz) == len(t) else np.maximum(view.seconds(path.stamp_ns), 0.0)
         else:  # no stored path: the plan's tip by forward kinematics
             chain = chain or kinematics.baxter_right_arm(_plan_tip(view))
             xyz, _ = kinematics.forward_kinematics(chain, q)
             pt = t
+        rgb = PLAN_RGB[n_plan % len(PLAN_RGB)]
         rec.log(f"/plan/{name}/path", rr.CoordinateFrame("base"),
-                rr.LineStrips3D([xyz], colors=[(255, 140, 0)], radii=0.006, labels=[name]), static=True)
+                rr.LineStrips3D([xyz], colors=[rgb], radii=0.006, labels=[name]), static=True)
         rec.log(f"/plan/{name}/tip", rr.CoordinateFrame("base"),
-                rr.Points3D.from_fields(colors=[(255, 140, 0)], radii=0.025), static=True)
+                rr.Points3D.from_fields(colors=[rgb], radii=0.025), static=True)
         _send(rec, f"/plan/{name}/tip", pt, lambda sl: rr.Points3D.columns(positions=xyz[sl]))
         if opt.plan == name:
             ghost = rr.urdf.UrdfTree.from_file_path(assets.ghost_urdf, "plan_arm", frame_prefix=robot.GHOST_PREFIX,
