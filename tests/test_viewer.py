@@ -61,10 +61,11 @@ def rrd(tmp_path_factory) -> Path:
     from replay.inspect import load_view
     from replay.recording import save_rrd
 
-    from test_replay import verify
+    from replay.recording import ViewOptions
+    from test_replay import PLAN, verify
 
     folder = tmp_path_factory.mktemp("viewer")
-    out = save_rrd(load_view(make_take(folder)), folder / "pick.rrd")
+    out = save_rrd(load_view(make_take(folder)), folder / "pick.rrd", ViewOptions(plan=PLAN))  # with the ghost arm
     verify(out)
     return out
 
