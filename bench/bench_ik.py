@@ -111,18 +111,20 @@ def main() -> None:
 
     batch = poses_of(smooth_joint_paths(args.batch_takes, 200, args.amplitude, seed=3))
     n = sum(len(p) for p, _ in batch)
-    t = time.perf_counter()
+    # CPU time as well as wall time: the machine is shared, and CPU time is what a take costs.
+    t, c = time.perf_counter(), time.process_time()
     for p, quat in batch:
         solve_ik(p, quat, cfg)
-    one = n / (time.perf_counter() - t)
-    t = time.perf_counter()
+    one, one_cpu = n / (time.perf_counter() - t), n / (time.process_time() - c)
+    t, c = time.perf_counter(), time.process_time()
     results, _ = solve_ik_batch(batch, cfg)
-    many = n / (time.perf_counter() - t)
+    many, many_cpu = n / (time.perf_counter() - t), n / (time.process_time() - c)
     ok = np.mean([r.success.mean() for r in results])
     print(f"\nbatching {len(batch)} takes x 200 poses (tracks):")
-    print(f"{'one take at a time':<24}{one:>10.0f} poses/s")
-    print(f"{'all in one batch':<24}{many:>10.0f} poses/s   success {100 * ok:.1f}%")
-    print(f"ratio {many / one:.1f}x (goal >= 10x)")
+    print(f"{'':<24}{'poses/s wall':>14}{'poses/s CPU':>14}")
+    print(f"{'one take at a time':<24}{one:>14.0f}{one_cpu:>14.0f}")
+    print(f"{'all in one batch':<24}{many:>14.0f}{many_cpu:>14.0f}   success {100 * ok:.1f}%")
+    print(f"ratio {many / one:.1f}x wall, {many_cpu / one_cpu:.1f}x CPU (goal >= 10x)")
 
 
 if __name__ == "__main__":
