@@ -403,3 +403,21 @@ def test_rerun_joint_transforms_compose_to_the_ik_forward_kinematics():
             rot = rot * Rotation.from_quat(tf.quaternion.as_arrow_array().to_pylist()[0])
         np.testing.assert_allclose(xyz, fk_xyz[m], atol=2e-5)
         np.testing.assert_allclose(rot.as_matrix(), fk_rot[m], atol=2e-5)
+
+
+def test_demo_step_saves_a_recording_per_take(tmp_path):
+    """The step ``demoreel demo`` ends with: an .rrd per demonstration and how to open it."""
+    from demoreel.demo import make_takes
+    from replay.recording import save_demo_recordings
+
+    summary, lines = {"out": str(tmp_path), "takes": [], "steps": []}, []
+    make_takes(tmp_path, summary, lines.append)
+    make_derived(Path(summary["takes"][0]["path"]))  # one processed take, one not
+    save_demo_recordings(tmp_path, summary, lines.append)
+    for entry in summary["takes"]:
+        rrd = Path(entry["rrd"])
+        assert rrd.parent == tmp_path and rrd.name == Path(entry["path"]).name.replace(".mcap", ".rrd")
+        verify(rrd)
+        assert any(f"rerun {rrd}" in line for line in lines)
+    _, _, rows, _ = read_rrd(Path(summary["takes"][0]["rrd"]))
+    assert f"/plan_arm/joints/right_s0" in rows  # the processed take's first plan drives the ghost
