@@ -2,8 +2,9 @@
 
 One function, :func:`run_demo`, runs a list of steps over a shared summary dict; the click
 command prints as the steps go. Steps so far: make the thesis's two demonstrations as synthetic
-takes (kinect noise, fixed seeds), then summarise them as ``demoreel info`` would. Processing,
-planning, the recording and the report are steps to append to ``STEPS``.
+takes (kinect noise, fixed seeds), summarise them as ``demoreel info`` would, then clean them
+as ``demoreel process --preset DEMO`` would (derived files beside the takes). Planning, the
+recording and the report are steps to append to ``STEPS``.
 """
 
 from __future__ import annotations
@@ -67,9 +68,29 @@ def summarise_takes(out: Path, summary: dict, echo: Echo) -> None:
              f"{len(gen['bursts_s'])} bad-hand bursts, {len(info['gaps'])} gaps > 0.2 s")  # fmt: skip
 
 
+def process_takes(out: Path, summary: dict, echo: Echo) -> None:
+    """Clean each take with its demonstration's preset into ``NAME.derived.mcap`` (skipped when
+    up to date) and report cleaning statistics and accuracy against the ground truth."""
+    from pipeline.config import load_config
+    from pipeline.runner import process_take
+
+    for entry in summary["takes"]:
+        res = process_take(entry["path"], load_config(preset=entry["demo"]))
+        s, acc = res.summary, res.summary.get("accuracy") or {}
+        entry["derived"] = {"path": str(res.derived), "skipped": res.skipped, **s}
+        frac = s["discarded_fraction"]
+        pos, ori = acc.get("position_rmse_cm"), acc.get("orientation_rmse_deg")
+        wstd = " ".join(f"{100 * s['std_m']['wrist'][a]['median']:.2f}" for a in "xyz")
+        echo(f"{'up to date' if res.skipped else 'cleaned'} {res.derived}: {s['windows']} windows, "
+             f"{s['windows_without_pose']} without a pose, {s['records_discarded']} of {s['records_in']} "
+             f"records discarded ({100 * frac['mean']:.0f}% a window on average), wrist std {wstd} cm "
+             f"(median x y z); against ground truth {pos:.2f} cm and {ori:.1f} deg RMSE")  # fmt: skip
+
+
 STEPS: list[tuple[str, Callable[[Path, dict, Echo], None]]] = [
     ("takes", make_takes),
     ("info", summarise_takes),
+    ("process", process_takes),
 ]
 
 

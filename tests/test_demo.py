@@ -32,14 +32,19 @@ def test_demo_cli_makes_both_thesis_demonstrations(tmp_path):
 def test_run_demo_summary_and_a_foreign_take_is_never_overwritten(tmp_path):
     lines = []
     summary = run_demo(tmp_path, echo=lines.append)
-    assert [s["name"] for s in summary["steps"]] == ["takes", "info"]
+    assert [s["name"] for s in summary["steps"]][:3] == ["takes", "info", "process"]
     assert [t["demo"] for t in summary["takes"]] == ["pick-place", "pour"]
     for t in summary["takes"]:
         take = read_take(t["path"])
         assert t["frames"] == len(take.skeleton) and t["status"] == "wrote"
         assert t["info"]["channels"] == {"/ground_truth/pose": t["frames"], "/skeleton": t["frames"]}
         assert 0.5 < t["info"]["hand_tracked"] < 1.0  # the kinect noise's bad-hand bursts show
-    assert len(lines) == 4
+    assert len(lines) == 6
+    for t in summary["takes"]:  # the process step: cleaning statistics and accuracy per take
+        d = t["derived"]
+        assert d["path"].endswith(".derived.mcap") and not d["skipped"]
+        assert 0 < d["records_discarded"] < d["records_in"] == t["frames"]
+        assert d["accuracy"]["position_rmse_cm"] < 3 and d["accuracy"]["orientation_rmse_deg"] < 30
     # a different take under the demo's name: refused, not replaced
     other = tmp_path / "other"
     run_cli("synth", "pour", "-o", other / "pour.mcap", "--seed", "99", check=True)
