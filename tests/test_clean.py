@@ -92,6 +92,20 @@ def test_a_window_set_with_no_kept_record_at_all():
     assert count.tolist() == [0, 0, 0] and np.isnan(med).all() and np.isnan(std).all() and med.shape == (3, 9)
 
 
+def test_records_out_of_time_order_give_the_same_windows():
+    rng = np.random.default_rng(5)
+    pts = np.tile(np.stack([W, H, T]), (90, 1, 1)) + rng.normal(0, 0.01, (90, 3, 3))
+    st = np.arange(90, dtype=np.int64) * 33_333_334
+    ordered, _ = clean.clean_windows(_arm(pts, st), CleanConfig())
+    perm = np.concatenate([[0], 1 + rng.permutation(89)])  # the first frame stays first (t0)
+    shuffled, _ = clean.clean_windows(_arm(pts[perm], st[perm]), CleanConfig())
+    np.testing.assert_array_equal(shuffled.median_m, ordered.median_m)
+    np.testing.assert_array_equal(shuffled.stats.range_m, ordered.stats.range_m)
+    np.testing.assert_allclose(shuffled.stats.std_m, ordered.stats.std_m, rtol=1e-12)
+    with pytest.raises(TakeError, match="frame 1"):
+        clean.assign_windows(st[[5, 0, 6]], 0.05)
+
+
 def test_tracking_state_rules():
     pts = np.tile(np.stack([W, H, T]), (15, 1, 1))
     state = [2] * 10 + [1] * 3 + [0] * 2
