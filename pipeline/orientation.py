@@ -7,9 +7,8 @@ a window is computed from the window's **medians** of W, H and T (after the cosi
 not as a mean of per-record rotations: the medians are what the position uses too, and a
 median of points is robust where averaging rotations is not.
 
-The quaternion comes from a sign-correct conversion (scipy's ``Rotation.from_matrix``,
-Shepperd-style branch choice), not eq. 3.16-3.19, whose positive roots lose the signs of
-x, y, z. q and -q are the same rotation; consecutive windows are kept in one hemisphere
+The quaternion comes from a sign-correct conversion (Shepperd's method, vectorised), not
+eq. 3.16-3.19, whose positive roots lose the signs of x, y, z. q and -q are the same rotation; consecutive windows are kept in one hemisphere
 (``q_k . q_{k-1} >= 0``) so that interpolation and IK seeds do not see a jump. Order: ROS
 x, y, z, w (``quat_xyzw``).
 """
@@ -17,7 +16,6 @@ x, y, z, w (``quat_xyzw``).
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 
 def hand_frame(points_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -49,10 +47,33 @@ def hand_frame(points_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def matrix_to_quat_xyzw(R: np.ndarray) -> np.ndarray:
-    """(K, 4) unit quaternions, order x, y, z, w, of (K, 3, 3) rotation matrices; sign-correct."""
-    if len(R) == 0:
+    """(K, 4) unit quaternions, order x, y, z, w, of (K, 3, 3) rotation matrices; sign-correct.
+
+    Shepperd's method: per matrix, solve from the largest of 1 + trace and 1 + 2 R_ii - trace
+    (that component is at least 1/2, so nothing cancels), then take the others from the
+    off-diagonal sums and differences, which carry the signs eq. 3.16-3.19 throw away.
+    """
+    R = np.asarray(R, np.float64)
+    k = len(R)
+    if k == 0:
         return np.zeros((0, 4))
-    return Rotation.from_matrix(R).as_quat()
+    r00, r11, r22 = R[:, 0, 0], R[:, 1, 1], R[:, 2, 2]
+    trace = r00 + r11 + r22
+    # 4 q_i^2 for i = x, y, z, w
+    four_sq = np.stack([1 + 2 * r00 - trace, 1 + 2 * r11 - trace, 1 + 2 * r22 - trace, 1 + trace], axis=1)
+    big = np.argmax(four_sq, axis=1)
+    s = 2.0 * np.sqrt(four_sq[np.arange(k), big])  # 4 |q_big|
+    d21, d02, d10 = R[:, 2, 1] - R[:, 1, 2], R[:, 0, 2] - R[:, 2, 0], R[:, 1, 0] - R[:, 0, 1]
+    s01, s02, s12 = R[:, 0, 1] + R[:, 1, 0], R[:, 0, 2] + R[:, 2, 0], R[:, 1, 2] + R[:, 2, 1]
+    # rows: the four numerators of (x, y, z, w) for each choice of the big component
+    num = np.stack([
+        np.stack([s * s / 4, s01, s02, d21], axis=1),  # x largest
+        np.stack([s01, s * s / 4, s12, d02], axis=1),  # y largest
+        np.stack([s02, s12, s * s / 4, d10], axis=1),  # z largest
+        np.stack([d21, d02, d10, s * s / 4], axis=1),  # w largest
+    ], axis=1)  # fmt: skip
+    q = num[np.arange(k), big] / s[:, None]
+    return q / np.linalg.norm(q, axis=1, keepdims=True)
 
 
 def hemisphere_continuous(quat_xyzw: np.ndarray) -> np.ndarray:

@@ -73,3 +73,13 @@ def test_random_frames_are_proper_rotations(seed):
     np.testing.assert_allclose(R.transpose(0, 2, 1) @ R, np.broadcast_to(np.eye(3), R.shape), atol=1e-12)
     q = matrix_to_quat_xyzw(R)
     np.testing.assert_allclose(Rotation.from_quat(q).as_matrix(), R, atol=1e-12)
+
+
+def test_shepperd_matches_scipy_up_to_sign_including_half_turns():
+    rots = Rotation.random(2000, random_state=1)
+    half = Rotation.from_rotvec(np.pi * np.array([[1, 0, 0], [0, 1, 0], [0, 0, 1], [1 / np.sqrt(2), 1 / np.sqrt(2), 0]]))
+    R = np.concatenate([rots.as_matrix(), half.as_matrix(), np.eye(3)[None]])
+    q = matrix_to_quat_xyzw(R)
+    ref = Rotation.from_matrix(R).as_quat()
+    np.testing.assert_allclose(np.abs((q * ref).sum(axis=1)), 1.0, atol=1e-12)
+    np.testing.assert_allclose(np.linalg.norm(q, axis=1), 1.0, atol=1e-15)
