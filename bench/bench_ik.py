@@ -7,7 +7,7 @@ every pose is reachable and a continuous solution exists. Printed side by side:
 - success and the largest joint jump between consecutive poses, per mode, over the set; how
   many trajectories jump by more than 0.5 rad;
 - process CPU time of a 200-pose take in ``tracks`` mode (goal: at most 2 s), torch threads 1;
-- poses per second solving the set one take at a time against all takes in one batch
+- poses per second solving takes one at a time against 20 and 60 takes in one batch
   (``solve_ik_batch``; goal: at least 10x).
 
 Run: ``.venv/bin/python bench/bench_ik.py [--trajectories 20] [--amplitude 0.2]``.
@@ -80,7 +80,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--trajectories", type=int, default=20)
     ap.add_argument("--amplitude", type=float, default=0.2, help="joint motion, fraction of each joint's range")
-    ap.add_argument("--batch-takes", type=int, default=20, help="takes of 200 poses in the batching comparison")
+    ap.add_argument("--batch-takes", type=int, nargs="+", default=[20, 60], help="takes of 200 poses per batch")
     args = ap.parse_args()
 
     import torch
@@ -109,23 +109,27 @@ def main() -> None:
         cpu.append(time.process_time() - t)
     print(f"\ntracks, one 200-pose take: CPU {np.median(cpu):.2f} s median, {max(cpu):.2f} s max over 5 takes (goal <= 2 s)")
 
-    batch = poses_of(smooth_joint_paths(args.batch_takes, 200, args.amplitude, seed=3))
-    n = sum(len(p) for p, _ in batch)
     # CPU time as well as wall time: the machine is shared, and CPU time is what a take costs.
+    batch = poses_of(smooth_joint_paths(max(args.batch_takes), 200, args.amplitude, seed=3))
+    single = batch[: min(args.batch_takes)]
+    n = sum(len(p) for p, _ in single)
     t, c = time.perf_counter(), time.process_time()
-    for p, quat in batch:
+    for p, quat in single:
         solve_ik(p, quat, cfg)
     one, one_cpu = n / (time.perf_counter() - t), n / (time.process_time() - c)
-    t, c = time.perf_counter(), time.process_time()
-    results, _ = solve_ik_batch(batch, cfg)
-    many, many_cpu = n / (time.perf_counter() - t), n / (time.process_time() - c)
-    ok = np.mean([r.success.mean() for r in results])
-    print(f"\nbatching {len(batch)} takes x 200 poses (tracks):")
-    print(f"{'':<24}{'poses/s wall':>14}{'poses/s CPU':>14}")
-    print(f"{'one take at a time':<24}{one:>14.0f}{one_cpu:>14.0f}")
-    print(f"{'all in one batch':<24}{many:>14.0f}{many_cpu:>14.0f}   success {100 * ok:.1f}%")
-    print(f"ratio {many / one:.1f}x wall, {many_cpu / one_cpu:.1f}x CPU (goal >= 10x)")
-
+    print(f"\nbatching takes of 200 poses (tracks):")
+    print(f"{'':<28}{'poses/s wall':>14}{'poses/s CPU':>14}{'ratio wall':>12}{'ratio CPU':>11}")
+    print(f"{'one take at a time':<28}{one:>14.0f}{one_cpu:>14.0f}")
+    for takes in args.batch_takes:
+        some = batch[:takes]
+        n = sum(len(p) for p, _ in some)
+        t, c = time.perf_counter(), time.process_time()
+        results, _ = solve_ik_batch(some, cfg)
+        many, many_cpu = n / (time.perf_counter() - t), n / (time.process_time() - c)
+        ok = np.mean([r.success.mean() for r in results])
+        print(f"{f'{takes} takes in one batch':<28}{many:>14.0f}{many_cpu:>14.0f}{many / one:>11.1f}x{many_cpu / one_cpu:>10.1f}x"
+              f"   success {100 * ok:.1f}%")  # fmt: skip
+    print("goal: >= 10x")
 
 if __name__ == "__main__":
     main()

@@ -8,15 +8,21 @@ Two modes (``IkConfig.mode``):
     ``first_seed`` again), and a failed first solve is reported in the stats.
 ``tracks`` (default)
     K seeded tracks solved together in one batch, each started from a different solution of
-    the first solvable pose; a track that fails is re-seeded near its last state. Dynamic
+    the first solvable pose; a track that fails is re-seeded near its last state (and when
+    the best path still jumps, tracks also run backward from the last pose). Dynamic
     programming over all track states then picks, per pose, the state that minimises the
     summed joint motion plus a penalty for coming closer than ``limit_margin_rad`` to a limit.
 
 Solving is damped least squares in float32 on pytorch-kinematics' Jacobian, every step
-projected onto the joint limits. Every reported solution is then verified by the independent
-float64 forward kinematics of :mod:`pipeline.kinematics`: success means position and orientation
-residuals within tolerance and every joint within its limits. Failures are reported per pose
-with a reason (``unreachable``, ``joint_limits``, ``not_converged``), never dropped.
+projected onto the joint limits. Every solution is checked by the independent float64 forward
+kinematics of :mod:`pipeline.kinematics`: success means position and orientation residuals
+within tolerance and every joint within its limits. Failures are reported per pose with a
+reason (``unreachable``, ``joint_limits``, ``not_converged``), never dropped.
+
+Structure: each take's solver is a generator (:func:`_solve_take`) that yields batches of
+seeds and targets and reads back their checked solutions; :func:`_drive` runs all takes' pending
+requests as rows of one pool (:class:`_Pool`), one batched iteration at a time, each row leaving
+as soon as it is done. A take solved alone or among others gets the same answer.
 
 torch and pytorch-kinematics are imported inside the solver only, so light commands that
 import this module's package do not pay for them.
@@ -28,7 +34,7 @@ import contextlib
 import functools
 import io
 import time
-from collections.abc import Sequence
+from collections.abc import Generator, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -129,70 +135,168 @@ class _Descent:
         self.limits_rad = limits
         self.pos_tol = config.position_tolerance_m * _SOLVE_MARGIN
         self.ang_tol = np.radians(config.orientation_tolerance_deg) * _SOLVE_MARGIN
+        self.config = config
         self.calls = 0
 
-    def run(self, q0_rad: np.ndarray, target_position_m: np.ndarray, target_rotation: np.ndarray,
-            iterations: int, clamp: bool = True) -> np.ndarray:
-        """Descend from ``q0_rad`` (B, 7) towards targets (B, 3), (B, 3, 3); returns q (B, 7) float64.
+    def new_pool(self) -> "_Pool":
+        return _Pool(self, self.config)
 
-        With ``clamp`` every step is projected onto the joint limits; without it the solve is
-        free (used only to tell unreachable poses from poses blocked by the limits).
-        """
-        torch = self.torch
-        q = torch.tensor(q0_rad, dtype=torch.float32)
-        p_goal = torch.tensor(target_position_m, dtype=torch.float32)
-        R_goal = torch.tensor(target_rotation, dtype=torch.float32)
-        eye = torch.eye(6) * _DAMPING_SQ
-        w = torch.tensor([1.0, 1.0, 1.0, _ORIENTATION_WEIGHT_M, _ORIENTATION_WEIGHT_M, _ORIENTATION_WEIGHT_M])
-        active = torch.arange(len(q))
-        prev = torch.full((len(q),), float("inf"))
-        stalled = torch.zeros(len(q), dtype=torch.int32)
-        mid, span = (self.lo + self.hi) / 2, self.hi - self.lo
-        for _ in range(iterations):
-            if len(active) == 0:
-                break
-            self.calls += 1
-            qa = q[active]
-            J, T = self.chain.jacobian_tensor(qa, ret_eef_pose=True)
-            R = T[:, :3, :3]
-            e_pos = p_goal[active] - T[:, :3, 3]
-            # sin(angle) * axis of the rotation from R to R_goal (Siciliano's orientation error).
-            e_rot = 0.5 * torch.linalg.cross(R, R_goal[active], dim=1).sum(dim=2)
-            done = (e_pos.norm(dim=1) <= self.pos_tol) & (e_rot.norm(dim=1) <= np.sin(self.ang_tol))
-            done &= (R * R_goal[active]).sum(dim=(1, 2)) > 1.0  # trace > 1: the small angle, not pi - angle
-            e = torch.cat([e_pos, e_rot], dim=1) * w
-            err = e.norm(dim=1)
-            # A row whose error stops shrinking is stuck (pinned at a limit, or the pose is out
-            # of reach): give it up after a few such steps instead of holding the batch.
-            stalled[active] += (err > _STALL_RATIO * prev[active]).to(stalled.dtype)
-            prev[active] = err
-            keep = ~done & (stalled[active] < _STALL_STEPS)
-            active, qa, J, e = active[keep], qa[keep], J[keep], e[keep]
-            if len(active) == 0:
-                break
-            Jw = J * w[None, :, None]
-            if clamp:
-                # A joint pinned at a limit and pushed outward is taken out of the step, so the
-                # other joints make up for it instead of the projection undoing their work.
-                pinned = ((qa <= self.lo + 1e-6) & (mid > qa)) | ((qa >= self.hi - 1e-6) & (mid < qa))
-                Jw = Jw * (~pinned)[:, None, :]
-            Jt = Jw.transpose(1, 2)
-            A = Jw @ Jt + eye
-            dq = (Jt @ torch.linalg.solve(A, e.unsqueeze(2))).squeeze(2)
-            if clamp:
-                # Redundancy (7 joints, 6 constraints): drift towards mid-range in the null space,
-                # away from the limits where a seeded chain would otherwise get stuck.
-                zone = torch.clamp(_LIMIT_ZONE_RAD - (qa - self.lo), min=0) - torch.clamp(_LIMIT_ZONE_RAD - (self.hi - qa), min=0)
-                grad = zone / _LIMIT_ZONE_RAD * _LIMIT_GAIN - (qa - mid) / (span * span) * _MID_GAIN
-                dq = dq + grad - (Jt @ torch.linalg.solve(A, (Jw @ grad.unsqueeze(2)))).squeeze(2)
-            scale = (_MAX_STEP_RAD / dq.abs().amax(dim=1).clamp_min(1e-12)).clamp(max=1.0)
-            qa = qa + dq * scale[:, None]
-            if clamp:
-                qa = torch.minimum(torch.maximum(qa, self.lo), self.hi)
-            q[active] = qa
-        q64 = q.numpy().astype(np.float64)
+
+@dataclass(frozen=True)
+class _Solved:
+    """A finished request: solutions (B, 7) and their float64 check (see :func:`verify`)."""
+
+    q: np.ndarray
+    ok: np.ndarray
+    position_residual_m: np.ndarray
+    orientation_residual_deg: np.ndarray
+    in_limits: np.ndarray
+
+
+class _Pool:
+    """Rows of many requests descending together, one batched iteration per :meth:`step`.
+
+    A request is B seeds with their targets, an iteration budget and whether steps are
+    projected onto the joint limits (without: a free solve, used only to tell unreachable
+    poses from poses blocked by the limits). Each row leaves the batch as soon as it has
+    converged (float32 residuals within half the tolerances), stalled, or used its budget, so
+    a request never waits for another's slow rows: the batch mixes requests at whatever stage
+    each has reached. Rows retiring together are checked by the float64 FK in one call; a
+    finished request's :class:`_Solved` lands in ``finished``.
+    """
+
+    def __init__(self, solver: _Descent, config: IkConfig) -> None:
+        torch = solver.torch
+        self.s, self.torch, self.config = solver, torch, config
+        self.q = torch.zeros(0, 7)
+        self.p_goal = torch.zeros(0, 3)
+        self.R_goal = torch.zeros(0, 3, 3)
+        self.budget = torch.zeros(0, dtype=torch.int32)
+        self.stalled = torch.zeros(0, dtype=torch.int32)
+        self.prev = torch.zeros(0)
+        self.clamp = torch.zeros(0, dtype=torch.bool)
+        # per row, numpy: request, position in it, float64 targets, clamp flag
+        self.req = np.zeros(0, dtype=np.int64)
+        self.pos = np.zeros(0, dtype=np.int64)
+        self.p64 = np.zeros((0, 3))
+        self.R64 = np.zeros((0, 3, 3))
+        self.clamp64 = np.zeros(0, dtype=bool)
+        self.pending: list[tuple] = []
+        self.out: dict[int, list] = {}  # request -> [q, ok, pos_res, ang_res, in_limits, rows left]
+        self.finished: dict[int, _Solved] = {}
+        self.eye = torch.eye(6) * _DAMPING_SQ
+        self.w = torch.tensor([1.0, 1.0, 1.0, _ORIENTATION_WEIGHT_M, _ORIENTATION_WEIGHT_M, _ORIENTATION_WEIGHT_M])
+        self.mid, self.span = (solver.lo + solver.hi) / 2, solver.hi - solver.lo
+
+    def add(self, req: int, q0_rad: np.ndarray, target_position_m: np.ndarray, target_rotation: np.ndarray,
+            iterations: int, clamp: bool = True) -> None:
+        """Queue request ``req``: descend from ``q0_rad`` (B, 7) towards (B, 3), (B, 3, 3) targets."""
+        b = len(q0_rad)
+        self.out[req] = [np.zeros((b, 7)), np.zeros(b, bool), np.zeros(b), np.zeros(b), np.zeros(b, bool), b]
+        if b == 0:
+            self._finish(req)
+        else:
+            self.pending.append((req, np.asarray(q0_rad, np.float64), np.asarray(target_position_m, np.float64),
+                                 np.asarray(target_rotation, np.float64), iterations, clamp))
+
+    def _flush(self) -> None:
+        """Append the queued requests' rows: one concatenation per array, not one per request."""
+        torch, pend = self.torch, self.pending
+        self.pending = []
+        sizes = [len(r[1]) for r in pend]
+        q0 = np.concatenate([r[1] for r in pend])
+        p = np.concatenate([r[2] for r in pend])
+        R = np.concatenate([r[3] for r in pend])
+        clamp = np.repeat([r[5] for r in pend], sizes)
+        self.q = torch.cat([self.q, torch.from_numpy(q0.astype(np.float32))])
+        self.p_goal = torch.cat([self.p_goal, torch.from_numpy(p.astype(np.float32))])
+        self.R_goal = torch.cat([self.R_goal, torch.from_numpy(R.astype(np.float32))])
+        self.budget = torch.cat([self.budget, torch.from_numpy(np.repeat([r[4] for r in pend], sizes).astype(np.int32))])
+        self.stalled = torch.cat([self.stalled, torch.zeros(len(q0), dtype=torch.int32)])
+        self.prev = torch.cat([self.prev, torch.full((len(q0),), float("inf"))])
+        self.clamp = torch.cat([self.clamp, torch.from_numpy(clamp)])
+        self.req = np.concatenate([self.req, np.repeat([r[0] for r in pend], sizes)])
+        self.pos = np.concatenate([self.pos] + [np.arange(n) for n in sizes])
+        self.p64 = np.concatenate([self.p64, p])
+        self.R64 = np.concatenate([self.R64, R])
+        self.clamp64 = np.concatenate([self.clamp64, clamp])
+
+    def active(self) -> int:
+        return len(self.req) + sum(len(r[1]) for r in self.pending)
+
+    def _finish(self, req: int) -> None:
+        q, ok, pos_res, ang_res, in_limits, _ = self.out.pop(req)
+        self.finished[req] = _Solved(q, ok, pos_res, ang_res, in_limits)
+
+    def _retire(self, gone: np.ndarray, q_done: np.ndarray) -> None:
+        lim = self.s.limits_rad
         # float32 rounding of a limit can sit 1e-7 rad outside it; snap back (no pose effect).
-        return np.clip(q64, self.limits_rad[:, 0], self.limits_rad[:, 1]) if clamp else q64
+        q_done = np.where(self.clamp64[gone, None], np.clip(q_done, lim[:, 0], lim[:, 1]), q_done)
+        checks = verify(q_done, self.p64[gone], self.R64[gone], self.config)
+        reqs, pos = self.req[gone], self.pos[gone]
+        for r in np.unique(reqs):
+            sel = reqs == r
+            entry = self.out[int(r)]
+            entry[0][pos[sel]] = q_done[sel]
+            for slot, values in zip(range(1, 5), checks):
+                entry[slot][pos[sel]] = values[sel]
+            entry[5] -= int(sel.sum())
+            if entry[5] == 0:
+                self._finish(int(r))
+
+    def step(self) -> None:
+        """One damped least-squares iteration of every active row; retire the rows that are done."""
+        if self.pending:
+            self._flush()
+        torch, s = self.torch, self.s
+        s.calls += 1
+        q = self.q
+        J, T = s.chain.jacobian_tensor(q, ret_eef_pose=True)
+        R = T[:, :3, :3]
+        e_pos = self.p_goal - T[:, :3, 3]
+        # sin(angle) * axis of the rotation from R to R_goal (Siciliano's orientation error).
+        e_rot = 0.5 * torch.linalg.cross(R, self.R_goal, dim=1).sum(dim=2)
+        done = (e_pos.norm(dim=1) <= s.pos_tol) & (e_rot.norm(dim=1) <= np.sin(s.ang_tol))
+        done &= (R * self.R_goal).sum(dim=(1, 2)) > 1.0  # trace > 1: the small angle, not pi - angle
+        e = torch.cat([e_pos, e_rot], dim=1) * self.w
+        err = e.norm(dim=1)
+        # A row whose error stops shrinking is stuck (pinned at a limit, or the pose is out of
+        # reach): give it up after a few such steps instead of spending its whole budget.
+        self.stalled += (err > _STALL_RATIO * self.prev).to(torch.int32)
+        self.prev = err
+        retire = done | (self.stalled >= _STALL_STEPS) | (self.budget <= 0)
+        if bool(retire.any()):
+            gone = retire.numpy()
+            self._retire(gone, q[retire].numpy().astype(np.float64))
+            keep, kept = ~retire, ~gone
+            self.req, self.pos, self.p64, self.R64 = self.req[kept], self.pos[kept], self.p64[kept], self.R64[kept]
+            self.clamp64 = self.clamp64[kept]
+            q, J, e = q[keep], J[keep], e[keep]
+            self.p_goal, self.R_goal = self.p_goal[keep], self.R_goal[keep]
+            self.budget, self.stalled, self.prev = self.budget[keep], self.stalled[keep], self.prev[keep]
+            self.clamp = self.clamp[keep]
+        if len(q) == 0:
+            self.q = q
+            return
+        clamp = self.clamp[:, None]
+        lo, hi, mid = s.lo, s.hi, self.mid
+        Jw = J * self.w[None, :, None]
+        # A joint pinned at a limit is taken out of the step, so the other joints make up for
+        # it instead of the projection undoing their work.
+        pinned = clamp & (((q <= lo + 1e-6) & (mid > q)) | ((q >= hi - 1e-6) & (mid < q)))
+        Jw = Jw * (~pinned)[:, None, :]
+        Jt = Jw.transpose(1, 2)
+        A_inv = torch.linalg.inv(Jw @ Jt + self.eye)
+        dq = (Jt @ (A_inv @ e.unsqueeze(2))).squeeze(2)
+        # Redundancy (7 joints, 6 constraints): drift in the null space away from the limits,
+        # where a seeded chain would otherwise get stuck, and gently towards mid-range.
+        zone = torch.clamp(_LIMIT_ZONE_RAD - (q - lo), min=0) - torch.clamp(_LIMIT_ZONE_RAD - (hi - q), min=0)
+        grad = (zone / _LIMIT_ZONE_RAD * _LIMIT_GAIN - (q - mid) / (self.span * self.span) * _MID_GAIN) * clamp
+        dq = dq + grad - (Jt @ (A_inv @ (Jw @ grad.unsqueeze(2)))).squeeze(2)
+        scale = (_MAX_STEP_RAD / dq.abs().amax(dim=1).clamp_min(1e-12)).clamp(max=1.0)
+        q = q + dq * scale[:, None]
+        self.q = torch.where(clamp, torch.minimum(torch.maximum(q, lo), hi), q)
+        self.budget -= 1
 
 
 def _random_configs(rng: np.random.Generator, limits_rad: np.ndarray, n: int) -> np.ndarray:
@@ -258,7 +362,7 @@ class _Take:
     reseeded: int = 0  # failed track steps rescued by re-seeding near the last state
     adopted: int = 0  # track steps that took over another track's state
     restarts: int = 0  # poses where every track was lost and all were started afresh
-    repaired: bool = False  # backward tracks were added (see _repair)
+    repaired: bool = False  # backward tracks were added (see _backward)
 
 
 def _targets(position_m: np.ndarray, quat_xyzw: np.ndarray, config: IkConfig) -> tuple[np.ndarray, np.ndarray]:
@@ -273,160 +377,196 @@ def _targets(position_m: np.ndarray, quat_xyzw: np.ndarray, config: IkConfig) ->
     return position_m, tool_target_rotation(quat_xyzw, config) if len(quat_xyzw) else np.zeros((0, 3, 3))
 
 
-def _multistart(takes: list[_Take], js: list[int], i: int, last: np.ndarray, solver: _Descent,
-                config: IkConfig, rng: np.random.Generator) -> None:
-    """(Re)start the K tracks of takes ``js`` at pose i from their last states plus random seeds.
+# A request to the row pool: seeds (B, 7), target positions (B, 3) and rotations (B, 3, 3),
+# iteration budget, projected onto the limits or not. A take's solver is a generator that
+# yields requests and is sent back each request's checked solutions, so every take's logic reads
+# sequentially while the driver batches all takes' requests together (see _drive).
+Request = tuple[np.ndarray, np.ndarray, np.ndarray, int, bool]
+Solver = Generator[Request, "_Solved", Any]
 
-    Used for the first solvable pose and whenever every track of a take is lost. The tracks
-    start from distinct solutions, the first one nearest to a last state.
+
+def _at(take: "_Take", i: int, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Pose i's target repeated n times: (n, 3), (n, 3, 3)."""
+    return np.repeat(take.position_m[i][None], n, axis=0), np.repeat(take.rotation[i][None], n, axis=0)
+
+
+def _multistart(take: "_Take", i: int, last: np.ndarray, limits: np.ndarray, config: IkConfig,
+                rng: np.random.Generator) -> Generator[Request, _Solved, np.ndarray | None]:
+    """(Re)start the K tracks at pose i from their ``last`` states (K, 7) plus random seeds.
+
+    Used for the first solvable pose and whenever every track is lost. The tracks start from
+    distinct solutions, the first one nearest to a last state. Returns the K new states, or
+    None when pose i has no solution from any seed (its closest attempts are kept as failed).
     """
     k, n = config.tracks, config.first_pose_seeds
-    seeds = np.concatenate([np.vstack([last[j], _random_configs(rng, solver.limits_rad, n)]) for j in js])
-    p = np.repeat(np.stack([takes[j].position_m[i] for j in js]), k + n, axis=0)
-    R = np.repeat(np.stack([takes[j].rotation[i] for j in js]), k + n, axis=0)
-    q = solver.run(seeds, p, R, config.max_iterations)
-    ok, pos_res = verify(q, p, R, config)[:2]
-    for slot, j in enumerate(js):
-        rows = slice(slot * (k + n), (slot + 1) * (k + n))
-        qs, oks = q[rows], ok[rows]
-        if oks.any():
-            near = np.abs(qs[:, None, :] - last[j][None]).sum(axis=2).min(axis=1)
-            picks = _diverse(qs, oks, qs[np.argmin(np.where(oks, near, np.inf))], k)
-            takes[j].states[i], takes[j].ok[i] = picks, True
-            takes[j].first_solved = i if takes[j].first_solved < 0 else takes[j].first_solved
-            last[j] = picks
-        else:
-            # Not solvable here: the closest attempts become (failed) states; retry next pose.
-            order = np.argsort(pos_res[rows])
-            takes[j].states[i], takes[j].ok[i] = qs[order[np.arange(k) % len(qs)]], False
+    seeds = np.vstack([last, _random_configs(rng, limits, n)])
+    p, R = _at(take, i, k + n)
+    sol = yield seeds, p, R, config.max_iterations, True
+    q, ok, pos_res = sol.q, sol.ok, sol.position_residual_m
+    if not ok.any():
+        take.states[i], take.ok[i] = q[np.argsort(pos_res)[np.arange(k) % len(q)]], False
+        return None
+    near = np.abs(q[:, None, :] - last[None]).sum(axis=2).min(axis=1)
+    picks = _diverse(q, ok, q[np.argmin(np.where(ok, near, np.inf))], k)
+    take.states[i], take.ok[i] = picks, True
+    take.first_solved = i if take.first_solved < 0 else take.first_solved
+    return picks
 
 
-def _solve_tracks(takes: list[_Take], solver: _Descent, config: IkConfig, rng: np.random.Generator,
-                  last: np.ndarray | None = None) -> None:
-    """Fill every take's (M, K, 7) track states, all takes' tracks in one batch per pose.
+def _track(take: "_Take", last: np.ndarray, started: bool, limits: np.ndarray, config: IkConfig,
+           rng: np.random.Generator) -> Generator[Request, _Solved, None]:
+    """Fill ``take.states`` (M, K, 7) and ``take.ok`` pose by pose with K seeded tracks.
 
-    ``last`` (T, K, 7): the tracks' starting states (default ``first_seed``); a take whose
-    ``first_solved`` is already >= 0 tracks from them at once, without a multi-start.
+    ``last`` (K, 7): the tracks' starting states; with ``started`` they are tracked from at
+    once (the backward pass), otherwise the first solvable pose gets a multi-start.
     """
-    k, limits = config.tracks, solver.limits_rad
-    if last is None:
-        last = np.broadcast_to(np.asarray(config.first_seed, dtype=np.float64), (len(takes), k, 7)).copy()
-    for i in range(max((len(t.position_m) for t in takes), default=0)):
-        live = [j for j, t in enumerate(takes) if i < len(t.position_m)]
-        tracking = [j for j in live if takes[j].first_solved >= 0]
-        restart = [j for j in live if takes[j].first_solved < 0]
-        if tracking:
-            seeds = np.concatenate([last[j] for j in tracking])
-            owners = np.repeat(tracking, k)
-            p = np.stack([takes[j].position_m[i] for j in owners])
-            R = np.stack([takes[j].rotation[i] for j in owners])
-            q = solver.run(seeds, p, R, config.track_iterations)
-            ok = verify(q, p, R, config)[0]
-            failed = np.flatnonzero(~ok)
-            if len(failed) and config.retries:
-                # Re-seed failed tracks near their last good state, all retries in one batch.
-                r = config.retries
-                base = np.repeat(seeds[failed], r, axis=0)
-                retry = np.clip(base + rng.normal(scale=config.reseed_noise_rad, size=base.shape),
-                                limits[:, 0], limits[:, 1])
-                rp, rR = np.repeat(p[failed], r, axis=0), np.repeat(R[failed], r, axis=0)
-                rq = solver.run(retry, rp, rR, config.track_iterations)
-                rok = verify(rq, rp, rR, config)[0]
-                # Of each track's successful retries keep the one nearest its last state.
-                d = np.abs(rq - base).sum(axis=1) + np.where(rok, 0.0, np.inf)
-                pick = np.arange(len(failed)) * r + d.reshape(-1, r).argmin(axis=1)
-                found = np.isfinite(d[pick])
-                q[failed[found]], ok[failed[found]] = rq[pick[found]], True
-                for j, c in zip(*np.unique(owners[failed[found]], return_counts=True)):
-                    takes[j].reseeded += int(c)
-            for slot, j in enumerate(tracking):
-                qt, okt = q[slot * k:(slot + 1) * k], ok[slot * k:(slot + 1) * k]
-                if not okt.any():
-                    restart.append(j)
-                    continue
-                if not okt.all():
-                    # A track lost even after re-seeding (its branch ended at a limit) takes
-                    # over the nearest surviving track's state, so K tracks stay alive.
-                    alive, lost = np.flatnonzero(okt), np.flatnonzero(~okt)
-                    d = np.abs(last[j][lost][:, None, :] - qt[alive][None, :, :]).sum(axis=2)
-                    qt[lost], okt[lost] = qt[alive[d.argmin(axis=1)]], True
-                    takes[j].adopted += len(lost)
-                takes[j].states[i], takes[j].ok[i] = qt, okt
-                last[j] = qt
-        if restart:
-            takes_restarted = [j for j in restart if takes[j].first_solved >= 0]
-            for j in takes_restarted:
-                takes[j].restarts += 1
-            _multistart(takes, restart, i, last, solver, config, rng)
+    k = config.tracks
+    for i in range(len(take.position_m)):
+        if take.first_solved < 0 and not started:
+            picks = yield from _multistart(take, i, last, limits, config, rng)
+            last = last if picks is None else picks
+            continue
+        p, R = _at(take, i, k)
+        sol = yield last, p, R, config.track_iterations, True
+        q, ok = sol.q.copy(), sol.ok.copy()
+        failed = np.flatnonzero(~ok)
+        if len(failed) and config.retries:
+            # Re-seed failed tracks near their last good state, all retries in one request.
+            r = config.retries
+            base = np.repeat(last[failed], r, axis=0)
+            retry = np.clip(base + rng.normal(scale=config.reseed_noise_rad, size=base.shape),
+                            limits[:, 0], limits[:, 1])
+            rp, rR = _at(take, i, len(retry))
+            rsol = yield retry, rp, rR, config.track_iterations, True
+            rq, rok = rsol.q, rsol.ok
+            # Of each track's successful retries keep the one nearest its last state.
+            d = np.abs(rq - base).sum(axis=1) + np.where(rok, 0.0, np.inf)
+            pick = np.arange(len(failed)) * r + d.reshape(-1, r).argmin(axis=1)
+            found = np.isfinite(d[pick])
+            q[failed[found]], ok[failed[found]] = rq[pick[found]], True
+            take.reseeded += int(found.sum())
+        if not ok.any():
+            take.restarts += take.first_solved >= 0
+            picks = yield from _multistart(take, i, last, limits, config, rng)
+            last = last if picks is None else picks
+            continue
+        if not ok.all():
+            # A track lost even after re-seeding (its branch ended at a limit) takes over the
+            # nearest surviving track's state, so K tracks stay alive.
+            alive, lost = np.flatnonzero(ok), np.flatnonzero(~ok)
+            d = np.abs(last[lost][:, None, :] - q[alive][None, :, :]).sum(axis=2)
+            q[lost], ok[lost] = q[alive[d.argmin(axis=1)]], True
+            take.adopted += len(lost)
+        take.states[i], take.ok[i] = q, ok
+        last = q
 
 
-def _repair(takes: list[_Take], paths: list[np.ndarray], solver: _Descent, config: IkConfig,
-            rng: np.random.Generator) -> None:
-    """Backward tracks for takes whose best forward path jumps or fails somewhere.
+def _needs_backward(take: "_Take", path: np.ndarray, config: IkConfig) -> bool:
+    """Whether the best forward path jumps by more than ``repair_jump_rad`` or fails somewhere."""
+    if len(path) < 2:
+        return False
+    q = take.states[np.arange(len(path)), path]
+    return max_joint_jump_rad(q) > config.repair_jump_rad or not take.ok.any(axis=1).all()
+
+
+def _backward(take: "_Take", limits: np.ndarray, config: IkConfig, rng: np.random.Generator) -> Solver:
+    """Add K backward tracks to ``take``'s states, run from its last pose's states to pose 0.
 
     A forward track follows one branch of solutions; when every tracked branch ends (at a
     joint limit) the tracks restart on another, and the path jumps there. Tracks run backward
-    from the last pose's states follow the branches that survive to the end, so the DP over
-    both sets finds a continuous path whenever one branch spans the whole take.
+    from the last pose follow the branches that survive to the end, so the DP over both sets
+    finds a continuous path whenever one branch spans the whole take.
     """
-    need = [j for j, (t, path) in enumerate(zip(takes, paths)) if len(path) > 1 and (
-        max_joint_jump_rad(t.states[np.arange(len(path)), path]) > config.repair_jump_rad
-        or not t.ok.any(axis=1).all())]
-    if not need:
-        return
-    back = []
-    for j in need:
-        t = takes[j]
-        m, k = t.ok.shape
-        back.append(_Take(t.position_m[::-1], t.rotation[::-1], np.zeros_like(t.states), np.zeros_like(t.ok),
-                          first_solved=0 if t.ok[-1].any() else -1))
-    _solve_tracks(back, solver, config, rng, last=np.stack([takes[j].states[-1] for j in need]))
-    for j, b in zip(need, back):
-        t = takes[j]
-        t.states = np.concatenate([t.states, b.states[::-1]], axis=1)
-        t.ok = np.concatenate([t.ok, b.ok[::-1]], axis=1)
-        t.reseeded += b.reseeded
-        t.adopted += b.adopted
-        t.restarts += b.restarts
-        t.repaired = True
+    back = _Take(take.position_m[::-1], take.rotation[::-1], np.zeros_like(take.states), np.zeros_like(take.ok))
+    yield from _track(back, take.states[-1].copy(), bool(take.ok[-1].any()), limits, config, rng)
+    take.states = np.concatenate([take.states, back.states[::-1]], axis=1)
+    take.ok = np.concatenate([take.ok, back.ok[::-1]], axis=1)
+    take.reseeded += back.reseeded
+    take.adopted += back.adopted
+    take.restarts += back.restarts
+    take.repaired = True
 
 
-def _solve_sequential(takes: list[_Take], solver: _Descent, config: IkConfig) -> None:
-    """The thesis's chain, one per take, all takes in one batch per pose; states have K = 1."""
-    first_seed = np.asarray(config.first_seed, dtype=np.float64)
-    seed = np.broadcast_to(first_seed, (len(takes), 7)).copy()
-    for i in range(max((len(t.position_m) for t in takes), default=0)):
-        live = np.array([j for j, t in enumerate(takes) if i < len(t.position_m)])
-        p = np.stack([takes[j].position_m[i] for j in live])
-        R = np.stack([takes[j].rotation[i] for j in live])
-        q = solver.run(seed[live], p, R, config.max_iterations)
-        ok = verify(q, p, R, config)[0]
-        for slot, j in enumerate(live):
-            takes[j].states[i, 0], takes[j].ok[i, 0] = q[slot], ok[slot]
-            if ok[slot]:
-                takes[j].first_solved = i if takes[j].first_solved < 0 else takes[j].first_solved
-                seed[j] = q[slot]  # a failed answer is never a seed
+def _sequential(take: "_Take", config: IkConfig) -> Solver:
+    """The thesis's chain: pose i seeded with the last good solution (first_seed at first)."""
+    seed = np.asarray(config.first_seed, dtype=np.float64)
+    for i in range(len(take.position_m)):
+        p, R = _at(take, i, 1)
+        sol = yield seed[None], p, R, config.max_iterations, True
+        q, ok = sol.q, sol.ok
+        take.states[i, 0], take.ok[i, 0] = q[0], ok[0]
+        if ok[0]:
+            take.first_solved = i if take.first_solved < 0 else take.first_solved
+            seed = q[0]  # a failed answer is never a seed
 
 
-def _classify(q_rad: np.ndarray, position_m: np.ndarray, rotation: np.ndarray, in_limits_ok: np.ndarray,
-              solver: _Descent, config: IkConfig, rng: np.random.Generator) -> np.ndarray:
+def _classify(q_rad: np.ndarray, position_m: np.ndarray, rotation: np.ndarray, limits: np.ndarray,
+              config: IkConfig, rng: np.random.Generator) -> Generator[Request, _Solved, np.ndarray]:
     """Reasons (F,) for F failed poses: solve again without limits from many seeds.
 
     No free solution -> unreachable; free solutions exist but all outside the limits ->
     joint_limits; a free solution inside the limits (the constrained solve missed it) ->
     not_converged.
     """
-    f = len(q_rad)
-    s = _CLASSIFY_SEEDS
-    seeds = np.concatenate([q_rad[:, None], _random_configs(rng, solver.limits_rad, f * (s - 1)).reshape(f, s - 1, 7)], 1)
+    f, s = len(q_rad), _CLASSIFY_SEEDS
+    seeds = np.concatenate([q_rad[:, None], _random_configs(rng, limits, f * (s - 1)).reshape(f, s - 1, 7)], 1)
     p, R = np.repeat(position_m, s, axis=0), np.repeat(rotation, s, axis=0)
-    free = solver.run(seeds.reshape(-1, 7), p, R, config.max_iterations, clamp=False)
-    _, pos_res, ang_res, in_limits = verify(free, p, R, config)
+    free = yield seeds.reshape(-1, 7), p, R, config.max_iterations, False
+    pos_res, ang_res, in_limits = free.position_residual_m, free.orientation_residual_deg, free.in_limits
     reached = ((pos_res <= config.position_tolerance_m) & (ang_res <= config.orientation_tolerance_deg)).reshape(f, s)
     inside = (reached & in_limits.reshape(f, s)).any(axis=1)
     reason = np.where(reached.any(axis=1), REASON_JOINT_LIMITS, REASON_UNREACHABLE).astype(object)
     reason[inside] = REASON_NOT_CONVERGED
     return reason
+
+
+def _solve_take(take: "_Take", limits: np.ndarray, config: IkConfig) -> Generator[Request, _Solved, IkResult]:
+    """One take from targets to verified :class:`IkResult`, as a generator of solver requests."""
+    # Every take draws from its own stream with the same seed: solved alone or in a batch of
+    # takes, a take gets the same random seeds and so the same answer.
+    rng = np.random.default_rng(config.seed)
+    m = len(take.position_m)
+    if config.mode == "tracks":
+        first = np.broadcast_to(np.asarray(config.first_seed, dtype=np.float64), (config.tracks, 7)).copy()
+        yield from _track(take, first, False, limits, config, rng)
+        path = _dp(take.states, take.ok, limits, config.limit_margin_rad)
+        if _needs_backward(take, path, config):
+            yield from _backward(take, limits, config, rng)
+            path = _dp(take.states, take.ok, limits, config.limit_margin_rad)
+    else:
+        yield from _sequential(take, config)
+        path = np.zeros(m, dtype=np.int64)
+    q = take.states[np.arange(m), path]
+    ok, pos_res, ang_res, _ = verify(q, take.position_m, take.rotation, config)
+    reason = np.full(m, REASON_OK, dtype=object)
+    if (~ok).any():
+        reason[~ok] = yield from _classify(q[~ok], take.position_m[~ok], take.rotation[~ok], limits, config, rng)
+    return IkResult(q, ok, pos_res, ang_res, reason)
+
+
+def _drive(solvers: list[Generator[Request, _Solved, IkResult]], descent: _Descent) -> list[IkResult]:
+    """Run every take's solver to its end, all their pending requests in one row pool."""
+    pool = descent.new_pool()
+    results: list[IkResult | None] = [None] * len(solvers)
+
+    def advance(j: int, value: _Solved | None) -> None:
+        try:
+            request = solvers[j].send(value)
+        except StopIteration as stop:
+            results[j] = stop.value
+            return
+        pool.add(j, *request)
+
+    for j in range(len(solvers)):
+        advance(j, None)
+    while True:
+        while pool.finished:
+            j = min(pool.finished)
+            advance(j, pool.finished.pop(j))
+        if not pool.active():
+            break
+        pool.step()
+    return results  # type: ignore[return-value]
 
 
 def _solve(targets: Sequence[tuple[np.ndarray, np.ndarray]], config: IkConfig) -> tuple[list[IkResult], dict]:
@@ -436,36 +576,19 @@ def _solve(targets: Sequence[tuple[np.ndarray, np.ndarray]], config: IkConfig) -
     threads = torch.get_num_threads()
     torch.set_num_threads(config.torch_threads)
     try:
-        rng = np.random.default_rng(config.seed)
-        solver = _Descent(config)
+        descent = _Descent(config)
+        limits = descent.limits_rad
         k = config.tracks if config.mode == "tracks" else 1
         takes = []
         for position_m, quat_xyzw in targets:
             p, R = _targets(position_m, quat_xyzw, config)
             takes.append(_Take(p, R, np.zeros((len(p), k, 7)), np.zeros((len(p), k), dtype=bool)))
-        limits = kinematics.baxter_right_arm(config.tip).limits_rad
-        if config.mode == "tracks":
-            _solve_tracks(takes, solver, config, rng)
-            paths = [_dp(t.states, t.ok, limits, config.limit_margin_rad) for t in takes]
-            _repair(takes, paths, solver, config, rng)
-            paths = [_dp(t.states, t.ok, limits, config.limit_margin_rad) for t in takes]
-        else:
-            _solve_sequential(takes, solver, config)
-            paths = [np.zeros(len(t.position_m), dtype=np.int64) for t in takes]
-        results = []
-        for take, path in zip(takes, paths):
-            m = len(take.position_m)
-            q = take.states[np.arange(m), path]
-            ok, pos_res, ang_res, _ = verify(q, take.position_m, take.rotation, config)
-            reason = np.full(m, REASON_OK, dtype=object)
-            if (~ok).any():
-                reason[~ok] = _classify(q[~ok], take.position_m[~ok], take.rotation[~ok], ok[~ok], solver, config, rng)
-            results.append(IkResult(q, ok, pos_res, ang_res, reason))
+        results = _drive([_solve_take(t, limits, config) for t in takes], descent)
     finally:
         torch.set_num_threads(threads)
     stats = _stats(results, takes, config)
     stats.update(cpu_s=time.process_time() - t_cpu, wall_s=time.perf_counter() - t_wall,
-                 solver_iterations=solver.calls, torch_threads=config.torch_threads)
+                 solver_iterations=descent.calls, torch_threads=config.torch_threads)
     return results, stats
 
 

@@ -103,6 +103,8 @@ def test_batch_solves_each_take_like_alone():
     for r, (p, quat) in zip(results, targets):
         _assert_verified(r, p, quat, IkConfig())
         assert ik.max_joint_jump_rad(r.q_rad) < 0.5
+        alone, _ = ik.solve_ik(p, quat, IkConfig())
+        np.testing.assert_array_equal(alone.q_rad, r.q_rad)  # each take's own seed stream
 
 
 def test_tool_rotation_turns_the_target_frame():
