@@ -80,6 +80,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--trajectories", type=int, default=20)
     ap.add_argument("--amplitude", type=float, default=0.2, help="joint motion, fraction of each joint's range")
+    ap.add_argument("--hard-amplitude", type=float, default=0.3, help="a second, harder set")
     ap.add_argument("--batch-takes", type=int, nargs="+", default=[20, 60], help="takes of 200 poses per batch")
     args = ap.parse_args()
 
@@ -93,13 +94,14 @@ def main() -> None:
     print(f"first call (imports torch and pytorch-kinematics, parses the URDF): {time.process_time() - t0:.2f} s CPU")
     print(f"torch threads: {cfg.torch_threads} (torch default here: {torch.get_num_threads()})")
 
-    targets = poses_of(smooth_joint_paths(args.trajectories, (100, 200), args.amplitude, seed=1))
-    print(f"\nquality: {len(targets)} smooth reachable trajectories of 100-200 poses, amplitude {args.amplitude} x range")
-    print(f"{'mode':<12}{'success':>10}{'worst take':>12}{'max jump rad':>14}{'takes > 0.5 rad':>17}{'CPU s':>8}")
-    for mode in ("tracks", "sequential"):
-        q = quality(targets, dataclasses.replace(cfg, mode=mode))
-        print(f"{mode:<12}{100 * q['success']:>9.1f}%{100 * q['min_success']:>11.1f}%{q['max_jump']:>14.3f}"
-              f"{q['jumping']:>11} / {len(targets):<4}{q['cpu_s']:>8.2f}")  # fmt: skip
+    for amplitude in (args.amplitude, args.hard_amplitude):
+        targets = poses_of(smooth_joint_paths(args.trajectories, (100, 200), amplitude, seed=1))
+        print(f"\nquality: {len(targets)} smooth reachable trajectories of 100-200 poses, amplitude {amplitude} x range")
+        print(f"{'mode':<12}{'success':>10}{'worst take':>12}{'max jump rad':>14}{'takes > 0.5 rad':>17}{'CPU s':>8}")
+        for mode in ("tracks", "sequential"):
+            q = quality(targets, dataclasses.replace(cfg, mode=mode))
+            print(f"{mode:<12}{100 * q['success']:>9.1f}%{100 * q['min_success']:>11.1f}%{q['max_jump']:>14.3f}"
+                  f"{q['jumping']:>11} / {len(targets):<4}{q['cpu_s']:>8.2f}")  # fmt: skip
 
     take200 = poses_of(smooth_joint_paths(5, 200, args.amplitude, seed=2))
     cpu = []

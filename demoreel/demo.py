@@ -87,10 +87,21 @@ def process_takes(out: Path, summary: dict, echo: Echo) -> None:
              f"(median x y z); against ground truth {pos:.2f} cm and {ori:.1f} deg RMSE")  # fmt: skip
 
 
+def report_ik(out: Path, summary: dict, echo: Echo) -> None:
+    """The ``[ik]`` stage's outcome per take (it ran in ``process``): success and residuals."""
+    from pipeline.cli import ik_line
+
+    for entry in summary["takes"]:
+        ik = entry.get("derived", {}).get("ik")
+        if ik is not None:
+            echo("  " + ik_line(Path(entry["path"]).name, ik))
+
+
 STEPS: list[tuple[str, Callable[[Path, dict, Echo], None]]] = [
     ("takes", make_takes),
     ("info", summarise_takes),
     ("process", process_takes),
+    ("ik", report_ik),
 ]
 
 

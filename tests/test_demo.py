@@ -39,7 +39,11 @@ def test_run_demo_summary_and_a_foreign_take_is_never_overwritten(tmp_path):
         assert t["frames"] == len(take.skeleton) and t["status"] == "wrote"
         assert t["info"]["channels"] == {"/ground_truth/pose": t["frames"], "/skeleton": t["frames"]}
         assert 0.5 < t["info"]["hand_tracked"] < 1.0  # the kinect noise's bad-hand bursts show
-    assert len(lines) == 6
+    assert len(lines) == 8
+    for t, line in zip(summary["takes"], lines[-2:]):  # the ik step: every pose of both demos solved
+        ik = t["derived"]["ik"]
+        assert ik["solved"] == ik["poses"] > 10 and ik["max_position_residual_mm"] <= 1.0
+        assert line.startswith(f"  ik {t['demo']}.mcap: {ik['poses']}/{ik['poses']} poses solved")
     for t in summary["takes"]:  # the process step: cleaning statistics and accuracy per take
         d = t["derived"]
         assert d["path"].endswith(".derived.mcap") and not d["skipped"]
