@@ -148,7 +148,14 @@ def forward_kinematics(chain: SerialChain, q_rad: np.ndarray) -> tuple[np.ndarra
         raise ValueError(f"q_rad must have {len(chain.joint_names)} columns, not {q.shape[1]}")
     T = np.broadcast_to(chain.origins[0], (len(q), 4, 4)).copy()
     for i, axis in enumerate(chain.axes):
-        T[:, :3, :3] = T[:, :3, :3] @ _axis_rotations(axis, q[:, i])
+        if axis[0] == 0.0 and axis[1] == 0.0:
+            # About z (every Baxter joint): R Rz(q) mixes only the first two columns.
+            c, s = np.cos(q[:, i] * axis[2])[:, None], np.sin(q[:, i] * axis[2])[:, None]
+            x, y = T[:, :3, 0].copy(), T[:, :3, 1]
+            T[:, :3, 0] = c * x + s * y
+            T[:, :3, 1] = c * y - s * x
+        else:
+            T[:, :3, :3] = T[:, :3, :3] @ _axis_rotations(axis, q[:, i])
         T = T @ chain.origins[i + 1]
     return T[:, :3, 3].copy(), T[:, :3, :3].copy()
 

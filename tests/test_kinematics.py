@@ -99,3 +99,17 @@ def test_within_limits_and_bad_chains():
         kinematics.parse_chain(baxter.urdf_text(), "right_wrist", "left_wrist")
     with pytest.raises(ValueError, match="tip must be"):
         kinematics.baxter_right_arm("left_gripper")
+
+
+def test_z_axis_shortcut_matches_rodrigues():
+    # forward_kinematics turns z-axis joints by mixing two columns; Rodrigues' formula is the
+    # general path. Both must compose the same chain.
+    chain = kinematics.baxter_right_arm()
+    q = np.random.default_rng(4).uniform(-3, 3, (20, 7))
+    T = np.broadcast_to(chain.origins[0], (20, 4, 4)).copy()
+    for i, axis in enumerate(chain.axes):
+        T[:, :3, :3] = T[:, :3, :3] @ kinematics._axis_rotations(axis, q[:, i])
+        T = T @ chain.origins[i + 1]
+    p, R = kinematics.forward_kinematics(chain, q)
+    np.testing.assert_allclose(p, T[:, :3, 3], atol=1e-13)
+    np.testing.assert_allclose(R, T[:, :3, :3], atol=1e-13)
