@@ -178,3 +178,19 @@ def test_ik_can_be_switched_off():
     from pipeline.runner import STEPS
 
     assert [s.name for s in STEPS if s.enabled(config)] == ["clean"]
+
+
+def test_process_says_when_the_first_pose_fails(tmp_path, cli):
+    take = tmp_path / "pick-place.mcap"
+    cli("synth", "pick-place", "-o", take, "--seed", "1", check=True)
+    # offsets that put the whole demonstration 3 m in front of Baxter: nothing is reachable
+    cfg = tmp_path / "far.toml"
+    cfg.write_text('preset = "pick-place"\n[clean]\noffsets = [3.0, 0.0, 0.0]\n[ik]\nmode = "sequential"\n')
+    proc = cli("process", take, "-o", tmp_path / "out", "--config", cfg, check=True)
+    line = next(x for x in proc.stdout.splitlines() if x.startswith("ik "))
+    n = int(line.split("/")[1].split()[0])
+    assert line.startswith("ik pick-place.mcap: 0/") and f"failed: {n} unreachable" in line
+    assert line.endswith("FIRST POSE NOT SOLVED")
+    res = process_take(take, load_config(cfg), out_dir=tmp_path / "lib")
+    assert res.stats["ik"]["message"].startswith("first pose not solved from first_seed (unreachable)")
+    assert res.stats["ik"]["first_solved"] == -1 and "no pose solved" in res.stats["ik"]["message"]
