@@ -2,6 +2,8 @@
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as hs
 
 from pipeline import clean, frames, orientation
 from pipeline.config import CleanConfig
@@ -173,3 +175,28 @@ def test_noise_free_take_is_recovered_exactly_enough():
     acc = accuracy(out.pose, st.ground_truth, (0, 0, 0))
     assert stats["clean"]["records_discarded"] == 0
     assert acc["orientation_rmse_deg"] < 1.0 and acc["position_rmse_cm"] < 0.5
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    sizes=hs.lists(hs.integers(0, 20), min_size=1, max_size=12),
+    data=hs.data(),
+)
+def test_grouped_stats_property(sizes, data):
+    """Any group sizes (empty, single, duplicates): the numbers numpy gives group by group."""
+    m = sum(sizes)
+    values = np.array(
+        data.draw(hs.lists(hs.sampled_from([-1.5, 0.0, 0.25, 2.0, 1e-3]) | hs.floats(-5, 5), min_size=2 * m, max_size=2 * m)),
+        np.float64,
+    ).reshape(m, 2)
+    group = np.repeat(np.arange(len(sizes)), sizes)
+    med, rng, std, count = clean.grouped_stats(group, values, len(sizes))
+    assert count.tolist() == sizes
+    for g, n in enumerate(sizes):
+        sel = values[group == g]
+        if n:
+            np.testing.assert_array_equal(med[g], np.median(sel, axis=0))
+            np.testing.assert_array_equal(rng[g], sel.max(0) - sel.min(0))
+            np.testing.assert_allclose(std[g], sel.std(axis=0), rtol=1e-12, atol=1e-12)
+        else:
+            assert np.isnan(med[g]).all() and np.isnan(rng[g]).all() and np.isnan(std[g]).all()
