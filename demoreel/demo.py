@@ -97,11 +97,20 @@ def report_ik(out: Path, summary: dict, echo: Echo) -> None:
             echo("  " + ik_line(Path(entry["path"]).name, ik))
 
 
+def save_recordings(out: Path, summary: dict, echo: Echo) -> None:
+    """``DIR/NAME.rrd`` per demonstration (the Rerun recording, blueprint embedded) and how to
+    open it; rerun is imported only here."""
+    from replay.recording import save_demo_recordings
+
+    save_demo_recordings(out, summary, echo)
+
+
 STEPS: list[tuple[str, Callable[[Path, dict, Echo], None]]] = [
     ("takes", make_takes),
     ("info", summarise_takes),
     ("process", process_takes),
     ("ik", report_ik),
+    ("recordings", save_recordings),
 ]
 
 

@@ -53,7 +53,7 @@ def view(takes: tuple[Path, ...], derived: Path | None, save: Path | None, web: 
     Each take is its own recording in the same viewer. TAKES are take files or folders of them.
     """
     from replay.inspect import load_view
-    from replay.recording import ViewOptions, build_recording, save_rrd
+    from replay.recording import ViewOptions, build_recording, save_rrd, viewer_command
 
     paths = take_paths(takes)
     if derived is not None and len(paths) > 1:
@@ -66,7 +66,7 @@ def view(takes: tuple[Path, ...], derived: Path | None, save: Path | None, web: 
         for v in views:
             out = save / f"{v.name}.rrd" if len(views) > 1 or save.is_dir() else save
             save_rrd(v, out, options)
-            click.echo(f"wrote {out}  (open it: rerun {out})")
+            click.echo(f"wrote {out}  (open it: {viewer_command()} {out})")
         return
 
     import rerun as rr

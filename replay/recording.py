@@ -495,4 +495,18 @@ def save_demo_recordings(out: Path, summary: dict, echo: Callable[[str], None]) 
         plans = sorted((view.derived.dmp_plans or {}) if view.derived else {})
         rrd = save_rrd(view, Path(out) / f"{view.name}.rrd", ViewOptions(plan=plans[0] if plans else None))
         entry["rrd"] = str(rrd)
-        echo(f"recording {rrd}: open it with `rerun {rrd}` (or `demoreel view {entry['path']}`)")
+        echo(f"recording {rrd}: open it with `{viewer_command()} {rrd}` (or `demoreel view {entry['path']}`)")
+
+
+def viewer_command() -> str:
+    """How to start the Rerun viewer: the one installed beside this interpreter if it is there
+    (``.venv/bin/rerun``), else ``rerun`` from PATH."""
+    import sys
+
+    beside = Path(sys.executable).parent / "rerun"
+    if beside.exists():
+        try:
+            return str(beside.relative_to(Path.cwd()))
+        except ValueError:
+            return str(beside)
+    return "rerun"

@@ -418,6 +418,6 @@ def test_demo_step_saves_a_recording_per_take(tmp_path):
         rrd = Path(entry["rrd"])
         assert rrd.parent == tmp_path and rrd.name == Path(entry["path"]).name.replace(".mcap", ".rrd")
         verify(rrd)
-        assert any(f"rerun {rrd}" in line for line in lines)
+        assert any(f"rerun {rrd}" in line and "open it with" in line for line in lines)
     _, _, rows, _ = read_rrd(Path(summary["takes"][0]["rrd"]))
     assert f"/plan_arm/joints/right_s0" in rows  # the processed take's first plan drives the ghost
