@@ -53,7 +53,8 @@ def _table(results: list[ProcessResult]):
 @click.option("--json", "as_json", is_flag=True, help="Print per-take statistics as JSON.")
 def process(takes: tuple[Path, ...], out_dir: Path | None, config_path: Path | None,
             preset: str | None, force: bool, as_json: bool) -> None:  # fmt: skip
-    """Clean TAKES into NAME.derived.mcap: /clean/windows, /clean/pose, /clean/histograms."""
+    """Clean TAKES into NAME.derived.mcap: /clean/windows, /clean/pose, /clean/histograms, then
+    solve Baxter right-arm IK for every pose: /ik/joint_states, /ik/status ([ik] in the config)."""
     from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 

@@ -52,11 +52,18 @@ REASON_NOT_CONVERGED = "not_converged"
 # Orientation error weight in the least-squares step (m per rad): a 1 degree error then weighs
 # like 1.7 mm, so neither tolerance dominates the step.
 _ORIENTATION_WEIGHT_M = 0.1
+# Damping (lambda^2) keeps steps finite near singularities; small enough that convergence
+# from a neighbouring pose's solution stays at 2-3 iterations.
 _DAMPING_SQ = 1e-4
+# No joint moves more than this in one iteration: big steps from random seeds overshoot.
 _MAX_STEP_RAD = 0.5
+# Null-space drift per iteration: a push of up to _LIMIT_GAIN rad away from a limit closer than
+# _LIMIT_ZONE_RAD, and a weak pull to mid-range. Without it seeded tracks slide into limits and
+# stall there (tried on the bench set: more re-seeds, larger jumps).
 _LIMIT_GAIN = 0.2
 _LIMIT_ZONE_RAD = 0.3
 _MID_GAIN = 0.2
+# A row whose weighted error fails to shrink below 0.8x its previous value 3 times is stuck.
 _STALL_RATIO = 0.8
 _STALL_STEPS = 3
 # The float32 solve stops at half the tolerances so the float64 check has room to spare.
