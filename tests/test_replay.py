@@ -5,7 +5,6 @@ Every .rrd made here passes ``rerun rrd verify`` and is read back with rerun's o
 
 from __future__ import annotations
 
-import os
 import subprocess
 import sys
 from collections import defaultdict
@@ -420,4 +419,4 @@ def test_demo_step_saves_a_recording_per_take(tmp_path):
         verify(rrd)
         assert any(f"rerun {rrd}" in line and "open it with" in line for line in lines)
     _, _, rows, _ = read_rrd(Path(summary["takes"][0]["rrd"]))
-    assert f"/plan_arm/joints/right_s0" in rows  # the processed take's first plan drives the ghost
+    assert "/plan_arm/joints/right_s0" in rows  # the processed take's first plan drives the ghost
