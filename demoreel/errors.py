@@ -19,3 +19,23 @@ class InputError(Exception):
     def __init__(self, path: str | Path, where: str, what: str) -> None:
         self.path, self.where, self.what = str(path), where, what
         super().__init__(f"{self.path}:{where}: {what}" if where else f"{self.path}: {what}")
+
+
+def read_text_input(path: str | Path) -> str:
+    """The whole text of an input file, or an ``InputError`` saying why it has none.
+
+    A UTF-8 byte-order mark is dropped (Windows tools, such as the Kinect SDK's samples, write one);
+    a file that is empty or only whitespace is an error at line 1.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8-sig")
+    except FileNotFoundError:
+        raise InputError(path, "", "no such file") from None
+    except IsADirectoryError:
+        raise InputError(path, "", "is a directory") from None
+    except UnicodeDecodeError as err:
+        raise InputError(path, f"byte {err.start}", "not a text file (not UTF-8)") from None
+    if not text.strip():
+        raise InputError(path, "line 1", "empty file")
+    return text

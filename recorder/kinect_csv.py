@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from demoreel.errors import InputError
+from demoreel.errors import InputError, read_text_input
 from schemas.codec import SkeletonFrames
 from schemas.layouts import KINECT_V2, KINECT_V2_JOINTS, NOT_TRACKED, REQUIRED_JOINTS, TRACKED
 
@@ -137,14 +137,7 @@ def _numeric(frame: pd.DataFrame, col: int, problems: _Problems, names) -> np.nd
 def _read_table(path: Path) -> tuple[CsvColumns, pd.DataFrame, np.ndarray]:
     """The header's columns, the rows as a frame (columns by position) and a (N,) mask of the
     rows that are blank lines. Trailing blank lines are dropped: an editor's habit."""
-    try:
-        text = path.read_text(encoding="utf-8-sig")
-    except FileNotFoundError:
-        raise InputError(path, "", "no such file") from None
-    except UnicodeDecodeError as err:
-        raise InputError(path, f"byte {err.start}", "not a text file (not UTF-8)") from None
-    if not text or text.isspace():
-        raise InputError(path, "line 1", "empty file")
+    text = read_text_input(path)
     cols = parse_header(path, text.split("\n", 1)[0].rstrip("\r"))
     try:
         table = pd.read_csv(

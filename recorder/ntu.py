@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from demoreel.errors import InputError
+from demoreel.errors import InputError, read_text_input
 from recorder.kinect_csv import CAMERA_FRAME
 from schemas.codec import NS, SkeletonFrames
 from schemas.layouts import KINECT_V2, KINECT_V2_JOINTS, NOT_TRACKED
@@ -169,14 +169,7 @@ def read_ntu(path: str | Path, body: int = 0) -> SkeletonFrames:
     ``body_id`` the NTU bodyID.
     """
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8-sig")
-    except FileNotFoundError:
-        raise InputError(path, "", "no such file") from None
-    except UnicodeDecodeError as err:
-        raise InputError(path, f"byte {err.start}", "not a text file (not UTF-8)") from None
-    if not text.strip():
-        raise InputError(path, "line 1", "empty file")
+    text = read_text_input(path)
     lines = text.split("\n")
     bodies = scan_bodies(path, lines)
     if bodies.n_frames == 0:
