@@ -245,7 +245,7 @@ def encode_joint_states(js: JointStates) -> list[bytes]:
     return [
         codec.encode(registry.JOINT_STATE, cls(
             header=codec.header_msg(js.stamp_ns[i], ROBOT_FRAME), name=list(js.name),
-            position=np.asarray(js.position[i], np.float64), velocity=empty, effort=empty,
+            position=np.ascontiguousarray(js.position[i], np.float64), velocity=empty, effort=empty,
         ))
         for i in range(len(js))
     ]  # fmt: skip
@@ -298,8 +298,8 @@ def encode_plan(plan: JointPlan) -> bytes:
     empty = np.zeros(0, np.float64)
     vel = plan.velocities
     points = [
-        point(positions=np.asarray(plan.positions[i], np.float64),
-              velocities=empty if vel is None else np.asarray(vel[i], np.float64),
+        point(positions=np.ascontiguousarray(plan.positions[i], np.float64),
+              velocities=empty if vel is None else np.ascontiguousarray(vel[i], np.float64),
               accelerations=empty, effort=empty, time_from_start=_duration(plan.time_from_start_s[i]))
         for i in range(len(plan.time_from_start_s))
     ]  # fmt: skip

@@ -95,7 +95,10 @@ def test_derived_round_trip_with_ik_and_plans(tmp_path):
     st = dv.IkStatus(pose.stamp_ns, np.array([0, 2, 3]), np.array([True, False, True]), np.array([1e-4, 0.2, 0]),
                      np.array([0.1, 40.0, 0]), ("ok", "unreachable", "ok"), "right_gripper")  # fmt: skip
     plan = dv.JointPlan(7, names, np.array([0.0, 0.5, 1.0]), np.arange(21.0).reshape(3, 7), np.ones((3, 7)))
-    src = dv.Derived(ws, pose, {}, {"x": "y"}, js, st, {"goal_left": plan})
+    # columns picked by index give rows that are not contiguous in memory: still encodable
+    order = [6, 5, 4, 3, 2, 1, 0]
+    picked = dv.JointPlan(7, tuple(names[i] for i in order), plan.time_from_start_s, plan.positions[:, order], None)
+    src = dv.Derived(ws, pose, {}, {"x": "y"}, js, st, {"goal_left": plan, "picked": picked})
     back = dv.read_derived(dv.write_derived(tmp_path / "t.derived.mcap", src))
     np.testing.assert_array_equal(back.windows.records_discarded, ws.records_discarded)
     np.testing.assert_array_equal(back.ik_joint_states.position, js.position)
@@ -103,6 +106,8 @@ def test_derived_round_trip_with_ik_and_plans(tmp_path):
     assert back.ik_status.tip == "right_gripper" and back.ik_status.success.tolist() == [True, False, True]
     np.testing.assert_allclose(back.dmp_plans["goal_left"].time_from_start_s, [0, 0.5, 1])
     np.testing.assert_array_equal(back.dmp_plans["goal_left"].velocities, np.ones((3, 7)))
+    np.testing.assert_array_equal(back.dmp_plans["picked"].positions, plan.positions[:, order])
+    assert back.dmp_plans["picked"].velocities is None
     assert back.provenance == {"x": "y"} and back.histograms == {}
 
 
