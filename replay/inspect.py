@@ -260,8 +260,11 @@ def frame_report(view: TakeView, at_s: float) -> dict:
     if gt is not None and len(gt):
         g = _at_or_before(view.seconds(gt.stamp_ns), t)
         if g is not None:
+            # the truth has no offsets; with the config's added it compares with the pose above
             report["ground_truth"] = {"time_s": float(view.seconds(gt.stamp_ns[g])), "frame_id": gt.frame_id,
-                                      "position_m": _vec(gt.position[g]), "quat_xyzw": _vec(gt.quat_xyzw[g])}
+                                      "position_m": _vec(gt.position[g]),
+                                      "position_plus_offsets_m": _vec(gt.position[g] + np.asarray(view.clean.offsets)),
+                                      "quat_xyzw": _vec(gt.quat_xyzw[g])}
     return report
 
 
@@ -307,5 +310,7 @@ def format_report(r: dict) -> str:
                          f"{_fmt(ik['position_residual_m'], 'mm', 1000, 2)}, {_fmt(ik['orientation_residual_deg'], 'deg', digits=2)}")
     if "ground_truth" in r:
         g = r["ground_truth"]
-        lines.append(f"ground truth at {g['time_s']:.3f} s: position {_fmt(g['position_m'], 'm')}")
+        lines.append(f"ground truth at {g['time_s']:.3f} s: position {_fmt(g['position_plus_offsets_m'], 'm')} "
+                     f"with the offsets ({_fmt(g['position_m'], 'm')} relative to SpineBase), "
+                     f"quat_xyzw {_fmt(g['quat_xyzw'])}")
     return "\n".join(lines)

@@ -152,3 +152,22 @@ def test_verdicts_agree_with_the_cleaning_stage(tmp_path, clean):
     assert int((view.verdict == TRACKING).sum()) == stats["discarded_by_tracking_state"]
     if clean.get("reject_inferred"):  # bad-hand bursts hold Inferred hands with plausible thumbs
         assert stats["discarded_by_tracking_state"] > 0
+
+
+def test_ground_truth_is_shown_with_the_offsets_of_the_derived_files_config(tmp_path):
+    """The truth has no offsets; the report adds the config's so it compares with the pose."""
+    from pipeline.config import load_config
+    from pipeline.runner import process_take
+    from recorder.synthetic import write_synthetic
+    from replay.inspect import frame_report, load_view
+
+    take = write_synthetic(tmp_path / "pick.mcap", "pick-place", seed=3, noise="none")
+    config = load_config(preset="pick-place")
+    process_take(take, config)
+    r = frame_report(load_view(take), 4.1)
+    offsets = np.asarray(config.clean.offsets)
+    assert np.abs(offsets).max() > 0.1
+    g = r["ground_truth"]
+    np.testing.assert_allclose(np.subtract(g["position_plus_offsets_m"], g["position_m"]), offsets, atol=1e-12)
+    # noise-free take: the window's smoothed median is within a couple of cm of the truth plus offsets
+    assert np.linalg.norm(np.subtract(r["pose"]["position_m"], g["position_plus_offsets_m"])) < 0.03
