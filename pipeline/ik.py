@@ -128,6 +128,80 @@ def _torch_chain(tip: str) -> Any:
         return pk.build_serial_chain_from_urdf(baxter.urdf_text(), tip, baxter.BASE_LINK)
 
 
+def _serial_constants(chain: Any) -> tuple[np.ndarray, np.ndarray]:
+    """Fixed transforms (N + 1, 4, 4) and unit joint axes (N, 3) of a pytorch-kinematics serial chain.
+
+    Walks the chain's frames from root to tip, folding every fixed joint's link and joint
+    offsets into the origin of the next revolute joint (index N: last joint to the tip), the
+    layout of :class:`pipeline.kinematics.SerialChain`, but from pytorch-kinematics' own parse.
+    """
+    origins, axes = [], []
+    pending = np.eye(4)
+    frame = chain._root
+    while True:
+        for offset in (frame.link.offset, frame.joint.offset):
+            if offset is not None:
+                pending = pending @ offset.get_matrix()[0].double().numpy()
+        if frame.joint.joint_type == "revolute":
+            origins.append(pending)
+            axes.append(frame.joint.axis.double().numpy())
+            pending = np.eye(4)
+        elif frame.joint.joint_type != "fixed":
+            raise ValueError(f"joint {frame.joint.name!r} is {frame.joint.joint_type}, not revolute")
+        if not frame.children:
+            break
+        frame = frame.children[0]  # a serial chain: one child per frame
+    origins.append(pending)
+    axes = np.array(axes).reshape(-1, 3)
+    return np.stack(origins), axes / np.linalg.norm(axes, axis=1, keepdims=True)
+
+
+class _ArmKernel:
+    """Fused float32 tip pose and geometric Jacobian of a serial revolute chain.
+
+    Does what ``chain.jacobian_tensor(q, ret_eef_pose=True)`` does for the arm in about 20
+    tensor ops instead of composing every frame's 4x4 transform: joint i's fixed origin
+    rotation times its Rodrigues rotation is ``A_i + sin(q_i) B_i + (1 - cos(q_i)) C_i`` with
+    constant A = R0, B = R0 K, C = R0 K^2 (K the axis' cross-product matrix). With R_i the
+    rotation of joint i's frame, one product R_i [axis_i | t_(i+1)] gives both the joint axis
+    z_i and the step d_i to the next origin (the tip after the last joint), so
+    p_tip - p_i = sum_(j >= i) d_j and J_v,i = z_i x (p_tip - p_i), J_w,i = z_i (base frame).
+    """
+
+    def __init__(self, chain: Any) -> None:
+        import torch
+
+        origins, axes = _serial_constants(chain)
+        n = len(axes)
+        K = np.zeros((n, 3, 3))
+        K[:, 0, 1], K[:, 0, 2], K[:, 1, 2] = -axes[:, 2], axes[:, 1], -axes[:, 0]
+        K -= np.swapaxes(K, 1, 2)
+        R0 = origins[:n, :3, :3]
+        f32 = functools.partial(torch.tensor, dtype=torch.float32)
+        self.torch, self.n = torch, n
+        self.A, self.B, self.C = f32(R0)[:, None], f32(R0 @ K)[:, None], f32(R0 @ K @ K)[:, None]  # (N, 1, 3, 3)
+        self.G = f32(np.stack([axes, origins[1:, :3, 3]], axis=2))  # (N, 3, 2): axis_i | t_(i+1)
+        self.t0 = f32(origins[0, :3, 3])
+        self.R_tip = f32(origins[n, :3, :3])
+
+    def __call__(self, q: Any) -> tuple[Any, Any, Any]:
+        """Jacobian (B, 6, N), tip position (B, 3) and rotation (B, 3, 3) for q (B, N) float32 rad."""
+        torch = self.torch
+        qt = q.T[:, :, None, None]  # (N, B, 1, 1)
+        M = torch.addcmul(torch.addcmul(self.A, torch.sin(qt), self.B), 1.0 - torch.cos(qt), self.C)  # (N, B, 3, 3)
+        R = M[0]
+        W = [R @ self.G[0]]
+        for i in range(1, self.n):
+            R = R @ M[i]
+            W.append(R @ self.G[i])
+        W = torch.stack(W, dim=3)  # (B, 3, 2, N)
+        z, d = W[:, :, 0], W[:, :, 1]  # (B, 3, N)
+        total = d.sum(dim=2)
+        to_tip = total[:, :, None] - d.cumsum(dim=2) + d  # p_tip - p_i
+        J = torch.cat([torch.linalg.cross(z, to_tip, dim=1), z], dim=1)
+        return J, self.t0 + total, R @ self.R_tip
+
+
 class _Descent:
     """Batched damped least squares, float32, on pytorch-kinematics' geometric Jacobian."""
 
@@ -135,7 +209,7 @@ class _Descent:
         import torch
 
         self.torch = torch
-        self.chain = _torch_chain(config.tip)
+        self.kernel = _ArmKernel(_torch_chain(config.tip))
         limits = kinematics.baxter_right_arm(config.tip).limits_rad
         self.lo = torch.tensor(limits[:, 0], dtype=torch.float32)
         self.hi = torch.tensor(limits[:, 1], dtype=torch.float32)
@@ -258,9 +332,8 @@ class _Pool:
         torch, s = self.torch, self.s
         s.calls += 1
         q = self.q
-        J, T = s.chain.jacobian_tensor(q, ret_eef_pose=True)
-        R = T[:, :3, :3]
-        e_pos = self.p_goal - T[:, :3, 3]
+        J, p, R = s.kernel(q)
+        e_pos = self.p_goal - p
         # sin(angle) * axis of the rotation from R to R_goal (Siciliano's orientation error).
         e_rot = 0.5 * torch.linalg.cross(R, self.R_goal, dim=1).sum(dim=2)
         done = (e_pos.norm(dim=1) <= s.pos_tol) & (e_rot.norm(dim=1) <= np.sin(s.ang_tol))
@@ -293,13 +366,14 @@ class _Pool:
         pinned = clamp & (((q <= lo + 1e-6) & (mid > q)) | ((q >= hi - 1e-6) & (mid < q)))
         Jw = Jw * (~pinned)[:, None, :]
         Jt = Jw.transpose(1, 2)
-        A_inv = torch.linalg.inv(Jw @ Jt + self.eye)
-        dq = (Jt @ (A_inv @ e.unsqueeze(2))).squeeze(2)
         # Redundancy (7 joints, 6 constraints): drift in the null space away from the limits,
         # where a seeded chain would otherwise get stuck, and gently towards mid-range.
         zone = torch.clamp(_LIMIT_ZONE_RAD - (q - lo), min=0) - torch.clamp(_LIMIT_ZONE_RAD - (hi - q), min=0)
         grad = (zone / _LIMIT_ZONE_RAD * _LIMIT_GAIN - (q - mid) / (self.span * self.span) * _MID_GAIN) * clamp
-        dq = dq + grad - (Jt @ (A_inv @ (Jw @ grad.unsqueeze(2)))).squeeze(2)
+        # dq = J+ e + (I - J+ J) grad with J+ = J^T (J J^T + damping)^-1: one solve of the 6x6
+        # SPD system for both terms, by Cholesky.
+        rhs = e.unsqueeze(2) - Jw @ grad.unsqueeze(2)
+        dq = grad + (Jt @ torch.cholesky_solve(rhs, torch.linalg.cholesky(Jw @ Jt + self.eye))).squeeze(2)
         scale = (_MAX_STEP_RAD / dq.abs().amax(dim=1).clamp_min(1e-12)).clamp(max=1.0)
         q = q + dq * scale[:, None]
         self.q = torch.where(clamp, torch.minimum(torch.maximum(q, lo), hi), q)
