@@ -187,6 +187,8 @@ class _ArmKernel:
     def __call__(self, q: Any) -> tuple[Any, Any, Any]:
         """Jacobian (B, 6, N), tip position (B, 3) and rotation (B, 3, 3) for q (B, N) float32 rad."""
         torch = self.torch
+        # Elementwise, not as one (B, 3) @ (3, 9) product: a GEMM's rounding depends on how many
+        # rows it gets, and a take must get the same answer in any batch.
         qt = q.T[:, :, None, None]  # (N, B, 1, 1)
         M = torch.addcmul(torch.addcmul(self.A, torch.sin(qt), self.B), 1.0 - torch.cos(qt), self.C)  # (N, B, 3, 3)
         R = M[0]
@@ -263,7 +265,13 @@ class _Pool:
         self.R64 = np.zeros((0, 3, 3))
         self.clamp64 = np.zeros(0, dtype=bool)
         self.pending: list[tuple] = []
-        self.out: dict[int, list] = {}  # request -> [q, ok, pos_res, ang_res, in_limits, rows left]
+        # Checked rows land in flat buffers, request r owning rows [base[r], base[r] + size[r]),
+        # so retiring rows of many requests is one scatter per array, not a loop over requests.
+        self.out: dict[int, tuple[int, int]] = {}  # request -> (base, size), while unfinished
+        self.base = np.zeros(0, dtype=np.int64)  # per request id
+        self.left = np.zeros(0, dtype=np.int64)  # rows not yet retired, per request id
+        self.top = 0
+        self.buf = self._buffers(1 << 14)
         self.finished: dict[int, _Solved] = {}
         self.eye = torch.eye(6) * _DAMPING_SQ
         self.w = torch.tensor([1.0, 1.0, 1.0, _ORIENTATION_WEIGHT_M, _ORIENTATION_WEIGHT_M, _ORIENTATION_WEIGHT_M])
@@ -273,7 +281,14 @@ class _Pool:
             iterations: int, clamp: bool = True) -> None:
         """Queue request ``req``: descend from ``q0_rad`` (B, 7) towards (B, 3), (B, 3, 3) targets."""
         b = len(q0_rad)
-        self.out[req] = [np.zeros((b, 7)), np.zeros(b, bool), np.zeros(b), np.zeros(b), np.zeros(b, bool), b]
+        if req >= len(self.base):
+            grow = max(req + 1, 2 * len(self.base)) - len(self.base)
+            self.base, self.left = np.append(self.base, np.zeros(grow, np.int64)), np.append(self.left, np.zeros(grow, np.int64))
+        if self.top + b > len(self.buf[0]):
+            self._compact(b)
+        self.out[req] = (self.top, b)
+        self.base[req], self.left[req] = self.top, b
+        self.top += b
         if b == 0:
             self._finish(req)
         else:
@@ -305,25 +320,40 @@ class _Pool:
     def active(self) -> int:
         return len(self.req) + sum(len(r[1]) for r in self.pending)
 
+    @staticmethod
+    def _buffers(n: int) -> tuple[np.ndarray, ...]:
+        return np.zeros((n, 7)), np.zeros(n, bool), np.zeros(n), np.zeros(n), np.zeros(n, bool)
+
+    def _compact(self, b: int) -> None:
+        """Move the unfinished requests' rows to the front of (possibly larger) buffers."""
+        live = sum(size for _, size in self.out.values())
+        new = self._buffers(max(len(self.buf[0]), 2 * (live + b)))
+        top = 0
+        for req, (base, size) in self.out.items():
+            for old, fresh in zip(self.buf, new):
+                fresh[top:top + size] = old[base:base + size]
+            self.out[req] = (top, size)
+            self.base[req] = top
+            top += size
+        self.buf, self.top = new, top
+
     def _finish(self, req: int) -> None:
-        q, ok, pos_res, ang_res, in_limits, _ = self.out.pop(req)
-        self.finished[req] = _Solved(q, ok, pos_res, ang_res, in_limits)
+        base, size = self.out.pop(req)
+        self.finished[req] = _Solved(*(a[base:base + size].copy() for a in self.buf))
 
     def _retire(self, gone: np.ndarray, q_done: np.ndarray) -> None:
         lim = self.s.limits_rad
         # float32 rounding of a limit can sit 1e-7 rad outside it; snap back (no pose effect).
         q_done = np.where(self.clamp64[gone, None], np.clip(q_done, lim[:, 0], lim[:, 1]), q_done)
         checks = verify(q_done, self.p64[gone], self.R64[gone], self.config)
-        reqs, pos = self.req[gone], self.pos[gone]
-        for r in np.unique(reqs):
-            sel = reqs == r
-            entry = self.out[int(r)]
-            entry[0][pos[sel]] = q_done[sel]
-            for slot, values in zip(range(1, 5), checks):
-                entry[slot][pos[sel]] = values[sel]
-            entry[5] -= int(sel.sum())
-            if entry[5] == 0:
-                self._finish(int(r))
+        reqs = self.req[gone]
+        rows = self.base[reqs] + self.pos[gone]
+        for buf, values in zip(self.buf, (q_done, *checks)):
+            buf[rows] = values
+        done, count = np.unique(reqs, return_counts=True)
+        self.left[done] -= count
+        for r in done[self.left[done] == 0]:
+            self._finish(int(r))
 
     def step(self) -> None:
         """One damped least-squares iteration of every active row; retire the rows that are done."""
@@ -370,10 +400,10 @@ class _Pool:
         # where a seeded chain would otherwise get stuck, and gently towards mid-range.
         zone = torch.clamp(_LIMIT_ZONE_RAD - (q - lo), min=0) - torch.clamp(_LIMIT_ZONE_RAD - (hi - q), min=0)
         grad = (zone / _LIMIT_ZONE_RAD * _LIMIT_GAIN - (q - mid) / (self.span * self.span) * _MID_GAIN) * clamp
-        # dq = J+ e + (I - J+ J) grad with J+ = J^T (J J^T + damping)^-1: one solve of the 6x6
-        # SPD system for both terms, by Cholesky.
+        # dq = J+ e + (I - J+ J) grad with J+ = J^T (J J^T + damping)^-1: one 6x6 solve for both
+        # terms (LU beat Cholesky, which pays for a tril copy, and the explicit inverse here).
         rhs = e.unsqueeze(2) - Jw @ grad.unsqueeze(2)
-        dq = grad + (Jt @ torch.cholesky_solve(rhs, torch.linalg.cholesky(Jw @ Jt + self.eye))).squeeze(2)
+        dq = grad + (Jt @ torch.linalg.solve(Jw @ Jt + self.eye, rhs)).squeeze(2)
         scale = (_MAX_STEP_RAD / dq.abs().amax(dim=1).clamp_min(1e-12)).clamp(max=1.0)
         q = q + dq * scale[:, None]
         self.q = torch.where(clamp, torch.minimum(torch.maximum(q, lo), hi), q)
