@@ -449,11 +449,12 @@ def _dp(states: np.ndarray, ok: np.ndarray, limits_rad: np.ndarray, margin_rad: 
     node = _limit_penalty(states, limits_rad, margin_rad) + _FAIL_COST * ~ok  # (M, K)
     cost = node[0].copy()
     back = np.zeros((m, k), dtype=np.int64)
+    steps = np.abs(states[1:, None, :, :] - states[:-1, :, None, :]).sum(axis=3)  # (M - 1, K_prev, K)
+    cols = np.arange(k)
     for i in range(1, m):
-        step = np.abs(states[i][None, :, :] - states[i - 1][:, None, :]).sum(axis=2)  # (K_prev, K)
-        total = cost[:, None] + step
+        total = cost[:, None] + steps[i - 1]
         back[i] = np.argmin(total, axis=0)
-        cost = total[back[i], np.arange(k)] + node[i]
+        cost = total[back[i], cols] + node[i]
     path = np.empty(m, dtype=np.int64)
     path[-1] = int(np.argmin(cost))
     for i in range(m - 1, 0, -1):

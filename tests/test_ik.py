@@ -194,3 +194,27 @@ def test_process_says_when_the_first_pose_fails(tmp_path, cli):
     res = process_take(take, load_config(cfg), out_dir=tmp_path / "lib")
     assert res.stats["ik"]["message"].startswith("first pose not solved from first_seed (unreachable)")
     assert res.stats["ik"]["first_solved"] == -1 and "no pose solved" in res.stats["ik"]["message"]
+
+
+@pytest.mark.parametrize("tip", baxter.TIP_LINKS)
+def test_fused_kernel_matches_pytorch_kinematics_jacobian(tip):
+    import torch
+
+    chain = ik._torch_chain(tip)
+    kernel = ik._ArmKernel(chain)
+    limits = kinematics.baxter_right_arm(tip).limits_rad
+    # random configurations, some outside the limits (the free solve of _classify goes there)
+    q = torch.tensor(np.random.default_rng(4).uniform(limits[:, 0] - 1, limits[:, 1] + 1, (300, 7)), dtype=torch.float32)
+    J_ref, T_ref = chain.jacobian_tensor(q, ret_eef_pose=True)
+    J, p, R = kernel(q)
+    assert J.shape == (300, 6, 7) and J.dtype == torch.float32
+    np.testing.assert_allclose(J.numpy(), J_ref.numpy(), atol=1e-5)
+    np.testing.assert_allclose(p.numpy(), T_ref[:, :3, 3].numpy(), atol=1e-5)
+    np.testing.assert_allclose(R.numpy(), T_ref[:, :3, :3].numpy(), atol=1e-5)
+    # and the float64 FK of the independent URDF parse agrees with the float32 kernel
+    p64, R64 = kinematics.forward_kinematics(kinematics.baxter_right_arm(tip), q.double().numpy())
+    np.testing.assert_allclose(p.numpy(), p64, atol=1e-5)
+    np.testing.assert_allclose(R.numpy(), R64, atol=1e-5)
+    # a row's result does not depend on the rows beside it (a take solves alike in any batch)
+    J1, p1, R1 = kernel(q[17:20])
+    assert torch.equal(J1, J[17:20]) and torch.equal(p1, p[17:20]) and torch.equal(R1, R[17:20])
