@@ -7,8 +7,9 @@ every pose is reachable and a continuous solution exists. Printed side by side:
 - success and the largest joint jump between consecutive poses, per mode, over the set; how
   many trajectories jump by more than 0.5 rad;
 - process CPU time of a 200-pose take in ``tracks`` mode (goal: at most 2 s), torch threads 1;
-- poses per second solving takes one at a time against 20 and 60 takes in one batch
-  (``solve_ik_batch``; goal: at least 10x).
+- poses per second solving takes one at a time against 20, 60 and 120 takes in one batch
+  (``solve_ik_batch``; goal: at least 10x), with the solver iterations and CPU time per
+  iteration that explain the ratio.
 
 Run: ``.venv/bin/python bench/bench_ik.py [--trajectories 20] [--amplitude 0.2]``.
 """
@@ -81,7 +82,7 @@ def main() -> None:
     ap.add_argument("--trajectories", type=int, default=20)
     ap.add_argument("--amplitude", type=float, default=0.2, help="joint motion, fraction of each joint's range")
     ap.add_argument("--hard-amplitude", type=float, default=0.3, help="a second, harder set")
-    ap.add_argument("--batch-takes", type=int, nargs="+", default=[20, 60], help="takes of 200 poses per batch")
+    ap.add_argument("--batch-takes", type=int, nargs="+", default=[20, 60, 120], help="takes of 200 poses per batch")
     args = ap.parse_args()
 
     import torch
@@ -116,9 +117,9 @@ def main() -> None:
     single = batch[: min(args.batch_takes)]
     n = sum(len(p) for p, _ in single)
     t, c = time.perf_counter(), time.process_time()
-    for p, quat in single:
-        solve_ik(p, quat, cfg)
+    iterations = [solve_ik(p, quat, cfg)[1]["solver_iterations"] for p, quat in single]
     one, one_cpu = n / (time.perf_counter() - t), n / (time.process_time() - c)
+    per_iteration = {"one take at a time": (sum(iterations), n / one_cpu / sum(iterations))}
     print(f"\nbatching takes of 200 poses (tracks):")
     print(f"{'':<28}{'poses/s wall':>14}{'poses/s CPU':>14}{'ratio wall':>12}{'ratio CPU':>11}")
     print(f"{'one take at a time':<28}{one:>14.0f}{one_cpu:>14.0f}")
@@ -126,12 +127,19 @@ def main() -> None:
         some = batch[:takes]
         n = sum(len(p) for p, _ in some)
         t, c = time.perf_counter(), time.process_time()
-        results, _ = solve_ik_batch(some, cfg)
+        results, stats = solve_ik_batch(some, cfg)
         many, many_cpu = n / (time.perf_counter() - t), n / (time.process_time() - c)
+        per_iteration[f"{takes} takes in one batch"] = (stats["solver_iterations"], n / many_cpu / stats["solver_iterations"])
         ok = np.mean([r.success.mean() for r in results])
         print(f"{f'{takes} takes in one batch':<28}{many:>14.0f}{many_cpu:>14.0f}{many / one:>11.1f}x{many_cpu / one_cpu:>10.1f}x"
               f"   success {100 * ok:.1f}%")  # fmt: skip
     print("goal: >= 10x")
+    # A batch runs as many iterations as its longest take needs (restarts, backward passes),
+    # and every iteration pays a fixed cost for the calls however few rows remain.
+    print(f"\none take at a time: {np.mean(iterations):.0f} iterations per take (mean), {max(iterations)} max")
+    print(f"{'':<28}{'iterations':>12}{'CPU ms / iteration':>20}")
+    for name, (its, ms) in per_iteration.items():
+        print(f"{name:<28}{its:>12}{1e3 * ms:>20.2f}")
 
 if __name__ == "__main__":
     main()

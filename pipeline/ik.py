@@ -13,7 +13,8 @@ Two modes (``IkConfig.mode``):
     programming over all track states then picks, per pose, the state that minimises the
     summed joint motion plus a penalty for coming closer than ``limit_margin_rad`` to a limit.
 
-Solving is damped least squares in float32 on pytorch-kinematics' Jacobian, every step
+Solving is damped least squares in float32 on the geometric Jacobian of a fused kernel
+(:class:`_ArmKernel`, built from pytorch-kinematics' parse of the chain), every step
 projected onto the joint limits. Every solution is checked by the independent float64 forward
 kinematics of :mod:`pipeline.kinematics`: success means position and orientation residuals
 within tolerance and every joint within its limits. Failures are reported per pose with a
@@ -205,7 +206,7 @@ class _ArmKernel:
 
 
 class _Descent:
-    """Batched damped least squares, float32, on pytorch-kinematics' geometric Jacobian."""
+    """Batched damped least squares, float32, on the fused kernel's geometric Jacobian."""
 
     def __init__(self, config: IkConfig) -> None:
         import torch
