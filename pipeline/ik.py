@@ -249,6 +249,8 @@ class _Pool:
     finished request's :class:`_Solved` lands in ``finished``.
     """
 
+    BUFFER_ROWS = 1 << 14  # initial rows of the result buffers; they grow when live rows need it
+
     def __init__(self, solver: _Descent, config: IkConfig) -> None:
         torch = solver.torch
         self.s, self.torch, self.config = solver, torch, config
@@ -272,7 +274,7 @@ class _Pool:
         self.base = np.zeros(0, dtype=np.int64)  # per request id
         self.left = np.zeros(0, dtype=np.int64)  # rows not yet retired, per request id
         self.top = 0
-        self.buf = self._buffers(1 << 14)
+        self.buf = self._buffers(self.BUFFER_ROWS)
         self.finished: dict[int, _Solved] = {}
         self.eye = torch.eye(6) * _DAMPING_SQ
         self.w = torch.tensor([1.0, 1.0, 1.0, _ORIENTATION_WEIGHT_M, _ORIENTATION_WEIGHT_M, _ORIENTATION_WEIGHT_M])

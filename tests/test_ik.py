@@ -218,3 +218,17 @@ def test_fused_kernel_matches_pytorch_kinematics_jacobian(tip):
     # a row's result does not depend on the rows beside it (a take solves alike in any batch)
     J1, p1, R1 = kernel(q[17:20])
     assert torch.equal(J1, J[17:20]) and torch.equal(p1, p[17:20]) and torch.equal(R1, R[17:20])
+
+
+def test_batch_result_buffers_compact_without_mixing_takes(monkeypatch):
+    # Buffers of 16 rows: the pool compacts (and grows) them many times while requests of
+    # different takes are in flight; every take must still get its own answer.
+    monkeypatch.setattr(ik._Pool, "BUFFER_ROWS", 16)
+    targets = poses_of(smooth_joint_paths(5, (25, 35), 0.15, seed=6))
+    results, _ = ik.solve_ik_batch(targets, IkConfig())
+    monkeypatch.undo()
+    for r, (p, quat) in zip(results, targets):
+        alone, _ = ik.solve_ik(p, quat, IkConfig())
+        np.testing.assert_array_equal(alone.q_rad, r.q_rad)
+        np.testing.assert_array_equal(alone.position_residual_m, r.position_residual_m)
+        assert r.success.all()
