@@ -188,8 +188,9 @@ class _ArmKernel:
     def __call__(self, q: Any) -> tuple[Any, Any, Any]:
         """Jacobian (B, 6, N), tip position (B, 3) and rotation (B, 3, 3) for q (B, N) float32 rad."""
         torch = self.torch
-        # Elementwise, not as one (B, 3) @ (3, 9) product: a GEMM's rounding depends on how many
-        # rows it gets, and a take must get the same answer in any batch.
+        # Elementwise, not as one (B, 3) @ (3, 9) product per joint: that GEMM's rounding changed
+        # with the number of rows, and a take must get the same answer in any batch (the
+        # products below do not; the kernel test checks rows alone against rows in a batch).
         qt = q.T[:, :, None, None]  # (N, B, 1, 1)
         M = torch.addcmul(torch.addcmul(self.A, torch.sin(qt), self.B), 1.0 - torch.cos(qt), self.C)  # (N, B, 3, 3)
         R = M[0]
@@ -286,7 +287,8 @@ class _Pool:
         b = len(q0_rad)
         if req >= len(self.base):
             grow = max(req + 1, 2 * len(self.base)) - len(self.base)
-            self.base, self.left = np.append(self.base, np.zeros(grow, np.int64)), np.append(self.left, np.zeros(grow, np.int64))
+            self.base = np.append(self.base, np.zeros(grow, np.int64))
+            self.left = np.append(self.left, np.zeros(grow, np.int64))
         if self.top + b > len(self.buf[0]):
             self._compact(b)
         self.out[req] = (self.top, b)
