@@ -277,6 +277,8 @@ def true_joints(generator: dict, stamp_ns: np.ndarray) -> np.ndarray:
 
 
 # --- camera <-> robot frame (DESIGN.md step 1, eq. 3.6) ---------------------------------------
+# Written apart from pipeline.frames and pipeline.orientation on purpose: the ground truth is
+# what those stages are tested against, so it must not share their code (or their bugs).
 
 
 def robot_from_camera(p_cam: np.ndarray, spine_base_cam: np.ndarray) -> np.ndarray:
