@@ -9,7 +9,7 @@ from pathlib import Path
 import click
 
 from pipeline.config import load_config
-from pipeline.runner import ProcessResult, process_take
+from pipeline.runner import ProcessResult, process_takes
 
 
 def _cm(x: float | None) -> str:
@@ -51,8 +51,10 @@ def _table(results: list[ProcessResult]):
 @click.option("--preset", help="Start from a named preset (pipeline/presets/NAME.toml).")
 @click.option("--force", is_flag=True, help="Reprocess even when the derived file is up to date.")
 @click.option("--json", "as_json", is_flag=True, help="Print per-take statistics as JSON.")
+@click.option("--batch", default=32, show_default=True, type=click.IntRange(min=1),
+              help="Takes processed together: their IK is one batched solve (same solutions, more poses/s).")
 def process(takes: tuple[Path, ...], out_dir: Path | None, config_path: Path | None,
-            preset: str | None, force: bool, as_json: bool) -> None:  # fmt: skip
+            preset: str | None, force: bool, as_json: bool, batch: int) -> None:  # fmt: skip
     """Clean TAKES into NAME.derived.mcap: /clean/windows, /clean/pose, /clean/histograms, then
     solve Baxter right-arm IK for every pose: /ik/joint_states, /ik/status ([ik] in the config)."""
     from rich.console import Console
@@ -60,17 +62,16 @@ def process(takes: tuple[Path, ...], out_dir: Path | None, config_path: Path | N
 
     config = load_config(config_path, preset)
     err = Console(stderr=True)
-    results: list[ProcessResult] = []
     with Progress(TextColumn("[bold]process"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
                   TextColumn("{task.description}"), console=err, transient=True) as bar:  # fmt: skip
         task = bar.add_task("", total=len(takes))
-        for take in takes:
-            bar.update(task, description=take.name)
-            result = process_take(take, config, out_dir=out_dir, force=force)
+
+        def done(result: ProcessResult) -> None:
             if result.skipped:
                 bar.console.print(f"{result.derived}: up to date, skipped (--force reprocesses)")
-            results.append(result)
-            bar.advance(task)
+            bar.update(task, advance=1, description=result.take.name)
+
+        results = process_takes(list(takes), config, out_dir=out_dir, force=force, batch=batch, on_result=done)
     if as_json:
         doc = [{"take": str(r.take), "derived": str(r.derived), "skipped": r.skipped, **r.summary}
                for r in results]  # fmt: skip

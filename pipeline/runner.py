@@ -79,6 +79,9 @@ class Step:
     name: str
     run: Callable[[Take, Derived | None, PipelineConfig], tuple[Derived, dict]]
     enabled: Callable[[PipelineConfig], bool] = lambda config: True
+    # Several takes at once, with the same results as ``run`` on each (archive reprocessing);
+    # None: the runner calls ``run`` take by take.
+    run_many: Callable[[list[Take], list[Derived], PipelineConfig], list[tuple[Derived, dict]]] | None = None
 
 
 def _clean_step(take: Take, _: Derived | None, config: PipelineConfig) -> tuple[Derived, dict]:
@@ -86,20 +89,35 @@ def _clean_step(take: Take, _: Derived | None, config: PipelineConfig) -> tuple[
     return Derived(windows=out.windows, pose=out.pose, histograms=out.histograms), stats
 
 
-def _ik_step(take: Take, derived: Derived | None, config: PipelineConfig) -> tuple[Derived, dict]:
+def _with_ik(derived: Derived, result, config: PipelineConfig) -> Derived:
     from pipeline.baxter import RIGHT_ARM_JOINTS
     from pipeline.derived import IkStatus, JointStates
-    from pipeline.ik import solve_ik  # torch is imported only when the IK stage runs
 
     pose, ws = derived.pose, derived.windows
-    result, stats = solve_ik(pose.position, pose.quat_xyzw, config.ik)
     js = JointStates(pose.stamp_ns, RIGHT_ARM_JOINTS, result.q_rad)
     status = IkStatus(pose.stamp_ns, ws.index[ws.has_pose], result.success, result.position_residual_m,
                       result.orientation_residual_deg, tuple(str(r) for r in result.reason), config.ik.tip)
-    return dataclasses.replace(derived, ik_joint_states=js, ik_status=status), stats
+    return dataclasses.replace(derived, ik_joint_states=js, ik_status=status)
 
 
-STEPS: list[Step] = [Step("clean", _clean_step), Step("ik", _ik_step, lambda config: config.ik.enabled)]
+def _ik_step(take: Take, derived: Derived | None, config: PipelineConfig) -> tuple[Derived, dict]:
+    from pipeline.ik import solve_ik  # torch is imported only when the IK stage runs
+
+    result, stats = solve_ik(derived.pose.position, derived.pose.quat_xyzw, config.ik)
+    return _with_ik(derived, result, config), stats
+
+
+def _ik_many(takes: list[Take], deriveds: list[Derived], config: PipelineConfig) -> list[tuple[Derived, dict]]:
+    from pipeline.ik import solve_ik_batch
+
+    results, stats = solve_ik_batch([(d.pose.position, d.pose.quat_xyzw) for d in deriveds], config.ik)
+    return [(_with_ik(d, r, config), st) for d, r, st in zip(deriveds, results, stats["takes"], strict=True)]
+
+
+STEPS: list[Step] = [
+    Step("clean", _clean_step),
+    Step("ik", _ik_step, lambda config: config.ik.enabled, run_many=_ik_many),
+]
 
 
 # -------------------------------------------------------------------------------- provenance
@@ -243,34 +261,77 @@ class ProcessResult:
 def run_steps(take: Take, config: PipelineConfig, steps: list[Step] | None = None) -> tuple[Derived, dict]:
     """Every enabled step on a loaded take (no I/O); stage ``TakeError``s become
     ``InputError``s naming the take."""
-    derived: Derived | None = None
-    stats: dict = {}
+    return run_steps_many([take], config, steps)[0]
+
+
+def run_steps_many(takes: list[Take], config: PipelineConfig,
+                   steps: list[Step] | None = None) -> list[tuple[Derived, dict]]:  # fmt: skip
+    """:func:`run_steps` on several loaded takes; a step with ``run_many`` (IK) solves them all
+    in one batch, with the same results as take by take. Stage ``TakeError``s become
+    ``InputError``s naming the take."""
+    out: list[tuple[Derived | None, dict]] = [(None, {}) for _ in takes]
     for step in STEPS if steps is None else steps:
         if not step.enabled(config):
             continue
-        try:
-            derived, stats[step.name] = step.run(take, derived, config)
-        except frames.TakeError as err:
-            raise InputError(take.path, err.where, err.what) from None
-    assert derived is not None, "the first step makes the derived data"
-    return derived, stats
+        if step.run_many is not None and out[0][0] is not None and len(takes) > 1:
+            done = step.run_many(takes, [d for d, _ in out], config)
+            out = [(d, {**st, step.name: s}) for (d, s), (_, st) in zip(done, out, strict=True)]
+            continue
+        for i, take in enumerate(takes):
+            derived, st = out[i]
+            try:
+                derived, st[step.name] = step.run(take, derived, config)
+            except frames.TakeError as err:
+                raise InputError(take.path, err.where, err.what) from None
+            out[i] = (derived, st)
+    assert all(d is not None for d, _ in out), "the first step makes the derived data"
+    return out  # type: ignore[return-value]
+
+
+def process_takes(
+    take_paths: list[str | Path], config: PipelineConfig, *, out_dir: str | Path | None = None,
+    force: bool = False, batch: int = 32, on_result: Callable[[ProcessResult], None] | None = None,
+) -> list[ProcessResult]:  # fmt: skip
+    """Process takes into their derived files (beside each, or in ``out_dir``).
+
+    Takes go through the steps ``batch`` at a time, so the IK of a whole group is one solve
+    (``pipeline.ik.solve_ik_batch``: many more poses per second than take by take, the same
+    solutions). An up-to-date derived file (same take bytes, config and code, see
+    :func:`is_up_to_date`) is left alone unless ``force``. The takes are only read; each
+    derived file is written under a temporary name, then renamed. ``on_result`` is called
+    as each take's result is ready (a progress bar).
+    """
+    results: list[ProcessResult] = []
+    paths = [Path(p) for p in take_paths]
+    for start in range(0, len(paths), max(batch, 1)):
+        pending: list[tuple[Path, Path, Take]] = []
+        for take_path in paths[start : start + max(batch, 1)]:
+            out = derived_path_for(take_path, out_dir)
+            take = read_take(take_path)
+            if not force and is_up_to_date(take_path, out, config):
+                result = ProcessResult(take_path, out, True, summarize(read_derived(out), config, take.ground_truth), {})
+                results.append(result)
+                if on_result:
+                    on_result(result)
+            else:
+                pending.append((take_path, out, take))
+        if not pending:
+            continue
+        for (take_path, out, take), (derived, stats) in zip(pending, run_steps_many([t for _, _, t in pending], config)):
+            derived = dataclasses.replace(derived, provenance=provenance(config, take_path, sha256_file(take_path)))
+            write_derived(out, derived)
+            result = ProcessResult(take_path, out, False, summarize(derived, config, take.ground_truth), stats)
+            results.append(result)
+            if on_result:
+                on_result(result)
+    order = {p: i for i, p in enumerate(paths)}
+    return sorted(results, key=lambda r: order[r.take])
 
 
 def process_take(
     take_path: str | Path, config: PipelineConfig, *, out_dir: str | Path | None = None,
     force: bool = False,
 ) -> ProcessResult:  # fmt: skip
-    """Process one take into its derived file (beside it, or in ``out_dir``).
-
-    An up-to-date derived file (same take bytes, config and code, see :func:`is_up_to_date`)
-    is left alone unless ``force``. The take is only read.
-    """
-    take_path = Path(take_path)
-    out = derived_path_for(take_path, out_dir)
-    take = read_take(take_path)
-    if not force and is_up_to_date(take_path, out, config):
-        return ProcessResult(take_path, out, True, summarize(read_derived(out), config, take.ground_truth), {})
-    derived, stats = run_steps(take, config)
-    derived = dataclasses.replace(derived, provenance=provenance(config, take_path, sha256_file(take_path)))
-    write_derived(out, derived)
-    return ProcessResult(take_path, out, False, summarize(derived, config, take.ground_truth), stats)
+    """Process one take into its derived file (beside it, or in ``out_dir``); see
+    :func:`process_takes`."""
+    return process_takes([take_path], config, out_dir=out_dir, force=force)[0]

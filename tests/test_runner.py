@@ -9,7 +9,7 @@ from rosbags.highlevel import AnyReader
 
 from pipeline import derived as dv
 from pipeline.config import PipelineConfig, config_from_dict, load_config
-from pipeline.runner import STEPS, Step, code_version, is_up_to_date, process_take, run_steps
+from pipeline.runner import STEPS, Step, code_version, is_up_to_date, process_take, process_takes, run_steps
 from recorder.synthetic import write_synthetic
 from schemas.codec import PoseSeries, SkeletonFrames
 from schemas.mcapfile import read_mcap
@@ -61,6 +61,26 @@ def test_same_take_and_config_give_the_same_message_bytes(takes, tmp_path):
     assert set(ma) == set(DERIVED_TOPICS) and ma == mb
     other = process_take(takes["pour"], config_from_dict({"clean": {"gaussian_sigma": 2.0}}), out_dir=tmp_path / "c")
     assert _messages(other.derived)[dv.POSE_TOPIC] != ma[dv.POSE_TOPIC]
+
+
+def test_takes_processed_together_get_the_same_messages_as_one_by_one(takes, tmp_path, cli):
+    """Archive reprocessing batches the IK of a group of takes; the files must not change."""
+    cfg = load_config(preset="pour")
+    third = write_synthetic(tmp_path / "pour2.mcap", "pour", seed=9, duration_s=6)
+    paths = [takes["pick-place"], takes["pour"], third]
+    seen = []
+    together = process_takes(paths, cfg, out_dir=tmp_path / "together", batch=3, on_result=seen.append)
+    assert [r.take for r in together] == paths and sorted(r.take for r in seen) == sorted(paths)
+    for r in together:  # per-take IK statistics, not the batch's
+        assert r.stats["ik"]["poses"] == len(dv.read_derived(r.derived).pose) == r.summary["ik"]["poses"]
+    for r in together:
+        alone = process_take(r.take, cfg, out_dir=tmp_path / "alone" / r.take.stem).derived
+        assert _messages(r.derived) == _messages(alone), r.take
+    # and through the CLI, in groups of two (one group of two, one of one)
+    proc = cli("process", *paths, "--preset", "pour", "-o", tmp_path / "cli", "--batch", "2", "--json")
+    assert proc.returncode == 0, proc.stderr
+    for r in together:
+        assert _messages(tmp_path / "cli" / r.derived.name) == _messages(r.derived)
 
 
 def test_rosbags_reads_every_channel_with_only_the_stored_definitions(takes, tmp_path):
