@@ -103,8 +103,23 @@ class McapWriter:
 
     def write_many(self, topic: str, payloads: Sequence[bytes], log_time_ns: Iterable[int]) -> None:
         """Append payloads in order, one per log time."""
-        for data, t in zip(payloads, np.asarray(log_time_ns, np.int64).tolist(), strict=True):
-            self.write(topic, data, t)
+        self.write_interleaved([(topic, payloads, log_time_ns)])
+
+    def write_interleaved(self, streams: Sequence[tuple[str, Sequence[bytes], Iterable[int]]]) -> None:
+        """Append several topics' payloads merged by log time, so that a reader streaming the
+        file meets the channels together. Equal times keep the order of ``streams``, then of
+        the payloads within a stream; one stream is written in its own order."""
+        times = [np.asarray(t, np.int64) for _, _, t in streams]
+        for (_, payloads, _), t in zip(streams, times, strict=True):
+            if len(payloads) != len(t):
+                raise ValueError(f"{len(payloads)} payloads but {len(t)} log times")
+        which = np.concatenate([np.full(len(t), k) for k, t in enumerate(times)])
+        within = np.concatenate([np.arange(len(t)) for t in times])
+        all_times = np.concatenate(times)
+        order = np.lexsort((within, which, all_times)) if len(streams) > 1 else slice(None)
+        for k, i, t in zip(*(a[order].tolist() for a in (which, within, all_times))):
+            topic, payloads, _ = streams[k]
+            self.write(topic, payloads[i], t)
 
     def add_metadata(self, name: str, values: dict[str, str]) -> None:
         """A metadata record; values must be strings (JSON-encode structured ones)."""

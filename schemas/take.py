@@ -108,23 +108,12 @@ def write_take(
         if generator is not None:
             w.add_metadata("generator", {"params": json.dumps(generator, sort_keys=True)})
         w.add_channel(SKELETON_TOPIC, registry.SKELETON)
-        skeleton_payloads = codec.encode_skeleton_frames(frames)
+        streams = [(SKELETON_TOPIC, codec.encode_skeleton_frames(frames), log_time)]
         if ground_truth is not None:
             w.add_channel(GROUND_TRUTH_TOPIC, registry.POSE_STAMPED)
-            gt_payloads = codec.encode_pose_series(ground_truth)
             gt_log = np.asarray(ground_truth.stamp_ns, np.int64) - frames.stamp_ns[0] + log_time[0]
-            # interleave by log time so readers streaming the file see both channels together
-            merged = sorted(
-                [(t, 0, i) for i, t in enumerate(log_time.tolist())]
-                + [(t, 1, i) for i, t in enumerate(gt_log.tolist())]
-            )
-            for t, kind, i in merged:
-                if kind == 0:
-                    w.write(SKELETON_TOPIC, skeleton_payloads[i], t)
-                else:
-                    w.write(GROUND_TRUTH_TOPIC, gt_payloads[i], t)
-        else:
-            w.write_many(SKELETON_TOPIC, skeleton_payloads, log_time)
+            streams.append((GROUND_TRUTH_TOPIC, codec.encode_pose_series(ground_truth), gt_log))
+        w.write_interleaved(streams)
     return Path(path)
 
 

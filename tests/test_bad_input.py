@@ -171,7 +171,7 @@ def test_failure_while_writing_leaves_nothing(tmp_path, monkeypatch):
     out_dir = tmp_path / "out"
     out_dir.mkdir()
     wrote = []
-    real_write = McapWriter.write_many
+    real_write = McapWriter.write_interleaved
 
     def failing(self, *args, **kw):
         wrote.append(self.temp_path)
@@ -179,7 +179,7 @@ def test_failure_while_writing_leaves_nothing(tmp_path, monkeypatch):
         real_write(self, *args, **kw)
         raise OSError("disk full")
 
-    monkeypatch.setattr(McapWriter, "write_many", failing)
+    monkeypatch.setattr(McapWriter, "write_interleaved", failing)
     with pytest.raises(OSError, match="disk full"):
         importers.import_take(src, out_dir / "t.mcap")
     assert wrote and list(out_dir.iterdir()) == []
