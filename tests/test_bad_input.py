@@ -91,13 +91,19 @@ def _assert_rejected(proc, path: Path, place: str, what: str, out_dir: Path) -> 
     assert list(out_dir.iterdir()) == [], "output or temporary file left behind"
 
 
+@pytest.fixture
+def out_dir(tmp_path):
+    """An empty folder for outputs: a rejected input must leave it empty."""
+    d = tmp_path / "out"
+    d.mkdir()
+    return d
+
+
 @pytest.mark.parametrize("case", list(CSV_CASES))
-def test_bad_kinect_csv(tmp_path, cli, case):
+def test_bad_kinect_csv(tmp_path, out_dir, cli, case):
     text, place, what = CSV_CASES[case]
     src = tmp_path / "in.csv"
     src.write_text(text)
-    out_dir = tmp_path / "out"
-    out_dir.mkdir()
     _assert_rejected(cli("import", src, "-o", out_dir / "take.mcap"), src, place, what, out_dir)
 
 
@@ -125,20 +131,16 @@ NTU_CASES = {
 
 
 @pytest.mark.parametrize("case", list(NTU_CASES))
-def test_bad_ntu(tmp_path, cli, case):
+def test_bad_ntu(tmp_path, out_dir, cli, case):
     edit, place, what = NTU_CASES[case]
     src = tmp_path / "in.skeleton"
     src.write_text(edit(_ntu_text(tmp_path)))
-    out_dir = tmp_path / "out"
-    out_dir.mkdir()
     _assert_rejected(cli("import", src, "-o", out_dir / "t.mcap", "--format", "ntu"), src, place, what, out_dir)
 
 
-def test_ntu_body_that_is_not_there(tmp_path, cli):
+def test_ntu_body_that_is_not_there(tmp_path, out_dir, cli):
     src = tmp_path / "in.skeleton"
     src.write_text(_ntu_text(tmp_path))
-    out_dir = tmp_path / "out"
-    out_dir.mkdir()
     _assert_rejected(cli("import", src, "-o", out_dir / "t.mcap", "--body", "2"), src, "",
                      "no body 2: the file has 2", out_dir)
 
@@ -149,27 +151,21 @@ def test_ntu_body_that_is_not_there(tmp_path, cli):
     (b"\x89MCAP0\r\n\x01\x1a\x00\x00\x00\x00\x00\x00\x00\x04\x00\x00\x00ros2\x0e\x00\x00\x00demoreel 0.1.0",
      "byte 43", "nothing to recover"),
 ])
-def test_bad_recover_input(tmp_path, cli, content, place, what):
+def test_bad_recover_input(tmp_path, out_dir, cli, content, place, what):
     src = tmp_path / "in.mcap"
     src.write_bytes(content)
-    out_dir = tmp_path / "out"
-    out_dir.mkdir()
     _assert_rejected(cli("recover", src, "-o", out_dir / "fixed.mcap"), src, place, what, out_dir)
 
 
-def test_recover_missing_file_names_both_candidates(tmp_path, cli):
-    out_dir = tmp_path / "out"
-    out_dir.mkdir()
+def test_recover_missing_file_names_both_candidates(tmp_path, out_dir, cli):
     _assert_rejected(cli("recover", tmp_path / "gone.mcap", "-o", out_dir / "x.mcap"), tmp_path / "gone.mcap",
                      "", "no such file (nor gone.mcap.part)", out_dir)
 
 
-def test_failure_while_writing_leaves_nothing(tmp_path, monkeypatch):
+def test_failure_while_writing_leaves_nothing(tmp_path, out_dir, monkeypatch):
     """An error after the writer opened its temporary file removes it."""
     src = tmp_path / "in.csv"
     src.write_text(_csv(*GOOD_ROWS))
-    out_dir = tmp_path / "out"
-    out_dir.mkdir()
     wrote = []
     real_write = McapWriter.write_interleaved
 
