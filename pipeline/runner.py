@@ -147,8 +147,10 @@ def provenance(config: PipelineConfig, take_path: Path, take_sha256: str) -> dic
     }
 
 
-def is_up_to_date(take: str | Path, derived: str | Path, config: PipelineConfig) -> bool:
-    """Whether ``derived`` was made from exactly this take's bytes, this config and this code."""
+def is_up_to_date(take: str | Path, derived: str | Path, config: PipelineConfig,
+                  take_sha256: str | None = None) -> bool:  # fmt: skip
+    """Whether ``derived`` was made from exactly this take's bytes, this config and this code
+    (``take_sha256``: the take's digest, if the caller has it already)."""
     derived = Path(derived)
     if not derived.is_file():
         return False
@@ -159,7 +161,7 @@ def is_up_to_date(take: str | Path, derived: str | Path, config: PipelineConfig)
     return (
         prov.get("config_sha256") == config.sha256()
         and prov.get("code_version") == code_version()
-        and prov.get("input_sha256") == sha256_file(take)
+        and prov.get("input_sha256") == (take_sha256 or sha256_file(take))
     )
 
 
@@ -304,21 +306,24 @@ def process_takes(
     results: list[ProcessResult] = []
     paths = [Path(p) for p in take_paths]
     for start in range(0, len(paths), max(batch, 1)):
-        pending: list[tuple[Path, Path, Take]] = []
+        pending: list[tuple[Path, Path, Take, str]] = []
         for take_path in paths[start : start + max(batch, 1)]:
             out = derived_path_for(take_path, out_dir)
             take = read_take(take_path)
-            if not force and is_up_to_date(take_path, out, config):
+            digest = sha256_file(take_path)  # once: for the up-to-date check and the provenance
+            if not force and is_up_to_date(take_path, out, config, digest):
                 result = ProcessResult(take_path, out, True, summarize(read_derived(out), config, take.ground_truth), {})
                 results.append(result)
                 if on_result:
                     on_result(result)
             else:
-                pending.append((take_path, out, take))
+                pending.append((take_path, out, take, digest))
         if not pending:
             continue
-        for (take_path, out, take), (derived, stats) in zip(pending, run_steps_many([t for _, _, t in pending], config)):
-            derived = dataclasses.replace(derived, provenance=provenance(config, take_path, sha256_file(take_path)))
+        for (take_path, out, take, digest), (derived, stats) in zip(
+            pending, run_steps_many([t for _, _, t, _ in pending], config)
+        ):
+            derived = dataclasses.replace(derived, provenance=provenance(config, take_path, digest))
             write_derived(out, derived)
             result = ProcessResult(take_path, out, False, summarize(derived, config, take.ground_truth), stats)
             results.append(result)
