@@ -3,8 +3,9 @@
 One function, :func:`run_demo`, runs a list of steps over a shared summary dict; the click
 command prints as the steps go. Steps so far: make the thesis's two demonstrations as synthetic
 takes (kinect noise, fixed seeds), summarise them as ``demoreel info`` would, then clean them
-as ``demoreel process --preset DEMO`` would (derived files beside the takes). Planning, the
-recording and the report are steps to append to ``STEPS``.
+as ``demoreel process --preset DEMO`` would (derived files beside the takes, Baxter IK
+included), print each one's IK line, and save a Rerun recording per take. DMP planning and
+the quality report are steps to append to ``STEPS``.
 """
 
 from __future__ import annotations
