@@ -20,12 +20,12 @@ import time
 import numpy as np
 import pandas as pd
 
-from pipeline import clean, orientation, smooth
-from pipeline.config import CleanConfig
-from pipeline.derived import ROBOT_FRAME
-from pipeline.runner import CleanOutput, clean_take
-from recorder.synthetic import synthesize
-from schemas.codec import PoseSeries
+from demoreel.pipeline import clean, orientation, smooth
+from demoreel.pipeline.config import CleanConfig
+from demoreel.pipeline.derived import ROBOT_FRAME
+from demoreel.pipeline.runner import CleanOutput, clean_take
+from demoreel.recorder.synthetic import synthesize
+from demoreel.schemas.codec import PoseSeries
 
 GOAL_S = 0.1  # stages 1-6 on a 1-hour take, CPU seconds
 COLS = [f"{p}_{a}" for p in ("w", "h", "t") for a in "xyz"]
@@ -37,7 +37,7 @@ def pandas_clean(skeleton, joint_names, config: CleanConfig) -> CleanOutput:
     pos = skeleton.positions
     df = pd.DataFrame({"stamp": skeleton.stamp_ns})
     sb = pos[:, idx["SpineBase"]].astype(np.float64)
-    for p, joint in zip("wht", ("WristRight", "HandRight", "ThumbRight")):
+    for p, joint in zip("wht", ("WristRight", "HandRight", "ThumbRight"), strict=True):
         j = pos[:, idx[joint]].astype(np.float64)
         df[f"{p}_x"] = sb[:, 2] - j[:, 2]  # eq. 3.6
         df[f"{p}_y"] = sb[:, 0] - j[:, 0]
@@ -64,10 +64,20 @@ def pandas_clean(skeleton, joint_names, config: CleanConfig) -> CleanOutput:
     k = np.arange(n_windows, dtype=np.int64)
     with np.errstate(invalid="ignore", divide="ignore"):
         frac = ((rec_in - n_kept) / rec_in).astype(np.float32)
-    from pipeline.derived import WindowStats
+    from demoreel.pipeline.derived import WindowStats
 
-    ws = WindowStats(k, t0 + (2 * k + 1) * window_ns // 2, t0 + k * window_ns, t0 + (k + 1) * window_ns,
-                     rec_in, rec_in - n_kept, frac, valid, rng, std)  # fmt: skip
+    ws = WindowStats(
+        k,
+        t0 + (2 * k + 1) * window_ns // 2,
+        t0 + k * window_ns,
+        t0 + (k + 1) * window_ns,
+        rec_in,
+        rec_in - n_kept,
+        frac,
+        valid,
+        rng,
+        std,
+    )
     pose = PoseSeries(ws.stamp_ns[valid], wrist, quat, ROBOT_FRAME)
     return CleanOutput(ws, pose, clean.histograms(ws, config.histogram_bins))
 
@@ -101,16 +111,20 @@ def main() -> None:
     t_ours = best_cpu(lambda: clean_take(st.frames, st.joint_names, cfg), args.repeat)
     t_pd = best_cpu(lambda: pandas_clean(st.frames, st.joint_names, cfg), args.repeat)
     n = len(st.frames)
-    print(f"take: {n:,} frames ({n / 30 / 60:.1f} min at 30 Hz), {len(ours.windows):,} windows, "
-          f"{int(ours.windows.records_discarded.sum()):,} records discarded")  # fmt: skip
+    print(
+        f"take: {n:,} frames ({n / 30 / 60:.1f} min at 30 Hz), {len(ours.windows):,} windows, "
+        f"{int(ours.windows.records_discarded.sum()):,} records discarded"
+    )
     print("same numbers: windows, poses and histograms agree to 1e-12")
     print(f"{'stages 1-6':<28}{'CPU s':>10}{'frames/s':>14}")
     print(f"{'demoreel (numpy arrays)':<28}{t_ours:>10.4f}{n / t_ours:>14,.0f}")
     print(f"{'pandas groupby':<28}{t_pd:>10.4f}{n / t_pd:>14,.0f}")
     print(f"ratio pandas / demoreel: {t_pd / t_ours:.1f}x  (aim >= 2x)")
     scaled = t_ours * 108_000 / n
-    print(f"goal: <= {GOAL_S} s for 108,000 frames; measured {scaled:.4f} s scaled -> "
-          f"{'met' if scaled <= GOAL_S else 'MISSED'}")
+    print(
+        f"goal: <= {GOAL_S} s for 108,000 frames; measured {scaled:.4f} s scaled -> "
+        f"{'met' if scaled <= GOAL_S else 'MISSED'}"
+    )
 
 
 if __name__ == "__main__":

@@ -2,7 +2,7 @@
 
 (a) raw iteration: mcap ``make_reader(...).iter_messages(log_time_order=False)``, touching
     ``message.data`` of every message, decoding nothing;
-(b) ``schemas.take.read_take``: everything to numpy arrays (bulk CDR decode);
+(b) ``demoreel.schemas.take.read_take``: everything to numpy arrays (bulk CDR decode);
 (c) for reference, rosbags' ``deserialize_cdr`` per ``/skeleton`` message.
 
 Goal: (b) / (a) <= 1.5. Run: ``.venv/bin/python bench/bench_decode.py [--minutes 60] [--repeat 3]``.
@@ -17,9 +17,9 @@ from pathlib import Path
 
 from mcap.reader import make_reader
 
-from recorder.synthetic import write_synthetic
-from schemas import registry
-from schemas.take import SKELETON_TOPIC, read_take
+from demoreel.recorder.synthetic import write_synthetic
+from demoreel.schemas import registry
+from demoreel.schemas.take import SKELETON_TOPIC, read_take
 
 GOAL = 1.5
 
@@ -64,15 +64,19 @@ def main() -> None:
         made = time.perf_counter() - t0
         take = read_take(path)
         n = len(take.skeleton)
-        print(f"take: {args.minutes:g} min, {n} frames + {len(take.ground_truth)} poses, "
-              f"{path.stat().st_size / 2**20:.1f} MiB (synthesized and written in {made:.2f} s)")  # fmt: skip
+        print(
+            f"take: {args.minutes:g} min, {n} frames + {len(take.ground_truth)} poses, "
+            f"{path.stat().st_size / 2**20:.1f} MiB (synthesized and written in {made:.2f} s)"
+        )
         raw = best_of(raw_iteration, path, args.repeat)
         bulk = best_of(read_take, path, args.repeat)
         print(f"(a) raw iteration, no decode      {raw:7.3f} s")
         print(f"(b) read_take, bulk numpy decode  {bulk:7.3f} s   ratio b/a = {bulk / raw:.2f} (goal <= {GOAL})")
         ref = best_of(rosbags_per_message, path, 1)
-        print(f"(c) rosbags deserialize_cdr/msg   {ref:7.3f} s   ratio c/a = {ref / raw:.2f}, c/b = {ref / bulk:.2f}"
-              f"  ({1e6 * ref / n:.1f} us/frame, /skeleton only)")  # fmt: skip
+        print(
+            f"(c) rosbags deserialize_cdr/msg   {ref:7.3f} s   ratio c/a = {ref / raw:.2f}, c/b = {ref / bulk:.2f}"
+            f"  ({1e6 * ref / n:.1f} us/frame, /skeleton only)"
+        )
         print("goal met" if bulk / raw <= GOAL else "goal NOT met")
 
 

@@ -22,48 +22,14 @@ import time
 
 import numpy as np
 
-from pipeline import kinematics
-from pipeline.config import IkConfig
+from demoreel.pipeline.config import IkConfig
+from demoreel.pipeline.reachable import poses_of, smooth_joint_paths
 
 JUMP_RAD = 0.5
 
 
-def smooth_joint_paths(n: int, poses: int | tuple[int, int], amplitude: float, seed: int = 0) -> list[np.ndarray]:
-    """``n`` joint paths (M, 7) inside Baxter's right-arm limits, M in ``poses`` (lo, hi).
-
-    Each joint is its range's centre region plus two sines of random phase, 0.3-1.2 periods
-    over the path, of total amplitude ``amplitude`` x its range; clipped 0.05 rad inside the
-    limits (rarely active for amplitude <= 0.25).
-    """
-    rng = np.random.default_rng(seed)
-    limits = kinematics.baxter_right_arm().limits_rad
-    lo, hi = limits[:, 0], limits[:, 1]
-    span = hi - lo
-    out = []
-    for _ in range(n):
-        m = poses if isinstance(poses, int) else int(rng.integers(poses[0], poses[1] + 1))
-        t = np.linspace(0.0, 1.0, m)[:, None]
-        centre = rng.uniform(lo + (0.25 + amplitude) * span * 0.8, hi - (0.25 + amplitude) * span * 0.8)
-        q = centre.copy()
-        for _part in range(2):
-            amp = rng.uniform(0.3, 0.5, 7) * amplitude * span
-            q = q + amp * np.sin(2 * np.pi * rng.uniform(0.3, 1.2, 7) * t + rng.uniform(0, 2 * np.pi, 7))
-        out.append(np.clip(q, lo + 0.05, hi - 0.05))
-    return out
-
-
-def poses_of(paths: list[np.ndarray], tip: str = "right_gripper") -> list[tuple[np.ndarray, np.ndarray]]:
-    """(position_m (M, 3), quat_xyzw (M, 4)) of the tip along each joint path."""
-    chain = kinematics.baxter_right_arm(tip)
-    out = []
-    for q in paths:
-        p, R = kinematics.forward_kinematics(chain, q)
-        out.append((p, kinematics.quat_xyzw_from_rotation(R)))
-    return out
-
-
 def quality(targets, config: IkConfig) -> dict:
-    from pipeline.ik import max_joint_jump_rad, solve_ik
+    from demoreel.pipeline.ik import max_joint_jump_rad, solve_ik
 
     jumps, success, cpu = [], [], []
     for p, quat in targets:
@@ -72,9 +38,13 @@ def quality(targets, config: IkConfig) -> dict:
         success.append(res.success.mean())
         cpu.append(stats["cpu_s"])
     jumps = np.array(jumps)
-    return {"success": float(np.mean(success)), "min_success": float(np.min(success)),
-            "max_jump": float(jumps.max()), "jumping": int((jumps > JUMP_RAD).sum()),
-            "cpu_s": float(np.sum(cpu))}  # fmt: skip
+    return {
+        "success": float(np.mean(success)),
+        "min_success": float(np.min(success)),
+        "max_jump": float(jumps.max()),
+        "jumping": int((jumps > JUMP_RAD).sum()),
+        "cpu_s": float(np.sum(cpu)),
+    }
 
 
 def main() -> None:
@@ -87,7 +57,7 @@ def main() -> None:
 
     import torch
 
-    from pipeline.ik import solve_ik, solve_ik_batch
+    from demoreel.pipeline.ik import solve_ik, solve_ik_batch
 
     cfg = IkConfig()
     t0 = time.process_time()
@@ -97,12 +67,16 @@ def main() -> None:
 
     for amplitude in (args.amplitude, args.hard_amplitude):
         targets = poses_of(smooth_joint_paths(args.trajectories, (100, 200), amplitude, seed=1))
-        print(f"\nquality: {len(targets)} smooth reachable trajectories of 100-200 poses, amplitude {amplitude} x range")
+        print(
+            f"\nquality: {len(targets)} smooth reachable trajectories of 100-200 poses, amplitude {amplitude} x range"
+        )
         print(f"{'mode':<12}{'success':>10}{'worst take':>12}{'max jump rad':>14}{'takes > 0.5 rad':>17}{'CPU s':>8}")
         for mode in ("tracks", "sequential"):
             q = quality(targets, dataclasses.replace(cfg, mode=mode))
-            print(f"{mode:<12}{100 * q['success']:>9.1f}%{100 * q['min_success']:>11.1f}%{q['max_jump']:>14.3f}"
-                  f"{q['jumping']:>11} / {len(targets):<4}{q['cpu_s']:>8.2f}")  # fmt: skip
+            print(
+                f"{mode:<12}{100 * q['success']:>9.1f}%{100 * q['min_success']:>11.1f}%{q['max_jump']:>14.3f}"
+                f"{q['jumping']:>11} / {len(targets):<4}{q['cpu_s']:>8.2f}"
+            )
 
     take200 = poses_of(smooth_joint_paths(5, 200, args.amplitude, seed=2))
     cpu = []
@@ -110,7 +84,9 @@ def main() -> None:
         t = time.process_time()
         solve_ik(p, quat, cfg)
         cpu.append(time.process_time() - t)
-    print(f"\ntracks, one 200-pose take: CPU {np.median(cpu):.2f} s median, {max(cpu):.2f} s max over 5 takes (goal <= 2 s)")
+    print(
+        f"\ntracks, one 200-pose take: CPU {np.median(cpu):.2f} s median, {max(cpu):.2f} s max over 5 takes (goal <= 2 s)"
+    )
 
     # CPU time as well as wall time: the machine is shared, and CPU time is what a take costs.
     batch = poses_of(smooth_joint_paths(max(args.batch_takes), 200, args.amplitude, seed=3))
@@ -120,7 +96,7 @@ def main() -> None:
     iterations = [solve_ik(p, quat, cfg)[1]["solver_iterations"] for p, quat in single]
     one, one_cpu = n / (time.perf_counter() - t), n / (time.process_time() - c)
     per_iteration = {"one take at a time": (sum(iterations), n / one_cpu / sum(iterations))}
-    print(f"\nbatching takes of 200 poses (tracks):")
+    print("\nbatching takes of 200 poses (tracks):")
     print(f"{'':<28}{'poses/s wall':>14}{'poses/s CPU':>14}{'ratio wall':>12}{'ratio CPU':>11}")
     print(f"{'one take at a time':<28}{one:>14.0f}{one_cpu:>14.0f}")
     for takes in args.batch_takes:
@@ -129,10 +105,15 @@ def main() -> None:
         t, c = time.perf_counter(), time.process_time()
         results, stats = solve_ik_batch(some, cfg)
         many, many_cpu = n / (time.perf_counter() - t), n / (time.process_time() - c)
-        per_iteration[f"{takes} takes in one batch"] = (stats["solver_iterations"], n / many_cpu / stats["solver_iterations"])
+        per_iteration[f"{takes} takes in one batch"] = (
+            stats["solver_iterations"],
+            n / many_cpu / stats["solver_iterations"],
+        )
         ok = np.mean([r.success.mean() for r in results])
-        print(f"{f'{takes} takes in one batch':<28}{many:>14.0f}{many_cpu:>14.0f}{many / one:>11.1f}x{many_cpu / one_cpu:>10.1f}x"
-              f"   success {100 * ok:.1f}%")  # fmt: skip
+        print(
+            f"{f'{takes} takes in one batch':<28}{many:>14.0f}{many_cpu:>14.0f}{many / one:>11.1f}x{many_cpu / one_cpu:>10.1f}x"
+            f"   success {100 * ok:.1f}%"
+        )
     print("goal: >= 10x")
     # A batch runs as many iterations as its longest take needs (restarts, backward passes),
     # and every iteration pays a fixed cost for the calls however few rows remain.
@@ -140,6 +121,7 @@ def main() -> None:
     print(f"{'':<28}{'iterations':>12}{'CPU ms / iteration':>20}")
     for name, (its, ms) in per_iteration.items():
         print(f"{name:<28}{its:>12}{1e3 * ms:>20.2f}")
+
 
 if __name__ == "__main__":
     main()

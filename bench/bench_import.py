@@ -19,9 +19,9 @@ from pathlib import Path
 
 import numpy as np
 
-from recorder import kinect_csv, ntu
-from recorder.synthetic import synthesize
-from schemas.layouts import KINECT_V2_JOINTS
+from demoreel.recorder import kinect_csv, ntu
+from demoreel.recorder.synthetic import synthesize
+from demoreel.schemas.layouts import KINECT_V2_JOINTS
 
 
 def write_files(minutes: float, folder: Path) -> tuple[Path, Path, int]:

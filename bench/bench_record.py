@@ -15,11 +15,11 @@ import tempfile
 import time
 from pathlib import Path
 
-from recorder import live
-from recorder.synthetic import synthesize
-from schemas.layouts import KINECT_V2_JOINTS
-from schemas.mcapfile import McapWriter
-from schemas.take import TakeMeta, write_take
+from demoreel.recorder import live
+from demoreel.recorder.synthetic import synthesize
+from demoreel.schemas.layouts import KINECT_V2_JOINTS
+from demoreel.schemas.mcapfile import McapWriter
+from demoreel.schemas.take import TakeMeta, write_take
 
 
 def main() -> None:
@@ -50,8 +50,10 @@ def main() -> None:
     print(f"{'':28} {'seconds':>8} {'frames/s':>10} {'x real time':>12}")
     print(f"{'live: parse+encode+write':28} {t_live:8.2f} {rate:10.0f} {rate / 30:12.0f}")
     print(f"{'batch write_take':28} {t_batch:8.2f} {n / t_batch:10.0f} {n / t_batch / 30:12.0f}")
-    print(f"live / batch time ratio {t_live / t_batch:.1f}x; flush+fsync of an empty chunk "
-          f"{t_flush * 1e3:.2f} ms (twice a second while recording)")
+    print(
+        f"live / batch time ratio {t_live / t_batch:.1f}x; flush+fsync of an empty chunk "
+        f"{t_flush * 1e3:.2f} ms (twice a second while recording)"
+    )
 
 
 if __name__ == "__main__":

@@ -13,30 +13,33 @@ is then scaled to the full length (it is linear in rows). Goal: the columnar .rr
 from __future__ import annotations
 
 import argparse
-import sys
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-
 
 def make_inputs(folder: Path, minutes: float) -> Path:
-    from test_replay import make_take  # the tests' synthetic take + derived file
+    """A synthetic pick-and-place take of ``minutes`` and its derived file, made by the real
+    pipeline (cleaning and IK with the demonstration's preset)."""
+    from demoreel.pipeline.config import load_config
+    from demoreel.pipeline.runner import process_take
+    from demoreel.recorder.synthetic import write_synthetic
 
-    return make_take(folder, f"take_{minutes:g}min", seconds=60.0 * minutes)
+    path = write_synthetic(folder / f"take_{minutes:g}min.mcap", "pick-place", seed=1, duration_s=60.0 * minutes)
+    process_take(path, load_config(preset="pick-place"))
+    return path
 
 
 def per_row(view, out: Path) -> None:
-    """The recording of :func:`replay.recording.save_rrd`, one ``rec.log`` per row."""
+    """The recording of :func:`demoreel.replay.recording.save_rrd`, one ``rec.log`` per row."""
     import rerun as rr
     from scipy.spatial.transform import Rotation
 
-    from pipeline import baxter
-    from replay import recording as R
-    from replay import robot
+    from demoreel.pipeline import baxter
+    from demoreel.replay import recording as R
+    from demoreel.replay import robot
 
     rec = rr.RecordingStream(R.APPLICATION_ID, recording_id="per-row", make_default=False)
     rr.set_log_time_enabled(False, recording=rec)
@@ -51,8 +54,11 @@ def per_row(view, out: Path) -> None:
     wi = names.index("WristRight")
     raw = view.skeleton_robot_m[:, wi] + np.asarray(view.clean.offsets)
     kept = view.verdict == R.KEPT
-    rec.log("/tf/person", rr.Transform3D(translation=(0.0, -1.3, 0.0), parent_frame="base",
-                                         child_frame=R.PERSON_FRAME), static=True)
+    rec.log(
+        "/tf/person",
+        rr.Transform3D(translation=(0.0, -1.3, 0.0), parent_frame="base", child_frame=R.PERSON_FRAME),
+        static=True,
+    )
     for e in ("/skeleton/joints", "/skeleton/bones", "/skeleton/right_hand", "/skeleton/discarded"):
         rec.log(e, rr.CoordinateFrame(R.PERSON_FRAME), static=True)
     for i, t in enumerate(view.time_s):
@@ -114,9 +120,9 @@ def main() -> None:
 
     import rerun as rr
 
-    from replay.inspect import load_view
-    from replay.recording import save_rrd
-    from replay.robot import robot_assets
+    from demoreel.replay.inspect import load_view
+    from demoreel.replay.recording import save_rrd
+    from demoreel.replay.robot import robot_assets
 
     robot_assets()  # GLB conversion is cached: not part of either figure
     with tempfile.TemporaryDirectory() as tmp:
@@ -124,7 +130,9 @@ def main() -> None:
         warm = rr.RecordingStream("warm-up", make_default=False)  # the first log call of a process costs ~0.5 s
         warm.log("/x", rr.Scalars(0.0))
         view = load_view(make_inputs(tmp, args.minutes))
-        base_view = view if args.baseline_minutes == args.minutes else load_view(make_inputs(tmp, args.baseline_minutes))
+        base_view = (
+            view if args.baseline_minutes == args.minutes else load_view(make_inputs(tmp, args.baseline_minutes))
+        )
         n = len(view.take.skeleton)
         col_cpu, col_wall = cpu(lambda: save_rrd(view, tmp / "columnar.rrd"))
         row_cpu, row_wall = cpu(lambda: per_row(base_view, tmp / "per_row.rrd"))
@@ -132,7 +140,9 @@ def main() -> None:
         size_c = (tmp / "columnar.rrd").stat().st_size / 1e6
         size_r = (tmp / "per_row.rrd").stat().st_size / 1e6 * scale
 
-    print(f"take: {args.minutes:g} min, {n} skeleton frames at 30 Hz, {len(view.derived.pose)} poses and joint states at 2 Hz")
+    print(
+        f"take: {args.minutes:g} min, {n} skeleton frames at 30 Hz, {len(view.derived.pose)} poses and joint states at 2 Hz"
+    )
     print(f"{'':<28}{'CPU s':>10}{'wall s':>10}{'MB':>10}")
     print(f"{'columnar (send_columns)':<28}{col_cpu:>10.2f}{col_wall:>10.2f}{size_c:>10.1f}")
     label = "per-row rr.log" + (f" (x{scale:g})" if scale != 1 else "")

@@ -1,10 +1,14 @@
 """demoreel: record, clean, retarget and replay human arm demonstrations.
 
-The library lives in the packages ``schemas``, ``recorder``, ``pipeline`` and ``replay``; this
-package holds what they share: the CLI entry point, the error type and the version.
+One installed namespace: ``demoreel.schemas`` (message definitions, codecs, MCAP files, errors),
+``demoreel.recorder`` (sources -> takes), ``demoreel.pipeline`` (batch stages -> derived files)
+and ``demoreel.replay`` (Rerun, inspection). This package itself holds the version, the
+``demoreel`` command (:mod:`demoreel.cli`) and the demo (:mod:`demoreel.demo`): the top floor,
+which nothing below imports.
 """
 
-from importlib.metadata import PackageNotFoundError, version as _version
+from importlib.metadata import PackageNotFoundError
+from importlib.metadata import version as _version
 
 try:
     __version__ = _version("demoreel")

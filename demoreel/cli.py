@@ -13,19 +13,19 @@ import sys
 import click
 
 from demoreel import __version__
-from demoreel.errors import InputError
+from demoreel.schemas.errors import InputError
 
 # name -> "module:attribute" of a click command.
 COMMANDS = {
-    "synth": "recorder.cli:synth",
-    "import": "recorder.capture_cli:import_",
-    "record": "recorder.capture_cli:record",
-    "stream-synth": "recorder.capture_cli:stream_synth",
-    "recover": "recorder.capture_cli:recover",
-    "info": "recorder.cli:info",
-    "process": "pipeline.cli:process",
-    "view": "replay.cli:view",
-    "inspect": "replay.cli:inspect",
+    "synth": "demoreel.recorder.cli:synth",
+    "import": "demoreel.recorder.capture_cli:import_",
+    "record": "demoreel.recorder.capture_cli:record",
+    "stream-synth": "demoreel.recorder.capture_cli:stream_synth",
+    "recover": "demoreel.recorder.capture_cli:recover",
+    "info": "demoreel.recorder.cli:info",
+    "process": "demoreel.pipeline.cli:process",
+    "view": "demoreel.replay.cli:view",
+    "inspect": "demoreel.replay.cli:inspect",
     "demo": "demoreel.demo:demo",
 }
 

@@ -12,12 +12,12 @@ from __future__ import annotations
 
 import json
 import time
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 import click
 
-from demoreel.errors import InputError
+from demoreel.schemas.errors import InputError
 
 # The thesis's demonstrations with the seeds the demo always uses (same files every run).
 DEMO_TAKES: tuple[tuple[str, int], ...] = (("pick-place", 1), ("pour", 2))
@@ -27,9 +27,9 @@ Echo = Callable[[str], None]
 
 def make_takes(out: Path, summary: dict, echo: Echo) -> None:
     """Write ``DIR/pick-place.mcap`` and ``DIR/pour.mcap``; an existing identical take is kept."""
-    from recorder.synthetic import synthesize
-    from schemas.mcapfile import read_mcap
-    from schemas.take import write_take
+    from demoreel.recorder.synthetic import synthesize
+    from demoreel.schemas.mcapfile import read_mcap
+    from demoreel.schemas.take import write_take
 
     for demo, seed in DEMO_TAKES:
         path = out / f"{demo}.mcap"
@@ -42,17 +42,32 @@ def make_takes(out: Path, summary: dict, echo: Echo) -> None:
                 raise InputError(path, "", "exists and is not this demo's take; choose another --out")
             status = "kept"
         else:
-            write_take(path, st.frames, st.joint_names, st.meta, log_time_ns=st.log_time_ns,
-                       ground_truth=st.ground_truth, generator=st.generator)  # fmt: skip
+            write_take(
+                path,
+                st.frames,
+                st.joint_names,
+                st.meta,
+                log_time_ns=st.log_time_ns,
+                ground_truth=st.ground_truth,
+                generator=st.generator,
+            )
         span = (st.frames.stamp_ns[-1] - st.frames.stamp_ns[0]) / 1e9
-        summary["takes"].append({"demo": demo, "seed": seed, "path": str(path), "frames": len(st.frames),
-                                 "duration_s": round(float(span), 3), "status": status})  # fmt: skip
+        summary["takes"].append(
+            {
+                "demo": demo,
+                "seed": seed,
+                "path": str(path),
+                "frames": len(st.frames),
+                "duration_s": round(float(span), 3),
+                "status": status,
+            }
+        )
         echo(f"{status} {path}: {demo}, {len(st.frames)} frames, {span:.2f} s (synthetic, kinect noise, seed {seed})")
 
 
 def summarise_takes(out: Path, summary: dict, echo: Echo) -> None:
     """The ``demoreel info`` essentials of each take: tracking of hand and thumb, gaps."""
-    from recorder.info import take_info
+    from demoreel.recorder.info import take_info
 
     for entry in summary["takes"]:
         info = take_info(entry["path"])
@@ -64,16 +79,18 @@ def summarise_takes(out: Path, summary: dict, echo: Echo) -> None:
             "channels": {c["topic"]: c["messages"] for c in info["channels"]},
         }
         gen = info["metadata"]["generator"]["params"]["events"]
-        echo(f"  {Path(entry['path']).name}: hand tracked {100 * tr['HandRight']['tracked']:.1f}%, "
-             f"thumb tracked {100 * tr['ThumbRight']['tracked']:.1f}%, {len(gen['spikes_s'])} wrist spikes, "
-             f"{len(gen['bursts_s'])} bad-hand bursts, {len(info['gaps'])} gaps > 0.2 s")  # fmt: skip
+        echo(
+            f"  {Path(entry['path']).name}: hand tracked {100 * tr['HandRight']['tracked']:.1f}%, "
+            f"thumb tracked {100 * tr['ThumbRight']['tracked']:.1f}%, {len(gen['spikes_s'])} wrist spikes, "
+            f"{len(gen['bursts_s'])} bad-hand bursts, {len(info['gaps'])} gaps > 0.2 s"
+        )
 
 
 def process_takes(out: Path, summary: dict, echo: Echo) -> None:
     """Clean each take with its demonstration's preset into ``NAME.derived.mcap`` (skipped when
     up to date) and report cleaning statistics and accuracy against the ground truth."""
-    from pipeline.config import load_config
-    from pipeline.runner import process_take
+    from demoreel.pipeline.config import load_config
+    from demoreel.pipeline.runner import process_take
 
     for entry in summary["takes"]:
         res = process_take(entry["path"], load_config(preset=entry["demo"]))
@@ -82,15 +99,17 @@ def process_takes(out: Path, summary: dict, echo: Echo) -> None:
         frac = s["discarded_fraction"]
         pos, ori = acc.get("position_rmse_cm"), acc.get("orientation_rmse_deg")
         wstd = " ".join(f"{100 * s['std_m']['wrist'][a]['median']:.2f}" for a in "xyz")
-        echo(f"{'up to date' if res.skipped else 'cleaned'} {res.derived}: {s['windows']} windows, "
-             f"{s['windows_without_pose']} without a pose, {s['records_discarded']} of {s['records_in']} "
-             f"records discarded ({100 * frac['mean']:.0f}% a window on average), wrist std {wstd} cm "
-             f"(median x y z); against ground truth {pos:.2f} cm and {ori:.1f} deg RMSE")  # fmt: skip
+        echo(
+            f"{'up to date' if res.skipped else 'cleaned'} {res.derived}: {s['windows']} windows, "
+            f"{s['windows_without_pose']} without a pose, {s['records_discarded']} of {s['records_in']} "
+            f"records discarded ({100 * frac['mean']:.0f}% a window on average), wrist std {wstd} cm "
+            f"(median x y z); against ground truth {pos:.2f} cm and {ori:.1f} deg RMSE"
+        )
 
 
 def report_ik(out: Path, summary: dict, echo: Echo) -> None:
     """The ``[ik]`` stage's outcome per take (it ran in ``process``): success and residuals."""
-    from pipeline.cli import ik_line
+    from demoreel.pipeline.cli import ik_line
 
     for entry in summary["takes"]:
         ik = entry.get("derived", {}).get("ik")
@@ -101,7 +120,7 @@ def report_ik(out: Path, summary: dict, echo: Echo) -> None:
 def save_recordings(out: Path, summary: dict, echo: Echo) -> None:
     """``DIR/NAME.rrd`` per demonstration (the Rerun recording, blueprint embedded) and how to
     open it; rerun is imported only here."""
-    from replay.recording import save_demo_recordings
+    from demoreel.replay.recording import save_demo_recordings
 
     save_demo_recordings(out, summary, echo)
 
@@ -134,8 +153,14 @@ def run_demo(out: str | Path, *, echo: Echo = lambda line: None) -> dict:
 
 
 @click.command("demo")
-@click.option("--out", "out", type=click.Path(file_okay=False, path_type=Path), default=Path("demo-out"),
-              show_default=True, help="folder for everything the demo makes")  # fmt: skip
+@click.option(
+    "--out",
+    "out",
+    type=click.Path(file_okay=False, path_type=Path),
+    default=Path("demo-out"),
+    show_default=True,
+    help="folder for everything the demo makes",
+)
 def demo(out: Path) -> None:
     """Make the thesis's two demonstrations (synthetic Kinect takes) and summarise them."""
     summary = run_demo(out, echo=click.echo)

@@ -18,10 +18,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline.config import CleanConfig
-from pipeline.derived import AXES, POINTS, Histogram, WindowStats
-from pipeline.frames import ArmRecords, TakeError
-from schemas.layouts import INFERRED, NOT_TRACKED
+from demoreel.pipeline.config import CleanConfig
+from demoreel.pipeline.derived import AXES, POINTS, Histogram, WindowStats
+from demoreel.pipeline.frames import ArmRecords, TakeError
+from demoreel.schemas.layouts import INFERRED, NOT_TRACKED
 
 
 @dataclass(frozen=True)
@@ -82,8 +82,7 @@ def assign_windows(stamp_ns: np.ndarray, window_s: float) -> Windows:
     period = (int(st[-1]) - t0) // (len(st) - 1) if len(st) > 1 else 0  # mean frame period
     span = int(rel.max()) + period
     if span < window_ns - period // 2:
-        raise TakeError("/skeleton", f"the take spans {span / 1e9:.3f} s, shorter than one "
-                        f"window ({window_s} s)")
+        raise TakeError("/skeleton", f"the take spans {span / 1e9:.3f} s, shorter than one window ({window_s} s)")
     index = rel // window_ns
     return Windows(index, t0, window_ns, int(index.max()) + 1)
 
@@ -154,7 +153,7 @@ def grouped_stats(group: np.ndarray, values: np.ndarray, n_groups: int) -> tuple
     flat = block.reshape(-1)
     base = np.arange(c * n_groups) * width
     n = np.tile(count, c)
-    at = lambda pos: flat[base + pos].reshape(c, n_groups)  # noqa: E731
+    at = lambda pos: flat[base + pos].reshape(c, n_groups)
     lo, hi, last = at(np.maximum(n - 1, 0) // 2), at(n // 2), at(np.maximum(n - 1, 0))
     median = 0.5 * (lo + hi)
     with np.errstate(invalid="ignore"):  # inf - inf in empty groups, set to NaN below
@@ -203,7 +202,7 @@ def clean_windows(arm: ArmRecords, config: CleanConfig) -> tuple[WindowedArm, di
     stats = {
         "windows": k,
         "windows_without_records_kept": int((kept_count == 0).sum()),
-        "records_in": int(len(arm)),
+        "records_in": len(arm),
         "records_discarded": int(len(arm) - keep.sum()),
         "discarded_by_cosine": by_cosine,
         "discarded_by_tracking_state": int(by_state.sum()),

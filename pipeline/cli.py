@@ -1,4 +1,4 @@
-"""``demoreel process``: takes -> derived files, a thin layer over :mod:`pipeline.runner`."""
+"""``demoreel process``: takes -> derived files, a thin layer over :mod:`demoreel.pipeline.runner`."""
 
 from __future__ import annotations
 
@@ -8,8 +8,8 @@ from pathlib import Path
 
 import click
 
-from pipeline.config import load_config
-from pipeline.runner import ProcessResult, process_takes
+from demoreel.pipeline.config import load_config
+from demoreel.pipeline.runner import ProcessResult, process_takes
 
 
 def _cm(x: float | None) -> str:
@@ -21,9 +21,19 @@ def _table(results: list[ProcessResult]):
 
     table = Table(title="cleaning", title_justify="left")
     # medians over windows; RMSE against ground truth where the take has it
-    for col in ("take", "windows", "no pose", "records", "discarded", "disc/win mean max",
-                "wrist std cm x y z", "thumb range cm x y z", "RMSE cm", "RMSE deg"):
-        table.add_column(col, justify="left" if col == "take" else "right")  # fmt: skip
+    for col in (
+        "take",
+        "windows",
+        "no pose",
+        "records",
+        "discarded",
+        "disc/win mean max",
+        "wrist std cm x y z",
+        "thumb range cm x y z",
+        "RMSE cm",
+        "RMSE deg",
+    ):
+        table.add_column(col, justify="left" if col == "take" else "right")
     for r in results:
         s = r.summary
         frac = s["discarded_fraction"]
@@ -33,28 +43,53 @@ def _table(results: list[ProcessResult]):
         pos, ori = acc.get("position_rmse_cm"), acc.get("orientation_rmse_deg")
         table.add_row(
             r.take.name + (" (up to date)" if r.skipped else ""),
-            str(s["windows"]), str(s["windows_without_pose"]), str(s["records_in"]),
+            str(s["windows"]),
+            str(s["windows_without_pose"]),
+            str(s["records_in"]),
             str(s["records_discarded"]),
             "-" if frac["mean"] is None else f"{frac['mean']:.2f} {frac['max']:.2f}",
-            wstd, trng,
-            "-" if pos is None else f"{pos:.2f}", "-" if ori is None else f"{ori:.1f}",
-        )  # fmt: skip
+            wstd,
+            trng,
+            "-" if pos is None else f"{pos:.2f}",
+            "-" if ori is None else f"{ori:.1f}",
+        )
     return table
 
 
 @click.command()
 @click.argument("takes", nargs=-1, required=True, type=click.Path(path_type=Path))
-@click.option("-o", "--out", "out_dir", type=click.Path(file_okay=False, path_type=Path),
-              help="Write derived files into this folder (default: beside each take).")
-@click.option("--config", "config_path", type=click.Path(path_type=Path),
-              help="Stage config (TOML); keys and defaults in the README.")
+@click.option(
+    "-o",
+    "--out",
+    "out_dir",
+    type=click.Path(file_okay=False, path_type=Path),
+    help="Write derived files into this folder (default: beside each take).",
+)
+@click.option(
+    "--config",
+    "config_path",
+    type=click.Path(path_type=Path),
+    help="Stage config (TOML); keys and defaults in the README.",
+)
 @click.option("--preset", help="Start from a named preset (pipeline/presets/NAME.toml).")
 @click.option("--force", is_flag=True, help="Reprocess even when the derived file is up to date.")
 @click.option("--json", "as_json", is_flag=True, help="Print per-take statistics as JSON.")
-@click.option("--batch", default=32, show_default=True, type=click.IntRange(min=1),
-              help="Takes processed together: their IK is one batched solve (same solutions, more poses/s).")
-def process(takes: tuple[Path, ...], out_dir: Path | None, config_path: Path | None,
-            preset: str | None, force: bool, as_json: bool, batch: int) -> None:  # fmt: skip
+@click.option(
+    "--batch",
+    default=32,
+    show_default=True,
+    type=click.IntRange(min=1),
+    help="Takes processed together: their IK is one batched solve (same solutions, more poses/s).",
+)
+def process(
+    takes: tuple[Path, ...],
+    out_dir: Path | None,
+    config_path: Path | None,
+    preset: str | None,
+    force: bool,
+    as_json: bool,
+    batch: int,
+) -> None:
     """Clean TAKES into NAME.derived.mcap: /clean/windows, /clean/pose, /clean/histograms, then
     solve Baxter right-arm IK for every pose: /ik/joint_states, /ik/status ([ik] in the config)."""
     from rich.console import Console
@@ -62,8 +97,15 @@ def process(takes: tuple[Path, ...], out_dir: Path | None, config_path: Path | N
 
     config = load_config(config_path, preset)
     err = Console(stderr=True)
-    with Progress(TextColumn("[bold]process"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
-                  TextColumn("{task.description}"), console=err, transient=True) as bar:  # fmt: skip
+    with Progress(
+        TextColumn("[bold]process"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        TextColumn("{task.description}"),
+        console=err,
+        transient=True,
+    ) as bar:
         task = bar.add_task("", total=len(takes))
 
         def done(result: ProcessResult) -> None:
@@ -73,8 +115,7 @@ def process(takes: tuple[Path, ...], out_dir: Path | None, config_path: Path | N
 
         results = process_takes(list(takes), config, out_dir=out_dir, force=force, batch=batch, on_result=done)
     if as_json:
-        doc = [{"take": str(r.take), "derived": str(r.derived), "skipped": r.skipped, **r.summary}
-               for r in results]  # fmt: skip
+        doc = [{"take": str(r.take), "derived": str(r.derived), "skipped": r.skipped, **r.summary} for r in results]
         json.dump(doc, sys.stdout, indent=2)
         sys.stdout.write("\n")
     else:
@@ -91,8 +132,10 @@ def ik_line(name: str, ik: dict) -> str:
     """One line of IK results for a take; says so plainly when the first pose failed."""
     line = f"ik {name}: {ik['solved']}/{ik['poses']} poses solved ({ik['tip']})"
     if ik["poses"]:
-        line += (f", max residual {ik['max_position_residual_mm']:.2f} mm {ik['max_orientation_residual_deg']:.2f} deg,"
-                 f" max joint step {ik['max_joint_step_rad']:.2f} rad")  # fmt: skip
+        line += (
+            f", max residual {ik['max_position_residual_mm']:.2f} mm {ik['max_orientation_residual_deg']:.2f} deg,"
+            f" max joint step {ik['max_joint_step_rad']:.2f} rad"
+        )
     if ik["failures"]:
         line += ", failed: " + ", ".join(f"{c} {r}" for r, c in ik["failures"].items())
     if ik["first_pose_solved"] is False:

@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
-from demoreel.errors import InputError
+from demoreel.schemas.errors import InputError
 
 PRESET_DIR = Path(__file__).parent / "presets"
 
@@ -51,8 +51,14 @@ class IkConfig:
     mode: Literal["tracks", "sequential"] = "tracks"
     tracks: int = 12
     first_seed: tuple[float, float, float, float, float, float, float] = (
-        0.0, -0.55, 0.0, 0.75, 0.0, 1.26, 0.0,
-    )  # fmt: skip
+        0.0,
+        -0.55,
+        0.0,
+        0.75,
+        0.0,
+        1.26,
+        0.0,
+    )
     position_tolerance_m: float = 0.001
     orientation_tolerance_deg: float = 1.0
     limit_margin_rad: float = 0.05
@@ -118,7 +124,7 @@ def _coerce(value: Any, tp: Any, where: str, key: str) -> Any:
             return tuple(_coerce(v, args[0], where, f"{key}[{i}]") for i, v in enumerate(value))
         if len(value) != len(args):
             raise InputError(where, key, f"must have {len(args)} elements, not {len(value)}")
-        return tuple(_coerce(v, a, where, f"{key}[{i}]") for i, (v, a) in enumerate(zip(value, args)))
+        return tuple(_coerce(v, a, where, f"{key}[{i}]") for i, (v, a) in enumerate(zip(value, args, strict=True)))
     if origin in (types.UnionType, typing.Union):
         for arg in typing.get_args(tp):
             try:
@@ -159,8 +165,9 @@ def section_from_dict(cls: type, data: Any, where: str, prefix: str) -> Any:
     names = {f.name for f in dataclasses.fields(cls)}
     for key in data:
         if key not in names:
-            raise InputError(where, f"{prefix}.{key}" if prefix else key,
-                             f"unknown key (known: {', '.join(sorted(names))})")
+            raise InputError(
+                where, f"{prefix}.{key}" if prefix else key, f"unknown key (known: {', '.join(sorted(names))})"
+            )
     kw = {k: _coerce(v, hints[k], where, f"{prefix}.{k}" if prefix else k) for k, v in data.items()}
     obj = cls(**kw)
     if hasattr(obj, "check"):

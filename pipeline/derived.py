@@ -25,10 +25,10 @@ from pathlib import Path
 
 import numpy as np
 
-from demoreel.errors import InputError
-from schemas import codec, registry
-from schemas.codec import PoseSeries
-from schemas.mcapfile import McapContents, McapWriter, read_mcap
+from demoreel.schemas import codec, registry
+from demoreel.schemas.codec import PoseSeries
+from demoreel.schemas.errors import InputError
+from demoreel.schemas.mcapfile import McapContents, McapWriter, read_mcap
 
 WINDOWS_TOPIC = "/clean/windows"
 POSE_TOPIC = "/clean/pose"
@@ -183,9 +183,13 @@ def encode_windows(ws: WindowStats) -> list[bytes]:
             records_discarded=int(ws.records_discarded[k]),
             discarded_fraction=float(ws.discarded_fraction[k]),
             has_pose=bool(ws.has_pose[k]),
-            wrist_range=_vec3(r[0]), hand_range=_vec3(r[1]), thumb_range=_vec3(r[2]),
-            wrist_std=_vec3(s[0]), hand_std=_vec3(s[1]), thumb_std=_vec3(s[2]),
-        )  # fmt: skip
+            wrist_range=_vec3(r[0]),
+            hand_range=_vec3(r[1]),
+            thumb_range=_vec3(r[2]),
+            wrist_std=_vec3(s[0]),
+            hand_std=_vec3(s[1]),
+            thumb_std=_vec3(s[2]),
+        )
         out.append(codec.encode(registry.WINDOW_STATS, msg))
     return out
 
@@ -197,11 +201,9 @@ def _xyz(v) -> tuple[float, float, float]:
 def decode_windows(payloads: list[bytes]) -> WindowStats:
     msgs = [codec.decode(registry.WINDOW_STATS, p) for p in payloads]
     k = len(msgs)
-    ns = lambda get: np.fromiter((codec.stamp_ns_of(get(m)) for m in msgs), np.int64, k)  # noqa: E731
-    ints = lambda attr: np.fromiter((getattr(m, attr) for m in msgs), np.int64, k)  # noqa: E731
-    vec = lambda *attrs: np.array(  # noqa: E731
-        [[_xyz(getattr(m, a)) for a in attrs] for m in msgs], np.float64
-    ).reshape(k, 3, 3)
+    ns = lambda get: np.fromiter((codec.stamp_ns_of(get(m)) for m in msgs), np.int64, k)
+    ints = lambda attr: np.fromiter((getattr(m, attr) for m in msgs), np.int64, k)
+    vec = lambda *attrs: np.array([[_xyz(getattr(m, a)) for a in attrs] for m in msgs], np.float64).reshape(k, 3, 3)
     return WindowStats(
         index=ints("index"),
         stamp_ns=ns(lambda m: m.header.stamp),
@@ -220,10 +222,14 @@ def encode_histograms(histograms: dict[str, Histogram], stamp_ns: int, windows: 
     """One ``HistogramSet`` payload, histograms in the dict's order."""
     h_cls = codec.msg_class("demoreel_msgs/msg/Histogram")
     items = [
-        h_cls(name=h.name, unit=h.unit, bin_edges=np.asarray(h.bin_edges, np.float64),
-              counts=np.asarray(h.counts, np.uint32))
+        h_cls(
+            name=h.name,
+            unit=h.unit,
+            bin_edges=np.asarray(h.bin_edges, np.float64),
+            counts=np.asarray(h.counts, np.uint32),
+        )
         for h in histograms.values()
-    ]  # fmt: skip
+    ]
     msg = codec.msg_class(registry.HISTOGRAM_SET)(
         header=codec.header_msg(stamp_ns, ROBOT_FRAME), windows=int(windows), histograms=items
     )
@@ -233,22 +239,29 @@ def encode_histograms(histograms: dict[str, Histogram], stamp_ns: int, windows: 
 def decode_histograms(payload: bytes) -> dict[str, Histogram]:
     msg = codec.decode(registry.HISTOGRAM_SET, payload)
     return {
-        h.name: Histogram(h.name, h.unit, np.asarray(h.bin_edges, np.float64).copy(),
-                          np.asarray(h.counts, np.int64).copy())
+        h.name: Histogram(
+            h.name, h.unit, np.asarray(h.bin_edges, np.float64).copy(), np.asarray(h.counts, np.int64).copy()
+        )
         for h in msg.histograms
-    }  # fmt: skip
+    }
 
 
 def encode_joint_states(js: JointStates) -> list[bytes]:
     cls = codec.msg_class(registry.JOINT_STATE)
     empty = np.zeros(0, np.float64)
     return [
-        codec.encode(registry.JOINT_STATE, cls(
-            header=codec.header_msg(js.stamp_ns[i], ROBOT_FRAME), name=list(js.name),
-            position=np.ascontiguousarray(js.position[i], np.float64), velocity=empty, effort=empty,
-        ))
+        codec.encode(
+            registry.JOINT_STATE,
+            cls(
+                header=codec.header_msg(js.stamp_ns[i], ROBOT_FRAME),
+                name=list(js.name),
+                position=np.ascontiguousarray(js.position[i], np.float64),
+                velocity=empty,
+                effort=empty,
+            ),
+        )
         for i in range(len(js))
-    ]  # fmt: skip
+    ]
 
 
 def decode_joint_states(payloads: list[bytes]) -> JointStates:
@@ -264,19 +277,25 @@ def decode_joint_states(payloads: list[bytes]) -> JointStates:
 def encode_ik_status(st: IkStatus) -> list[bytes]:
     cls = codec.msg_class(registry.IK_STATUS)
     return [
-        codec.encode(registry.IK_STATUS, cls(
-            header=codec.header_msg(st.stamp_ns[i], st.tip), index=int(st.index[i]),
-            success=bool(st.success[i]), position_residual_m=float(st.position_residual_m[i]),
-            orientation_residual_deg=float(st.orientation_residual_deg[i]), reason=st.reason[i],
-        ))
+        codec.encode(
+            registry.IK_STATUS,
+            cls(
+                header=codec.header_msg(st.stamp_ns[i], st.tip),
+                index=int(st.index[i]),
+                success=bool(st.success[i]),
+                position_residual_m=float(st.position_residual_m[i]),
+                orientation_residual_deg=float(st.orientation_residual_deg[i]),
+                reason=st.reason[i],
+            ),
+        )
         for i in range(len(st))
-    ]  # fmt: skip
+    ]
 
 
 def decode_ik_status(payloads: list[bytes]) -> IkStatus:
     msgs = [codec.decode(registry.IK_STATUS, p) for p in payloads]
     n = len(msgs)
-    col = lambda attr, dt: np.fromiter((getattr(m, attr) for m in msgs), dt, n)  # noqa: E731
+    col = lambda attr, dt: np.fromiter((getattr(m, attr) for m in msgs), dt, n)
     return IkStatus(
         stamp_ns=np.fromiter((codec.stamp_ns_of(m.header.stamp) for m in msgs), np.int64, n),
         index=col("index", np.int64),
@@ -298,11 +317,15 @@ def encode_plan(plan: JointPlan) -> bytes:
     empty = np.zeros(0, np.float64)
     vel = plan.velocities
     points = [
-        point(positions=np.ascontiguousarray(plan.positions[i], np.float64),
-              velocities=empty if vel is None else np.ascontiguousarray(vel[i], np.float64),
-              accelerations=empty, effort=empty, time_from_start=_duration(plan.time_from_start_s[i]))
+        point(
+            positions=np.ascontiguousarray(plan.positions[i], np.float64),
+            velocities=empty if vel is None else np.ascontiguousarray(vel[i], np.float64),
+            accelerations=empty,
+            effort=empty,
+            time_from_start=_duration(plan.time_from_start_s[i]),
+        )
         for i in range(len(plan.time_from_start_s))
-    ]  # fmt: skip
+    ]
     msg = codec.msg_class(registry.JOINT_TRAJECTORY)(
         header=codec.header_msg(plan.stamp_ns, ROBOT_FRAME), joint_names=list(plan.joint_names), points=points
     )

@@ -17,8 +17,8 @@ from typing import Literal
 
 import numpy as np
 
-from schemas.codec import SkeletonFrames
-from schemas.layouts import INFERRED, NOT_TRACKED, REQUIRED_JOINTS
+from demoreel.schemas.codec import SkeletonFrames
+from demoreel.schemas.layouts import INFERRED, NOT_TRACKED, REQUIRED_JOINTS
 
 # Rows: robot axes in camera coordinates (robot x = -camera z, y = -camera x, z = camera y).
 CAMERA_TO_ROBOT = np.array([[0.0, 0.0, -1.0], [-1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
@@ -106,7 +106,7 @@ def arm_in_robot_frame(
 
     Returns the records and ``{"records": N, "not_tracked": n, "inferred": n, "non_finite": n}``
     (records where the least-tracked of those joints is NotTracked, Inferred); a
-    ``TakeError`` when the layout lacks a joint of ``schemas.layouts.REQUIRED_JOINTS``.
+    ``TakeError`` when the layout lacks a joint of ``demoreel.schemas.layouts.REQUIRED_JOINTS``.
     """
     missing = [j for j in REQUIRED_JOINTS if j not in joint_names]
     if missing:
@@ -117,14 +117,14 @@ def arm_in_robot_frame(
     soa = np.ascontiguousarray(np.take(frames.positions, cols, axis=1).transpose(1, 2, 0), np.float64)
     org = np.array(origin_of(soa[0].T, origin)).T  # (3, N)
     robot = np.empty((3, 3, len(frames)))  # (point, robot axis, record)
-    for r, (axis, sign) in enumerate(zip(_ROBOT_AXES, _ROBOT_SIGNS)):  # 3 axes, not records
+    for r, (axis, sign) in enumerate(zip(_ROBOT_AXES, _ROBOT_SIGNS, strict=True)):  # 3 axes, not records
         np.subtract(soa[1:, axis], org[axis], out=robot[:, r])
         robot[:, r] *= sign
     pts = np.moveaxis(robot, 2, 0)  # = camera_to_robot(points, origin), as an (N, 3, 3) view
     st = np.take(frames.tracking_state, cols, axis=1)
     min_state = np.minimum(np.minimum(st[:, 0], st[:, 1]), np.minimum(st[:, 2], st[:, 3]))
     stats = {
-        "records": int(len(frames)),
+        "records": len(frames),
         "not_tracked": int((min_state == NOT_TRACKED).sum()),
         "inferred": int((min_state == INFERRED).sum()),
         "non_finite": int((~np.isfinite(robot.sum(axis=(0, 1)))).sum()),  # NaN or inf sums to one

@@ -16,7 +16,7 @@ Two modes (``IkConfig.mode``):
 Solving is damped least squares in float32 on the geometric Jacobian of a fused kernel
 (:class:`_ArmKernel`, built from pytorch-kinematics' parse of the chain), every step
 projected onto the joint limits. Every solution is checked by the independent float64 forward
-kinematics of :mod:`pipeline.kinematics`: success means position and orientation residuals
+kinematics of :mod:`demoreel.pipeline.kinematics`: success means position and orientation residuals
 within tolerance and every joint within its limits. Failures are reported per pose with a
 reason (``unreachable``, ``joint_limits``, ``not_converged``), never dropped.
 
@@ -42,8 +42,8 @@ from typing import Any
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from pipeline import kinematics
-from pipeline.config import IkConfig
+from demoreel.pipeline import kinematics
+from demoreel.pipeline.config import IkConfig
 
 REASON_OK = "ok"
 REASON_UNREACHABLE = "unreachable"
@@ -102,8 +102,9 @@ def tool_target_rotation(quat_xyzw: np.ndarray, config: IkConfig) -> np.ndarray:
     return (hand * tool).as_matrix()
 
 
-def verify(q_rad: np.ndarray, target_position_m: np.ndarray, target_rotation: np.ndarray,
-           config: IkConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def verify(
+    q_rad: np.ndarray, target_position_m: np.ndarray, target_rotation: np.ndarray, config: IkConfig
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Float64 check of joint configurations (M, 7) against targets (M, 3), (M, 3, 3).
 
     Returns
@@ -122,7 +123,7 @@ def verify(q_rad: np.ndarray, target_position_m: np.ndarray, target_rotation: np
 def _torch_chain(tip: str) -> Any:
     import pytorch_kinematics as pk
 
-    from pipeline import baxter
+    from demoreel.pipeline import baxter
 
     # urdf_parser_py complains on stderr about gripper tags it does not know; they do not matter here.
     with contextlib.redirect_stderr(io.StringIO()):
@@ -134,7 +135,7 @@ def _serial_constants(chain: Any) -> tuple[np.ndarray, np.ndarray]:
 
     Walks the chain's frames from root to tip, folding every fixed joint's link and joint
     offsets into the origin of the next revolute joint (index N: last joint to the tip), the
-    layout of :class:`pipeline.kinematics.SerialChain`, but from pytorch-kinematics' own parse.
+    layout of :class:`demoreel.pipeline.kinematics.SerialChain`, but from pytorch-kinematics' own parse.
     """
     origins, axes = [], []
     pending = np.eye(4)
@@ -223,7 +224,7 @@ class _Descent:
         self.config = config
         self.calls = 0
 
-    def new_pool(self) -> "_Pool":
+    def new_pool(self) -> _Pool:
         return _Pool(self, self.config)
 
 
@@ -281,8 +282,15 @@ class _Pool:
         self.w = torch.tensor([1.0, 1.0, 1.0, _ORIENTATION_WEIGHT_M, _ORIENTATION_WEIGHT_M, _ORIENTATION_WEIGHT_M])
         self.mid, self.span = (solver.lo + solver.hi) / 2, solver.hi - solver.lo
 
-    def add(self, req: int, q0_rad: np.ndarray, target_position_m: np.ndarray, target_rotation: np.ndarray,
-            iterations: int, clamp: bool = True) -> None:
+    def add(
+        self,
+        req: int,
+        q0_rad: np.ndarray,
+        target_position_m: np.ndarray,
+        target_rotation: np.ndarray,
+        iterations: int,
+        clamp: bool = True,
+    ) -> None:
         """Queue request ``req``: descend from ``q0_rad`` (B, 7) towards (B, 3), (B, 3, 3) targets."""
         b = len(q0_rad)
         if req >= len(self.base):
@@ -297,8 +305,16 @@ class _Pool:
         if b == 0:
             self._finish(req)
         else:
-            self.pending.append((req, np.asarray(q0_rad, np.float64), np.asarray(target_position_m, np.float64),
-                                 np.asarray(target_rotation, np.float64), iterations, clamp))
+            self.pending.append(
+                (
+                    req,
+                    np.asarray(q0_rad, np.float64),
+                    np.asarray(target_position_m, np.float64),
+                    np.asarray(target_rotation, np.float64),
+                    iterations,
+                    clamp,
+                )
+            )
 
     def _flush(self) -> None:
         """Append the queued requests' rows: one concatenation per array, not one per request."""
@@ -312,7 +328,9 @@ class _Pool:
         self.q = torch.cat([self.q, torch.from_numpy(q0.astype(np.float32))])
         self.p_goal = torch.cat([self.p_goal, torch.from_numpy(p.astype(np.float32))])
         self.R_goal = torch.cat([self.R_goal, torch.from_numpy(R.astype(np.float32))])
-        self.budget = torch.cat([self.budget, torch.from_numpy(np.repeat([r[4] for r in pend], sizes).astype(np.int32))])
+        self.budget = torch.cat(
+            [self.budget, torch.from_numpy(np.repeat([r[4] for r in pend], sizes).astype(np.int32))]
+        )
         self.stalled = torch.cat([self.stalled, torch.zeros(len(q0), dtype=torch.int32)])
         self.prev = torch.cat([self.prev, torch.full((len(q0),), float("inf"))])
         self.clamp = torch.cat([self.clamp, torch.from_numpy(clamp)])
@@ -335,8 +353,8 @@ class _Pool:
         new = self._buffers(max(len(self.buf[0]), 2 * (live + b)))
         top = 0
         for req, (base, size) in self.out.items():
-            for old, fresh in zip(self.buf, new):
-                fresh[top:top + size] = old[base:base + size]
+            for old, fresh in zip(self.buf, new, strict=True):
+                fresh[top : top + size] = old[base : base + size]
             self.out[req] = (top, size)
             self.base[req] = top
             top += size
@@ -344,7 +362,7 @@ class _Pool:
 
     def _finish(self, req: int) -> None:
         base, size = self.out.pop(req)
-        self.finished[req] = _Solved(*(a[base:base + size].copy() for a in self.buf))
+        self.finished[req] = _Solved(*(a[base : base + size].copy() for a in self.buf))
 
     def _retire(self, gone: np.ndarray, q_done: np.ndarray) -> None:
         lim = self.s.limits_rad
@@ -353,7 +371,7 @@ class _Pool:
         checks = verify(q_done, self.p64[gone], self.R64[gone], self.config)
         reqs = self.req[gone]
         rows = self.base[reqs] + self.pos[gone]
-        for buf, values in zip(self.buf, (q_done, *checks)):
+        for buf, values in zip(self.buf, (q_done, *checks), strict=True):
             buf[rows] = values
         done, count = np.unique(reqs, return_counts=True)
         self.left[done] -= count
@@ -502,13 +520,14 @@ Request = tuple[np.ndarray, np.ndarray, np.ndarray, int, bool]
 Solver = Generator[Request, "_Solved", Any]
 
 
-def _at(take: "_Take", i: int, n: int) -> tuple[np.ndarray, np.ndarray]:
+def _at(take: _Take, i: int, n: int) -> tuple[np.ndarray, np.ndarray]:
     """Pose i's target repeated n times: (n, 3), (n, 3, 3)."""
     return np.repeat(take.position_m[i][None], n, axis=0), np.repeat(take.rotation[i][None], n, axis=0)
 
 
-def _multistart(take: "_Take", i: int, last: np.ndarray, limits: np.ndarray, config: IkConfig,
-                rng: np.random.Generator) -> Generator[Request, _Solved, np.ndarray | None]:
+def _multistart(
+    take: _Take, i: int, last: np.ndarray, limits: np.ndarray, config: IkConfig, rng: np.random.Generator
+) -> Generator[Request, _Solved, np.ndarray | None]:
     """(Re)start the K tracks at pose i from their ``last`` states (K, 7) plus random seeds.
 
     Used for the first solvable pose and whenever every track is lost. The tracks start from
@@ -530,8 +549,9 @@ def _multistart(take: "_Take", i: int, last: np.ndarray, limits: np.ndarray, con
     return picks
 
 
-def _track(take: "_Take", last: np.ndarray, started: bool, limits: np.ndarray, config: IkConfig,
-           rng: np.random.Generator) -> Generator[Request, _Solved, None]:
+def _track(
+    take: _Take, last: np.ndarray, started: bool, limits: np.ndarray, config: IkConfig, rng: np.random.Generator
+) -> Generator[Request, _Solved, None]:
     """Fill ``take.states`` (M, K, 7) and ``take.ok`` pose by pose with K seeded tracks.
 
     ``last`` (K, 7): the tracks' starting states; with ``started`` they are tracked from at
@@ -551,8 +571,9 @@ def _track(take: "_Take", last: np.ndarray, started: bool, limits: np.ndarray, c
             # Re-seed failed tracks near their last good state, all retries in one request.
             r = config.retries
             base = np.repeat(last[failed], r, axis=0)
-            retry = np.clip(base + rng.normal(scale=config.reseed_noise_rad, size=base.shape),
-                            limits[:, 0], limits[:, 1])
+            retry = np.clip(
+                base + rng.normal(scale=config.reseed_noise_rad, size=base.shape), limits[:, 0], limits[:, 1]
+            )
             rp, rR = _at(take, i, len(retry))
             rsol = yield retry, rp, rR, config.track_iterations, True
             rq, rok = rsol.q, rsol.ok
@@ -578,7 +599,7 @@ def _track(take: "_Take", last: np.ndarray, started: bool, limits: np.ndarray, c
         last = q
 
 
-def _needs_backward(take: "_Take", path: np.ndarray, config: IkConfig) -> bool:
+def _needs_backward(take: _Take, path: np.ndarray, config: IkConfig) -> bool:
     """Whether the best forward path jumps by more than ``repair_jump_rad`` or fails somewhere."""
     if len(path) < 2:
         return False
@@ -586,7 +607,7 @@ def _needs_backward(take: "_Take", path: np.ndarray, config: IkConfig) -> bool:
     return max_joint_jump_rad(q) > config.repair_jump_rad or not take.ok.any(axis=1).all()
 
 
-def _backward(take: "_Take", limits: np.ndarray, config: IkConfig, rng: np.random.Generator) -> Solver:
+def _backward(take: _Take, limits: np.ndarray, config: IkConfig, rng: np.random.Generator) -> Solver:
     """Add K backward tracks to ``take``'s states, run from its last pose's states to pose 0.
 
     A forward track follows one branch of solutions; when every tracked branch ends (at a
@@ -604,7 +625,7 @@ def _backward(take: "_Take", limits: np.ndarray, config: IkConfig, rng: np.rando
     take.repaired = True
 
 
-def _sequential(take: "_Take", config: IkConfig) -> Solver:
+def _sequential(take: _Take, config: IkConfig) -> Solver:
     """The thesis's chain: pose i seeded with the last good solution (first_seed at first)."""
     seed = np.asarray(config.first_seed, dtype=np.float64)
     for i in range(len(take.position_m)):
@@ -617,8 +638,14 @@ def _sequential(take: "_Take", config: IkConfig) -> Solver:
             seed = q[0]  # a failed answer is never a seed
 
 
-def _classify(q_rad: np.ndarray, position_m: np.ndarray, rotation: np.ndarray, limits: np.ndarray,
-              config: IkConfig, rng: np.random.Generator) -> Generator[Request, _Solved, np.ndarray]:
+def _classify(
+    q_rad: np.ndarray,
+    position_m: np.ndarray,
+    rotation: np.ndarray,
+    limits: np.ndarray,
+    config: IkConfig,
+    rng: np.random.Generator,
+) -> Generator[Request, _Solved, np.ndarray]:
     """Reasons (F,) for F failed poses: solve again without limits from many seeds.
 
     No free solution -> unreachable; free solutions exist but all outside the limits ->
@@ -637,7 +664,7 @@ def _classify(q_rad: np.ndarray, position_m: np.ndarray, rotation: np.ndarray, l
     return reason
 
 
-def _solve_take(take: "_Take", limits: np.ndarray, config: IkConfig) -> Generator[Request, _Solved, IkResult]:
+def _solve_take(take: _Take, limits: np.ndarray, config: IkConfig) -> Generator[Request, _Solved, IkResult]:
     """One take from targets to verified :class:`IkResult`, as a generator of solver requests."""
     # Every take draws from its own stream with the same seed: solved alone or in a batch of
     # takes, a take gets the same random seeds and so the same answer.
@@ -704,8 +731,12 @@ def _solve(targets: Sequence[tuple[np.ndarray, np.ndarray]], config: IkConfig) -
     finally:
         torch.set_num_threads(threads)
     stats = _stats(results, takes, config)
-    stats.update(cpu_s=time.process_time() - t_cpu, wall_s=time.perf_counter() - t_wall,
-                 solver_iterations=descent.calls, torch_threads=config.torch_threads)
+    stats.update(
+        cpu_s=time.process_time() - t_cpu,
+        wall_s=time.perf_counter() - t_wall,
+        solver_iterations=descent.calls,
+        torch_threads=config.torch_threads,
+    )
     return results, stats
 
 
@@ -723,7 +754,7 @@ def _take_stats(result: IkResult, take: _Take, config: IkConfig) -> dict:
         "poses": m,
         "solved": int(result.success.sum()),
         "success_rate": float(result.success.mean()) if m else 1.0,
-        "failures": {str(r): int(c) for r, c in zip(reasons, counts)},
+        "failures": {str(r): int(c) for r, c in zip(reasons, counts, strict=True)},
         "max_position_residual_m": float(result.position_residual_m.max()) if m else 0.0,
         "max_orientation_residual_deg": float(result.orientation_residual_deg.max()) if m else 0.0,
         "max_joint_jump_rad": max_joint_jump_rad(result.q_rad),
@@ -741,7 +772,7 @@ def _take_stats(result: IkResult, take: _Take, config: IkConfig) -> dict:
 
 
 def _stats(results: list[IkResult], takes: list[_Take], config: IkConfig) -> dict:
-    per_take = [_take_stats(r, t, config) for r, t in zip(results, takes)]
+    per_take = [_take_stats(r, t, config) for r, t in zip(results, takes, strict=True)]
     return {"takes": per_take} if len(per_take) != 1 else per_take[0]
 
 
@@ -773,6 +804,10 @@ def solve_ik_batch(targets: Sequence[tuple[np.ndarray, np.ndarray]], config: IkC
     """
     results, stats = _solve(list(targets), config)
     if "takes" not in stats:
-        stats = {"takes": [{k: v for k, v in stats.items() if k not in ("cpu_s", "wall_s", "solver_iterations", "torch_threads")}],
-                 **{k: stats[k] for k in ("cpu_s", "wall_s", "solver_iterations", "torch_threads")}}
+        stats = {
+            "takes": [
+                {k: v for k, v in stats.items() if k not in ("cpu_s", "wall_s", "solver_iterations", "torch_threads")}
+            ],
+            **{k: stats[k] for k in ("cpu_s", "wall_s", "solver_iterations", "torch_threads")},
+        }
     return results, stats

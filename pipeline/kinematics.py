@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from pipeline import baxter
+from demoreel.pipeline import baxter
 
 
 @dataclass(frozen=True)
@@ -181,7 +181,9 @@ def pose_residuals(
     cos = np.clip((trace - 1.0) / 2.0, -1.0, 1.0)
     # Near 0 the arccos of the trace loses precision (1e-8 rad -> 1e-4 rad); the skew part is exact there.
     delta = np.swapaxes(target_rotation, -1, -2) @ rotation
-    skew = np.stack([delta[:, 2, 1] - delta[:, 1, 2], delta[:, 0, 2] - delta[:, 2, 0], delta[:, 1, 0] - delta[:, 0, 1]], -1)
+    skew = np.stack(
+        [delta[:, 2, 1] - delta[:, 1, 2], delta[:, 0, 2] - delta[:, 2, 0], delta[:, 1, 0] - delta[:, 0, 1]], -1
+    )
     sin = np.linalg.norm(skew, axis=-1) / 2.0
     angle = np.arctan2(sin, cos)
     return position_residual_m, np.degrees(angle)

@@ -1,8 +1,8 @@
 """The runner: read a take, run the stages, write ``NAME.derived.mcap`` with provenance.
 
-The stages are plain functions over arrays (``pipeline.frames``, ``clean``, ``orientation``,
+The stages are plain functions over arrays (``demoreel.pipeline.frames``, ``clean``, ``orientation``,
 ``smooth``); :func:`clean_take` composes stages 1-6 without any I/O. The runner's pipeline is
-the list :data:`STEPS`: each step takes the take, the :class:`~pipeline.derived.Derived` built
+the list :data:`STEPS`: each step takes the take, the :class:`~demoreel.pipeline.derived.Derived` built
 so far and the config, and returns the extended ``Derived`` and its statistics. A later stage
 (IK, DMP) is one function and one ``Step`` appended to the list.
 """
@@ -13,23 +13,31 @@ import dataclasses
 import datetime as dt
 import functools
 import hashlib
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 
 from demoreel import __version__
-from demoreel.errors import InputError
-from pipeline import clean, frames, orientation, smooth
-from pipeline.config import CleanConfig, PipelineConfig
-from pipeline.derived import (
-    AXES, POINTS, ROBOT_FRAME, Derived, Histogram, WindowStats, derived_path_for, read_derived,
-    read_provenance, write_derived,
-)  # fmt: skip
-from schemas.codec import PoseSeries
-from schemas.take import Take, read_take, sha256_file
+from demoreel.pipeline import clean, frames, orientation, smooth
+from demoreel.pipeline.config import CleanConfig, PipelineConfig
+from demoreel.pipeline.derived import (
+    AXES,
+    POINTS,
+    ROBOT_FRAME,
+    Derived,
+    Histogram,
+    WindowStats,
+    derived_path_for,
+    read_derived,
+    read_provenance,
+    write_derived,
+)
+from demoreel.schemas.codec import PoseSeries
+from demoreel.schemas.errors import InputError
+from demoreel.schemas.take import Take, read_take, sha256_file
 
 
 @dataclass(frozen=True)
@@ -41,22 +49,20 @@ class CleanOutput:
     histograms: dict[str, Histogram]
 
 
-def clean_take(
-    skeleton, joint_names: tuple[str, ...], config: CleanConfig
-) -> tuple[CleanOutput, dict]:
+def clean_take(skeleton, joint_names: tuple[str, ...], config: CleanConfig) -> tuple[CleanOutput, dict]:
     """Stages 1-6 on arrays: robot frame, windows, cosine filter, medians, orientation,
     offsets and smoothing.
 
     Parameters
     ----------
-    skeleton : ``schemas.codec.SkeletonFrames`` of the take
+    skeleton : ``demoreel.schemas.codec.SkeletonFrames`` of the take
     joint_names : the layout's joint names
     config : the ``[clean]`` section
 
     Returns
     -------
     The output and ``{"frames": ..., "clean": ..., "orientation": ..., "smooth": ...}``;
-    ``pipeline.frames.TakeError`` for a take the stages cannot use.
+    ``demoreel.pipeline.frames.TakeError`` for a take the stages cannot use.
     """
     arm, s_frames = frames.arm_in_robot_frame(skeleton, joint_names, config.origin)
     win, s_clean = clean.clean_windows(arm, config)
@@ -90,25 +96,32 @@ def _clean_step(take: Take, _: Derived | None, config: PipelineConfig) -> tuple[
 
 
 def _with_ik(derived: Derived, result, config: PipelineConfig) -> Derived:
-    from pipeline.baxter import RIGHT_ARM_JOINTS
-    from pipeline.derived import IkStatus, JointStates
+    from demoreel.pipeline.baxter import RIGHT_ARM_JOINTS
+    from demoreel.pipeline.derived import IkStatus, JointStates
 
     pose, ws = derived.pose, derived.windows
     js = JointStates(pose.stamp_ns, RIGHT_ARM_JOINTS, result.q_rad)
-    status = IkStatus(pose.stamp_ns, ws.index[ws.has_pose], result.success, result.position_residual_m,
-                      result.orientation_residual_deg, tuple(str(r) for r in result.reason), config.ik.tip)
+    status = IkStatus(
+        pose.stamp_ns,
+        ws.index[ws.has_pose],
+        result.success,
+        result.position_residual_m,
+        result.orientation_residual_deg,
+        tuple(str(r) for r in result.reason),
+        config.ik.tip,
+    )
     return dataclasses.replace(derived, ik_joint_states=js, ik_status=status)
 
 
 def _ik_step(take: Take, derived: Derived | None, config: PipelineConfig) -> tuple[Derived, dict]:
-    from pipeline.ik import solve_ik  # torch is imported only when the IK stage runs
+    from demoreel.pipeline.ik import solve_ik  # torch is imported only when the IK stage runs
 
     result, stats = solve_ik(derived.pose.position, derived.pose.quat_xyzw, config.ik)
     return _with_ik(derived, result, config), stats
 
 
 def _ik_many(takes: list[Take], deriveds: list[Derived], config: PipelineConfig) -> list[tuple[Derived, dict]]:
-    from pipeline.ik import solve_ik_batch
+    from demoreel.pipeline.ik import solve_ik_batch
 
     results, stats = solve_ik_batch([(d.pose.position, d.pose.quat_xyzw) for d in deriveds], config.ik)
     return [(_with_ik(d, r, config), st) for d, r, st in zip(deriveds, results, stats["takes"], strict=True)]
@@ -143,12 +156,13 @@ def provenance(config: PipelineConfig, take_path: Path, take_sha256: str) -> dic
         "code_version": code_version(),
         "input": Path(take_path).name,
         "input_sha256": take_sha256,
-        "made_at": dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),
+        "made_at": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
     }
 
 
-def is_up_to_date(take: str | Path, derived: str | Path, config: PipelineConfig,
-                  take_sha256: str | None = None) -> bool:  # fmt: skip
+def is_up_to_date(
+    take: str | Path, derived: str | Path, config: PipelineConfig, take_sha256: str | None = None
+) -> bool:
     """Whether ``derived`` was made from exactly this take's bytes, this config and this code
     (``take_sha256``: the take's digest, if the caller has it already)."""
     derived = Path(derived)
@@ -173,8 +187,12 @@ def _distribution(values: np.ndarray) -> dict[str, float | None]:
     v = v[np.isfinite(v)]
     if not v.size:
         return {"mean": None, "median": None, "p95": None, "max": None}
-    return {"mean": float(v.mean()), "median": float(np.median(v)),
-            "p95": float(np.percentile(v, 95)), "max": float(v.max())}  # fmt: skip
+    return {
+        "mean": float(v.mean()),
+        "median": float(np.median(v)),
+        "p95": float(np.percentile(v, 95)),
+        "max": float(v.max()),
+    }
 
 
 def accuracy(pose: PoseSeries, ground_truth: PoseSeries, offsets_m) -> dict[str, float | int | None]:
@@ -187,7 +205,7 @@ def accuracy(pose: PoseSeries, ground_truth: PoseSeries, offsets_m) -> dict[str,
     Returns ``{"position_rmse_cm", "orientation_rmse_deg", "poses"}``.
     """
     if len(pose) == 0 or len(ground_truth) < 2:
-        return {"position_rmse_cm": None, "orientation_rmse_deg": None, "poses": int(len(pose))}
+        return {"position_rmse_cm": None, "orientation_rmse_deg": None, "poses": len(pose)}
     gt_t = (ground_truth.stamp_ns - ground_truth.stamp_ns[0]) / 1e9
     t = np.clip((pose.stamp_ns - ground_truth.stamp_ns[0]) / 1e9, gt_t[0], gt_t[-1])
     gt_p = np.column_stack([np.interp(t, gt_t, ground_truth.position[:, i]) for i in range(3)])
@@ -197,7 +215,7 @@ def accuracy(pose: PoseSeries, ground_truth: PoseSeries, offsets_m) -> dict[str,
     return {
         "position_rmse_cm": float(100 * np.sqrt((err_p**2).sum(axis=1).mean())),
         "orientation_rmse_deg": float(np.degrees(np.sqrt((angle**2).mean()))),
-        "poses": int(len(pose)),
+        "poses": len(pose),
     }
 
 
@@ -207,7 +225,7 @@ def summarize(derived: Derived, config: PipelineConfig, ground_truth: PoseSeries
     ws = derived.windows
     h = derived.histograms.get("discarded_fraction")
     out: dict = {
-        "windows": int(len(ws)),
+        "windows": len(ws),
         "windows_without_pose": int((~ws.has_pose).sum()),
         "records_in": int(ws.records_in.sum()),
         "records_discarded": int(ws.records_discarded.sum()),
@@ -219,8 +237,7 @@ def summarize(derived: Derived, config: PipelineConfig, ground_truth: PoseSeries
     for kind, arr in (("range_m", ws.range_m), ("std_m", ws.std_m)):
         sel = arr[ws.has_pose]
         out[kind] = {
-            point: {axis: _distribution(sel[:, p, a]) for a, axis in enumerate(AXES)}
-            for p, point in enumerate(POINTS)
+            point: {axis: _distribution(sel[:, p, a]) for a, axis in enumerate(AXES)} for p, point in enumerate(POINTS)
         }
     if ground_truth is not None:
         out["accuracy"] = accuracy(derived.pose, ground_truth, config.clean.offsets)
@@ -237,7 +254,7 @@ def ik_summary(status, joint_states) -> dict:
     return {
         "poses": n,
         "solved": int(status.success.sum()),
-        "failures": {str(r): int(c) for r, c in zip(reasons, counts)},
+        "failures": {str(r): int(c) for r, c in zip(reasons, counts, strict=True)},
         "first_pose_solved": bool(status.success[0]) if n else None,
         "max_position_residual_mm": float(1000 * status.position_residual_m.max()) if n else None,
         "max_orientation_residual_deg": float(status.orientation_residual_deg.max()) if n else None,
@@ -266,8 +283,9 @@ def run_steps(take: Take, config: PipelineConfig, steps: list[Step] | None = Non
     return run_steps_many([take], config, steps)[0]
 
 
-def run_steps_many(takes: list[Take], config: PipelineConfig,
-                   steps: list[Step] | None = None) -> list[tuple[Derived, dict]]:  # fmt: skip
+def run_steps_many(
+    takes: list[Take], config: PipelineConfig, steps: list[Step] | None = None
+) -> list[tuple[Derived, dict]]:
     """:func:`run_steps` on several loaded takes; a step with ``run_many`` (IK) solves them all
     in one batch, with the same results as take by take. Stage ``TakeError``s become
     ``InputError``s naming the take."""
@@ -291,13 +309,18 @@ def run_steps_many(takes: list[Take], config: PipelineConfig,
 
 
 def process_takes(
-    take_paths: list[str | Path], config: PipelineConfig, *, out_dir: str | Path | None = None,
-    force: bool = False, batch: int = 32, on_result: Callable[[ProcessResult], None] | None = None,
-) -> list[ProcessResult]:  # fmt: skip
+    take_paths: list[str | Path],
+    config: PipelineConfig,
+    *,
+    out_dir: str | Path | None = None,
+    force: bool = False,
+    batch: int = 32,
+    on_result: Callable[[ProcessResult], None] | None = None,
+) -> list[ProcessResult]:
     """Process takes into their derived files (beside each, or in ``out_dir``).
 
     Takes go through the steps ``batch`` at a time, so the IK of a whole group is one solve
-    (``pipeline.ik.solve_ik_batch``: many more poses per second than take by take, the same
+    (``demoreel.pipeline.ik.solve_ik_batch``: many more poses per second than take by take, the same
     solutions). An up-to-date derived file (same take bytes, config and code, see
     :func:`is_up_to_date`) is left alone unless ``force``. The takes are only read; each
     derived file is written under a temporary name, then renamed. ``on_result`` is called
@@ -312,7 +335,9 @@ def process_takes(
             take = read_take(take_path)
             digest = sha256_file(take_path)  # once: for the up-to-date check and the provenance
             if not force and is_up_to_date(take_path, out, config, digest):
-                result = ProcessResult(take_path, out, True, summarize(read_derived(out), config, take.ground_truth), {})
+                result = ProcessResult(
+                    take_path, out, True, summarize(read_derived(out), config, take.ground_truth), {}
+                )
                 results.append(result)
                 if on_result:
                     on_result(result)
@@ -321,7 +346,7 @@ def process_takes(
         if not pending:
             continue
         for (take_path, out, take, digest), (derived, stats) in zip(
-            pending, run_steps_many([t for _, _, t, _ in pending], config)
+            pending, run_steps_many([t for _, _, t, _ in pending], config), strict=True
         ):
             derived = dataclasses.replace(derived, provenance=provenance(config, take_path, digest))
             write_derived(out, derived)
@@ -334,9 +359,12 @@ def process_takes(
 
 
 def process_take(
-    take_path: str | Path, config: PipelineConfig, *, out_dir: str | Path | None = None,
+    take_path: str | Path,
+    config: PipelineConfig,
+    *,
+    out_dir: str | Path | None = None,
     force: bool = False,
-) -> ProcessResult:  # fmt: skip
+) -> ProcessResult:
     """Process one take into its derived file (beside it, or in ``out_dir``); see
     :func:`process_takes`."""
     return process_takes([take_path], config, out_dir=out_dir, force=force)[0]

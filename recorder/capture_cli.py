@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 from pathlib import Path
 
 import click
@@ -29,43 +30,67 @@ def _address(value: str) -> tuple[str, int]:
 
 @click.command("import")
 @click.argument("file", type=click.Path(dir_okay=False, path_type=Path))
-@click.option("-o", "--out", type=click.Path(dir_okay=False, path_type=Path), required=True,
-              help="the take to write (TAKE.mcap)")
-@click.option("--format", "fmt", type=click.Choice(["kinect-csv", "ntu"]), default=None,
-              help="input format; guessed from the content when not given")
-@click.option("--body", type=click.IntRange(min=0), default=0, show_default=True,
-              help="NTU: which body, numbered from 0 in order of appearance")
+@click.option(
+    "-o", "--out", type=click.Path(dir_okay=False, path_type=Path), required=True, help="the take to write (TAKE.mcap)"
+)
+@click.option(
+    "--format",
+    "fmt",
+    type=click.Choice(["kinect-csv", "ntu"]),
+    default=None,
+    help="input format; guessed from the content when not given",
+)
+@click.option(
+    "--body",
+    type=click.IntRange(min=0),
+    default=0,
+    show_default=True,
+    help="NTU: which body, numbered from 0 in order of appearance",
+)
 @_meta_options
 def import_(file: Path, out: Path, fmt: str | None, body: int, subject, label, take_no, notes) -> None:
     """Import a Kinect CSV or NTU RGB+D .skeleton FILE as a take."""
-    from recorder.importers import import_take
+    from demoreel.recorder.importers import import_take
 
-    path, frames = import_take(file, out, fmt, body=body, subject=subject, label=label,
-                               take=take_no, notes=notes)
+    path, frames = import_take(file, out, fmt, body=body, subject=subject, label=label, take=take_no, notes=notes)
     span = (frames.stamp_ns[-1] - frames.stamp_ns[0]) / 1e9
     tracked = int((frames.tracking_state != 0).any(axis=0).sum())
     click.echo(f"{path}: {len(frames)} frames, {span:.2f} s, {tracked} joints with data")
 
 
 @click.command("record")
-@click.option("--listen", "address", required=True, metavar="HOST:PORT",
-              help="UDP address to receive frames on (port 0: any free port, printed)")
-@click.option("-o", "--out", type=click.Path(dir_okay=False, path_type=Path), required=True,
-              help="the take to write; TAKE.mcap.part until a clean stop")
+@click.option(
+    "--listen",
+    "address",
+    required=True,
+    metavar="HOST:PORT",
+    help="UDP address to receive frames on (port 0: any free port, printed)",
+)
+@click.option(
+    "-o",
+    "--out",
+    type=click.Path(dir_okay=False, path_type=Path),
+    required=True,
+    help="the take to write; TAKE.mcap.part until a clean stop",
+)
 @_meta_options
 def record(address: str, out: Path, subject, label, take_no, notes) -> None:
     """Record frames sent over UDP (one JSON object per datagram) until Ctrl-C or SIGTERM."""
     import signal
 
-    from demoreel.errors import InputError
-    from recorder.live import record_udp
+    from demoreel.recorder.live import record_udp
+    from demoreel.schemas.errors import InputError
 
     host, port = _address(address)
     part = out.with_name(out.name + ".part")
     for existing in (out, part):
         if existing.exists():
-            raise InputError(existing, "", "exists; a take is never overwritten "
-                             + ("(run `demoreel recover` on it first)" if existing == part else ""))
+            raise InputError(
+                existing,
+                "",
+                "exists; a take is never overwritten "
+                + ("(run `demoreel recover` on it first)" if existing == part else ""),
+            )
     stop = []
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda signum, frame: stop.append(signum))
@@ -73,8 +98,14 @@ def record(address: str, out: Path, subject, label, take_no, notes) -> None:
     def listening(bound: tuple[str, int]) -> None:
         click.echo(f"demoreel record: listening on {bound[0]}:{bound[1]}, writing {part}", err=True)
 
-    stats = record_udp(host, port, out, dict(subject=subject, label=label, take=take_no, notes=notes),
-                       should_stop=lambda: bool(stop), on_listening=listening)
+    stats = record_udp(
+        host,
+        port,
+        out,
+        dict(subject=subject, label=label, take=take_no, notes=notes),
+        should_stop=lambda: bool(stop),
+        on_listening=listening,
+    )
     click.echo(f"demoreel record: {stats.summary()}", err=True)
 
 
@@ -82,38 +113,51 @@ def record(address: str, out: Path, subject, label, take_no, notes) -> None:
 @click.argument("address", metavar="HOST:PORT")
 @click.argument("demo", type=click.Choice(["pick-place", "pour"]), default="pick-place")
 @click.option("--seed", type=int, default=0, show_default=True, help="synthetic take's seed")
-@click.option("--speed", type=click.FloatRange(min=0, min_open=True), default=1.0, show_default=True,
-              help="playback speed: 2 sends twice as fast as real time")
+@click.option(
+    "--speed",
+    type=click.FloatRange(min=0, min_open=True),
+    default=1.0,
+    show_default=True,
+    help="playback speed: 2 sends twice as fast as real time",
+)
 @click.option("--noise", type=click.Choice(["kinect", "none"]), default="kinect", show_default=True)
-@click.option("--log", "log_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
-              help="write 'stamp_ns,sent_ns' per frame sent (sender's log)")
+@click.option(
+    "--log",
+    "log_path",
+    type=click.Path(dir_okay=False, path_type=Path),
+    default=None,
+    help="write 'stamp_ns,sent_ns' per frame sent (sender's log)",
+)
 def stream_synth(address: str, demo: str, seed: int, speed: float, noise: str, log_path: Path | None) -> None:
     """Send a synthetic take to HOST:PORT in real time, in `record`'s wire format."""
-    from recorder.live import send_frames
-    from recorder.synthetic import synthesize
+    from demoreel.recorder.live import send_frames
+    from demoreel.recorder.synthetic import synthesize
 
     host, port = _address(address)
     take = synthesize(demo, seed=seed, noise=noise)
     hello = {"subject": "synthetic", "label": demo, "notes": f"stream-synth seed {seed} noise {noise}"}
-    log = open(log_path, "w", buffering=1) if log_path else None
-    try:
+    with open(log_path, "w", buffering=1) if log_path else contextlib.nullcontext() as log:
         if log:
             log.write("stamp_ns,sent_ns\n")
-        sent = send_frames(take.frames, host, port, speed=speed, hello=hello,
-                           on_sent=(lambda s, t: log.write(f"{s},{t}\n")) if log else None)
-    finally:
-        if log:
-            log.close()
+        sent = send_frames(
+            take.frames,
+            host,
+            port,
+            speed=speed,
+            hello=hello,
+            on_sent=(lambda s, t: log.write(f"{s},{t}\n")) if log else None,
+        )
     click.echo(f"sent {sent} frames of {demo} (seed {seed}) to {host}:{port}", err=True)
 
 
 @click.command("recover")
 @click.argument("take", type=click.Path(dir_okay=False, path_type=Path))
-@click.option("-o", "--out", type=click.Path(dir_okay=False, path_type=Path), required=True,
-              help="the recovered take to write")
+@click.option(
+    "-o", "--out", type=click.Path(dir_okay=False, path_type=Path), required=True, help="the recovered take to write"
+)
 def recover(take: Path, out: Path) -> None:
     """Rewrite what a killed recorder left (TAKE.mcap or TAKE.mcap.part) as a complete take."""
-    from recorder.recover import recover as run_recovery
+    from demoreel.recorder.recover import recover as run_recovery
 
     result = run_recovery(take, out)
     click.echo(result.summary())

@@ -10,42 +10,73 @@ import click
 
 @click.command("synth")
 @click.argument("demo", type=click.Choice(["pick-place", "pour"]))
-@click.option("-o", "--out", type=click.Path(dir_okay=False, path_type=Path), required=True,
-              help="the take to write (TAKE.mcap)")
-@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True,
-              help="body placement, motion perturbation and noise; same seed, same bytes")
-@click.option("--noise", type=click.Choice(["none", "kinect"]), default="kinect", show_default=True,
-              help="kinect: jitter, spikes, thumb errors, bad-hand bursts, stamp jitter, drops")
-@click.option("--duration", "duration_s", type=click.FloatRange(min=0, min_open=True), default=None,
-              help="rescale the demonstration to this many seconds (default: its own, ~10-13 s)")
+@click.option(
+    "-o", "--out", type=click.Path(dir_okay=False, path_type=Path), required=True, help="the take to write (TAKE.mcap)"
+)
+@click.option(
+    "--seed",
+    type=click.IntRange(min=0),
+    default=0,
+    show_default=True,
+    help="body placement, motion perturbation and noise; same seed, same bytes",
+)
+@click.option(
+    "--noise",
+    type=click.Choice(["none", "kinect"]),
+    default="kinect",
+    show_default=True,
+    help="kinect: jitter, spikes, thumb errors, bad-hand bursts, stamp jitter, drops",
+)
+@click.option(
+    "--duration",
+    "duration_s",
+    type=click.FloatRange(min=0, min_open=True),
+    default=None,
+    help="rescale the demonstration to this many seconds (default: its own, ~10-13 s)",
+)
 def synth(demo: str, out: Path, seed: int, noise: str, duration_s: float | None) -> None:
     """Write a synthetic Kinect v2 take of DEMO (pick-place or pour) with ground truth."""
-    from demoreel.errors import InputError
-    from recorder.synthetic import synthesize
-    from schemas.take import write_take
+    from demoreel.recorder.synthetic import synthesize
+    from demoreel.schemas.errors import InputError
+    from demoreel.schemas.take import write_take
 
     if out.exists():
         raise InputError(out, "", "exists; a take is never overwritten (remove it or choose another -o)")
     st = synthesize(demo, seed=seed, noise=noise, duration_s=duration_s)
-    path = write_take(out, st.frames, st.joint_names, st.meta, log_time_ns=st.log_time_ns,
-                      ground_truth=st.ground_truth, generator=st.generator)  # fmt: skip
+    path = write_take(
+        out,
+        st.frames,
+        st.joint_names,
+        st.meta,
+        log_time_ns=st.log_time_ns,
+        ground_truth=st.ground_truth,
+        generator=st.generator,
+    )
     span = (st.frames.stamp_ns[-1] - st.frames.stamp_ns[0]) / 1e9
     ev = st.generator["events"]
     extra = ""
     if noise == "kinect":
-        extra = (f"; noise: {len(ev['spikes_s'])} spikes, {len(ev['bursts_s'])} bad-hand bursts, "
-                 f"{ev['thumb_collapse_frames']} thumb-collapse frames, {ev['dropped_frames']} dropped")  # fmt: skip
+        extra = (
+            f"; noise: {len(ev['spikes_s'])} spikes, {len(ev['bursts_s'])} bad-hand bursts, "
+            f"{ev['thumb_collapse_frames']} thumb-collapse frames, {ev['dropped_frames']} dropped"
+        )
     click.echo(f"{path}: {demo}, {len(st.frames)} frames, {span:.2f} s, seed {seed}{extra}")
 
 
 @click.command("info")
 @click.argument("file", type=click.Path(dir_okay=False, path_type=Path))
 @click.option("--json", "as_json", is_flag=True, help="print the summary as JSON")
-@click.option("--gap", "gap_s", type=click.FloatRange(min=0), default=0.2, show_default=True,
-              help="warn about gaps between consecutive frames longer than this (s)")
+@click.option(
+    "--gap",
+    "gap_s",
+    type=click.FloatRange(min=0),
+    default=0.2,
+    show_default=True,
+    help="warn about gaps between consecutive frames longer than this (s)",
+)
 def info(file: Path, as_json: bool, gap_s: float) -> None:
     """Channels, duration, layout, metadata, right-arm tracking and frame gaps of FILE."""
-    from recorder.info import format_info, take_info
+    from demoreel.recorder.info import format_info, take_info
 
     summary = take_info(file, gap_s=gap_s)
     click.echo(json.dumps(summary, indent=2) if as_json else format_info(summary))

@@ -3,16 +3,16 @@
 from __future__ import annotations
 
 import dataclasses
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 
 import numpy as np
 
-from demoreel.errors import InputError
-from recorder import kinect_csv, ntu
-from schemas.codec import SkeletonFrames
-from schemas.layouts import KINECT_V2_JOINTS
-from schemas.take import TakeMeta, write_take
+from demoreel.recorder import kinect_csv, ntu
+from demoreel.schemas.codec import SkeletonFrames
+from demoreel.schemas.errors import InputError
+from demoreel.schemas.layouts import KINECT_V2_JOINTS
+from demoreel.schemas.take import TakeMeta, write_take
 
 FORMATS = ("kinect-csv", "ntu")
 
@@ -34,8 +34,11 @@ def guess_format(path: str | Path) -> str:
         return "kinect-csv"
     if ntu.looks_like_ntu(text):
         return "ntu"
-    raise InputError(path, "line 1", "neither a Kinect CSV (header with a time and joint columns) "
-                     "nor an NTU .skeleton file; pass --format")
+    raise InputError(
+        path,
+        "line 1",
+        "neither a Kinect CSV (header with a time and joint columns) nor an NTU .skeleton file; pass --format",
+    )
 
 
 def read_frames(path: str | Path, fmt: str | None = None, *, body: int = 0) -> SkeletonFrames:
@@ -66,18 +69,21 @@ def import_take(
     """Import ``path`` as the new take ``out`` (written atomically; nothing is left on failure;
     an existing ``out`` is an error, never overwritten).
 
-    ``meta`` overrides fields of :class:`~schemas.take.TakeMeta` (``subject``, ``label``,
+    ``meta`` overrides fields of :class:`~demoreel.schemas.take.TakeMeta` (``subject``, ``label``,
     ``take``, ``notes``); ``None`` values are ignored. NTU file names fill in subject (performer),
     label (action) and take (replication) unless given.
     """
     path, out = Path(path), Path(out)
     if out.exists():
-        what = "the output would overwrite the input" if out.resolve() == path.resolve() else (
-            "exists; a take is never overwritten (remove it or choose another -o)")
+        what = (
+            "the output would overwrite the input"
+            if out.resolve() == path.resolve()
+            else ("exists; a take is never overwritten (remove it or choose another -o)")
+        )
         raise InputError(out, "", what)
     fmt = fmt or guess_format(path)
     frames = read_frames(path, fmt, body=body)
-    mtime = datetime.fromtimestamp(path.stat().st_mtime, timezone.utc)
+    mtime = datetime.fromtimestamp(path.stat().st_mtime, UTC)
     fields = {
         "source": f"{fmt} {path.name}",
         "device": "kinect_v2",

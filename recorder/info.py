@@ -11,9 +11,9 @@ from pathlib import Path
 
 import numpy as np
 
-from schemas.layouts import INFERRED, NOT_TRACKED, RIGHT_ARM_JOINTS, TRACKED
-from schemas.mcapfile import read_mcap
-from schemas.take import SKELETON_TOPIC, take_from_contents
+from demoreel.schemas.layouts import INFERRED, NOT_TRACKED, RIGHT_ARM_JOINTS, TRACKED
+from demoreel.schemas.mcapfile import read_mcap
+from demoreel.schemas.take import SKELETON_TOPIC, take_from_contents
 
 GAP_S = 0.2
 
@@ -35,14 +35,16 @@ def take_info(path: str | Path, *, gap_s: float = GAP_S) -> dict:
     for topic, ch in sorted(contents.channels.items()):
         t = ch.log_time_ns
         span = (t[-1] - t[0]) / 1e9 if len(t) > 1 else 0.0
-        channels.append({
-            "topic": topic,
-            "type": ch.typename,
-            "messages": len(t),
-            "rate_hz": round((len(t) - 1) / span, 3) if span > 0 else None,
-            "first_log_time_ns": int(t[0]) if len(t) else None,
-            "last_log_time_ns": int(t[-1]) if len(t) else None,
-        })  # fmt: skip
+        channels.append(
+            {
+                "topic": topic,
+                "type": ch.typename,
+                "messages": len(t),
+                "rate_hz": round((len(t) - 1) / span, 3) if span > 0 else None,
+                "first_log_time_ns": int(t[0]) if len(t) else None,
+                "last_log_time_ns": int(t[-1]) if len(t) else None,
+            }
+        )
     info: dict = {
         "file": str(path),
         "size_bytes": path.stat().st_size,
@@ -60,18 +62,20 @@ def take_info(path: str | Path, *, gap_s: float = GAP_S) -> dict:
     take = take_from_contents(contents)
     sk = take.skeleton
     stamp_s = (sk.stamp_ns - sk.stamp_ns[0]) / 1e9
-    info.update({
-        "kind": "take",
-        "frames": len(sk),
-        "duration_s": round(float(stamp_s[-1]), 6),
-        "layout": sk.layout,
-        "joints": len(take.joint_names),
-        "frame_id": sk.frame_id,
-        "ground_truth": take.ground_truth is not None,
-        "tracking": tracking_fractions(sk.tracking_state, take.joint_names),
-        "gap_threshold_s": gap_s,
-        "gaps": frame_gaps(stamp_s, gap_s),
-    })  # fmt: skip
+    info.update(
+        {
+            "kind": "take",
+            "frames": len(sk),
+            "duration_s": round(float(stamp_s[-1]), 6),
+            "layout": sk.layout,
+            "joints": len(take.joint_names),
+            "frame_id": sk.frame_id,
+            "ground_truth": take.ground_truth is not None,
+            "tracking": tracking_fractions(sk.tracking_state, take.joint_names),
+            "gap_threshold_s": gap_s,
+            "gaps": frame_gaps(stamp_s, gap_s),
+        }
+    )
     if info["gaps"]:
         longest = max(g["length_s"] for g in info["gaps"])
         info["warnings"].append(
@@ -104,10 +108,14 @@ def frame_gaps(stamp_s: np.ndarray, gap_s: float = GAP_S) -> list[dict]:
     d = np.diff(stamp_s)
     idx = np.flatnonzero(d > gap_s)
     return [
-        {"after_frame": int(i), "from_s": round(float(stamp_s[i]), 6),
-         "to_s": round(float(stamp_s[i + 1]), 6), "length_s": round(float(d[i]), 6)}
+        {
+            "after_frame": int(i),
+            "from_s": round(float(stamp_s[i]), 6),
+            "to_s": round(float(stamp_s[i + 1]), 6),
+            "length_s": round(float(d[i]), 6),
+        }
         for i in idx
-    ]  # fmt: skip
+    ]
 
 
 def _decoded(record: dict[str, str]) -> dict:
@@ -147,15 +155,17 @@ def format_info(info: dict) -> str:
     if info["kind"] == "take":
         lines.append("right arm tracking:   tracked  inferred  not-tracked")
         for name, f in info["tracking"].items():
-            lines.append(f"  {name:<14} {100 * f['tracked']:8.1f}%  {100 * f['inferred']:7.1f}%"
-                         f"  {100 * f['not_tracked']:10.1f}%")  # fmt: skip
+            lines.append(
+                f"  {name:<14} {100 * f['tracked']:8.1f}%  {100 * f['inferred']:7.1f}%  {100 * f['not_tracked']:10.1f}%"
+            )
         if not info["gaps"]:
             lines.append(f"gaps > {info['gap_threshold_s']:g} s: none")
     for w in info["warnings"]:
         lines.append(f"warning: {w}")
     for g in info.get("gaps", []):
-        lines.append(f"  gap {g['from_s']:.3f} s -> {g['to_s']:.3f} s ({g['length_s']:.3f} s) "
-                     f"after frame {g['after_frame']}")  # fmt: skip
+        lines.append(
+            f"  gap {g['from_s']:.3f} s -> {g['to_s']:.3f} s ({g['length_s']:.3f} s) after frame {g['after_frame']}"
+        )
     return "\n".join(lines)
 
 

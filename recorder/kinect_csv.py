@@ -23,9 +23,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from demoreel.errors import InputError, read_text_input
-from schemas.codec import SkeletonFrames
-from schemas.layouts import KINECT_V2, KINECT_V2_JOINTS, NOT_TRACKED, REQUIRED_JOINTS, TRACKED
+from demoreel.schemas.codec import SkeletonFrames
+from demoreel.schemas.errors import InputError, read_text_input
+from demoreel.schemas.layouts import KINECT_V2, KINECT_V2_JOINTS, NOT_TRACKED, REQUIRED_JOINTS, TRACKED
 
 CAMERA_FRAME = "kinect_v2_camera"
 TIME_COLUMNS = ("time_ticks", "timestamp")  # preference order
@@ -69,13 +69,16 @@ def parse_header(path: Path, line: str) -> CsvColumns:
     seen: dict[str, int] = {}
     for pos, name in enumerate(lower):
         if name in seen:
-            raise InputError(path, "line 1", f"column {pos + 1} {names[pos]!r} repeats column "
-                             f"{seen[name] + 1} {names[seen[name]]!r} (names are case-insensitive)")
+            raise InputError(
+                path,
+                "line 1",
+                f"column {pos + 1} {names[pos]!r} repeats column "
+                f"{seen[name] + 1} {names[seen[name]]!r} (names are case-insensitive)",
+            )
         seen[name] = pos
     time_col = next((t for t in TIME_COLUMNS if t in seen), None)
     if time_col is None:
-        raise InputError(path, "line 1", "no time column: need 'timestamp' (seconds) or "
-                         "'time_ticks' (100 ns ticks)")
+        raise InputError(path, "line 1", "no time column: need 'timestamp' (seconds) or 'time_ticks' (100 ns ticks)")
     axes: dict[int, dict[str, int]] = {}
     for pos, name in enumerate(lower):
         m = _JOINT_COLUMN.match(name)
@@ -83,19 +86,24 @@ def parse_header(path: Path, line: str) -> CsvColumns:
             continue
         joint = _BY_LOWER.get(m["joint"])
         if joint is None:
-            raise InputError(path, "line 1", f"column {pos + 1} {names[pos]!r}: "
-                             f"{names[pos].rsplit('_', 1)[0]!r} is not a Kinect v2 joint")
+            raise InputError(
+                path,
+                "line 1",
+                f"column {pos + 1} {names[pos]!r}: {names[pos].rsplit('_', 1)[0]!r} is not a Kinect v2 joint",
+            )
         axes.setdefault(joint, {})[m["axis"]] = pos
     for joint, have in sorted(axes.items()):
         missing = [a for a in "xyz" if a not in have]
         if missing:
             jn = KINECT_V2_JOINTS[joint]
-            raise InputError(path, "line 1", f"joint {jn} has no column "
-                             + ", ".join(f"{jn}_{a}" for a in missing))
+            raise InputError(path, "line 1", f"joint {jn} has no column " + ", ".join(f"{jn}_{a}" for a in missing))
     absent = [j for j in REQUIRED_JOINTS if KINECT_V2_JOINTS.index(j) not in axes]
     if absent:
-        raise InputError(path, "line 1", "missing required joints: " + ", ".join(absent)
-                         + f" (a take needs {', '.join(REQUIRED_JOINTS)})")
+        raise InputError(
+            path,
+            "line 1",
+            "missing required joints: " + ", ".join(absent) + f" (a take needs {', '.join(REQUIRED_JOINTS)})",
+        )
     body = next((seen[b] for b in BODY_COLUMNS if b in seen), None)
     return CsvColumns(
         names=names,
@@ -141,8 +149,12 @@ def _read_table(path: Path) -> tuple[CsvColumns, pd.DataFrame, np.ndarray]:
     cols = parse_header(path, text.split("\n", 1)[0].rstrip("\r"))
     try:
         table = pd.read_csv(
-            io.StringIO(text), header=0, names=range(len(cols.names)), skip_blank_lines=False,
-            skipinitialspace=True, low_memory=False,
+            io.StringIO(text),
+            header=0,
+            names=range(len(cols.names)),
+            skip_blank_lines=False,
+            skipinitialspace=True,
+            low_memory=False,
         )
     except pd.errors.ParserError as err:
         m = re.search(r"Expected (\d+) fields in line (\d+), saw (\d+)", str(err))
@@ -162,17 +174,18 @@ def _stamps(table: pd.DataFrame, cols: CsvColumns, problems: _Problems) -> np.nd
     t = _numeric(table, c, problems, cols.names)
     problems.add(~np.isfinite(t), c, lambda r: f"column {name}: no time stamp")
     if cols.time_is_ticks:
-        problems.add(np.isfinite(t) & (t != np.round(t)), c,
-                     lambda r: f"column {name}: {t[r]!r} ticks is not a whole number")
+        problems.add(
+            np.isfinite(t) & (t != np.round(t)), c, lambda r: f"column {name}: {t[r]!r} ticks is not a whole number"
+        )
         stamp_ns = np.nan_to_num(t).astype(np.int64) * 100
     else:
         stamp_ns = np.round(np.nan_to_num(t) * 1e9).astype(np.int64)
     step = np.diff(stamp_ns)
     unit = "ticks" if cols.time_is_ticks else "s"
-    problems.add(np.r_[False, step == 0], c,
-                 lambda r: f"duplicate time stamp {t[r]:g} {unit} (also on line {r + 1})")
-    problems.add(np.r_[False, step < 0], c,
-                 lambda r: f"time stamp {t[r]:g} {unit} goes back (line {r + 1} has {t[r - 1]:g})")
+    problems.add(np.r_[False, step == 0], c, lambda r: f"duplicate time stamp {t[r]:g} {unit} (also on line {r + 1})")
+    problems.add(
+        np.r_[False, step < 0], c, lambda r: f"time stamp {t[r]:g} {unit} goes back (line {r + 1} has {t[r - 1]:g})"
+    )
     return stamp_ns
 
 
@@ -232,14 +245,21 @@ def read_kinect_csv(path: str | Path) -> SkeletonFrames:
     body = np.zeros(len(table), np.uint64)
     if cols.body is not None:
         b = _numeric(table, cols.body, problems, cols.names)
-        problems.add(~(np.isfinite(b) & (b >= 0) & (b == np.round(b))), cols.body,
-                     lambda r: f"column {cols.names[cols.body]}: {b[r]!r} is not a body id")
+        problems.add(
+            ~(np.isfinite(b) & (b >= 0) & (b == np.round(b))),
+            cols.body,
+            lambda r: f"column {cols.names[cols.body]}: {b[r]!r} is not a body id",
+        )
         if problems.first is None:  # re-read exactly: float64 drops the low bits of 64-bit ids
             body = table[cols.body].astype("uint64").to_numpy()
     if problems.first is not None:
         row, _, what = problems.first
         raise InputError(path, f"line {row + 2}", what)
     return SkeletonFrames(
-        stamp_ns=stamp_ns, body_id=body, positions=positions, tracking_state=states,
-        layout=KINECT_V2, frame_id=CAMERA_FRAME,
+        stamp_ns=stamp_ns,
+        body_id=body,
+        positions=positions,
+        tracking_state=states,
+        layout=KINECT_V2,
+        frame_id=CAMERA_FRAME,
     )

@@ -27,20 +27,20 @@ import math
 import socket
 import time
 from collections import Counter
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
-from demoreel.errors import InputError
-from recorder.kinect_csv import CAMERA_FRAME
-from schemas import codec, registry
-from schemas.codec import NS, SkeletonFrames
-from schemas.layouts import KINECT_V2, LAYOUTS, NOT_TRACKED, TRACKED
-from schemas.mcapfile import McapWriter
-from schemas.take import SKELETON_TOPIC, TakeMeta
+from demoreel.recorder.kinect_csv import CAMERA_FRAME
+from demoreel.schemas import codec, registry
+from demoreel.schemas.codec import NS, SkeletonFrames
+from demoreel.schemas.errors import InputError
+from demoreel.schemas.layouts import KINECT_V2, LAYOUTS, NOT_TRACKED, TRACKED
+from demoreel.schemas.mcapfile import McapWriter
+from demoreel.schemas.take import SKELETON_TOPIC, TakeMeta
 
 FLUSH_INTERVAL_S = 0.5  # half the 1 s budget, so a kill -9 never costs a frame older than 1 s
 POLL_S = 0.2  # socket timeout: the flush timer fires even when no datagram arrives
@@ -125,8 +125,11 @@ def parse_datagram(data: bytes) -> Hello | Frame:
     if states_in is None:
         states = np.where(np.isfinite(positions).all(axis=1), TRACKED, NOT_TRACKED).astype(np.uint8)
     else:
-        if (not isinstance(states_in, list) or len(states_in) != len(names)
-                or any(s not in (0, 1, 2) or isinstance(s, bool) for s in states_in)):
+        if (
+            not isinstance(states_in, list)
+            or len(states_in) != len(names)
+            or any(s not in (0, 1, 2) or isinstance(s, bool) for s in states_in)
+        ):
             raise Malformed(f'"states" must list {len(names)} of 0, 1, 2')
         states = np.asarray(states_in, np.uint8)
     if np.any(~np.isfinite(positions).all(axis=1) & (states != NOT_TRACKED)):
@@ -174,8 +177,7 @@ class LiveTake:
     def __init__(self, path: str | Path, meta: dict | None = None, *, source: str = "udp") -> None:
         self.path = Path(path)
         self.part_path = self.path.with_name(self.path.name + ".part")
-        self._writer = McapWriter(self.path, temp_path=self.part_path,
-                                  flush_interval_s=FLUSH_INTERVAL_S)
+        self._writer = McapWriter(self.path, temp_path=self.part_path, flush_interval_s=FLUSH_INTERVAL_S)
         self._meta_cli = {k: v for k, v in (meta or {}).items() if v is not None}
         self._meta_hello: dict = {}
         self._source = source
@@ -184,9 +186,14 @@ class LiveTake:
 
     def _start(self, layout: str) -> None:
         """Write the take and layout records and the channel: before the first frame."""
-        fields = {"source": self._source, "device": "kinect_v2", "frame_rate": 30.0,
-                  "recorded_at": datetime.now(timezone.utc).isoformat(timespec="milliseconds"),
-                  **self._meta_hello, **self._meta_cli}
+        fields = {
+            "source": self._source,
+            "device": "kinect_v2",
+            "frame_rate": 30.0,
+            "recorded_at": datetime.now(UTC).isoformat(timespec="milliseconds"),
+            **self._meta_hello,
+            **self._meta_cli,
+        }
         meta = TakeMeta(**{k: v for k, v in fields.items() if k in _META_KEYS | {"source", "recorded_at"}})
         self._writer.add_metadata("take", meta.to_record())
         self._writer.add_metadata(f"layout.{layout}", {"joints": json.dumps(list(LAYOUTS[layout]))})
@@ -220,9 +227,12 @@ class LiveTake:
             self._drop("out_of_order", "device time did not increase")
             return
         frames = SkeletonFrames(
-            stamp_ns=np.array([item.stamp_ns], np.int64), body_id=np.array([item.body_id], np.uint64),
-            positions=item.positions[None], tracking_state=item.states[None],
-            layout=item.layout, frame_id=CAMERA_FRAME,
+            stamp_ns=np.array([item.stamp_ns], np.int64),
+            body_id=np.array([item.body_id], np.uint64),
+            positions=item.positions[None],
+            tracking_state=item.states[None],
+            layout=item.layout,
+            frame_id=CAMERA_FRAME,
         )
         self._writer.write(SKELETON_TOPIC, codec.encode_skeleton_frames(frames)[0], recv_ns)
         self.stats.frames += 1
@@ -253,8 +263,11 @@ def _coerce_meta(meta: dict) -> dict:
         if f.name in meta:
             value = meta[f.name]
             try:
-                out[f.name] = int(value) if f.type in ("int", int) else (
-                    float(value) if f.type in ("float", float) else str(value))
+                out[f.name] = (
+                    int(value)
+                    if f.type in ("int", int)
+                    else (float(value) if f.type in ("float", float) else str(value))
+                )
             except (TypeError, ValueError):
                 continue
     return out
@@ -290,7 +303,7 @@ def record_udp(
             while not should_stop():
                 try:
                     data = sock.recv(MAX_DATAGRAM)
-                except socket.timeout:
+                except TimeoutError:
                     take.tick()
                     continue
                 except InterruptedError:
@@ -315,8 +328,13 @@ def frame_datagrams(frames: SkeletonFrames, *, use_ticks: bool = False) -> list[
         joints = [p if all(map(math.isfinite, p)) else None for p in pos[i].tolist()]
         stamp = int(frames.stamp_ns[i])
         time_key = {"ticks": stamp // 100} if use_ticks else {"t": stamp / NS}
-        obj = {**time_key, "body": int(frames.body_id[i]), "layout": frames.layout,
-               "joints": joints, "states": frames.tracking_state[i].tolist()}
+        obj = {
+            **time_key,
+            "body": int(frames.body_id[i]),
+            "layout": frames.layout,
+            "joints": joints,
+            "states": frames.tracking_state[i].tolist(),
+        }
         out.append(json.dumps(obj, separators=(",", ":"), allow_nan=False).encode())
     return out
 

@@ -19,10 +19,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from demoreel.errors import InputError, read_text_input
-from recorder.kinect_csv import CAMERA_FRAME
-from schemas.codec import NS, SkeletonFrames
-from schemas.layouts import KINECT_V2, KINECT_V2_JOINTS, NOT_TRACKED
+from demoreel.recorder.kinect_csv import CAMERA_FRAME
+from demoreel.schemas.codec import NS, SkeletonFrames
+from demoreel.schemas.errors import InputError, read_text_input
+from demoreel.schemas.layouts import KINECT_V2, KINECT_V2_JOINTS, NOT_TRACKED
 
 FRAME_RATE = 30.0
 N_JOINTS = len(KINECT_V2_JOINTS)
@@ -53,7 +53,7 @@ class NtuBodies:
 def looks_like_ntu(head: str) -> bool:
     """True when ``head`` starts like a ``.skeleton`` file: a frame count, then a body count."""
     lines = head.lstrip("\ufeff").split("\n", 2)
-    return len(lines) >= 2 and all(l.strip().isdigit() for l in lines[:2])
+    return len(lines) >= 2 and all(line.strip().isdigit() for line in lines[:2])
 
 
 def _int(path: Path, lines: list[str], i: int, what: str, frame: int | None) -> int:
@@ -82,21 +82,27 @@ def scan_bodies(path: Path, lines: list[str]) -> NtuBodies:
         i += 1
         for b in range(n_bodies):
             if i >= len(lines):
-                raise InputError(path, f"line {i + 1}", f"frame {f}: file ends before body {b} "
-                                 "(truncated)")
+                raise InputError(path, f"line {i + 1}", f"frame {f}: file ends before body {b} (truncated)")
             info = lines[i].split()
             if len(info) != BODY_FIELDS or not info[0].isdigit():
-                raise InputError(path, f"line {i + 1}", f"frame {f}: body {b}: expected "
-                                 f"{BODY_FIELDS} body fields starting with the bodyID, got "
-                                 f"{lines[i].strip()[:60]!r}")
+                raise InputError(
+                    path,
+                    f"line {i + 1}",
+                    f"frame {f}: body {b}: expected "
+                    f"{BODY_FIELDS} body fields starting with the bodyID, got "
+                    f"{lines[i].strip()[:60]!r}",
+                )
             n_joints = _int(path, lines, i + 1, "joint count", f)
             if n_joints != N_JOINTS:
-                raise InputError(path, f"line {i + 2}", f"frame {f}: body {b}: {n_joints} "
-                                 f"joints, Kinect v2 has {N_JOINTS}")
+                raise InputError(
+                    path, f"line {i + 2}", f"frame {f}: body {b}: {n_joints} joints, Kinect v2 has {N_JOINTS}"
+                )
             if i + 2 + N_JOINTS > len(lines):
-                raise InputError(path, f"line {len(lines) + 1}", f"frame {f}: body {b}: file "
-                                 f"ends after {len(lines) - i - 2} of {N_JOINTS} joint lines "
-                                 "(truncated)")
+                raise InputError(
+                    path,
+                    f"line {len(lines) + 1}",
+                    f"frame {f}: body {b}: file ends after {len(lines) - i - 2} of {N_JOINTS} joint lines (truncated)",
+                )
             frames.append(f)
             ids.append(int(info[0]))
             starts.append(i + 2)
@@ -125,8 +131,12 @@ def _joint_values(path: Path, lines: list[str], first: np.ndarray, frame: np.nda
     chosen = [lines[k] for k in idx]
     try:
         values = pd.read_csv(
-            io.StringIO("\n".join(chosen)), sep=" ", header=None, usecols=USED_FIELDS,
-            dtype=np.float64, engine="c",
+            io.StringIO("\n".join(chosen)),
+            sep=" ",
+            header=None,
+            usecols=USED_FIELDS,
+            dtype=np.float64,
+            engine="c",
         ).to_numpy()
         if values.shape == (len(chosen), len(USED_FIELDS)) and not np.isnan(values).any():
             return values.reshape(len(first), N_JOINTS, len(USED_FIELDS))
@@ -176,8 +186,11 @@ def read_ntu(path: str | Path, body: int = 0) -> SkeletonFrames:
         raise InputError(path, "line 1", "the file has no frames")
     distinct = list(dict.fromkeys(bodies.body_id.tolist()))
     if not 0 <= body < len(distinct):
-        raise InputError(path, "", f"no body {body}: the file has {len(distinct)} "
-                         f"(bodies are numbered from 0 in order of appearance)")
+        raise InputError(
+            path,
+            "",
+            f"no body {body}: the file has {len(distinct)} (bodies are numbered from 0 in order of appearance)",
+        )
     pick = np.flatnonzero(bodies.body_id == np.uint64(distinct[body]))
     frame = bodies.frame[pick]
     if np.any(np.diff(frame) == 0):
@@ -192,8 +205,11 @@ def read_ntu(path: str | Path, body: int = 0) -> SkeletonFrames:
     if bad.any():
         e, j = np.argwhere(bad)[0]
         line = int(bodies.first_line[pick][e]) + j + 1
-        what = (f"tracking state {state[e, j]:g} is not 0, 1 or 2" if bad_state[e, j]
-                else "non-finite position of a tracked joint")
+        what = (
+            f"tracking state {state[e, j]:g} is not 0, 1 or 2"
+            if bad_state[e, j]
+            else "non-finite position of a tracked joint"
+        )
         raise InputError(path, f"line {line}", f"frame {frame[e]}: joint {KINECT_V2_JOINTS[j]}: {what}")
     return SkeletonFrames(
         stamp_ns=frame * NS // int(FRAME_RATE),
@@ -211,5 +227,9 @@ def meta_from_name(path: str | Path) -> dict[str, str | int]:
     if m is None:
         return {}
     setup, camera, performer, replication, action = m.groups()
-    return {"subject": f"P{performer}", "label": f"A{action}", "take": int(replication),
-            "notes": f"NTU RGB+D setup S{setup} camera C{camera}"}
+    return {
+        "subject": f"P{performer}",
+        "label": f"A{action}",
+        "take": int(replication),
+        "notes": f"NTU RGB+D setup S{setup} camera C{camera}",
+    }

@@ -12,8 +12,8 @@ from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
 
-from demoreel.errors import InputError
-from schemas.mcapfile import McapWriter, check_magic, stream_records
+from demoreel.schemas.errors import InputError
+from demoreel.schemas.mcapfile import McapWriter, check_magic, stream_records
 
 PART_SUFFIX = ".part"
 
@@ -52,14 +52,18 @@ class Recovery:
         if self.cut is None:
             where = f"{self.source} was complete ({self.size} bytes)"
         else:
-            where = (f"{self.source} was cut at byte {self.size}; the last complete record ends "
-                     f"at byte {self.valid_bytes}, {self.size - self.valid_bytes} bytes dropped")
+            where = (
+                f"{self.source} was cut at byte {self.size}; the last complete record ends "
+                f"at byte {self.valid_bytes}, {self.size - self.valid_bytes} bytes dropped"
+            )
         span = ""
         if self.first_log_ns is not None:
             span = f" spanning {(self.last_log_ns - self.first_log_ns) / 1e9:.2f} s"
         lead = f"{self.note}; " if self.note else ""
-        return (f"{lead}{where}. Recovered {self.messages} messages ({topics}){span} and "
-                f"{self.metadata} metadata records into {self.out}")
+        return (
+            f"{lead}{where}. Recovered {self.messages} messages ({topics}){span} and "
+            f"{self.metadata} metadata records into {self.out}"
+        )
 
 
 def resolve_source(path: str | Path) -> tuple[Path, str]:
@@ -83,8 +87,11 @@ def recover(path: str | Path, out: str | Path) -> Recovery:
     source, note = resolve_source(path)
     out = Path(out)
     if out.exists():
-        what = "the output would replace the file being recovered" if out.resolve() == source.resolve() else (
-            "exists; a take is never overwritten (remove it or choose another -o)")
+        what = (
+            "the output would replace the file being recovered"
+            if out.resolve() == source.resolve()
+            else ("exists; a take is never overwritten (remove it or choose another -o)")
+        )
         raise InputError(out, "", what)
     check_magic(source)
     rec = stream_records(source)
@@ -93,13 +100,15 @@ def recover(path: str | Path, out: str | Path) -> Recovery:
     for cid, ch in rec.channels.items():
         schema = rec.schemas.get(ch.schema_id)
         if schema is None or schema.encoding != "ros2msg" or ch.message_encoding != "cdr":
-            raise InputError(source, f"channel {ch.topic}", "not a ros2/cdr channel with a "
-                             "ros2msg schema: not a demoreel file")
+            raise InputError(
+                source, f"channel {ch.topic}", "not a ros2/cdr channel with a ros2msg schema: not a demoreel file"
+            )
         channels[cid] = (ch.topic, schema.name, schema.data.decode())
     kept = [m for m in rec.messages if m.channel_id in channels]
     if not kept and not rec.metadata:
-        raise InputError(source, f"byte {rec.valid_bytes}", "nothing to recover: no complete "
-                         "chunk or metadata record before the cut")
+        raise InputError(
+            source, f"byte {rec.valid_bytes}", "nothing to recover: no complete chunk or metadata record before the cut"
+        )
     per_topic: Counter = Counter()
     with McapWriter(out) as w:
         for name, values in ((m.name, m.metadata) for m in rec.metadata):
@@ -112,7 +121,15 @@ def recover(path: str | Path, out: str | Path) -> Recovery:
             per_topic[topic] += 1
     times = [m.log_time for m in kept]
     return Recovery(
-        source=source, out=out, note=note, messages=len(kept), per_topic=dict(per_topic),
-        metadata=len(rec.metadata), size=size, valid_bytes=rec.valid_bytes, cut=rec.error,
-        first_log_ns=min(times) if times else None, last_log_ns=max(times) if times else None,
+        source=source,
+        out=out,
+        note=note,
+        messages=len(kept),
+        per_topic=dict(per_topic),
+        metadata=len(rec.metadata),
+        size=size,
+        valid_bytes=rec.valid_bytes,
+        cut=rec.error,
+        first_log_ns=min(times) if times else None,
+        last_log_ns=max(times) if times else None,
     )

@@ -64,16 +64,16 @@ The same seed gives the same bytes: no wall clock goes into a file.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from datetime import datetime, timedelta, timezone
+from datetime import UTC, datetime, timedelta
 from pathlib import Path
 
 import numpy as np
 from scipy.signal import lfilter
 from scipy.spatial.transform import Rotation
 
-from schemas.codec import PoseSeries, SkeletonFrames
-from schemas.layouts import INFERRED, KINECT_V2, KINECT_V2_JOINTS, NOT_TRACKED, TRACKED
-from schemas.take import TakeMeta, write_take
+from demoreel.schemas.codec import PoseSeries, SkeletonFrames
+from demoreel.schemas.layouts import INFERRED, KINECT_V2, KINECT_V2_JOINTS, NOT_TRACKED, TRACKED
+from demoreel.schemas.take import TakeMeta, write_take
 
 DEMONSTRATIONS = ("pick-place", "pour")
 NOISE_MODELS = ("none", "kinect")
@@ -141,7 +141,7 @@ KINECT_NOISE = {
 
 @dataclass(frozen=True)
 class SyntheticTake:
-    """A generated take, in the arrays :func:`schemas.take.write_take` writes.
+    """A generated take, in the arrays :func:`demoreel.schemas.take.write_take` writes.
 
     Attributes
     ----------
@@ -161,9 +161,7 @@ class SyntheticTake:
     log_time_ns: np.ndarray
 
 
-def synthesize(
-    demo: str, *, seed: int = 0, noise: str = "kinect", duration_s: float | None = None
-) -> SyntheticTake:
+def synthesize(demo: str, *, seed: int = 0, noise: str = "kinect", duration_s: float | None = None) -> SyntheticTake:
     """Generate one take of ``demo`` (one of ``DEMONSTRATIONS``).
 
     Parameters
@@ -192,8 +190,11 @@ def synthesize(
     events: dict = {}
     keep = np.ones(n_nominal, bool)
     if noise == "kinect":
-        jit = np.clip(noise_rng.normal(0, KINECT_NOISE["stamp_jitter_s"], n_nominal),
-                      -KINECT_NOISE["stamp_jitter_clip_s"], KINECT_NOISE["stamp_jitter_clip_s"])
+        jit = np.clip(
+            noise_rng.normal(0, KINECT_NOISE["stamp_jitter_s"], n_nominal),
+            -KINECT_NOISE["stamp_jitter_clip_s"],
+            KINECT_NOISE["stamp_jitter_clip_s"],
+        )
         jit[0] = 0.0
         t_s = t_s + jit
         keep = _kept_frames(n_nominal, noise_rng, events)
@@ -210,7 +211,7 @@ def synthesize(
         pos32, state = _kinect_noise(truth32.astype(np.float64), t_s, demo, noise_rng, events, keep)
 
     stamp_ns = ticks * 100
-    recorded_at = datetime(2026, 1, 5, 9, 0, tzinfo=timezone.utc) + timedelta(minutes=int(seed) % 500_000)
+    recorded_at = datetime(2026, 1, 5, 9, 0, tzinfo=UTC) + timedelta(minutes=int(seed) % 500_000)
     epoch_ns = int(recorded_at.timestamp()) * 1_000_000_000
     latency_ns = np.full(n_nominal, 15_000_000, np.int64)
     if noise == "kinect":
@@ -235,13 +236,18 @@ def synthesize(
         "duration_s": round(float(total_s), 6),
         "frame_rate": FRAME_RATE,
         # Exact floats (JSON keeps every digit): true_joints() rebuilds the motion from them.
-        "script": {k: [[float(a), float(b)] for a, b in zip(*v)] for k, v in knots.items()},
+        "script": {k: [[float(a), float(b)] for a, b in zip(*v, strict=True)] for k, v in knots.items()},
         "body": {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in body.items()},
-        "bones_m": {"upper_arm": UPPER_ARM_M, "forearm": FOREARM_M, "hand": HAND_M,
-                    "hand_tip": HAND_TIP_M, "thumb": THUMB_M},
+        "bones_m": {
+            "upper_arm": UPPER_ARM_M,
+            "forearm": FOREARM_M,
+            "hand": HAND_M,
+            "hand_tip": HAND_TIP_M,
+            "thumb": THUMB_M,
+        },
         "noise_model": _jsonable(KINECT_NOISE) if noise == "kinect" else None,
         "events": events,
-    }  # fmt: skip
+    }
     meta = TakeMeta(
         subject=f"synthetic-{seed}",
         label=demo,
@@ -260,8 +266,15 @@ def write_synthetic(
 ) -> Path:
     """Generate a take with :func:`synthesize` and write it to ``path`` (atomically)."""
     st = synthesize(demo, seed=seed, noise=noise, duration_s=duration_s)
-    return write_take(path, st.frames, st.joint_names, st.meta, log_time_ns=st.log_time_ns,
-                      ground_truth=st.ground_truth, generator=st.generator)  # fmt: skip
+    return write_take(
+        path,
+        st.frames,
+        st.joint_names,
+        st.meta,
+        log_time_ns=st.log_time_ns,
+        ground_truth=st.ground_truth,
+        generator=st.generator,
+    )
 
 
 def true_joints(generator: dict, stamp_ns: np.ndarray) -> np.ndarray:
@@ -270,7 +283,7 @@ def true_joints(generator: dict, stamp_ns: np.ndarray) -> np.ndarray:
     Rebuilt from the take's ``generator`` metadata at its frames' stamps ``(N,)`` ns: what the
     ``kinect`` noise model started from, e.g. to measure a cleaning stage's error per joint.
     """
-    knots = {k: tuple(np.array(c, np.float64) for c in zip(*v)) for k, v in generator["script"].items()}
+    knots = {k: tuple(np.array(c, np.float64) for c in zip(*v, strict=True)) for k, v in generator["script"].items()}
     body = {k: (np.array(v) if isinstance(v, list) else v) for k, v in generator["body"].items()}
     st = np.asarray(stamp_ns, np.int64)
     return _true_joints_cam((st - st[0]) / 1e9, knots, body)
@@ -337,7 +350,7 @@ def _perturbed_script(script, rng, duration_s):
     scale = rng.uniform(0.9, 1.1)
     out = {}
     for name in ("x", "y", "z", "tilt", "yaw", "roll"):
-        t, v = (np.array(c, np.float64) for c in zip(*script[name]))
+        t, v = (np.array(c, np.float64) for c in zip(*script[name], strict=True))
         sd = 2.0 if name in ("tilt", "yaw", "roll") else 0.01
         dv = np.clip(rng.normal(0, sd, len(v)), -2 * sd, 2 * sd)
         # Held segments (equal neighbouring values) stay held: perturb runs, not knots.
@@ -362,14 +375,13 @@ def _min_jerk(t: np.ndarray, knot_t: np.ndarray, knot_v: np.ndarray) -> np.ndarr
 
 def _body_params(rng) -> dict:
     return {
-        "spine_base_cam_m": np.array([rng.uniform(-0.15, 0.15), rng.uniform(-0.35, -0.15),
-                                      rng.uniform(2.0, 2.5)]),
+        "spine_base_cam_m": np.array([rng.uniform(-0.15, 0.15), rng.uniform(-0.35, -0.15), rng.uniform(2.0, 2.5)]),
         "sway_amplitude_m": np.array([0.008, 0.010, 0.003]) * rng.uniform(0.7, 1.3, 3),
         "sway_hz": rng.uniform(0.12, 0.3, 3),
         "sway_phase": rng.uniform(0, 2 * np.pi, 3),
         "thumb_cos": float(rng.uniform(0.55, 0.70)),
         "left_arm_swing_phase": float(rng.uniform(0, 2 * np.pi)),
-    }  # fmt: skip
+    }
 
 
 def _rotate_about(v: np.ndarray, axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
@@ -423,8 +435,13 @@ def _true_joints_cam(t_s: np.ndarray, knots, body) -> np.ndarray:
     rel[:, J["HandTipRight"]] = wrist + (HAND_M + HAND_TIP_M) * a
     rel[:, J["ThumbRight"]] = wrist + THUMB_M * thumb_dir
     swing = 0.015 * np.sin(2 * np.pi * 0.4 * t_s + body["left_arm_swing_phase"])
-    for name, k in (("ElbowLeft", 0.5), ("WristLeft", 1.0), ("HandLeft", 1.1), ("HandTipLeft", 1.2),
-                    ("ThumbLeft", 1.1)):
+    for name, k in (
+        ("ElbowLeft", 0.5),
+        ("WristLeft", 1.0),
+        ("HandLeft", 1.1),
+        ("HandTipLeft", 1.2),
+        ("ThumbLeft", 1.1),
+    ):
         rel[:, J[name], 0] += k * swing
     spine_base = body["spine_base_cam_m"] + np.stack([-sway[:, 1], sway[:, 2], -sway[:, 0]], axis=-1)
     return camera_from_robot(rel, spine_base[:, None, :])
@@ -454,8 +471,10 @@ def _kept_frames(n: int, rng, events: dict) -> np.ndarray:
     keep &= ~_intervals_mask(n, starts, starts + lengths)
     keep[0] = True  # the take starts at its first frame
     events["dropped_frames"] = int(n - keep.sum())
-    events["dropouts_s"] = [[round(s / FRAME_RATE, 3), round((s + l) / FRAME_RATE, 3)]
-                            for s, l in zip(starts.tolist(), lengths.tolist())]  # fmt: skip
+    events["dropouts_s"] = [
+        [round(s / FRAME_RATE, 3), round((s + length) / FRAME_RATE, 3)]
+        for s, length in zip(starts.tolist(), lengths.tolist(), strict=True)
+    ]
     return keep
 
 
@@ -501,8 +520,7 @@ def _kinect_noise(truth: np.ndarray, t_s: np.ndarray, demo: str, rng, events: di
         k -= 1
     lengths = lengths[:k]
     free = max(n - int(lengths.sum()) - k * sep, 0)
-    starts = (np.sort(rng.integers(0, free + 1, k)) + np.concatenate([[0], np.cumsum(lengths)[:-1]])
-              + np.arange(k) * sep)  # fmt: skip
+    starts = np.sort(rng.integers(0, free + 1, k)) + np.concatenate([[0], np.cumsum(lengths)[:-1]]) + np.arange(k) * sep
     burst = _intervals_mask(n, starts, starts + lengths)
     forearm = _unit(pos[:, w] - pos[:, J["ElbowRight"]])
     nb = int(burst.sum())
@@ -518,14 +536,18 @@ def _kinect_noise(truth: np.ndarray, t_s: np.ndarray, demo: str, rng, events: di
     for joint in (h, tip, th):
         pos[lost, joint] = pos[lost, w]
 
-    events.update({
-        "spikes_s": np.round(t_s[spikes[keep[spikes]]], 3).tolist(),
-        "thumb_collapse_frames": int((collapse & keep).sum()),
-        "bursts_s": [[round(float(t_s[s]), 3), round(float(t_s[min(s + l, n - 1)]), 3)]
-                     for s, l in zip(starts.tolist(), lengths.tolist())],
-        "burst_frames": int((burst & keep).sum()),
-        "not_tracked_frames": int((lost & keep).sum()),
-    })  # fmt: skip
+    events.update(
+        {
+            "spikes_s": np.round(t_s[spikes[keep[spikes]]], 3).tolist(),
+            "thumb_collapse_frames": int((collapse & keep).sum()),
+            "bursts_s": [
+                [round(float(t_s[s]), 3), round(float(t_s[min(s + length, n - 1)]), 3)]
+                for s, length in zip(starts.tolist(), lengths.tolist(), strict=True)
+            ],
+            "burst_frames": int((burst & keep).sum()),
+            "not_tracked_frames": int((lost & keep).sum()),
+        }
+    )
     return pos.astype(np.float32), state
 
 

@@ -14,7 +14,7 @@ from urllib.parse import quote
 
 import click
 
-from demoreel.errors import InputError
+from demoreel.schemas.errors import InputError
 
 
 def take_paths(paths: tuple[Path, ...]) -> list[Path]:
@@ -34,26 +34,55 @@ def take_paths(paths: tuple[Path, ...]) -> list[Path]:
 
 @click.command()
 @click.argument("takes", nargs=-1, required=True, type=click.Path(path_type=Path))
-@click.option("--derived", "derived", type=click.Path(path_type=Path),
-              help="The derived file (one take only). Default: NAME.derived.mcap beside the take, if there.")
-@click.option("--save", "save", type=click.Path(path_type=Path),
-              help="Write OUT.rrd (blueprint embedded) instead of showing; with several takes, a folder "
-                   "that gets NAME.rrd per take.")
+@click.option(
+    "--derived",
+    "derived",
+    type=click.Path(path_type=Path),
+    help="The derived file (one take only). Default: NAME.derived.mcap beside the take, if there.",
+)
+@click.option(
+    "--save",
+    "save",
+    type=click.Path(path_type=Path),
+    help="Write OUT.rrd (blueprint embedded) instead of showing; with several takes, a folder "
+    "that gets NAME.rrd per take.",
+)
 @click.option("--web", is_flag=True, help="Serve the web viewer (and its gRPC server) until Ctrl-C.")
-@click.option("--no-spawn", is_flag=True, help="Send to an already running viewer at --connect instead of starting one.")
-@click.option("--connect", "url", default="rerun+http://127.0.0.1:9876/proxy", show_default=True,
-              help="Viewer to send to with --no-spawn.")
+@click.option(
+    "--no-spawn", is_flag=True, help="Send to an already running viewer at --connect instead of starting one."
+)
+@click.option(
+    "--connect",
+    "url",
+    default="rerun+http://127.0.0.1:9876/proxy",
+    show_default=True,
+    help="Viewer to send to with --no-spawn.",
+)
 @click.option("--plan", help="Drive a ghost arm with this DMP plan (/dmp/plan/NAME).")
-@click.option("--person-offset", nargs=3, type=float, default=(0.0, -1.3, 0.0), show_default=True,
-              help="Where the demonstrator's SpineBase stands in the robot's base frame, metres (x y z).")
-def view(takes: tuple[Path, ...], derived: Path | None, save: Path | None, web: bool, no_spawn: bool, url: str,
-         plan: str | None, person_offset: tuple[float, float, float]) -> None:
+@click.option(
+    "--person-offset",
+    nargs=3,
+    type=float,
+    default=(0.0, -1.3, 0.0),
+    show_default=True,
+    help="Where the demonstrator's SpineBase stands in the robot's base frame, metres (x y z).",
+)
+def view(
+    takes: tuple[Path, ...],
+    derived: Path | None,
+    save: Path | None,
+    web: bool,
+    no_spawn: bool,
+    url: str,
+    plan: str | None,
+    person_offset: tuple[float, float, float],
+) -> None:
     """Show takes in Rerun: skeleton, cleaned poses, the Baxter arm, DMP plans and series.
 
     Each take is its own recording in the same viewer. TAKES are take files or folders of them.
     """
-    from replay.inspect import load_view
-    from replay.recording import ViewOptions, build_recording, save_rrd, viewer_command
+    from demoreel.replay.inspect import load_view
+    from demoreel.replay.recording import ViewOptions, build_recording, save_rrd, viewer_command
 
     paths = take_paths(takes)
     if derived is not None and len(paths) > 1:
@@ -95,8 +124,10 @@ def view(takes: tuple[Path, ...], derived: Path | None, save: Path | None, web: 
         rec.flush()
     if web:
         rr.serve_web_viewer(web_port=9090, connect_to=server["url"], open_browser=True)
-        click.echo(f"serving {len(recs)} recording(s): open http://localhost:9090/?url={quote(server['url'], safe='')}"
-                   "  (Ctrl-C to stop)")
+        click.echo(
+            f"serving {len(recs)} recording(s): open http://localhost:9090/?url={quote(server['url'], safe='')}"
+            "  (Ctrl-C to stop)"
+        )
         try:
             while True:
                 time.sleep(1)
@@ -110,13 +141,17 @@ def view(takes: tuple[Path, ...], derived: Path | None, save: Path | None, web: 
 @click.command()
 @click.argument("take", type=click.Path(path_type=Path))
 @click.option("--at", "at_s", type=float, required=True, help="Seconds since the take's first frame.")
-@click.option("--derived", "derived", type=click.Path(path_type=Path),
-              help="The derived file. Default: NAME.derived.mcap beside the take, if there.")
+@click.option(
+    "--derived",
+    "derived",
+    type=click.Path(path_type=Path),
+    help="The derived file. Default: NAME.derived.mcap beside the take, if there.",
+)
 @click.option("--json", "as_json", is_flag=True, help="Print the report as JSON.")
 def inspect(take: Path, at_s: float, derived: Path | None, as_json: bool) -> None:
     """One frame of a take: joints and states, its window, the cosine filter's verdict and why,
     the window's pose, IK solution and residual."""
-    from replay.inspect import format_report, frame_report, load_view
+    from demoreel.replay.inspect import format_report, frame_report, load_view
 
     report = frame_report(load_view(take, derived), at_s)
     click.echo(json.dumps(report, indent=2) if as_json else format_report(report))

@@ -19,15 +19,15 @@ from pathlib import Path
 
 import numpy as np
 
-from demoreel.errors import InputError
-from pipeline import clean, frames
-from pipeline.config import CleanConfig, PipelineConfig, config_from_dict
-from pipeline.derived import POINTS, Derived, derived_path_for, read_derived
-from schemas import codec
-from schemas.codec import PoseSeries
-from schemas.layouts import INFERRED, NOT_TRACKED, REQUIRED_JOINTS
-from schemas.mcapfile import read_mcap
-from schemas.take import Take, read_take
+from demoreel.pipeline import clean, frames
+from demoreel.pipeline.config import CleanConfig, PipelineConfig, config_from_dict
+from demoreel.pipeline.derived import POINTS, Derived, derived_path_for, read_derived
+from demoreel.schemas import codec
+from demoreel.schemas.codec import PoseSeries
+from demoreel.schemas.errors import InputError
+from demoreel.schemas.layouts import INFERRED, NOT_TRACKED, REQUIRED_JOINTS
+from demoreel.schemas.mcapfile import read_mcap
+from demoreel.schemas.take import Take, read_take
 
 # A plan ``/dmp/plan/NAME`` may come with its endpoint path, ``/dmp/plan/NAME/path``.
 PATH_SUFFIX = "/path"
@@ -102,9 +102,10 @@ def _config_of(derived: Derived | None) -> PipelineConfig:
 def read_plan_paths(path: Path) -> dict[str, PoseSeries]:
     """Endpoint paths ``/dmp/plan/NAME/path`` (``nav_msgs/Path``) of a derived file."""
     topics = [
-        t for t, ch in read_mcap(path, topics=[]).channels.items()
+        t
+        for t, ch in read_mcap(path, topics=[]).channels.items()
         if t.startswith("/dmp/plan/") and t.endswith(PATH_SUFFIX) and ch.typename == PATH_TYPE
-    ]  # fmt: skip
+    ]
     if not topics:
         return {}
     out = {}
@@ -115,11 +116,17 @@ def read_plan_paths(path: Path) -> dict[str, PoseSeries]:
         n = len(msg.poses)
         out[topic.removeprefix("/dmp/plan/").removesuffix(PATH_SUFFIX)] = PoseSeries(
             stamp_ns=np.fromiter((codec.stamp_ns_of(p.header.stamp) for p in msg.poses), np.int64, n),
-            position=np.array([[p.pose.position.x, p.pose.position.y, p.pose.position.z] for p in msg.poses]).reshape(n, 3),
-            quat_xyzw=np.array([[p.pose.orientation.x, p.pose.orientation.y, p.pose.orientation.z,
-                                 p.pose.orientation.w] for p in msg.poses]).reshape(n, 4),
+            position=np.array([[p.pose.position.x, p.pose.position.y, p.pose.position.z] for p in msg.poses]).reshape(
+                n, 3
+            ),
+            quat_xyzw=np.array(
+                [
+                    [p.pose.orientation.x, p.pose.orientation.y, p.pose.orientation.z, p.pose.orientation.w]
+                    for p in msg.poses
+                ]
+            ).reshape(n, 4),
             frame_id=msg.header.frame_id,
-        )  # fmt: skip
+        )
     return out
 
 
@@ -153,10 +160,15 @@ def load_view(take_path: str | Path, derived_path: str | Path | None = None, *, 
     verdict[(verdict == KEPT) & (arm.min_state < min_state)] = TRACKING
     window = (np.asarray(sk.stamp_ns, np.int64) - int(sk.stamp_ns[0])) // int(round(cfg.window_s * 1e9))
     return TakeView(
-        take=take, derived=derived, clean=cfg, skeleton_robot_m=robot, cosine=cosine,
-        verdict=verdict, window=window,
+        take=take,
+        derived=derived,
+        clean=cfg,
+        skeleton_robot_m=robot,
+        cosine=cosine,
+        verdict=verdict,
+        window=window,
         plan_paths=read_plan_paths(Path(derived_path)) if derived_path is not None else {},
-    )  # fmt: skip
+    )
 
 
 # ------------------------------------------------------------------------------- one frame
@@ -198,29 +210,47 @@ def frame_report(view: TakeView, at_s: float) -> dict:
     sk = take.skeleton
     t = float(view.time_s[i])
     joints = [
-        {"name": name, "state": STATE_NAMES[int(sk.tracking_state[i, j])] if sk.tracking_state[i, j] < 3
-         else str(int(sk.tracking_state[i, j])),
-         "camera_m": _vec(sk.positions[i, j]), "robot_m": _vec(view.skeleton_robot_m[i, j])}
+        {
+            "name": name,
+            "state": STATE_NAMES[int(sk.tracking_state[i, j])]
+            if sk.tracking_state[i, j] < 3
+            else str(int(sk.tracking_state[i, j])),
+            "camera_m": _vec(sk.positions[i, j]),
+            "robot_m": _vec(view.skeleton_robot_m[i, j]),
+        }
         for j, name in enumerate(take.joint_names)
-    ]  # fmt: skip
+    ]
     v, cos = int(view.verdict[i]), view.cosine[i]
     why = {
         KEPT: f"cos(WT, WH) = {cos:.3f} <= {view.clean.cosine_max}",
         COSINE: f"cos(WT, WH) = {cos:.3f} > {view.clean.cosine_max}: thumb along the hand",
         UNDEFINED: "cos(WT, WH) undefined: a non-finite wrist, hand or thumb, or a zero-length WH or WT",
         TRACKING: f"cos(WT, WH) = {cos:.3f} passes, but SpineBase, wrist, hand or thumb is "
-                  + ("Inferred or NotTracked (reject_inferred)" if view.clean.reject_inferred
-                     else "NotTracked (reject_not_tracked)"),
+        + (
+            "Inferred or NotTracked (reject_inferred)"
+            if view.clean.reject_inferred
+            else "NotTracked (reject_not_tracked)"
+        ),
     }[v]
     report: dict = {
         "take": str(take.path),
         "at_s": at_s,
-        "frame": {"index": i, "time_s": t, "stamp_ns": int(sk.stamp_ns[i]), "body_id": int(sk.body_id[i]),
-                  "joints": joints},
-        "filter": {"cosine": _num(cos), "cosine_max": view.clean.cosine_max, "kept": v == KEPT,
-                   "verdict": VERDICTS[v], "why": why},
+        "frame": {
+            "index": i,
+            "time_s": t,
+            "stamp_ns": int(sk.stamp_ns[i]),
+            "body_id": int(sk.body_id[i]),
+            "joints": joints,
+        },
+        "filter": {
+            "cosine": _num(cos),
+            "cosine_max": view.clean.cosine_max,
+            "kept": v == KEPT,
+            "verdict": VERDICTS[v],
+            "why": why,
+        },
         "window": {"index": int(view.window[i]), "window_s": view.clean.window_s},
-    }  # fmt: skip
+    }
     d = view.derived
     if d is not None:
         report["derived"] = str(d.path)
@@ -228,43 +258,60 @@ def frame_report(view: TakeView, at_s: float) -> dict:
         if len(k):
             k = int(k[0])
             ws = d.windows
-            report["window"].update({
-                "start_s": float(view.seconds(ws.start_ns[k])), "end_s": float(view.seconds(ws.end_ns[k])),
-                "records_in": int(ws.records_in[k]), "records_discarded": int(ws.records_discarded[k]),
-                "discarded_fraction": _num(ws.discarded_fraction[k]), "has_pose": bool(ws.has_pose[k]),
-                "range_m": {p: _vec(ws.range_m[k, n]) for n, p in enumerate(POINTS)},
-                "std_m": {p: _vec(ws.std_m[k, n]) for n, p in enumerate(POINTS)},
-            })  # fmt: skip
+            report["window"].update(
+                {
+                    "start_s": float(view.seconds(ws.start_ns[k])),
+                    "end_s": float(view.seconds(ws.end_ns[k])),
+                    "records_in": int(ws.records_in[k]),
+                    "records_discarded": int(ws.records_discarded[k]),
+                    "discarded_fraction": _num(ws.discarded_fraction[k]),
+                    "has_pose": bool(ws.has_pose[k]),
+                    "range_m": {p: _vec(ws.range_m[k, n]) for n, p in enumerate(POINTS)},
+                    "std_m": {p: _vec(ws.std_m[k, n]) for n, p in enumerate(POINTS)},
+                }
+            )
             centre = int(ws.stamp_ns[k])
             p = np.flatnonzero(d.pose.stamp_ns == centre)
             if len(p):
                 p = int(p[0])
-                report["pose"] = {"index": p, "time_s": float(view.seconds(centre)), "frame_id": d.pose.frame_id,
-                                  "position_m": _vec(d.pose.position[p]), "quat_xyzw": _vec(d.pose.quat_xyzw[p])}
+                report["pose"] = {
+                    "index": p,
+                    "time_s": float(view.seconds(centre)),
+                    "frame_id": d.pose.frame_id,
+                    "position_m": _vec(d.pose.position[p]),
+                    "quat_xyzw": _vec(d.pose.quat_xyzw[p]),
+                }
             if d.ik_joint_states is not None:
                 q = np.flatnonzero(d.ik_joint_states.stamp_ns == centre)
                 if len(q):
                     q = int(q[0])
                     js = d.ik_joint_states
-                    report["ik"] = {"joints_rad": dict(zip(js.name, _vec(js.position[q])))}
+                    report["ik"] = {"joints_rad": dict(zip(js.name, _vec(js.position[q]), strict=True))}
             if d.ik_status is not None:
                 s = np.flatnonzero(d.ik_status.stamp_ns == centre)
                 if len(s):
                     s, st = int(s[0]), d.ik_status
-                    report.setdefault("ik", {}).update({
-                        "success": bool(st.success[s]), "reason": st.reason[s], "tip": st.tip,
-                        "position_residual_m": _num(st.position_residual_m[s]),
-                        "orientation_residual_deg": _num(st.orientation_residual_deg[s]),
-                    })  # fmt: skip
+                    report.setdefault("ik", {}).update(
+                        {
+                            "success": bool(st.success[s]),
+                            "reason": st.reason[s],
+                            "tip": st.tip,
+                            "position_residual_m": _num(st.position_residual_m[s]),
+                            "orientation_residual_deg": _num(st.orientation_residual_deg[s]),
+                        }
+                    )
     gt = take.ground_truth
     if gt is not None and len(gt):
         g = _at_or_before(view.seconds(gt.stamp_ns), t)
         if g is not None:
             # the truth has no offsets; with the config's added it compares with the pose above
-            report["ground_truth"] = {"time_s": float(view.seconds(gt.stamp_ns[g])), "frame_id": gt.frame_id,
-                                      "position_m": _vec(gt.position[g]),
-                                      "position_plus_offsets_m": _vec(gt.position[g] + np.asarray(view.clean.offsets)),
-                                      "quat_xyzw": _vec(gt.quat_xyzw[g])}
+            report["ground_truth"] = {
+                "time_s": float(view.seconds(gt.stamp_ns[g])),
+                "frame_id": gt.frame_id,
+                "position_m": _vec(gt.position[g]),
+                "position_plus_offsets_m": _vec(gt.position[g] + np.asarray(view.clean.offsets)),
+                "quat_xyzw": _vec(gt.quat_xyzw[g]),
+            }
     return report
 
 
@@ -288,9 +335,11 @@ def format_report(r: dict) -> str:
     w = r["window"]
     head = f"window {w['index']}"
     if "start_s" in w:
-        head += (f" [{w['start_s']:.3f}, {w['end_s']:.3f}) s: {w['records_in']} records, "
-                 f"{w['records_discarded']} discarded ({_fmt(w['discarded_fraction'], digits=2)}), "
-                 f"{'pose' if w['has_pose'] else 'NO POSE'}")
+        head += (
+            f" [{w['start_s']:.3f}, {w['end_s']:.3f}) s: {w['records_in']} records, "
+            f"{w['records_discarded']} discarded ({_fmt(w['discarded_fraction'], digits=2)}), "
+            f"{'pose' if w['has_pose'] else 'NO POSE'}"
+        )
         lines.append(head)
         for key, label in (("range_m", "range"), ("std_m", "std")):
             parts = ", ".join(f"{p} {_fmt(v, scale=100, digits=1)}" for p, v in w[key].items())
@@ -299,18 +348,24 @@ def format_report(r: dict) -> str:
         lines.append(head + " (no derived file: run `demoreel process`)")
     if "pose" in r:
         p = r["pose"]
-        lines.append(f"pose {p['index']} at {p['time_s']:.3f} s in {p['frame_id']}: "
-                     f"position {_fmt(p['position_m'], 'm')}, quat_xyzw {_fmt(p['quat_xyzw'])}")
+        lines.append(
+            f"pose {p['index']} at {p['time_s']:.3f} s in {p['frame_id']}: "
+            f"position {_fmt(p['position_m'], 'm')}, quat_xyzw {_fmt(p['quat_xyzw'])}"
+        )
     if "ik" in r:
         ik = r["ik"]
         if "joints_rad" in ik:
             lines.append("IK: " + ", ".join(f"{n} {_fmt(q)}" for n, q in ik["joints_rad"].items()) + " rad")
         if "success" in ik:
-            lines.append(f"  {'ok' if ik['success'] else 'FAILED'} ({ik['reason']}), tip {ik['tip']}: residual "
-                         f"{_fmt(ik['position_residual_m'], 'mm', 1000, 2)}, {_fmt(ik['orientation_residual_deg'], 'deg', digits=2)}")
+            lines.append(
+                f"  {'ok' if ik['success'] else 'FAILED'} ({ik['reason']}), tip {ik['tip']}: residual "
+                f"{_fmt(ik['position_residual_m'], 'mm', 1000, 2)}, {_fmt(ik['orientation_residual_deg'], 'deg', digits=2)}"
+            )
     if "ground_truth" in r:
         g = r["ground_truth"]
-        lines.append(f"ground truth at {g['time_s']:.3f} s: position {_fmt(g['position_plus_offsets_m'], 'm')} "
-                     f"with the offsets ({_fmt(g['position_m'], 'm')} relative to SpineBase), "
-                     f"quat_xyzw {_fmt(g['quat_xyzw'])}")
+        lines.append(
+            f"ground truth at {g['time_s']:.3f} s: position {_fmt(g['position_plus_offsets_m'], 'm')} "
+            f"with the offsets ({_fmt(g['position_m'], 'm')} relative to SpineBase), "
+            f"quat_xyzw {_fmt(g['quat_xyzw'])}"
+        )
     return "\n".join(lines)

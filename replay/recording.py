@@ -26,20 +26,20 @@ from __future__ import annotations
 
 import os
 import uuid
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Sequence
 
 import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from demoreel.errors import InputError
-from pipeline import baxter
-from pipeline.derived import AXES, POINTS
-from replay import robot
-from replay.inspect import COSINE, KEPT, TakeView
-from schemas.layouts import KINECT_V2_BONES, RIGHT_ARM_JOINTS
+from demoreel.pipeline import baxter
+from demoreel.pipeline.derived import AXES, POINTS
+from demoreel.replay import robot
+from demoreel.replay.inspect import COSINE, KEPT, TakeView
+from demoreel.schemas.errors import InputError
+from demoreel.schemas.layouts import KINECT_V2_BONES, RIGHT_ARM_JOINTS
 
 TIME, FRAME = "time", "frame"
 PERSON_FRAME = "person"
@@ -50,7 +50,15 @@ STATE_RGBA = np.array([[230, 40, 40, 255], [250, 190, 30, 255], [120, 200, 120, 
 HAND_RGBA = np.array([[255, 230, 0, 255], [0, 220, 255, 255], [255, 0, 200, 255]], np.uint8)  # wrist, hand, thumb
 AXIS_RGBA = np.array([[230, 40, 40, 255], [40, 200, 40, 255], [50, 90, 255, 255]], np.uint8)
 HAND_JOINTS = ("WristRight", "HandRight", "ThumbRight")
-JOINT_RGB = [(230, 25, 75), (60, 180, 75), (255, 225, 25), (0, 130, 200), (245, 130, 48), (145, 30, 180), (70, 240, 240)]
+JOINT_RGB = [
+    (230, 25, 75),
+    (60, 180, 75),
+    (255, 225, 25),
+    (0, 130, 200),
+    (245, 130, 48),
+    (145, 30, 180),
+    (70, 240, 240),
+]
 PLAN_RGB = [(255, 140, 0), (255, 90, 200), (120, 220, 255), (200, 255, 120)]
 
 
@@ -73,8 +81,15 @@ class ViewOptions:
     block_s: float = 180.0
 
 
-def _send(rec: rr.RecordingStream, path: str, time_s: np.ndarray, columns: Callable[[slice], list],
-          *, frames: np.ndarray | None = None, block: int | None = None) -> None:
+def _send(
+    rec: rr.RecordingStream,
+    path: str,
+    time_s: np.ndarray,
+    columns: Callable[[slice], list],
+    *,
+    frames: np.ndarray | None = None,
+    block: int | None = None,
+) -> None:
     """Send rows ``time_s`` of ``columns(slice)`` in blocks of ``block`` rows."""
     n = len(time_s)
     block = block or max(n, 1)
@@ -86,15 +101,31 @@ def _send(rec: rr.RecordingStream, path: str, time_s: np.ndarray, columns: Calla
         rec.send_columns(path, indexes=idx, columns=columns(sl))
 
 
-def _series(rec: rr.RecordingStream, path: str, time_s: np.ndarray, values: np.ndarray, name: str,
-            color, *, block: int | None = None, frames: np.ndarray | None = None, width: float = 1.5) -> None:
+def _series(
+    rec: rr.RecordingStream,
+    path: str,
+    time_s: np.ndarray,
+    values: np.ndarray,
+    name: str,
+    color,
+    *,
+    block: int | None = None,
+    frames: np.ndarray | None = None,
+    width: float = 1.5,
+) -> None:
     """One scalar series; NaN values become gaps."""
     ok = np.isfinite(values)
     rec.log(path, rr.SeriesLines(names=name, colors=color, widths=width), static=True)
     t, v = time_s[ok], np.asarray(values, np.float64)[ok]
     f = None if frames is None else frames[ok]
-    _send(rec, path, t, lambda sl: rr.Scalars.columns(scalars=v[sl]), frames=f,
-          block=block or _rows(t, ViewOptions.block_s))
+    _send(
+        rec,
+        path,
+        t,
+        lambda sl: rr.Scalars.columns(scalars=v[sl]),
+        frames=f,
+        block=block or _rows(t, ViewOptions.block_s),
+    )
 
 
 def _rows(time_s: np.ndarray, block_s: float) -> int:
@@ -114,8 +145,9 @@ def _log_robot(rec: rr.RecordingStream, assets: robot.RobotAssets) -> list:
     return robot.arm_joints(tree)
 
 
-def _log_arm(rec: rr.RecordingStream, joints: list, prefix: str, time_s: np.ndarray, q_rad: np.ndarray,
-             block: int) -> None:
+def _log_arm(
+    rec: rr.RecordingStream, joints: list, prefix: str, time_s: np.ndarray, q_rad: np.ndarray, block: int
+) -> None:
     def cols_of(i: int):
         return lambda sl: robot.joint_columns([joints[i]], q_rad[sl, i : i + 1])[0]
 
@@ -139,16 +171,26 @@ def _log_skeleton(rec: rr.RecordingStream, view: TakeView, opt: ViewOptions) -> 
     n, j = view.skeleton_robot_m.shape[:2]
     t, frames = view.time_s, np.arange(n)
     block = _rows(t, opt.block_s)
-    rec.log("/tf/person", rr.Transform3D(translation=opt.person_offset_m, parent_frame="base",
-                                         child_frame=PERSON_FRAME), static=True)
+    rec.log(
+        "/tf/person",
+        rr.Transform3D(translation=opt.person_offset_m, parent_frame="base", child_frame=PERSON_FRAME),
+        static=True,
+    )
     pts = view.skeleton_robot_m.astype(np.float32)
     state = np.clip(take.skeleton.tracking_state, 0, 2)
     colors = STATE_RGBA[state].reshape(n * j, 4)
     flat = pts.reshape(n * j, 3)
     rec.log("/skeleton/joints", rr.CoordinateFrame(PERSON_FRAME), rr.Points3D.from_fields(radii=0.02), static=True)
-    _send(rec, "/skeleton/joints", t, lambda sl: rr.Points3D.columns(
-        positions=flat[sl.start * j : sl.stop * j], colors=colors[sl.start * j : sl.stop * j]).partition(
-        np.full(sl.stop - sl.start, j)), frames=frames, block=block)
+    _send(
+        rec,
+        "/skeleton/joints",
+        t,
+        lambda sl: rr.Points3D.columns(
+            positions=flat[sl.start * j : sl.stop * j], colors=colors[sl.start * j : sl.stop * j]
+        ).partition(np.full(sl.stop - sl.start, j)),
+        frames=frames,
+        block=block,
+    )
 
     names = take.joint_names
     bones = [(names.index(a), names.index(b)) for a, b in KINECT_V2_BONES if a in names and b in names]
@@ -157,27 +199,62 @@ def _log_skeleton(rec: rr.RecordingStream, view: TakeView, opt: ViewOptions) -> 
     b = len(bones)
     arm = set(RIGHT_ARM_JOINTS)
     bone_rgba = [(255, 160, 40, 255) if names[a] in arm and names[c] in arm else (200, 200, 200, 255) for a, c in bones]
-    rec.log("/skeleton/bones", rr.CoordinateFrame(PERSON_FRAME),
-            rr.LineStrips3D.from_fields(colors=bone_rgba, radii=0.008), static=True)
-    _send(rec, "/skeleton/bones", t, lambda sl: rr.LineStrips3D.columns(
-        strips=strips[sl].reshape(-1, 2, 3)).partition(np.full(sl.stop - sl.start, b)), frames=frames, block=block)
+    rec.log(
+        "/skeleton/bones",
+        rr.CoordinateFrame(PERSON_FRAME),
+        rr.LineStrips3D.from_fields(colors=bone_rgba, radii=0.008),
+        static=True,
+    )
+    _send(
+        rec,
+        "/skeleton/bones",
+        t,
+        lambda sl: rr.LineStrips3D.columns(strips=strips[sl].reshape(-1, 2, 3)).partition(
+            np.full(sl.stop - sl.start, b)
+        ),
+        frames=frames,
+        block=block,
+    )
 
     hand = pts[:, [names.index(h) for h in HAND_JOINTS]]
-    rec.log("/skeleton/right_hand", rr.CoordinateFrame(PERSON_FRAME), rr.Points3D.from_fields(
-        colors=HAND_RGBA, radii=[0.035, 0.035, 0.03], labels=["wrist", "hand", "thumb"], show_labels=False), static=True)
+    rec.log(
+        "/skeleton/right_hand",
+        rr.CoordinateFrame(PERSON_FRAME),
+        rr.Points3D.from_fields(
+            colors=HAND_RGBA, radii=[0.035, 0.035, 0.03], labels=["wrist", "hand", "thumb"], show_labels=False
+        ),
+        static=True,
+    )
     hand_flat = hand.reshape(-1, 3)
-    _send(rec, "/skeleton/right_hand", t, lambda sl: rr.Points3D.columns(
-        positions=hand_flat[sl.start * 3 : sl.stop * 3]).partition(np.full(sl.stop - sl.start, 3)),
-        frames=frames, block=block)
+    _send(
+        rec,
+        "/skeleton/right_hand",
+        t,
+        lambda sl: rr.Points3D.columns(positions=hand_flat[sl.start * 3 : sl.stop * 3]).partition(
+            np.full(sl.stop - sl.start, 3)
+        ),
+        frames=frames,
+        block=block,
+    )
 
     # A ring at the hand wherever the record was discarded; an empty batch clears it.
     dropped = view.verdict != KEPT
     ring = hand[:, 1]
-    rec.log("/skeleton/discarded", rr.CoordinateFrame(PERSON_FRAME),
-            rr.Points3D.from_fields(colors=[(255, 30, 30, 90)], radii=0.07), static=True)
+    rec.log(
+        "/skeleton/discarded",
+        rr.CoordinateFrame(PERSON_FRAME),
+        rr.Points3D.from_fields(colors=[(255, 30, 30, 90)], radii=0.07),
+        static=True,
+    )
     lengths = dropped.astype(np.int64)
-    _send(rec, "/skeleton/discarded", t, lambda sl: rr.Points3D.columns(
-        positions=ring[sl][dropped[sl]]).partition(lengths[sl]), frames=frames, block=block)
+    _send(
+        rec,
+        "/skeleton/discarded",
+        t,
+        lambda sl: rr.Points3D.columns(positions=ring[sl][dropped[sl]]).partition(lengths[sl]),
+        frames=frames,
+        block=block,
+    )
 
 
 # ---------------------------------------------------------------------------------- series
@@ -197,37 +274,98 @@ def _log_wrist_series(rec: rr.RecordingStream, view: TakeView, opt: ViewOptions)
     gt_frames = frames if has_gt and np.array_equal(gt.stamp_ns, take.skeleton.stamp_ns) else None
     has_pose = d is not None and len(d.pose) > 0
     for a, axis in enumerate(AXES):
-        _series(rec, f"/series/wrist/{axis}/raw", view.time_s, raw[:, a], f"raw {axis}", (150, 150, 150),
-                frames=frames, block=block, width=1.0)
-        _series(rec, f"/series/wrist/{axis}/kept", view.time_s, np.where(kept, raw[:, a], np.nan),
-                f"kept {axis}", (90, 160, 255), frames=frames, block=block, width=1.0)
+        _series(
+            rec,
+            f"/series/wrist/{axis}/raw",
+            view.time_s,
+            raw[:, a],
+            f"raw {axis}",
+            (150, 150, 150),
+            frames=frames,
+            block=block,
+            width=1.0,
+        )
+        _series(
+            rec,
+            f"/series/wrist/{axis}/kept",
+            view.time_s,
+            np.where(kept, raw[:, a], np.nan),
+            f"kept {axis}",
+            (90, 160, 255),
+            frames=frames,
+            block=block,
+            width=1.0,
+        )
         if has_pose:
-            _series(rec, f"/series/wrist/{axis}/clean", view.seconds(d.pose.stamp_ns), d.pose.position[:, a],
-                    f"clean {axis}", (255, 140, 0), width=2.5)
+            _series(
+                rec,
+                f"/series/wrist/{axis}/clean",
+                view.seconds(d.pose.stamp_ns),
+                d.pose.position[:, a],
+                f"clean {axis}",
+                (255, 140, 0),
+                width=2.5,
+            )
         if has_gt:
-            _series(rec, f"/series/wrist/{axis}/truth", view.seconds(gt.stamp_ns), gt.position[:, a] + offsets[a],
-                    f"truth {axis}", (60, 200, 60), frames=gt_frames, width=1.5)
+            _series(
+                rec,
+                f"/series/wrist/{axis}/truth",
+                view.seconds(gt.stamp_ns),
+                gt.position[:, a] + offsets[a],
+                f"truth {axis}",
+                (60, 200, 60),
+                frames=gt_frames,
+                width=1.5,
+            )
     quat_rgb = [tuple(int(v) for v in c[:3]) for c in AXIS_RGBA] + [(200, 200, 200)]
     for c, comp in enumerate("xyzw"):
         if has_pose:
-            _series(rec, f"/series/quat/{comp}/clean", view.seconds(d.pose.stamp_ns), d.pose.quat_xyzw[:, c],
-                    f"clean {comp}", quat_rgb[c], width=2.5)
+            _series(
+                rec,
+                f"/series/quat/{comp}/clean",
+                view.seconds(d.pose.stamp_ns),
+                d.pose.quat_xyzw[:, c],
+                f"clean {comp}",
+                quat_rgb[c],
+                width=2.5,
+            )
         if has_gt:
-            _series(rec, f"/series/quat/{comp}/truth", view.seconds(gt.stamp_ns), gt.quat_xyzw[:, c],
-                    f"truth {comp}", quat_rgb[c], frames=gt_frames, width=1.0)
+            _series(
+                rec,
+                f"/series/quat/{comp}/truth",
+                view.seconds(gt.stamp_ns),
+                gt.quat_xyzw[:, c],
+                f"truth {comp}",
+                quat_rgb[c],
+                frames=gt_frames,
+                width=1.0,
+            )
 
 
 def _log_window_series(rec: rr.RecordingStream, view: TakeView) -> None:
     ws = view.derived.windows
     t = view.seconds(ws.stamp_ns)
-    _series(rec, "/series/windows/discarded_fraction", t, ws.discarded_fraction.astype(np.float64),
-            "discarded fraction", (230, 60, 60))
+    _series(
+        rec,
+        "/series/windows/discarded_fraction",
+        t,
+        ws.discarded_fraction.astype(np.float64),
+        "discarded fraction",
+        (230, 60, 60),
+    )
     colors = {"wrist": (255, 210, 0), "hand": (0, 200, 255), "thumb": (255, 0, 200)}
     for stat, arr in (("range_cm", ws.range_m), ("std_cm", ws.std_m)):
         for p, point in enumerate(POINTS):
             for a, axis in enumerate(AXES):
-                _series(rec, f"/series/windows/{stat}/{point}/{axis}", t, 100 * arr[:, p, a],
-                        f"{stat.split('_')[0]} {point} {axis}", colors[point], width=1.0)
+                _series(
+                    rec,
+                    f"/series/windows/{stat}/{point}/{axis}",
+                    t,
+                    100 * arr[:, p, a],
+                    f"{stat.split('_')[0]} {point} {axis}",
+                    colors[point],
+                    width=1.0,
+                )
 
 
 def _log_ik(rec: rr.RecordingStream, view: TakeView, joints: list, opt: ViewOptions) -> None:
@@ -242,10 +380,22 @@ def _log_ik(rec: rr.RecordingStream, view: TakeView, joints: list, opt: ViewOpti
     if d.ik_status is not None and len(d.ik_status):
         st = d.ik_status
         t = view.seconds(st.stamp_ns)
-        _series(rec, "/series/ik/position_residual_mm", t, 1000 * st.position_residual_m, "position residual (mm)",
-                (255, 140, 0))
-        _series(rec, "/series/ik/orientation_residual_deg", t, st.orientation_residual_deg,
-                "orientation residual (deg)", (0, 160, 255))
+        _series(
+            rec,
+            "/series/ik/position_residual_mm",
+            t,
+            1000 * st.position_residual_m,
+            "position residual (mm)",
+            (255, 140, 0),
+        )
+        _series(
+            rec,
+            "/series/ik/orientation_residual_deg",
+            t,
+            st.orientation_residual_deg,
+            "orientation residual (deg)",
+            (0, 160, 255),
+        )
         _series(rec, "/series/ik/failed", t, (~st.success).astype(np.float64), "failed (1)", (230, 40, 40))
 
 
@@ -253,13 +403,13 @@ def _plan_tip(view: TakeView) -> str:
     d = view.derived
     if d.ik_status is not None and d.ik_status.tip in baxter.TIP_LINKS:
         return d.ik_status.tip
-    from pipeline.config import IkConfig
+    from demoreel.pipeline.config import IkConfig
 
     return IkConfig().tip
 
 
 def _log_plans(rec: rr.RecordingStream, view: TakeView, opt: ViewOptions, assets: robot.RobotAssets) -> None:
-    from pipeline import kinematics
+    from demoreel.pipeline import kinematics
 
     d = view.derived
     plans = d.dmp_plans or {}
@@ -282,17 +432,32 @@ def _log_plans(rec: rr.RecordingStream, view: TakeView, opt: ViewOptions, assets
             xyz, _ = kinematics.forward_kinematics(chain, q)
             pt = t
         rgb = PLAN_RGB[n_plan % len(PLAN_RGB)]
-        rec.log(f"/plan/{name}/path", rr.CoordinateFrame("base"),
-                rr.LineStrips3D([xyz], colors=[rgb], radii=0.006, labels=[name]), static=True)
-        rec.log(f"/plan/{name}/tip", rr.CoordinateFrame("base"),
-                rr.Points3D.from_fields(colors=[rgb], radii=0.025), static=True)
-        _send(rec, f"/plan/{name}/tip", pt, lambda sl: rr.Points3D.columns(positions=xyz[sl]))
+        rec.log(
+            f"/plan/{name}/path",
+            rr.CoordinateFrame("base"),
+            rr.LineStrips3D([xyz], colors=[rgb], radii=0.006, labels=[name]),
+            static=True,
+        )
+        rec.log(
+            f"/plan/{name}/tip",
+            rr.CoordinateFrame("base"),
+            rr.Points3D.from_fields(colors=[rgb], radii=0.025),
+            static=True,
+        )
+        _send(rec, f"/plan/{name}/tip", pt, lambda sl, xyz=xyz: rr.Points3D.columns(positions=xyz[sl]))
         if opt.plan == name:
-            ghost = rr.urdf.UrdfTree.from_file_path(assets.ghost_urdf, "plan_arm", frame_prefix=robot.GHOST_PREFIX,
-                                                    static_transform_entity_path="/plan_arm/tf_static")
+            ghost = rr.urdf.UrdfTree.from_file_path(
+                assets.ghost_urdf,
+                "plan_arm",
+                frame_prefix=robot.GHOST_PREFIX,
+                static_transform_entity_path="/plan_arm/tf_static",
+            )
             ghost.log_urdf_to_recording(rec)
-            rec.log("/plan_arm/joints/base", rr.Transform3D(parent_frame="base",
-                                                           child_frame=robot.GHOST_PREFIX + "base"), static=True)
+            rec.log(
+                "/plan_arm/joints/base",
+                rr.Transform3D(parent_frame="base", child_frame=robot.GHOST_PREFIX + "base"),
+                static=True,
+            )
             _log_arm(rec, robot.arm_joints(ghost), "/plan_arm/joints", t, q, len(t))
 
 
@@ -308,29 +473,44 @@ def _log_poses(rec: rr.RecordingStream, view: TakeView, opt: ViewOptions) -> Non
     rot = Rotation.from_quat(pose.quat_xyzw).as_matrix()  # (K, 3, 3), columns n o a
     origins = np.repeat(pose.position, 3, axis=0)
     vectors = 0.12 * np.swapaxes(rot, 1, 2).reshape(k * 3, 3)
-    rec.log("/clean/pose", rr.CoordinateFrame("base"), rr.Arrows3D.from_fields(colors=AXIS_RGBA, radii=0.006),
-            static=True)
-    _send(rec, "/clean/pose", t, lambda sl: rr.Arrows3D.columns(
-        origins=origins[sl.start * 3 : sl.stop * 3], vectors=vectors[sl.start * 3 : sl.stop * 3]).partition(
-        np.full(sl.stop - sl.start, 3)), block=_rows(t, opt.block_s))
+    rec.log(
+        "/clean/pose", rr.CoordinateFrame("base"), rr.Arrows3D.from_fields(colors=AXIS_RGBA, radii=0.006), static=True
+    )
+    _send(
+        rec,
+        "/clean/pose",
+        t,
+        lambda sl: rr.Arrows3D.columns(
+            origins=origins[sl.start * 3 : sl.stop * 3], vectors=vectors[sl.start * 3 : sl.stop * 3]
+        ).partition(np.full(sl.stop - sl.start, 3)),
+        block=_rows(t, opt.block_s),
+    )
     # the last `trail_s` of poses, padded at the start by repeating the first
     period = float(np.median(np.diff(t))) if k > 1 else 1.0
     m = max(int(round(opt.trail_s / period)) + 1, 2)
     idx = np.clip(np.arange(k)[:, None] - np.arange(m - 1, -1, -1)[None, :], 0, None)
     trail = pose.position[idx]
-    rec.log("/clean/pose/trail", rr.CoordinateFrame("base"),
-            rr.LineStrips3D.from_fields(colors=[(255, 140, 0)], radii=0.004), static=True)
-    _send(rec, "/clean/pose/trail", t, lambda sl: rr.LineStrips3D.columns(strips=trail[sl]),
-          block=_rows(t, opt.block_s))
+    rec.log(
+        "/clean/pose/trail",
+        rr.CoordinateFrame("base"),
+        rr.LineStrips3D.from_fields(colors=[(255, 140, 0)], radii=0.004),
+        static=True,
+    )
+    _send(
+        rec, "/clean/pose/trail", t, lambda sl: rr.LineStrips3D.columns(strips=trail[sl]), block=_rows(t, opt.block_s)
+    )
 
 
 def _log_ground_truth(rec: rr.RecordingStream, view: TakeView) -> None:
     gt = view.take.ground_truth
     if gt is None or not len(gt):
         return
-    rec.log("/ground_truth/path", rr.CoordinateFrame("base"),
-            rr.LineStrips3D([gt.position + np.asarray(view.clean.offsets)], colors=[(60, 200, 60)], radii=0.002),
-            static=True)
+    rec.log(
+        "/ground_truth/path",
+        rr.CoordinateFrame("base"),
+        rr.LineStrips3D([gt.position + np.asarray(view.clean.offsets)], colors=[(60, 200, 60)], radii=0.002),
+        static=True,
+    )
 
 
 # --------------------------------------------------------------------------------- summary
@@ -341,46 +521,69 @@ def summary_markdown(view: TakeView) -> str:
     take, d, m = view.take, view.derived, view.take.meta
     n = len(take.skeleton)
     dur = float(view.time_s[-1]) if n else 0.0
-    lines = [f"# {view.name}", "",
-             f"- **subject** {m.subject} · **demonstration** {m.label or '—'} · **take** {m.take}",
-             f"- **source** {m.source or '—'} · **device** {m.device} · {m.frame_rate:g} Hz · recorded {m.recorded_at or '—'}",
-             f"- {n} frames, {dur:.1f} s, layout {take.skeleton.layout}"]  # fmt: skip
+    lines = [
+        f"# {view.name}",
+        "",
+        f"- **subject** {m.subject} · **demonstration** {m.label or '—'} · **take** {m.take}",
+        f"- **source** {m.source or '—'} · **device** {m.device} · {m.frame_rate:g} Hz · recorded {m.recorded_at or '—'}",
+        f"- {n} frames, {dur:.1f} s, layout {take.skeleton.layout}",
+    ]
     if m.notes:
         lines.append(f"- notes: {m.notes}")
     kept = view.verdict == KEPT
-    lines += ["", "## Cleaning", f"- cosine filter (cos > {view.clean.cosine_max}): {int((view.verdict == COSINE).sum())} "
-              f"records discarded, {int((~kept).sum())} in all ({100 * (1 - kept.mean()):.1f} %)"]
+    lines += [
+        "",
+        "## Cleaning",
+        f"- cosine filter (cos > {view.clean.cosine_max}): {int((view.verdict == COSINE).sum())} "
+        f"records discarded, {int((~kept).sum())} in all ({100 * (1 - kept.mean()):.1f} %)",
+    ]
     if d is None:
         lines.append("- no derived file: run `demoreel process` on the take")
     else:
         ws = d.windows
-        lines.append(f"- {len(ws)} windows of {view.clean.window_s:g} s, {int((~ws.has_pose).sum())} without a pose; "
-                     f"max range wrist {100 * np.nanmax(ws.range_m[:, 0], initial=0):.1f} cm, "
-                     f"max std {100 * np.nanmax(ws.std_m[:, 0], initial=0):.1f} cm")
+        lines.append(
+            f"- {len(ws)} windows of {view.clean.window_s:g} s, {int((~ws.has_pose).sum())} without a pose; "
+            f"max range wrist {100 * np.nanmax(ws.range_m[:, 0], initial=0):.1f} cm, "
+            f"max std {100 * np.nanmax(ws.std_m[:, 0], initial=0):.1f} cm"
+        )
         gt = take.ground_truth
         if gt is not None and len(gt) > 1 and len(d.pose):
-            from pipeline.runner import accuracy
+            from demoreel.pipeline.runner import accuracy
 
             acc = accuracy(d.pose, gt, view.clean.offsets)
-            lines += ["", "## Accuracy against ground truth",
-                      f"- cleaned wrist pose vs truth over {acc['poses']} poses (offsets removed): position RMSE "
-                      f"{acc['position_rmse_cm']:.2f} cm, orientation RMSE {acc['orientation_rmse_deg']:.1f} deg"]
+            lines += [
+                "",
+                "## Accuracy against ground truth",
+                f"- cleaned wrist pose vs truth over {acc['poses']} poses (offsets removed): position RMSE "
+                f"{acc['position_rmse_cm']:.2f} cm, orientation RMSE {acc['orientation_rmse_deg']:.1f} deg",
+            ]
         if d.ik_status is not None and len(d.ik_status):
             st = d.ik_status
             reasons = {r: st.reason.count(r) for r in sorted(set(st.reason))}
-            lines += ["", "## IK", f"- tip {st.tip}: {int(st.success.sum())}/{len(st)} poses solved; "
-                      + ", ".join(f"{r} {c}" for r, c in reasons.items()),
-                      f"- residual: median {1000 * np.median(st.position_residual_m):.2f} mm, "
-                      f"max {1000 * st.position_residual_m.max():.2f} mm, "
-                      f"max {st.orientation_residual_deg.max():.2f} deg"]
+            lines += [
+                "",
+                "## IK",
+                f"- tip {st.tip}: {int(st.success.sum())}/{len(st)} poses solved; "
+                + ", ".join(f"{r} {c}" for r, c in reasons.items()),
+                f"- residual: median {1000 * np.median(st.position_residual_m):.2f} mm, "
+                f"max {1000 * st.position_residual_m.max():.2f} mm, "
+                f"max {st.orientation_residual_deg.max():.2f} deg",
+            ]
         if d.dmp_plans:
             lines += ["", "## DMP plans"] + [
                 f"- `{name}`: {len(p.time_from_start_s)} points over {p.time_from_start_s[-1]:.2f} s"
-                if len(p.time_from_start_s) else f"- `{name}`: empty" for name, p in sorted(d.dmp_plans.items())]
+                if len(p.time_from_start_s)
+                else f"- `{name}`: empty"
+                for name, p in sorted(d.dmp_plans.items())
+            ]
         prov = d.provenance
         if prov:
-            lines += ["", "## Provenance", f"- {d.path.name if d.path else ''}: code {prov.get('code_version', '?')}, "
-                      f"config sha256 {prov.get('config_sha256', '?')[:12]}, made {prov.get('made_at', '?')}"]
+            lines += [
+                "",
+                "## Provenance",
+                f"- {d.path.name if d.path else ''}: code {prov.get('code_version', '?')}, "
+                f"config sha256 {prov.get('config_sha256', '?')[:12]}, made {prov.get('made_at', '?')}",
+            ]
     return "\n".join(lines) + "\n"
 
 
@@ -394,22 +597,31 @@ def blueprint(view: TakeView) -> rrb.Blueprint:
     if d is not None and (d.ik_joint_states is not None or d.dmp_plans):
         tabs.insert(0, rrb.TimeSeriesView(name="joints: IK vs plans (rad)", origin="/series/joints"))
     if d is not None:
-        tabs += [rrb.TimeSeriesView(name="windows: discarded fraction", origin="/series/windows/discarded_fraction"),
-                 rrb.TimeSeriesView(name="windows: range (cm)", origin="/series/windows/range_cm"),
-                 rrb.TimeSeriesView(name="windows: std (cm)", origin="/series/windows/std_cm")]
+        tabs += [
+            rrb.TimeSeriesView(name="windows: discarded fraction", origin="/series/windows/discarded_fraction"),
+            rrb.TimeSeriesView(name="windows: range (cm)", origin="/series/windows/range_cm"),
+            rrb.TimeSeriesView(name="windows: std (cm)", origin="/series/windows/std_cm"),
+        ]
         if d.ik_status is not None:
             tabs.append(rrb.TimeSeriesView(name="IK residuals", origin="/series/ik"))
     eye = rrb.EyeControls3D(position=(2.3, -2.9, 1.1), look_target=(0.3, -0.7, 0.0), eye_up=(0, 0, 1))
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Vertical(
-                rrb.Spatial3DView(name="robot and demonstrator", origin="/", eye_controls=eye, contents=[
-                    "/robot/**", "/skeleton/**", "/clean/**", "/plan/**", "/plan_arm/**", "/ground_truth/**"]),
+                rrb.Spatial3DView(
+                    name="robot and demonstrator",
+                    origin="/",
+                    eye_controls=eye,
+                    contents=["/robot/**", "/skeleton/**", "/clean/**", "/plan/**", "/plan_arm/**", "/ground_truth/**"],
+                ),
                 rrb.TextDocumentView(name="summary", origin="/summary"),
                 row_shares=[3, 1],
             ),
             rrb.Vertical(
-                *[rrb.TimeSeriesView(name=f"wrist {a} (m): raw, kept, clean", origin=f"/series/wrist/{a}") for a in AXES],
+                *[
+                    rrb.TimeSeriesView(name=f"wrist {a} (m): raw, kept, clean", origin=f"/series/wrist/{a}")
+                    for a in AXES
+                ],
                 rrb.Tabs(*tabs),
                 row_shares=[1, 1, 1, 2],
             ),
@@ -428,10 +640,15 @@ def recording_id_of(view: TakeView) -> str:
     return str(uuid.uuid5(uuid.NAMESPACE_URL, str(view.take.path.resolve())))
 
 
-def build_recording(view: TakeView, options: ViewOptions = ViewOptions(), *,
-                    sink: Callable[[rr.RecordingStream, rrb.Blueprint], None] | None = None,
-                    assets: robot.RobotAssets | None = None, recording_id: str | None = None,
-                    application_id: str = APPLICATION_ID) -> rr.RecordingStream:
+def build_recording(
+    view: TakeView,
+    options: ViewOptions = ViewOptions(),
+    *,
+    sink: Callable[[rr.RecordingStream, rrb.Blueprint], None] | None = None,
+    assets: robot.RobotAssets | None = None,
+    recording_id: str | None = None,
+    application_id: str = APPLICATION_ID,
+) -> rr.RecordingStream:
     """Log one take into a new recording stream.
 
     Parameters
@@ -447,8 +664,11 @@ def build_recording(view: TakeView, options: ViewOptions = ViewOptions(), *,
     d = view.derived
     if options.plan is not None and (d is None or options.plan not in (d.dmp_plans or {})):
         known = ", ".join(sorted((d.dmp_plans or {}) if d else {})) or "none"
-        raise InputError(d.path if d is not None and d.path else view.take.path, f"/dmp/plan/{options.plan}",
-                         f"no such plan (plans: {known})")
+        raise InputError(
+            d.path if d is not None and d.path else view.take.path,
+            f"/dmp/plan/{options.plan}",
+            f"no such plan (plans: {known})",
+        )
     assets = assets or robot.robot_assets()
     rec = rr.RecordingStream(application_id, recording_id=recording_id or recording_id_of(view), make_default=False)
     rr.set_log_time_enabled(False, recording=rec)
@@ -488,7 +708,7 @@ def save_rrd(view: TakeView, out: str | Path, options: ViewOptions = ViewOptions
 def save_demo_recordings(out: Path, summary: dict, echo: Callable[[str], None]) -> None:
     """The ``demoreel demo`` step: ``DIR/NAME.rrd`` for each take of the summary (with its
     derived file when the demo processed it), and how to open it."""
-    from replay.inspect import load_view
+    from demoreel.replay.inspect import load_view
 
     for entry in summary["takes"]:
         view = load_view(entry["path"])

@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pipeline import baxter
+from demoreel.pipeline import baxter
 
 GHOST_PREFIX = "ghost/"
 GHOST_RGBA = (255, 140, 0, 110)

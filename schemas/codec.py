@@ -7,12 +7,13 @@ layout and joint count), all of them are one ``numpy`` structured array over the
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
-from schemas import registry
+from demoreel.schemas import registry
 
 # CDR encapsulation header for little-endian plain CDR.
 CDR_LE = b"\x00\x01\x00\x00"

@@ -11,9 +11,9 @@ import json
 import os
 import time
 from collections import defaultdict
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Iterable, Iterator, Sequence
 
 import numpy as np
 from mcap.exceptions import McapError
@@ -23,8 +23,8 @@ from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
 
 from demoreel import __version__
-from demoreel.errors import InputError
-from schemas import registry
+from demoreel.schemas import registry
+from demoreel.schemas.errors import InputError
 
 MAGIC = b"\x89MCAP0\r\n"
 CHUNK_SIZE = 1 << 20
@@ -59,7 +59,7 @@ class McapWriter:
         self.path = Path(path)
         self.temp_path = Path(temp_path) if temp_path else temp_path_for(self.path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._file = open(self.temp_path, "wb")
+        self._file = open(self.temp_path, "wb")  # noqa: SIM115 (the writer owns it until close/abort)
         self._writer = Writer(self._file, chunk_size=chunk_size, compression=CompressionType.ZSTD)
         self._writer.start(profile="ros2", library=f"demoreel {__version__}")
         self._schemas: dict[str, int] = {}
@@ -81,9 +81,7 @@ class McapWriter:
             self._schemas[typename] = self._writer.register_schema(
                 name=typename, encoding="ros2msg", data=text.encode()
             )
-        cid = self._writer.register_channel(
-            topic=topic, message_encoding="cdr", schema_id=self._schemas[typename]
-        )
+        cid = self._writer.register_channel(topic=topic, message_encoding="cdr", schema_id=self._schemas[typename])
         self._channels[topic] = cid
         return cid
 
@@ -117,7 +115,7 @@ class McapWriter:
         within = np.concatenate([np.arange(len(t)) for t in times])
         all_times = np.concatenate(times)
         order = np.lexsort((within, which, all_times)) if len(streams) > 1 else slice(None)
-        for k, i, t in zip(*(a[order].tolist() for a in (which, within, all_times))):
+        for k, i, t in zip(*(a[order].tolist() for a in (which, within, all_times)), strict=True):
             topic, payloads, _ = streams[k]
             self.write(topic, payloads[i], t)
 
@@ -155,7 +153,7 @@ class McapWriter:
             self.temp_path.unlink(missing_ok=True)
             self.closed = True
 
-    def __enter__(self) -> "McapWriter":
+    def __enter__(self) -> McapWriter:
         return self
 
     def __exit__(self, exc_type, exc, tb) -> None:
@@ -236,8 +234,7 @@ def read_mcap(path: str | Path, topics: Iterable[str] | None = None) -> McapCont
         raise
     except Exception as err:  # mcap raises many types for broken files
         raise InputError(
-            path, f"byte {_size(path)}", f"truncated or corrupt MCAP ({err.__class__.__name__}); "
-            "try `demoreel recover`"
+            path, f"byte {_size(path)}", f"truncated or corrupt MCAP ({err.__class__.__name__}); try `demoreel recover`"
         ) from None
     for cid, cd in by_id.items():
         t = np.asarray(times.get(cid, []), np.int64)

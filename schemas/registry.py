@@ -10,7 +10,7 @@ from __future__ import annotations
 import functools
 from pathlib import Path
 
-from rosbags.typesys import Stores, get_typestore, get_types_from_msg
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosbags.typesys.store import Typestore
 
 PACKAGE = "demoreel_msgs"
@@ -29,10 +29,7 @@ IK_STATUS = "demoreel_msgs/msg/IkStatus"
 
 def own_msg_texts() -> dict[str, str]:
     """Definition texts of ``demoreel_msgs``, keyed by full type name, read from ``msg/``."""
-    return {
-        f"{PACKAGE}/msg/{path.stem}": path.read_text()
-        for path in sorted(MSG_DIR.glob("*.msg"))
-    }
+    return {f"{PACKAGE}/msg/{path.stem}": path.read_text() for path in sorted(MSG_DIR.glob("*.msg"))}
 
 
 @functools.cache

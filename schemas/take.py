@@ -16,10 +16,10 @@ from pathlib import Path
 
 import numpy as np
 
-from demoreel.errors import InputError
-from schemas import codec, registry
-from schemas.codec import PoseSeries, SkeletonFrames
-from schemas.mcapfile import McapContents, McapWriter, read_mcap
+from demoreel.schemas import codec, registry
+from demoreel.schemas.codec import PoseSeries, SkeletonFrames
+from demoreel.schemas.errors import InputError
+from demoreel.schemas.mcapfile import McapContents, McapWriter, read_mcap
 
 SKELETON_TOPIC = "/skeleton"
 GROUND_TRUTH_TOPIC = "/ground_truth/pose"
@@ -42,12 +42,14 @@ class TakeMeta:
         return {k: str(v) for k, v in dataclasses.asdict(self).items()}
 
     @classmethod
-    def from_record(cls, record: dict[str, str]) -> "TakeMeta":
+    def from_record(cls, record: dict[str, str]) -> TakeMeta:
         kw: dict = {}
         for f in dataclasses.fields(cls):
             if f.name in record:
-                kw[f.name] = int(record[f.name]) if f.type in ("int", int) else (
-                    float(record[f.name]) if f.type in ("float", float) else record[f.name]
+                kw[f.name] = (
+                    int(record[f.name])
+                    if f.type in ("int", int)
+                    else (float(record[f.name]) if f.type in ("float", float) else record[f.name])
                 )
         return cls(**kw)
 
@@ -134,8 +136,11 @@ def take_from_contents(contents: McapContents) -> Take:
         raise InputError(path, "metadata", f"no joint names for layout {frames.layout!r}")
     names = tuple(json.loads(layout["joints"]))
     if len(names) != frames.positions.shape[1]:
-        raise InputError(path, "metadata", f"layout {frames.layout!r} names {len(names)} joints, "
-                         f"frames have {frames.positions.shape[1]}")
+        raise InputError(
+            path,
+            "metadata",
+            f"layout {frames.layout!r} names {len(names)} joints, frames have {frames.positions.shape[1]}",
+        )
     gt_channel = contents.channels.get(GROUND_TRUTH_TOPIC)
     ground_truth = codec.decode_pose_series(gt_channel.payloads) if gt_channel and gt_channel.payloads else None
     generator = contents.json_metadata("generator", "params")

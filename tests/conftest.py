@@ -1,23 +1,9 @@
-import os
-import subprocess
-import sys
+"""Fixtures; the helpers behind them (and the ones tests import) are in ``helpers.py``."""
+
 from pathlib import Path
 
 import pytest
-
-ROOT = Path(__file__).resolve().parent.parent
-ARTIFACTS = ROOT / "artifacts"
-
-
-def run_cli(*args: str, check: bool = False, timeout: float = 300, **kw) -> subprocess.CompletedProcess:
-    """Run ``demoreel ARGS`` as a real subprocess (the installed entry point's module)."""
-    proc = subprocess.run(
-        [sys.executable, "-m", "demoreel.cli", *map(str, args)],
-        capture_output=True, text=True, timeout=timeout, cwd=kw.pop("cwd", ROOT), **kw,
-    )
-    if check and proc.returncode != 0:
-        raise AssertionError(f"demoreel {' '.join(map(str, args))} -> {proc.returncode}\n{proc.stderr}")
-    return proc
+from helpers import ARTIFACTS, run_cli
 
 
 @pytest.fixture

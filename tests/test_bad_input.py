@@ -8,15 +8,17 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import write_ntu
 
-from demoreel.errors import InputError
-from recorder import importers
-from schemas.mcapfile import McapWriter
-from test_import import write_ntu
+from demoreel.recorder import importers
+from demoreel.schemas.errors import InputError
+from demoreel.schemas.mcapfile import McapWriter
 
-HEADER = ("timestamp,SpineBase_x,SpineBase_y,SpineBase_z,SpineBase_state,WristRight_x,WristRight_y,"
-          "WristRight_z,WristRight_state,HandRight_x,HandRight_y,HandRight_z,HandRight_state,"
-          "ThumbRight_x,ThumbRight_y,ThumbRight_z,ThumbRight_state")
+HEADER = (
+    "timestamp,SpineBase_x,SpineBase_y,SpineBase_z,SpineBase_state,WristRight_x,WristRight_y,"
+    "WristRight_z,WristRight_state,HandRight_x,HandRight_y,HandRight_z,HandRight_state,"
+    "ThumbRight_x,ThumbRight_y,ThumbRight_z,ThumbRight_state"
+)
 
 
 def _row(t: str, state: str = "2", cell: str = "0.5") -> str:
@@ -47,36 +49,66 @@ CSV_CASES = {
     "binary": ("\x89PNG\r\n\x1a\n", "line 1", "neither a Kinect CSV"),
     "header only": (_csv(), "line 2", "no frames"),
     "missing required joints": (
-        _csv("0.0,1,2,3", header="timestamp,SpineBase_x,SpineBase_y,SpineBase_z"), "line 1",
-        "missing required joints: WristRight, HandRight, ThumbRight"),
-    "no time column": (_csv(*GOOD_ROWS, header=HEADER.replace("timestamp", "frame")), "line 1",
-                       "neither a Kinect CSV"),
-    "unknown joint": (_csv(*[r + ",1,2,3" for r in GOOD_ROWS], header=HEADER + ",Tail_x,Tail_y,Tail_z"),
-                      "line 1", "'Tail' is not a Kinect v2 joint"),
-    "axis missing": (_csv(*[r + ",1" for r in GOOD_ROWS], header=HEADER + ",Head_x"), "line 1",
-                     "joint Head has no column Head_y, Head_z"),
-    "repeated column": (_csv(*[r + ",1" for r in GOOD_ROWS], header=HEADER + ",wristright_X"), "line 1",
-                        "repeats column"),
+        _csv("0.0,1,2,3", header="timestamp,SpineBase_x,SpineBase_y,SpineBase_z"),
+        "line 1",
+        "missing required joints: WristRight, HandRight, ThumbRight",
+    ),
+    "no time column": (_csv(*GOOD_ROWS, header=HEADER.replace("timestamp", "frame")), "line 1", "neither a Kinect CSV"),
+    "unknown joint": (
+        _csv(*[r + ",1,2,3" for r in GOOD_ROWS], header=HEADER + ",Tail_x,Tail_y,Tail_z"),
+        "line 1",
+        "'Tail' is not a Kinect v2 joint",
+    ),
+    "axis missing": (
+        _csv(*[r + ",1" for r in GOOD_ROWS], header=HEADER + ",Head_x"),
+        "line 1",
+        "joint Head has no column Head_y, Head_z",
+    ),
+    "repeated column": (
+        _csv(*[r + ",1" for r in GOOD_ROWS], header=HEADER + ",wristright_X"),
+        "line 1",
+        "repeats column",
+    ),
     "non-monotonic": (_csv(*GOOD_ROWS[:4], _row("0.05"), *GOOD_ROWS[5:]), "line 6", "goes back"),
     "duplicate stamp": (_csv(*GOOD_ROWS[:3], GOOD_ROWS[2], *GOOD_ROWS[4:]), "line 5", "duplicate time stamp"),
-    "text in time": (_csv(*GOOD_ROWS[:2], _row("soon"), *GOOD_ROWS[3:]), "line 4",
-                     "column timestamp: 'soon' is not a number"),
+    "text in time": (
+        _csv(*GOOD_ROWS[:2], _row("soon"), *GOOD_ROWS[3:]),
+        "line 4",
+        "column timestamp: 'soon' is not a number",
+    ),
     "empty time": (_csv(*GOOD_ROWS[:2], _row(""), *GOOD_ROWS[3:]), "line 4", "no time stamp"),
-    "text in position": (_csv(*GOOD_ROWS[:4], _row("0.2", cell="x1"), *GOOD_ROWS[5:]), "line 6",
-                         "column SpineBase_x: 'x1' is not a number"),
-    "NaN where tracked": (_csv(*GOOD_ROWS[:1], _row("0.04", cell="nan"), *GOOD_ROWS[2:]), "line 3",
-                          "column SpineBase_x: no number (empty or NaN) but SpineBase is tracked (state 2)"),
-    "NaN where inferred": (_csv(*GOOD_ROWS[:1], _row("0.04", state="1", cell="nan"), *GOOD_ROWS[2:]),
-                           "line 3", "inferred"),
-    "bad state": (_csv(*GOOD_ROWS[:3], _row("0.1", state="7"), *GOOD_ROWS[4:]), "line 5",
-                  "7 is not a tracking state"),
-    "too many fields": (_csv(*GOOD_ROWS[:2], GOOD_ROWS[2] + ",9", *GOOD_ROWS[3:]), "line 4",
-                        "18 fields, the header has 17"),
+    "text in position": (
+        _csv(*GOOD_ROWS[:4], _row("0.2", cell="x1"), *GOOD_ROWS[5:]),
+        "line 6",
+        "column SpineBase_x: 'x1' is not a number",
+    ),
+    "NaN where tracked": (
+        _csv(*GOOD_ROWS[:1], _row("0.04", cell="nan"), *GOOD_ROWS[2:]),
+        "line 3",
+        "column SpineBase_x: no number (empty or NaN) but SpineBase is tracked (state 2)",
+    ),
+    "NaN where inferred": (
+        _csv(*GOOD_ROWS[:1], _row("0.04", state="1", cell="nan"), *GOOD_ROWS[2:]),
+        "line 3",
+        "inferred",
+    ),
+    "bad state": (_csv(*GOOD_ROWS[:3], _row("0.1", state="7"), *GOOD_ROWS[4:]), "line 5", "7 is not a tracking state"),
+    "too many fields": (
+        _csv(*GOOD_ROWS[:2], GOOD_ROWS[2] + ",9", *GOOD_ROWS[3:]),
+        "line 4",
+        "18 fields, the header has 17",
+    ),
     "blank line inside": (_csv(*GOOD_ROWS[:2], "", *GOOD_ROWS[2:]), "line 4", "empty line"),
-    "row cut short": (_csv(*GOOD_ROWS[:2], GOOD_ROWS[2].rsplit(",", 3)[0], *GOOD_ROWS[3:]), "line 4",
-                      "column ThumbRight_state: no tracking state"),
-    "body id text": (_csv(*[r + (",x" if k == 3 else ",5") for k, r in enumerate(GOOD_ROWS)],
-                          header=HEADER + ",body_id"), "line 5", "column body_id: 'x' is not a number"),
+    "row cut short": (
+        _csv(*GOOD_ROWS[:2], GOOD_ROWS[2].rsplit(",", 3)[0], *GOOD_ROWS[3:]),
+        "line 4",
+        "column ThumbRight_state: no tracking state",
+    ),
+    "body id text": (
+        _csv(*[r + (",x" if k == 3 else ",5") for k, r in enumerate(GOOD_ROWS)], header=HEADER + ",body_id"),
+        "line 5",
+        "column body_id: 'x' is not a number",
+    ),
 }
 
 
@@ -116,14 +148,26 @@ def test_the_good_rows_are_good(tmp_path, cli):
 
 NTU_CASES = {
     # the source file: 3 frames, body 5 in all, body 6 in frame 1; 27 lines per body
-    "truncated in a joint list": (lambda t: "\n".join(t.split("\n")[:40]), "line 41",
-                                  "frame 1: body 0: file ends after"),
-    "truncated before a frame": (lambda t: "\n".join(t.split("\n")[:84]), "line 85",
-                                 "frame 2: file ends where the body count should be"),
-    "text in a joint": (lambda t: _replace_line(t, 11, "0.1 abc 2.0 1 2 3 4 0.5 0.5 0.5 0.5 2"), "line 11",
-                        "frame 0: joint WristLeft: 'abc' is not a number"),
-    "short joint line": (lambda t: _replace_line(t, 12, "0.1 0.2"), "line 12",
-                         "frame 0: joint HandLeft: 2 fields, expected 12"),
+    "truncated in a joint list": (
+        lambda t: "\n".join(t.split("\n")[:40]),
+        "line 41",
+        "frame 1: body 0: file ends after",
+    ),
+    "truncated before a frame": (
+        lambda t: "\n".join(t.split("\n")[:84]),
+        "line 85",
+        "frame 2: file ends where the body count should be",
+    ),
+    "text in a joint": (
+        lambda t: _replace_line(t, 11, "0.1 abc 2.0 1 2 3 4 0.5 0.5 0.5 0.5 2"),
+        "line 11",
+        "frame 0: joint WristLeft: 'abc' is not a number",
+    ),
+    "short joint line": (
+        lambda t: _replace_line(t, 12, "0.1 0.2"),
+        "line 12",
+        "frame 0: joint HandLeft: 2 fields, expected 12",
+    ),
     "bad joint count": (lambda t: _replace_line(t, 4, "20"), "line 4", "20 joints, Kinect v2 has 25"),
     "bad frame count": (lambda t: _replace_line(t, 1, "three"), "line 1", "frame count 'three'"),
     "trailing text": (lambda t: t + "\n1\n", "line 114", "text after the last of 3 frames"),
@@ -141,16 +185,23 @@ def test_bad_ntu(tmp_path, out_dir, cli, case):
 def test_ntu_body_that_is_not_there(tmp_path, out_dir, cli):
     src = tmp_path / "in.skeleton"
     src.write_text(_ntu_text(tmp_path))
-    _assert_rejected(cli("import", src, "-o", out_dir / "t.mcap", "--body", "2"), src, "",
-                     "no body 2: the file has 2", out_dir)
+    _assert_rejected(
+        cli("import", src, "-o", out_dir / "t.mcap", "--body", "2"), src, "", "no body 2: the file has 2", out_dir
+    )
 
 
-@pytest.mark.parametrize("content, place, what", [
-    (b"", "byte 0", "empty file"),
-    (b"timestamp,SpineBase_x\n0,1\n", "byte 0", "not an MCAP file"),
-    (b"\x89MCAP0\r\n\x01\x1a\x00\x00\x00\x00\x00\x00\x00\x04\x00\x00\x00ros2\x0e\x00\x00\x00demoreel 0.1.0",
-     "byte 43", "nothing to recover"),
-])
+@pytest.mark.parametrize(
+    "content, place, what",
+    [
+        (b"", "byte 0", "empty file"),
+        (b"timestamp,SpineBase_x\n0,1\n", "byte 0", "not an MCAP file"),
+        (
+            b"\x89MCAP0\r\n\x01\x1a\x00\x00\x00\x00\x00\x00\x00\x04\x00\x00\x00ros2\x0e\x00\x00\x00demoreel 0.1.0",
+            "byte 43",
+            "nothing to recover",
+        ),
+    ],
+)
 def test_bad_recover_input(tmp_path, out_dir, cli, content, place, what):
     src = tmp_path / "in.mcap"
     src.write_bytes(content)
@@ -158,8 +209,13 @@ def test_bad_recover_input(tmp_path, out_dir, cli, content, place, what):
 
 
 def test_recover_missing_file_names_both_candidates(tmp_path, out_dir, cli):
-    _assert_rejected(cli("recover", tmp_path / "gone.mcap", "-o", out_dir / "x.mcap"), tmp_path / "gone.mcap",
-                     "", "no such file (nor gone.mcap.part)", out_dir)
+    _assert_rejected(
+        cli("recover", tmp_path / "gone.mcap", "-o", out_dir / "x.mcap"),
+        tmp_path / "gone.mcap",
+        "",
+        "no such file (nor gone.mcap.part)",
+        out_dir,
+    )
 
 
 def test_failure_while_writing_leaves_nothing(tmp_path, out_dir, monkeypatch):
@@ -188,8 +244,10 @@ def test_existing_outputs_are_never_overwritten(tmp_path, cli):
     out.mkdir()
     for name in ("t.mcap", "fixed.mcap"):
         (out / name).write_bytes(b"precious")
-    for args, target in ((("import", src, "-o", out / "t.mcap"), out / "t.mcap"),
-                         (("recover", out / "t.mcap", "-o", out / "fixed.mcap"), out / "fixed.mcap")):
+    for args, target in (
+        (("import", src, "-o", out / "t.mcap"), out / "t.mcap"),
+        (("recover", out / "t.mcap", "-o", out / "fixed.mcap"), out / "fixed.mcap"),
+    ):
         proc = cli(*args)
         assert proc.returncode == 2 and proc.stderr.startswith(f"demoreel: {target}: exists"), proc.stderr
     assert sorted(p.name for p in out.iterdir()) == ["fixed.mcap", "t.mcap"]

@@ -5,12 +5,12 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as hs
 
-from pipeline import clean, frames, orientation
-from pipeline.config import CleanConfig
-from pipeline.frames import ArmRecords, TakeError
-from pipeline.runner import accuracy, clean_take
-from pipeline.smooth import offset_and_smooth
-from schemas.codec import PoseSeries
+from demoreel.pipeline import clean, frames, orientation
+from demoreel.pipeline.config import CleanConfig
+from demoreel.pipeline.frames import ArmRecords, TakeError
+from demoreel.pipeline.runner import accuracy, clean_take
+from demoreel.pipeline.smooth import offset_and_smooth
+from demoreel.schemas.codec import PoseSeries
 
 W, H, T = np.zeros(3), np.array([0.0, 0.0, 0.1]), np.array([0.06, 0.0, 0.03])  # cos(WT, WH) ~ 0.447
 
@@ -19,8 +19,9 @@ def _arm(points, stamp_ns=None, state=None):
     points = np.asarray(points, np.float64)
     n = len(points)
     st = np.arange(n, dtype=np.int64) * 33_333_334 if stamp_ns is None else np.asarray(stamp_ns, np.int64)
-    return ArmRecords(st, points, np.full(n, 2, np.uint8) if state is None else np.asarray(state, np.uint8),
-                      np.zeros((n, 3)))
+    return ArmRecords(
+        st, points, np.full(n, 2, np.uint8) if state is None else np.asarray(state, np.uint8), np.zeros((n, 3))
+    )
 
 
 def test_windows_are_t0_plus_k_half_seconds_stamped_at_their_centres():
@@ -90,7 +91,7 @@ def test_grouped_stats_match_per_group_numpy_on_ragged_groups():
 
 
 def test_a_window_set_with_no_kept_record_at_all():
-    med, rng, std, count = clean.grouped_stats(np.zeros(0, np.int64), np.zeros((0, 9)), 3)
+    med, _rng, std, count = clean.grouped_stats(np.zeros(0, np.int64), np.zeros((0, 9)), 3)
     assert count.tolist() == [0, 0, 0] and np.isnan(med).all() and np.isnan(std).all() and med.shape == (3, 9)
 
 
@@ -111,8 +112,11 @@ def test_records_out_of_time_order_give_the_same_windows():
 def test_tracking_state_rules():
     pts = np.tile(np.stack([W, H, T]), (15, 1, 1))
     state = [2] * 10 + [1] * 3 + [0] * 2
-    for cfg, discarded in ((CleanConfig(), 0), (CleanConfig(reject_not_tracked=True), 2),
-                           (CleanConfig(reject_inferred=True), 5)):
+    for cfg, discarded in (
+        (CleanConfig(), 0),
+        (CleanConfig(reject_not_tracked=True), 2),
+        (CleanConfig(reject_inferred=True), 5),
+    ):
         _, stats = clean.clean_windows(_arm(pts, state=state), cfg)
         assert stats["records_discarded"] == stats["discarded_by_tracking_state"] == discarded
 
@@ -122,7 +126,9 @@ def test_offsets_then_gaussian_on_the_wrist():
     p[4] = [1.0, 0.0, 0.0]
     out, _ = offset_and_smooth(p, (0.1, 0.2, 0.3), 1.0)
     np.testing.assert_allclose(out[:, 1:], np.tile([0.2, 0.3], (9, 1)))
-    assert out[4, 0] == pytest.approx(0.1 + 1 / np.sqrt(2 * np.pi), abs=1e-4) and out[:, 0].sum() == pytest.approx(0.9 + 1.0)
+    assert out[4, 0] == pytest.approx(0.1 + 1 / np.sqrt(2 * np.pi), abs=1e-4) and out[:, 0].sum() == pytest.approx(
+        0.9 + 1.0
+    )
     same, _ = offset_and_smooth(p, (0, 0, 0), 0.0)
     np.testing.assert_array_equal(same, p)
 
@@ -154,7 +160,7 @@ def _uncleaned(st):
 
 @pytest.mark.parametrize("demo", ["pick-place", "pour"])
 def test_cleaning_beats_no_cleaning_against_ground_truth(demo):
-    from recorder.synthetic import synthesize
+    from demoreel.recorder.synthetic import synthesize
 
     st = synthesize(demo, seed=1, duration_s=60)
     raw = accuracy(_uncleaned(st), st.ground_truth, (0, 0, 0))
@@ -168,7 +174,7 @@ def test_cleaning_beats_no_cleaning_against_ground_truth(demo):
 
 
 def test_noise_free_take_is_recovered_exactly_enough():
-    from recorder.synthetic import synthesize
+    from demoreel.recorder.synthetic import synthesize
 
     st = synthesize("pour", seed=2, noise="none")
     out, stats = clean_take(st.frames, st.joint_names, CleanConfig(gaussian_sigma=0))
@@ -186,7 +192,9 @@ def test_grouped_stats_property(sizes, data):
     """Any group sizes (empty, single, duplicates): the numbers numpy gives group by group."""
     m = sum(sizes)
     values = np.array(
-        data.draw(hs.lists(hs.sampled_from([-1.5, 0.0, 0.25, 2.0, 1e-3]) | hs.floats(-5, 5), min_size=2 * m, max_size=2 * m)),
+        data.draw(
+            hs.lists(hs.sampled_from([-1.5, 0.0, 0.25, 2.0, 1e-3]) | hs.floats(-5, 5), min_size=2 * m, max_size=2 * m)
+        ),
         np.float64,
     ).reshape(m, 2)
     group = np.repeat(np.arange(len(sizes)), sizes)

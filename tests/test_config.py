@@ -2,14 +2,20 @@
 
 import pytest
 
-from demoreel.errors import InputError
-from pipeline.config import CleanConfig, PipelineConfig, config_from_dict, load_config, preset_names
+from demoreel.pipeline.config import CleanConfig, PipelineConfig, config_from_dict, load_config, preset_names
+from demoreel.schemas.errors import InputError
 
 
 def test_defaults_are_the_documented_ones():
     c = load_config().clean
     assert c == CleanConfig()
-    assert (c.window_s, c.cosine_max, c.origin, c.offsets, c.gaussian_sigma) == (0.5, 0.95, "frame", (0.0, 0.0, 0.0), 1.0)
+    assert (c.window_s, c.cosine_max, c.origin, c.offsets, c.gaussian_sigma) == (
+        0.5,
+        0.95,
+        "frame",
+        (0.0, 0.0, 0.0),
+        1.0,
+    )
     assert (c.reject_not_tracked, c.reject_inferred, c.histogram_bins) == (False, False, 20)
 
 

@@ -11,13 +11,12 @@ import threading
 import time
 
 import numpy as np
+from helpers import make_frames, rosbags_messages, start_recorder
 
-from demoreel.errors import InputError
-from recorder import live
-from recorder.recover import recover
-from schemas.take import read_take
-from test_import import rosbags_messages
-from test_live import make_frames, start_recorder
+from demoreel.recorder import live
+from demoreel.recorder.recover import recover
+from demoreel.schemas.errors import InputError
+from demoreel.schemas.take import read_take
 
 KILLS = 4
 
@@ -29,8 +28,11 @@ def _record_and_kill(tmp_path, name: str, kill_after_s: float, seed: int):
     frames = make_frames(180, seed=seed)
     sent: list[tuple[int, int]] = []
     stop = threading.Event()
-    sender = threading.Thread(target=live.send_frames, args=(frames, "127.0.0.1", port), kwargs=dict(
-        hello={"label": "kill test"}, on_sent=lambda s, t: sent.append((s, t)), should_stop=stop.is_set))
+    sender = threading.Thread(
+        target=live.send_frames,
+        args=(frames, "127.0.0.1", port),
+        kwargs=dict(hello={"label": "kill test"}, on_sent=lambda s, t: sent.append((s, t)), should_stop=stop.is_set),
+    )
     sender.start()
     while not sent:
         time.sleep(0.005)

@@ -4,11 +4,11 @@ import hashlib
 from pathlib import Path
 
 import pytest
+from helpers import run_cli
 
 from demoreel.demo import DEMO_TAKES, run_demo
-from demoreel.errors import InputError
-from schemas.take import read_take
-from tests.conftest import run_cli
+from demoreel.schemas.errors import InputError
+from demoreel.schemas.take import read_take
 
 
 def test_demo_cli_makes_both_thesis_demonstrations(tmp_path):
@@ -41,9 +41,9 @@ def test_run_demo_summary_and_a_foreign_take_is_never_overwritten(tmp_path):
         assert t["info"]["channels"] == {"/ground_truth/pose": t["frames"], "/skeleton": t["frames"]}
         assert 0.5 < t["info"]["hand_tracked"] < 1.0  # the kinect noise's bad-hand bursts show
     assert len(lines) == 10
-    for t, line in zip(summary["takes"], lines[-2:]):  # the recordings step: an .rrd per demo
+    for t, line in zip(summary["takes"], lines[-2:], strict=True):  # the recordings step: an .rrd per demo
         assert line.startswith(f"recording {t['rrd']}: open it with") and Path(t["rrd"]).stat().st_size > 0
-    for t, line in zip(summary["takes"], lines[-4:-2]):  # the ik step: every pose of both demos solved
+    for t, line in zip(summary["takes"], lines[-4:-2], strict=True):  # the ik step: every pose of both demos solved
         ik = t["derived"]["ik"]
         assert ik["solved"] == ik["poses"] > 10 and ik["max_position_residual_mm"] <= 1.0
         assert line.startswith(f"  ik {t['demo']}.mcap: {ik['poses']}/{ik['poses']} poses solved")

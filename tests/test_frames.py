@@ -3,9 +3,16 @@
 import numpy as np
 import pytest
 
-from pipeline.frames import CAMERA_TO_ROBOT, TakeError, arm_in_robot_frame, camera_to_robot, origin_of, robot_to_camera
-from schemas.codec import SkeletonFrames
-from schemas.layouts import KINECT_V2_JOINTS
+from demoreel.pipeline.frames import (
+    CAMERA_TO_ROBOT,
+    TakeError,
+    arm_in_robot_frame,
+    camera_to_robot,
+    origin_of,
+    robot_to_camera,
+)
+from demoreel.schemas.codec import SkeletonFrames
+from demoreel.schemas.layouts import KINECT_V2_JOINTS
 
 
 def test_known_points_follow_eq_3_6():
@@ -21,8 +28,14 @@ def test_known_points_follow_eq_3_6():
 def _frames(n=5):
     rng = np.random.default_rng(0)
     pos = rng.normal(size=(n, 25, 3)).astype(np.float32)
-    return SkeletonFrames(np.arange(n, dtype=np.int64) * 33_333_333, np.zeros(n, np.uint64), pos,
-                          np.full((n, 25), 2, np.uint8), "kinect_v2", "cam")
+    return SkeletonFrames(
+        np.arange(n, dtype=np.int64) * 33_333_333,
+        np.zeros(n, np.uint64),
+        pos,
+        np.full((n, 25), 2, np.uint8),
+        "kinect_v2",
+        "cam",
+    )
 
 
 def test_arm_uses_each_frames_spine_base_or_the_median():

@@ -6,16 +6,14 @@ import sys
 
 import numpy as np
 import pytest
+from helpers import ROOT
 from rosbags.highlevel import AnyReader
 
-from demoreel.errors import InputError
-from pipeline import baxter, ik, kinematics
-from pipeline.config import IkConfig, PipelineConfig, config_from_dict, load_config
-from pipeline.runner import process_take
-from tests.conftest import ROOT
-
-sys.path.insert(0, str(ROOT / "bench"))
-from bench_ik import poses_of, smooth_joint_paths  # noqa: E402
+from demoreel.pipeline import baxter, ik, kinematics
+from demoreel.pipeline.config import IkConfig, PipelineConfig, config_from_dict, load_config
+from demoreel.pipeline.reachable import poses_of, smooth_joint_paths
+from demoreel.pipeline.runner import process_take
+from demoreel.schemas.errors import InputError
 
 CHAIN = kinematics.baxter_right_arm("right_gripper")
 
@@ -86,8 +84,8 @@ def test_tracks_beat_a_seeded_chain_that_switches_branches():
     # runs into a limit, loses 45% of the poses and jumps 1.45 rad (found with bench_ik's generator).
     q_true = smooth_joint_paths(12, 80, 0.3, seed=7)[2]
     p, quat = _pose(q_true)
-    seq, s_seq = ik.solve_ik(p, quat, IkConfig(mode="sequential"))
-    trk, s_trk = ik.solve_ik(p, quat, IkConfig(mode="tracks"))
+    seq, _s_seq = ik.solve_ik(p, quat, IkConfig(mode="sequential"))
+    trk, _s_trk = ik.solve_ik(p, quat, IkConfig(mode="tracks"))
     assert ik.max_joint_jump_rad(seq.q_rad) > 1.0 and seq.success.mean() < 0.8
     assert trk.success.all() and ik.max_joint_jump_rad(trk.q_rad) < 0.5
     _assert_verified(trk, p, quat, IkConfig())
@@ -100,7 +98,7 @@ def test_batch_solves_each_take_like_alone():
     results, stats = ik.solve_ik_batch(targets, IkConfig())
     assert [len(r.success) for r in results] == [len(p) for p, _ in targets]
     assert all(r.success.all() for r in results) and len(stats["takes"]) == 4
-    for r, (p, quat) in zip(results, targets):
+    for r, (p, quat) in zip(results, targets, strict=True):
         _assert_verified(r, p, quat, IkConfig())
         assert ik.max_joint_jump_rad(r.q_rad) < 0.5
         alone, _ = ik.solve_ik(p, quat, IkConfig())
@@ -117,7 +115,9 @@ def test_tool_rotation_turns_the_target_frame():
     config = IkConfig(tool_rotation_rpy_deg=(0.0, 0.0, 90.0))
     res, _ = ik.solve_ik(p, hand, config)
     assert res.success.all()
-    np.testing.assert_allclose(ik.tool_target_rotation(hand, config), kinematics.rotation_from_quat_xyzw(quat), atol=1e-9)
+    np.testing.assert_allclose(
+        ik.tool_target_rotation(hand, config), kinematics.rotation_from_quat_xyzw(quat), atol=1e-9
+    )
 
 
 def test_bad_targets_and_config_keys():
@@ -125,16 +125,16 @@ def test_bad_targets_and_config_keys():
         ik.solve_ik(np.full((2, 3), np.nan), np.tile([0, 0, 0, 1.0], (2, 1)), IkConfig())
     with pytest.raises(ValueError, match="3 positions but 2"):
         ik.solve_ik(np.zeros((3, 3)), np.tile([0, 0, 0, 1.0], (2, 1)), IkConfig())
-    with pytest.raises(InputError, match="ik.tracks"):
+    with pytest.raises(InputError, match=r"ik\.tracks"):
         config_from_dict({"ik": {"tracks": 4}})
-    with pytest.raises(InputError, match="ik.tip"):
+    with pytest.raises(InputError, match=r"ik\.tip"):
         config_from_dict({"ik": {"tip": "left_gripper"}})
-    with pytest.raises(InputError, match="ik.tool_rotation_rpy_deg"):
+    with pytest.raises(InputError, match=r"ik\.tool_rotation_rpy_deg"):
         config_from_dict({"ik": {"tool_rotation_rpy_deg": [0, 90]}})
 
 
 def test_importing_the_pipeline_does_not_import_torch():
-    code = "import sys, pipeline.ik, pipeline.runner, pipeline.cli; assert 'torch' not in sys.modules, 'torch'"
+    code = "import sys, demoreel.pipeline.ik, demoreel.pipeline.runner, demoreel.pipeline.cli; assert 'torch' not in sys.modules, 'torch'"
     subprocess.run([sys.executable, "-c", code], check=True, cwd=ROOT)
 
 
@@ -155,7 +155,7 @@ def test_process_writes_ik_channels_that_rosbags_reads(tmp_path, cli):
     assert {t for t, _ in states} == {"sensor_msgs/msg/JointState"}
     assert {t for t, _ in status} == {"demoreel_msgs/msg/IkStatus"}
     chain = kinematics.baxter_right_arm(config.ik.tip)
-    for pose, (_, js), (_, st) in zip(poses, states, status):
+    for pose, (_, js), (_, st) in zip(poses, states, status, strict=True):
         assert list(js.name) == list(baxter.RIGHT_ARM_JOINTS)
         assert (js.header.stamp.sec, js.header.stamp.nanosec) == (pose.header.stamp.sec, pose.header.stamp.nanosec)
         assert (st.header.stamp.sec, st.header.stamp.nanosec) == (pose.header.stamp.sec, pose.header.stamp.nanosec)
@@ -175,7 +175,7 @@ def test_process_writes_ik_channels_that_rosbags_reads(tmp_path, cli):
 
 def test_ik_can_be_switched_off():
     config = dataclasses.replace(PipelineConfig(), ik=IkConfig(enabled=False))
-    from pipeline.runner import STEPS
+    from demoreel.pipeline.runner import STEPS
 
     assert [s.name for s in STEPS if s.enabled(config)] == ["clean"]
 
@@ -204,7 +204,9 @@ def test_fused_kernel_matches_pytorch_kinematics_jacobian(tip):
     kernel = ik._ArmKernel(chain)
     limits = kinematics.baxter_right_arm(tip).limits_rad
     # random configurations, some outside the limits (the free solve of _classify goes there)
-    q = torch.tensor(np.random.default_rng(4).uniform(limits[:, 0] - 1, limits[:, 1] + 1, (300, 7)), dtype=torch.float32)
+    q = torch.tensor(
+        np.random.default_rng(4).uniform(limits[:, 0] - 1, limits[:, 1] + 1, (300, 7)), dtype=torch.float32
+    )
     J_ref, T_ref = chain.jacobian_tensor(q, ret_eef_pose=True)
     J, p, R = kernel(q)
     assert J.shape == (300, 6, 7) and J.dtype == torch.float32
@@ -227,7 +229,7 @@ def test_batch_result_buffers_compact_without_mixing_takes(monkeypatch):
     targets = poses_of(smooth_joint_paths(5, (25, 35), 0.15, seed=6))
     results, _ = ik.solve_ik_batch(targets, IkConfig())
     monkeypatch.undo()
-    for r, (p, quat) in zip(results, targets):
+    for r, (p, quat) in zip(results, targets, strict=True):
         alone, _ = ik.solve_ik(p, quat, IkConfig())
         np.testing.assert_array_equal(alone.q_rad, r.q_rad)
         np.testing.assert_array_equal(alone.position_residual_m, r.position_residual_m)

@@ -6,66 +6,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from rosbags.highlevel import AnyReader
+from helpers import rosbags_messages, write_csv, write_ntu
 
-from recorder import importers, kinect_csv, ntu
-from recorder.synthetic import synthesize
-from schemas.layouts import KINECT_V2_JOINTS
-from schemas.take import read_take
+from demoreel.recorder import importers, kinect_csv, ntu
+from demoreel.recorder.synthetic import synthesize
+from demoreel.schemas.layouts import KINECT_V2_JOINTS
+from demoreel.schemas.take import read_take
 
 J = {name: i for i, name in enumerate(KINECT_V2_JOINTS)}
-
-
-def write_csv(path: Path, stamps, positions, states=None, joints=KINECT_V2_JOINTS, *,
-              time_col="timestamp", case=str, state_cols=None, extra=None) -> Path:
-    """A Kinect CSV as the BodyBasics recorder writes it: ``positions`` (N, len(joints), 3)."""
-    state_cols = joints if state_cols is None else state_cols
-    header = [time_col]
-    for j in joints:
-        header += [case(f"{j}_{a}") for a in "xyz"]
-        if j in state_cols:
-            header.append(case(f"{j}_state"))
-    rows = []
-    for i, t in enumerate(stamps):
-        row = [repr(float(t)) if isinstance(t, float) else str(t)]
-        for k, j in enumerate(joints):
-            row += [repr(float(v)) for v in positions[i, k]]
-            if j in state_cols:
-                row.append(str(int(states[i, k])))
-        rows.append(",".join(row))
-    path.write_text(",".join(header + list(extra or [])) + "\n" + "\n".join(rows) + "\n")
-    return path
-
-
-def write_ntu(path: Path, bodies_per_frame, rng) -> dict:
-    """An NTU .skeleton file; ``bodies_per_frame[k]`` lists the bodyIDs in frame k.
-
-    Returns {bodyID: (frame indices, (M, 25, 3) float32 positions, (M, 25) states)}.
-    """
-    truth: dict = {}
-    lines = [str(len(bodies_per_frame))]
-    for k, ids in enumerate(bodies_per_frame):
-        lines.append(str(len(ids)))
-        for body in ids:
-            p = rng.normal([0, 0, 2.5], 0.4, (25, 3)).astype(np.float32)
-            s = rng.choice([1, 2], 25, p=[0.2, 0.8])
-            lines.append(f"{body} 0 1 2 1 2 0 0.01 -0.02 2")
-            lines.append("25")
-            for q, st in zip(p, s):
-                lines.append(" ".join(repr(float(v)) for v in q) + " 250.1 200.2 900.3 500.4 0.5 0.5 0.5 0.5 " + str(st))
-            f, ps, ss = truth.setdefault(body, ([], [], []))
-            f.append(k), ps.append(p), ss.append(s)
-    path.write_text("\n".join(lines) + "\n")
-    return {b: (np.array(f), np.stack(p), np.stack(s)) for b, (f, p, s) in truth.items()}
-
-
-def rosbags_messages(path: Path) -> dict[str, list]:
-    """Every message of every channel, decoded by rosbags from the definitions stored in the file."""
-    out: dict[str, list] = {}
-    with AnyReader([Path(path)]) as reader:  # no default typestore: only the file's definitions
-        for conn, _, raw in reader.messages(connections=reader.connections):
-            out.setdefault(conn.topic, []).append(reader.deserialize(raw, conn.msgtype))
-    return out
 
 
 def test_csv_round_trip_subset_of_joints_mixed_case(tmp_path):
@@ -77,9 +25,16 @@ def test_csv_round_trip_subset_of_joints_mixed_case(tmp_path):
     states[:, -1] = 2  # HandTipRight gets no _state column
     positions[states == 0] = np.nan  # Kinect writes NaN for joints it does not track
     stamps = 1234.5 + np.arange(n) / 30
-    csv = write_csv(tmp_path / "take.csv", stamps, positions, states, joints,
-                    case=lambda s: s.upper() if "Wrist" in s else s.lower(),
-                    state_cols=joints[:-1], extra=[])
+    csv = write_csv(
+        tmp_path / "take.csv",
+        stamps,
+        positions,
+        states,
+        joints,
+        case=lambda s: s.upper() if "Wrist" in s else s.lower(),
+        state_cols=joints[:-1],
+        extra=[],
+    )
     out, _ = importers.import_take(csv, tmp_path / "take.mcap", subject="ann", label="pour", take=4)
     take = read_take(out)
     idx = [J[j] for j in joints]
@@ -100,8 +55,7 @@ def test_csv_time_ticks_are_exact_and_ignored_columns_pass(tmp_path):
     joints = ("SpineBase", "WristRight", "HandRight", "ThumbRight")
     ticks = 5_000_000_000_000 + np.cumsum(rng.integers(330_000, 340_000, 50))
     pos = rng.normal(size=(50, 4, 3)).astype(np.float32)
-    csv = write_csv(tmp_path / "t.csv", ticks.tolist(), pos, np.full((50, 4), 2), joints,
-                    time_col="time_ticks")
+    csv = write_csv(tmp_path / "t.csv", ticks.tolist(), pos, np.full((50, 4), 2), joints, time_col="time_ticks")
     frames = kinect_csv.read_kinect_csv(csv)
     np.testing.assert_array_equal(frames.stamp_ns, ticks * 100)
     np.testing.assert_array_equal(frames.positions[:, [J[j] for j in joints]], pos)

@@ -6,14 +6,14 @@ import json
 
 import numpy as np
 import pytest
+from helpers import run_cli
 
-from recorder.info import format_info, take_info
-from recorder.synthetic import synthesize
-from schemas import codec, registry
-from schemas.layouts import KINECT_V2_JOINTS, TRACKED
-from schemas.mcapfile import McapWriter
-from schemas.take import write_take
-from tests.conftest import run_cli
+from demoreel.recorder.info import format_info, take_info
+from demoreel.recorder.synthetic import synthesize
+from demoreel.schemas import codec, registry
+from demoreel.schemas.layouts import KINECT_V2_JOINTS, TRACKED
+from demoreel.schemas.mcapfile import McapWriter
+from demoreel.schemas.take import write_take
 
 
 @pytest.fixture(scope="module")
@@ -23,13 +23,23 @@ def gap_take(tmp_path_factory):
     keep = np.ones(len(st.frames), bool)
     keep[150:171] = False
     f = st.frames
-    frames = dataclasses.replace(f, stamp_ns=f.stamp_ns[keep], body_id=f.body_id[keep],
-                                 positions=f.positions[keep], tracking_state=f.tracking_state[keep])  # fmt: skip
-    gt = dataclasses.replace(st.ground_truth, stamp_ns=st.ground_truth.stamp_ns[keep],
-                             position=st.ground_truth.position[keep], quat_xyzw=st.ground_truth.quat_xyzw[keep])  # fmt: skip
+    frames = dataclasses.replace(
+        f,
+        stamp_ns=f.stamp_ns[keep],
+        body_id=f.body_id[keep],
+        positions=f.positions[keep],
+        tracking_state=f.tracking_state[keep],
+    )
+    gt = dataclasses.replace(
+        st.ground_truth,
+        stamp_ns=st.ground_truth.stamp_ns[keep],
+        position=st.ground_truth.position[keep],
+        quat_xyzw=st.ground_truth.quat_xyzw[keep],
+    )
     path = tmp_path_factory.mktemp("info") / "gap.mcap"
-    write_take(path, frames, st.joint_names, st.meta, log_time_ns=st.log_time_ns[keep], ground_truth=gt,
-               generator=st.generator)  # fmt: skip
+    write_take(
+        path, frames, st.joint_names, st.meta, log_time_ns=st.log_time_ns[keep], ground_truth=gt, generator=st.generator
+    )
     return path, frames, f
 
 
@@ -47,15 +57,26 @@ def test_info_summary_of_a_take(gap_take):
     assert ch["/skeleton"]["type"] == registry.SKELETON
     assert 27 < ch["/skeleton"]["rate_hz"] < 30.5  # 30 Hz less the dropped frames and the cut
     hand = KINECT_V2_JOINTS.index("HandRight")
-    assert info["tracking"]["HandRight"]["tracked"] == pytest.approx(np.mean(frames.tracking_state[:, hand] == TRACKED), abs=1e-6)
+    assert info["tracking"]["HandRight"]["tracked"] == pytest.approx(
+        np.mean(frames.tracking_state[:, hand] == TRACKED), abs=1e-6
+    )
     assert info["tracking"]["WristRight"]["tracked"] == 1.0
-    assert set(info["tracking"]) == {"ShoulderRight", "ElbowRight", "WristRight", "HandRight", "HandTipRight", "ThumbRight"}
+    assert set(info["tracking"]) == {
+        "ShoulderRight",
+        "ElbowRight",
+        "WristRight",
+        "HandRight",
+        "HandTipRight",
+        "ThumbRight",
+    }
     assert sum(info["tracking"]["ThumbRight"].values()) == pytest.approx(1.0)
     assert info["metadata"]["take"]["label"] == "pour"
     assert info["metadata"]["generator"]["params"]["seed"] == 4
     assert len(info["metadata"]["layout.kinect_v2"]["joints"]) == 25
     # the cut is reported with its times; the generator's own dropouts may add others
-    cut = [g for g in info["gaps"] if g["after_frame"] == 149 - int(np.sum(~np.isin(full.stamp_ns[:150], frames.stamp_ns)))]
+    cut = [
+        g for g in info["gaps"] if g["after_frame"] == 149 - int(np.sum(~np.isin(full.stamp_ns[:150], frames.stamp_ns)))
+    ]
     t0 = frames.stamp_ns[0]
     assert len(info["gaps"]) == _natural_gaps(frames.stamp_ns) >= 1
     g = max(info["gaps"], key=lambda g: g["length_s"])
@@ -93,25 +114,38 @@ def test_info_of_a_clean_take_says_no_gaps(tmp_path):
 
 def test_info_of_a_derived_file_lists_channels_and_metadata(tmp_path):
     path = tmp_path / "take.derived.mcap"
-    poses = codec.PoseSeries(np.arange(5, dtype=np.int64) * 500_000_000 + 250_000_000,
-                             np.zeros((5, 3)), np.tile([0.0, 0.0, 0.0, 1.0], (5, 1)), "base")  # fmt: skip
+    poses = codec.PoseSeries(
+        np.arange(5, dtype=np.int64) * 500_000_000 + 250_000_000,
+        np.zeros((5, 3)),
+        np.tile([0.0, 0.0, 0.0, 1.0], (5, 1)),
+        "base",
+    )
     with McapWriter(path) as w:
         w.add_metadata("provenance", {"config": json.dumps({"clean": {"window_s": 0.5}}), "config_sha256": "ab" * 32})
         w.add_channel("/clean/pose", registry.POSE_STAMPED)
         w.write_many("/clean/pose", codec.encode_pose_series(poses), poses.stamp_ns)
     info = take_info(path)
     assert info["kind"] == "derived"
-    assert info["channels"] == [{"topic": "/clean/pose", "type": registry.POSE_STAMPED, "messages": 5,
-                                 "rate_hz": 2.0, "first_log_time_ns": 250_000_000,
-                                 "last_log_time_ns": 2_250_000_000}]  # fmt: skip
+    assert info["channels"] == [
+        {
+            "topic": "/clean/pose",
+            "type": registry.POSE_STAMPED,
+            "messages": 5,
+            "rate_hz": 2.0,
+            "first_log_time_ns": 250_000_000,
+            "last_log_time_ns": 2_250_000_000,
+        }
+    ]
     assert info["metadata"]["provenance"]["config"] == {"clean": {"window_s": 0.5}}
     assert "tracking" not in info and "frames" not in info
     text = run_cli("info", path, check=True).stdout
     assert "derived" in text and "/clean/pose" in text and "provenance" in text and "tracking" not in text
 
 
-@pytest.mark.parametrize("content, where", [(b"", "byte 0: empty file"), (b"hello, not mcap", "byte 0: not an MCAP"),
-                                            (None, "truncated or corrupt")])  # fmt: skip
+@pytest.mark.parametrize(
+    "content, where",
+    [(b"", "byte 0: empty file"), (b"hello, not mcap", "byte 0: not an MCAP"), (None, "truncated or corrupt")],
+)
 def test_info_bad_input_is_one_line_exit_2(content, where, tmp_path, gap_take):
     path = tmp_path / "bad.mcap"
     path.write_bytes(gap_take[0].read_bytes()[:4000] if content is None else content)

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from pipeline import baxter, kinematics
+from demoreel.pipeline import baxter, kinematics
 
 SQRT_HALF = np.sqrt(0.5)
 
@@ -38,9 +38,11 @@ def test_neutral_pose_matches_pytorch_kinematics_and_known_values():
     import pytorch_kinematics as pk
     import torch
 
-    for tip, expected in (("right_gripper", [0.646258, -0.841260, 0.062618]),
-                          ("right_hand_link", [0.633928, -0.828931, 0.219351]),
-                          ("right_wrist", [0.625050, -0.820053, 0.332205])):  # fmt: skip
+    for tip, expected in (
+        ("right_gripper", [0.646258, -0.841260, 0.062618]),
+        ("right_hand_link", [0.633928, -0.828931, 0.219351]),
+        ("right_wrist", [0.625050, -0.820053, 0.332205]),
+    ):
         p, R = kinematics.forward_kinematics(kinematics.baxter_right_arm(tip), baxter.NEUTRAL_RAD)
         np.testing.assert_allclose(p[0], expected, atol=1e-6)
         with contextlib.redirect_stderr(io.StringIO()):
@@ -79,8 +81,12 @@ def test_pose_residuals_and_quaternions():
     R1 = (Rotation.from_matrix(R0) * Rotation.from_rotvec([0, 0, np.radians(30)])).as_matrix()
     pos, ang = kinematics.pose_residuals(np.zeros((1, 3)), R1, np.array([[0.003, 0.004, 0.0]]), R0)
     assert pos[0] == pytest.approx(0.005) and ang[0] == pytest.approx(30.0)
-    _, tiny = kinematics.pose_residuals(np.zeros((1, 3)), R0, np.zeros((1, 3)),
-                                        (Rotation.from_matrix(R0) * Rotation.from_rotvec([1e-7, 0, 0])).as_matrix())
+    _, tiny = kinematics.pose_residuals(
+        np.zeros((1, 3)),
+        R0,
+        np.zeros((1, 3)),
+        (Rotation.from_matrix(R0) * Rotation.from_rotvec([1e-7, 0, 0])).as_matrix(),
+    )
     assert tiny[0] == pytest.approx(np.degrees(1e-7), rel=1e-3)  # no arccos noise near zero
     quat = kinematics.quat_xyzw_from_rotation(R1)
     assert quat[0, 3] >= 0

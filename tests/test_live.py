@@ -3,55 +3,21 @@
 from __future__ import annotations
 
 import json
-import select
 import signal
 import socket
-import subprocess
-import sys
 import threading
 from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import make_frames, rosbags_messages, start_recorder
 
-from recorder import live
-from recorder.synthetic import synthesize
-from schemas.codec import SkeletonFrames
-from schemas.take import read_take
-from test_import import rosbags_messages
-
-ROOT = Path(__file__).resolve().parent.parent
-
-
-def make_frames(n: int = 60, seed: int = 0, t0_ns: int = 7_000_000_000) -> SkeletonFrames:
-    """30 Hz frames with some joints not tracked (NaN, state 0) and some inferred."""
-    rng = np.random.default_rng(seed)
-    pos = rng.normal([0, 0, 2], 0.3, (n, 25, 3)).astype(np.float32)
-    states = rng.choice([0, 1, 2], (n, 25), p=[0.05, 0.15, 0.8]).astype(np.uint8)
-    states[:, [0, 10, 11, 24]] = 2
-    pos[states == 0] = np.nan
-    return SkeletonFrames(
-        stamp_ns=t0_ns + np.arange(n, dtype=np.int64) * 1_000_000_000 // 30,
-        body_id=np.full(n, 72057594037927999, np.uint64), positions=pos, tracking_state=states,
-        layout="kinect_v2", frame_id="kinect_v2_camera",
-    )
-
-
-def start_recorder(out: Path, *args: str) -> tuple[subprocess.Popen, int]:
-    """``demoreel record`` on a free loopback port; returns the process and its port."""
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "demoreel.cli", "record", "--listen", "127.0.0.1:0", "-o", str(out), *args],
-        cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-    )
-    ready, _, _ = select.select([proc.stderr], [], [], 60)
-    assert ready, "recorder did not start"
-    line = proc.stderr.readline()
-    assert "listening on 127.0.0.1:" in line, line
-    port = int(line.split("listening on 127.0.0.1:")[1].split(",")[0])
-    return proc, port
-
+from demoreel.recorder import live
+from demoreel.recorder.synthetic import synthesize
+from demoreel.schemas.take import read_take
 
 # --- wire format ---------------------------------------------------------------------------
+
 
 def test_datagrams_round_trip_through_the_parser():
     frames = make_frames(5)
@@ -69,21 +35,24 @@ def test_datagrams_round_trip_through_the_parser():
     assert hello.meta == {"subject": "ann", "take": 2}
 
 
-@pytest.mark.parametrize("data, why", [
-    (b"\xff\xfe", "not JSON"),
-    (b"[1, 2]", "not a JSON object"),
-    (b'{"t": 1, "joints": [[0, 0, 0]]}', "must list 25"),
-    (b'{"joints": []}', "exactly one of"),
-    (json.dumps({"t": 1, "ticks": 3, "joints": [[0, 0, 0]] * 25}).encode(), "exactly one of"),
-    (json.dumps({"ticks": 1.5, "joints": [[0, 0, 0]] * 25}).encode(), "integer"),
-    (json.dumps({"t": 1, "layout": "coco", "joints": [[0, 0, 0]] * 25}).encode(), "unknown layout"),
-    (json.dumps({"t": 1, "joints": [[0, 0]] * 25}).encode(), "[x, y, z]"),
-    (json.dumps({"t": 1, "joints": [["a", 0, 0]] * 25}).encode(), "[x, y, z]"),
-    (json.dumps({"t": 1, "joints": [None] * 25, "states": [2] * 25}).encode(), "marked tracked"),
-    (json.dumps({"t": 1, "joints": [[0, 0, 0]] * 25, "states": [3] * 25}).encode(), "0, 1, 2"),
-    (json.dumps({"t": 1, "body": True, "joints": [[0, 0, 0]] * 25}).encode(), "unsigned"),
-    (b'{"type": "hello", "colour": "red"}', "unknown keys"),
-])
+@pytest.mark.parametrize(
+    "data, why",
+    [
+        (b"\xff\xfe", "not JSON"),
+        (b"[1, 2]", "not a JSON object"),
+        (b'{"t": 1, "joints": [[0, 0, 0]]}', "must list 25"),
+        (b'{"joints": []}', "exactly one of"),
+        (json.dumps({"t": 1, "ticks": 3, "joints": [[0, 0, 0]] * 25}).encode(), "exactly one of"),
+        (json.dumps({"ticks": 1.5, "joints": [[0, 0, 0]] * 25}).encode(), "integer"),
+        (json.dumps({"t": 1, "layout": "coco", "joints": [[0, 0, 0]] * 25}).encode(), "unknown layout"),
+        (json.dumps({"t": 1, "joints": [[0, 0]] * 25}).encode(), "[x, y, z]"),
+        (json.dumps({"t": 1, "joints": [["a", 0, 0]] * 25}).encode(), "[x, y, z]"),
+        (json.dumps({"t": 1, "joints": [None] * 25, "states": [2] * 25}).encode(), "marked tracked"),
+        (json.dumps({"t": 1, "joints": [[0, 0, 0]] * 25, "states": [3] * 25}).encode(), "0, 1, 2"),
+        (json.dumps({"t": 1, "body": True, "joints": [[0, 0, 0]] * 25}).encode(), "unsigned"),
+        (b'{"type": "hello", "colour": "red"}', "unknown keys"),
+    ],
+)
 def test_malformed_datagrams_say_why(data, why):
     with pytest.raises(live.Malformed) as err:
         live.parse_datagram(data)
@@ -115,6 +84,7 @@ def test_live_take_counts_what_it_drops_and_keeps_the_rest(tmp_path):
 
 
 # --- the real recorder, as a subprocess ------------------------------------------------------
+
 
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
 def test_record_stops_cleanly_on_signal_with_every_frame(tmp_path, sig):
@@ -148,8 +118,7 @@ def test_stream_synth_into_record_end_to_end(tmp_path, cli):
     out = tmp_path / "synth.mcap"
     proc, port = start_recorder(out)
     log = tmp_path / "sent.csv"
-    sender = cli("stream-synth", f"127.0.0.1:{port}", "pour", "--seed", "3", "--speed", "8", "--log", log,
-                 check=True)
+    sender = cli("stream-synth", f"127.0.0.1:{port}", "pour", "--seed", "3", "--speed", "8", "--log", log, check=True)
     assert "sent" in sender.stderr
     threading.Event().wait(0.5)
     proc.send_signal(signal.SIGTERM)

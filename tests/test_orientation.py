@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from pipeline.orientation import hand_frame, hemisphere_continuous, matrix_to_quat_xyzw, orientation
+from demoreel.pipeline.orientation import hand_frame, hemisphere_continuous, matrix_to_quat_xyzw, orientation
 
 
 def _naive_quat_xyzw(R):
@@ -52,12 +52,15 @@ def test_consecutive_quaternions_stay_in_one_hemisphere():
 
 
 def test_degenerate_medians_give_no_orientation():
-    pts = np.array([
-        [[0, 0, 0], [0, 0, 0.1], [0.05, 0, 0.03]],
-        [[0, 0, 0], [0, 0, 0.1], [0, 0, 0.05]],        # thumb on the wrist-hand line
-        [[0, 0, 0], [0, 0, 0.0], [0.05, 0, 0.03]],     # hand on the wrist
-        [[np.nan] * 3, [0, 0, 0.1], [0.05, 0, 0.03]],  # a window without records
-    ], float)  # fmt: skip
+    pts = np.array(
+        [
+            [[0, 0, 0], [0, 0, 0.1], [0.05, 0, 0.03]],
+            [[0, 0, 0], [0, 0, 0.1], [0, 0, 0.05]],  # thumb on the wrist-hand line
+            [[0, 0, 0], [0, 0, 0.0], [0.05, 0, 0.03]],  # hand on the wrist
+            [[np.nan] * 3, [0, 0, 0.1], [0.05, 0, 0.03]],  # a window without records
+        ],
+        float,
+    )
     q, valid, stats = orientation(pts)
     assert valid.tolist() == [True, False, False, False] and q.shape == (1, 4)
     assert stats["windows_without_orientation"] == 2
@@ -77,7 +80,9 @@ def test_random_frames_are_proper_rotations(seed):
 
 def test_shepperd_matches_scipy_up_to_sign_including_half_turns():
     rots = Rotation.random(2000, random_state=1)
-    half = Rotation.from_rotvec(np.pi * np.array([[1, 0, 0], [0, 1, 0], [0, 0, 1], [1 / np.sqrt(2), 1 / np.sqrt(2), 0]]))
+    half = Rotation.from_rotvec(
+        np.pi * np.array([[1, 0, 0], [0, 1, 0], [0, 0, 1], [1 / np.sqrt(2), 1 / np.sqrt(2), 0]])
+    )
     R = np.concatenate([rots.as_matrix(), half.as_matrix(), np.eye(3)[None]])
     q = matrix_to_quat_xyzw(R)
     ref = Rotation.from_matrix(R).as_quat()

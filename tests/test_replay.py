@@ -5,105 +5,18 @@ Every .rrd made here passes ``rerun rrd verify`` and is read back with rerun's o
 
 from __future__ import annotations
 
-import subprocess
-import sys
-from collections import defaultdict
 from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import PATH_PLAN, PLAN, make_derived, make_take, read_rrd, verify
 
-from pipeline import baxter, kinematics
-from pipeline.derived import (
-    Derived, IkStatus, JointPlan, JointStates, WindowStats, derived_path_for, encode_histograms,
-    encode_ik_status, encode_joint_states, encode_plan, encode_windows,
-)  # fmt: skip
-from recorder.synthetic import write_synthetic
-from schemas import codec, registry
-from schemas.codec import PoseSeries
-from schemas.mcapfile import McapWriter
-from schemas.take import read_take
-
-RERUN = Path(sys.executable).parent / "rerun"
-PLAN = "goal_left"
-PATH_PLAN = "with_path"
-
-
-def arm_motion(t_s: np.ndarray) -> np.ndarray:
-    """(N, 7) a right-arm motion inside the limits that swings the shoulder and elbow widely."""
-    q = np.tile(baxter.NEUTRAL_RAD, (len(t_s), 1))
-    q[:, 0] = -0.9 * np.cos(2 * np.pi * t_s / 12.0)
-    q[:, 3] = 1.2 - 0.7 * np.cos(2 * np.pi * t_s / 8.0)
-    return q
-
-
-def make_derived(take_path: Path, *, path_plan: bool = True, config: str = "{}") -> Derived:
-    """A derived file beside the take: windows, poses (ground truth at window centres), IK,
-    two DMP plans and, for one of them, its endpoint path ``/dmp/plan/NAME/path``."""
-    take = read_take(take_path)
-    st = take.skeleton.stamp_ns
-    t0, w = int(st[0]), 500_000_000
-    k = int((st[-1] - t0) // w) + 1
-    idx = np.arange(k)
-    start = t0 + idx * w
-    centre = start + w // 2
-    gt = take.ground_truth
-    pos = np.stack([np.interp(centre, gt.stamp_ns, gt.position[:, a]) for a in range(3)], 1)
-    quat = np.tile(gt.quat_xyzw[0], (k, 1))
-    rng = np.random.default_rng(0)
-    records_in = np.full(k, 15)
-    discarded = rng.integers(0, 5, k)
-    ws = WindowStats(idx, centre, start, start + w, records_in, discarded, (discarded / records_in).astype(np.float32),
-                     np.ones(k, bool), rng.random((k, 3, 3)) * 0.03, rng.random((k, 3, 3)) * 0.01)
-    tt = (centre - t0) / 1e9
-    js = JointStates(centre, baxter.RIGHT_ARM_JOINTS, arm_motion(tt))
-    ik = IkStatus(centre, idx, idx % 7 != 3, np.linspace(1e-4, 2e-3, k), np.full(k, 0.2),
-                  tuple("ok" if i % 7 != 3 else "unreachable" for i in idx), "right_gripper")
-    tfs = np.linspace(0.0, 6.0, 61)
-    qp = np.tile(baxter.NEUTRAL_RAD, (61, 1))
-    qp[:, 0] = 0.5 * np.sin(tfs)
-    # joints in a shuffled order: the replay must map them by name
-    order = [6, 5, 4, 3, 2, 1, 0]
-    plans = {
-        PLAN: JointPlan(t0 + 2 * 10**9, tuple(baxter.RIGHT_ARM_JOINTS[i] for i in order), tfs, np.ascontiguousarray(qp[:, order])),
-        PATH_PLAN: JointPlan(t0, baxter.RIGHT_ARM_JOINTS, tfs, qp),
-    }
-    d = Derived(ws, PoseSeries(centre, pos, quat, "base"), {}, {"code_version": "test", "config": config}, js, ik, plans)
-    out = derived_path_for(take_path)
-    with McapWriter(out) as wr:
-        wr.add_metadata("provenance", d.provenance)
-        for topic, typ, payloads, times in (
-            ("/clean/windows", registry.WINDOW_STATS, encode_windows(ws), ws.stamp_ns),
-            ("/clean/pose", registry.POSE_STAMPED, codec.encode_pose_series(d.pose), centre),
-            ("/clean/histograms", registry.HISTOGRAM_SET, [encode_histograms({}, t0, k)], [t0]),
-            ("/ik/joint_states", registry.JOINT_STATE, encode_joint_states(js), centre),
-            ("/ik/status", registry.IK_STATUS, encode_ik_status(ik), centre),
-        ):
-            wr.add_channel(topic, typ)
-            wr.write_many(topic, payloads, times)
-        for name, plan in plans.items():
-            wr.add_channel(f"/dmp/plan/{name}", registry.JOINT_TRAJECTORY)
-            wr.write(f"/dmp/plan/{name}", encode_plan(plan), plan.stamp_ns)
-        if path_plan:
-            chain = kinematics.baxter_right_arm("right_gripper")
-            xyz, rot = kinematics.forward_kinematics(chain, qp)
-            q4 = kinematics.quat_xyzw_from_rotation(rot)
-            pose_cls, ps = codec.msg_class("geometry_msgs/msg/Pose"), codec.msg_class("geometry_msgs/msg/PoseStamped")
-            point, quat_cls = codec.msg_class("geometry_msgs/msg/Point"), codec.msg_class("geometry_msgs/msg/Quaternion")
-            poses = [ps(header=codec.header_msg(t0 + int(tf * 1e9), "base"),
-                        pose=pose_cls(position=point(x=p[0], y=p[1], z=p[2]), orientation=quat_cls(x=q[0], y=q[1], z=q[2], w=q[3])))
-                     for tf, p, q in zip(tfs, xyz + [0.0, 0.0, 0.1], q4)]  # fmt: skip
-            path_msg = codec.msg_class("nav_msgs/msg/Path")(header=codec.header_msg(t0, "base"), poses=poses)
-            wr.add_channel(f"/dmp/plan/{PATH_PLAN}/path", "nav_msgs/msg/Path")
-            wr.write(f"/dmp/plan/{PATH_PLAN}/path", codec.encode("nav_msgs/msg/Path", path_msg), t0)
-    return d
-
-
-def make_take(folder: Path, name: str = "pick", demo: str = "pick-place", seconds: float = 12.0, seed: int = 1) -> Path:
-    path = folder / f"{name}.mcap"
-    write_synthetic(path, demo, seed=seed, duration_s=seconds)
-    make_derived(path)
-    return path
+from demoreel.pipeline import baxter, kinematics
+from demoreel.pipeline.derived import (
+    JointStates,
+    derived_path_for,
+)
+from demoreel.recorder.synthetic import write_synthetic
 
 
 @pytest.fixture(scope="module")
@@ -111,33 +24,10 @@ def take(tmp_path_factory) -> Path:
     return make_take(tmp_path_factory.mktemp("replay"))
 
 
-def verify(rrd: Path) -> None:
-    proc = subprocess.run([str(RERUN), "rrd", "verify", str(rrd)], capture_output=True, text=True, timeout=120)
-    assert proc.returncode == 0, proc.stderr[-2000:]
-
-
-def read_rrd(rrd: Path):
-    """(recordings, blueprints, {entity: {timeline: rows}}, {entity: [temporal chunks]})."""
-    from rerun.chunk import RrdReader
-
-    reader = RrdReader(rrd)
-    recs, bps = reader.recordings(), reader.blueprints()
-    rows: dict[str, dict[str, int]] = defaultdict(lambda: defaultdict(int))
-    chunks: dict[str, list] = defaultdict(list)
-    for c in reader.stream(store=recs[0]):
-        if c.is_static:
-            rows[c.entity_path]["static"] += c.num_rows
-        else:
-            for tl in c.timeline_names:
-                rows[c.entity_path][tl] += c.num_rows
-            chunks[c.entity_path].append(c.to_record_batch())
-    return recs, bps, rows, chunks
-
-
 @pytest.fixture(scope="module")
 def saved(take, tmp_path_factory):
-    from replay.inspect import load_view
-    from replay.recording import ViewOptions, save_rrd
+    from demoreel.replay.inspect import load_view
+    from demoreel.replay.recording import ViewOptions, save_rrd
 
     view = load_view(take)
     out = save_rrd(view, tmp_path_factory.mktemp("rrd") / "pick.rrd", ViewOptions(plan=PLAN))
@@ -145,7 +35,7 @@ def saved(take, tmp_path_factory):
 
 
 def test_rrd_verifies_and_embeds_the_blueprint(saved):
-    view, out, (recs, bps, rows, _) = saved
+    _view, out, (recs, bps, _rows, _) = saved
     verify(out)
     assert len(recs) == 1 and recs[0].application_id == "demoreel"
     assert len(bps) == 1 and bps[0].application_id == "demoreel"  # the default blueprint travels in the file
@@ -278,8 +168,8 @@ def test_plan_path_from_the_file_or_forward_kinematics(saved):
 
 
 def test_summary_reports_take_accuracy_and_ik(saved):
-    from pipeline.runner import accuracy
-    from replay.recording import summary_markdown
+    from demoreel.pipeline.runner import accuracy
+    from demoreel.replay.recording import summary_markdown
 
     view = saved[0]
     text = summary_markdown(view)
@@ -295,7 +185,7 @@ def test_robot_assets_are_glb_cached_outside_the_repo(tmp_path, monkeypatch):
 
     import trimesh
 
-    from replay import robot
+    from demoreel.replay import robot
 
     monkeypatch.setenv("DEMOREEL_CACHE", str(tmp_path / "cache"))
     assets = robot.robot_assets()
@@ -361,16 +251,21 @@ def test_view_bad_input_is_one_line(take, tmp_path, cli, args, message):
 def test_joint_states_without_an_arm_joint_are_bad_input(tmp_path, cli):
     import dataclasses
 
-    from pipeline.derived import read_derived, write_derived
+    from demoreel.pipeline.derived import read_derived, write_derived
 
     take = make_take(tmp_path, seconds=3.0)
     d = read_derived(derived_path_for(take))
     js = d.ik_joint_states
-    d = dataclasses.replace(d, ik_joint_states=JointStates(js.stamp_ns, js.name[:6], np.ascontiguousarray(js.position[:, :6])))
+    d = dataclasses.replace(
+        d, ik_joint_states=JointStates(js.stamp_ns, js.name[:6], np.ascontiguousarray(js.position[:, :6]))
+    )
     write_derived(tmp_path / "six.derived.mcap", d)
     proc = cli("view", take, "--derived", tmp_path / "six.derived.mcap", "--save", tmp_path / "x.rrd")
     assert proc.returncode == 2, proc.stderr
-    assert proc.stderr.strip() == f"demoreel: {tmp_path / 'six.derived.mcap'}:/ik/joint_states: lacks the joint(s) right_w2"
+    assert (
+        proc.stderr.strip()
+        == f"demoreel: {tmp_path / 'six.derived.mcap'}:/ik/joint_states: lacks the joint(s) right_w2"
+    )
     assert not (tmp_path / "x.rrd").exists() and not list(tmp_path.glob(".x.rrd*"))
 
 
@@ -380,7 +275,7 @@ def test_rerun_joint_transforms_compose_to_the_ik_forward_kinematics():
     import rerun as rr
     from scipy.spatial.transform import Rotation
 
-    from replay import robot
+    from demoreel.replay import robot
 
     tree = rr.urdf.UrdfTree.from_file_path(robot.robot_assets().urdf)
     by_child = {j.child_link: j for j in tree.joints()}
@@ -396,7 +291,9 @@ def test_rerun_joint_transforms_compose_to_the_ik_forward_kinematics():
     for m in range(len(q)):
         rot, xyz = Rotation.identity(), np.zeros(3)
         for joint in chain:
-            value = float(q[m, baxter.RIGHT_ARM_JOINTS.index(joint.name)]) if joint.name in baxter.RIGHT_ARM_JOINTS else 0.0
+            value = (
+                float(q[m, baxter.RIGHT_ARM_JOINTS.index(joint.name)]) if joint.name in baxter.RIGHT_ARM_JOINTS else 0.0
+            )
             tf = joint.compute_transform(value, clamp=False)
             xyz = xyz + rot.apply(tf.translation.as_arrow_array().to_pylist()[0])
             rot = rot * Rotation.from_quat(tf.quaternion.as_arrow_array().to_pylist()[0])
@@ -407,7 +304,7 @@ def test_rerun_joint_transforms_compose_to_the_ik_forward_kinematics():
 def test_demo_step_saves_a_recording_per_take(tmp_path):
     """The step ``demoreel demo`` ends with: an .rrd per demonstration and how to open it."""
     from demoreel.demo import make_takes
-    from replay.recording import save_demo_recordings
+    from demoreel.replay.recording import save_demo_recordings
 
     summary, lines = {"out": str(tmp_path), "takes": [], "steps": []}, []
     make_takes(tmp_path, summary, lines.append)

@@ -12,10 +12,10 @@ from pathlib import Path
 
 import pytest
 
-from pipeline.config import load_config
-from pipeline.runner import process_take
-from recorder.synthetic import write_synthetic
-from schemas.take import read_take
+from demoreel.pipeline.config import load_config
+from demoreel.pipeline.runner import process_take
+from demoreel.recorder.synthetic import write_synthetic
+from demoreel.schemas.take import read_take
 
 RERUN = Path(sys.executable).parent / "rerun"
 ROW = re.compile(r"^Chunk\(\S+\) with (\d+) rows \([^)]*\) - (\S+) - data columns: \[(.*)\]$")
@@ -57,7 +57,7 @@ def test_rerun_reads_every_frame_of_a_take(processed, tmp_path):
 
 def test_rerun_reads_every_channel_of_a_derived_file(processed, tmp_path):
     _, derived_path = processed
-    from pipeline.derived import read_derived
+    from demoreel.pipeline.derived import read_derived
 
     derived = read_derived(derived_path)
     rows = _convert_and_count(derived_path, tmp_path)

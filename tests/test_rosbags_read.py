@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 from rosbags.highlevel import AnyReader
 
-from recorder.synthetic import synthesize, write_synthetic
-from schemas import registry
-from schemas.take import GROUND_TRUTH_TOPIC, SKELETON_TOPIC, TakeMeta, read_take, write_take
+from demoreel.recorder.synthetic import synthesize, write_synthetic
+from demoreel.schemas import registry
+from demoreel.schemas.take import GROUND_TRUTH_TOPIC, SKELETON_TOPIC, TakeMeta, read_take, write_take
 
 
 def _read_all(path: Path) -> dict[str, list]:
@@ -25,8 +25,12 @@ def _read_all(path: Path) -> dict[str, list]:
 def _plain_take(tmp_path: Path) -> Path:
     """A take as the importers and the live recorder write it: no ground truth, no generator."""
     st = synthesize("pick-place", seed=11, noise="kinect", duration_s=4)
-    return write_take(tmp_path / "plain.mcap", st.frames, st.joint_names,
-                      TakeMeta(subject="s1", label="pick-place", source="kinect-csv"))  # fmt: skip
+    return write_take(
+        tmp_path / "plain.mcap",
+        st.frames,
+        st.joint_names,
+        TakeMeta(subject="s1", label="pick-place", source="kinect-csv"),
+    )
 
 
 @pytest.mark.parametrize("kind", ["synthetic-kinect", "synthetic-none", "pour-kinect", "plain"])
@@ -47,10 +51,10 @@ def test_rosbags_reads_every_channel_with_the_files_own_definitions(kind, tmp_pa
     assert len(frames) == len(take.skeleton)
     np.testing.assert_array_equal([t for t, _ in frames], take.log_time_ns)
     msgs = [m for _, m in frames]
-    np.testing.assert_array_equal([m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in msgs],
-                                  take.skeleton.stamp_ns)  # fmt: skip
-    np.testing.assert_array_equal(np.stack([m.positions for m in msgs]).reshape(-1, 25, 3),
-                                  take.skeleton.positions)  # fmt: skip
+    np.testing.assert_array_equal(
+        [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in msgs], take.skeleton.stamp_ns
+    )
+    np.testing.assert_array_equal(np.stack([m.positions for m in msgs]).reshape(-1, 25, 3), take.skeleton.positions)
     np.testing.assert_array_equal(np.stack([m.tracking_state for m in msgs]), take.skeleton.tracking_state)
     assert {m.layout for m in msgs} == {"kinect_v2"} and {m.header.frame_id for m in msgs} == {"kinect_v2_camera"}
     assert {int(m.body_id) for m in msgs} == {int(take.skeleton.body_id[0])}
@@ -60,11 +64,11 @@ def test_rosbags_reads_every_channel_with_the_files_own_definitions(kind, tmp_pa
         poses = [m for _, m in got[GROUND_TRUTH_TOPIC]]
         gt = take.ground_truth
         assert len(poses) == len(gt) and {p.header.frame_id for p in poses} == {"base"}
-        np.testing.assert_array_equal([[p.pose.position.x, p.pose.position.y, p.pose.position.z] for p in poses],
-                                      gt.position)  # fmt: skip
+        np.testing.assert_array_equal(
+            [[p.pose.position.x, p.pose.position.y, p.pose.position.z] for p in poses], gt.position
+        )
         np.testing.assert_array_equal(
             [[p.pose.orientation.x, p.pose.orientation.y, p.pose.orientation.z, p.pose.orientation.w] for p in poses],
             gt.quat_xyzw,
         )
-        np.testing.assert_array_equal([p.header.stamp.sec * 10**9 + p.header.stamp.nanosec for p in poses],
-                                      gt.stamp_ns)  # fmt: skip
+        np.testing.assert_array_equal([p.header.stamp.sec * 10**9 + p.header.stamp.nanosec for p in poses], gt.stamp_ns)

@@ -7,13 +7,13 @@ import numpy as np
 import pytest
 from rosbags.highlevel import AnyReader
 
-from pipeline import derived as dv
-from pipeline.config import PipelineConfig, config_from_dict, load_config
-from pipeline.runner import STEPS, Step, code_version, is_up_to_date, process_take, process_takes, run_steps
-from recorder.synthetic import write_synthetic
-from schemas.codec import PoseSeries, SkeletonFrames
-from schemas.mcapfile import read_mcap
-from schemas.take import TakeMeta, read_take, sha256_file, write_take
+from demoreel.pipeline import derived as dv
+from demoreel.pipeline.config import PipelineConfig, config_from_dict, load_config
+from demoreel.pipeline.runner import STEPS, Step, code_version, is_up_to_date, process_take, process_takes, run_steps
+from demoreel.recorder.synthetic import write_synthetic
+from demoreel.schemas.codec import PoseSeries, SkeletonFrames
+from demoreel.schemas.mcapfile import read_mcap
+from demoreel.schemas.take import TakeMeta, read_take, sha256_file, write_take
 
 CLEAN_TOPICS = (dv.WINDOWS_TOPIC, dv.POSE_TOPIC, dv.HISTOGRAMS_TOPIC)
 DERIVED_TOPICS = CLEAN_TOPICS + (dv.JOINT_STATES_TOPIC, dv.IK_STATUS_TOPIC)  # [ik] is on by default
@@ -46,7 +46,9 @@ def test_process_writes_the_clean_channels_and_provenance(takes, tmp_path):
     assert d.histograms["std/thumb/x"].counts.sum() == ws.has_pose.sum()
     prov = d.provenance
     assert prov["input_sha256"] == sha256_file(takes["pick-place"]) and prov["input"] == "pick-place.mcap"
-    assert prov["config_sha256"] == cfg.sha256() and json.loads(prov["config"])["clean"]["offsets"] == list(cfg.clean.offsets)
+    assert prov["config_sha256"] == cfg.sha256() and json.loads(prov["config"])["clean"]["offsets"] == list(
+        cfg.clean.offsets
+    )
     assert prov["code_version"] == code_version() and prov["made_at"].endswith("+00:00")
     assert len(d.ik_joint_states) == len(d.ik_status) == len(d.pose) and d.dmp_plans is None
     acc = res.summary["accuracy"]
@@ -105,15 +107,30 @@ def test_rosbags_reads_every_channel_with_only_the_stored_definitions(takes, tmp
 
 def test_derived_round_trip_with_ik_and_plans(tmp_path):
     k = 4
-    ws = dv.WindowStats(np.arange(k), np.arange(k) * 5 + 2, np.arange(k) * 5, np.arange(k) * 5 + 5,
-                        np.full(k, 15), np.array([0, 15, 2, 1]), np.array([0, 1, 2 / 15, 1 / 15], np.float32),
-                        np.array([True, False, True, True]), np.random.default_rng(0).random((k, 3, 3)),
-                        np.random.default_rng(1).random((k, 3, 3)))  # fmt: skip
+    ws = dv.WindowStats(
+        np.arange(k),
+        np.arange(k) * 5 + 2,
+        np.arange(k) * 5,
+        np.arange(k) * 5 + 5,
+        np.full(k, 15),
+        np.array([0, 15, 2, 1]),
+        np.array([0, 1, 2 / 15, 1 / 15], np.float32),
+        np.array([True, False, True, True]),
+        np.random.default_rng(0).random((k, 3, 3)),
+        np.random.default_rng(1).random((k, 3, 3)),
+    )
     pose = PoseSeries(ws.stamp_ns[ws.has_pose], np.ones((3, 3)), np.tile([0, 0, 0, 1.0], (3, 1)), "base")
     names = tuple(f"right_{j}" for j in ("s0", "s1", "e0", "e1", "w0", "w1", "w2"))
     js = dv.JointStates(pose.stamp_ns, names, np.arange(21.0).reshape(3, 7))
-    st = dv.IkStatus(pose.stamp_ns, np.array([0, 2, 3]), np.array([True, False, True]), np.array([1e-4, 0.2, 0]),
-                     np.array([0.1, 40.0, 0]), ("ok", "unreachable", "ok"), "right_gripper")  # fmt: skip
+    st = dv.IkStatus(
+        pose.stamp_ns,
+        np.array([0, 2, 3]),
+        np.array([True, False, True]),
+        np.array([1e-4, 0.2, 0]),
+        np.array([0.1, 40.0, 0]),
+        ("ok", "unreachable", "ok"),
+        "right_gripper",
+    )
     plan = dv.JointPlan(7, names, np.array([0.0, 0.5, 1.0]), np.arange(21.0).reshape(3, 7), np.ones((3, 7)))
     # columns picked by index give rows that are not contiguous in memory: still encodable
     order = [6, 5, 4, 3, 2, 1, 0]
@@ -164,12 +181,18 @@ def test_cli_json_and_table_for_several_takes(takes, tmp_path, cli):
 
 def _frames(n, names):
     pos = np.random.default_rng(0).normal(size=(n, len(names), 3)).astype(np.float32)
-    return SkeletonFrames(np.arange(n, dtype=np.int64) * 33_333_333, np.zeros(n, np.uint64), pos,
-                          np.full((n, len(names)), 2, np.uint8), "kinect_v2", "cam")  # fmt: skip
+    return SkeletonFrames(
+        np.arange(n, dtype=np.int64) * 33_333_333,
+        np.zeros(n, np.uint64),
+        pos,
+        np.full((n, len(names)), 2, np.uint8),
+        "kinect_v2",
+        "cam",
+    )
 
 
 def test_short_take_and_missing_joints_are_one_line_errors(tmp_path, cli):
-    from schemas.layouts import KINECT_V2_JOINTS
+    from demoreel.schemas.layouts import KINECT_V2_JOINTS
 
     short = write_take(tmp_path / "short.mcap", _frames(10, KINECT_V2_JOINTS), KINECT_V2_JOINTS, TakeMeta())
     proc = cli("process", short)

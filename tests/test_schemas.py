@@ -5,8 +5,8 @@ import pytest
 from rosbags.typesys import get_types_from_msg
 from rosbags.typesys.stores import Stores, get_typestore
 
-from schemas import codec, registry
-from schemas.layouts import KINECT_V2_JOINTS
+from demoreel.schemas import codec, registry
+from demoreel.schemas.layouts import KINECT_V2_JOINTS
 
 
 def _frames(n=7, j=25, seed=0):
@@ -55,8 +55,17 @@ def test_pose_series_round_trip():
     np.testing.assert_array_equal(back.position, poses.position)
 
 
-@pytest.mark.parametrize("typename", [registry.SKELETON, registry.WINDOW_STATS, registry.HISTOGRAM_SET,
-                                      registry.IK_STATUS, registry.JOINT_STATE, registry.POSE_STAMPED])
+@pytest.mark.parametrize(
+    "typename",
+    [
+        registry.SKELETON,
+        registry.WINDOW_STATS,
+        registry.HISTOGRAM_SET,
+        registry.IK_STATUS,
+        registry.JOINT_STATE,
+        registry.POSE_STAMPED,
+    ],
+)
 def test_definition_text_is_self_contained(typename):
     """A bare type store (no demoreel types, no standard ones) parses the stored text alone."""
     text = registry.definition(typename)

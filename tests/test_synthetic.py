@@ -5,12 +5,12 @@ import json
 
 import numpy as np
 import pytest
+from helpers import run_cli
 from scipy.spatial.transform import Rotation
 
-from recorder.synthetic import DEMONSTRATIONS, synthesize, true_joints, write_synthetic
-from schemas.layouts import INFERRED, KINECT_V2_JOINTS, NOT_TRACKED, TRACKED
-from schemas.take import read_take
-from tests.conftest import run_cli
+from demoreel.recorder.synthetic import DEMONSTRATIONS, synthesize, true_joints, write_synthetic
+from demoreel.schemas.layouts import INFERRED, KINECT_V2_JOINTS, NOT_TRACKED, TRACKED
+from demoreel.schemas.take import read_take
 
 J = {n: i for i, n in enumerate(KINECT_V2_JOINTS)}
 ARM_BAD = [J["HandRight"], J["HandTipRight"], J["ThumbRight"]]
@@ -18,8 +18,9 @@ ARM_BAD = [J["HandRight"], J["HandTipRight"], J["ThumbRight"]]
 
 def _robot(p_cam, t_cam):
     """DESIGN.md eq. 3.6, written out independently of the generator."""
-    return np.stack([t_cam[..., 2] - p_cam[..., 2], t_cam[..., 0] - p_cam[..., 0],
-                     p_cam[..., 1] - t_cam[..., 1]], axis=-1)  # fmt: skip
+    return np.stack(
+        [t_cam[..., 2] - p_cam[..., 2], t_cam[..., 0] - p_cam[..., 0], p_cam[..., 1] - t_cam[..., 1]], axis=-1
+    )
 
 
 def _wht(positions):
@@ -92,12 +93,12 @@ def test_skeleton_is_plausible_and_thumb_angle_well_defined():
     sb = p[:, J["SpineBase"]]
     assert np.all((sb[:, 2] > 1.9) & (sb[:, 2] < 2.6))  # 2-2.5 m in front of the camera
     assert 0.002 < np.ptp(sb, axis=0).max() < 0.05  # sways, a little
-    bone = lambda a, b: np.linalg.norm(p[:, J[a]] - p[:, J[b]], axis=1)  # noqa: E731
+    bone = lambda a, b: np.linalg.norm(p[:, J[a]] - p[:, J[b]], axis=1)
     np.testing.assert_allclose(bone("ShoulderRight", "ElbowRight"), 0.28, atol=1e-5)
     np.testing.assert_allclose(bone("ElbowRight", "WristRight"), 0.25, atol=1e-5)
     assert np.all((bone("WristRight", "HandRight") > 0.08) & (bone("WristRight", "HandRight") < 0.09))
     cos = _cos_wt_wh(p)
-    assert 0.5 < cos.min() and cos.max() < 0.75
+    assert cos.min() > 0.5 and cos.max() < 0.75
     # facing the camera: the right shoulder is on the person's right (camera +x), head on top
     assert np.all(p[:, J["ShoulderRight"], 0] > p[:, J["ShoulderLeft"], 0])
     assert np.all(p[:, J["Head"], 1] > p[:, J["SpineShoulder"], 1])
@@ -147,8 +148,12 @@ def test_kinect_jitter_per_joint(long_kinect):
     st, truth = long_kinect
     res = st.frames.positions.astype(np.float64) - truth
     tracked = st.frames.tracking_state == TRACKED
-    expected = {"WristRight": (0.008, 0.012), "HandRight": (0.015, 0.02),
-                "ThumbRight": (0.02, 0.03), "SpineBase": (0.003, 0.007)}  # fmt: skip
+    expected = {
+        "WristRight": (0.008, 0.012),
+        "HandRight": (0.015, 0.02),
+        "ThumbRight": (0.02, 0.03),
+        "SpineBase": (0.003, 0.007),
+    }
     for name, (lo, hi) in expected.items():
         r = res[tracked[:, J[name]], J[name]]
         robust_std = 1.4826 * np.median(np.abs(r - np.median(r, axis=0)), axis=0)
@@ -158,7 +163,9 @@ def test_kinect_jitter_per_joint(long_kinect):
 def test_kinect_spikes_on_wrist_robot_x(long_kinect):
     st, truth = long_kinect
     p = st.frames.positions.astype(np.float64)
-    err = _robot(p[:, J["WristRight"]], p[:, J["SpineBase"]]) - _robot(truth[:, J["WristRight"]], truth[:, J["SpineBase"]])
+    err = _robot(p[:, J["WristRight"]], p[:, J["SpineBase"]]) - _robot(
+        truth[:, J["WristRight"]], truth[:, J["SpineBase"]]
+    )
     spikes = np.flatnonzero(np.abs(err[:, 0]) > 0.04)
     assert len(spikes) >= 10  # ~0.3 a second over 2 minutes
     # the generator's own account of them (spikes under 4 cm can hide in the jitter)

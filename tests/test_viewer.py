@@ -16,8 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-from test_replay import make_take
+from helpers import make_take
 
 VENV_BIN = str(Path(sys.executable).parent)
 ICD_DIRS = ("/usr/share/vulkan/icd.d", "/etc/vulkan/icd.d", "/usr/local/share/vulkan/icd.d")
@@ -58,11 +57,10 @@ def _skeleton_green(img: np.ndarray) -> int:
 
 @pytest.fixture(scope="module")
 def rrd(tmp_path_factory) -> Path:
-    from replay.inspect import load_view
-    from replay.recording import save_rrd
+    from helpers import PLAN, verify
 
-    from replay.recording import ViewOptions
-    from test_replay import PLAN, verify
+    from demoreel.replay.inspect import load_view
+    from demoreel.replay.recording import ViewOptions, save_rrd
 
     folder = tmp_path_factory.mktemp("viewer")
     out = save_rrd(load_view(make_take(folder)), folder / "pick.rrd", ViewOptions(plan=PLAN))  # with the ghost arm
@@ -131,8 +129,14 @@ def test_headless_viewer_shows_the_arm_move(rrd, viewer, artifacts):
 def test_view_sends_each_take_as_its_own_recording(tmp_path, viewer, cli):
     """``demoreel view A B --no-spawn`` against the running (headless) viewer."""
     takes = [make_take(tmp_path, name, demo, seconds=4.0) for name, demo in (("a", "pick-place"), ("b", "pour"))]
-    proc = cli("view", *takes, "--no-spawn", "--connect", viewer.url,
-               env={**os.environ, "PATH": VENV_BIN + os.pathsep + os.environ.get("PATH", "")})
+    proc = cli(
+        "view",
+        *takes,
+        "--no-spawn",
+        "--connect",
+        viewer.url,
+        env={**os.environ, "PATH": VENV_BIN + os.pathsep + os.environ.get("PATH", "")},
+    )
     assert proc.returncode == 0, proc.stderr
     deadline = time.monotonic() + 60
     while True:

@@ -1,0 +1,291 @@
+"""Helpers the tests share: subprocess runs of the CLI, files of each input format, takes with
+derived files, and readers that are not demoreel's (rosbags, rerun)."""
+
+from __future__ import annotations
+
+import select
+import subprocess
+import sys
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+from rosbags.highlevel import AnyReader
+
+from demoreel.pipeline import baxter, kinematics
+from demoreel.pipeline.derived import (
+    Derived,
+    IkStatus,
+    JointPlan,
+    JointStates,
+    WindowStats,
+    derived_path_for,
+    encode_histograms,
+    encode_ik_status,
+    encode_joint_states,
+    encode_plan,
+    encode_windows,
+)
+from demoreel.recorder.synthetic import write_synthetic
+from demoreel.schemas import codec, registry
+from demoreel.schemas.codec import PoseSeries, SkeletonFrames
+from demoreel.schemas.layouts import KINECT_V2_JOINTS
+from demoreel.schemas.mcapfile import McapWriter
+from demoreel.schemas.take import read_take
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+ARTIFACTS = ROOT / "artifacts"
+
+
+def run_cli(*args: str, check: bool = False, timeout: float = 300, **kw) -> subprocess.CompletedProcess:
+    """Run ``demoreel ARGS`` as a real subprocess (the installed entry point's module)."""
+    proc = subprocess.run(
+        [sys.executable, "-m", "demoreel.cli", *map(str, args)],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        cwd=kw.pop("cwd", ROOT),
+        **kw,
+    )
+    if check and proc.returncode != 0:
+        raise AssertionError(f"demoreel {' '.join(map(str, args))} -> {proc.returncode}\n{proc.stderr}")
+    return proc
+
+
+def write_csv(
+    path: Path,
+    stamps,
+    positions,
+    states=None,
+    joints=KINECT_V2_JOINTS,
+    *,
+    time_col="timestamp",
+    case=str,
+    state_cols=None,
+    extra=None,
+) -> Path:
+    """A Kinect CSV as the BodyBasics recorder writes it: ``positions`` (N, len(joints), 3)."""
+    state_cols = joints if state_cols is None else state_cols
+    header = [time_col]
+    for j in joints:
+        header += [case(f"{j}_{a}") for a in "xyz"]
+        if j in state_cols:
+            header.append(case(f"{j}_state"))
+    rows = []
+    for i, t in enumerate(stamps):
+        row = [repr(float(t)) if isinstance(t, float) else str(t)]
+        for k, j in enumerate(joints):
+            row += [repr(float(v)) for v in positions[i, k]]
+            if j in state_cols:
+                row.append(str(int(states[i, k])))
+        rows.append(",".join(row))
+    path.write_text(",".join(header + list(extra or [])) + "\n" + "\n".join(rows) + "\n")
+    return path
+
+
+def write_ntu(path: Path, bodies_per_frame, rng) -> dict:
+    """An NTU .skeleton file; ``bodies_per_frame[k]`` lists the bodyIDs in frame k.
+
+    Returns {bodyID: (frame indices, (M, 25, 3) float32 positions, (M, 25) states)}.
+    """
+    truth: dict = {}
+    lines = [str(len(bodies_per_frame))]
+    for k, ids in enumerate(bodies_per_frame):
+        lines.append(str(len(ids)))
+        for body in ids:
+            p = rng.normal([0, 0, 2.5], 0.4, (25, 3)).astype(np.float32)
+            s = rng.choice([1, 2], 25, p=[0.2, 0.8])
+            lines.append(f"{body} 0 1 2 1 2 0 0.01 -0.02 2")
+            lines.append("25")
+            for q, st in zip(p, s, strict=True):
+                lines.append(
+                    " ".join(repr(float(v)) for v in q) + " 250.1 200.2 900.3 500.4 0.5 0.5 0.5 0.5 " + str(st)
+                )
+            f, ps, ss = truth.setdefault(body, ([], [], []))
+            f.append(k), ps.append(p), ss.append(s)
+    path.write_text("\n".join(lines) + "\n")
+    return {b: (np.array(f), np.stack(p), np.stack(s)) for b, (f, p, s) in truth.items()}
+
+
+def rosbags_messages(path: Path) -> dict[str, list]:
+    """Every message of every channel, decoded by rosbags from the definitions stored in the file."""
+    out: dict[str, list] = {}
+    with AnyReader([Path(path)]) as reader:  # no default typestore: only the file's definitions
+        for conn, _, raw in reader.messages(connections=reader.connections):
+            out.setdefault(conn.topic, []).append(reader.deserialize(raw, conn.msgtype))
+    return out
+
+
+def make_frames(n: int = 60, seed: int = 0, t0_ns: int = 7_000_000_000) -> SkeletonFrames:
+    """30 Hz frames with some joints not tracked (NaN, state 0) and some inferred."""
+    rng = np.random.default_rng(seed)
+    pos = rng.normal([0, 0, 2], 0.3, (n, 25, 3)).astype(np.float32)
+    states = rng.choice([0, 1, 2], (n, 25), p=[0.05, 0.15, 0.8]).astype(np.uint8)
+    states[:, [0, 10, 11, 24]] = 2
+    pos[states == 0] = np.nan
+    return SkeletonFrames(
+        stamp_ns=t0_ns + np.arange(n, dtype=np.int64) * 1_000_000_000 // 30,
+        body_id=np.full(n, 72057594037927999, np.uint64),
+        positions=pos,
+        tracking_state=states,
+        layout="kinect_v2",
+        frame_id="kinect_v2_camera",
+    )
+
+
+def start_recorder(out: Path, *args: str) -> tuple[subprocess.Popen, int]:
+    """``demoreel record`` on a free loopback port; returns the process and its port."""
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "demoreel.cli", "record", "--listen", "127.0.0.1:0", "-o", str(out), *args],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    ready, _, _ = select.select([proc.stderr], [], [], 60)
+    assert ready, "recorder did not start"
+    line = proc.stderr.readline()
+    assert "listening on 127.0.0.1:" in line, line
+    port = int(line.split("listening on 127.0.0.1:")[1].split(",")[0])
+    return proc, port
+
+
+RERUN = Path(sys.executable).parent / "rerun"
+
+
+PLAN = "goal_left"
+
+
+PATH_PLAN = "with_path"
+
+
+def arm_motion(t_s: np.ndarray) -> np.ndarray:
+    """(N, 7) a right-arm motion inside the limits that swings the shoulder and elbow widely."""
+    q = np.tile(baxter.NEUTRAL_RAD, (len(t_s), 1))
+    q[:, 0] = -0.9 * np.cos(2 * np.pi * t_s / 12.0)
+    q[:, 3] = 1.2 - 0.7 * np.cos(2 * np.pi * t_s / 8.0)
+    return q
+
+
+def make_derived(take_path: Path, *, path_plan: bool = True, config: str = "{}") -> Derived:
+    """A derived file beside the take: windows, poses (ground truth at window centres), IK,
+    two DMP plans and, for one of them, its endpoint path ``/dmp/plan/NAME/path``."""
+    take = read_take(take_path)
+    st = take.skeleton.stamp_ns
+    t0, w = int(st[0]), 500_000_000
+    k = int((st[-1] - t0) // w) + 1
+    idx = np.arange(k)
+    start = t0 + idx * w
+    centre = start + w // 2
+    gt = take.ground_truth
+    pos = np.stack([np.interp(centre, gt.stamp_ns, gt.position[:, a]) for a in range(3)], 1)
+    quat = np.tile(gt.quat_xyzw[0], (k, 1))
+    rng = np.random.default_rng(0)
+    records_in = np.full(k, 15)
+    discarded = rng.integers(0, 5, k)
+    ws = WindowStats(
+        idx,
+        centre,
+        start,
+        start + w,
+        records_in,
+        discarded,
+        (discarded / records_in).astype(np.float32),
+        np.ones(k, bool),
+        rng.random((k, 3, 3)) * 0.03,
+        rng.random((k, 3, 3)) * 0.01,
+    )
+    tt = (centre - t0) / 1e9
+    js = JointStates(centre, baxter.RIGHT_ARM_JOINTS, arm_motion(tt))
+    ik = IkStatus(
+        centre,
+        idx,
+        idx % 7 != 3,
+        np.linspace(1e-4, 2e-3, k),
+        np.full(k, 0.2),
+        tuple("ok" if i % 7 != 3 else "unreachable" for i in idx),
+        "right_gripper",
+    )
+    tfs = np.linspace(0.0, 6.0, 61)
+    qp = np.tile(baxter.NEUTRAL_RAD, (61, 1))
+    qp[:, 0] = 0.5 * np.sin(tfs)
+    # joints in a shuffled order: the replay must map them by name
+    order = [6, 5, 4, 3, 2, 1, 0]
+    plans = {
+        PLAN: JointPlan(
+            t0 + 2 * 10**9, tuple(baxter.RIGHT_ARM_JOINTS[i] for i in order), tfs, np.ascontiguousarray(qp[:, order])
+        ),
+        PATH_PLAN: JointPlan(t0, baxter.RIGHT_ARM_JOINTS, tfs, qp),
+    }
+    d = Derived(
+        ws, PoseSeries(centre, pos, quat, "base"), {}, {"code_version": "test", "config": config}, js, ik, plans
+    )
+    out = derived_path_for(take_path)
+    with McapWriter(out) as wr:
+        wr.add_metadata("provenance", d.provenance)
+        for topic, typ, payloads, times in (
+            ("/clean/windows", registry.WINDOW_STATS, encode_windows(ws), ws.stamp_ns),
+            ("/clean/pose", registry.POSE_STAMPED, codec.encode_pose_series(d.pose), centre),
+            ("/clean/histograms", registry.HISTOGRAM_SET, [encode_histograms({}, t0, k)], [t0]),
+            ("/ik/joint_states", registry.JOINT_STATE, encode_joint_states(js), centre),
+            ("/ik/status", registry.IK_STATUS, encode_ik_status(ik), centre),
+        ):
+            wr.add_channel(topic, typ)
+            wr.write_many(topic, payloads, times)
+        for name, plan in plans.items():
+            wr.add_channel(f"/dmp/plan/{name}", registry.JOINT_TRAJECTORY)
+            wr.write(f"/dmp/plan/{name}", encode_plan(plan), plan.stamp_ns)
+        if path_plan:
+            chain = kinematics.baxter_right_arm("right_gripper")
+            xyz, rot = kinematics.forward_kinematics(chain, qp)
+            q4 = kinematics.quat_xyzw_from_rotation(rot)
+            pose_cls, ps = codec.msg_class("geometry_msgs/msg/Pose"), codec.msg_class("geometry_msgs/msg/PoseStamped")
+            point, quat_cls = (
+                codec.msg_class("geometry_msgs/msg/Point"),
+                codec.msg_class("geometry_msgs/msg/Quaternion"),
+            )
+            poses = [
+                ps(
+                    header=codec.header_msg(t0 + int(tf * 1e9), "base"),
+                    pose=pose_cls(
+                        position=point(x=p[0], y=p[1], z=p[2]), orientation=quat_cls(x=q[0], y=q[1], z=q[2], w=q[3])
+                    ),
+                )
+                for tf, p, q in zip(tfs, xyz + [0.0, 0.0, 0.1], q4, strict=True)
+            ]
+            path_msg = codec.msg_class("nav_msgs/msg/Path")(header=codec.header_msg(t0, "base"), poses=poses)
+            wr.add_channel(f"/dmp/plan/{PATH_PLAN}/path", "nav_msgs/msg/Path")
+            wr.write(f"/dmp/plan/{PATH_PLAN}/path", codec.encode("nav_msgs/msg/Path", path_msg), t0)
+    return d
+
+
+def make_take(folder: Path, name: str = "pick", demo: str = "pick-place", seconds: float = 12.0, seed: int = 1) -> Path:
+    path = folder / f"{name}.mcap"
+    write_synthetic(path, demo, seed=seed, duration_s=seconds)
+    make_derived(path)
+    return path
+
+
+def verify(rrd: Path) -> None:
+    proc = subprocess.run([str(RERUN), "rrd", "verify", str(rrd)], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+
+
+def read_rrd(rrd: Path):
+    """(recordings, blueprints, {entity: {timeline: rows}}, {entity: [temporal chunks]})."""
+    from rerun.chunk import RrdReader
+
+    reader = RrdReader(rrd)
+    recs, bps = reader.recordings(), reader.blueprints()
+    rows: dict[str, dict[str, int]] = defaultdict(lambda: defaultdict(int))
+    chunks: dict[str, list] = defaultdict(list)
+    for c in reader.stream(store=recs[0]):
+        if c.is_static:
+            rows[c.entity_path]["static"] += c.num_rows
+        else:
+            for tl in c.timeline_names:
+                rows[c.entity_path][tl] += c.num_rows
+            chunks[c.entity_path].append(c.to_record_batch())
+    return recs, bps, rows, chunks
