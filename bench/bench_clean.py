@@ -21,11 +21,11 @@ import numpy as np
 import pandas as pd
 
 from demoreel.pipeline import clean, orientation, smooth
+from demoreel.pipeline.arrays import ROBOT_FRAME
 from demoreel.pipeline.config import CleanConfig
-from demoreel.pipeline.derived import ROBOT_FRAME
-from demoreel.pipeline.runner import CleanOutput, clean_take
+from demoreel.pipeline.steps import CleanOutput, clean_take
 from demoreel.recorder.synthetic import synthesize
-from demoreel.schemas.codec import PoseSeries
+from demoreel.schemas.arrays import PoseSeries
 
 GOAL_S = 0.1  # stages 1-6 on a 1-hour take, CPU seconds
 COLS = [f"{p}_{a}" for p in ("w", "h", "t") for a in "xyz"]
@@ -64,7 +64,7 @@ def pandas_clean(skeleton, joint_names, config: CleanConfig) -> CleanOutput:
     k = np.arange(n_windows, dtype=np.int64)
     with np.errstate(invalid="ignore", divide="ignore"):
         frac = ((rec_in - n_kept) / rec_in).astype(np.float32)
-    from demoreel.pipeline.derived import WindowStats
+    from demoreel.pipeline.arrays import WindowStats
 
     ws = WindowStats(
         k,

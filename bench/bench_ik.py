@@ -36,7 +36,7 @@ def quality(targets, config: IkConfig) -> dict:
         res, stats = solve_ik(p, quat, config)
         jumps.append(max_joint_jump_rad(res.q_rad))
         success.append(res.success.mean())
-        cpu.append(stats["cpu_s"])
+        cpu.append(stats.run.cpu_s)
     jumps = np.array(jumps)
     return {
         "success": float(np.mean(success)),
@@ -93,7 +93,7 @@ def main() -> None:
     single = batch[: min(args.batch_takes)]
     n = sum(len(p) for p, _ in single)
     t, c = time.perf_counter(), time.process_time()
-    iterations = [solve_ik(p, quat, cfg)[1]["solver_iterations"] for p, quat in single]
+    iterations = [solve_ik(p, quat, cfg)[1].run.solver_iterations for p, quat in single]
     one, one_cpu = n / (time.perf_counter() - t), n / (time.process_time() - c)
     per_iteration = {"one take at a time": (sum(iterations), n / one_cpu / sum(iterations))}
     print("\nbatching takes of 200 poses (tracks):")
@@ -106,8 +106,8 @@ def main() -> None:
         results, stats = solve_ik_batch(some, cfg)
         many, many_cpu = n / (time.perf_counter() - t), n / (time.process_time() - c)
         per_iteration[f"{takes} takes in one batch"] = (
-            stats["solver_iterations"],
-            n / many_cpu / stats["solver_iterations"],
+            stats[0].run.solver_iterations,
+            n / many_cpu / stats[0].run.solver_iterations,
         )
         ok = np.mean([r.success.mean() for r in results])
         print(

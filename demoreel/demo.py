@@ -94,16 +94,16 @@ def process_takes(out: Path, summary: dict, echo: Echo) -> None:
 
     for entry in summary["takes"]:
         res = process_take(entry["path"], load_config(preset=entry["demo"]))
-        s, acc = res.summary, res.summary.get("accuracy") or {}
-        entry["derived"] = {"path": str(res.derived), "skipped": res.skipped, **s}
-        frac = s["discarded_fraction"]
-        pos, ori = acc.get("position_rmse_cm"), acc.get("orientation_rmse_deg")
-        wstd = " ".join(f"{100 * s['std_m']['wrist'][a]['median']:.2f}" for a in "xyz")
+        s, acc = res.summary, res.summary.accuracy
+        entry["result"] = res
+        entry["derived"] = {"path": str(res.derived), "skipped": res.skipped, **s.to_json()}
+        wstd = " ".join(f"{100 * s.std_m['wrist'][a].median:.2f}" for a in "xyz")
         echo(
-            f"{'up to date' if res.skipped else 'cleaned'} {res.derived}: {s['windows']} windows, "
-            f"{s['windows_without_pose']} without a pose, {s['records_discarded']} of {s['records_in']} "
-            f"records discarded ({100 * frac['mean']:.0f}% a window on average), wrist std {wstd} cm "
-            f"(median x y z); against ground truth {pos:.2f} cm and {ori:.1f} deg RMSE"
+            f"{'up to date' if res.skipped else 'cleaned'} {res.derived}: {s.windows} windows, "
+            f"{s.windows_without_pose} without a pose, {s.records_discarded} of {s.records_in} "
+            f"records discarded ({100 * s.discarded_fraction.mean:.0f}% a window on average), wrist std {wstd} cm "
+            f"(median x y z); against ground truth {acc.position_rmse_cm:.2f} cm and "
+            f"{acc.orientation_rmse_deg:.1f} deg RMSE"
         )
 
 
@@ -112,7 +112,7 @@ def report_ik(out: Path, summary: dict, echo: Echo) -> None:
     from demoreel.pipeline.cli import ik_line
 
     for entry in summary["takes"]:
-        ik = entry.get("derived", {}).get("ik")
+        ik = entry["result"].summary.ik if "result" in entry else None
         if ik is not None:
             echo("  " + ik_line(Path(entry["path"]).name, ik))
 
@@ -138,7 +138,9 @@ def run_demo(out: str | Path, *, echo: Echo = lambda line: None) -> dict:
     """Run every step of the demo into folder ``out``; return the summary.
 
     Summary keys: ``out``, ``takes`` (per take: demo, seed, path, frames, duration_s, status,
-    info) and ``steps`` (name and wall seconds of each step, in order).
+    info, ``result`` the :class:`~demoreel.pipeline.runner.ProcessResult` and ``derived`` its
+    summary as ``process --json`` prints it, rrd) and ``steps`` (name and wall seconds of each
+    step, in order).
     """
     out = Path(out)
     if out.exists() and not out.is_dir():

@@ -18,10 +18,37 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from demoreel.pipeline.arrays import AXES, POINTS, Histogram, WindowStats
 from demoreel.pipeline.config import CleanConfig
-from demoreel.pipeline.derived import AXES, POINTS, Histogram, WindowStats
 from demoreel.pipeline.frames import ArmRecords, TakeError
 from demoreel.schemas.layouts import INFERRED, NOT_TRACKED
+
+# Why a record was discarded, or not: one code per record (:func:`record_verdicts`).
+KEPT, COSINE, UNDEFINED, TRACKING_STATE = 0, 1, 2, 3
+VERDICTS: tuple[str, ...] = ("kept", "cosine", "undefined", "tracking_state")
+
+
+@dataclass(frozen=True)
+class CleanStats:
+    """Stages 2-4's counts.
+
+    Attributes
+    ----------
+    windows : K, from the first record's window to the last's
+    windows_without_records_kept : windows where every record was discarded (or none fell)
+    records_in : records the stage saw
+    records_discarded : by any rule
+    discarded_by_cosine : by the cosine rule, a non-finite point or a zero-length WH/WT (a
+        record both rules reject counts here)
+    discarded_by_tracking_state : by ``reject_not_tracked`` / ``reject_inferred`` alone
+    """
+
+    windows: int
+    windows_without_records_kept: int
+    records_in: int
+    records_discarded: int
+    discarded_by_cosine: int
+    discarded_by_tracking_state: int
 
 
 @dataclass(frozen=True)
@@ -67,11 +94,23 @@ class WindowedArm:
     keep: np.ndarray
 
 
+def window_ns_of(window_s: float) -> int:
+    """A window's length in integer nanoseconds (every window boundary is computed from it)."""
+    return int(round(window_s * 1e9))
+
+
+def window_index(stamp_ns: np.ndarray, window_s: float) -> np.ndarray:
+    """(N,) int64 window ``k`` of each stamp: ``(stamp - t0) // window``, t0 the first stamp
+    (negative for a stamp before the first frame's)."""
+    st = np.asarray(stamp_ns, np.int64)
+    return (st - st[0]) // window_ns_of(window_s)
+
+
 def assign_windows(stamp_ns: np.ndarray, window_s: float) -> Windows:
     """Window index of every record; ``TakeError`` if the take is shorter than one window or
     a stamp precedes the first frame's."""
     st = np.asarray(stamp_ns, np.int64)
-    window_ns = int(round(window_s * 1e9))
+    window_ns = window_ns_of(window_s)
     t0 = int(st[0])
     rel = st - t0
     if (rel < 0).any():
@@ -83,7 +122,7 @@ def assign_windows(stamp_ns: np.ndarray, window_s: float) -> Windows:
     span = int(rel.max()) + period
     if span < window_ns - period // 2:
         raise TakeError("/skeleton", f"the take spans {span / 1e9:.3f} s, shorter than one window ({window_s} s)")
-    index = rel // window_ns
+    index = window_index(st, window_s)
     return Windows(index, t0, window_ns, int(index.max()) + 1)
 
 
@@ -110,6 +149,29 @@ def cosine_keep(points_m: np.ndarray, cosine_max: float) -> tuple[np.ndarray, np
         cosine = (wh[0] * wt[0] + wh[1] * wt[1] + wh[2] * wt[2]) / norm
     cosine[~(norm > 0)] = np.nan
     return np.isfinite(cosine) & (cosine <= cosine_max), cosine
+
+
+def min_tracking_state(config: CleanConfig) -> int:
+    """The lowest tracking state a kept record's SpineBase, wrist, hand and thumb may have:
+    Tracked with ``reject_inferred``, Inferred with ``reject_not_tracked``, else any."""
+    return INFERRED + 1 if config.reject_inferred else NOT_TRACKED + 1 if config.reject_not_tracked else 0
+
+
+def record_verdicts(arm: ArmRecords, config: CleanConfig) -> tuple[np.ndarray, np.ndarray]:
+    """Stage 3: why each record is discarded, or not (the one place the rules are written).
+
+    Returns
+    -------
+    verdict : (N,) uint8, :data:`KEPT`, :data:`COSINE` (cos(WT, WH) > ``cosine_max``),
+        :data:`UNDEFINED` (a non-finite point, or WH or WT of zero length) or
+        :data:`TRACKING_STATE` (the cosine passes, but a joint it uses is tracked worse than
+        :func:`min_tracking_state` allows)
+    cosine : (N,) float64 cos(WT, WH), NaN where undefined
+    """
+    keep, cosine = cosine_keep(arm.points_robot_m, config.cosine_max)
+    verdict = np.where(keep, KEPT, np.where(np.isfinite(cosine), COSINE, UNDEFINED)).astype(np.uint8)
+    verdict[keep & (arm.min_state < min_tracking_state(config))] = TRACKING_STATE
+    return verdict, cosine
 
 
 def grouped_stats(group: np.ndarray, values: np.ndarray, n_groups: int) -> tuple[np.ndarray, ...]:
@@ -163,19 +225,12 @@ def grouped_stats(group: np.ndarray, values: np.ndarray, n_groups: int) -> tuple
     return median.T, rng.T, std.T, count
 
 
-def clean_windows(arm: ArmRecords, config: CleanConfig) -> tuple[WindowedArm, dict]:
-    """Stages 2-4 on one take's arm records.
-
-    Returns the windowed arm and ``{"windows", "windows_without_records_kept", "records_in",
-    "records_discarded", "discarded_by_cosine", "discarded_by_tracking_state"}`` (a record
-    both rules reject counts as the cosine's).
-    """
+def clean_windows(arm: ArmRecords, config: CleanConfig) -> tuple[WindowedArm, CleanStats]:
+    """Stages 2-4 on one take's arm records: windows, :func:`record_verdicts`, and per window
+    the median, range and std of the kept records."""
     win = assign_windows(arm.stamp_ns, config.window_s)
-    keep, _ = cosine_keep(arm.points_robot_m, config.cosine_max)
-    by_cosine = int((~keep).sum())
-    min_state = INFERRED + 1 if config.reject_inferred else NOT_TRACKED + 1 if config.reject_not_tracked else 0
-    by_state = keep & (arm.min_state < min_state)
-    keep = keep & ~by_state
+    verdict, _ = record_verdicts(arm, config)
+    keep = verdict == KEPT
     rows = np.flatnonzero(keep)  # np.take of row numbers: far cheaper than a boolean mask
     if not (np.diff(win.index) >= 0).all():  # stamps out of order: group by a stable sort
         rows = rows[np.argsort(win.index[rows], kind="stable")]
@@ -199,14 +254,15 @@ def clean_windows(arm: ArmRecords, config: CleanConfig) -> tuple[WindowedArm, di
         range_m=rng.reshape(k, 3, 3),
         std_m=std.reshape(k, 3, 3),
     )
-    stats = {
-        "windows": k,
-        "windows_without_records_kept": int((kept_count == 0).sum()),
-        "records_in": len(arm),
-        "records_discarded": int(len(arm) - keep.sum()),
-        "discarded_by_cosine": by_cosine,
-        "discarded_by_tracking_state": int(by_state.sum()),
-    }
+    by_state = int((verdict == TRACKING_STATE).sum())
+    stats = CleanStats(
+        windows=k,
+        windows_without_records_kept=int((kept_count == 0).sum()),
+        records_in=len(arm),
+        records_discarded=int(len(arm) - len(rows)),
+        discarded_by_cosine=int(len(arm) - len(rows)) - by_state,
+        discarded_by_tracking_state=by_state,
+    )
     return WindowedArm(win, ws, median.reshape(k, 3, 3), keep), stats
 
 

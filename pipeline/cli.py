@@ -9,6 +9,7 @@ from pathlib import Path
 import click
 
 from demoreel.pipeline.config import load_config
+from demoreel.pipeline.ik.summary import IkSummary
 from demoreel.pipeline.runner import ProcessResult, process_takes
 
 
@@ -36,18 +37,17 @@ def _table(results: list[ProcessResult]):
         table.add_column(col, justify="left" if col == "take" else "right")
     for r in results:
         s = r.summary
-        frac = s["discarded_fraction"]
-        acc = s.get("accuracy") or {}
-        wstd = " ".join(_cm(s["std_m"]["wrist"][a]["median"]) for a in "xyz")
-        trng = " ".join(_cm(s["range_m"]["thumb"][a]["median"]) for a in "xyz")
-        pos, ori = acc.get("position_rmse_cm"), acc.get("orientation_rmse_deg")
+        frac, acc = s.discarded_fraction, s.accuracy
+        wstd = " ".join(_cm(s.std_m["wrist"][a].median) for a in "xyz")
+        trng = " ".join(_cm(s.range_m["thumb"][a].median) for a in "xyz")
+        pos, ori = (None, None) if acc is None else (acc.position_rmse_cm, acc.orientation_rmse_deg)
         table.add_row(
             r.take.name + (" (up to date)" if r.skipped else ""),
-            str(s["windows"]),
-            str(s["windows_without_pose"]),
-            str(s["records_in"]),
-            str(s["records_discarded"]),
-            "-" if frac["mean"] is None else f"{frac['mean']:.2f} {frac['max']:.2f}",
+            str(s.windows),
+            str(s.windows_without_pose),
+            str(s.records_in),
+            str(s.records_discarded),
+            "-" if frac.mean is None else f"{frac.mean:.2f} {frac.max:.2f}",
             wstd,
             trng,
             "-" if pos is None else f"{pos:.2f}",
@@ -115,29 +115,32 @@ def process(
 
         results = process_takes(list(takes), config, out_dir=out_dir, force=force, batch=batch, on_result=done)
     if as_json:
-        doc = [{"take": str(r.take), "derived": str(r.derived), "skipped": r.skipped, **r.summary} for r in results]
+        doc = [
+            {"take": str(r.take), "derived": str(r.derived), "skipped": r.skipped, **r.summary.to_json()}
+            for r in results
+        ]
         json.dump(doc, sys.stdout, indent=2)
         sys.stdout.write("\n")
     else:
         Console(width=None if sys.stdout.isatty() else 160).print(_table(results))
         for r in results:
-            if "ik" in r.summary:
-                click.echo(ik_line(r.take.name, r.summary["ik"]))
+            if r.summary.ik is not None:
+                click.echo(ik_line(r.take.name, r.summary.ik))
         for r in results:
             if not r.skipped:
                 click.echo(f"wrote {r.derived}")
 
 
-def ik_line(name: str, ik: dict) -> str:
+def ik_line(name: str, ik: IkSummary) -> str:
     """One line of IK results for a take; says so plainly when the first pose failed."""
-    line = f"ik {name}: {ik['solved']}/{ik['poses']} poses solved ({ik['tip']})"
-    if ik["poses"]:
+    line = f"ik {name}: {ik.solved}/{ik.poses} poses solved ({ik.tip})"
+    if ik.poses:
         line += (
-            f", max residual {ik['max_position_residual_mm']:.2f} mm {ik['max_orientation_residual_deg']:.2f} deg,"
-            f" max joint step {ik['max_joint_step_rad']:.2f} rad"
+            f", max residual {ik.max_position_residual_mm:.2f} mm {ik.max_orientation_residual_deg:.2f} deg,"
+            f" max joint step {ik.max_joint_step_rad:.2f} rad"
         )
-    if ik["failures"]:
-        line += ", failed: " + ", ".join(f"{c} {r}" for r, c in ik["failures"].items())
-    if ik["first_pose_solved"] is False:
+    if ik.failures:
+        line += ", failed: " + ", ".join(f"{c} {r}" for r, c in ik.failures.items())
+    if ik.first_pose_solved is False:
         line += "; FIRST POSE NOT SOLVED"
     return line

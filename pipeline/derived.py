@@ -12,7 +12,7 @@ Channels (DESIGN.md, "Files and channels"):
 Metadata ``provenance``: ``config`` (the full stage config, canonical JSON), ``config_sha256``,
 ``code_version``, ``input`` (the take's file name), ``input_sha256``, ``made_at`` (ISO 8601 UTC).
 
-:class:`Derived` is both what :func:`read_derived` returns and what :func:`write_derived`
+:class:`~demoreel.pipeline.arrays.Derived` is both what :func:`read_derived` returns and what :func:`write_derived`
 writes: every field that is not None becomes its channel(s). Messages are a function of the
 arrays only, so the same arrays give the same bytes.
 """
@@ -20,13 +20,13 @@ arrays only, so the same arrays give the same bytes.
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from demoreel.pipeline.arrays import ROBOT_FRAME, Derived, Histogram, IkStatus, JointPlan, JointStates, WindowStats
 from demoreel.schemas import codec, registry
-from demoreel.schemas.codec import PoseSeries
+from demoreel.schemas.arrays import NS, PoseSeries
 from demoreel.schemas.errors import InputError
 from demoreel.schemas.mcapfile import McapContents, McapWriter, read_mcap
 
@@ -38,126 +38,12 @@ IK_STATUS_TOPIC = "/ik/status"
 PLAN_PREFIX = "/dmp/plan/"
 PROVENANCE = "provenance"
 
-ROBOT_FRAME = "base"
-# The three tracked points of the right arm, in the order of the (K, 3, 3) statistics arrays.
-POINTS: tuple[str, ...] = ("wrist", "hand", "thumb")
-AXES: tuple[str, ...] = ("x", "y", "z")
-
 
 def derived_path_for(take_path: str | Path, out_dir: str | Path | None = None) -> Path:
     """``NAME.derived.mcap`` beside the take ``NAME.mcap`` (or inside ``out_dir``)."""
     take_path = Path(take_path)
     name = take_path.name.removesuffix(".mcap") + ".derived.mcap"
     return (Path(out_dir) if out_dir is not None else take_path.parent) / name
-
-
-@dataclass(frozen=True)
-class WindowStats:
-    """Cleaning statistics of K windows (robot frame, metres).
-
-    Attributes
-    ----------
-    index : (K,) int64, window k covers ``[start_ns, end_ns)``
-    stamp_ns : (K,) int64, the window's centre, in the take's time base
-    start_ns, end_ns : (K,) int64
-    records_in : (K,) int64, records whose time falls in the window
-    records_discarded : (K,) int64, by the cosine, finiteness or tracking-state rule
-    discarded_fraction : (K,) float32, ``records_discarded / records_in`` (NaN for an empty window)
-    has_pose : (K,) bool, false when no record was kept (or the medians give no orientation)
-    range_m : (K, 3, 3) float64, max - min over kept records, ``[window, point, axis]`` with
-        points :data:`POINTS` and axes x, y, z; NaN where no record was kept
-    std_m : (K, 3, 3) float64, population std (ddof = 0), same layout
-    """
-
-    index: np.ndarray
-    stamp_ns: np.ndarray
-    start_ns: np.ndarray
-    end_ns: np.ndarray
-    records_in: np.ndarray
-    records_discarded: np.ndarray
-    discarded_fraction: np.ndarray
-    has_pose: np.ndarray
-    range_m: np.ndarray
-    std_m: np.ndarray
-
-    def __len__(self) -> int:
-        return len(self.index)
-
-
-@dataclass(frozen=True)
-class Histogram:
-    """Counts of one statistic over a take's windows; ``len(bin_edges) == len(counts) + 1``."""
-
-    name: str
-    unit: str
-    bin_edges: np.ndarray
-    counts: np.ndarray
-
-
-@dataclass(frozen=True)
-class JointStates:
-    """N joint configurations. ``position`` (N, J) float64 rad, columns named by ``name``."""
-
-    stamp_ns: np.ndarray
-    name: tuple[str, ...]
-    position: np.ndarray
-
-    def __len__(self) -> int:
-        return len(self.stamp_ns)
-
-
-@dataclass(frozen=True)
-class IkStatus:
-    """Outcome of IK per pose (``demoreel_msgs/IkStatus``), N entries.
-
-    Attributes
-    ----------
-    stamp_ns : (N,) int64, the pose's stamp
-    index : (N,) int64, index of the ``/clean/pose`` message solved
-    success : (N,) bool
-    position_residual_m, orientation_residual_deg : (N,) float64
-    reason : (N,) str, one of ``ok``, ``unreachable``, ``joint_limits``, ``not_converged``
-    tip : the tip link (the header's frame id)
-    """
-
-    stamp_ns: np.ndarray
-    index: np.ndarray
-    success: np.ndarray
-    position_residual_m: np.ndarray
-    orientation_residual_deg: np.ndarray
-    reason: tuple[str, ...]
-    tip: str
-
-    def __len__(self) -> int:
-        return len(self.stamp_ns)
-
-
-@dataclass(frozen=True)
-class JointPlan:
-    """One ``trajectory_msgs/JointTrajectory``: M waypoints of J joints.
-
-    ``time_from_start_s`` (M,), ``positions`` (M, J) rad, ``velocities`` (M, J) rad/s or None.
-    """
-
-    stamp_ns: int
-    joint_names: tuple[str, ...]
-    time_from_start_s: np.ndarray
-    positions: np.ndarray
-    velocities: np.ndarray | None = None
-
-
-@dataclass(frozen=True)
-class Derived:
-    """Everything in one derived file; fields of stages that did not run are None."""
-
-    windows: WindowStats
-    pose: PoseSeries
-    histograms: dict[str, Histogram]
-    provenance: dict[str, str] = field(default_factory=dict)
-    ik_joint_states: JointStates | None = None
-    ik_status: IkStatus | None = None
-    dmp_plans: dict[str, JointPlan] | None = None
-    path: Path | None = None
 
 
 # ---------------------------------------------------------------------------------- encoding
@@ -308,7 +194,7 @@ def decode_ik_status(payloads: list[bytes]) -> IkStatus:
 
 
 def _duration(seconds: float):
-    sec, nanosec = divmod(int(round(seconds * 1e9)), codec.NS)
+    sec, nanosec = divmod(int(round(seconds * 1e9)), NS)
     return codec.msg_class("builtin_interfaces/msg/Duration")(sec=sec, nanosec=nanosec)
 
 

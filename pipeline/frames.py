@@ -17,7 +17,7 @@ from typing import Literal
 
 import numpy as np
 
-from demoreel.schemas.codec import SkeletonFrames
+from demoreel.schemas.arrays import SkeletonFrames
 from demoreel.schemas.layouts import INFERRED, NOT_TRACKED, REQUIRED_JOINTS
 
 # Rows: robot axes in camera coordinates (robot x = -camera z, y = -camera x, z = camera y).
@@ -27,6 +27,24 @@ _ROBOT_AXES = np.argmax(np.abs(CAMERA_TO_ROBOT), axis=1)
 _ROBOT_SIGNS = CAMERA_TO_ROBOT[np.arange(3), _ROBOT_AXES]
 
 ARM_JOINTS: tuple[str, str, str] = ("WristRight", "HandRight", "ThumbRight")
+
+
+@dataclass(frozen=True)
+class FrameStats:
+    """Stage 1's counts, in records (one per frame).
+
+    Attributes
+    ----------
+    records : frames in the take
+    not_tracked : records whose least-tracked joint of SpineBase, wrist, hand and thumb is NotTracked
+    inferred : records whose least-tracked of those joints is Inferred
+    non_finite : records where one of those points has no finite robot-frame position
+    """
+
+    records: int
+    not_tracked: int
+    inferred: int
+    non_finite: int
 
 
 class TakeError(ValueError):
@@ -101,12 +119,11 @@ def origin_of(spine_base_cam_m: np.ndarray, mode: Literal["frame", "median"]) ->
 
 def arm_in_robot_frame(
     frames: SkeletonFrames, joint_names: tuple[str, ...], origin: Literal["frame", "median"] = "frame"
-) -> tuple[ArmRecords, dict]:
+) -> tuple[ArmRecords, FrameStats]:
     """Stage 1: wrist, hand and thumb of every frame in the robot frame.
 
-    Returns the records and ``{"records": N, "not_tracked": n, "inferred": n, "non_finite": n}``
-    (records where the least-tracked of those joints is NotTracked, Inferred); a
-    ``TakeError`` when the layout lacks a joint of ``demoreel.schemas.layouts.REQUIRED_JOINTS``.
+    Returns the records and their :class:`FrameStats`; a ``TakeError`` when the layout lacks a
+    joint of ``demoreel.schemas.layouts.REQUIRED_JOINTS``.
     """
     missing = [j for j in REQUIRED_JOINTS if j not in joint_names]
     if missing:
@@ -123,10 +140,10 @@ def arm_in_robot_frame(
     pts = np.moveaxis(robot, 2, 0)  # = camera_to_robot(points, origin), as an (N, 3, 3) view
     st = np.take(frames.tracking_state, cols, axis=1)
     min_state = np.minimum(np.minimum(st[:, 0], st[:, 1]), np.minimum(st[:, 2], st[:, 3]))
-    stats = {
-        "records": len(frames),
-        "not_tracked": int((min_state == NOT_TRACKED).sum()),
-        "inferred": int((min_state == INFERRED).sum()),
-        "non_finite": int((~np.isfinite(robot.sum(axis=(0, 1)))).sum()),  # NaN or inf sums to one
-    }
+    stats = FrameStats(
+        records=len(frames),
+        not_tracked=int((min_state == NOT_TRACKED).sum()),
+        inferred=int((min_state == INFERRED).sum()),
+        non_finite=int((~np.isfinite(robot.sum(axis=(0, 1)))).sum()),  # NaN or inf sums to one
+    )
     return ArmRecords(np.asarray(frames.stamp_ns, np.int64), pts, min_state, org.T), stats

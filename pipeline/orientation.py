@@ -15,7 +15,17 @@ x, y, z, w (``quat_xyzw``).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
+
+
+@dataclass(frozen=True)
+class OrientationStats:
+    """Stage 5's count: ``windows_without_orientation``, windows with records kept whose medians
+    give no orientation (thumb median on the wrist-hand line)."""
+
+    windows_without_orientation: int
 
 
 def hand_frame(points_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -88,7 +98,7 @@ def hemisphere_continuous(quat_xyzw: np.ndarray) -> np.ndarray:
     return q * flips[:, None]
 
 
-def orientation(median_points_m: np.ndarray) -> tuple[np.ndarray, np.ndarray, dict]:
+def orientation(median_points_m: np.ndarray) -> tuple[np.ndarray, np.ndarray, OrientationStats]:
     """Stage 5: one quaternion per window from its median W, H, T.
 
     Parameters
@@ -99,10 +109,9 @@ def orientation(median_points_m: np.ndarray) -> tuple[np.ndarray, np.ndarray, di
     -------
     quat_xyzw : (M, 4) for the M windows with an orientation, hemisphere-continuous
     valid : (K,) bool, the windows that have one
-    stats : ``{"windows_without_orientation": n}`` (windows with records whose medians give
-        no orientation)
+    stats : :class:`OrientationStats`
     """
     R, valid = hand_frame(median_points_m)
     q = hemisphere_continuous(matrix_to_quat_xyzw(R[valid]))
     had_records = np.isfinite(median_points_m).all(axis=(1, 2))
-    return q, valid, {"windows_without_orientation": int((had_records & ~valid).sum())}
+    return q, valid, OrientationStats(int((had_records & ~valid).sum()))

@@ -10,13 +10,23 @@ toward a mirrored copy of the motion.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
 
 
+@dataclass(frozen=True)
+class SmoothStats:
+    """Stage 6: ``max_shift_m``, the largest change (metres, any axis) the filter made to an
+    offset wrist position."""
+
+    max_shift_m: float
+
+
 def offset_and_smooth(
     wrist_robot_m: np.ndarray, offsets_m: tuple[float, float, float], sigma_windows: float
-) -> tuple[np.ndarray, dict]:
+) -> tuple[np.ndarray, SmoothStats]:
     """Stage 6.
 
     Parameters
@@ -27,7 +37,7 @@ def offset_and_smooth(
 
     Returns
     -------
-    (M, 3) float64 positions, and ``{"max_shift_m": the largest change the filter made}``
+    (M, 3) float64 positions, and their :class:`SmoothStats`
     """
     p = np.asarray(wrist_robot_m, np.float64) + np.asarray(offsets_m, np.float64)
     if sigma_windows > 0 and len(p) > 1:
@@ -35,4 +45,4 @@ def offset_and_smooth(
     else:
         out = p.copy()
     shift = float(np.abs(out - p).max()) if len(p) else 0.0
-    return out, {"max_shift_m": shift}
+    return out, SmoothStats(shift)

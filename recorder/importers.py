@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from demoreel.recorder import kinect_csv, ntu
-from demoreel.schemas.codec import SkeletonFrames
+from demoreel.schemas.arrays import SkeletonFrames
 from demoreel.schemas.errors import InputError
 from demoreel.schemas.layouts import KINECT_V2_JOINTS
 from demoreel.schemas.take import TakeMeta, write_take

@@ -9,13 +9,9 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-import numpy as np
-
-from demoreel.schemas.layouts import INFERRED, NOT_TRACKED, RIGHT_ARM_JOINTS, TRACKED
+from demoreel.schemas.layouts import RIGHT_ARM_JOINTS
 from demoreel.schemas.mcapfile import read_mcap
-from demoreel.schemas.take import SKELETON_TOPIC, take_from_contents
-
-GAP_S = 0.2
+from demoreel.schemas.take import GAP_S, SKELETON_TOPIC, frame_gaps, take_from_contents, tracking_fractions
 
 
 def take_info(path: str | Path, *, gap_s: float = GAP_S) -> dict:
@@ -85,37 +81,6 @@ def take_info(path: str | Path, *, gap_s: float = GAP_S) -> dict:
     if missing:
         info["warnings"].append(f"layout {sk.layout} lacks right-arm joints {', '.join(missing)}")
     return info
-
-
-def tracking_fractions(tracking_state: np.ndarray, joint_names) -> dict[str, dict[str, float]]:
-    """Per right-arm joint present in ``joint_names``: fraction of (N,) frames in each state."""
-    out = {}
-    n = max(len(tracking_state), 1)
-    for name in RIGHT_ARM_JOINTS:
-        if name not in joint_names:
-            continue
-        counts = np.bincount(tracking_state[:, list(joint_names).index(name)], minlength=3)
-        out[name] = {
-            "tracked": round(counts[TRACKED] / n, 6),
-            "inferred": round(counts[INFERRED] / n, 6),
-            "not_tracked": round(counts[NOT_TRACKED] / n, 6),
-        }
-    return out
-
-
-def frame_gaps(stamp_s: np.ndarray, gap_s: float = GAP_S) -> list[dict]:
-    """Gaps between consecutive (N,) frame times (seconds) longer than ``gap_s``."""
-    d = np.diff(stamp_s)
-    idx = np.flatnonzero(d > gap_s)
-    return [
-        {
-            "after_frame": int(i),
-            "from_s": round(float(stamp_s[i]), 6),
-            "to_s": round(float(stamp_s[i + 1]), 6),
-            "length_s": round(float(d[i]), 6),
-        }
-        for i in idx
-    ]
 
 
 def _decoded(record: dict[str, str]) -> dict:

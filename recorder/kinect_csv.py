@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from demoreel.schemas.codec import SkeletonFrames
+from demoreel.schemas.arrays import SkeletonFrames
 from demoreel.schemas.errors import InputError, read_text_input
 from demoreel.schemas.layouts import KINECT_V2, KINECT_V2_JOINTS, NOT_TRACKED, REQUIRED_JOINTS, TRACKED
 

@@ -36,7 +36,7 @@ import numpy as np
 
 from demoreel.recorder.kinect_csv import CAMERA_FRAME
 from demoreel.schemas import codec, registry
-from demoreel.schemas.codec import NS, SkeletonFrames
+from demoreel.schemas.arrays import NS, SkeletonFrames
 from demoreel.schemas.errors import InputError
 from demoreel.schemas.layouts import KINECT_V2, LAYOUTS, NOT_TRACKED, TRACKED
 from demoreel.schemas.mcapfile import McapWriter

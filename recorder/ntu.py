@@ -20,7 +20,7 @@ import numpy as np
 import pandas as pd
 
 from demoreel.recorder.kinect_csv import CAMERA_FRAME
-from demoreel.schemas.codec import NS, SkeletonFrames
+from demoreel.schemas.arrays import NS, SkeletonFrames
 from demoreel.schemas.errors import InputError, read_text_input
 from demoreel.schemas.layouts import KINECT_V2, KINECT_V2_JOINTS, NOT_TRACKED
 

@@ -71,7 +71,7 @@ import numpy as np
 from scipy.signal import lfilter
 from scipy.spatial.transform import Rotation
 
-from demoreel.schemas.codec import PoseSeries, SkeletonFrames
+from demoreel.schemas.arrays import PoseSeries, SkeletonFrames
 from demoreel.schemas.layouts import INFERRED, KINECT_V2, KINECT_V2_JOINTS, NOT_TRACKED, TRACKED
 from demoreel.schemas.take import TakeMeta, write_take
 

@@ -20,12 +20,13 @@ from pathlib import Path
 import numpy as np
 
 from demoreel.pipeline import clean, frames
+from demoreel.pipeline.arrays import POINTS, Derived
 from demoreel.pipeline.config import CleanConfig, PipelineConfig, config_from_dict
-from demoreel.pipeline.derived import POINTS, Derived, derived_path_for, read_derived
+from demoreel.pipeline.derived import derived_path_for, read_derived
 from demoreel.schemas import codec
-from demoreel.schemas.codec import PoseSeries
+from demoreel.schemas.arrays import PoseSeries
 from demoreel.schemas.errors import InputError
-from demoreel.schemas.layouts import INFERRED, NOT_TRACKED, REQUIRED_JOINTS
+from demoreel.schemas.layouts import REQUIRED_JOINTS
 from demoreel.schemas.mcapfile import read_mcap
 from demoreel.schemas.take import Take, read_take
 
@@ -34,9 +35,14 @@ PATH_SUFFIX = "/path"
 PATH_TYPE = "nav_msgs/msg/Path"
 STATE_NAMES = ("NotTracked", "Inferred", "Tracked")
 
-# Why a record was discarded (or not): codes of :attr:`TakeView.verdict`.
-KEPT, COSINE, UNDEFINED, TRACKING = 0, 1, 2, 3
-VERDICTS = ("kept", "cosine", "undefined", "tracking_state")
+# Why a record was discarded (or not): the cleaning stage's codes of :attr:`TakeView.verdict`.
+KEPT, COSINE, UNDEFINED, TRACKING, VERDICTS = (
+    clean.KEPT,
+    clean.COSINE,
+    clean.UNDEFINED,
+    clean.TRACKING_STATE,
+    clean.VERDICTS,
+)
 
 
 @dataclass(frozen=True)
@@ -153,12 +159,8 @@ def load_view(take_path: str | Path, derived_path: str | Path | None = None, *, 
     origin = frames.origin_of(sk.positions[:, sb], cfg.origin)
     robot = frames.camera_to_robot(sk.positions, origin[:, None, :])
     arm, _ = frames.arm_in_robot_frame(sk, take.joint_names, cfg.origin)
-    keep, cosine = clean.cosine_keep(arm.points_robot_m, cfg.cosine_max)
-    verdict = np.where(keep, KEPT, np.where(np.isfinite(cosine), COSINE, UNDEFINED)).astype(np.uint8)
-    # the cleaning's tracking-state rule (pipeline.clean.clean_windows), after the cosine's
-    min_state = INFERRED + 1 if cfg.reject_inferred else NOT_TRACKED + 1 if cfg.reject_not_tracked else 0
-    verdict[(verdict == KEPT) & (arm.min_state < min_state)] = TRACKING
-    window = (np.asarray(sk.stamp_ns, np.int64) - int(sk.stamp_ns[0])) // int(round(cfg.window_s * 1e9))
+    verdict, cosine = clean.record_verdicts(arm, cfg)  # the cleaning stage's own rules
+    window = clean.window_index(sk.stamp_ns, cfg.window_s)
     return TakeView(
         take=take,
         derived=derived,

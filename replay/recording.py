@@ -35,7 +35,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from demoreel.pipeline import baxter
-from demoreel.pipeline.derived import AXES, POINTS
+from demoreel.pipeline.arrays import AXES, POINTS
 from demoreel.replay import robot
 from demoreel.replay.inspect import COSINE, KEPT, TakeView
 from demoreel.schemas.errors import InputError
@@ -548,26 +548,35 @@ def summary_markdown(view: TakeView) -> str:
         )
         gt = take.ground_truth
         if gt is not None and len(gt) > 1 and len(d.pose):
-            from demoreel.pipeline.runner import accuracy
+            from demoreel.pipeline.accuracy import accuracy
 
             acc = accuracy(d.pose, gt, view.clean.offsets)
             lines += [
                 "",
                 "## Accuracy against ground truth",
-                f"- cleaned wrist pose vs truth over {acc['poses']} poses (offsets removed): position RMSE "
-                f"{acc['position_rmse_cm']:.2f} cm, orientation RMSE {acc['orientation_rmse_deg']:.1f} deg",
+                f"- cleaned wrist pose vs truth over {acc.poses} poses (offsets removed): position RMSE "
+                f"{acc.position_rmse_cm:.2f} cm, orientation RMSE {acc.orientation_rmse_deg:.1f} deg",
             ]
-        if d.ik_status is not None and len(d.ik_status):
+        if d.ik_status is not None and len(d.ik_status) and d.ik_joint_states is not None:
+            from demoreel.pipeline.ik.summary import ik_summary
+
             st = d.ik_status
-            reasons = {r: st.reason.count(r) for r in sorted(set(st.reason))}
+            ik = ik_summary(
+                st.success,
+                st.position_residual_m,
+                st.orientation_residual_deg,
+                st.reason,
+                d.ik_joint_states.position,
+                st.tip,
+            )
+            failed = ", ".join(f"{r} {c}" for r, c in sorted(ik.failures.items())) or "none failed"
             lines += [
                 "",
                 "## IK",
-                f"- tip {st.tip}: {int(st.success.sum())}/{len(st)} poses solved; "
-                + ", ".join(f"{r} {c}" for r, c in reasons.items()),
-                f"- residual: median {1000 * np.median(st.position_residual_m):.2f} mm, "
-                f"max {1000 * st.position_residual_m.max():.2f} mm, "
-                f"max {st.orientation_residual_deg.max():.2f} deg",
+                f"- tip {ik.tip}: {ik.solved}/{ik.poses} poses solved; {failed}",
+                f"- residual: median {ik.median_position_residual_mm:.2f} mm, "
+                f"max {ik.max_position_residual_mm:.2f} mm, "
+                f"max {ik.max_orientation_residual_deg:.2f} deg; largest joint step {ik.max_joint_step_rad:.2f} rad",
             ]
         if d.dmp_plans:
             lines += ["", "## DMP plans"] + [

@@ -8,16 +8,15 @@ layout and joint count), all of them are one ``numpy`` structured array over the
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from demoreel.schemas import registry
+from demoreel.schemas.arrays import NS, PoseSeries, SkeletonFrames
 
 # CDR encapsulation header for little-endian plain CDR.
 CDR_LE = b"\x00\x01\x00\x00"
-NS = 1_000_000_000
 
 
 def encode(typename: str, msg: Any) -> bytes:
@@ -91,35 +90,6 @@ def _skeleton_dtype(frame_id_len: int, layout_len: int, n_joints: int) -> np.dty
     )
 
 
-@dataclass(frozen=True)
-class SkeletonFrames:
-    """Frames of one layout as arrays, N frames of J joints.
-
-    Attributes
-    ----------
-    stamp_ns : (N,) int64
-        Device time of each frame, nanoseconds.
-    body_id : (N,) uint64
-    positions : (N, J, 3) float32
-        Joint positions in metres, camera frame.
-    tracking_state : (N, J) uint8
-        0 NotTracked, 1 Inferred, 2 Tracked.
-    layout : str
-    frame_id : str
-        The camera frame.
-    """
-
-    stamp_ns: np.ndarray
-    body_id: np.ndarray
-    positions: np.ndarray
-    tracking_state: np.ndarray
-    layout: str
-    frame_id: str
-
-    def __len__(self) -> int:
-        return len(self.stamp_ns)
-
-
 def encode_skeleton_frames(frames: SkeletonFrames) -> list[bytes]:
     """CDR payloads of every frame, built as one structured array (no per-frame serialiser)."""
     n, j = frames.tracking_state.shape
@@ -183,27 +153,6 @@ def decode_skeleton_frames(payloads: Sequence[bytes]) -> SkeletonFrames:
         layout=rec["layout"][0].decode(),
         frame_id=rec["frame_id"][0].decode(),
     )
-
-
-@dataclass(frozen=True)
-class PoseSeries:
-    """N stamped poses in one frame.
-
-    Attributes
-    ----------
-    stamp_ns : (N,) int64
-    position : (N, 3) float64, metres
-    quat_xyzw : (N, 4) float64, unit quaternions in ROS order x, y, z, w
-    frame_id : str
-    """
-
-    stamp_ns: np.ndarray
-    position: np.ndarray
-    quat_xyzw: np.ndarray
-    frame_id: str
-
-    def __len__(self) -> int:
-        return len(self.stamp_ns)
 
 
 def _pose_stamped_dtype(frame_id_len: int) -> np.dtype:

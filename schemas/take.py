@@ -17,11 +17,14 @@ from pathlib import Path
 import numpy as np
 
 from demoreel.schemas import codec, registry
-from demoreel.schemas.codec import PoseSeries, SkeletonFrames
+from demoreel.schemas.arrays import PoseSeries, SkeletonFrames
 from demoreel.schemas.errors import InputError
+from demoreel.schemas.layouts import INFERRED, NOT_TRACKED, RIGHT_ARM_JOINTS, TRACKED
 from demoreel.schemas.mcapfile import McapContents, McapWriter, read_mcap
 
 SKELETON_TOPIC = "/skeleton"
+# Consecutive frames further apart than this are a gap worth a warning (Kinect v2: 33 ms).
+GAP_S = 0.2
 GROUND_TRUTH_TOPIC = "/ground_truth/pose"
 
 
@@ -159,6 +162,37 @@ def take_from_contents(contents: McapContents) -> Take:
 def read_take(path: str | Path) -> Take:
     """Load a take into arrays (bulk CDR decode, no per-frame deserialiser)."""
     return take_from_contents(read_mcap(path, topics=[SKELETON_TOPIC, GROUND_TRUTH_TOPIC]))
+
+
+def tracking_fractions(tracking_state: np.ndarray, joint_names) -> dict[str, dict[str, float]]:
+    """Per right-arm joint present in ``joint_names``: fraction of (N,) frames in each state."""
+    out = {}
+    n = max(len(tracking_state), 1)
+    for name in RIGHT_ARM_JOINTS:
+        if name not in joint_names:
+            continue
+        counts = np.bincount(tracking_state[:, list(joint_names).index(name)], minlength=3)
+        out[name] = {
+            "tracked": round(counts[TRACKED] / n, 6),
+            "inferred": round(counts[INFERRED] / n, 6),
+            "not_tracked": round(counts[NOT_TRACKED] / n, 6),
+        }
+    return out
+
+
+def frame_gaps(stamp_s: np.ndarray, gap_s: float = GAP_S) -> list[dict]:
+    """Gaps between consecutive (N,) frame times (seconds) longer than ``gap_s``."""
+    d = np.diff(stamp_s)
+    idx = np.flatnonzero(d > gap_s)
+    return [
+        {
+            "after_frame": int(i),
+            "from_s": round(float(stamp_s[i]), 6),
+            "to_s": round(float(stamp_s[i + 1]), 6),
+            "length_s": round(float(d[i]), 6),
+        }
+        for i in idx
+    ]
 
 
 def sha256_file(path: str | Path) -> str:

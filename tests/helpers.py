@@ -13,12 +13,8 @@ import numpy as np
 from rosbags.highlevel import AnyReader
 
 from demoreel.pipeline import baxter, kinematics
+from demoreel.pipeline.arrays import Derived, IkStatus, JointPlan, JointStates, WindowStats
 from demoreel.pipeline.derived import (
-    Derived,
-    IkStatus,
-    JointPlan,
-    JointStates,
-    WindowStats,
     derived_path_for,
     encode_histograms,
     encode_ik_status,
@@ -28,7 +24,7 @@ from demoreel.pipeline.derived import (
 )
 from demoreel.recorder.synthetic import write_synthetic
 from demoreel.schemas import codec, registry
-from demoreel.schemas.codec import PoseSeries, SkeletonFrames
+from demoreel.schemas.arrays import PoseSeries, SkeletonFrames
 from demoreel.schemas.layouts import KINECT_V2_JOINTS
 from demoreel.schemas.mcapfile import McapWriter
 from demoreel.schemas.take import read_take

@@ -6,11 +6,12 @@ from hypothesis import given, settings
 from hypothesis import strategies as hs
 
 from demoreel.pipeline import clean, frames, orientation
+from demoreel.pipeline.accuracy import accuracy
 from demoreel.pipeline.config import CleanConfig
 from demoreel.pipeline.frames import ArmRecords, TakeError
-from demoreel.pipeline.runner import accuracy, clean_take
 from demoreel.pipeline.smooth import offset_and_smooth
-from demoreel.schemas.codec import PoseSeries
+from demoreel.pipeline.steps import clean_take
+from demoreel.schemas.arrays import PoseSeries
 
 W, H, T = np.zeros(3), np.array([0.0, 0.0, 0.1]), np.array([0.06, 0.0, 0.03])  # cos(WT, WH) ~ 0.447
 
@@ -44,7 +45,7 @@ def test_thumb_on_the_wrist_hand_line_is_discarded_and_the_rest_give_exact_stati
     pts[9, 1] = np.nan  # a lost hand
     out, stats = clean.clean_windows(_arm(pts), CleanConfig())
     kept = np.delete(pts, [4, 9], axis=0)
-    assert stats["records_discarded"] == 2 and out.stats.records_discarded[0] == 2
+    assert stats.records_discarded == 2 and out.stats.records_discarded[0] == 2
     assert out.stats.discarded_fraction[0] == np.float32(2 / 15)
     np.testing.assert_allclose(out.median_m[0], np.median(kept, axis=0), rtol=0, atol=1e-15)
     np.testing.assert_allclose(out.stats.range_m[0], kept.max(0) - kept.min(0), atol=1e-15)
@@ -69,7 +70,7 @@ def test_an_all_discarded_window_has_no_pose_and_is_flagged():
     win, stats = clean.clean_windows(fr, CleanConfig())
     assert win.stats.has_pose.tolist() == [True, False, True]
     assert win.stats.discarded_fraction[1] == 1.0 and np.isnan(win.stats.std_m[1]).all()
-    assert stats["windows_without_records_kept"] == 1
+    assert stats.windows_without_records_kept == 1
     q, valid, _ = orientation.orientation(win.median_m)
     assert valid.tolist() == [True, False, True] and len(q) == 2
 
@@ -118,7 +119,7 @@ def test_tracking_state_rules():
         (CleanConfig(reject_inferred=True), 5),
     ):
         _, stats = clean.clean_windows(_arm(pts, state=state), cfg)
-        assert stats["records_discarded"] == stats["discarded_by_tracking_state"] == discarded
+        assert stats.records_discarded == stats.discarded_by_tracking_state == discarded
 
 
 def test_offsets_then_gaussian_on_the_wrist():
@@ -168,9 +169,9 @@ def test_cleaning_beats_no_cleaning_against_ground_truth(demo):
     out, _ = clean_take(st.frames, st.joint_names, cfg)
     got = accuracy(out.pose, st.ground_truth, cfg.offsets)
     # the bad-hand bursts (Inferred hand and thumb) ruin the orientation of a plain mean
-    assert got["orientation_rmse_deg"] * 2 < raw["orientation_rmse_deg"]
-    assert got["position_rmse_cm"] < 1.5 * raw["position_rmse_cm"] and got["position_rmse_cm"] < 2.0
-    assert got["poses"] > 0.7 * raw["poses"]
+    assert got.orientation_rmse_deg * 2 < raw.orientation_rmse_deg
+    assert got.position_rmse_cm < 1.5 * raw.position_rmse_cm and got.position_rmse_cm < 2.0
+    assert got.poses > 0.7 * raw.poses
 
 
 def test_noise_free_take_is_recovered_exactly_enough():
@@ -179,8 +180,8 @@ def test_noise_free_take_is_recovered_exactly_enough():
     st = synthesize("pour", seed=2, noise="none")
     out, stats = clean_take(st.frames, st.joint_names, CleanConfig(gaussian_sigma=0))
     acc = accuracy(out.pose, st.ground_truth, (0, 0, 0))
-    assert stats["clean"]["records_discarded"] == 0
-    assert acc["orientation_rmse_deg"] < 1.0 and acc["position_rmse_cm"] < 0.5
+    assert stats.clean.records_discarded == 0
+    assert acc.orientation_rmse_deg < 1.0 and acc.position_rmse_cm < 0.5
 
 
 @settings(max_examples=60, deadline=None)

@@ -1,5 +1,7 @@
 """Stage 1: camera frame -> robot frame (DESIGN.md step 1, thesis eq. 3.6)."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -11,7 +13,7 @@ from demoreel.pipeline.frames import (
     origin_of,
     robot_to_camera,
 )
-from demoreel.schemas.codec import SkeletonFrames
+from demoreel.schemas.arrays import SkeletonFrames
 from demoreel.schemas.layouts import KINECT_V2_JOINTS
 
 
@@ -44,7 +46,7 @@ def test_arm_uses_each_frames_spine_base_or_the_median():
     i = KINECT_V2_JOINTS.index
     want = camera_to_robot(fr.positions[:, i("ThumbRight")], fr.positions[:, i("SpineBase")])
     np.testing.assert_array_equal(arm.points_robot_m[:, 2], want)
-    assert stats == {"records": 5, "not_tracked": 0, "inferred": 0, "non_finite": 0}
+    assert dataclasses.asdict(stats) == {"records": 5, "not_tracked": 0, "inferred": 0, "non_finite": 0}
     med, _ = arm_in_robot_frame(fr, KINECT_V2_JOINTS, "median")
     centre = np.median(fr.positions[:, 0].astype(np.float64), axis=0)
     np.testing.assert_allclose(med.points_robot_m[:, 0], camera_to_robot(fr.positions[:, i("WristRight")], centre))
@@ -58,7 +60,7 @@ def test_min_state_counts_the_least_tracked_joint():
     fr.tracking_state[3, KINECT_V2_JOINTS.index("Head")] = 0  # a joint the arm does not use
     arm, stats = arm_in_robot_frame(fr, KINECT_V2_JOINTS)
     assert arm.min_state.tolist() == [2, 1, 0, 2, 2]
-    assert (stats["not_tracked"], stats["inferred"]) == (1, 1)
+    assert (stats.not_tracked, stats.inferred) == (1, 1)
 
 
 def test_missing_required_joint_is_a_take_error():

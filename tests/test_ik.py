@@ -11,6 +11,8 @@ from rosbags.highlevel import AnyReader
 
 from demoreel.pipeline import baxter, ik, kinematics
 from demoreel.pipeline.config import IkConfig, PipelineConfig, config_from_dict, load_config
+from demoreel.pipeline.ik.kernel import ArmKernel, torch_chain
+from demoreel.pipeline.ik.pool import Pool
 from demoreel.pipeline.reachable import poses_of, smooth_joint_paths
 from demoreel.pipeline.runner import process_take
 from demoreel.schemas.errors import InputError
@@ -43,7 +45,7 @@ def test_reachable_smooth_trajectory_is_solved_in_tolerance(mode, tip):
     config = IkConfig(mode=mode, tip=tip)
     res, stats = ik.solve_ik(p, quat, config)
     assert res.q_rad.shape == (40, 7) and res.q_rad.dtype == np.float64
-    assert res.success.all() and stats["solved"] == 40 and stats["failures"] == {}
+    assert res.success.all() and stats.summary.solved == 40 and stats.summary.failures == {}
     assert res.position_residual_m.max() <= 1e-3 and res.orientation_residual_deg.max() <= 1.0
     assert ik.max_joint_jump_rad(res.q_rad) < 0.5
     _assert_verified(res, p, quat, config)
@@ -62,9 +64,9 @@ def test_unreachable_and_joint_limited_targets_fail_with_their_reason():
         assert res.success.tolist() == [True, False, False, True]
         assert res.reason.tolist() == ["ok", "unreachable", "joint_limits", "ok"]
         assert res.position_residual_m[1] > 1.0
-        assert stats["failures"] == {"unreachable": 1, "joint_limits": 1}
+        assert stats.summary.failures == {"unreachable": 1, "joint_limits": 1}
         _assert_verified(res, p, quat, config)
-        assert "message" not in stats
+        assert stats.message is None
 
 
 def test_sequential_first_seed_failure_is_reported_not_chained_from():
@@ -73,8 +75,8 @@ def test_sequential_first_seed_failure_is_reported_not_chained_from():
     p, quat = np.vstack([far, p_ok]), np.vstack([quat_ok[:1], quat_ok])
     res, stats = ik.solve_ik(p, quat, IkConfig(mode="sequential"))
     assert not res.success[0] and res.reason[0] == "unreachable"
-    assert "first pose not solved from first_seed (unreachable)" in stats["message"]
-    assert stats["first_solved"] == 1
+    assert "first pose not solved from first_seed (unreachable)" in stats.message
+    assert stats.first_solved == 1
     # the chain restarts from first_seed, so the reachable poses after it are all solved
     assert res.success[1:].all()
 
@@ -97,7 +99,7 @@ def test_batch_solves_each_take_like_alone():
     targets.append((np.zeros((0, 3)), np.zeros((0, 4))))  # an empty take is fine too
     results, stats = ik.solve_ik_batch(targets, IkConfig())
     assert [len(r.success) for r in results] == [len(p) for p, _ in targets]
-    assert all(r.success.all() for r in results) and len(stats["takes"]) == 4
+    assert all(r.success.all() for r in results) and len(stats) == 4
     for r, (p, quat) in zip(results, targets, strict=True):
         _assert_verified(r, p, quat, IkConfig())
         assert ik.max_joint_jump_rad(r.q_rad) < 0.5
@@ -143,7 +145,7 @@ def test_process_writes_ik_channels_that_rosbags_reads(tmp_path, cli):
     cli("synth", "pour", "-o", take, "--seed", "2", check=True)
     config = load_config(preset="pour")
     res = process_take(take, config, out_dir=tmp_path)
-    assert res.stats["ik"]["success_rate"] == 1.0 and res.summary["ik"]["solved"] == res.summary["ik"]["poses"]
+    assert res.stats["ik"].summary.success_rate == 1.0 and res.summary.ik.solved == res.summary.ik.poses
     got: dict[str, list] = {}
     with AnyReader([res.derived]) as reader:
         for conn, _, raw in reader.messages():
@@ -175,7 +177,7 @@ def test_process_writes_ik_channels_that_rosbags_reads(tmp_path, cli):
 
 def test_ik_can_be_switched_off():
     config = dataclasses.replace(PipelineConfig(), ik=IkConfig(enabled=False))
-    from demoreel.pipeline.runner import STEPS
+    from demoreel.pipeline.steps import STEPS
 
     assert [s.name for s in STEPS if s.enabled(config)] == ["clean"]
 
@@ -192,16 +194,16 @@ def test_process_says_when_the_first_pose_fails(tmp_path, cli):
     assert line.startswith("ik pick-place.mcap: 0/") and f"failed: {n} unreachable" in line
     assert line.endswith("FIRST POSE NOT SOLVED")
     res = process_take(take, load_config(cfg), out_dir=tmp_path / "lib")
-    assert res.stats["ik"]["message"].startswith("first pose not solved from first_seed (unreachable)")
-    assert res.stats["ik"]["first_solved"] == -1 and "no pose solved" in res.stats["ik"]["message"]
+    assert res.stats["ik"].message.startswith("first pose not solved from first_seed (unreachable)")
+    assert res.stats["ik"].first_solved == -1 and "no pose solved" in res.stats["ik"].message
 
 
 @pytest.mark.parametrize("tip", baxter.TIP_LINKS)
 def test_fused_kernel_matches_pytorch_kinematics_jacobian(tip):
     import torch
 
-    chain = ik._torch_chain(tip)
-    kernel = ik._ArmKernel(chain)
+    chain = torch_chain(tip)
+    kernel = ArmKernel(chain)
     limits = kinematics.baxter_right_arm(tip).limits_rad
     # random configurations, some outside the limits (the free solve of _classify goes there)
     q = torch.tensor(
@@ -225,7 +227,7 @@ def test_fused_kernel_matches_pytorch_kinematics_jacobian(tip):
 def test_batch_result_buffers_compact_without_mixing_takes(monkeypatch):
     # Buffers of 16 rows: the pool compacts (and grows) them many times while requests of
     # different takes are in flight; every take must still get its own answer.
-    monkeypatch.setattr(ik._Pool, "BUFFER_ROWS", 16)
+    monkeypatch.setattr(Pool, "BUFFER_ROWS", 16)
     targets = poses_of(smooth_joint_paths(5, (25, 35), 0.15, seed=6))
     results, _ = ik.solve_ik_batch(targets, IkConfig())
     monkeypatch.undo()

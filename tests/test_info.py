@@ -10,7 +10,7 @@ from helpers import run_cli
 
 from demoreel.recorder.info import format_info, take_info
 from demoreel.recorder.synthetic import synthesize
-from demoreel.schemas import codec, registry
+from demoreel.schemas import arrays, codec, registry
 from demoreel.schemas.layouts import KINECT_V2_JOINTS, TRACKED
 from demoreel.schemas.mcapfile import McapWriter
 from demoreel.schemas.take import write_take
@@ -114,7 +114,7 @@ def test_info_of_a_clean_take_says_no_gaps(tmp_path):
 
 def test_info_of_a_derived_file_lists_channels_and_metadata(tmp_path):
     path = tmp_path / "take.derived.mcap"
-    poses = codec.PoseSeries(
+    poses = arrays.PoseSeries(
         np.arange(5, dtype=np.int64) * 500_000_000 + 250_000_000,
         np.zeros((5, 3)),
         np.tile([0.0, 0.0, 0.0, 1.0], (5, 1)),

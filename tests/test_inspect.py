@@ -152,9 +152,9 @@ def test_verdicts_agree_with_the_cleaning_stage(tmp_path, clean):
     windowed, stats = clean_windows(arm, cfg)
     np.testing.assert_array_equal(view.verdict == KEPT, windowed.keep)
     np.testing.assert_array_equal(view.window, windowed.windows.index)
-    assert int((view.verdict == TRACKING).sum()) == stats["discarded_by_tracking_state"]
+    assert int((view.verdict == TRACKING).sum()) == stats.discarded_by_tracking_state
     if clean.get("reject_inferred"):  # bad-hand bursts hold Inferred hands with plausible thumbs
-        assert stats["discarded_by_tracking_state"] > 0
+        assert stats.discarded_by_tracking_state > 0
 
 
 def test_ground_truth_is_shown_with_the_offsets_of_the_derived_files_config(tmp_path):

@@ -63,7 +63,7 @@ def test_degenerate_medians_give_no_orientation():
     )
     q, valid, stats = orientation(pts)
     assert valid.tolist() == [True, False, False, False] and q.shape == (1, 4)
-    assert stats["windows_without_orientation"] == 2
+    assert stats.windows_without_orientation == 2
     assert np.isclose(np.linalg.norm(q[0]), 1.0)
 
 

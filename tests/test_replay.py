@@ -12,10 +12,8 @@ import pytest
 from helpers import PATH_PLAN, PLAN, make_derived, make_take, read_rrd, verify
 
 from demoreel.pipeline import baxter, kinematics
-from demoreel.pipeline.derived import (
-    JointStates,
-    derived_path_for,
-)
+from demoreel.pipeline.arrays import JointStates
+from demoreel.pipeline.derived import derived_path_for
 from demoreel.recorder.synthetic import write_synthetic
 
 
@@ -168,14 +166,14 @@ def test_plan_path_from_the_file_or_forward_kinematics(saved):
 
 
 def test_summary_reports_take_accuracy_and_ik(saved):
-    from demoreel.pipeline.runner import accuracy
+    from demoreel.pipeline.accuracy import accuracy
     from demoreel.replay.recording import summary_markdown
 
     view = saved[0]
     text = summary_markdown(view)
     acc = accuracy(view.derived.pose, view.take.ground_truth, (0.0, 0.0, 0.0))
-    assert 0 < acc["position_rmse_cm"] < 5
-    assert "pick-place" in text and f"position RMSE {acc['position_rmse_cm']:.2f} cm" in text
+    assert 0 < acc.position_rmse_cm < 5
+    assert "pick-place" in text and f"position RMSE {acc.position_rmse_cm:.2f} cm" in text
     n_ok = int(view.derived.ik_status.success.sum())
     assert f"{n_ok}/{len(view.derived.ik_status)} poses solved" in text and "unreachable" in text
 

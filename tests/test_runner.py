@@ -9,9 +9,11 @@ from rosbags.highlevel import AnyReader
 
 from demoreel.pipeline import derived as dv
 from demoreel.pipeline.config import PipelineConfig, config_from_dict, load_config
-from demoreel.pipeline.runner import STEPS, Step, code_version, is_up_to_date, process_take, process_takes, run_steps
+from demoreel.pipeline.provenance import code_version, is_up_to_date
+from demoreel.pipeline.runner import process_take, process_takes
+from demoreel.pipeline.steps import STEPS, Step, run_steps
 from demoreel.recorder.synthetic import write_synthetic
-from demoreel.schemas.codec import PoseSeries, SkeletonFrames
+from demoreel.schemas.arrays import PoseSeries, SkeletonFrames
 from demoreel.schemas.mcapfile import read_mcap
 from demoreel.schemas.take import TakeMeta, read_take, sha256_file, write_take
 
@@ -36,7 +38,7 @@ def test_process_writes_the_clean_channels_and_provenance(takes, tmp_path):
     assert res.derived == tmp_path / "pick-place.derived.mcap" and not res.skipped
     d = dv.read_derived(res.derived)
     ws = d.windows
-    assert len(ws) == res.summary["windows"] == res.stats["clean"]["clean"]["windows"]
+    assert len(ws) == res.summary.windows == res.stats["clean"].clean.windows
     assert ws.records_in.sum() == len(read_take(takes["pick-place"]).skeleton)
     assert len(d.pose) == ws.has_pose.sum() and d.pose.frame_id == "base"
     np.testing.assert_array_equal(d.pose.stamp_ns, ws.stamp_ns[ws.has_pose])
@@ -51,8 +53,8 @@ def test_process_writes_the_clean_channels_and_provenance(takes, tmp_path):
     )
     assert prov["code_version"] == code_version() and prov["made_at"].endswith("+00:00")
     assert len(d.ik_joint_states) == len(d.ik_status) == len(d.pose) and d.dmp_plans is None
-    acc = res.summary["accuracy"]
-    assert acc["position_rmse_cm"] < 3 and acc["orientation_rmse_deg"] < 30
+    acc = res.summary.accuracy
+    assert acc.position_rmse_cm < 3 and acc.orientation_rmse_deg < 30
 
 
 def test_same_take_and_config_give_the_same_message_bytes(takes, tmp_path):
@@ -74,7 +76,7 @@ def test_takes_processed_together_get_the_same_messages_as_one_by_one(takes, tmp
     together = process_takes(paths, cfg, out_dir=tmp_path / "together", batch=3, on_result=seen.append)
     assert [r.take for r in together] == paths and sorted(r.take for r in seen) == sorted(paths)
     for r in together:  # per-take IK statistics, not the batch's
-        assert r.stats["ik"]["poses"] == len(dv.read_derived(r.derived).pose) == r.summary["ik"]["poses"]
+        assert r.stats["ik"].summary.poses == len(dv.read_derived(r.derived).pose) == r.summary.ik.poses
     for r in together:
         alone = process_take(r.take, cfg, out_dir=tmp_path / "alone" / r.take.stem).derived
         assert _messages(r.derived) == _messages(alone), r.take
@@ -214,5 +216,7 @@ def test_a_later_stage_is_one_step_in_the_list(takes):
         seen["poses"] = len(derived.pose)
         return derived, {"poses": len(derived.pose)}
 
-    derived, stats = run_steps(read_take(takes["pour"]), PipelineConfig(), [*STEPS, Step("count", count_poses)])
+    ((derived, stats),) = run_steps(
+        [read_take(takes["pour"])], PipelineConfig(), [*STEPS, Step.each("count", count_poses)]
+    )
     assert stats["count"] == {"poses": len(derived.pose)} == seen

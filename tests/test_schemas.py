@@ -5,13 +5,13 @@ import pytest
 from rosbags.typesys import get_types_from_msg
 from rosbags.typesys.stores import Stores, get_typestore
 
-from demoreel.schemas import codec, registry
+from demoreel.schemas import arrays, codec, registry
 from demoreel.schemas.layouts import KINECT_V2_JOINTS
 
 
 def _frames(n=7, j=25, seed=0):
     rng = np.random.default_rng(seed)
-    return codec.SkeletonFrames(
+    return arrays.SkeletonFrames(
         stamp_ns=np.arange(n, dtype=np.int64) * 33_333_333 + 1_999_999_999,
         body_id=np.full(n, 72057594037927936 + 5, np.uint64),
         positions=rng.normal(size=(n, j, 3)).astype(np.float32),
@@ -47,7 +47,7 @@ def test_bulk_decode_round_trip_and_rejects_mixed_layouts():
 
 def test_pose_series_round_trip():
     rng = np.random.default_rng(1)
-    poses = codec.PoseSeries(np.arange(4) * 500_000_000, rng.normal(size=(4, 3)), rng.normal(size=(4, 4)), "base")
+    poses = arrays.PoseSeries(np.arange(4) * 500_000_000, rng.normal(size=(4, 3)), rng.normal(size=(4, 4)), "base")
     payloads = codec.encode_pose_series(poses)
     msg = codec.decode(registry.POSE_STAMPED, payloads[2])
     assert msg.header.frame_id == "base" and msg.pose.orientation.w == poses.quat_xyzw[2, 3]

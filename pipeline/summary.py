@@ -1,0 +1,240 @@
+"""One take's summary: the numbers ``process`` prints, the report shows and an archive tabulates.
+
+:func:`summarize` reads everything from the take and its derived arrays (never from a stage's
+in-memory statistics), so a fresh derived file and an up-to-date one that was skipped report
+alike. :class:`TakeSummary` has two forms: :meth:`TakeSummary.to_json`, the nested object of
+``process --json``, and :meth:`TakeSummary.row`, one flat row whose column names carry their
+units (:data:`COLUMNS`), for tables such as an archive's ``summary.parquet``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+
+from demoreel.pipeline.accuracy import Accuracy, accuracy
+from demoreel.pipeline.arrays import AXES, POINTS, Derived, Histogram
+from demoreel.pipeline.config import PipelineConfig
+from demoreel.pipeline.ik.summary import IkSummary, ik_summary
+from demoreel.schemas.take import GAP_S, Take, frame_gaps, tracking_fractions
+
+# The tracked points of POINTS as Kinect v2 joints.
+_POINT_JOINTS = {"wrist": "WristRight", "hand": "HandRight", "thumb": "ThumbRight"}
+
+
+@dataclass(frozen=True)
+class Distribution:
+    """Mean, median, 95th percentile and maximum of the finite values of a statistic (None
+    when there are none)."""
+
+    mean: float | None
+    median: float | None
+    p95: float | None
+    max: float | None
+
+    @classmethod
+    def of(cls, values: np.ndarray) -> Distribution:
+        v = np.asarray(values, np.float64)
+        v = v[np.isfinite(v)]
+        if not v.size:
+            return cls(None, None, None, None)
+        return cls(float(v.mean()), float(np.median(v)), float(np.percentile(v, 95)), float(v.max()))
+
+    def to_json(self) -> dict[str, float | None]:
+        return {"mean": self.mean, "median": self.median, "p95": self.p95, "max": self.max}
+
+
+@dataclass(frozen=True)
+class TakeFacts:
+    """What the take itself says: who and what, how long, how well the hand was tracked.
+
+    Attributes
+    ----------
+    label, subject, source : the ``take`` metadata record's
+    frames : frames in ``/skeleton``
+    duration_s : device time from the first frame to the last, seconds
+    tracked : fraction of frames Tracked, per point ``wrist``, ``hand``, ``thumb`` (None when
+        the layout lacks the joint)
+    gaps : consecutive frames more than ``GAP_S`` apart
+    longest_gap_s : the longest time between consecutive frames, seconds
+    """
+
+    label: str
+    subject: str
+    source: str
+    frames: int
+    duration_s: float
+    tracked: Mapping[str, float | None]
+    gaps: int
+    longest_gap_s: float
+
+    @classmethod
+    def of(cls, take: Take) -> TakeFacts:
+        t = take.time_s
+        fractions = tracking_fractions(take.skeleton.tracking_state, take.joint_names)
+        return cls(
+            label=take.meta.label,
+            subject=take.meta.subject,
+            source=take.meta.source,
+            frames=len(take.skeleton),
+            duration_s=float(t[-1]) if len(t) else 0.0,
+            tracked={p: fractions[j]["tracked"] if j in fractions else None for p, j in _POINT_JOINTS.items()},
+            gaps=len(frame_gaps(t, GAP_S)),
+            longest_gap_s=float(np.diff(t).max()) if len(t) > 1 else 0.0,
+        )
+
+
+@dataclass(frozen=True)
+class TakeSummary:
+    """Cleaning statistics, accuracy and IK of one take, from its files.
+
+    Attributes
+    ----------
+    facts : :class:`TakeFacts` of the take
+    windows, windows_without_pose : windows of ``/clean/windows``, and those without a pose
+    records_in, records_discarded : records over all windows
+    discarded_fraction : its :class:`Distribution` over windows with records (fraction, 1)
+    discarded_histogram : the ``discarded_fraction`` histogram of ``/clean/histograms``
+    range_m, std_m : per point (``wrist``, ``hand``, ``thumb``) and axis (``x``, ``y``, ``z``)
+        the :class:`Distribution` over windows with a pose of the max - min range and the
+        population std, metres, robot frame
+    accuracy : against ``/ground_truth/pose`` (synthetic takes), else None
+    ik : the IK summary when the stage ran, else None
+    """
+
+    facts: TakeFacts
+    windows: int
+    windows_without_pose: int
+    records_in: int
+    records_discarded: int
+    discarded_fraction: Distribution
+    discarded_histogram: Histogram | None
+    range_m: Mapping[str, Mapping[str, Distribution]]
+    std_m: Mapping[str, Mapping[str, Distribution]]
+    accuracy: Accuracy | None
+    ik: IkSummary | None
+
+    def to_json(self) -> dict:
+        """The nested form ``process --json`` prints per take."""
+        h = self.discarded_histogram
+        out: dict = {
+            "windows": self.windows,
+            "windows_without_pose": self.windows_without_pose,
+            "records_in": self.records_in,
+            "records_discarded": self.records_discarded,
+            "discarded_fraction": {
+                **self.discarded_fraction.to_json(),
+                "histogram": None if h is None else {"bin_edges": h.bin_edges.tolist(), "counts": h.counts.tolist()},
+            },
+            "range_m": {p: {a: d.to_json() for a, d in axes.items()} for p, axes in self.range_m.items()},
+            "std_m": {p: {a: d.to_json() for a, d in axes.items()} for p, axes in self.std_m.items()},
+        }
+        if self.accuracy is not None:
+            out["accuracy"] = self.accuracy.to_json()
+        if self.ik is not None:
+            out["ik"] = self.ik.to_json()
+        return out
+
+    def row(self) -> dict[str, str | int | float | bool | None]:
+        """One flat row, in :data:`COLUMNS` order; None where a value does not apply."""
+        f, acc, ik = self.facts, self.accuracy, self.ik
+        row: dict[str, str | int | float | bool | None] = {
+            "label": f.label,
+            "subject": f.subject,
+            "source": f.source,
+            "frames": f.frames,
+            "duration_s": f.duration_s,
+            **{f"{p}_tracked_fraction": f.tracked[p] for p in POINTS},
+            "gaps": f.gaps,
+            "longest_gap_s": f.longest_gap_s,
+            "windows": self.windows,
+            "windows_without_pose": self.windows_without_pose,
+            "records_in": self.records_in,
+            "records_discarded": self.records_discarded,
+            **{f"discarded_fraction_{k}": v for k, v in self.discarded_fraction.to_json().items()},
+        }
+        for kind, table in (("range", self.range_m), ("std", self.std_m)):
+            for p in POINTS:
+                for a in AXES:
+                    row[f"{p}_{kind}_{a}_median_m"] = table[p][a].median
+                    row[f"{p}_{kind}_{a}_max_m"] = table[p][a].max
+        row["position_rmse_cm"] = None if acc is None else acc.position_rmse_cm
+        row["orientation_rmse_deg"] = None if acc is None else acc.orientation_rmse_deg
+        row["ik_tip"] = None if ik is None else ik.tip
+        row["ik_poses"] = None if ik is None else ik.poses
+        row["ik_solved"] = None if ik is None else ik.solved
+        row["ik_success_rate"] = None if ik is None else ik.success_rate
+        row["ik_failures"] = None if ik is None else ",".join(f"{r}:{c}" for r, c in sorted(ik.failures.items()))
+        row["ik_first_pose_solved"] = None if ik is None else ik.first_pose_solved
+        row["ik_max_position_residual_mm"] = None if ik is None else ik.max_position_residual_mm
+        row["ik_max_orientation_residual_deg"] = None if ik is None else ik.max_orientation_residual_deg
+        row["ik_max_joint_step_rad"] = None if ik is None else ik.max_joint_step_rad
+        return {c: row[c] for c in COLUMNS}
+
+
+def _columns() -> tuple[str, ...]:
+    per_point = [
+        f"{p}_{k}_{a}_{s}_m" for k in ("range", "std") for p in POINTS for a in AXES for s in ("median", "max")
+    ]
+    return (
+        "label",
+        "subject",
+        "source",
+        "frames",
+        "duration_s",
+        *(f"{p}_tracked_fraction" for p in POINTS),
+        "gaps",
+        "longest_gap_s",
+        "windows",
+        "windows_without_pose",
+        "records_in",
+        "records_discarded",
+        *(f"discarded_fraction_{k}" for k in ("mean", "median", "p95", "max")),
+        *per_point,
+        "position_rmse_cm",
+        "orientation_rmse_deg",
+        "ik_tip",
+        "ik_poses",
+        "ik_solved",
+        "ik_success_rate",
+        "ik_failures",
+        "ik_first_pose_solved",
+        "ik_max_position_residual_mm",
+        "ik_max_orientation_residual_deg",
+        "ik_max_joint_step_rad",
+    )
+
+
+# The columns of TakeSummary.row(), in order. A name ends in its unit (_s, _m, _cm, _deg, _mm,
+# _rad; _fraction and _rate are fractions of 1); counts and text have none.
+COLUMNS: tuple[str, ...] = _columns()
+
+
+def summarize(take: Take, derived: Derived, config: PipelineConfig) -> TakeSummary:
+    """The :class:`TakeSummary` of a take and its derived arrays (made with ``config``)."""
+    ws = derived.windows
+    tables = {}
+    for kind, arr in (("range", ws.range_m), ("std", ws.std_m)):
+        sel = arr[ws.has_pose]
+        tables[kind] = {p: {a: Distribution.of(sel[:, i, j]) for j, a in enumerate(AXES)} for i, p in enumerate(POINTS)}
+    gt = take.ground_truth
+    st, js = derived.ik_status, derived.ik_joint_states
+    return TakeSummary(
+        facts=TakeFacts.of(take),
+        windows=len(ws),
+        windows_without_pose=int((~ws.has_pose).sum()),
+        records_in=int(ws.records_in.sum()),
+        records_discarded=int(ws.records_discarded.sum()),
+        discarded_fraction=Distribution.of(ws.discarded_fraction[ws.records_in > 0]),
+        discarded_histogram=derived.histograms.get("discarded_fraction"),
+        range_m=tables["range"],
+        std_m=tables["std"],
+        accuracy=None if gt is None else accuracy(derived.pose, gt, config.clean.offsets),
+        ik=None
+        if st is None
+        else ik_summary(
+            st.success, st.position_residual_m, st.orientation_residual_deg, st.reason, js.position, st.tip
+        ),
+    )
