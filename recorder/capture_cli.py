@@ -79,18 +79,13 @@ def record(address: str, out: Path, subject, label, take_no, notes) -> None:
     import signal
 
     from demoreel.recorder.live import record_udp
-    from demoreel.schemas.errors import InputError
+    from demoreel.schemas.outputs import TAKE, check_output
 
     host, port = _address(address)
     part = out.with_name(out.name + ".part")
-    for existing in (out, part):
-        if existing.exists():
-            raise InputError(
-                existing,
-                "",
-                "exists; a take is never overwritten "
-                + ("(run `demoreel recover` on it first)" if existing == part else ""),
-            )
+    check_output(out, TAKE)
+    # a .part is what a killed recording left: its frames are only safe once recovered
+    check_output(part, TAKE, hint=f"run `demoreel recover {part}` on it first")
     stop = []
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda signum, frame: stop.append(signum))

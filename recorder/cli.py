@@ -37,11 +37,10 @@ import click
 def synth(demo: str, out: Path, seed: int, noise: str, duration_s: float | None) -> None:
     """Write a synthetic Kinect v2 take of DEMO (pick-place or pour) with ground truth."""
     from demoreel.recorder.synthetic import synthesize
-    from demoreel.schemas.errors import InputError
+    from demoreel.schemas.outputs import TAKE, check_output
     from demoreel.schemas.take import write_take
 
-    if out.exists():
-        raise InputError(out, "", "exists; a take is never overwritten (remove it or choose another -o)")
+    check_output(out, TAKE)
     st = synthesize(demo, seed=seed, noise=noise, duration_s=duration_s)
     path = write_take(
         out,

@@ -12,6 +12,7 @@ from demoreel.recorder import kinect_csv, ntu
 from demoreel.schemas.arrays import SkeletonFrames
 from demoreel.schemas.errors import InputError
 from demoreel.schemas.layouts import KINECT_V2_JOINTS
+from demoreel.schemas.outputs import TAKE, check_output
 from demoreel.schemas.take import TakeMeta, write_take
 
 FORMATS = ("kinect-csv", "ntu")
@@ -73,14 +74,8 @@ def import_take(
     ``take``, ``notes``); ``None`` values are ignored. NTU file names fill in subject (performer),
     label (action) and take (replication) unless given.
     """
-    path, out = Path(path), Path(out)
-    if out.exists():
-        what = (
-            "the output would overwrite the input"
-            if out.resolve() == path.resolve()
-            else ("exists; a take is never overwritten (remove it or choose another -o)")
-        )
-        raise InputError(out, "", what)
+    path = Path(path)
+    out = check_output(out, TAKE, inputs=[path])
     fmt = fmt or guess_format(path)
     frames = read_frames(path, fmt, body=body)
     mtime = datetime.fromtimestamp(path.stat().st_mtime, UTC)

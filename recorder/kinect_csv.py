@@ -25,9 +25,15 @@ import pandas as pd
 
 from demoreel.schemas.arrays import SkeletonFrames
 from demoreel.schemas.errors import InputError, read_text_input
-from demoreel.schemas.layouts import KINECT_V2, KINECT_V2_JOINTS, NOT_TRACKED, REQUIRED_JOINTS, TRACKED
+from demoreel.schemas.layouts import (
+    KINECT_V2,
+    KINECT_V2_CAMERA_FRAME,
+    KINECT_V2_JOINTS,
+    NOT_TRACKED,
+    REQUIRED_JOINTS,
+    TRACKED,
+)
 
-CAMERA_FRAME = "kinect_v2_camera"
 TIME_COLUMNS = ("time_ticks", "timestamp")  # preference order
 BODY_COLUMNS = ("body_id", "body")
 _JOINT_COLUMN = re.compile(r"^(?P<joint>.+)_(?P<axis>x|y|z|state)$")
@@ -261,5 +267,5 @@ def read_kinect_csv(path: str | Path) -> SkeletonFrames:
         positions=positions,
         tracking_state=states,
         layout=KINECT_V2,
-        frame_id=CAMERA_FRAME,
+        frame_id=KINECT_V2_CAMERA_FRAME,
     )

@@ -34,11 +34,10 @@ from pathlib import Path
 
 import numpy as np
 
-from demoreel.recorder.kinect_csv import CAMERA_FRAME
 from demoreel.schemas import codec, registry
 from demoreel.schemas.arrays import NS, SkeletonFrames
 from demoreel.schemas.errors import InputError
-from demoreel.schemas.layouts import KINECT_V2, LAYOUTS, NOT_TRACKED, TRACKED
+from demoreel.schemas.layouts import KINECT_V2, KINECT_V2_CAMERA_FRAME, LAYOUTS, NOT_TRACKED, TRACKED
 from demoreel.schemas.mcapfile import McapWriter
 from demoreel.schemas.take import SKELETON_TOPIC, TakeMeta
 
@@ -213,7 +212,7 @@ class LiveTake:
             return
         if isinstance(item, Hello):
             if self._layout is None:
-                self._meta_hello.update(_coerce_meta(item.meta))
+                self._meta_hello.update(TakeMeta.coerce(item.meta)[0])  # a wrong value is dropped, not fatal
             else:
                 self._drop("late_hello", "hello after the first frame")
             return
@@ -232,7 +231,7 @@ class LiveTake:
             positions=item.positions[None],
             tracking_state=item.states[None],
             layout=item.layout,
-            frame_id=CAMERA_FRAME,
+            frame_id=KINECT_V2_CAMERA_FRAME,
         )
         self._writer.write(SKELETON_TOPIC, codec.encode_skeleton_frames(frames)[0], recv_ns)
         self.stats.frames += 1
@@ -254,23 +253,6 @@ class LiveTake:
             self._start(KINECT_V2)  # an empty take, still self-describing
         self._writer.close()
         return self.stats
-
-
-def _coerce_meta(meta: dict) -> dict:
-    """Hello values to TakeMeta's types; a wrong one is dropped rather than failing the take."""
-    out = {}
-    for f in dataclasses.fields(TakeMeta):
-        if f.name in meta:
-            value = meta[f.name]
-            try:
-                out[f.name] = (
-                    int(value)
-                    if f.type in ("int", int)
-                    else (float(value) if f.type in ("float", float) else str(value))
-                )
-            except (TypeError, ValueError):
-                continue
-    return out
 
 
 def record_udp(

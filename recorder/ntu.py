@@ -19,10 +19,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from demoreel.recorder.kinect_csv import CAMERA_FRAME
 from demoreel.schemas.arrays import NS, SkeletonFrames
 from demoreel.schemas.errors import InputError, read_text_input
-from demoreel.schemas.layouts import KINECT_V2, KINECT_V2_JOINTS, NOT_TRACKED
+from demoreel.schemas.layouts import KINECT_V2, KINECT_V2_CAMERA_FRAME, KINECT_V2_JOINTS, NOT_TRACKED
 
 FRAME_RATE = 30.0
 N_JOINTS = len(KINECT_V2_JOINTS)
@@ -217,7 +216,7 @@ def read_ntu(path: str | Path, body: int = 0) -> SkeletonFrames:
         positions=positions.astype(np.float32),
         tracking_state=state.astype(np.uint8),
         layout=KINECT_V2,
-        frame_id=CAMERA_FRAME,
+        frame_id=KINECT_V2_CAMERA_FRAME,
     )
 
 

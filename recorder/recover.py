@@ -14,6 +14,7 @@ from pathlib import Path
 
 from demoreel.schemas.errors import InputError
 from demoreel.schemas.mcapfile import McapWriter, check_magic, stream_records
+from demoreel.schemas.outputs import TAKE, check_output
 
 PART_SUFFIX = ".part"
 
@@ -85,14 +86,7 @@ def recover(path: str | Path, out: str | Path) -> Recovery:
     InputError : not an MCAP file, nothing complete in it, or ``out`` exists
     """
     source, note = resolve_source(path)
-    out = Path(out)
-    if out.exists():
-        what = (
-            "the output would replace the file being recovered"
-            if out.resolve() == source.resolve()
-            else ("exists; a take is never overwritten (remove it or choose another -o)")
-        )
-        raise InputError(out, "", what)
+    out = check_output(out, TAKE, inputs=[source])
     check_magic(source)
     rec = stream_records(source)
     size = source.stat().st_size

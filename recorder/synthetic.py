@@ -63,7 +63,8 @@ The same seed gives the same bytes: no wall clock goes into a file.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import dataclasses
+from dataclasses import dataclass, field
 from datetime import UTC, datetime, timedelta
 from pathlib import Path
 
@@ -72,13 +73,12 @@ from scipy.signal import lfilter
 from scipy.spatial.transform import Rotation
 
 from demoreel.schemas.arrays import PoseSeries, SkeletonFrames
-from demoreel.schemas.layouts import INFERRED, KINECT_V2, KINECT_V2_JOINTS, NOT_TRACKED, TRACKED
+from demoreel.schemas.layouts import INFERRED, KINECT_V2, KINECT_V2_CAMERA_FRAME, KINECT_V2_JOINTS, NOT_TRACKED, TRACKED
 from demoreel.schemas.take import TakeMeta, write_take
 
 DEMONSTRATIONS = ("pick-place", "pour")
 NOISE_MODELS = ("none", "kinect")
 FRAME_RATE = 30.0
-CAMERA_FRAME = "kinect_v2_camera"
 ROBOT_FRAME = "base"
 GENERATOR_VERSION = 1
 
@@ -128,15 +128,39 @@ SWAY_SHARE = {"KneeLeft": 0.5, "KneeRight": 0.5, "AnkleLeft": 0.0, "AnkleRight":
 JITTER_M = {"WristRight": 0.010, "HandRight": 0.017, "HandTipRight": 0.017,
             "ThumbRight": 0.025, "ElbowRight": 0.008, "ShoulderRight": 0.006}  # fmt: skip
 JITTER_DEFAULT_M = 0.005
-KINECT_NOISE = {
-    "jitter_m": JITTER_M, "jitter_default_m": JITTER_DEFAULT_M, "jitter_lag1": 0.3,
-    "spike_rate_hz": 0.3, "spike_m": (0.04, 0.10),
-    "thumb_collapse_rate_hz": {"pick-place": 0.25, "pour": 0.4}, "thumb_collapse_frames": (1, 12),
-    "burst_rate_per_min": 3.0, "burst_s": (0.5, 8.0), "burst_max_fraction": 0.2,
-    "burst_not_tracked_fraction": 0.3,
-    "stamp_jitter_s": 0.001, "stamp_jitter_clip_s": 0.003,
-    "drop_fraction": 0.025, "dropout_rate_per_min": 1.0, "dropout_frames": (6, 20),
-}  # fmt: skip
+
+
+@dataclass(frozen=True)
+class KinectNoise:
+    """The ``kinect`` noise model (module docstring); :meth:`to_json` is what a take's
+    ``generator`` metadata records as ``noise_model``.
+
+    Lengths in metres, times in seconds, rates per second (``_hz``) or per minute; ``(lo, hi)``
+    pairs are uniform ranges (frames for ``_frames``).
+    """
+
+    jitter_m: dict[str, float] = field(default_factory=lambda: dict(JITTER_M))  # per joint, each camera axis
+    jitter_default_m: float = JITTER_DEFAULT_M  # every other joint
+    jitter_lag1: float = 0.3  # AR(1) correlation of consecutive frames' jitter
+    spike_rate_hz: float = 0.3  # single-frame spikes on the wrist's robot x
+    spike_m: tuple[float, float] = (0.04, 0.10)
+    thumb_collapse_rate_hz: dict[str, float] = field(default_factory=lambda: {"pick-place": 0.25, "pour": 0.4})
+    thumb_collapse_frames: tuple[int, int] = (1, 12)
+    burst_rate_per_min: float = 3.0  # bad-hand bursts, at least one a take
+    burst_s: tuple[float, float] = (0.5, 8.0)
+    burst_max_fraction: float = 0.2  # of the take
+    burst_not_tracked_fraction: float = 0.3  # of a burst's frames NotTracked, the rest Inferred
+    stamp_jitter_s: float = 0.001  # std
+    stamp_jitter_clip_s: float = 0.003
+    drop_fraction: float = 0.025  # single dropped frames
+    dropout_rate_per_min: float = 1.0  # runs of dropped frames
+    dropout_frames: tuple[int, int] = (6, 20)
+
+    def to_json(self) -> dict:
+        return _jsonable(dataclasses.asdict(self))
+
+
+KINECT_NOISE = KinectNoise()
 
 
 @dataclass(frozen=True)
@@ -191,13 +215,13 @@ def synthesize(demo: str, *, seed: int = 0, noise: str = "kinect", duration_s: f
     keep = np.ones(n_nominal, bool)
     if noise == "kinect":
         jit = np.clip(
-            noise_rng.normal(0, KINECT_NOISE["stamp_jitter_s"], n_nominal),
-            -KINECT_NOISE["stamp_jitter_clip_s"],
-            KINECT_NOISE["stamp_jitter_clip_s"],
+            noise_rng.normal(0, KINECT_NOISE.stamp_jitter_s, n_nominal),
+            -KINECT_NOISE.stamp_jitter_clip_s,
+            KINECT_NOISE.stamp_jitter_clip_s,
         )
         jit[0] = 0.0
         t_s = t_s + jit
-        keep = _kept_frames(n_nominal, noise_rng, events)
+        keep, events = _kept_frames(n_nominal, noise_rng, KINECT_NOISE)
     # The device clock counts 100 ns ticks since the sensor started (Kinect RelativeTime).
     start_ticks = int(clock_rng.integers(10, 3600)) * 10_000_000
     ticks = start_ticks + np.round(t_s * 1e7).astype(np.int64)
@@ -208,7 +232,8 @@ def synthesize(demo: str, *, seed: int = 0, noise: str = "kinect", duration_s: f
     pos32 = truth32.copy()
     state = np.full(truth32.shape[:2], TRACKED, np.uint8)
     if noise == "kinect":
-        pos32, state = _kinect_noise(truth32.astype(np.float64), t_s, demo, noise_rng, events, keep)
+        pos32, state, frame_events = _kinect_noise(truth32.astype(np.float64), t_s, demo, noise_rng, keep, KINECT_NOISE)
+        events = {**events, **frame_events}
 
     stamp_ns = ticks * 100
     recorded_at = datetime(2026, 1, 5, 9, 0, tzinfo=UTC) + timedelta(minutes=int(seed) % 500_000)
@@ -224,7 +249,7 @@ def synthesize(demo: str, *, seed: int = 0, noise: str = "kinect", duration_s: f
         positions=pos32[keep],
         tracking_state=state[keep],
         layout=KINECT_V2,
-        frame_id=CAMERA_FRAME,
+        frame_id=KINECT_V2_CAMERA_FRAME,
     )
     ground_truth = ground_truth_poses(truth32[keep], stamp_ns[keep])
     generator = {
@@ -245,7 +270,7 @@ def synthesize(demo: str, *, seed: int = 0, noise: str = "kinect", duration_s: f
             "hand_tip": HAND_TIP_M,
             "thumb": THUMB_M,
         },
-        "noise_model": _jsonable(KINECT_NOISE) if noise == "kinect" else None,
+        "noise_model": KINECT_NOISE.to_json() if noise == "kinect" else None,
         "events": events,
     }
     meta = TakeMeta(
@@ -463,30 +488,34 @@ def _poisson_starts(n: int, rate_per_frame: float, rng) -> np.ndarray:
     return np.sort(rng.integers(0, n, k))
 
 
-def _kept_frames(n: int, rng, events: dict) -> np.ndarray:
-    keep = rng.random(n) >= KINECT_NOISE["drop_fraction"]
-    starts = _poisson_starts(n, KINECT_NOISE["dropout_rate_per_min"] / (60 * FRAME_RATE), rng)
-    lo, hi = KINECT_NOISE["dropout_frames"]
+def _kept_frames(n: int, rng, nz: KinectNoise) -> tuple[np.ndarray, dict]:
+    """(n,) bool, the frames not dropped, and the drop events."""
+    keep = rng.random(n) >= nz.drop_fraction
+    starts = _poisson_starts(n, nz.dropout_rate_per_min / (60 * FRAME_RATE), rng)
+    lo, hi = nz.dropout_frames
     lengths = rng.integers(lo, hi + 1, len(starts))
     keep &= ~_intervals_mask(n, starts, starts + lengths)
     keep[0] = True  # the take starts at its first frame
-    events["dropped_frames"] = int(n - keep.sum())
-    events["dropouts_s"] = [
-        [round(s / FRAME_RATE, 3), round((s + length) / FRAME_RATE, 3)]
-        for s, length in zip(starts.tolist(), lengths.tolist(), strict=True)
-    ]
-    return keep
+    events = {
+        "dropped_frames": int(n - keep.sum()),
+        "dropouts_s": [
+            [round(s / FRAME_RATE, 3), round((s + length) / FRAME_RATE, 3)]
+            for s, length in zip(starts.tolist(), lengths.tolist(), strict=True)
+        ],
+    }
+    return keep, events
 
 
-def _kinect_noise(truth: np.ndarray, t_s: np.ndarray, demo: str, rng, events: dict, keep: np.ndarray):
+def _kinect_noise(
+    truth: np.ndarray, t_s: np.ndarray, demo: str, rng, keep: np.ndarray, nz: KinectNoise
+) -> tuple[np.ndarray, np.ndarray, dict]:
     """Measured joints (N, 25, 3) float32 and states (N, 25) uint8 from exact ``truth``.
 
-    ``events`` gets what happened on the frames that ``keep`` (N,) writes.
+    The events: what happened on the frames that ``keep`` (N,) writes.
     """
     n = len(truth)
-    nz = KINECT_NOISE
     sigma = np.array([JITTER_M.get(name, JITTER_DEFAULT_M) for name in KINECT_V2_JOINTS])
-    rho = nz["jitter_lag1"]
+    rho = nz.jitter_lag1
     white = rng.normal(0.0, 1.0, truth.shape) * np.sqrt(1 - rho**2)
     jitter = lfilter([1.0], [1.0, -rho], white, axis=0)
     jitter[0] = white[0] / np.sqrt(1 - rho**2)  # start the AR(1) in its stationary law
@@ -495,14 +524,14 @@ def _kinect_noise(truth: np.ndarray, t_s: np.ndarray, demo: str, rng, events: di
     w, h, tip, th = J["WristRight"], J["HandRight"], J["HandTipRight"], J["ThumbRight"]
 
     # Spikes: one frame, on camera z, i.e. the wrist's robot-frame x.
-    spikes = _poisson_starts(n, nz["spike_rate_hz"] / FRAME_RATE, rng)
+    spikes = _poisson_starts(n, nz.spike_rate_hz / FRAME_RATE, rng)
     spikes = np.unique(spikes)
-    size = rng.uniform(*nz["spike_m"], len(spikes)) * rng.choice([-1.0, 1.0], len(spikes))
+    size = rng.uniform(*nz.spike_m, len(spikes)) * rng.choice([-1.0, 1.0], len(spikes))
     pos[spikes, w, 2] -= size  # x_robot = t_z - z_cam
 
     # Thumb collapses onto the measured wrist-hand line, still reported Tracked.
-    starts = _poisson_starts(n, nz["thumb_collapse_rate_hz"][demo] / FRAME_RATE, rng)
-    lo, hi = nz["thumb_collapse_frames"]
+    starts = _poisson_starts(n, nz.thumb_collapse_rate_hz[demo] / FRAME_RATE, rng)
+    lo, hi = nz.thumb_collapse_frames
     collapse = _intervals_mask(n, starts, starts + rng.integers(lo, hi + 1, len(starts)))
     wh = pos[:, h] - pos[:, w]
     wobble = rng.normal(0.0, 0.08, (n, 3))  # radians-ish: keeps cos(WT, WH) above ~0.98
@@ -511,9 +540,9 @@ def _kinect_noise(truth: np.ndarray, t_s: np.ndarray, demo: str, rng, events: di
 
     # Bursts of bad hand data: hand, tip and thumb Inferred along the forearm, or NotTracked.
     duration_s = float(t_s[-1] - t_s[0]) if n > 1 else 0.0
-    k = max(1, int(rng.poisson(nz["burst_rate_per_min"] * duration_s / 60.0)))
-    max_len = max(0.5, min(nz["burst_s"][1], nz["burst_max_fraction"] * duration_s))
-    lengths = np.round(rng.uniform(min(nz["burst_s"][0], max_len), max_len, k) * FRAME_RATE).astype(np.int64)
+    k = max(1, int(rng.poisson(nz.burst_rate_per_min * duration_s / 60.0)))
+    max_len = max(0.5, min(nz.burst_s[1], nz.burst_max_fraction * duration_s))
+    lengths = np.round(rng.uniform(min(nz.burst_s[0], max_len), max_len, k) * FRAME_RATE).astype(np.int64)
     # Bursts are separate (>= 1 s of good data between them), so none grows past burst_s[1].
     sep = int(FRAME_RATE)
     while k > 1 and lengths[:k].sum() + k * sep > n:
@@ -530,25 +559,23 @@ def _kinect_noise(truth: np.ndarray, t_s: np.ndarray, demo: str, rng, events: di
     pos[burst, th] = wb + THUMB_M * fb + rng.normal(0.0, 0.03, (nb, 3))
     # NotTracked comes in runs: threshold a slow random process inside the bursts.
     slow = lfilter([1.0], [1.0, -0.9], rng.normal(0.0, 1.0, n))
-    lost = burst & (slow > np.quantile(slow[burst], 1 - nz["burst_not_tracked_fraction"]))
+    lost = burst & (slow > np.quantile(slow[burst], 1 - nz.burst_not_tracked_fraction))
     state[burst[:, None] & np.isin(np.arange(state.shape[1]), [h, tip, th])[None, :]] = INFERRED
     state[lost[:, None] & np.isin(np.arange(state.shape[1]), [h, tip, th])[None, :]] = NOT_TRACKED
     for joint in (h, tip, th):
         pos[lost, joint] = pos[lost, w]
 
-    events.update(
-        {
-            "spikes_s": np.round(t_s[spikes[keep[spikes]]], 3).tolist(),
-            "thumb_collapse_frames": int((collapse & keep).sum()),
-            "bursts_s": [
-                [round(float(t_s[s]), 3), round(float(t_s[min(s + length, n - 1)]), 3)]
-                for s, length in zip(starts.tolist(), lengths.tolist(), strict=True)
-            ],
-            "burst_frames": int((burst & keep).sum()),
-            "not_tracked_frames": int((lost & keep).sum()),
-        }
-    )
-    return pos.astype(np.float32), state
+    events = {
+        "spikes_s": np.round(t_s[spikes[keep[spikes]]], 3).tolist(),
+        "thumb_collapse_frames": int((collapse & keep).sum()),
+        "bursts_s": [
+            [round(float(t_s[s]), 3), round(float(t_s[min(s + length, n - 1)]), 3)]
+            for s, length in zip(starts.tolist(), lengths.tolist(), strict=True)
+        ],
+        "burst_frames": int((burst & keep).sum()),
+        "not_tracked_frames": int((lost & keep).sum()),
+    }
+    return pos.astype(np.float32), state, events
 
 
 def _jsonable(obj):

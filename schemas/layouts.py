@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 KINECT_V2 = "kinect_v2"
+# The camera frame every Kinect v2 take names in its frames' header (``header.frame_id``).
+KINECT_V2_CAMERA_FRAME = "kinect_v2_camera"
 
 # Kinect v2 JointType order (DESIGN.md, "Kinect v2 facts").
 KINECT_V2_JOINTS: tuple[str, ...] = (

@@ -11,6 +11,8 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+import typing
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -45,16 +47,31 @@ class TakeMeta:
         return {k: str(v) for k, v in dataclasses.asdict(self).items()}
 
     @classmethod
-    def from_record(cls, record: dict[str, str]) -> TakeMeta:
-        kw: dict = {}
-        for f in dataclasses.fields(cls):
-            if f.name in record:
-                kw[f.name] = (
-                    int(record[f.name])
-                    if f.type in ("int", int)
-                    else (float(record[f.name]) if f.type in ("float", float) else record[f.name])
-                )
-        return cls(**kw)
+    def coerce(cls, values: Mapping[str, object]) -> tuple[dict[str, str | int | float], list[str]]:
+        """The fields of ``values`` this record knows, converted to their types (``take`` an
+        int, ``frame_rate`` a float, the rest text), and the names of those that would not
+        convert; unknown keys are ignored. The one place a record's strings become types."""
+        kinds = typing.get_type_hints(cls)
+        out: dict[str, str | int | float] = {}
+        bad: list[str] = []
+        for name, kind in kinds.items():
+            if name not in values:
+                continue
+            try:
+                out[name] = kind(values[name]) if kind in (int, float) else str(values[name])
+            except (TypeError, ValueError, OverflowError):
+                bad.append(name)
+        return out, bad
+
+    @classmethod
+    def from_record(cls, record: Mapping[str, str]) -> TakeMeta:
+        """The record as a file stores it; ``ValueError`` naming a field that does not convert."""
+        fields, bad = cls.coerce(record)
+        if bad:
+            raise ValueError(
+                f"take metadata {bad[0]} = {record[bad[0]]!r} is not a {typing.get_type_hints(cls)[bad[0]].__name__}"
+            )
+        return cls(**fields)
 
 
 @dataclass(frozen=True)
@@ -147,12 +164,16 @@ def take_from_contents(contents: McapContents) -> Take:
     gt_channel = contents.channels.get(GROUND_TRUTH_TOPIC)
     ground_truth = codec.decode_pose_series(gt_channel.payloads) if gt_channel and gt_channel.payloads else None
     generator = contents.json_metadata("generator", "params")
+    try:
+        meta = TakeMeta.from_record(contents.metadata.get("take", {}))
+    except ValueError as err:
+        raise InputError(path, "metadata take", str(err)) from None
     return Take(
         path=path,
         skeleton=frames,
         joint_names=names,
         log_time_ns=sk.log_time_ns,
-        meta=TakeMeta.from_record(contents.metadata.get("take", {})),
+        meta=meta,
         ground_truth=ground_truth,
         generator=generator,
         metadata=contents.metadata,

@@ -1,5 +1,8 @@
 """Stages 2-4 and 6 against hand-computed cases, and cleaning against ground truth."""
 
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -209,3 +212,16 @@ def test_grouped_stats_property(sizes, data):
             np.testing.assert_allclose(std[g], sel.std(axis=0), rtol=1e-12, atol=1e-12)
         else:
             assert np.isnan(med[g]).all() and np.isnan(rng[g]).all() and np.isnan(std[g]).all()
+
+
+def test_the_cleaning_stages_import_no_file_io():
+    """Stages 1-6 are pure computation: no MCAP, CDR or derived-file module comes with them."""
+    code = (
+        "import sys; import demoreel.pipeline.clean, demoreel.pipeline.frames, demoreel.pipeline.orientation, "
+        "demoreel.pipeline.smooth; print(' '.join(sys.modules))"
+    )
+    loaded = set(
+        subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
+    )
+    io_modules = {"mcap", "rosbags", "demoreel.schemas.mcapfile", "demoreel.schemas.codec", "demoreel.pipeline.derived"}
+    assert "demoreel.pipeline.clean" in loaded and not (io_modules & loaded)
