@@ -29,7 +29,6 @@ def make_takes(out: Path, summary: dict, echo: Echo) -> None:
     """Write ``DIR/pick-place.mcap`` and ``DIR/pour.mcap``; an existing identical take is kept."""
     from demoreel.recorder.synthetic import synthesize
     from demoreel.schemas.mcapfile import read_mcap
-    from demoreel.schemas.take import write_take
 
     for demo, seed in DEMO_TAKES:
         path = out / f"{demo}.mcap"
@@ -42,15 +41,7 @@ def make_takes(out: Path, summary: dict, echo: Echo) -> None:
                 raise InputError(path, "", "exists and is not this demo's take; choose another --out")
             status = "kept"
         else:
-            write_take(
-                path,
-                st.frames,
-                st.joint_names,
-                st.meta,
-                log_time_ns=st.log_time_ns,
-                ground_truth=st.ground_truth,
-                generator=st.generator,
-            )
+            st.write(path)
         span = (st.frames.stamp_ns[-1] - st.frames.stamp_ns[0]) / 1e9
         summary["takes"].append(
             {

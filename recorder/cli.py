@@ -38,19 +38,10 @@ def synth(demo: str, out: Path, seed: int, noise: str, duration_s: float | None)
     """Write a synthetic Kinect v2 take of DEMO (pick-place or pour) with ground truth."""
     from demoreel.recorder.synthetic import synthesize
     from demoreel.schemas.outputs import TAKE, check_output
-    from demoreel.schemas.take import write_take
 
     check_output(out, TAKE)
     st = synthesize(demo, seed=seed, noise=noise, duration_s=duration_s)
-    path = write_take(
-        out,
-        st.frames,
-        st.joint_names,
-        st.meta,
-        log_time_ns=st.log_time_ns,
-        ground_truth=st.ground_truth,
-        generator=st.generator,
-    )
+    path = st.write(out)
     span = (st.frames.stamp_ns[-1] - st.frames.stamp_ns[0]) / 1e9
     ev = st.generator["events"]
     extra = ""

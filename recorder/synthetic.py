@@ -184,6 +184,18 @@ class SyntheticTake:
     generator: dict
     log_time_ns: np.ndarray
 
+    def write(self, path: str | Path) -> Path:
+        """Write this take to ``path`` atomically (:func:`~demoreel.schemas.take.write_take`)."""
+        return write_take(
+            path,
+            self.frames,
+            self.joint_names,
+            self.meta,
+            log_time_ns=self.log_time_ns,
+            ground_truth=self.ground_truth,
+            generator=self.generator,
+        )
+
 
 def synthesize(demo: str, *, seed: int = 0, noise: str = "kinect", duration_s: float | None = None) -> SyntheticTake:
     """Generate one take of ``demo`` (one of ``DEMONSTRATIONS``).
@@ -291,15 +303,7 @@ def write_synthetic(
 ) -> Path:
     """Generate a take with :func:`synthesize` and write it to ``path`` (atomically)."""
     st = synthesize(demo, seed=seed, noise=noise, duration_s=duration_s)
-    return write_take(
-        path,
-        st.frames,
-        st.joint_names,
-        st.meta,
-        log_time_ns=st.log_time_ns,
-        ground_truth=st.ground_truth,
-        generator=st.generator,
-    )
+    return st.write(path)
 
 
 def true_joints(generator: dict, stamp_ns: np.ndarray) -> np.ndarray:
