@@ -10,36 +10,55 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+import math
 import tomllib
 import types
 import typing
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
-from demoreel.schemas.errors import InputError
+from demoreel.schemas.errors import InputError, read_text_input
 
 PRESET_DIR = Path(__file__).parent / "presets"
+
+
+@dataclass(frozen=True)
+class Range:
+    """The closed interval a numeric key must lie in (after a finiteness check), written in its
+    annotation: ``window_s: Annotated[float, Range(0.05, 60.0)]``. The bounds also bound the
+    work a value asks for (a window of 1e-9 s, a sigma of 1e9 windows, 1e8 histogram bins)."""
+
+    lo: float
+    hi: float
+
+    def __str__(self) -> str:
+        return f"[{_number(self.lo)}, {_number(self.hi)}]"
+
+
+def _number(x: float) -> str:
+    return str(x) if isinstance(x, int) else f"{x:g}"
+
+
+# Per-axis offset, metres: a demonstrator's wrist moved into a robot's workspace.
+_Offset = Annotated[float, Range(-5.0, 5.0)]
+# A joint angle seed, rad: Baxter's joints span less than +-3.06 rad.
+_Angle = Annotated[float, Range(-3.2, 3.2)]
+_Degrees = Annotated[float, Range(-360.0, 360.0)]
 
 
 @dataclass(frozen=True)
 class CleanConfig:
     """Stages 1-6: robot frame, windows, cosine and median filters, orientation, smoothing."""
 
-    window_s: float = 0.5
-    cosine_max: float = 0.95
+    window_s: Annotated[float, Range(0.05, 60.0)] = 0.5
+    cosine_max: Annotated[float, Range(-1.0, 1.0)] = 0.95
     origin: Literal["frame", "median"] = "frame"
-    offsets: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    gaussian_sigma: float = 1.0
+    offsets: tuple[_Offset, _Offset, _Offset] = (0.0, 0.0, 0.0)
+    gaussian_sigma: Annotated[float, Range(0.0, 100.0)] = 1.0
     reject_not_tracked: bool = False
     reject_inferred: bool = False
-    histogram_bins: int = 20
-
-    def check(self, where: str) -> None:
-        _require(self.window_s > 0, where, "window_s", "must be > 0")
-        _require(self.histogram_bins >= 1, where, "histogram_bins", "must be >= 1")
-        _require(-1.0 <= self.cosine_max <= 1.0, where, "cosine_max", "must be in [-1, 1]")
-        _require(self.gaussian_sigma >= 0, where, "gaussian_sigma", "must be >= 0")
+    histogram_bins: Annotated[int, Range(1, 1000)] = 20
 
 
 @dataclass(frozen=True)
@@ -49,43 +68,25 @@ class IkConfig:
     enabled: bool = True
     tip: Literal["right_gripper", "right_hand_link", "right_wrist"] = "right_gripper"
     mode: Literal["tracks", "sequential"] = "tracks"
-    tracks: int = 12
-    first_seed: tuple[float, float, float, float, float, float, float] = (
-        0.0,
-        -0.55,
-        0.0,
-        0.75,
-        0.0,
-        1.26,
-        0.0,
-    )
-    position_tolerance_m: float = 0.001
-    orientation_tolerance_deg: float = 1.0
-    limit_margin_rad: float = 0.05
-    max_iterations: int = 100
+    tracks: Annotated[int, Range(8, 16)] = 12
+    first_seed: tuple[_Angle, _Angle, _Angle, _Angle, _Angle, _Angle, _Angle] = (0.0, -0.55, 0.0, 0.75, 0.0, 1.26, 0.0)
+    position_tolerance_m: Annotated[float, Range(1e-6, 0.1)] = 0.001
+    orientation_tolerance_deg: Annotated[float, Range(1e-4, 45.0)] = 1.0
+    limit_margin_rad: Annotated[float, Range(0.0, 1.0)] = 0.05
+    max_iterations: Annotated[int, Range(1, 10_000)] = 100
     # Iterations of a seeded track step; a track that has not converged by then is re-seeded.
-    track_iterations: int = 10
+    track_iterations: Annotated[int, Range(1, 1000)] = 10
     # Random seeds (plus first_seed) for the first solvable pose; the tracks start from them.
-    first_pose_seeds: int = 64
-    retries: int = 10
-    reseed_noise_rad: float = 0.3
+    first_pose_seeds: Annotated[int, Range(1, 4096)] = 64
+    retries: Annotated[int, Range(0, 100)] = 10
+    reseed_noise_rad: Annotated[float, Range(0.0, 3.2)] = 0.3
     # A best forward path that moves a joint more than this between poses gets backward tracks.
-    repair_jump_rad: float = 0.5
+    repair_jump_rad: Annotated[float, Range(0.0, 10.0)] = 0.5
     # Fixed rotation (fixed-axis roll, pitch, yaw in degrees) from the hand frame R = [n o a]
     # of /clean/pose to the tip link's frame: tip target = hand rotation * this rotation.
-    tool_rotation_rpy_deg: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    torch_threads: int = 1
-    seed: int = 0
-
-    def check(self, where: str) -> None:
-        _require(8 <= self.tracks <= 16, where, "tracks", "must be between 8 and 16")
-        _require(self.position_tolerance_m > 0, where, "position_tolerance_m", "must be > 0")
-        _require(self.orientation_tolerance_deg > 0, where, "orientation_tolerance_deg", "must be > 0")
-        _require(self.limit_margin_rad >= 0, where, "limit_margin_rad", "must be >= 0")
-        for key in ("max_iterations", "track_iterations", "first_pose_seeds", "torch_threads"):
-            _require(getattr(self, key) >= 1, where, key, "must be >= 1")
-        _require(self.retries >= 0, where, "retries", "must be >= 0")
-        _require(self.reseed_noise_rad >= 0, where, "reseed_noise_rad", "must be >= 0")
+    tool_rotation_rpy_deg: tuple[_Degrees, _Degrees, _Degrees] = (0.0, 0.0, 0.0)
+    torch_threads: Annotated[int, Range(1, 64)] = 1
+    seed: Annotated[int, Range(0, 2**32 - 1)] = 0
 
 
 @dataclass(frozen=True)
@@ -103,14 +104,16 @@ class PipelineConfig:
         return hashlib.sha256(self.to_json().encode()).hexdigest()
 
 
-def _require(ok: bool, where: str, key: str, what: str) -> None:
-    if not ok:
-        raise InputError(where, key, what)
-
-
 def _coerce(value: Any, tp: Any, where: str, key: str) -> Any:
     """Check ``value`` against the annotation ``tp``; return it converted (lists -> tuples)."""
     origin = typing.get_origin(tp)
+    if origin is Annotated:
+        base, *extras = typing.get_args(tp)
+        value = _coerce(value, base, where, key)
+        for bound in extras:
+            if isinstance(bound, Range) and not bound.lo <= value <= bound.hi:
+                raise InputError(where, key, f"must be in {bound}, not {value!r}")
+        return value
     if origin is Literal:
         if value not in typing.get_args(tp):
             choices = ", ".join(repr(a) for a in typing.get_args(tp))
@@ -135,6 +138,8 @@ def _coerce(value: Any, tp: Any, where: str, key: str) -> Any:
     if tp is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise InputError(where, key, f"must be a number, not {value!r}")
+        if not math.isfinite(value) or abs(value) > 1e300:
+            raise InputError(where, key, f"must be a finite number, not {value!r}")
         return float(value)
     if tp is int:
         if isinstance(value, bool) or not isinstance(value, int):
@@ -161,7 +166,7 @@ def section_from_dict(cls: type, data: Any, where: str, prefix: str) -> Any:
     """Build config dataclass ``cls`` from a TOML table, naming any bad key ``prefix.key``."""
     if not isinstance(data, dict):
         raise InputError(where, prefix, "must be a table")
-    hints = typing.get_type_hints(cls)
+    hints = typing.get_type_hints(cls, include_extras=True)
     names = {f.name for f in dataclasses.fields(cls)}
     for key in data:
         if key not in names:
@@ -192,10 +197,9 @@ def preset_names() -> list[str]:
 
 
 def _read_toml(path: Path) -> dict:
+    """The parsed TOML file: UTF-8 text (a byte-order mark allowed), a file, not a folder."""
     try:
-        return tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise InputError(path, "", "no such file") from None
+        return tomllib.loads(read_text_input(path, empty_ok=True))
     except tomllib.TOMLDecodeError as err:
         raise InputError(path, "", f"invalid TOML: {err}") from None
 
@@ -217,3 +221,20 @@ def load_config(path: str | Path | None = None, preset: str | None = None) -> Pi
     if preset is not None and "preset" not in data:
         data["preset"] = preset
     return config_from_dict(data, str(path) if path else "<defaults>")
+
+
+def key_ranges(cls: type) -> dict[str, str]:
+    """Each numeric key of config dataclass ``cls`` and its documented range, e.g.
+    ``{"window_s": "[0.05, 60]", "offsets": "[-5, 5] each"}`` (the README's tables list them)."""
+    out = {}
+    for name, tp in typing.get_type_hints(cls, include_extras=True).items():
+        each = typing.get_origin(tp) is tuple
+        inner = typing.get_args(tp)[0] if each else tp
+        bounds = (
+            [b for b in typing.get_args(inner)[1:] if isinstance(b, Range)]
+            if typing.get_origin(inner) is Annotated
+            else []
+        )
+        if bounds:
+            out[name] = f"{bounds[0]}" + (" each" if each else "")
+    return out

@@ -21,11 +21,11 @@ class InputError(Exception):
         super().__init__(f"{self.path}:{where}: {what}" if where else f"{self.path}: {what}")
 
 
-def read_text_input(path: str | Path) -> str:
+def read_text_input(path: str | Path, *, empty_ok: bool = False) -> str:
     """The whole text of an input file, or an ``InputError`` saying why it has none.
 
     A UTF-8 byte-order mark is dropped (Windows tools, such as the Kinect SDK's samples, write one);
-    a file that is empty or only whitespace is an error at line 1.
+    a file that is empty or only whitespace is an error at line 1 unless ``empty_ok``.
     """
     path = Path(path)
     try:
@@ -36,6 +36,8 @@ def read_text_input(path: str | Path) -> str:
         raise InputError(path, "", "is a directory") from None
     except UnicodeDecodeError as err:
         raise InputError(path, f"byte {err.start}", "not a text file (not UTF-8)") from None
-    if not text.strip():
+    except PermissionError:
+        raise InputError(path, "", "cannot be read (permission denied)") from None
+    if not text.strip() and not empty_ok:
         raise InputError(path, "line 1", "empty file")
     return text

@@ -1,8 +1,19 @@
 """The stage config: one TOML, defaults, presets, and errors that name the key."""
 
-import pytest
+import dataclasses
+import json
 
-from demoreel.pipeline.config import CleanConfig, PipelineConfig, config_from_dict, load_config, preset_names
+import pytest
+from helpers import ROOT
+
+from demoreel.pipeline.config import (
+    CleanConfig,
+    PipelineConfig,
+    config_from_dict,
+    key_ranges,
+    load_config,
+    preset_names,
+)
 from demoreel.schemas.errors import InputError
 
 
@@ -69,3 +80,59 @@ def test_cli_reports_config_errors_on_one_line_with_exit_2(tmp_path, cli):
     f.write_text("[clean\n")
     proc = cli("process", take, "--config", f)
     assert proc.returncode == 2 and "invalid TOML" in proc.stderr
+
+
+def _readme_rows(section: str) -> dict[str, list[str]]:
+    """Rows of the README table whose header starts ``| `[SECTION]` key``: key -> cells."""
+    text = (ROOT / "README.md").read_text().split("\n")
+    start = next(i for i, line in enumerate(text) if line.startswith(f"| `[{section}]` key"))
+    rows = {}
+    for line in text[start + 2 :]:
+        if not line.startswith("| `"):
+            break
+        cells = [c.strip() for c in line.strip("|").split(" | ")]
+        rows[cells[0].strip("`")] = cells
+    return rows
+
+
+@pytest.mark.parametrize("section", [f.name for f in dataclasses.fields(PipelineConfig)])
+def test_the_readme_tables_list_every_key_with_its_default_and_range(section):
+    cls = type(getattr(PipelineConfig(), section))
+    rows, ranges = _readme_rows(section), key_ranges(cls)
+    assert set(rows) == {f.name for f in dataclasses.fields(cls)}
+    for f in dataclasses.fields(cls):
+        default = json.loads(json.dumps(getattr(cls(), f.name)))  # tuples as lists
+        assert json.loads(rows[f.name][1].strip("`")) == default, f.name
+        assert rows[f.name][2] == ranges.get(f.name, "—"), f.name
+
+
+@pytest.mark.parametrize(
+    "text, key, what",
+    [
+        ("[clean]\nwindow_s = 1e-9\n", "clean.window_s", "must be in [0.05, 60]"),
+        ("[clean]\ngaussian_sigma = 1e9\n", "clean.gaussian_sigma", "must be in [0, 100]"),
+        ("[clean]\nhistogram_bins = 100000000\n", "clean.histogram_bins", "must be in [1, 1000]"),
+        ("[clean]\nwindow_s = inf\n", "clean.window_s", "finite"),
+        ("[clean]\noffsets = [0, nan, 0]\n", "clean.offsets[1]", "finite"),
+        ("[ik]\ntorch_threads = 100000\n", "ik.torch_threads", "must be in [1, 64]"),
+        ("[ik]\nseed = -1\n", "ik.seed", "must be in"),
+    ],
+)
+def test_numbers_out_of_their_range_or_not_finite_are_refused(tmp_path, text, key, what):
+    f = tmp_path / "bad.toml"
+    f.write_text(text)
+    with pytest.raises(InputError) as err:
+        load_config(f)
+    assert err.value.where == key and what in err.value.what
+
+
+def test_the_config_file_must_be_a_utf8_text_file(tmp_path):
+    bom = tmp_path / "bom.toml"
+    bom.write_bytes(b"\xef\xbb\xbf[clean]\ncosine_max = 0.9\n")
+    assert load_config(bom).clean.cosine_max == 0.9
+    with pytest.raises(InputError, match="is a directory"):
+        load_config(tmp_path)
+    binary = tmp_path / "take.toml"
+    binary.write_bytes(b"\x89MCAP0\r\n\x01\x00")
+    with pytest.raises(InputError, match="not UTF-8"):
+        load_config(binary)
