@@ -53,7 +53,8 @@ def cli() -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Entry point: bad input is one line on stderr and exit status 2, never a traceback."""
+    """Entry point: bad input, a bad option and a failed write (a full disk, a read-only
+    folder) are each one ``demoreel:`` line on stderr and exit status 2, never a traceback."""
     try:
         cli.main(args=argv, prog_name="demoreel", standalone_mode=False)
     except InputError as err:
@@ -62,11 +63,19 @@ def main(argv: list[str] | None = None) -> int:
     except click.exceptions.Abort:
         click.echo("demoreel: aborted", err=True)
         return 130
+    except click.UsageError as err:
+        where = err.ctx.command_path if err.ctx is not None else "demoreel"
+        click.echo(f"demoreel: {err.format_message()} (see `{where} --help`)", err=True)
+        return 2
     except click.ClickException as err:
-        err.show()
+        click.echo(f"demoreel: {err.format_message()}", err=True)
         return 2 if err.exit_code in (1, 2) else err.exit_code
     except click.exceptions.Exit as err:
         return err.exit_code
+    except OSError as err:  # a write the disk refused: every writer names its file
+        what = (err.strerror or str(err)).lower()
+        click.echo(f"demoreel: {err.filename}: {what}" if err.filename else f"demoreel: {what}", err=True)
+        return 2
     return 0
 
 

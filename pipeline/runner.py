@@ -20,6 +20,7 @@ from demoreel.pipeline.derived import derived_path_for, read_derived, write_deri
 from demoreel.pipeline.provenance import is_up_to_date, provenance
 from demoreel.pipeline.steps import run_steps
 from demoreel.pipeline.summary import TakeSummary, summarize
+from demoreel.schemas.outputs import DERIVED, check_distinct, check_output, check_writable, output_folder
 from demoreel.schemas.take import Take, read_take, sha256_file
 
 
@@ -61,6 +62,7 @@ def process_takes(
     """
     results: list[ProcessResult] = []
     paths = [Path(p) for p in take_paths]
+    outs = plan_outputs(paths, out_dir)
 
     def done(result: ProcessResult) -> None:
         results.append(result)
@@ -70,8 +72,7 @@ def process_takes(
     size = max(batch, 1)
     for start in range(0, len(paths), size):
         pending: list[tuple[Path, Path, Take, str]] = []
-        for take_path in paths[start : start + size]:
-            out = derived_path_for(take_path, out_dir)
+        for take_path, out in zip(paths[start : start + size], outs[start : start + size], strict=True):
             take = read_take(take_path)
             digest = sha256_file(take_path)  # once: for the up-to-date check and the provenance
             if not force and is_up_to_date(take_path, out, config, digest):
@@ -88,6 +89,22 @@ def process_takes(
             done(ProcessResult(take_path, out, False, summarize(take, derived, config), stats))
     order = {p: i for i, p in enumerate(paths)}
     return sorted(results, key=lambda r: order[r.take])
+
+
+def plan_outputs(paths: list[Path], out_dir: str | Path | None) -> list[Path]:
+    """Each take's derived file, checked before any work (the output policy of
+    :mod:`demoreel.schemas.outputs`): never over an input or a file that is not a derived file
+    (an existing derived file is replaced: the provenance says whether it is up to date), never
+    two takes onto one path, and every folder writable now rather than after the IK."""
+    if out_dir is not None:
+        output_folder(out_dir)
+    outs = [derived_path_for(p, out_dir) for p in paths]
+    check_distinct(outs)
+    for out in outs:
+        check_output(out, DERIVED, inputs=paths, replace=True, hint="remove it or choose another -o")
+    for folder in dict.fromkeys(out.parent for out in outs):
+        check_writable(folder)
+    return outs
 
 
 def process_take(

@@ -7,10 +7,12 @@ from pathlib import Path
 
 import click
 
+from demoreel.options import Address, Bounded
+
 _META_OPTIONS = (
     click.option("--subject", default=None, help="who demonstrated (take metadata)"),
     click.option("--label", default=None, help="demonstration label, e.g. pick-place"),
-    click.option("--take", "take_no", type=int, default=None, help="take number"),
+    click.option("--take", "take_no", type=Bounded(0, 2**31 - 1, kind=int), default=None, help="take number"),
     click.option("--notes", default=None, help="free notes"),
 )
 
@@ -19,13 +21,6 @@ def _meta_options(fn):
     for opt in reversed(_META_OPTIONS):
         fn = opt(fn)
     return fn
-
-
-def _address(value: str) -> tuple[str, int]:
-    host, sep, port = value.rpartition(":")
-    if not sep or not host or not port.isdigit() or int(port) > 65535:
-        raise click.BadParameter(f"{value!r} is not HOST:PORT")
-    return host.strip("[]"), int(port)
 
 
 @click.command("import")
@@ -42,7 +37,7 @@ def _address(value: str) -> tuple[str, int]:
 )
 @click.option(
     "--body",
-    type=click.IntRange(min=0),
+    type=Bounded(0, 1000, kind=int),
     default=0,
     show_default=True,
     help="NTU: which body, numbered from 0 in order of appearance",
@@ -62,6 +57,7 @@ def import_(file: Path, out: Path, fmt: str | None, body: int, subject, label, t
 @click.option(
     "--listen",
     "address",
+    type=Address(any_port=True),
     required=True,
     metavar="HOST:PORT",
     help="UDP address to receive frames on (port 0: any free port, printed)",
@@ -73,15 +69,23 @@ def import_(file: Path, out: Path, fmt: str | None, body: int, subject, label, t
     required=True,
     help="the take to write; TAKE.mcap.part until a clean stop",
 )
+@click.option(
+    "--max-jump",
+    "max_jump_s",
+    type=Bounded(0, 86400, lo_open=True),
+    default=60.0,
+    show_default=True,
+    help="drop a frame stamped more than this many seconds after the previous one",
+)
 @_meta_options
-def record(address: str, out: Path, subject, label, take_no, notes) -> None:
+def record(address: tuple[str, int], out: Path, max_jump_s: float, subject, label, take_no, notes) -> None:
     """Record frames sent over UDP (one JSON object per datagram) until Ctrl-C or SIGTERM."""
     import signal
 
     from demoreel.recorder.live import record_udp
     from demoreel.schemas.outputs import TAKE, check_output
 
-    host, port = _address(address)
+    host, port = address
     part = out.with_name(out.name + ".part")
     check_output(out, TAKE)
     # a .part is what a killed recording left: its frames are only safe once recovered
@@ -100,17 +104,20 @@ def record(address: str, out: Path, subject, label, take_no, notes) -> None:
         dict(subject=subject, label=label, take=take_no, notes=notes),
         should_stop=lambda: bool(stop),
         on_listening=listening,
+        max_jump_s=max_jump_s,
     )
     click.echo(f"demoreel record: {stats.summary()}", err=True)
 
 
 @click.command("stream-synth")
-@click.argument("address", metavar="HOST:PORT")
+@click.argument("address", metavar="HOST:PORT", type=Address())
 @click.argument("demo", type=click.Choice(["pick-place", "pour"]), default="pick-place")
-@click.option("--seed", type=int, default=0, show_default=True, help="synthetic take's seed")
+@click.option(
+    "--seed", type=Bounded(0, 2**32 - 1, kind=int), default=0, show_default=True, help="synthetic take's seed"
+)
 @click.option(
     "--speed",
-    type=click.FloatRange(min=0, min_open=True),
+    type=Bounded(0, 1000, lo_open=True),
     default=1.0,
     show_default=True,
     help="playback speed: 2 sends twice as fast as real time",
@@ -123,15 +130,23 @@ def record(address: str, out: Path, subject, label, take_no, notes) -> None:
     default=None,
     help="write 'stamp_ns,sent_ns' per frame sent (sender's log)",
 )
-def stream_synth(address: str, demo: str, seed: int, speed: float, noise: str, log_path: Path | None) -> None:
+def stream_synth(
+    address: tuple[str, int], demo: str, seed: int, speed: float, noise: str, log_path: Path | None
+) -> None:
     """Send a synthetic take to HOST:PORT in real time, in `record`'s wire format."""
     from demoreel.recorder.live import send_frames
     from demoreel.recorder.synthetic import synthesize
+    from demoreel.schemas.outputs import check_output, written_atomically
 
-    host, port = _address(address)
+    host, port = address
+    if log_path is not None:
+        check_output(log_path, "log")  # never over anything: a take, or another run's log
     take = synthesize(demo, seed=seed, noise=noise)
     hello = {"subject": "synthetic", "label": demo, "notes": f"stream-synth seed {seed} noise {noise}"}
-    with open(log_path, "w", buffering=1) if log_path else contextlib.nullcontext() as log:
+    with (
+        written_atomically(log_path) if log_path else contextlib.nullcontext() as tmp,
+        open(tmp, "w", buffering=1) if tmp else contextlib.nullcontext() as log,
+    ):
         if log:
             log.write("stamp_ns,sent_ns\n")
         sent = send_frames(

@@ -7,6 +7,8 @@ from pathlib import Path
 
 import click
 
+from demoreel.options import Bounded
+
 
 @click.command("synth")
 @click.argument("demo", type=click.Choice(["pick-place", "pour"]))
@@ -15,7 +17,7 @@ import click
 )
 @click.option(
     "--seed",
-    type=click.IntRange(min=0),
+    type=Bounded(0, 2**32 - 1, kind=int),
     default=0,
     show_default=True,
     help="body placement, motion perturbation and noise; same seed, same bytes",
@@ -30,9 +32,9 @@ import click
 @click.option(
     "--duration",
     "duration_s",
-    type=click.FloatRange(min=0, min_open=True),
+    type=Bounded(0, 7200, lo_open=True),
     default=None,
-    help="rescale the demonstration to this many seconds (default: its own, ~10-13 s)",
+    help="rescale the demonstration to this many seconds, at most 2 hours (default: its own, ~10-13 s)",
 )
 def synth(demo: str, out: Path, seed: int, noise: str, duration_s: float | None) -> None:
     """Write a synthetic Kinect v2 take of DEMO (pick-place or pour) with ground truth."""
@@ -59,7 +61,7 @@ def synth(demo: str, out: Path, seed: int, noise: str, duration_s: float | None)
 @click.option(
     "--gap",
     "gap_s",
-    type=click.FloatRange(min=0),
+    type=Bounded(0, 3600),
     default=0.2,
     show_default=True,
     help="warn about gaps between consecutive frames longer than this (s)",

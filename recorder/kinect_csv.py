@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from demoreel.schemas.arrays import SkeletonFrames
+from demoreel.schemas.arrays import MAX_POSITION_M, MAX_STAMP_NS, NS, SkeletonFrames, within_position_bound
 from demoreel.schemas.errors import InputError, read_text_input
 from demoreel.schemas.layouts import (
     KINECT_V2,
@@ -179,13 +179,17 @@ def _stamps(table: pd.DataFrame, cols: CsvColumns, problems: _Problems) -> np.nd
     c, name = cols.time, cols.names[cols.time]
     t = _numeric(table, c, problems, cols.names)
     problems.add(~np.isfinite(t), c, lambda r: f"column {name}: no time stamp")
+    per_unit = 100 if cols.time_is_ticks else NS
+    limit = MAX_STAMP_NS / per_unit
+    problems.add(np.abs(t) > limit, c, lambda r: f"column {name}: {t[r]:g} is beyond the +-{limit:g} a stamp can hold")
+    t_ok = np.clip(np.nan_to_num(t), -limit, limit)  # the problems above are reported; no overflow here
     if cols.time_is_ticks:
         problems.add(
             np.isfinite(t) & (t != np.round(t)), c, lambda r: f"column {name}: {t[r]!r} ticks is not a whole number"
         )
-        stamp_ns = np.nan_to_num(t).astype(np.int64) * 100
+        stamp_ns = t_ok.astype(np.int64) * 100
     else:
-        stamp_ns = np.round(np.nan_to_num(t) * 1e9).astype(np.int64)
+        stamp_ns = np.round(t_ok * 1e9).astype(np.int64)
     step = np.diff(stamp_ns)
     unit = "ticks" if cols.time_is_ticks else "s"
     problems.add(np.r_[False, step == 0], c, lambda r: f"duplicate time stamp {t[r]:g} {unit} (also on line {r + 1})")
@@ -206,6 +210,8 @@ def _joints(table: pd.DataFrame, cols: CsvColumns, problems: _Problems) -> tuple
         return f"column {names[c]}: {what} (0 NotTracked, 1 Inferred, 2 Tracked)"
 
     def bad_position(r: int, v: np.ndarray, c: int, j: int) -> str:
+        if not np.isnan(v[r]) and not within_position_bound(v[r]):
+            return f"column {names[c]}: {v[r]:g} is not a position (more than {MAX_POSITION_M:g} m from the camera)"
         what = "no number (empty or NaN)" if np.isnan(v[r]) else f"{v[r]:g}"
         how = "tracked" if states[r, j] == TRACKED else "inferred"
         return f"column {names[c]}: {what} but {KINECT_V2_JOINTS[j]} is {how} (state {states[r, j]})"
@@ -221,8 +227,13 @@ def _joints(table: pd.DataFrame, cols: CsvColumns, problems: _Problems) -> tuple
         tracked = states[:, j] != NOT_TRACKED
         for axis, c in enumerate(xyz):
             v = _numeric(table, c, problems, names)
-            # Kinect writes NaN for joints it does not track; anywhere else NaN is an error
-            problems.add(~np.isfinite(v) & tracked, c, lambda r, v=v, c=c, j=j: bad_position(r, v, c, j))
+            # Kinect writes NaN for joints it does not track; anywhere else NaN is an error, and
+            # a number beyond MAX_POSITION_M (inf, or more than float32 holds) never a position
+            problems.add(
+                (~np.isfinite(v) & tracked) | (~np.isnan(v) & ~within_position_bound(v)),
+                c,
+                lambda r, v=v, c=c, j=j: bad_position(r, v, c, j),
+            )
             positions[:, j, axis] = v
     return positions, states
 

@@ -21,6 +21,7 @@ device time does not increase is counted and dropped, never fatal.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 import math
@@ -35,7 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from demoreel.schemas import codec, registry
-from demoreel.schemas.arrays import NS, SkeletonFrames
+from demoreel.schemas.arrays import MAX_POSITION_M, MAX_STAMP_NS, NS, SkeletonFrames, within_position_bound
 from demoreel.schemas.errors import InputError
 from demoreel.schemas.layouts import KINECT_V2, KINECT_V2_CAMERA_FRAME, LAYOUTS, NOT_TRACKED, TRACKED
 from demoreel.schemas.mcapfile import McapWriter
@@ -44,6 +45,8 @@ from demoreel.schemas.take import SKELETON_TOPIC, TakeMeta
 FLUSH_INTERVAL_S = 0.5  # half the 1 s budget, so a kill -9 never costs a frame older than 1 s
 POLL_S = 0.2  # socket timeout: the flush timer fires even when no datagram arrives
 MAX_DATAGRAM = 65_507
+# A frame stamped further than this after the previous one is a sender's error, not a pause.
+MAX_JUMP_S = 60.0
 _META_KEYS = {f.name for f in dataclasses.fields(TakeMeta)} - {"source", "recorded_at"}
 
 
@@ -79,7 +82,19 @@ class Frame:
 
 
 def parse_datagram(data: bytes) -> Hello | Frame:
-    """Decode one datagram; ``Malformed`` says what is wrong with a bad one."""
+    """Decode one datagram; ``Malformed`` says what is wrong with a bad one (whatever the
+    datagram holds: no input raises anything else)."""
+    try:
+        return _parse(data)
+    except Malformed:
+        raise
+    except RecursionError:
+        raise Malformed("JSON nested too deeply") from None
+    except Exception as err:  # a sender's bytes must never stop a recording
+        raise Malformed(f"unreadable ({err.__class__.__name__})") from None
+
+
+def _parse(data: bytes) -> Hello | Frame:
     try:
         obj = json.loads(data)
     except (UnicodeDecodeError, json.JSONDecodeError) as err:
@@ -100,13 +115,14 @@ def parse_datagram(data: bytes) -> Hello | Frame:
     if ("t" in obj) == ("ticks" in obj):
         raise Malformed('a frame needs exactly one of "t" (seconds) and "ticks" (100 ns)')
     if "ticks" in obj:
-        if not isinstance(obj["ticks"], int) or isinstance(obj["ticks"], bool):
-            raise Malformed('"ticks" must be an integer')
-        stamp_ns = obj["ticks"] * 100
+        ticks = obj["ticks"]
+        if not isinstance(ticks, int) or isinstance(ticks, bool) or not abs(ticks * 100) <= MAX_STAMP_NS:
+            raise Malformed(f'"ticks" must be an integer within +-{MAX_STAMP_NS // 100}')
+        stamp_ns = ticks * 100
     else:
         t = obj["t"]
-        if not isinstance(t, (int, float)) or isinstance(t, bool) or not math.isfinite(t):
-            raise Malformed('"t" must be a finite number of seconds')
+        if not isinstance(t, (int, float)) or isinstance(t, bool) or not abs(t) <= MAX_STAMP_NS / NS:
+            raise Malformed(f'"t" must be a number of seconds within +-{MAX_STAMP_NS // NS}')
         stamp_ns = round(t * NS)
     body = obj.get("body", 0)
     if not isinstance(body, int) or isinstance(body, bool) or not 0 <= body < 2**64:
@@ -120,6 +136,9 @@ def parse_datagram(data: bytes) -> Hello | Frame:
         raise Malformed('"joints" must hold [x, y, z] numbers or null') from None
     if positions.shape != (len(names), 3):
         raise Malformed('"joints" must hold [x, y, z] numbers or null')
+    given = ~np.isnan(positions)
+    if not within_position_bound(positions[given]).all():
+        raise Malformed(f"a joint position is not a finite number within {MAX_POSITION_M:g} m")
     states_in = obj.get("states")
     if states_in is None:
         states = np.where(np.isfinite(positions).all(axis=1), TRACKED, NOT_TRACKED).astype(np.uint8)
@@ -144,6 +163,7 @@ class RecordStats:
     frames: int = 0
     malformed: int = 0
     out_of_order: int = 0
+    time_jump: int = 0
     late_hello: int = 0
     reasons: Counter = field(default_factory=Counter)
     first_stamp_ns: int | None = None
@@ -155,6 +175,8 @@ class RecordStats:
         dropped = [f"{self.malformed} malformed datagrams"] if self.malformed else []
         if self.out_of_order:
             dropped.append(f"{self.out_of_order} frames whose device time did not increase")
+        if self.time_jump:
+            dropped.append(f"{self.time_jump} frames whose device time jumped implausibly far ahead")
         if self.late_hello:
             dropped.append(f"{self.late_hello} hello after the first frame")
         if dropped:
@@ -173,7 +195,9 @@ class LiveTake:
     source : what the frames come from, for the ``take`` record
     """
 
-    def __init__(self, path: str | Path, meta: dict | None = None, *, source: str = "udp") -> None:
+    def __init__(
+        self, path: str | Path, meta: dict | None = None, *, source: str = "udp", max_jump_s: float = MAX_JUMP_S
+    ) -> None:
         self.path = Path(path)
         self.part_path = self.path.with_name(self.path.name + ".part")
         self._writer = McapWriter(self.path, temp_path=self.part_path, flush_interval_s=FLUSH_INTERVAL_S)
@@ -181,6 +205,7 @@ class LiveTake:
         self._meta_hello: dict = {}
         self._source = source
         self._layout: str | None = None
+        self.max_jump_ns = round(max_jump_s * NS)
         self.stats = RecordStats(self.path)
 
     def _start(self, layout: str) -> None:
@@ -225,6 +250,10 @@ class LiveTake:
         if last is not None and item.stamp_ns <= last:
             self._drop("out_of_order", "device time did not increase")
             return
+        if last is not None and item.stamp_ns - last > self.max_jump_ns:
+            # adopting it would make every later real frame "go back": drop it instead
+            self._drop("time_jump", f"device time jumped more than {self.max_jump_ns / NS:g} s ahead")
+            return
         frames = SkeletonFrames(
             stamp_ns=np.array([item.stamp_ns], np.int64),
             body_id=np.array([item.body_id], np.uint64),
@@ -263,11 +292,13 @@ def record_udp(
     *,
     should_stop: Callable[[], bool] = lambda: False,
     on_listening: Callable[[tuple[str, int]], None] | None = None,
+    max_jump_s: float = MAX_JUMP_S,
 ) -> RecordStats:
     """Receive frames on ``host:port`` into the take ``path`` until ``should_stop()``.
 
-    ``on_listening`` gets the bound address (port 0 asks the OS for one). Returns the stats once
-    the take is closed and renamed.
+    ``on_listening`` gets the bound address (port 0 asks the OS for one); a frame stamped more
+    than ``max_jump_s`` after the previous one is dropped. Returns the stats once the take is
+    closed and renamed.
     """
     sock = socket.socket(socket.AF_INET6 if ":" in host else socket.AF_INET, socket.SOCK_DGRAM)
     try:
@@ -278,7 +309,7 @@ def record_udp(
             raise InputError(f"{host}:{port}", "", f"cannot listen: {err.strerror or err}") from None
         sock.settimeout(POLL_S)
         bound = sock.getsockname()[:2]
-        take = LiveTake(path, meta, source=f"udp {bound[0]}:{bound[1]}")
+        take = LiveTake(path, meta, source=f"udp {bound[0]}:{bound[1]}", max_jump_s=max_jump_s)
         try:
             if on_listening is not None:
                 on_listening(bound)
@@ -294,8 +325,9 @@ def record_udp(
         except KeyboardInterrupt:
             pass  # Ctrl-C in a library caller: a clean close, like the CLI's signal handlers
         except BaseException:
-            # a failure of the recorder itself: keep the .part for `demoreel recover`
-            take.flush()
+            # a failure of the recorder itself (a full disk): keep the .part for `demoreel recover`
+            with contextlib.suppress(OSError):
+                take.flush()
             raise
         return take.close()
     finally:
@@ -336,10 +368,14 @@ def send_frames(
     ``on_sent(stamp_ns, sent_wall_ns)`` is called after each frame: the sender's log.
     """
     datagrams = frame_datagrams(frames)
-    sock = socket.socket(socket.AF_INET6 if ":" in host else socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        family, kind, proto, _, address = socket.getaddrinfo(host, port, type=socket.SOCK_DGRAM)[0]
+    except (OSError, UnicodeError) as err:
+        raise InputError(f"{host}:{port}", "", f"cannot send there: {getattr(err, 'strerror', None) or err}") from None
+    sock = socket.socket(family, kind, proto)
     try:
         if hello is not None:
-            sock.sendto(json.dumps({"type": "hello", **hello}).encode(), (host, port))
+            _send(sock, json.dumps({"type": "hello", **hello}).encode(), address, host, port)
         offset_s = (frames.stamp_ns - frames.stamp_ns[0]) / NS / speed
         start = time.monotonic()
         sent = 0
@@ -349,10 +385,17 @@ def send_frames(
             delay = start + offset_s[i] - time.monotonic()
             if delay > 0:
                 time.sleep(delay)
-            sock.sendto(data, (host, port))
+            _send(sock, data, address, host, port)
             sent += 1
             if on_sent is not None:
                 on_sent(int(frames.stamp_ns[i]), time.time_ns())
         return sent
     finally:
         sock.close()
+
+
+def _send(sock: socket.socket, data: bytes, address, host: str, port: int) -> None:
+    try:
+        sock.sendto(data, address)
+    except OSError as err:
+        raise InputError(f"{host}:{port}", "", f"cannot send there: {err.strerror or err}") from None

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from demoreel.schemas.arrays import NS, SkeletonFrames
+from demoreel.schemas.arrays import MAX_POSITION_M, NS, SkeletonFrames, within_position_bound
 from demoreel.schemas.errors import InputError, read_text_input
 from demoreel.schemas.layouts import KINECT_V2, KINECT_V2_CAMERA_FRAME, KINECT_V2_JOINTS, NOT_TRACKED
 
@@ -200,15 +200,18 @@ def read_ntu(path: str | Path, body: int = 0) -> SkeletonFrames:
     state = values[:, :, 3]
     bad_state = ~np.isin(state, (0, 1, 2))
     bad_pos = ~np.isfinite(positions).all(axis=2) & (state != NOT_TRACKED)
-    bad = bad_state | bad_pos
+    # inf, or more than float32 holds, is never a position, tracked or not (NaN is "no data")
+    too_far = (~np.isnan(positions) & ~within_position_bound(positions)).any(axis=2)
+    bad = bad_state | bad_pos | too_far
     if bad.any():
         e, j = np.argwhere(bad)[0]
         line = int(bodies.first_line[pick][e]) + j + 1
-        what = (
-            f"tracking state {state[e, j]:g} is not 0, 1 or 2"
-            if bad_state[e, j]
-            else "non-finite position of a tracked joint"
-        )
+        if bad_state[e, j]:
+            what = f"tracking state {state[e, j]:g} is not 0, 1 or 2"
+        elif too_far[e, j]:
+            what = f"a coordinate is not a position (more than {MAX_POSITION_M:g} m from the camera)"
+        else:
+            what = "non-finite position of a tracked joint"
         raise InputError(path, f"line {line}", f"frame {frame[e]}: joint {KINECT_V2_JOINTS[j]}: {what}")
     return SkeletonFrames(
         stamp_ns=frame * NS // int(FRAME_RATE),

@@ -32,7 +32,9 @@ class Recovery:
     metadata : metadata records written
     size : bytes in the source
     valid_bytes : where its last complete record ends
-    cut : why the read stopped early, None when the source was a complete file
+    cut : why the read stopped early, None when the read reached the end of the file
+    bad_chunks : byte offsets of chunks dropped because they failed their CRC
+    data_crc_ok : whether the source's data-section CRC held (None: it has none, or no end)
     first_log_ns, last_log_ns : log-time span of the recovered messages (None if none)
     """
 
@@ -45,18 +47,32 @@ class Recovery:
     size: int
     valid_bytes: int
     cut: str | None
+    bad_chunks: tuple[int, ...]
+    data_crc_ok: bool | None
     first_log_ns: int | None
     last_log_ns: int | None
 
+    @property
+    def complete(self) -> bool:
+        """The source read back whole and intact: nothing was cut, dropped or failed a CRC."""
+        return self.cut is None and not self.bad_chunks and self.data_crc_ok is not False
+
     def summary(self) -> str:
         topics = ", ".join(f"{t} {n}" for t, n in sorted(self.per_topic.items())) or "none"
-        if self.cut is None:
+        if self.complete:
             where = f"{self.source} was complete ({self.size} bytes)"
-        else:
+        elif self.cut is not None:
             where = (
                 f"{self.source} was cut at byte {self.size}; the last complete record ends "
                 f"at byte {self.valid_bytes}, {self.size - self.valid_bytes} bytes dropped"
             )
+        else:
+            where = f"{self.source} is damaged ({self.size} bytes)"
+        if self.bad_chunks:
+            at = ", ".join(f"byte {b}" for b in self.bad_chunks[:5]) + (" ..." if len(self.bad_chunks) > 5 else "")
+            where += f"; {len(self.bad_chunks)} chunk(s) failed their CRC and were dropped ({at})"
+        if self.data_crc_ok is False and not self.bad_chunks:
+            where += "; its data section fails its CRC though every chunk holds (a metadata record may be damaged)"
         span = ""
         if self.first_log_ns is not None:
             span = f" spanning {(self.last_log_ns - self.first_log_ns) / 1e9:.2f} s"
@@ -91,13 +107,18 @@ def recover(path: str | Path, out: str | Path) -> Recovery:
     rec = stream_records(source)
     size = source.stat().st_size
     channels = {}
-    for cid, ch in rec.channels.items():
+    for ch in rec.channels.values():
         schema = rec.schemas.get(ch.schema_id)
         if schema is None or schema.encoding != "ros2msg" or ch.message_encoding != "cdr":
             raise InputError(
                 source, f"channel {ch.topic}", "not a ros2/cdr channel with a ros2msg schema: not a demoreel file"
             )
-        channels[cid] = (ch.topic, schema.name, schema.data.decode())
+        try:
+            channels[ch.id] = (ch.topic, schema.name, schema.data.decode())
+        except UnicodeDecodeError:
+            raise InputError(
+                source, f"channel {ch.topic}", "its schema text is not UTF-8: not a demoreel file"
+            ) from None
     kept = [m for m in rec.messages if m.channel_id in channels]
     if not kept and not rec.metadata:
         raise InputError(
@@ -124,6 +145,8 @@ def recover(path: str | Path, out: str | Path) -> Recovery:
         size=size,
         valid_bytes=rec.valid_bytes,
         cut=rec.error,
+        bad_chunks=tuple(rec.bad_chunks),
+        data_crc_ok=rec.data_crc_ok,
         first_log_ns=min(times) if times else None,
         last_log_ns=max(times) if times else None,
     )

@@ -14,6 +14,7 @@ from urllib.parse import quote
 
 import click
 
+from demoreel.options import Bounded
 from demoreel.schemas.errors import InputError
 
 
@@ -62,7 +63,7 @@ def take_paths(paths: tuple[Path, ...]) -> list[Path]:
 @click.option(
     "--person-offset",
     nargs=3,
-    type=float,
+    type=Bounded(-100, 100),
     default=(0.0, -1.3, 0.0),
     show_default=True,
     help="Where the demonstrator's SpineBase stands in the robot's base frame, metres (x y z).",
@@ -140,7 +141,7 @@ def view(
 
 @click.command()
 @click.argument("take", type=click.Path(path_type=Path))
-@click.option("--at", "at_s", type=float, required=True, help="Seconds since the take's first frame.")
+@click.option("--at", "at_s", type=Bounded(-1e9, 1e9), required=True, help="Seconds since the take's first frame.")
 @click.option(
     "--derived",
     "derived",

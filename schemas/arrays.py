@@ -11,6 +11,18 @@ from dataclasses import dataclass
 import numpy as np
 
 NS = 1_000_000_000  # nanoseconds per second: every stamp is an integer count of them
+# Stamps are written as builtin_interfaces/Time, whose seconds are an int32: device times run
+# from 0 to 2**31 - 1 s (68 years of sensor uptime).
+MAX_STAMP_NS = (2**31 - 1) * NS
+# A tracker joint further than this from the camera (or a value float32 cannot hold) is not a
+# position: the one bound the importers, the live recorder and the take reader share.
+MAX_POSITION_M = 100.0
+
+
+def within_position_bound(values_m: np.ndarray) -> np.ndarray:
+    """(...) bool: where ``values_m`` (metres) is a finite number within ``MAX_POSITION_M``."""
+    with np.errstate(invalid="ignore"):
+        return np.abs(np.asarray(values_m, np.float64)) <= MAX_POSITION_M
 
 
 @dataclass(frozen=True)

@@ -112,11 +112,16 @@ def encode_skeleton_frames(frames: SkeletonFrames) -> list[bytes]:
 def _skeleton_layout_of(payload: bytes) -> tuple[int, int, int]:
     """(frame id length, layout length, joint count) read from one payload's prefix."""
     buf = memoryview(payload)[4:]
-    fid_len = int(np.frombuffer(buf, "<u4", 1, 8)[0])
-    o = _align(12 + fid_len, 8) + 8
-    lay_len = int(np.frombuffer(buf, "<u4", 1, o)[0])
-    o = _align(o + 4 + lay_len, 4)
-    n_pos = int(np.frombuffer(buf, "<u4", 1, o)[0])
+    try:
+        fid_len = int(np.frombuffer(buf, "<u4", 1, 8)[0])
+        o = _align(12 + fid_len, 8) + 8
+        lay_len = int(np.frombuffer(buf, "<u4", 1, o)[0])
+        o = _align(o + 4 + lay_len, 4)
+        n_pos = int(np.frombuffer(buf, "<u4", 1, o)[0])
+    except ValueError:  # a length field pointing past the payload
+        raise ValueError("frame 0 is not a SkeletonFrame payload (a length runs past its end)") from None
+    if o + 4 + 12 * (n_pos // 3) > len(buf) or n_pos % 3:
+        raise ValueError("frame 0 is not a SkeletonFrame payload (its joint count does not fit)")
     return fid_len, lay_len, n_pos // 3
 
 
@@ -145,6 +150,9 @@ def decode_skeleton_frames(payloads: Sequence[bytes]) -> SkeletonFrames:
     if not consistent.all():
         bad = int(np.flatnonzero(~consistent)[0])
         raise ValueError(f"frame {bad} has a different layout, joint count or frame id")
+    if (rec["nanosec"] >= NS).any():
+        bad = int(np.flatnonzero(rec["nanosec"] >= NS)[0])
+        raise ValueError(f"frame {bad} has a stamp whose nanoseconds are a second or more")
     return SkeletonFrames(
         stamp_ns=rec["sec"].astype(np.int64) * NS + rec["nanosec"],
         body_id=rec["body_id"].copy(),

@@ -7,32 +7,34 @@ The readers turn every way a file can be broken into one ``InputError`` naming f
 
 from __future__ import annotations
 
+import contextlib
+import io
 import json
 import os
+import struct
 import time
+import zlib
 from collections import defaultdict
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
+from mcap.opcode import Opcode
 from mcap.reader import make_reader
-from mcap.records import Channel, Message, Metadata, Schema
-from mcap.stream_reader import StreamReader
+from mcap.records import Channel, Chunk, DataEnd, Message, Metadata, Schema
+from mcap.stream_reader import CRCValidationError, StreamReader, breakup_chunk
 from mcap.writer import CompressionType, Writer
 
 from demoreel import __version__
 from demoreel.schemas import registry
 from demoreel.schemas.errors import InputError
+from demoreel.schemas.outputs import remove_stale_temps, temp_path_for
 
 MAGIC = b"\x89MCAP0\r\n"
 CHUNK_SIZE = 1 << 20
-
-
-def temp_path_for(path: Path) -> Path:
-    """Hidden sibling a batch output is written to before the rename."""
-    return path.with_name(f".{path.name}.tmp-{os.getpid()}")
 
 
 class McapWriter:
@@ -57,10 +59,17 @@ class McapWriter:
         flush_interval_s: float = 1.0,
     ) -> None:
         self.path = Path(path)
+        if temp_path is None:
+            remove_stale_temps(self.path)
         self.temp_path = Path(temp_path) if temp_path else temp_path_for(self.path)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._file = open(self.temp_path, "wb")  # noqa: SIM115 (the writer owns it until close/abort)
-        self._writer = Writer(self._file, chunk_size=chunk_size, compression=CompressionType.ZSTD)
+        try:
+            self._file = open(self.temp_path, "wb")  # noqa: SIM115 (the writer owns it until close/abort)
+        except OSError as err:
+            raise OSError(err.errno, err.strerror, str(self.path)) from None
+        # data CRCs too: a damaged metadata, schema or channel record is then caught on reading
+        self._writer = Writer(
+            self._file, chunk_size=chunk_size, compression=CompressionType.ZSTD, enable_data_crcs=True
+        )
         self._writer.start(profile="ros2", library=f"demoreel {__version__}")
         self._schemas: dict[str, int] = {}
         self._channels: dict[str, int] = {}
@@ -90,13 +99,16 @@ class McapWriter:
         cid = self._channels[topic]
         seq = self._sequence[cid]
         self._sequence[cid] = seq + 1
-        self._writer.add_message(
-            channel_id=cid,
-            log_time=int(log_time_ns),
-            data=data,
-            publish_time=int(log_time_ns if publish_time_ns is None else publish_time_ns),
-            sequence=seq,
-        )
+        try:  # a full chunk is written out here: a full disk shows up first in this call
+            self._writer.add_message(
+                channel_id=cid,
+                log_time=int(log_time_ns),
+                data=data,
+                publish_time=int(log_time_ns if publish_time_ns is None else publish_time_ns),
+                sequence=seq,
+            )
+        except OSError as err:
+            raise OSError(err.errno, err.strerror, str(self.temp_path)) from None
         self.tick()
 
     def write_many(self, topic: str, payloads: Sequence[bytes], log_time_ns: Iterable[int]) -> None:
@@ -131,27 +143,37 @@ class McapWriter:
             self._last_flush = now
 
     def flush(self) -> None:
-        self._writer.flush()
-        self._file.flush()
-        os.fsync(self._file.fileno())
-
-    def close(self) -> Path:
-        """Finish the file (summary, index) and rename it to its final name."""
-        if not self.closed:
-            self._writer.finish()
+        try:
+            self._writer.flush()
             self._file.flush()
             os.fsync(self._file.fileno())
-            self._file.close()
-            os.replace(self.temp_path, self.path)
+        except OSError as err:
+            raise OSError(err.errno, err.strerror, str(self.temp_path)) from None
+
+    def close(self) -> Path:
+        """Finish the file (summary, index) and rename it to its final name; on failure (a full
+        disk) nothing is left under either name and the OSError names the file."""
+        if not self.closed:
+            try:
+                self._writer.finish()
+                self._file.flush()
+                os.fsync(self._file.fileno())
+                self._file.close()
+                os.replace(self.temp_path, self.path)
+            except OSError as err:
+                self.abort()
+                raise OSError(err.errno, err.strerror, str(self.path)) from None
             self.closed = True
         return self.path
 
     def abort(self) -> None:
         """Drop the file: nothing is left under either name."""
         if not self.closed:
-            self._file.close()
-            self.temp_path.unlink(missing_ok=True)
             self.closed = True
+            with contextlib.suppress(OSError):  # closing flushes, which fails on a full disk
+                self._file.close()
+            with contextlib.suppress(OSError):
+                self.temp_path.unlink()
 
     def __enter__(self) -> McapWriter:
         return self
@@ -172,6 +194,8 @@ class ChannelData:
     definition: str
     log_time_ns: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
     payloads: list[bytes] = field(default_factory=list)
+    message_encoding: str = "cdr"
+    schema_encoding: str = "ros2msg"
 
 
 @dataclass
@@ -197,45 +221,141 @@ def check_magic(path: Path) -> None:
         raise InputError(path, "", "no such file") from None
     except IsADirectoryError:
         raise InputError(path, "", "is a directory, not an MCAP file") from None
+    except PermissionError:
+        raise InputError(path, "", "cannot be read (permission denied)") from None
     if not head:
         raise InputError(path, "byte 0", "empty file")
     if head != MAGIC[: len(head)] or len(head) < len(MAGIC):
         raise InputError(path, "byte 0", "not an MCAP file (bad magic)")
 
 
+_RECOVER = "try `demoreel recover`"
+_FOOTER_SIZE = 1 + 8 + 8 + 8 + 4  # opcode, length, summary start, summary offset start, crc
+_DATA_END_SIZE = 1 + 8 + 4  # opcode, length, data section crc
+# A chunk inflates at most this much: a larger claimed size is a corrupt header, and trusting it
+# would allocate whatever a flipped bit asks for.
+_MAX_INFLATION = 1000
+_MAX_CHUNK_BYTES = 1 << 30
+
+
+def _corrupt(path: Path, offset: int, what: str) -> InputError:
+    return InputError(path, f"byte {offset}", f"truncated or corrupt MCAP: {what}; {_RECOVER}")
+
+
+def _check_crcs(path: Path, buf: bytes) -> None:
+    """The file's framing and its summary and data-section CRCs (where the writer set them).
+
+    Every demoreel file carries both (``McapWriter``); files from other writers may set 0,
+    which means "not computed" and is not checked. Chunk CRCs are checked as chunks are read.
+    """
+    n = len(buf)
+    if n < 2 * len(MAGIC) + _FOOTER_SIZE + _DATA_END_SIZE or buf[-len(MAGIC) :] != MAGIC:
+        raise _corrupt(path, n, "it ends without a footer (its writer did not finish)")
+    footer = n - len(MAGIC) - _FOOTER_SIZE
+    if buf[footer] != Opcode.FOOTER:
+        raise _corrupt(path, footer, "no footer record before the closing magic")
+    summary_start, summary_offset_start, summary_crc = struct.unpack_from("<QQI", buf, footer + 9)
+    if summary_start and not len(MAGIC) < summary_start <= footer:
+        raise _corrupt(path, footer, f"the footer's summary offset {summary_start} lies outside the file")
+    if summary_offset_start and not summary_start <= summary_offset_start <= footer:
+        raise _corrupt(path, footer, "the footer's summary-offset section lies outside the summary")
+    # the summary CRC covers the summary section and the footer up to the CRC itself
+    if summary_crc and zlib.crc32(buf[summary_start or footer : footer + 1 + 8 + 8 + 8]) != summary_crc:
+        raise _corrupt(path, summary_start or footer, "the summary section fails its CRC")
+    data_end = (summary_start or footer) - _DATA_END_SIZE
+    if data_end < len(MAGIC) or buf[data_end] != Opcode.DATA_END:
+        raise _corrupt(path, max(data_end, 0), "no data-end record where the summary says the data section ends")
+    (data_crc,) = struct.unpack_from("<I", buf, data_end + 9)
+    if data_crc and zlib.crc32(buf[:data_end]) != data_crc:
+        bad = _first_bad_chunk(buf, data_end)
+        if bad is not None:
+            raise _corrupt(path, bad, "the chunk here fails its CRC")
+        raise _corrupt(path, data_end, "the data section fails its CRC (a record outside the chunks is damaged)")
+
+
+def _first_bad_chunk(buf: bytes, data_end: int) -> int | None:
+    """Offset of the first top-level record before ``data_end`` that is damaged: a length that
+    runs past the data section, or a chunk whose contents fail their CRC."""
+    pos = len(MAGIC)
+    while pos < data_end:
+        opcode = buf[pos]
+        (length,) = struct.unpack_from("<Q", buf, pos + 1)
+        if pos + 9 + length > data_end:
+            return pos
+        if opcode == Opcode.CHUNK:
+            try:
+                _chunk_records(Chunk.read(ReadDataStream(io.BytesIO(buf[pos + 9 : pos + 9 + length]))))
+            except Exception:  # any failure to decode the chunk: it is the damaged one
+                return pos
+        pos += 9 + length
+    return None
+
+
+def _chunk_records(chunk: Chunk) -> list:
+    """The records of one chunk, its CRC checked and its claimed size bounded first."""
+    if chunk.uncompressed_size > min(_MAX_CHUNK_BYTES, _MAX_INFLATION * max(len(chunk.data), 1)):
+        raise McapError(f"chunk claims {chunk.uncompressed_size} bytes uncompressed")
+    return breakup_chunk(chunk, validate_crc=True)
+
+
 def read_mcap(path: str | Path, topics: Iterable[str] | None = None) -> McapContents:
     """Read a complete MCAP file: every message of ``topics`` (all if None) and all metadata.
 
-    A truncated or corrupt file is an ``InputError`` that points to ``demoreel recover``.
+    Every read checks the file: its framing, the summary and data-section CRCs and the CRC of
+    every chunk read. A truncated or corrupt file is an ``InputError`` naming the byte where
+    it goes wrong and pointing to ``demoreel recover``.
     """
     path = Path(path)
     check_magic(path)
     wanted = None if topics is None else set(topics)
     try:
-        with open(path, "rb") as f:
-            reader = make_reader(f)
-            summary = reader.get_summary()
-            if summary is None:
-                raise McapError("no summary section")
-            schemas = summary.schemas
-            channels: dict[str, ChannelData] = {}
-            by_id: dict[int, ChannelData] = {}
-            for cid, ch in summary.channels.items():
-                sc = schemas.get(ch.schema_id)
-                cd = ChannelData(ch.topic, sc.name if sc else "", sc.data.decode() if sc else "")
-                channels[ch.topic] = by_id[cid] = cd
-            times: dict[int, list[int]] = defaultdict(list)
-            topic_filter = None if wanted is None else list(wanted)
-            for _, channel, message in reader.iter_messages(topics=topic_filter, log_time_order=False):
-                by_id[channel.id].payloads.append(message.data)
-                times[channel.id].append(message.log_time)
-            metadata = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
+        buf = path.read_bytes()
+    except OSError as err:
+        raise InputError(path, "", f"cannot be read ({err.strerror or err})") from None
+    _check_crcs(path, buf)
+    where = len(buf)
+    try:
+        reader = make_reader(io.BytesIO(buf), validate_crcs=True)
+        reader._record_size_limit = len(buf)  # a corrupt length cannot ask for more than the file
+        summary = reader.get_summary()
+        if summary is None:
+            raise McapError("no summary section")
+        channels: dict[str, ChannelData] = {}
+        by_id: dict[int, ChannelData] = {}
+        for cid, ch in summary.channels.items():
+            sc = summary.schemas.get(ch.schema_id)
+            cd = ChannelData(
+                ch.topic,
+                sc.name if sc else "",
+                sc.data.decode() if sc else "",
+                message_encoding=ch.message_encoding,
+                schema_encoding=sc.encoding if sc else "",
+            )
+            channels[ch.topic] = by_id[cid] = cd
+        times: dict[int, list[int]] = defaultdict(list)
+        for index in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
+            ids = index.message_index_offsets.keys()
+            if wanted is not None and ids and not any(by_id[i].topic in wanted for i in ids if i in by_id):
+                continue
+            where = index.chunk_start_offset
+            if not len(MAGIC) <= where < len(buf) - 9:
+                raise McapError("chunk index points outside the file")
+            chunk = Chunk.read(ReadDataStream(io.BytesIO(buf[where + 9 : where + 9 + index.chunk_length])))
+            for record in _chunk_records(chunk):
+                if isinstance(record, Message):
+                    cd = by_id.get(record.channel_id)
+                    if cd is None:
+                        raise McapError(f"a message on channel {record.channel_id}, which the summary lacks")
+                    if wanted is None or cd.topic in wanted:
+                        cd.payloads.append(record.data)
+                        times[record.channel_id].append(record.log_time)
+        where = len(buf)
+        metadata = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
     except InputError:
         raise
-    except Exception as err:  # mcap raises many types for broken files
-        raise InputError(
-            path, f"byte {_size(path)}", f"truncated or corrupt MCAP ({err.__class__.__name__}); try `demoreel recover`"
-        ) from None
+    except Exception as err:  # mcap and zstd raise many types for broken files
+        what = "a chunk fails its CRC" if isinstance(err, CRCValidationError) else err.__class__.__name__
+        raise _corrupt(path, where, what) from None
     for cid, cd in by_id.items():
         t = np.asarray(times.get(cid, []), np.int64)
         if len(t) > 1 and np.any(np.diff(t) < 0):  # chunks can overlap: restore log-time order
@@ -245,50 +365,84 @@ def read_mcap(path: str | Path, topics: Iterable[str] | None = None) -> McapCont
     return McapContents(path, channels, metadata)
 
 
-def _size(path: Path) -> int:
-    try:
-        return path.stat().st_size
-    except OSError:
-        return 0
-
-
 @dataclass
 class StreamedRecords:
-    """What a streaming read of a possibly truncated file recovered."""
+    """What a streaming read of a possibly truncated or damaged file recovered.
+
+    Attributes
+    ----------
+    schemas, channels, messages, metadata : every complete record whose CRC holds, file order
+    error : why the stream stopped early, None when it reached the end
+    valid_bytes : where the last complete record read ends: the rest was cut off
+    bad_chunks : offsets of chunks dropped because they failed their CRC or did not decode
+    data_crc_ok : whether the data section's CRC held (None: the file has none, or no end)
+    """
 
     schemas: dict[int, Schema]
     channels: dict[int, Channel]
     messages: list[Message]
     metadata: list[Metadata]
-    error: str | None  # why the stream stopped early, None if the file was complete
-    valid_bytes: int = 0  # where the last complete record ends: the rest was cut off
+    error: str | None
+    valid_bytes: int = 0
+    bad_chunks: list[int] = field(default_factory=list)
+    data_crc_ok: bool | None = None
+
+    @property
+    def complete(self) -> bool:
+        """The whole file read back intact."""
+        return self.error is None and not self.bad_chunks and self.data_crc_ok is not False
 
 
 def stream_records(path: str | Path) -> StreamedRecords:
-    """Read every complete record of ``path`` in file order, stopping quietly at a broken tail."""
+    """Read every complete record of ``path`` in file order, stopping quietly at a broken tail
+    and dropping (and counting) chunks whose CRC fails."""
     path = Path(path)
     check_magic(path)
-    schemas: dict[int, Schema] = {}
-    channels: dict[int, Channel] = {}
-    messages: list[Message] = []
-    metadata: list[Metadata] = []
-    error = None
-    valid = 0
+    out = StreamedRecords({}, {}, [], [], None)
     with open(path, "rb") as f:
         try:
-            for record in StreamReader(f, skip_magic=False).records:
-                valid = f.tell()  # records inside a chunk come after the whole chunk is read
-                if isinstance(record, Schema):
-                    schemas[record.id] = record
-                elif isinstance(record, Channel):
-                    channels[record.id] = record
-                elif isinstance(record, Message):
-                    messages.append(record)
-                elif isinstance(record, Metadata):
-                    metadata.append(record)
+            for record in StreamReader(f, skip_magic=False, emit_chunks=True, record_size_limit=_size(path)).records:
+                start, out.valid_bytes = out.valid_bytes or len(MAGIC), f.tell()
+                if isinstance(record, Chunk):
+                    try:
+                        records = _chunk_records(record)
+                    except Exception:
+                        out.bad_chunks.append(start)
+                        continue
+                else:
+                    records = [record]
+                for r in records:
+                    if isinstance(r, Schema):
+                        out.schemas[r.id] = r
+                    elif isinstance(r, Channel):
+                        out.channels[r.id] = r
+                    elif isinstance(r, Message):
+                        out.messages.append(r)
+                    elif isinstance(r, Metadata):
+                        out.metadata.append(r)
+                if isinstance(record, DataEnd) and record.data_section_crc:
+                    out.data_crc_ok = _data_crc_holds(path, start, record.data_section_crc)
         except Exception as err:  # the tail of a killed writer: keep what was complete
-            error = f"{err.__class__.__name__}: {err}"
-    return StreamedRecords(schemas, channels, messages, metadata, error, valid)
+            out.error = f"{err.__class__.__name__}: {err}"
+    return out
+
+
+def _data_crc_holds(path: Path, data_end: int, crc: int) -> bool:
+    h, left = 0, data_end
+    with open(path, "rb") as f:
+        while left > 0:
+            block = f.read(min(left, 1 << 20))
+            if not block:
+                return False
+            h, left = zlib.crc32(block, h), left - len(block)
+    return h == crc
+
+
+def _size(path: Path) -> int:
+    try:
+        return path.stat().st_size
+    except OSError:
+        return 0
 
 
 def iter_topics(contents: McapContents) -> Iterator[tuple[str, ChannelData]]:

@@ -11,13 +11,117 @@ Kinds are told from a file's content, never from its name alone (:func:`file_kin
 
 from __future__ import annotations
 
+import contextlib
+import errno
 import os
-from collections.abc import Iterable
+import re
+from collections.abc import Iterable, Iterator
 from pathlib import Path
 
 from demoreel.schemas.errors import InputError
 
-TAKE, DERIVED = "take", "derived"
+TAKE, DERIVED, RRD = "take", "derived", "rrd"
+_RRD_MAGIC = b"RRF2"  # a Rerun recording's first bytes
+
+
+def temp_path_for(path: str | Path) -> Path:
+    """The hidden sibling an output is written to before the rename: ``.NAME.tmp-PID``."""
+    path = Path(path)
+    return path.with_name(f".{path.name}.tmp-{os.getpid()}")
+
+
+def remove_stale_temps(path: str | Path) -> list[Path]:
+    """Remove the temporary files a killed run left for ``path`` (``.NAME.tmp-PID`` whose
+    process is gone); returns them. A live process's temporary file is left alone."""
+    path = Path(path)
+    gone = []
+    pattern = re.compile(re.escape(f".{path.name}.tmp-") + r"(\d+)$")
+    try:
+        siblings = list(path.parent.iterdir())
+    except OSError:
+        return gone
+    for p in siblings:
+        m = pattern.match(p.name)
+        if m and not _alive(int(m.group(1))):
+            with contextlib.suppress(OSError):
+                p.unlink()
+                gone.append(p)
+    return gone
+
+
+def _alive(pid: int) -> bool:
+    if pid == os.getpid():
+        return True
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except OSError:  # exists but not ours (EPERM)
+        return True
+    return True
+
+
+@contextlib.contextmanager
+def written_atomically(path: str | Path) -> Iterator[Path]:
+    """Write ``path`` through a temporary sibling: yields the temporary path, renames it to
+    ``path`` when the block succeeds, removes it when it fails. Stale temporary files of
+    killed runs are removed first; an OSError names ``path``."""
+    path = Path(path)
+    remove_stale_temps(path)
+    tmp = temp_path_for(path)
+    try:
+        yield tmp
+        os.replace(tmp, path)
+    except OSError as err:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+        raise OSError(err.errno, err.strerror, str(path)) from None
+    except BaseException:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+        raise
+
+
+def check_parent(path: str | Path) -> Path:
+    """``path`` if its folder exists (an ``InputError`` when it is missing or is a file)."""
+    path = Path(path)
+    parent = path.parent
+    if parent.is_dir():
+        return path
+    what = "is not a directory" if parent.exists() else "does not exist"
+    raise InputError(parent, "", f"{what} (the folder of {path.name})")
+
+
+def output_folder(path: str | Path) -> Path:
+    """An output folder: made when missing (its own parent must exist); ``InputError`` when
+    something else is there."""
+    path = Path(path)
+    if path.is_dir():
+        return path
+    if path.exists():
+        raise InputError(path, "", "is not a directory")
+    check_parent(path)
+    try:
+        path.mkdir()
+    except OSError as err:
+        raise OSError(err.errno, err.strerror, str(path)) from None
+    return path
+
+
+def check_writable(folder: str | Path) -> None:
+    """Fail now, not after long work, when nothing can be written into ``folder`` (read-only,
+    full, not ours): a probe file is written, synced and removed. The OSError names it."""
+    probe = Path(folder) / f".demoreel-probe-{os.getpid()}"
+    try:
+        with open(probe, "wb") as f:
+            f.write(b"\0" * 4096)
+            f.flush()
+            os.fsync(f.fileno())
+    except OSError as err:
+        raise OSError(err.errno or errno.EIO, err.strerror, str(folder)) from None
+    finally:
+        with contextlib.suppress(OSError):
+            probe.unlink()
 
 
 def same_file(a: str | Path, b: str | Path) -> bool:
@@ -34,7 +138,7 @@ def same_file(a: str | Path, b: str | Path) -> bool:
 def file_kind(path: str | Path) -> str | None:
     """What an existing file is: ``"take"`` (an MCAP file with ``/skeleton``), ``"derived"``
     (an MCAP file with a ``provenance`` record), ``"mcap"`` (another or unreadable MCAP file),
-    ``"other"`` (anything else); None when nothing is there."""
+    ``"rrd"`` (a Rerun recording), ``"other"`` (anything else); None when nothing is there."""
     path = Path(path)
     if not path.exists() and not path.is_symlink():
         return None
@@ -45,6 +149,8 @@ def file_kind(path: str | Path) -> str | None:
             head = f.read(len(MAGIC))
     except OSError:
         return "other"
+    if head[: len(_RRD_MAGIC)] == _RRD_MAGIC:
+        return RRD
     if head != MAGIC:
         return "other"
     try:
@@ -76,6 +182,7 @@ def check_output(
         raise InputError(path, "", "the output would overwrite the input")
     if path.is_dir():
         raise InputError(path, "", f"is a directory, not a {kind} file")
+    check_parent(path)
     existing = file_kind(path)
     if existing is None:
         return path

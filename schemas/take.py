@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+import math
 import typing
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -19,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from demoreel.schemas import codec, registry
-from demoreel.schemas.arrays import PoseSeries, SkeletonFrames
+from demoreel.schemas.arrays import MAX_POSITION_M, PoseSeries, SkeletonFrames, within_position_bound
 from demoreel.schemas.errors import InputError
 from demoreel.schemas.layouts import INFERRED, NOT_TRACKED, RIGHT_ARM_JOINTS, TRACKED
 from demoreel.schemas.mcapfile import McapContents, McapWriter, read_mcap
@@ -58,9 +59,14 @@ class TakeMeta:
             if name not in values:
                 continue
             try:
-                out[name] = kind(values[name]) if kind in (int, float) else str(values[name])
+                value = kind(values[name]) if kind in (int, float) else str(values[name])
             except (TypeError, ValueError, OverflowError):
                 bad.append(name)
+                continue
+            if (kind is float and not math.isfinite(value)) or (kind is int and abs(value) >= 2**63):
+                bad.append(name)
+            else:
+                out[name] = value
         return out, bad
 
     @classmethod
@@ -140,34 +146,38 @@ def write_take(
 
 
 def take_from_contents(contents: McapContents) -> Take:
-    """Build a :class:`Take` from a read file; ``InputError`` if it is not a take."""
+    """Build a :class:`Take` from a read file; ``InputError`` naming the record or frame when
+    it is not a take, or holds what no tracker writes (a file written by others is untrusted)."""
     path = contents.path
     sk = contents.channels.get(SKELETON_TOPIC)
     if sk is None or sk.typename != registry.SKELETON:
         raise InputError(path, "", f"not a take: no {SKELETON_TOPIC} channel of {registry.SKELETON}")
+    if (sk.message_encoding, sk.schema_encoding) != ("cdr", "ros2msg"):
+        raise InputError(
+            path,
+            SKELETON_TOPIC,
+            f"encoded as {sk.message_encoding!r} with a {sk.schema_encoding!r} schema, not cdr/ros2msg",
+        )
     if not sk.payloads:
         raise InputError(path, SKELETON_TOPIC, "the take has no frames")
     try:
         frames = codec.decode_skeleton_frames(sk.payloads)
     except ValueError as err:
-        raise InputError(path, f"{SKELETON_TOPIC} {err}".split(" has ")[0], str(err)) from None
-    layout = contents.metadata.get(f"layout.{frames.layout}")
-    if layout is None:
-        raise InputError(path, "metadata", f"no joint names for layout {frames.layout!r}")
-    names = tuple(json.loads(layout["joints"]))
-    if len(names) != frames.positions.shape[1]:
-        raise InputError(
-            path,
-            "metadata",
-            f"layout {frames.layout!r} names {len(names)} joints, frames have {frames.positions.shape[1]}",
-        )
-    gt_channel = contents.channels.get(GROUND_TRUTH_TOPIC)
-    ground_truth = codec.decode_pose_series(gt_channel.payloads) if gt_channel and gt_channel.payloads else None
-    generator = contents.json_metadata("generator", "params")
+        raise InputError(path, f"{SKELETON_TOPIC} {err}".split(" has ")[0].split(" is ")[0], str(err)) from None
+    _check_frames(path, frames)
+    names = _layout_names(contents, frames)
+    gt = contents.channels.get(GROUND_TRUTH_TOPIC)
+    ground_truth = _ground_truth(path, gt) if gt and gt.payloads else None
+    try:
+        generator = contents.json_metadata("generator", "params")
+    except ValueError:
+        raise InputError(path, "metadata generator", "params is not JSON") from None
     try:
         meta = TakeMeta.from_record(contents.metadata.get("take", {}))
     except ValueError as err:
         raise InputError(path, "metadata take", str(err)) from None
+    if not 0 < meta.frame_rate <= 1000:
+        raise InputError(path, "metadata take", f"frame_rate {meta.frame_rate:g} is not in (0, 1000] Hz")
     return Take(
         path=path,
         skeleton=frames,
@@ -178,6 +188,58 @@ def take_from_contents(contents: McapContents) -> Take:
         generator=generator,
         metadata=contents.metadata,
     )
+
+
+def _check_frames(path: Path, frames: SkeletonFrames) -> None:
+    """Every position NaN (no data) or within ``MAX_POSITION_M``, every state 0/1/2."""
+    bad_state = frames.tracking_state > TRACKED
+    bad_pos = (~np.isnan(frames.positions) & ~within_position_bound(frames.positions)).any(axis=2)
+    for bad, what in (
+        (bad_pos, f"a joint position that is not a position (beyond {MAX_POSITION_M:g} m, inf)"),
+        (bad_state, "a tracking state other than 0, 1, 2"),
+    ):
+        if bad.any():
+            i, j = np.argwhere(bad)[0]
+            raise InputError(path, f"{SKELETON_TOPIC} frame {i}", f"joint {j}: {what}")
+
+
+def _layout_names(contents: McapContents, frames: SkeletonFrames) -> tuple[str, ...]:
+    """The joint names of the frames' layout, from the ``layout.<name>`` metadata record."""
+    path, record = contents.path, f"metadata layout.{frames.layout}"
+    layout = contents.metadata.get(f"layout.{frames.layout}")
+    if layout is None:
+        raise InputError(path, "metadata", f"no joint names for layout {frames.layout!r}")
+    try:
+        names = json.loads(layout.get("joints", ""))
+    except ValueError:
+        raise InputError(path, record, "joints is not JSON") from None
+    if not isinstance(names, list) or not all(isinstance(n, str) and n for n in names) or len(set(names)) != len(names):
+        raise InputError(path, record, "joints is not a list of distinct joint names")
+    if len(names) != frames.positions.shape[1]:
+        raise InputError(
+            path,
+            "metadata",
+            f"layout {frames.layout!r} names {len(names)} joints, frames have {frames.positions.shape[1]}",
+        )
+    return tuple(names)
+
+
+def _ground_truth(path: Path, channel) -> PoseSeries:
+    """``/ground_truth/pose`` decoded and checked: finite positions within bound, unit quaternions."""
+    if channel.typename != registry.POSE_STAMPED:
+        raise InputError(path, GROUND_TRUTH_TOPIC, f"has type {channel.typename}, expected {registry.POSE_STAMPED}")
+    try:
+        gt = codec.decode_pose_series(channel.payloads)
+    except ValueError as err:
+        raise InputError(path, GROUND_TRUTH_TOPIC, str(err)) from None
+    bad = ~within_position_bound(gt.position).all(axis=1) | ~(np.abs(np.linalg.norm(gt.quat_xyzw, axis=1) - 1) < 1e-3)
+    if bad.any():
+        raise InputError(
+            path,
+            f"{GROUND_TRUTH_TOPIC} message {int(np.flatnonzero(bad)[0])}",
+            "not a pose (a position beyond bound or a quaternion not of unit length)",
+        )
+    return gt
 
 
 def read_take(path: str | Path) -> Take:

@@ -54,6 +54,7 @@ def test_run_demo_summary_and_a_foreign_take_is_never_overwritten(tmp_path):
         assert d["accuracy"]["position_rmse_cm"] < 3 and d["accuracy"]["orientation_rmse_deg"] < 30
     # a different take under the demo's name: refused, not replaced
     other = tmp_path / "other"
+    other.mkdir()  # an output folder must exist: synth never makes one
     run_cli("synth", "pour", "-o", other / "pour.mcap", "--seed", "99", check=True)
     sha = hashlib.sha256((other / "pour.mcap").read_bytes()).hexdigest()
     with pytest.raises(InputError, match="not this demo's take"):

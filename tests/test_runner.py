@@ -78,7 +78,7 @@ def test_takes_processed_together_get_the_same_messages_as_one_by_one(takes, tmp
     for r in together:  # per-take IK statistics, not the batch's
         assert r.stats["ik"].summary.poses == len(dv.read_derived(r.derived).pose) == r.summary.ik.poses
     for r in together:
-        alone = process_take(r.take, cfg, out_dir=tmp_path / "alone" / r.take.stem).derived
+        alone = process_take(r.take, cfg, out_dir=tmp_path / f"alone-{r.take.stem}").derived
         assert _messages(r.derived) == _messages(alone), r.take
     # and through the CLI, in groups of two (one group of two, one of one)
     proc = cli("process", *paths, "--preset", "pour", "-o", tmp_path / "cli", "--batch", "2", "--json")
