@@ -280,8 +280,20 @@ def read_provenance(path: str | Path) -> dict[str, str]:
 
 
 def read_derived(path: str | Path) -> Derived:
-    """Load a derived file into arrays; ``InputError`` if it is not one."""
+    """Load a derived file into arrays; ``InputError`` if it is not one, or if a message does
+    not decode (a file someone else wrote is untrusted)."""
     contents = read_mcap(path)
+    try:
+        return _derived_of(contents)
+    except InputError:
+        raise
+    except Exception as err:  # rosbags and numpy raise many types for payloads that do not fit
+        raise InputError(
+            contents.path, "", f"a message does not decode ({err.__class__.__name__}): not a derived file"
+        ) from None
+
+
+def _derived_of(contents: McapContents) -> Derived:
     path = contents.path
     windows = _payloads(contents, WINDOWS_TOPIC, registry.WINDOW_STATS)
     poses = _payloads(contents, POSE_TOPIC, registry.POSE_STAMPED)

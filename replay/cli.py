@@ -7,10 +7,11 @@ from __future__ import annotations
 
 import json
 import os
+import socket
 import sys
 import time
 from pathlib import Path
-from urllib.parse import quote
+from urllib.parse import quote, urlparse
 
 import click
 
@@ -84,6 +85,7 @@ def view(
     """
     from demoreel.replay.inspect import load_view
     from demoreel.replay.recording import ViewOptions, build_recording, save_rrd, viewer_command
+    from demoreel.schemas.outputs import RRD, check_distinct, check_output, output_folder
 
     paths = take_paths(takes)
     if derived is not None and len(paths) > 1:
@@ -91,10 +93,20 @@ def view(
     if sum(bool(x) for x in (save, web, no_spawn)) > 1:
         raise click.UsageError("--save, --web and --no-spawn exclude each other")
     options = ViewOptions(person_offset_m=tuple(person_offset), plan=plan)
+    if save is not None:
+        # several takes (or an existing folder): one NAME.rrd each inside the folder
+        folder = len(paths) > 1 or save.is_dir()
+        outs = [output_folder(save) / f"{p.name.removesuffix('.mcap')}.rrd" for p in paths] if folder else [save]
+        check_distinct(outs)
+        for out in outs:
+            check_output(out, RRD, inputs=paths, replace=True, hint="choose another --save")
+    elif not (web or no_spawn):
+        _need_a_display()
+    elif no_spawn:
+        _need_a_viewer(url)
     views = [load_view(p, derived) for p in paths]
     if save is not None:
-        for v in views:
-            out = save / f"{v.name}.rrd" if len(views) > 1 or save.is_dir() else save
+        for v, out in zip(views, outs, strict=True):
             save_rrd(v, out, options)
             click.echo(f"wrote {out}  (open it: {viewer_command()} {out})")
         return
@@ -119,6 +131,8 @@ def view(
         else:
             rec.spawn(default_blueprint=bp)
             server["url"] = "spawned"
+            # a viewer that cannot open its window never listens: say so instead of waiting
+            _need_a_viewer(SPAWNED_VIEWER, wait_s=20.0, what="the spawned Rerun viewer did not start")
 
     recs = [build_recording(v, options, sink=sink) for v in views]
     for rec in recs:
@@ -137,6 +151,36 @@ def view(
     for rec in recs:
         rec.disconnect()
     click.echo(f"sent {len(recs)} recording(s) to the viewer")
+
+
+def _need_a_display() -> None:
+    """The native viewer needs a screen: without one it would wait for a window forever."""
+    if sys.platform.startswith("linux") and not any(
+        os.environ.get(v) for v in ("DISPLAY", "WAYLAND_DISPLAY", "WAYLAND_SOCKET")
+    ):
+        raise click.UsageError(
+            "no display for the native viewer (DISPLAY and WAYLAND_DISPLAY are unset): "
+            "use --save OUT.rrd, --web, or --no-spawn with a viewer running elsewhere"
+        )
+
+
+SPAWNED_VIEWER = "rerun+http://127.0.0.1:9876/proxy"  # where `rec.spawn` starts the native viewer
+
+
+def _need_a_viewer(url: str, wait_s: float = 3.0, what: str = "no Rerun viewer answers there") -> None:
+    """A viewer must listen at ``url`` (``--no-spawn``, or the one just spawned): check it
+    does within ``wait_s`` instead of buffering silently for one that is not there."""
+    address = urlparse(url.removeprefix("rerun+"))
+    host, port = address.hostname or "127.0.0.1", address.port or 9876
+    deadline = time.monotonic() + wait_s
+    while True:
+        try:
+            socket.create_connection((host, port), timeout=max(deadline - time.monotonic(), 0.1)).close()
+            return
+        except OSError as err:
+            if time.monotonic() >= deadline:
+                raise InputError(url, "", f"{what} ({err.strerror or err}); start one with `rerun`") from None
+            time.sleep(0.2)
 
 
 @click.command()

@@ -28,7 +28,7 @@ from demoreel.schemas.arrays import PoseSeries
 from demoreel.schemas.errors import InputError
 from demoreel.schemas.layouts import REQUIRED_JOINTS
 from demoreel.schemas.mcapfile import read_mcap
-from demoreel.schemas.take import Take, read_take
+from demoreel.schemas.take import Take, read_take, sha256_file
 
 # A plan ``/dmp/plan/NAME`` may come with its endpoint path, ``/dmp/plan/NAME/path``.
 PATH_SUFFIX = "/path"
@@ -136,6 +136,16 @@ def read_plan_paths(path: Path) -> dict[str, PoseSeries]:
     return out
 
 
+def _check_made_from(derived: Derived, take: Take) -> None:
+    """A derived file whose provenance names another take is not this take's: refuse it."""
+    claimed = derived.provenance.get("input_sha256")
+    if claimed and claimed != sha256_file(take.path):
+        made_from = derived.provenance.get("input", "another take")
+        raise InputError(
+            derived.path, "provenance", f"made from {made_from} (sha256 {claimed[:12]}...), not from {take.path.name}"
+        )
+
+
 def load_view(take_path: str | Path, derived_path: str | Path | None = None, *, find_derived: bool = True) -> TakeView:
     """Load a take and its derived file.
 
@@ -153,6 +163,8 @@ def load_view(take_path: str | Path, derived_path: str | Path | None = None, *, 
         beside = derived_path_for(take.path)
         derived_path = beside if beside.exists() else None
     derived = read_derived(derived_path) if derived_path is not None else None
+    if derived is not None:
+        _check_made_from(derived, take)
     cfg = _config_of(derived).clean
     sk = take.skeleton
     sb = take.joint_index("SpineBase")

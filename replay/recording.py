@@ -24,9 +24,13 @@ Entity paths (README, "What the recording shows"):
 
 from __future__ import annotations
 
+import contextlib
+import errno
 import os
+import sys
+import tempfile
 import uuid
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -40,6 +44,7 @@ from demoreel.replay import robot
 from demoreel.replay.inspect import COSINE, KEPT, TakeView
 from demoreel.schemas.errors import InputError
 from demoreel.schemas.layouts import KINECT_V2_BONES, RIGHT_ARM_JOINTS
+from demoreel.schemas.outputs import RRD, check_output, written_atomically
 
 TIME, FRAME = "time", "frame"
 PERSON_FRAME = "person"
@@ -700,18 +705,50 @@ def build_recording(
 
 def save_rrd(view: TakeView, out: str | Path, options: ViewOptions = ViewOptions(), **kw) -> Path:
     """Write the take's recording to ``out`` with its blueprint embedded as the default
-    (temporary name, then rename)."""
+    (temporary name, then rename). ``out`` may replace an older recording, nothing else; a
+    write the disk refuses is an ``OSError`` naming ``out``, with nothing left behind."""
     out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(f".{out.name}.tmp-{os.getpid()}")
-    try:
-        rec = build_recording(view, options, sink=lambda r, bp: r.save(tmp, default_blueprint=bp), **kw)
-        rec.flush()
-        rec.disconnect()
-        tmp.replace(out)
-    finally:
-        tmp.unlink(missing_ok=True)
+    inputs = [view.take.path] + ([view.derived.path] if view.derived is not None and view.derived.path else [])
+    check_output(out, RRD, inputs=inputs, replace=True, hint="choose another --save")
+    streams: list[rr.RecordingStream] = []
+
+    def to_file(rec: rr.RecordingStream, bp: rrb.Blueprint, tmp: Path) -> None:
+        streams.append(rec)
+        rec.save(tmp, default_blueprint=bp)
+
+    with written_atomically(out) as tmp, _native_stderr() as said:
+        try:
+            rec = build_recording(view, options, sink=lambda r, bp: to_file(r, bp, tmp), **kw)
+            rec.flush()
+            rec.disconnect()
+        except RuntimeError as err:  # rerun's file writer gave up: say why, in one line
+            for r in streams:  # drop the failed sink now, while its complaint is still captured
+                with contextlib.suppress(RuntimeError):
+                    r.disconnect()
+            if "No space left" in said():
+                raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC)) from None
+            raise OSError(errno.EIO, f"rerun could not write it ({err})") from None
     return out
+
+
+@contextlib.contextmanager
+def _native_stderr() -> Iterator[Callable[[], str]]:
+    """Keep what native code (rerun's writer threads) prints to file descriptor 2 out of the
+    terminal while the block runs; yields a function returning what was printed so far."""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile() as sink:
+        os.dup2(sink.fileno(), 2)
+
+        def said() -> str:
+            sink.seek(0)
+            return sink.read().decode(errors="replace")
+
+        try:
+            yield said
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
 
 
 def save_demo_recordings(out: Path, summary: dict, echo: Callable[[str], None]) -> None:
