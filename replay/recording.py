@@ -24,13 +24,10 @@ Entity paths (README, "What the recording shows"):
 
 from __future__ import annotations
 
-import contextlib
-import errno
 import os
 import sys
-import tempfile
 import uuid
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -705,50 +702,32 @@ def build_recording(
 
 def save_rrd(view: TakeView, out: str | Path, options: ViewOptions = ViewOptions(), **kw) -> Path:
     """Write the take's recording to ``out`` with its blueprint embedded as the default
-    (temporary name, then rename). ``out`` may replace an older recording, nothing else; a
-    write the disk refuses is an ``OSError`` naming ``out``, with nothing left behind."""
+    (temporary name, then rename). ``out`` may replace an older recording, nothing else.
+
+    The recording is encoded in memory and written by this function, not by rerun's file
+    sink: when a disk fills, that sink's writer thread dies and rerun can wait for it forever;
+    here a full disk is an ``OSError`` naming ``out``, with nothing left behind.
+    """
     out = Path(out)
     inputs = [view.take.path] + ([view.derived.path] if view.derived is not None and view.derived.path else [])
     check_output(out, RRD, inputs=inputs, replace=True, hint="choose another --save")
-    streams: list[rr.RecordingStream] = []
+    streams: list[rr.BinaryStream] = []
 
-    def to_file(rec: rr.RecordingStream, bp: rrb.Blueprint, tmp: Path) -> None:
-        streams.append(rec)
-        rec.save(tmp, default_blueprint=bp)
+    def to_memory(rec: rr.RecordingStream, bp: rrb.Blueprint) -> None:
+        streams.append(rec.binary_stream())
+        rec.send_blueprint(bp, make_active=False, make_default=True)
 
-    with written_atomically(out) as tmp, _native_stderr() as said:
-        try:
-            rec = build_recording(view, options, sink=lambda r, bp: to_file(r, bp, tmp), **kw)
-            rec.flush()
-            rec.disconnect()
-        except RuntimeError as err:  # rerun's file writer gave up: say why, in one line
-            for r in streams:  # drop the failed sink now, while its complaint is still captured
-                with contextlib.suppress(RuntimeError):
-                    r.disconnect()
-            if "No space left" in said():
-                raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC)) from None
-            raise OSError(errno.EIO, f"rerun could not write it ({err})") from None
+    try:
+        rec = build_recording(view, options, sink=to_memory, **kw)
+        rec.flush()
+    finally:  # drained on failure too: rerun warns about a stream dropped with data in it
+        data = (streams[0].read(flush=True) if streams else None) or b""
+    rec.disconnect()
+    with written_atomically(out) as tmp, open(tmp, "wb") as f:
+        f.write(data)
+        f.flush()
+        os.fsync(f.fileno())
     return out
-
-
-@contextlib.contextmanager
-def _native_stderr() -> Iterator[Callable[[], str]]:
-    """Keep what native code (rerun's writer threads) prints to file descriptor 2 out of the
-    terminal while the block runs; yields a function returning what was printed so far."""
-    sys.stderr.flush()
-    saved = os.dup(2)
-    with tempfile.TemporaryFile() as sink:
-        os.dup2(sink.fileno(), 2)
-
-        def said() -> str:
-            sink.seek(0)
-            return sink.read().decode(errors="replace")
-
-        try:
-            yield said
-        finally:
-            os.dup2(saved, 2)
-            os.close(saved)
 
 
 def save_demo_recordings(out: Path, summary: dict, echo: Callable[[str], None]) -> None:
@@ -767,7 +746,6 @@ def save_demo_recordings(out: Path, summary: dict, echo: Callable[[str], None]) 
 def viewer_command() -> str:
     """How to start the Rerun viewer: the one installed beside this interpreter if it is there
     (``.venv/bin/rerun``), else ``rerun`` from PATH."""
-    import sys
 
     beside = Path(sys.executable).parent / "rerun"
     if beside.exists():
