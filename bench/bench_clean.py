@@ -58,7 +58,35 @@ def pandas_clean(skeleton, joint_names, config: CleanConfig) -> CleanOutput:
     rng = (gb.max() - gb.min()).reindex(full).to_numpy().reshape(-1, 3, 3)
     rec_in = df.groupby("k").size().reindex(full, fill_value=0).to_numpy()
     n_kept = gb.size().reindex(full, fill_value=0).to_numpy()
-    quat, valid, _ = orientation.orientation(median)
+    points = median
+    if config.orientation_source == "points":
+        # the Huber mean of demoreel.pipeline.clean.window_means, as groupby arithmetic
+        k_rows = kept["k"].to_numpy()
+        med_rows = median[k_rows]
+        std_rows = std[k_rows]
+        vals = kept[COLS].to_numpy().reshape(-1, 3, 3)
+        dist = np.sqrt(((vals - med_rows) ** 2).sum(axis=2))
+        scale = clean.HUBER_K * np.sqrt((std_rows**2).sum(axis=2))
+        with np.errstate(invalid="ignore", divide="ignore"):
+            w = np.where(dist > scale, scale / dist, 1.0)
+        wcols = [f"w{p}" for p in range(3)]
+        weighted = pd.DataFrame((vals * w[:, :, None]).reshape(-1, 9), columns=COLS, index=kept.index).assign(
+            k=kept["k"], **{c: w[:, i] for i, c in enumerate(wcols)}
+        )
+        sums = weighted.groupby("k").sum().reindex(full)
+        points = (sums[COLS].to_numpy().reshape(-1, 3, 3)) / sums[wcols].to_numpy()[:, :, None]
+    # stage 5 on the records pandas kept: the same numpy functions as demoreel's
+    record_R = orientation.record_frames(kept[COLS].to_numpy().T.reshape(3, 3, -1))
+    orient, _ = orientation.window_orientation(
+        points,
+        record_R,
+        kept["k"].to_numpy(),
+        n_kept,
+        source=config.orientation_source,
+        sigma_windows=config.orientation_sigma,
+        outlier_deg=config.orientation_outlier_deg,
+    )
+    quat, valid = orient.quat_xyzw, orient.valid
     wrist, _ = smooth.offset_and_smooth(median[valid, 0], config.offsets, config.gaussian_sigma)
     t0 = int(skeleton.stamp_ns[0])
     k = np.arange(n_windows, dtype=np.int64)
@@ -77,6 +105,8 @@ def pandas_clean(skeleton, joint_names, config: CleanConfig) -> CleanOutput:
         valid,
         rng,
         std,
+        orient.outlier,
+        orient.spread_deg,
     )
     pose = PoseSeries(ws.stamp_ns[valid], wrist, quat, ROBOT_FRAME)
     return CleanOutput(ws, pose, clean.histograms(ws, config.histogram_bins))
@@ -102,7 +132,9 @@ def main() -> None:
     theirs = pandas_clean(st.frames, st.joint_names, cfg)
     for f in dataclasses.fields(ours.windows):
         a, b = getattr(ours.windows, f.name), getattr(theirs.windows, f.name)
-        np.testing.assert_allclose(a, b, rtol=0, atol=1e-12, err_msg=f.name)
+        # degrees near 90 from sums taken in another order: 1e-12 relative
+        atol = 1e-9 if f.name == "orientation_spread_deg" else 1e-12
+        np.testing.assert_allclose(a, b, rtol=0, atol=atol, err_msg=f.name)
     np.testing.assert_allclose(ours.pose.position, theirs.pose.position, rtol=0, atol=1e-12)
     np.testing.assert_allclose(ours.pose.quat_xyzw, theirs.pose.quat_xyzw, rtol=0, atol=1e-12)
     for name, h in ours.histograms.items():

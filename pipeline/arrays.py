@@ -37,6 +37,11 @@ class WindowStats:
     range_m : (K, 3, 3) float64, max - min over kept records, ``[window, point, axis]`` with
         points :data:`POINTS` and axes x, y, z; NaN where no record was kept
     std_m : (K, 3, 3) float64, population std (ddof = 0), same layout
+    orientation_outlier : (K,) bool, the window's orientation was an outlier and comes from its
+        neighbours (``[clean] orientation_outlier_deg``)
+    orientation_spread_deg : (K,) float64, RMS angle between the kept records' own rotations
+        R = [n o a] and the window's orientation before outliers and smoothing, degrees; NaN
+        without a pose
     """
 
     index: np.ndarray
@@ -49,6 +54,8 @@ class WindowStats:
     has_pose: np.ndarray
     range_m: np.ndarray
     std_m: np.ndarray
+    orientation_outlier: np.ndarray
+    orientation_spread_deg: np.ndarray
 
     def __len__(self) -> int:
         return len(self.index)

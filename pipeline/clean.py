@@ -83,7 +83,8 @@ class WindowedArm:
     Attributes
     ----------
     windows : the record-to-window assignment
-    stats : per-window statistics; ``has_pose`` here means "some record kept"
+    stats : per-window statistics; ``has_pose`` here means "some record kept", and the
+        orientation fields are stage 5's to fill (no outlier, NaN spread)
     median_m : (K, 3, 3) float64 median per ``[window, point, axis]``, NaN where nothing kept
     keep : (N,) bool, the records that passed the filters
     """
@@ -253,6 +254,8 @@ def clean_windows(arm: ArmRecords, config: CleanConfig) -> tuple[WindowedArm, Cl
         has_pose=kept_count > 0,
         range_m=rng.reshape(k, 3, 3),
         std_m=std.reshape(k, 3, 3),
+        orientation_outlier=np.zeros(k, bool),
+        orientation_spread_deg=np.full(k, np.nan),
     )
     by_state = int((verdict == TRACKING_STATE).sum())
     stats = CleanStats(
@@ -266,12 +269,65 @@ def clean_windows(arm: ArmRecords, config: CleanConfig) -> tuple[WindowedArm, Cl
     return WindowedArm(win, ws, median.reshape(k, 3, 3), keep), stats
 
 
+# Huber's constant, in units of a window's RMS distance of a point from its median: records
+# closer count fully, farther ones with weight HUBER_K * rms / distance.
+HUBER_K = 1.5
+
+
+@dataclass(frozen=True)
+class KeptRecords:
+    """The M records the filters kept, in the (point, axis, record) layout of the cleaning.
+
+    Attributes
+    ----------
+    window : (M,) int64, window of each, ascending
+    points_m : (3, 3, M) float64 ``[point, axis, record]``, wrist, hand, thumb, robot frame
+    """
+
+    window: np.ndarray
+    points_m: np.ndarray
+
+
+def kept_records(arm: ArmRecords, win: WindowedArm) -> KeptRecords:
+    """The records :func:`clean_windows` kept, grouped by window."""
+    rows = np.flatnonzero(win.keep)
+    if not (np.diff(win.windows.index) >= 0).all():
+        rows = rows[np.argsort(win.windows.index[rows], kind="stable")]
+    coords = np.ascontiguousarray(np.moveaxis(arm.points_robot_m, 0, 2)).reshape(9, -1)  # no copy from frames
+    return KeptRecords(win.windows.index[rows], np.take(coords, rows, axis=1).reshape(3, 3, -1))
+
+
+def window_means(kept: KeptRecords, win: WindowedArm) -> np.ndarray:
+    """(K, 3, 3) robust mean per ``[window, point, axis]`` of the kept records, NaN where none.
+
+    One Huber step from the median: a kept record's point at distance d from the window's
+    median of that point (metres, 3D) has weight ``min(1, HUBER_K * s / d)``, s the window's
+    RMS distance of that point (from its per-axis population std). A single spike moves the
+    mean little, yet the mean uses the records the median throws away; the orientation uses
+    it with ``orientation_source = "points"``.
+    """
+    k, g = win.windows.count, kept.window
+    out = np.empty((k, 3, 3))
+    for p in range(3):
+        dev = kept.points_m[p] - np.take(win.median_m[:, p].T, g, axis=1)  # (3, M)
+        dist = np.sqrt((dev * dev).sum(axis=0))
+        scale = HUBER_K * np.sqrt((win.stats.std_m[:, p] ** 2).sum(axis=1))[g]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            w = np.where(dist > scale, scale / dist, 1.0)
+            total = np.bincount(g, w, k)
+            for a in range(3):
+                out[:, p, a] = np.bincount(g, w * kept.points_m[p, a], k) / total
+    return out
+
+
 def histograms(ws: WindowStats, bins: int) -> dict[str, Histogram]:
     """Histograms over a take's windows: the thesis's Figures 5.2-5.4 as data.
 
     ``discarded_fraction`` over windows with records, edges on [0, 1]; ``range/POINT/AXIS``
     and ``std/POINT/AXIS`` over windows with a pose, edges on [0, the largest range (std) of
-    any point and axis], shared by all range (std) histograms so they compare at a glance.
+    any point and axis], shared by all range (std) histograms so they compare at a glance;
+    ``orientation_spread`` (degrees, beyond the thesis) over windows with a pose, edges on
+    [0, 180].
     """
     out: dict[str, Histogram] = {}
     frac = ws.discarded_fraction[ws.records_in > 0].astype(np.float64)
@@ -285,4 +341,7 @@ def histograms(ws: WindowStats, bins: int) -> dict[str, Histogram]:
                 name = f"{kind}/{point}/{axis}"
                 counts, edges = np.histogram(vals[:, p, a], bins=bins, range=(0.0, top))
                 out[name] = Histogram(name, "m", edges, counts)
+    spread = ws.orientation_spread_deg[ws.has_pose & np.isfinite(ws.orientation_spread_deg)]
+    counts, edges = np.histogram(spread, bins=bins, range=(0.0, 180.0))
+    out["orientation_spread"] = Histogram("orientation_spread", "deg", edges, counts)
     return out

@@ -56,6 +56,11 @@ class CleanConfig:
     origin: Literal["frame", "median"] = "frame"
     offsets: tuple[_Offset, _Offset, _Offset] = (0.0, 0.0, 0.0)
     gaussian_sigma: Annotated[float, Range(0.0, 100.0)] = 1.0
+    # Beyond the thesis (DESIGN.md step 6b): the thesis's orientation is
+    # orientation_source = "medians", orientation_sigma = 0, orientation_outlier_deg = 0.
+    orientation_source: Literal["medians", "points", "rotations"] = "points"
+    orientation_sigma: Annotated[float, Range(0.0, 20.0)] = 1.5
+    orientation_outlier_deg: Annotated[float, Range(0.0, 180.0)] = 45.0
     reject_not_tracked: bool = False
     reject_inferred: bool = False
     histogram_bins: Annotated[int, Range(1, 1000)] = 20

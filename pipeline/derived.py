@@ -75,6 +75,8 @@ def encode_windows(ws: WindowStats) -> list[bytes]:
             wrist_std=_vec3(s[0]),
             hand_std=_vec3(s[1]),
             thumb_std=_vec3(s[2]),
+            orientation_outlier=bool(ws.orientation_outlier[k]),
+            orientation_spread_deg=float(ws.orientation_spread_deg[k]),
         )
         out.append(codec.encode(registry.WINDOW_STATS, msg))
     return out
@@ -101,6 +103,8 @@ def decode_windows(payloads: list[bytes]) -> WindowStats:
         has_pose=np.fromiter((m.has_pose for m in msgs), bool, k),
         range_m=vec("wrist_range", "hand_range", "thumb_range"),
         std_m=vec("wrist_std", "hand_std", "thumb_std"),
+        orientation_outlier=np.fromiter((m.orientation_outlier for m in msgs), bool, k),
+        orientation_spread_deg=np.fromiter((m.orientation_spread_deg for m in msgs), np.float64, k),
     )
 
 

@@ -63,10 +63,26 @@ def clean_take(
     """
     arm, s_frames = frames.arm_in_robot_frame(skeleton, joint_names, config.origin)
     win, s_clean = clean.clean_windows(arm, config)
-    quat, valid, s_orient = orientation.orientation(win.median_m)
+    kept = clean.kept_records(arm, win)
+    points = clean.window_means(kept, win) if config.orientation_source == "points" else win.median_m
+    orient, s_orient = orientation.window_orientation(
+        points,
+        orientation.record_frames(kept.points_m),
+        kept.window,
+        win.stats.records_in - win.stats.records_discarded,
+        source=config.orientation_source,
+        sigma_windows=config.orientation_sigma,
+        outlier_deg=config.orientation_outlier_deg,
+    )
+    valid = orient.valid
     wrist, s_smooth = smooth.offset_and_smooth(win.median_m[valid, 0], config.offsets, config.gaussian_sigma)
-    ws = dataclasses.replace(win.stats, has_pose=valid)
-    pose = PoseSeries(ws.stamp_ns[valid], wrist, quat, ROBOT_FRAME)
+    ws = dataclasses.replace(
+        win.stats,
+        has_pose=valid,
+        orientation_outlier=orient.outlier,
+        orientation_spread_deg=orient.spread_deg,
+    )
+    pose = PoseSeries(ws.stamp_ns[valid], wrist, orient.quat_xyzw, ROBOT_FRAME)
     out = CleanOutput(ws, pose, clean.histograms(ws, config.histogram_bins))
     return out, CleanTakeStats(s_frames, s_clean, s_orient, s_smooth)
 

@@ -192,6 +192,8 @@ def make_derived(take_path: Path, *, path_plan: bool = True, config: str = "{}")
         np.ones(k, bool),
         rng.random((k, 3, 3)) * 0.03,
         rng.random((k, 3, 3)) * 0.01,
+        idx % 9 == 4,
+        20.0 + 30.0 * rng.random(k),
     )
     tt = (centre - t0) / 1e9
     js = JointStates(centre, baxter.RIGHT_ARM_JOINTS, arm_motion(tt))

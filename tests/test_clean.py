@@ -1,5 +1,6 @@
 """Stages 2-4 and 6 against hand-computed cases, and cleaning against ground truth."""
 
+import dataclasses
 import subprocess
 import sys
 
@@ -140,8 +141,12 @@ def test_offsets_then_gaussian_on_the_wrist():
 def test_histograms_count_every_window_once():
     pts = np.tile(np.stack([W, H, T]), (60, 1, 1)) + np.random.default_rng(0).normal(0, 0.01, (60, 3, 3))
     win, _ = clean.clean_windows(_arm(pts), CleanConfig())
-    hs = clean.histograms(win.stats, 10)
-    assert len(hs) == 1 + 2 * 9 and hs["discarded_fraction"].counts.sum() == 4
+    ws = dataclasses.replace(win.stats, orientation_spread_deg=np.array([10.0, 95.0, 179.9, np.nan]))
+    hs = clean.histograms(ws, 10)
+    assert len(hs) == 1 + 2 * 9 + 1 and hs["discarded_fraction"].counts.sum() == 4
+    spread = hs["orientation_spread"]
+    assert spread.unit == "deg" and spread.bin_edges[[0, -1]].tolist() == [0.0, 180.0]
+    assert spread.counts.tolist() == [1, 0, 0, 0, 0, 1, 0, 0, 0, 1]  # the window without a spread is not counted
     assert hs["std/thumb/z"].counts.sum() == 4 and len(hs["std/thumb/z"].bin_edges) == 11
     assert hs["range/wrist/x"].bin_edges[-1] == pytest.approx(win.stats.range_m.max())
 
@@ -181,10 +186,13 @@ def test_noise_free_take_is_recovered_exactly_enough():
     from demoreel.recorder.synthetic import synthesize
 
     st = synthesize("pour", seed=2, noise="none")
-    out, stats = clean_take(st.frames, st.joint_names, CleanConfig(gaussian_sigma=0))
+    out, stats = clean_take(st.frames, st.joint_names, CleanConfig(gaussian_sigma=0, orientation_sigma=0))
     acc = accuracy(out.pose, st.ground_truth, (0, 0, 0))
-    assert stats.clean.records_discarded == 0
+    assert stats.clean.records_discarded == 0 and stats.orientation.outlier_windows == 0
     assert acc.orientation_rmse_deg < 1.0 and acc.position_rmse_cm < 0.5
+    # the SO(3) filter's price without noise: it rounds off the 90 deg pour turn a little
+    smoothed, _ = clean_take(st.frames, st.joint_names, CleanConfig(gaussian_sigma=0))
+    assert 1.0 < accuracy(smoothed.pose, st.ground_truth, (0, 0, 0)).orientation_rmse_deg < 6.0
 
 
 @settings(max_examples=60, deadline=None)

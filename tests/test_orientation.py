@@ -1,10 +1,24 @@
-"""Stage 5: R = [n o a] and its quaternion, sign-correct and hemisphere-continuous."""
+"""Stage 5: R = [n o a] and its quaternion, sign-correct and hemisphere-continuous; beyond the
+thesis, the SO(3) filter, orientation outliers, the records' spread and robust means."""
 
 import numpy as np
 import pytest
-from scipy.spatial.transform import Rotation
+from scipy.spatial.transform import Rotation, Slerp
 
-from demoreel.pipeline.orientation import hand_frame, hemisphere_continuous, matrix_to_quat_xyzw, orientation
+from demoreel.pipeline.orientation import (
+    angle_deg,
+    angular_spread_deg,
+    fill_from_neighbours,
+    gaussian_so3,
+    hand_frame,
+    hemisphere_continuous,
+    matrix_to_quat_xyzw,
+    mean_rotation,
+    orientation,
+    outlier_windows,
+    record_frames,
+    window_orientation,
+)
 
 
 def _naive_quat_xyzw(R):
@@ -88,3 +102,176 @@ def test_shepperd_matches_scipy_up_to_sign_including_half_turns():
     ref = Rotation.from_matrix(R).as_quat()
     np.testing.assert_allclose(np.abs((q * ref).sum(axis=1)), 1.0, atol=1e-12)
     np.testing.assert_allclose(np.linalg.norm(q, axis=1), 1.0, atol=1e-15)
+
+
+# ------------------------------------------------------- beyond the thesis: SO(3), outliers
+
+
+def _index(m):
+    return np.arange(m, dtype=np.int64)
+
+
+def test_so3_filter_keeps_a_constant_rotation_whatever_the_signs():
+    q = np.tile(Rotation.from_rotvec([0.3, -1.2, 0.4]).as_quat(), (30, 1))
+    q[::4] *= -1  # q and -q: the same rotation
+    out = gaussian_so3(q, _index(30), 2.0, np.linspace(1, 15, 30))
+    np.testing.assert_allclose(angle_deg(out, q), 0.0, atol=1e-6)
+    assert ((out[1:] * out[:-1]).sum(axis=1) > 0).all()
+
+
+def test_so3_filter_through_a_half_turn_does_not_flip():
+    # about z from 150 deg to 210 deg: w crosses 0 at 180 deg, where a per-component filter
+    # on unaligned quaternions would average q and -q into nothing
+    angle = np.radians(np.linspace(150, 210, 41))
+    truth = Rotation.from_rotvec(angle[:, None] * [0.0, 0.0, 1.0])
+    q = truth.as_quat() * np.where(np.arange(41) % 2, -1.0, 1.0)[:, None]
+    out = gaussian_so3(q, _index(41), 1.5, np.ones(41))
+    err = angle_deg(out, truth.as_quat())
+    # a rotation at constant rate is unchanged inside; at the ends the window is one-sided
+    assert err[6:-6].max() < 1e-6 and err.max() < 3.0
+    turned = (truth.inv() * Rotation.from_quat(out)).magnitude()
+    assert np.degrees(turned).max() < 3.0
+
+
+def test_so3_filter_weights_and_gaps():
+    q = np.tile([0.0, 0.0, 0.0, 1.0], (5, 1))
+    q[2] = Rotation.from_rotvec([0, 0, np.radians(30)]).as_quat()
+    # a window of weight 0 takes its orientation from its neighbours
+    out = gaussian_so3(q, _index(5), 1.0, np.array([1, 1, 0, 1, 1.0]))
+    np.testing.assert_allclose(angle_deg(out[2], [0, 0, 0, 1.0]), 0.0, atol=1e-9)
+    # windows 40 windows away from the rest are no one's neighbours
+    idx = np.array([0, 1, 2, 40, 41])
+    far = gaussian_so3(q[[0, 1, 3, 2, 2]], idx, 1.0, np.ones(5))
+    np.testing.assert_allclose(angle_deg(far[3:], q[[2, 2]]), 0.0, atol=1e-9)
+    # sigma 0: nothing changes
+    np.testing.assert_array_equal(gaussian_so3(q, _index(5), 0.0, np.ones(5)), q)
+
+
+def test_a_single_outlier_window_is_flagged_and_filled_from_its_neighbours():
+    rate = np.radians(4.0)  # a slow turn, 4 deg a window, plus 3 deg of noise
+    rng = np.random.default_rng(3)
+    truth = Rotation.from_rotvec(np.arange(20)[:, None] * rate * np.array([0.0, 1.0, 0.0]))
+    noisy = Rotation.from_rotvec(np.radians(3) * rng.normal(size=(20, 3)) / np.sqrt(3)) * truth
+    q = noisy.as_quat()
+    q[9] = (Rotation.from_rotvec([np.radians(150), 0, 0]) * truth[9]).as_quat()  # a flipped thumb
+    index = _index(20)
+    bad = outlier_windows(q, index, 45.0)
+    assert bad.tolist() == [i == 9 for i in range(20)]
+    filled = fill_from_neighbours(q, index, bad)
+    np.testing.assert_array_equal(filled[~bad], q[~bad])
+    expected = Slerp([8, 10], Rotation.from_quat(q[[8, 10]]))([9]).as_quat()
+    np.testing.assert_allclose(angle_deg(filled[9], expected[0]), 0.0, atol=1e-9)
+    assert angle_deg(filled[9], truth[9].as_quat()) < 10.0
+    assert not outlier_windows(q, index, 0.0).any()  # 0 turns the check off
+    # a neighbourhood of fewer than 3 windows judges nothing
+    assert not outlier_windows(q[[0, 9]], np.array([0, 9]), 45.0).any()
+
+
+def test_window_orientation_flags_the_outlier_in_the_window_fields():
+    truth = Rotation.from_rotvec(np.arange(12)[:, None] * np.radians(2) * np.array([1.0, 0.0, 0.0]))
+    R = truth.as_matrix()
+    # 5 records per window whose W, H, T give exactly the window's R; window 6 turned 120 deg
+    turned = Rotation.from_rotvec([0, 0, np.radians(120)]).as_matrix()
+    R[6] = R[6] @ turned
+    a, o = R[:, :, 2], R[:, :, 1]
+    w = np.zeros((12, 3))
+    pts = np.stack([w, w + 0.085 * a, w + 0.04 * a - 0.05 * o], axis=1)  # (12, 3, 3)
+    records = np.repeat(pts, 5, axis=0)
+    window = np.repeat(np.arange(12), 5)
+    out, stats = window_orientation(
+        pts,
+        record_frames(np.moveaxis(records, 0, 2)),
+        window,
+        np.full(12, 5),
+        source="points",
+        sigma_windows=0.0,
+        outlier_deg=45.0,
+    )
+    assert out.valid.all() and out.outlier.tolist() == [i == 6 for i in range(12)] and stats.outlier_windows == 1
+    np.testing.assert_allclose(out.spread_deg, 0.0, atol=1e-5)  # every record agrees with its window
+    assert angle_deg(out.quat_xyzw[6], truth[6].as_quat()) < 1e-6  # half-way between 5 and 7
+
+
+def test_angular_spread_is_the_rms_angle_to_the_window():
+    base = Rotation.from_rotvec([0.2, 0.1, -0.3])
+    angles = np.radians([0.0, 10.0, 20.0, 30.0])
+    recs = Rotation.from_rotvec(angles[:, None] * [0.0, 0.0, 1.0]) * base
+    frames_ = np.transpose(recs.as_matrix(), (2, 1, 0))  # [column, axis, record]
+    spread = angular_spread_deg(frames_, np.array([0, 0, 0, 1]), np.stack([base.as_matrix(), base.as_matrix()]))
+    np.testing.assert_allclose(spread, [np.sqrt((0 + 100 + 400) / 3), 30.0], rtol=1e-9)
+
+
+def test_record_frames_equal_hand_frame():
+    pts = np.random.default_rng(5).normal(size=(300, 3, 3))
+    R, _ = hand_frame(pts)
+    np.testing.assert_allclose(np.transpose(record_frames(np.moveaxis(pts, 0, 2)), (2, 1, 0)), R, atol=1e-14)
+
+
+def test_robust_mean_rotation_ignores_a_few_records_far_off():
+    centre = Rotation.from_rotvec([0.4, -0.2, 1.0])
+    rng = np.random.default_rng(2)
+    recs = Rotation.from_rotvec(np.radians(5) * rng.normal(size=(20, 3))) * centre
+    q = recs.as_quat()
+    q[:3] = (Rotation.from_rotvec([np.pi * 0.9, 0, 0]) * centre).as_quat()  # 3 of 20 far off
+    q[::2] *= -1
+    mean = mean_rotation(q, np.zeros(20, np.int64), 1, centre.as_quat()[None])
+    plain = Rotation.from_quat(q * np.sign((q * centre.as_quat()).sum(1))[:, None]).mean().as_quat()
+    assert angle_deg(mean[0], centre.as_quat()) < 3.0 < angle_deg(plain, centre.as_quat())
+
+
+def test_window_means_are_huber_means_that_shrug_off_a_spike():
+    from demoreel.pipeline import clean
+    from demoreel.pipeline.config import CleanConfig
+    from demoreel.pipeline.frames import ArmRecords
+
+    rng = np.random.default_rng(4)
+    base = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 0.085], [0.05, 0.0, 0.03]])
+    pts = base + rng.normal(0, 0.005, (15, 3, 3))
+    pts[7, 0] += [0.10, 0.0, 0.0]  # a 10 cm wrist spike
+    stamp = np.arange(15, dtype=np.int64) * 33_333_333
+    arm = ArmRecords(stamp, pts, np.full(15, 2, np.uint8), np.zeros((15, 3)))
+    win, _ = clean.clean_windows(arm, CleanConfig())
+    mean = clean.window_means(clean.kept_records(arm, win), win)
+    clean_mean = np.delete(pts, 7, axis=0).mean(axis=0)
+    assert np.linalg.norm(mean[0, 0] - clean_mean[0]) < 0.5 * np.linalg.norm(pts[:, 0].mean(0) - clean_mean[0])
+    np.testing.assert_allclose(mean[0, 1:], pts[:, 1:].mean(axis=0), atol=2e-3)
+
+
+# The thesis's method, one config away: /clean/pose of the demo's takes, as the code before
+# the SO(3) filter made them (sha256 of the concatenated CDR payloads, recorded from the
+# derived files of the commit before it).
+THESIS_POSE_SHA256 = {
+    ("pick-place", 1): "0fd5091027a5ea0e81f1479c5928d198fd4b8dba9da7e9d07fa73f0ce85303ce",
+    ("pour", 2): "8ce4abb8533ecddd3a4592b5dce9f9484953d1378e45e0d39a345115b6f0ec9b",
+}
+
+
+@pytest.mark.parametrize("demo, seed", list(THESIS_POSE_SHA256))
+def test_the_thesis_orientation_is_one_config_away_byte_for_byte(demo, seed):
+    import dataclasses
+    import hashlib
+
+    from demoreel.pipeline import clean, frames, smooth
+    from demoreel.pipeline.config import load_config
+    from demoreel.pipeline.steps import clean_take
+    from demoreel.recorder.synthetic import synthesize
+    from demoreel.schemas import codec
+
+    st = synthesize(demo, seed=seed, noise="kinect")
+    preset = load_config(preset=demo).clean
+    thesis = dataclasses.replace(preset, orientation_source="medians", orientation_sigma=0.0, orientation_outlier_deg=0)
+    out, stats = clean_take(st.frames, st.joint_names, thesis)
+    payloads = codec.encode_pose_series(out.pose)
+    assert hashlib.sha256(b"".join(payloads)).hexdigest() == THESIS_POSE_SHA256[(demo, seed)]
+    # and the same bytes as the thesis's steps 4-6 composed by hand
+    arm, _ = frames.arm_in_robot_frame(st.frames, st.joint_names, thesis.origin)
+    win, _ = clean.clean_windows(arm, thesis)
+    q, valid, _ = orientation(win.median_m)
+    wrist, _ = smooth.offset_and_smooth(win.median_m[valid, 0], thesis.offsets, thesis.gaussian_sigma)
+    by_hand = codec.encode_pose_series(type(out.pose)(win.stats.stamp_ns[valid], wrist, q, "base"))
+    assert payloads == by_hand and stats.orientation.outlier_windows == 0
+    assert not out.windows.orientation_outlier.any() and np.isfinite(out.windows.orientation_spread_deg[valid]).all()
+    # the defaults change the orientation, never the position
+    new, _ = clean_take(st.frames, st.joint_names, preset)
+    np.testing.assert_array_equal(new.pose.position, out.pose.position)
+    assert angle_deg(new.pose.quat_xyzw, out.pose.quat_xyzw).max() > 1.0

@@ -101,6 +101,9 @@ def test_rosbags_reads_every_channel_with_only_the_stored_definitions(takes, tmp
     k = int(np.flatnonzero(d.windows.has_pose)[3])
     assert w[k].thumb_std.y == d.windows.std_m[k, 2, 1] and w[k].wrist_range.x == d.windows.range_m[k, 0, 0]
     assert w[k].records_in == d.windows.records_in[k] and w[k].header.frame_id == "base"
+    assert [m.orientation_spread_deg for m in w] == pytest.approx(d.windows.orientation_spread_deg, nan_ok=True)
+    assert [m.orientation_outlier for m in w] == d.windows.orientation_outlier.tolist()
+    assert 0 < w[k].orientation_spread_deg < 180
     p = got[dv.POSE_TOPIC]
     assert len(p) == len(d.pose) and p[5].pose.orientation.w == d.pose.quat_xyzw[5, 3]
     (hs,) = got[dv.HISTOGRAMS_TOPIC]
@@ -120,6 +123,8 @@ def test_derived_round_trip_with_ik_and_plans(tmp_path):
         np.array([True, False, True, True]),
         np.random.default_rng(0).random((k, 3, 3)),
         np.random.default_rng(1).random((k, 3, 3)),
+        np.array([False, False, True, False]),
+        np.array([12.5, np.nan, 31.0, 7.25]),
     )
     pose = PoseSeries(ws.stamp_ns[ws.has_pose], np.ones((3, 3)), np.tile([0, 0, 0, 1.0], (3, 1)), "base")
     names = tuple(f"right_{j}" for j in ("s0", "s1", "e0", "e1", "w0", "w1", "w2"))
@@ -140,6 +145,8 @@ def test_derived_round_trip_with_ik_and_plans(tmp_path):
     src = dv.Derived(ws, pose, {}, {"x": "y"}, js, st, {"goal_left": plan, "picked": picked})
     back = dv.read_derived(dv.write_derived(tmp_path / "t.derived.mcap", src))
     np.testing.assert_array_equal(back.windows.records_discarded, ws.records_discarded)
+    np.testing.assert_array_equal(back.windows.orientation_outlier, ws.orientation_outlier)
+    np.testing.assert_array_equal(back.windows.orientation_spread_deg, ws.orientation_spread_deg)
     np.testing.assert_array_equal(back.ik_joint_states.position, js.position)
     assert back.ik_joint_states.name == names and back.ik_status.reason == st.reason
     assert back.ik_status.tip == "right_gripper" and back.ik_status.success.tolist() == [True, False, True]

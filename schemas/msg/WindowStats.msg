@@ -14,3 +14,5 @@ geometry_msgs/Vector3 thumb_range
 geometry_msgs/Vector3 wrist_std       # population std (ddof = 0) per axis, metres
 geometry_msgs/Vector3 hand_std
 geometry_msgs/Vector3 thumb_std
+bool orientation_outlier              # its orientation was far from its neighbours' and comes from them
+float64 orientation_spread_deg        # RMS angle of the kept records' own R = [n o a] around the window's, degrees
