@@ -94,12 +94,15 @@ def process_takes(out: Path, summary: dict, echo: Echo) -> None:
             f"{s.windows_without_pose} without a pose, {s.records_discarded} of {s.records_in} "
             f"records discarded ({100 * s.discarded_fraction.mean:.0f}% a window on average), wrist std {wstd} cm "
             f"(median x y z); against ground truth {acc.position_rmse_cm:.2f} cm and "
-            f"{acc.orientation_rmse_deg:.1f} deg RMSE"
+            f"{acc.orientation_rmse_deg:.1f} deg RMSE, largest orientation change between poses "
+            f"{acc.max_orientation_step_deg:.1f} deg (the truth's {acc.truth_max_orientation_step_deg:.1f} deg), "
+            f"{s.orientation_outlier_windows} orientation outlier windows"
         )
 
 
 def report_ik(out: Path, summary: dict, echo: Echo) -> None:
-    """The ``[ik]`` stage's outcome per take (it ran in ``process``): success and residuals."""
+    """The ``[ik]`` stage's outcome per take (it ran in ``process``): success, residuals, and
+    the joint speeds against the URDF's velocity limits."""
     from demoreel.pipeline.cli import ik_line
 
     for entry in summary["takes"]:

@@ -1,4 +1,5 @@
-"""Accuracy of cleaned poses against a synthetic take's ground truth."""
+"""Accuracy of cleaned poses against a synthetic take's ground truth: errors, and how fast the
+orientation turns between consecutive poses against how fast the truth did."""
 
 from __future__ import annotations
 
@@ -12,19 +13,42 @@ from demoreel.schemas.arrays import PoseSeries
 
 @dataclass(frozen=True)
 class Accuracy:
-    """RMSE of ``poses`` cleaned poses against the ground truth: position in cm, orientation
-    (the angle of the relative rotation) in degrees; None without poses or truth."""
+    """Cleaned poses against the ground truth; the fields are None without poses or truth.
+
+    Attributes
+    ----------
+    position_rmse_cm : RMSE of the position, cm
+    orientation_rmse_deg : RMSE of the angle of the relative rotation, degrees
+    poses : cleaned poses compared
+    max_orientation_step_deg : the largest rotation between consecutive cleaned poses, degrees
+    truth_max_orientation_step_deg : the same for the ground truth at the poses' stamps: how
+        fast the hand really turned over the same steps
+    max_orientation_step_excess_deg : the largest amount, over the steps, by which a cleaned
+        step turned more than the truth's step (negative: never); None with fewer than 2 poses
+    """
 
     position_rmse_cm: float | None
     orientation_rmse_deg: float | None
     poses: int
+    max_orientation_step_deg: float | None = None
+    truth_max_orientation_step_deg: float | None = None
+    max_orientation_step_excess_deg: float | None = None
 
     def to_json(self) -> dict:
         return {
             "position_rmse_cm": self.position_rmse_cm,
             "orientation_rmse_deg": self.orientation_rmse_deg,
             "poses": self.poses,
+            "max_orientation_step_deg": self.max_orientation_step_deg,
+            "truth_max_orientation_step_deg": self.truth_max_orientation_step_deg,
+            "max_orientation_step_excess_deg": self.max_orientation_step_excess_deg,
         }
+
+
+def orientation_steps_deg(quat_xyzw: np.ndarray) -> np.ndarray:
+    """(M - 1,) rotation angle, degrees, between consecutive quaternions (M, 4)."""
+    r = Rotation.from_quat(np.asarray(quat_xyzw, np.float64).reshape(-1, 4))
+    return np.degrees((r[1:] * r[:-1].inv()).magnitude()) if len(r) > 1 else np.zeros(0)
 
 
 def truth_at(ground_truth: PoseSeries, stamp_ns: np.ndarray) -> tuple[np.ndarray, Rotation]:
@@ -47,8 +71,12 @@ def accuracy(pose: PoseSeries, ground_truth: PoseSeries, offsets_m) -> Accuracy:
     gt_p, gt_r = truth_at(ground_truth, pose.stamp_ns)
     err_p = pose.position - np.asarray(offsets_m, np.float64) - gt_p
     angle = (Rotation.from_quat(pose.quat_xyzw) * gt_r.inv()).magnitude()
+    step, truth_step = orientation_steps_deg(pose.quat_xyzw), orientation_steps_deg(gt_r.as_quat())
     return Accuracy(
         position_rmse_cm=float(100 * np.sqrt((err_p**2).sum(axis=1).mean())),
         orientation_rmse_deg=float(np.degrees(np.sqrt((angle**2).mean()))),
         poses=len(pose),
+        max_orientation_step_deg=float(step.max()) if step.size else None,
+        truth_max_orientation_step_deg=float(truth_step.max()) if step.size else None,
+        max_orientation_step_excess_deg=float((step - truth_step).max()) if step.size else None,
     )

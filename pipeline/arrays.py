@@ -95,6 +95,10 @@ class IkStatus:
     position_residual_m, orientation_residual_deg : (N,) float64
     reason : (N,) str, one of ``ok``, ``unreachable``, ``joint_limits``, ``not_converged``
     tip : the tip link (the header's frame id)
+    within_velocity_limits : (N,) bool, the step from the previous pose keeps every joint
+        within its URDF velocity limit (true for pose 0)
+    max_speed_ratio : (N,) float64, that step's largest joint speed / velocity limit (0 for pose 0)
+    fastest_joint : (N,) str, the joint with that ratio (empty for pose 0)
     """
 
     stamp_ns: np.ndarray
@@ -104,6 +108,9 @@ class IkStatus:
     orientation_residual_deg: np.ndarray
     reason: tuple[str, ...]
     tip: str
+    within_velocity_limits: np.ndarray
+    max_speed_ratio: np.ndarray
+    fastest_joint: tuple[str, ...]
 
     def __len__(self) -> int:
         return len(self.stamp_ns)

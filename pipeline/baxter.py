@@ -11,7 +11,8 @@ import numpy as np
 RIGHT_ARM_JOINTS: tuple[str, ...] = (
     "right_s0", "right_s1", "right_e0", "right_e1", "right_w0", "right_w1", "right_w2",
 )  # fmt: skip
-# (7, 2) lower, upper limits in rad, from the URDF.
+# (7, 2) lower, upper limits in rad, from the URDF (velocity limits: read from it,
+# demoreel.pipeline.kinematics.baxter_right_arm(tip).velocity_limits_rad_s).
 RIGHT_ARM_LIMITS_RAD = np.array(
     [
         [-1.70168, 1.70168],
@@ -23,7 +24,6 @@ RIGHT_ARM_LIMITS_RAD = np.array(
         [-3.059, 3.059],
     ]
 )
-RIGHT_ARM_VELOCITY_LIMITS_RAD_S = np.array([1.5, 1.5, 1.5, 1.5, 4.0, 4.0, 4.0])
 # baxter_interface's neutral pose.
 NEUTRAL_RAD = np.array([0.0, -0.55, 0.0, 0.75, 0.0, 1.26, 0.0])
 BASE_LINK = "base"

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import click
 
+from demoreel.pipeline.accuracy import Accuracy
 from demoreel.pipeline.config import load_config
 from demoreel.pipeline.ik.summary import IkSummary
 from demoreel.pipeline.runner import ProcessResult, process_takes
@@ -15,6 +16,13 @@ from demoreel.pipeline.runner import ProcessResult, process_takes
 
 def _cm(x: float | None) -> str:
     return "-" if x is None else f"{100 * x:.2f}"
+
+
+def _step(acc: Accuracy | None) -> str:
+    """The largest orientation change between consecutive poses and the truth's own."""
+    if acc is None or acc.max_orientation_step_deg is None:
+        return "-"
+    return f"{acc.max_orientation_step_deg:.1f} ({acc.truth_max_orientation_step_deg:.1f})"
 
 
 def _table(results: list[ProcessResult]):
@@ -33,6 +41,8 @@ def _table(results: list[ProcessResult]):
         "thumb range cm x y z",
         "RMSE cm",
         "RMSE deg",
+        "max step deg (truth)",
+        "outliers",
     ):
         table.add_column(col, justify="left" if col == "take" else "right")
     for r in results:
@@ -52,6 +62,8 @@ def _table(results: list[ProcessResult]):
             trng,
             "-" if pos is None else f"{pos:.2f}",
             "-" if ori is None else f"{ori:.1f}",
+            _step(acc),
+            str(s.orientation_outlier_windows),
         )
     return table
 
@@ -138,6 +150,12 @@ def ik_line(name: str, ik: IkSummary) -> str:
         line += (
             f", max residual {ik.max_position_residual_mm:.2f} mm {ik.max_orientation_residual_deg:.2f} deg,"
             f" max joint step {ik.max_joint_step_rad:.2f} rad"
+        )
+    if ik.steps_over_velocity_limit is not None and ik.poses > 1:
+        line += (
+            f"; {ik.steps_over_velocity_limit} of {ik.poses - 1} steps over the velocity limit, fastest"
+            f" {ik.worst_joint} {ik.worst_joint_speed_rad_s:.2f} rad/s ({100 * ik.max_speed_ratio:.0f}% of"
+            f" {ik.worst_joint_limit_rad_s:g})"
         )
     if ik.failures:
         line += ", failed: " + ", ".join(f"{c} {r}" for r, c in ik.failures.items())

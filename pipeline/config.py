@@ -59,7 +59,8 @@ class CleanConfig:
     # Beyond the thesis (DESIGN.md step 6b): the thesis's orientation is
     # orientation_source = "medians", orientation_sigma = 0, orientation_outlier_deg = 0.
     orientation_source: Literal["medians", "points", "rotations"] = "points"
-    orientation_sigma: Annotated[float, Range(0.0, 20.0)] = 1.5
+    orientation_sigma: Annotated[float, Range(0.0, 20.0)] = 4.0
+    orientation_adaptive: bool = True
     orientation_outlier_deg: Annotated[float, Range(0.0, 180.0)] = 45.0
     reject_not_tracked: bool = False
     reject_inferred: bool = False

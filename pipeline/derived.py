@@ -176,6 +176,9 @@ def encode_ik_status(st: IkStatus) -> list[bytes]:
                 position_residual_m=float(st.position_residual_m[i]),
                 orientation_residual_deg=float(st.orientation_residual_deg[i]),
                 reason=st.reason[i],
+                within_velocity_limits=bool(st.within_velocity_limits[i]),
+                max_speed_ratio=float(st.max_speed_ratio[i]),
+                fastest_joint=st.fastest_joint[i],
             ),
         )
         for i in range(len(st))
@@ -194,6 +197,9 @@ def decode_ik_status(payloads: list[bytes]) -> IkStatus:
         orientation_residual_deg=col("orientation_residual_deg", np.float64),
         reason=tuple(m.reason for m in msgs),
         tip=msgs[0].header.frame_id if msgs else "",
+        within_velocity_limits=col("within_velocity_limits", bool),
+        max_speed_ratio=col("max_speed_ratio", np.float64),
+        fastest_joint=tuple(m.fastest_joint for m in msgs),
     )
 
 
@@ -274,6 +280,14 @@ def _payloads(contents: McapContents, topic: str, typename: str) -> list[bytes] 
         return None
     if ch.typename != typename:
         raise InputError(contents.path, topic, f"has type {ch.typename}, expected {typename}")
+    if ch.definition != registry.definition(typename):
+        # the messages are decoded with this version's definition; another one's fields differ
+        raise InputError(
+            contents.path,
+            topic,
+            f"{typename} was written with another definition (an older demoreel?); "
+            "reprocess the take with demoreel process --force",
+        )
     return ch.payloads
 
 

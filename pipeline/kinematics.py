@@ -30,6 +30,8 @@ class SerialChain:
     base, tip : root and tip link names
     joint_names : (N,) revolute joints from root to tip
     limits_rad : (N, 2) lower, upper position limits
+    velocity_limits_rad_s : (N,) each joint's ``<limit velocity>``, rad/s; inf where the URDF
+        gives none
     origins : (N + 1, 4, 4) fixed transform before joint i (index N: joint N-1 to tip); every
         fixed joint along the way is folded into these
     axes : (N, 3) unit rotation axis of each joint in its own frame
@@ -39,6 +41,7 @@ class SerialChain:
     tip: str
     joint_names: tuple[str, ...]
     limits_rad: np.ndarray
+    velocity_limits_rad_s: np.ndarray
     origins: np.ndarray
     axes: np.ndarray
 
@@ -79,7 +82,7 @@ def parse_chain(urdf: str, base: str, tip: str) -> SerialChain:
         link = joint.find("parent").get("link")
     path.reverse()
 
-    origins, axes, names, limits = [], [], [], []
+    origins, axes, names, limits, speeds = [], [], [], [], []
     pending = np.eye(4)
     for joint in path:
         origin = joint.find("origin")
@@ -97,10 +100,13 @@ def parse_chain(urdf: str, base: str, tip: str) -> SerialChain:
             lo, hi = -np.inf, np.inf
         else:
             lo, hi = float(limit.get("lower", "-inf")), float(limit.get("upper", "inf"))
+        # URDF requires velocity on a revolute joint's <limit>; a continuous one may omit it
+        speed = float(limit.get("velocity", "inf")) if limit is not None else np.inf
         origins.append(pending)
         axes.append(axis / np.linalg.norm(axis))
         names.append(joint.get("name"))
         limits.append((lo, hi))
+        speeds.append(speed if speed > 0 else np.inf)
         pending = np.eye(4)
     origins.append(pending)
     return SerialChain(
@@ -108,6 +114,7 @@ def parse_chain(urdf: str, base: str, tip: str) -> SerialChain:
         tip=tip,
         joint_names=tuple(names),
         limits_rad=np.array(limits, dtype=np.float64).reshape(-1, 2),
+        velocity_limits_rad_s=np.array(speeds, dtype=np.float64),
         origins=np.stack(origins),
         axes=np.array(axes, dtype=np.float64).reshape(-1, 3),
     )

@@ -45,11 +45,18 @@ from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
+from scipy.ndimage import correlate1d
 from scipy.spatial.transform import Rotation
 
 # Half-width, in windows, of the neighbourhood an outlier is judged against (itself included,
 # up to 2 r + 1 windows): a median of 5 stays right with 2 bad windows among them.
 OUTLIER_RADIUS_WINDOWS = 2
+# Passes of the outlier check, each with the windows flagged so far filled from their neighbours.
+OUTLIER_PASSES = 4
+# The adaptive SO(3) filter: its sigmas, as fractions of orientation_sigma, and how far (in
+# summed standard errors) a wider estimate may lie from a narrower one and still be taken.
+ADAPTIVE_LADDER = (0.25, 0.375, 0.5, 0.75, 1.0)
+ADAPTIVE_AGREEMENT = 0.5
 # Robust means: iterations of the reweighting, and the angle below which a record counts fully.
 ROBUST_ITERATIONS = 3
 ROBUST_FLOOR_DEG = 2.0
@@ -66,11 +73,14 @@ class OrientationStats:
     outlier_windows : windows flagged as orientation outliers and filled from their neighbours
     max_smoothing_deg : the largest angle the SO(3) filter turned a window's orientation
         (outliers' fills not counted); 0 with ``orientation_sigma = 0``
+    narrowed_windows : windows where the adaptive filter took a sigma below
+        ``orientation_sigma`` (the hand turning)
     """
 
     windows_without_orientation: int
     outlier_windows: int = 0
     max_smoothing_deg: float = 0.0
+    narrowed_windows: int = 0
 
 
 @dataclass(frozen=True)
@@ -305,14 +315,39 @@ def outlier_windows(quat_xyzw: np.ndarray, index: np.ndarray, threshold_deg: flo
 
     The neighbourhood of window k is every window with an orientation within
     :data:`OUTLIER_RADIUS_WINDOWS` of k, itself included; one of fewer than 3 windows judges
-    nothing. Its median: the member nearest all others (largest sum of |q_i . q_j|, a medoid)
-    picks the hemisphere, then the per-component median of the aligned members, normalised.
+    nothing (:func:`_hampel_pass`). A run of bad windows can outvote its good neighbours, so
+    the check is repeated (at most :data:`OUTLIER_PASSES` times) on the orientations with the
+    windows flagged so far filled from their neighbours (:func:`fill_from_neighbours`): the
+    run is eaten from its edges inwards.
     """
     m = len(quat_xyzw)
+    bad = np.zeros(m, bool)
     if threshold_deg <= 0 or m < 3:
-        return np.zeros(m, bool)
+        return bad
+    check = np.arange(m)
+    for _ in range(OUTLIER_PASSES):
+        far = _hampel_pass(fill_from_neighbours(quat_xyzw, index, bad), index, threshold_deg, check)
+        new = check[far & ~bad[check]]
+        if not len(new):
+            break
+        bad[new] = True
+        # only the windows near a new flag see a different neighbourhood next time
+        flagged = np.zeros(int(index[-1] - index[0]) + 1)
+        flagged[index[new] - index[0]] = 1.0
+        near = correlate1d(flagged, np.ones(2 * OUTLIER_RADIUS_WINDOWS + 1), mode="constant")[index - index[0]]
+        check = np.flatnonzero((near > 0) & ~bad)
+    return bad
+
+
+def _hampel_pass(quat_xyzw: np.ndarray, index: np.ndarray, threshold_deg: float, check: np.ndarray) -> np.ndarray:
+    """One pass of :func:`outlier_windows` over the windows ``check`` (C,) (positions in the
+    M): which of them lie farther than the threshold from their neighbourhood's median. The
+    median: the member nearest all others (largest sum of |q_i . q_j|, a medoid) picks the
+    hemisphere, then the per-component median of the aligned members, normalised."""
+    m = len(check)
     r = OUTLIER_RADIUS_WINDOWS
     dense, present, rows = _dense(quat_xyzw, index, r)
+    rows = rows[check]
     taps = np.arange(-r, r + 1)
     members = dense[rows[:, None] + taps]  # (M, 2r+1, 4)
     here = present[rows[:, None] + taps]  # (M, 2r+1)
@@ -325,7 +360,7 @@ def outlier_windows(quat_xyzw: np.ndarray, index: np.ndarray, threshold_deg: flo
     mid = lambda i: np.take_along_axis(aligned, np.maximum(i, 0)[:, None, None], axis=1)[:, 0]
     median = 0.5 * (mid((c - 1) // 2) + mid(c // 2))
     median /= np.linalg.norm(median, axis=1, keepdims=True)
-    return (c >= 3) & (angle_deg(quat_xyzw, median) > threshold_deg)
+    return (c >= 3) & (angle_deg(quat_xyzw[check], median) > threshold_deg)
 
 
 def slerp(qa_xyzw: np.ndarray, qb_xyzw: np.ndarray, t: np.ndarray) -> np.ndarray:
@@ -363,6 +398,25 @@ def fill_from_neighbours(quat_xyzw: np.ndarray, index: np.ndarray, bad: np.ndarr
     return q
 
 
+def _kernel_sums(
+    q: np.ndarray, index: np.ndarray, sigma_windows: float, weight: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per window, over the windows within 4 sigma (kernel g = exp(-d^2 / 2 sigma^2) of the
+    index distance d): the sums of g w q (M, 4), of g w (M,) and of g^2 w (M,)."""
+    r = int(np.ceil(4 * sigma_windows))
+    g = np.exp(-0.5 * (np.arange(-r, r + 1) / sigma_windows) ** 2)
+    dense, _, rows = _dense(q, index, 0)
+    w = np.zeros(len(dense))
+    w[rows] = weight
+    # one correlation along the windows per column: w q (4), w with g, w with g^2
+    cols = np.column_stack([dense * w[:, None], w, w])
+    out = np.empty_like(cols)
+    correlate1d(cols[:, :5], g, axis=0, output=out[:, :5], mode="constant")
+    correlate1d(cols[:, 5], g * g, output=out[:, 5], mode="constant")
+    out = out[rows]
+    return out[:, :4], out[:, 4], out[:, 5]
+
+
 def gaussian_so3(quat_xyzw: np.ndarray, index: np.ndarray, sigma_windows: float, weight: np.ndarray) -> np.ndarray:
     """(M, 4) Gaussian filter along time on SO(3).
 
@@ -373,28 +427,61 @@ def gaussian_so3(quat_xyzw: np.ndarray, index: np.ndarray, sigma_windows: float,
         over the index distance d, so the windows of a gap are missing neighbours, not
         skipped ones
     sigma_windows : sigma in windows; 0 returns the input
-    weight : (M,) non-negative weight of each window (its kept records; 0 for an outlier)
+    weight : (M,) non-negative weight of each window (:func:`window_weights`; 0 for an outlier)
 
     Each output is the weighted sum of the hemisphere-continuous quaternions within 4 sigma,
     normalised: the chordal mean, so a constant rotation comes out unchanged and a sequence
     through 180 deg (w crossing 0) does not flip. A window whose neighbourhood has no weight
     keeps its own orientation.
     """
-    q = hemisphere_continuous(quat_xyzw)
+    return hemisphere_continuous(_gaussian(hemisphere_continuous(quat_xyzw), index, sigma_windows, weight)[0])
+
+
+def _gaussian(q: np.ndarray, index: np.ndarray, sigma_windows: float, weight: np.ndarray):
+    """:func:`gaussian_so3` of hemisphere-continuous ``q`` (signs of the output as they come),
+    and the standard error (M,) of each estimate in the units of ``weight ** -0.5``, when a
+    window of weight w has variance 1 / w (NaN where no weight)."""
     if sigma_windows <= 0 or len(q) < 2:
-        return q
-    r = int(np.ceil(4 * sigma_windows))
-    dense, _, rows = _dense(q, index, r)
-    w = np.zeros(len(dense))
-    w[rows] = weight
-    total = np.zeros((len(q), 4))
-    for d in range(-r, r + 1):
-        g = np.exp(-0.5 * (d / sigma_windows) ** 2) * w[rows + d]
-        total += g[:, None] * dense[rows + d]
-    norm = np.linalg.norm(total, axis=1, keepdims=True)
+        with np.errstate(divide="ignore"):
+            return q, np.sqrt(1.0 / np.asarray(weight, np.float64))
+    total, mass, square = _kernel_sums(q, index, sigma_windows, weight)
+    norm = np.sqrt((total * total).sum(axis=1))[:, None]
     with np.errstate(invalid="ignore", divide="ignore"):
-        out = np.where(norm > 1e-12, total / norm, q)
-    return hemisphere_continuous(out)
+        return np.where(norm > 1e-12, total / norm, q), np.sqrt(square) / mass
+
+
+def adaptive_so3(
+    quat_xyzw: np.ndarray, index: np.ndarray, sigma_windows: float, weight: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Gaussian filter on SO(3) whose sigma adapts per window: wide where the hand holds its
+    orientation, narrow where it turns.
+
+    Every window is filtered with each sigma of :data:`ADAPTIVE_LADDER` times
+    ``sigma_windows`` (:func:`gaussian_so3`); each estimate has a standard error, from the
+    weights taken as inverse variances (degrees^-2, :func:`window_weights`). A window keeps
+    the widest sigma whose estimate, and every narrower one's, lies within
+    :data:`ADAPTIVE_AGREEMENT` times the summed standard errors of every narrower estimate
+    (Lepski's method, the intersection of confidence intervals): a wider filter that starts to
+    round off a turn moves away from the narrow ones faster than their noise explains.
+
+    Returns (M, 4) quaternions, hemisphere-continuous, and (M,) the sigma each window got.
+    """
+    q = hemisphere_continuous(quat_xyzw)
+    sigmas = np.asarray(ADAPTIVE_LADDER) * sigma_windows
+    if sigma_windows <= 0 or len(q) < 2:
+        return q, np.zeros(len(q))
+    est, se = zip(*(_gaussian(q, index, s, weight) for s in sigmas), strict=True)
+    choice = np.zeros(len(q), np.int64)
+    alive = np.ones(len(q), bool)
+    for j in range(1, len(sigmas)):
+        for i in range(j):
+            # angle <= limit  <=>  |q_i . q_j| >= cos(limit / 2), limits past 360 deg always pass
+            limit = np.radians(np.minimum(ADAPTIVE_AGREEMENT * (se[i] + se[j]), 360.0))
+            with np.errstate(invalid="ignore"):
+                alive &= np.abs((est[j] * est[i]).sum(axis=1)) >= np.cos(limit / 2) - 1e-12
+        choice[alive] = j
+    out = np.stack(est)[choice, np.arange(len(q))]
+    return hemisphere_continuous(out), sigmas[choice]
 
 
 def window_weights(kept: np.ndarray, spread_deg: np.ndarray) -> np.ndarray:
@@ -425,6 +512,7 @@ def window_orientation(
     source: Source,
     sigma_windows: float,
     outlier_deg: float,
+    adaptive: bool = True,
 ) -> tuple[WindowOrientation, OrientationStats]:
     """Stage 5 with outliers and smoothing: one orientation per window that has one.
 
@@ -436,8 +524,8 @@ def window_orientation(
     record_R : (3, 3, N) ``[column, axis, record]`` the kept records' own R (:func:`record_frames`)
     record_window : (N,) int64 the window of each, ascending
     kept : (K,) int64 kept records per window
-    source, sigma_windows, outlier_deg : ``[clean] orientation_source``,
-        ``orientation_sigma`` and ``orientation_outlier_deg``
+    source, sigma_windows, outlier_deg, adaptive : ``[clean] orientation_source``,
+        ``orientation_sigma``, ``orientation_outlier_deg`` and ``orientation_adaptive``
 
     Returns
     -------
@@ -463,17 +551,23 @@ def window_orientation(
     q = own[valid]
     outlier = np.zeros(k, bool)
     moved = np.zeros(0)
+    narrowed = 0
     if len(q):
         bad = outlier_windows(q, index, outlier_deg)
         outlier[index] = bad
         q = hemisphere_continuous(fill_from_neighbours(q, index, bad))
         if sigma_windows > 0:
             weight = np.where(bad, 0.0, window_weights(kept[index], spread[index]))
-            smooth = gaussian_so3(q, index, sigma_windows, weight)
+            if adaptive:
+                smooth, sigma = adaptive_so3(q, index, sigma_windows, weight)
+                narrowed = int((sigma < sigma_windows).sum())
+            else:
+                smooth = gaussian_so3(q, index, sigma_windows, weight)
             moved, q = angle_deg(smooth, q)[~bad], smooth
     stats = OrientationStats(
         windows_without_orientation=int(((kept > 0) & ~valid).sum()),
         outlier_windows=int(outlier.sum()),
         max_smoothing_deg=float(moved.max()) if moved.size else 0.0,
+        narrowed_windows=narrowed,
     )
     return WindowOrientation(q, valid, outlier, spread), stats

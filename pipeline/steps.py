@@ -16,10 +16,11 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from demoreel.pipeline import clean, frames, orientation, smooth
+from demoreel.pipeline import clean, frames, kinematics, orientation, smooth
 from demoreel.pipeline.arrays import ROBOT_FRAME, Derived, Histogram, IkStatus, JointStates, WindowStats
 from demoreel.pipeline.baxter import RIGHT_ARM_JOINTS
 from demoreel.pipeline.config import CleanConfig, PipelineConfig
+from demoreel.pipeline.ik.speed import speed_check
 from demoreel.schemas.arrays import PoseSeries, SkeletonFrames
 from demoreel.schemas.errors import InputError
 from demoreel.schemas.take import Take
@@ -73,6 +74,7 @@ def clean_take(
         source=config.orientation_source,
         sigma_windows=config.orientation_sigma,
         outlier_deg=config.orientation_outlier_deg,
+        adaptive=config.orientation_adaptive,
     )
     valid = orient.valid
     wrist, s_smooth = smooth.offset_and_smooth(win.median_m[valid, 0], config.offsets, config.gaussian_sigma)
@@ -129,11 +131,15 @@ def _clean_one(take: Take, _: Derived | None, config: PipelineConfig) -> tuple[D
 def _ik_batch(takes: list[Take], deriveds: list[Derived], config: PipelineConfig) -> list[tuple[Derived, Any]]:
     from demoreel.pipeline.ik import solve_ik_batch  # torch is imported only when the IK stage runs
 
-    results, stats = solve_ik_batch([(d.pose.position, d.pose.quat_xyzw) for d in deriveds], config.ik)
+    results, stats = solve_ik_batch(
+        [(d.pose.position, d.pose.quat_xyzw) for d in deriveds], config.ik, [d.pose.stamp_ns for d in deriveds]
+    )
+    chain = kinematics.baxter_right_arm(config.ik.tip)
     out = []
     for d, r, st in zip(deriveds, results, stats, strict=True):
         pose, ws = d.pose, d.windows
         js = JointStates(pose.stamp_ns, RIGHT_ARM_JOINTS, r.q_rad)
+        speed = speed_check(r.q_rad, pose.stamp_ns, chain.velocity_limits_rad_s)
         status = IkStatus(
             pose.stamp_ns,
             ws.index[ws.has_pose],
@@ -142,6 +148,9 @@ def _ik_batch(takes: list[Take], deriveds: list[Derived], config: PipelineConfig
             r.orientation_residual_deg,
             tuple(str(x) for x in r.reason),
             config.ik.tip,
+            speed.within,
+            speed.ratio,
+            tuple(chain.joint_names[j] if j >= 0 else "" for j in speed.joint),
         )
         out.append((dataclasses.replace(d, ik_joint_states=js, ik_status=status), st))
     return out

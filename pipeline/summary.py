@@ -100,6 +100,10 @@ class TakeSummary:
     range_m, std_m : per point (``wrist``, ``hand``, ``thumb``) and axis (``x``, ``y``, ``z``)
         the :class:`Distribution` over windows with a pose of the max - min range and the
         population std, metres, robot frame
+    orientation_outlier_windows : windows whose orientation was an outlier (filled from its
+        neighbours)
+    orientation_spread_deg : :class:`Distribution` over windows with a pose of the kept
+        records' angular spread around the window's orientation, degrees
     accuracy : against ``/ground_truth/pose`` (synthetic takes), else None
     ik : the IK summary when the stage ran, else None
     """
@@ -113,6 +117,8 @@ class TakeSummary:
     discarded_histogram: Histogram | None
     range_m: Mapping[str, Mapping[str, Distribution]]
     std_m: Mapping[str, Mapping[str, Distribution]]
+    orientation_outlier_windows: int
+    orientation_spread_deg: Distribution
     accuracy: Accuracy | None
     ik: IkSummary | None
 
@@ -130,6 +136,8 @@ class TakeSummary:
             },
             "range_m": {p: {a: d.to_json() for a, d in axes.items()} for p, axes in self.range_m.items()},
             "std_m": {p: {a: d.to_json() for a, d in axes.items()} for p, axes in self.std_m.items()},
+            "orientation_outlier_windows": self.orientation_outlier_windows,
+            "orientation_spread_deg": self.orientation_spread_deg.to_json(),
         }
         if self.accuracy is not None:
             out["accuracy"] = self.accuracy.to_json()
@@ -160,8 +168,14 @@ class TakeSummary:
                 for a in AXES:
                     row[f"{p}_{kind}_{a}_median_m"] = table[p][a].median
                     row[f"{p}_{kind}_{a}_max_m"] = table[p][a].max
+        row["orientation_outlier_windows"] = self.orientation_outlier_windows
+        row["orientation_spread_median_deg"] = self.orientation_spread_deg.median
+        row["orientation_spread_max_deg"] = self.orientation_spread_deg.max
         row["position_rmse_cm"] = None if acc is None else acc.position_rmse_cm
         row["orientation_rmse_deg"] = None if acc is None else acc.orientation_rmse_deg
+        row["max_orientation_step_deg"] = None if acc is None else acc.max_orientation_step_deg
+        row["truth_max_orientation_step_deg"] = None if acc is None else acc.truth_max_orientation_step_deg
+        row["max_orientation_step_excess_deg"] = None if acc is None else acc.max_orientation_step_excess_deg
         row["ik_tip"] = None if ik is None else ik.tip
         row["ik_poses"] = None if ik is None else ik.poses
         row["ik_solved"] = None if ik is None else ik.solved
@@ -171,6 +185,11 @@ class TakeSummary:
         row["ik_max_position_residual_mm"] = None if ik is None else ik.max_position_residual_mm
         row["ik_max_orientation_residual_deg"] = None if ik is None else ik.max_orientation_residual_deg
         row["ik_max_joint_step_rad"] = None if ik is None else ik.max_joint_step_rad
+        row["ik_steps_over_velocity_limit"] = None if ik is None else ik.steps_over_velocity_limit
+        row["ik_max_speed_ratio"] = None if ik is None else ik.max_speed_ratio
+        row["ik_worst_joint"] = None if ik is None else ik.worst_joint
+        row["ik_worst_joint_speed_rad_s"] = None if ik is None else ik.worst_joint_speed_rad_s
+        row["ik_max_joint_speed_rad_s"] = None if ik is None else ik.max_joint_speed_rad_s
         return {c: row[c] for c in COLUMNS}
 
 
@@ -193,8 +212,14 @@ def _columns() -> tuple[str, ...]:
         "records_discarded",
         *(f"discarded_fraction_{k}" for k in ("mean", "median", "p95", "max")),
         *per_point,
+        "orientation_outlier_windows",
+        "orientation_spread_median_deg",
+        "orientation_spread_max_deg",
         "position_rmse_cm",
         "orientation_rmse_deg",
+        "max_orientation_step_deg",
+        "truth_max_orientation_step_deg",
+        "max_orientation_step_excess_deg",
         "ik_tip",
         "ik_poses",
         "ik_solved",
@@ -204,11 +229,16 @@ def _columns() -> tuple[str, ...]:
         "ik_max_position_residual_mm",
         "ik_max_orientation_residual_deg",
         "ik_max_joint_step_rad",
+        "ik_steps_over_velocity_limit",
+        "ik_max_speed_ratio",
+        "ik_worst_joint",
+        "ik_worst_joint_speed_rad_s",
+        "ik_max_joint_speed_rad_s",
     )
 
 
 # The columns of TakeSummary.row(), in order. A name ends in its unit (_s, _m, _cm, _deg, _mm,
-# _rad; _fraction and _rate are fractions of 1); counts and text have none.
+# _rad, _rad_s; _fraction and _rate are fractions of 1; _ratio a ratio); counts and text have none.
 COLUMNS: tuple[str, ...] = _columns()
 
 
@@ -231,10 +261,12 @@ def summarize(take: Take, derived: Derived, config: PipelineConfig) -> TakeSumma
         discarded_histogram=derived.histograms.get("discarded_fraction"),
         range_m=tables["range"],
         std_m=tables["std"],
+        orientation_outlier_windows=int(ws.orientation_outlier.sum()),
+        orientation_spread_deg=Distribution.of(ws.orientation_spread_deg[ws.has_pose]),
         accuracy=None if gt is None else accuracy(derived.pose, gt, config.clean.offsets),
         ik=None
         if st is None
         else ik_summary(
-            st.success, st.position_residual_m, st.orientation_residual_deg, st.reason, js.position, st.tip
+            st.success, st.position_residual_m, st.orientation_residual_deg, st.reason, js.position, st.tip, st.stamp_ns
         ),
     )

@@ -270,6 +270,8 @@ def frame_report(view: TakeView, at_s: float) -> dict:
                     "has_pose": bool(ws.has_pose[k]),
                     "range_m": {p: _vec(ws.range_m[k, n]) for n, p in enumerate(POINTS)},
                     "std_m": {p: _vec(ws.std_m[k, n]) for n, p in enumerate(POINTS)},
+                    "orientation_outlier": bool(ws.orientation_outlier[k]),
+                    "orientation_spread_deg": _num(ws.orientation_spread_deg[k]),
                 }
             )
             centre = int(ws.stamp_ns[k])
@@ -300,6 +302,9 @@ def frame_report(view: TakeView, at_s: float) -> dict:
                             "tip": st.tip,
                             "position_residual_m": _num(st.position_residual_m[s]),
                             "orientation_residual_deg": _num(st.orientation_residual_deg[s]),
+                            "within_velocity_limits": bool(st.within_velocity_limits[s]),
+                            "max_speed_ratio": _num(st.max_speed_ratio[s]),
+                            "fastest_joint": st.fastest_joint[s],
                         }
                     )
     gt = take.ground_truth
@@ -346,6 +351,10 @@ def format_report(r: dict) -> str:
         for key, label in (("range_m", "range"), ("std_m", "std")):
             parts = ", ".join(f"{p} {_fmt(v, scale=100, digits=1)}" for p, v in w[key].items())
             lines.append(f"  {label} (cm, x y z): {parts}")
+        lines.append(
+            f"  orientation: records' spread {_fmt(w['orientation_spread_deg'], 'deg', digits=1)}"
+            + (", OUTLIER (orientation from its neighbours)" if w["orientation_outlier"] else "")
+        )
     else:
         lines.append(head + " (no derived file: run `demoreel process`)")
     if "pose" in r:
@@ -362,6 +371,11 @@ def format_report(r: dict) -> str:
             lines.append(
                 f"  {'ok' if ik['success'] else 'FAILED'} ({ik['reason']}), tip {ik['tip']}: residual "
                 f"{_fmt(ik['position_residual_m'], 'mm', 1000, 2)}, {_fmt(ik['orientation_residual_deg'], 'deg', digits=2)}"
+            )
+            speed = "within" if ik["within_velocity_limits"] else "OVER"
+            lines.append(
+                f"  step from the previous pose: {speed} the velocity limits, "
+                f"fastest {ik['fastest_joint'] or '—'} at {_fmt(ik['max_speed_ratio'], digits=2)} of its limit"
             )
     if "ground_truth" in r:
         g = r["ground_truth"]

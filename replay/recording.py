@@ -18,7 +18,8 @@ Entity paths (README, "What the recording shows"):
 - ``/clean/pose`` (axes), ``/clean/pose/trail``, ``/ground_truth/pose`` (synthetic takes)
 - ``/plan/<NAME>/path``, ``/plan/<NAME>/tip``; with ``plan=NAME`` a ghost arm ``/plan_arm``
 - ``/series/wrist/<axis>/{raw,clean,truth}``, ``/series/quat/<c>/{clean,truth}``,
-  ``/series/joints/<joint>/{ik,plan/<NAME>}``, ``/series/windows/...``, ``/series/ik/...``
+  ``/series/joints/<joint>/{ik,plan/<NAME>}``, ``/series/windows/...`` (discarded fraction, ranges, stds, the records'
+  orientation spread), ``/series/ik/...``
 - ``/summary`` the take's summary (markdown)
 """
 
@@ -366,6 +367,14 @@ def _log_window_series(rec: rr.RecordingStream, view: TakeView) -> None:
                     colors[point],
                     width=1.0,
                 )
+    _series(
+        rec,
+        "/series/windows/orientation_spread_deg",
+        t,
+        ws.orientation_spread_deg,
+        "records' orientation spread (deg)",
+        (120, 120, 255),
+    )
 
 
 def _log_ik(rec: rr.RecordingStream, view: TakeView, joints: list, opt: ViewOptions) -> None:
@@ -397,6 +406,14 @@ def _log_ik(rec: rr.RecordingStream, view: TakeView, joints: list, opt: ViewOpti
             (0, 160, 255),
         )
         _series(rec, "/series/ik/failed", t, (~st.success).astype(np.float64), "failed (1)", (230, 40, 40))
+        _series(
+            rec,
+            "/series/ik/max_speed_ratio",
+            t,
+            st.max_speed_ratio,
+            "joint speed / velocity limit, fastest joint (1)",
+            (250, 150, 0),
+        )
 
 
 def _plan_tip(view: TakeView) -> str:
@@ -546,6 +563,12 @@ def summary_markdown(view: TakeView) -> str:
             f"max range wrist {100 * np.nanmax(ws.range_m[:, 0], initial=0):.1f} cm, "
             f"max std {100 * np.nanmax(ws.std_m[:, 0], initial=0):.1f} cm"
         )
+        spread = ws.orientation_spread_deg[ws.has_pose]
+        if np.isfinite(spread).any():
+            lines.append(
+                f"- orientation: {int(ws.orientation_outlier.sum())} outlier windows filled from their neighbours; "
+                f"records' angular spread median {np.nanmedian(spread):.1f} deg, max {np.nanmax(spread):.1f} deg"
+            )
         gt = take.ground_truth
         if gt is not None and len(gt) > 1 and len(d.pose):
             from demoreel.pipeline.accuracy import accuracy
@@ -557,6 +580,11 @@ def summary_markdown(view: TakeView) -> str:
                 f"- cleaned wrist pose vs truth over {acc.poses} poses (offsets removed): position RMSE "
                 f"{acc.position_rmse_cm:.2f} cm, orientation RMSE {acc.orientation_rmse_deg:.1f} deg",
             ]
+            if acc.max_orientation_step_deg is not None:
+                lines.append(
+                    f"- largest orientation change between consecutive poses {acc.max_orientation_step_deg:.1f} deg "
+                    f"(the truth's over the same steps {acc.truth_max_orientation_step_deg:.1f} deg)"
+                )
         if d.ik_status is not None and len(d.ik_status) and d.ik_joint_states is not None:
             from demoreel.pipeline.ik.summary import ik_summary
 
@@ -568,6 +596,7 @@ def summary_markdown(view: TakeView) -> str:
                 st.reason,
                 d.ik_joint_states.position,
                 st.tip,
+                st.stamp_ns,
             )
             failed = ", ".join(f"{r} {c}" for r, c in sorted(ik.failures.items())) or "none failed"
             lines += [
@@ -578,6 +607,12 @@ def summary_markdown(view: TakeView) -> str:
                 f"max {ik.max_position_residual_mm:.2f} mm, "
                 f"max {ik.max_orientation_residual_deg:.2f} deg; largest joint step {ik.max_joint_step_rad:.2f} rad",
             ]
+            if ik.steps_over_velocity_limit is not None and ik.worst_joint is not None:
+                lines.append(
+                    f"- joint speeds: {ik.steps_over_velocity_limit} of {ik.poses - 1} steps over the URDF "
+                    f"velocity limits; fastest {ik.worst_joint} {ik.worst_joint_speed_rad_s:.2f} rad/s "
+                    f"({100 * ik.max_speed_ratio:.0f}% of its {ik.worst_joint_limit_rad_s:g} rad/s)"
+                )
         if d.dmp_plans:
             lines += ["", "## DMP plans"] + [
                 f"- `{name}`: {len(p.time_from_start_s)} points over {p.time_from_start_s[-1]:.2f} s"
@@ -610,6 +645,9 @@ def blueprint(view: TakeView) -> rrb.Blueprint:
             rrb.TimeSeriesView(name="windows: discarded fraction", origin="/series/windows/discarded_fraction"),
             rrb.TimeSeriesView(name="windows: range (cm)", origin="/series/windows/range_cm"),
             rrb.TimeSeriesView(name="windows: std (cm)", origin="/series/windows/std_cm"),
+            rrb.TimeSeriesView(
+                name="windows: orientation spread (deg)", origin="/series/windows/orientation_spread_deg"
+            ),
         ]
         if d.ik_status is not None:
             tabs.append(rrb.TimeSeriesView(name="IK residuals", origin="/series/ik"))

@@ -205,6 +205,9 @@ def make_derived(take_path: Path, *, path_plan: bool = True, config: str = "{}")
         np.full(k, 0.2),
         tuple("ok" if i % 7 != 3 else "unreachable" for i in idx),
         "right_gripper",
+        idx % 11 != 5,
+        np.where(idx % 11 != 5, 0.4, 1.3) * (idx > 0),
+        tuple("" if i == 0 else "right_w1" for i in idx),
     )
     tfs = np.linspace(0.0, 6.0, 61)
     qp = np.tile(baxter.NEUTRAL_RAD, (61, 1))

@@ -170,9 +170,24 @@ def test_process_writes_ik_channels_that_rosbags_reads(tmp_path, cli):
         assert pr[0] == pytest.approx(st.position_residual_m, abs=1e-12) and pr[0] <= 1e-3 and ar[0] <= 1.0
     idx = [st.index for _, st in status]
     assert idx == sorted(idx) and len(set(idx)) == len(idx)
+    # each status says whether the step into its pose kept every joint within its URDF limit
+    from demoreel.pipeline.ik.speed import speed_check
+
+    q = np.array([js.position for _, js in states])
+    stamp = np.array([s.header.stamp.sec * 10**9 + s.header.stamp.nanosec for _, s in status], np.int64)
+    check = speed_check(q, stamp, chain.velocity_limits_rad_s)
+    assert [s.within_velocity_limits for _, s in status] == check.within.tolist() and check.within.all()
+    np.testing.assert_allclose([s.max_speed_ratio for _, s in status], check.ratio, rtol=1e-12)
+    assert [s.fastest_joint for _, s in status] == [""] + [chain.joint_names[j] for j in check.joint[1:]]
+    ik_sum = res.summary.ik
+    assert ik_sum.steps_over_velocity_limit == 0 and ik_sum.max_speed_ratio == pytest.approx(check.ratio.max())
 
     out = cli("process", take, "-o", tmp_path / "cli", "--preset", "pour", check=True).stdout
     assert f"ik pour.mcap: {len(poses)}/{len(poses)} poses solved (right_gripper)" in out
+    assert (
+        f"0 of {len(poses) - 1} steps over the velocity limit, fastest {ik_sum.worst_joint} "
+        f"{ik_sum.worst_joint_speed_rad_s:.2f} rad/s" in out
+    )
 
 
 def test_ik_can_be_switched_off():
@@ -236,3 +251,106 @@ def test_batch_result_buffers_compact_without_mixing_takes(monkeypatch):
         np.testing.assert_array_equal(alone.q_rad, r.q_rad)
         np.testing.assert_array_equal(alone.position_residual_m, r.position_residual_m)
         assert r.success.all()
+
+
+# ------------------------------------------------------------ joint speeds and velocity limits
+
+
+def test_speed_check_against_hand_computed_steps():
+    from demoreel.pipeline.ik.speed import speed_check
+
+    limits = CHAIN.velocity_limits_rad_s  # 1.5 (s0-e1) and 4.0 (w0-w2) rad/s
+    q = np.zeros((4, 7))
+    q[1, 4] = 2.5  # w0 2.5 rad in 0.5 s: 5 rad/s, 1.25 of its limit
+    q[2, 4] = 2.5
+    q[2, 0] = 0.6  # s0 0.6 rad in 0.5 s: 1.2 rad/s, 0.8 of its limit
+    q[3] = q[2]
+    q[3, 0] = 0.6 + 1.8  # s0 1.8 rad, but over a 1.5 s gap: 1.2 rad/s again
+    stamps = np.array([0, 500, 1000, 2500], np.int64) * 1_000_000
+    c = speed_check(q, stamps, limits)
+    np.testing.assert_allclose(c.ratio, [0.0, 1.25, 0.8, 0.8])
+    assert c.joint.tolist() == [-1, 4, 0, 0] and c.within.tolist() == [True, False, True, True]
+    np.testing.assert_allclose(c.speed_rad_s[1, 4], 5.0) and np.testing.assert_allclose(c.speed_rad_s[3, 0], 1.2)
+    summary = ik.ik_summary(np.ones(4, bool), np.zeros(4), np.zeros(4), ["ok"] * 4, q, "right_gripper", stamps)
+    assert summary.steps_over_velocity_limit == 1 and summary.worst_joint == "right_w0"
+    assert summary.worst_joint_speed_rad_s == pytest.approx(5.0) and summary.worst_joint_limit_rad_s == 4.0
+    assert summary.max_speed_ratio == pytest.approx(1.25) and summary.max_joint_speed_rad_s == pytest.approx(5.0)
+    assert summary.max_joint_step_rad == pytest.approx(2.5)
+    # without stamps there is no speed to check
+    blind = ik.ik_summary(np.ones(4, bool), np.zeros(4), np.zeros(4), ["ok"] * 4, q, "right_gripper", None)
+    assert blind.steps_over_velocity_limit is None and blind.to_json()["worst_joint"] is None
+
+
+def test_path_choice_weighs_a_step_by_its_time():
+    from demoreel.pipeline.ik.path import choose_path
+
+    # three poses of s0; pose 1 has two states: c (-0.05, a small detour) and d (1.0, the
+    # straight way to pose 2's 1.3): d is less motion (1.0 + 0.3 against 0.05 + 1.35 rad)
+    states = np.zeros((3, 2, 7))
+    states[1, 0, 0], states[1, 1, 0] = -0.05, 1.0
+    states[2, :, 0] = 1.3
+    ok, limits = np.ones((3, 2), bool), CHAIN.limits_rad
+    even = np.array([0, 500, 1000], np.int64) * 1_000_000
+    assert choose_path(states, ok, limits, 0.0, even)[1] == 1
+    assert choose_path(states, ok, limits, 0.0)[1] == 1  # no stamps: as evenly spaced
+    # pose 2 comes 5 s after pose 1 (a gap of windows without a pose): the arm has the gap to
+    # make the big move, so d's 1.0 rad in 0.5 s is the fast step, not c's 1.35 rad in 5 s
+    gap = np.array([0, 500, 5500], np.int64) * 1_000_000
+    assert choose_path(states, ok, limits, 0.0, gap)[1] == 0
+
+
+def test_path_choice_avoids_a_step_over_the_velocity_limit():
+    from demoreel.pipeline.ik.path import choose_path
+
+    limits, speeds = CHAIN.limits_rad, CHAIN.velocity_limits_rad_s
+    states = np.zeros((3, 2, 7))
+    # state 0 moves s0 by 0.4 then 0.4 rad (0.8 rad/s) and e1 out and back by 0.05 rad;
+    # state 1 moves s0 0.79 rad in the first 0.5 s (1.58 rad/s, over its 1.5 rad/s limit),
+    # then 0.01 rad: less motion in all (0.8 against 0.9 rad)
+    states[1, 0, 0], states[1, 0, 3], states[1, 1, 0] = 0.4, 0.05, 0.79
+    states[2, :, 0] = 0.8
+    ok = np.ones((3, 2), bool)
+    stamps = np.array([0, 500, 1000], np.int64) * 1_000_000
+    assert choose_path(states, ok, limits, 0.0, stamps).tolist()[1] == 1  # no limits given: least motion
+    assert choose_path(states, ok, limits, 0.0, stamps, speeds).tolist()[1] == 0
+
+
+def test_solving_with_stamps_checks_the_steps_and_refuses_bad_stamps():
+    q = smooth_joint_paths(1, 30, 0.2, seed=4)[0]
+    p, quat = _pose(q)
+    stamps = np.arange(30, dtype=np.int64) * 500_000_000
+    res, stats = ik.solve_ik(p, quat, IkConfig(), stamps)
+    assert res.success.all() and stats.summary.steps_over_velocity_limit == 0
+    assert stats.summary.max_joint_speed_rad_s == pytest.approx(
+        np.abs(np.diff(res.q_rad, axis=0)).max() / 0.5, rel=1e-9
+    )
+    for bad in (stamps[::-1], stamps[:-1], np.zeros(30, np.int64)):
+        with pytest.raises(ValueError, match="increasing"):
+            ik.solve_ik(p, quat, IkConfig(), bad)
+
+
+@pytest.mark.parametrize("demo", ["pick-place", "pour"])
+def test_joint_speed_goals_on_synthetic_takes(demo):
+    """The issue's goals on seeds 0-4 with the preset: no step over a velocity limit, and no
+    joint step over 0.5 rad per 0.5 s that the ground truth's own IK path does not make."""
+    from demoreel.pipeline.accuracy import truth_at
+    from demoreel.pipeline.ik.speed import speed_check, step_durations_s
+    from demoreel.pipeline.steps import clean_take
+    from demoreel.recorder.synthetic import synthesize
+
+    cfg = load_config(preset=demo)
+    ours, truth, stamps = [], [], []
+    for seed in range(5):
+        st = synthesize(demo, seed=seed)
+        out, _ = clean_take(st.frames, st.joint_names, cfg.clean)
+        gt_p, gt_r = truth_at(st.ground_truth, out.pose.stamp_ns)
+        ours.append((out.pose.position, out.pose.quat_xyzw))
+        truth.append((gt_p + np.asarray(cfg.clean.offsets), gt_r.as_quat()))
+        stamps.append(out.pose.stamp_ns)
+    a, _ = ik.solve_ik_batch(ours, cfg.ik, stamps)
+    b, _ = ik.solve_ik_batch(truth, cfg.ik, stamps)
+    for ra, rb, st in zip(a, b, stamps, strict=True):
+        assert ra.success.all()
+        assert speed_check(ra.q_rad, st, CHAIN.velocity_limits_rad_s).within.all()
+        per_half_s = lambda q: np.abs(np.diff(q, axis=0)).max(axis=1) * 0.5 / step_durations_s(st)  # noqa: B023
+        assert (per_half_s(ra.q_rad) <= np.maximum(0.5, per_half_s(rb.q_rad))).all()

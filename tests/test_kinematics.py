@@ -19,6 +19,21 @@ def test_chain_has_the_seven_right_arm_joints_and_urdf_limits():
     assert chain.limits_rad[3].tolist() == [-0.05, 2.618]  # e1, read from the URDF text
 
 
+def test_velocity_limits_come_from_the_urdf():
+    chain = kinematics.baxter_right_arm("right_wrist")
+    # DESIGN.md: 1.5 rad/s for s0-e1, 4.0 rad/s for w0-w2, as the URDF's <limit velocity> says
+    assert chain.velocity_limits_rad_s.tolist() == [1.5, 1.5, 1.5, 1.5, 4.0, 4.0, 4.0]
+    assert not hasattr(baxter, "RIGHT_ARM_VELOCITY_LIMITS_RAD_S")  # read, not hard-coded
+    urdf = """<robot name="r">
+      <link name="a"/><link name="b"/><link name="c"/>
+      <joint name="j1" type="revolute"><parent link="a"/><child link="b"/><axis xyz="0 0 1"/>
+        <limit lower="-1" upper="1" velocity="2.5" effort="1"/></joint>
+      <joint name="j2" type="continuous"><parent link="b"/><child link="c"/><axis xyz="0 0 1"/></joint>
+    </robot>"""
+    two = kinematics.parse_chain(urdf, "a", "c")
+    assert two.velocity_limits_rad_s.tolist() == [2.5, np.inf]
+
+
 def test_zero_pose_by_hand_from_the_urdf_origins():
     # At q = 0 the arm points straight out along the mount's -45 deg yaw. s0's axis sits at
     # torso->arm mount (0.024645, -0.219645, 0.118588) + Rz(-45 deg) (0.055695, 0, 0.011038);

@@ -275,3 +275,85 @@ def test_the_thesis_orientation_is_one_config_away_byte_for_byte(demo, seed):
     new, _ = clean_take(st.frames, st.joint_names, preset)
     np.testing.assert_array_equal(new.pose.position, out.pose.position)
     assert angle_deg(new.pose.quat_xyzw, out.pose.quat_xyzw).max() > 1.0
+
+
+@pytest.mark.parametrize("demo", ["pick-place", "pour"])
+def test_orientation_goals_on_synthetic_takes(demo):
+    """The issue's goals on seeds 0-4 with the preset: orientation RMSE at most half of the
+    position-only (thesis) pipeline's, the same position, and no orientation change between
+    consecutive poses over 30 deg unless the ground truth turns that fast over the same step."""
+    import dataclasses
+
+    from demoreel.pipeline.accuracy import accuracy, orientation_steps_deg, truth_at
+    from demoreel.pipeline.config import load_config
+    from demoreel.pipeline.steps import clean_take
+    from demoreel.recorder.synthetic import synthesize
+
+    cfg = load_config(preset=demo).clean
+    thesis = dataclasses.replace(cfg, orientation_source="medians", orientation_sigma=0.0, orientation_outlier_deg=0)
+    new_rmse, old_rmse = [], []
+    for seed in range(5):
+        st = synthesize(demo, seed=seed)
+        new, _ = clean_take(st.frames, st.joint_names, cfg)
+        old, _ = clean_take(st.frames, st.joint_names, thesis)
+        a, b = accuracy(new.pose, st.ground_truth, cfg.offsets), accuracy(old.pose, st.ground_truth, cfg.offsets)
+        new_rmse.append(a.orientation_rmse_deg)
+        old_rmse.append(b.orientation_rmse_deg)
+        assert a.position_rmse_cm == b.position_rmse_cm
+        _, truth = truth_at(st.ground_truth, new.pose.stamp_ns)
+        steps, truth_steps = orientation_steps_deg(new.pose.quat_xyzw), orientation_steps_deg(truth.as_quat())
+        assert (steps <= np.maximum(30.0, truth_steps)).all()
+        assert a.max_orientation_step_deg == pytest.approx(steps.max())
+        assert a.max_orientation_step_excess_deg == pytest.approx((steps - truth_steps).max())
+    assert np.mean(new_rmse) <= 0.5 * np.mean(old_rmse)
+    assert max(new_rmse) < min(old_rmse)
+
+
+def test_adaptive_filter_is_wide_where_the_hand_holds_still_and_narrow_where_it_turns():
+    from demoreel.pipeline.orientation import adaptive_so3, window_weights
+
+    k = 60
+    t = np.clip((np.arange(k) - 25) / 5.0, 0, 1)
+    angle = np.radians(90) * (10 * t**3 - 15 * t**4 + 6 * t**5)  # a 90 deg turn in 5 windows
+    truth = Rotation.from_rotvec(angle[:, None] * [0.0, 0.0, 1.0])
+    rng = np.random.default_rng(0)
+    spread = 30.0  # records scattered by 30 deg, 14 a window: each window's mean is off ~8 deg
+    noise = Rotation.from_rotvec(np.radians(spread / np.sqrt(14)) * rng.normal(size=(k, 3)) / np.sqrt(3))
+    q = (noise * truth).as_quat()
+    weight = window_weights(np.full(k, 14), np.full(k, spread))
+    out, sigma = adaptive_so3(q, _index(k), 4.0, weight)
+    still = (np.arange(k) < 15) | (np.arange(k) > 40)
+    assert np.median(sigma[still]) == 4.0 and sigma[26:30].max() <= 2.0
+    rmse = lambda x: np.sqrt((angle_deg(x, truth.as_quat()) ** 2).mean())
+    wide, narrow = gaussian_so3(q, _index(k), 4.0, weight), gaussian_so3(q, _index(k), 1.0, weight)
+    assert rmse(out) < min(rmse(wide), rmse(narrow)) < rmse(q)
+    assert angle_deg(out[24:32], truth[24:32].as_quat()).max() < angle_deg(wide[24:32], truth[24:32].as_quat()).max()
+
+
+@pytest.mark.parametrize("seed", [6, 18])
+def test_a_run_of_outliers_is_eaten_from_its_edges(seed):
+    """The default config lets a burst's Inferred thumbs through: runs of bad windows, whose
+    middle sees mostly bad neighbours. The repeated passes flag it all."""
+    import dataclasses
+
+    from demoreel.pipeline.accuracy import truth_at
+    from demoreel.pipeline.config import CleanConfig
+    from demoreel.pipeline.orientation import _hampel_pass
+    from demoreel.pipeline.steps import clean_take
+    from demoreel.recorder.synthetic import synthesize
+
+    st = synthesize("pour", seed=seed)
+    cfg = dataclasses.replace(CleanConfig(), orientation_sigma=0)
+    raw, _ = clean_take(st.frames, st.joint_names, dataclasses.replace(cfg, orientation_outlier_deg=0))
+    index, q = np.flatnonzero(raw.windows.has_pose), raw.pose.quat_xyzw
+    one = _hampel_pass(q, index, 45.0, np.arange(len(q)))
+    bad = outlier_windows(q, index, 45.0)
+    _, truth = truth_at(st.ground_truth, raw.pose.stamp_ns)
+    err = angle_deg(q, truth.as_quat())
+    later = bad & ~one
+    assert (bad >= one).all() and later.any() and (err[later] > 100).any()
+    assert (err[~bad] < 45).all()  # every window more than 45 deg off is caught
+    # the stage flags the same windows in /clean/windows, and fills them from their neighbours
+    filled, stats = clean_take(st.frames, st.joint_names, cfg)
+    assert filled.windows.orientation_outlier[index].tolist() == bad.tolist() and stats.orientation.outlier_windows
+    assert angle_deg(filled.pose.quat_xyzw, truth.as_quat())[bad].max() < 45

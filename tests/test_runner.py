@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 from rosbags.highlevel import AnyReader
 
+from demoreel.pipeline import baxter
 from demoreel.pipeline import derived as dv
 from demoreel.pipeline.config import PipelineConfig, config_from_dict, load_config
 from demoreel.pipeline.provenance import code_version, is_up_to_date
@@ -137,6 +138,9 @@ def test_derived_round_trip_with_ik_and_plans(tmp_path):
         np.array([0.1, 40.0, 0]),
         ("ok", "unreachable", "ok"),
         "right_gripper",
+        np.array([True, False, True]),
+        np.array([0.0, 1.25, 0.5]),
+        ("", "right_w0", "right_s1"),
     )
     plan = dv.JointPlan(7, names, np.array([0.0, 0.5, 1.0]), np.arange(21.0).reshape(3, 7), np.ones((3, 7)))
     # columns picked by index give rows that are not contiguous in memory: still encodable
@@ -150,6 +154,9 @@ def test_derived_round_trip_with_ik_and_plans(tmp_path):
     np.testing.assert_array_equal(back.ik_joint_states.position, js.position)
     assert back.ik_joint_states.name == names and back.ik_status.reason == st.reason
     assert back.ik_status.tip == "right_gripper" and back.ik_status.success.tolist() == [True, False, True]
+    assert back.ik_status.within_velocity_limits.tolist() == [True, False, True]
+    np.testing.assert_array_equal(back.ik_status.max_speed_ratio, st.max_speed_ratio)
+    assert back.ik_status.fastest_joint == st.fastest_joint
     np.testing.assert_allclose(back.dmp_plans["goal_left"].time_from_start_s, [0, 0.5, 1])
     np.testing.assert_array_equal(back.dmp_plans["goal_left"].velocities, np.ones((3, 7)))
     np.testing.assert_array_equal(back.dmp_plans["picked"].positions, plan.positions[:, order])
@@ -184,8 +191,36 @@ def test_cli_json_and_table_for_several_takes(takes, tmp_path, cli):
         assert set(d["std_m"]) == {"wrist", "hand", "thumb"} and set(d["range_m"]["thumb"]) == {"x", "y", "z"}
         assert sum(d["discarded_fraction"]["histogram"]["counts"]) == d["windows"]
         assert d["accuracy"]["poses"] == d["windows"] - d["windows_without_pose"]
+        acc, ik = d["accuracy"], d["ik"]
+        assert 0 <= acc["max_orientation_step_deg"] <= 180 and acc["truth_max_orientation_step_deg"] >= 0
+        assert acc["max_orientation_step_excess_deg"] <= acc["max_orientation_step_deg"]
+        assert 0 < d["orientation_spread_deg"]["median"] < 90 and d["orientation_outlier_windows"] >= 0
+        assert (ik["steps_over_velocity_limit"] > 0) == (ik["max_speed_ratio"] > 1)  # default config: no goal
+        assert ik["worst_joint"] in baxter.RIGHT_ARM_JOINTS and ik["worst_joint_limit_rad_s"] in (1.5, 4.0)
+        assert ik["worst_joint_speed_rad_s"] == pytest.approx(ik["max_speed_ratio"] * ik["worst_joint_limit_rad_s"])
     table = cli("process", takes["pick-place"], "-o", tmp_path, "--force", check=True)
     assert "pick-place.mcap" in table.stdout and "RMSE" in table.stdout and "wrote" in table.stdout
+    assert "max step deg" in table.stdout and "steps over the velocity limit" in table.stdout
+
+
+def test_summary_row_has_the_orientation_and_speed_columns_with_units(takes, tmp_path):
+    from demoreel.pipeline.summary import COLUMNS
+
+    res = process_take(takes["pour"], load_config(preset="pour"), out_dir=tmp_path)
+    row, s = res.summary.row(), res.summary
+    assert list(row) == list(COLUMNS)
+    assert row["orientation_rmse_deg"] == s.accuracy.orientation_rmse_deg
+    assert row["max_orientation_step_deg"] == s.accuracy.max_orientation_step_deg
+    assert row["truth_max_orientation_step_deg"] == s.accuracy.truth_max_orientation_step_deg
+    assert row["orientation_outlier_windows"] == int(read_derived_windows(res.derived).orientation_outlier.sum())
+    assert row["orientation_spread_median_deg"] == s.orientation_spread_deg.median
+    assert row["ik_steps_over_velocity_limit"] == 0 and row["ik_worst_joint"] == s.ik.worst_joint
+    assert row["ik_worst_joint_speed_rad_s"] == s.ik.worst_joint_speed_rad_s
+    assert row["ik_max_joint_speed_rad_s"] >= row["ik_worst_joint_speed_rad_s"]
+
+
+def read_derived_windows(path):
+    return dv.read_derived(path).windows
 
 
 def _frames(n, names):

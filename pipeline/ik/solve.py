@@ -99,6 +99,7 @@ def _take_stats(result: IkResult, take: TakeState, config: IkConfig, run: IkRunS
         result.reason,
         result.q_rad,
         config.tip,
+        take.stamp_ns,
     )
     return IkStats(
         mode=config.mode,
@@ -115,12 +116,15 @@ def _take_stats(result: IkResult, take: TakeState, config: IkConfig, run: IkRunS
 
 
 def solve_ik_batch(
-    targets: Sequence[tuple[np.ndarray, np.ndarray]], config: IkConfig
+    targets: Sequence[tuple[np.ndarray, np.ndarray]],
+    config: IkConfig,
+    stamps_ns: Sequence[np.ndarray | None] | None = None,
 ) -> tuple[list[IkResult], list[IkStats]]:
     """:func:`solve_ik` for several takes at once, in one row pool.
 
-    Each take is solved exactly as alone (its own random stream with the config's seed), and
-    gets its own :class:`IkStats`; their ``run`` is the whole batch's.
+    ``stamps_ns``: per take the poses' stamps (or None), see :func:`solve_ik`. Each take is
+    solved exactly as alone (its own random stream with the config's seed), and gets its own
+    :class:`IkStats`; their ``run`` is the whole batch's.
     """
     import torch
 
@@ -132,9 +136,14 @@ def solve_ik_batch(
         limits = descent.limits_rad
         k = config.tracks if config.mode == "tracks" else 1
         takes = []
-        for position_m, quat_xyzw in targets:
+        for (position_m, quat_xyzw), stamp_ns in zip(targets, stamps_ns or [None] * len(targets), strict=True):
             p, R = tip_targets(position_m, quat_xyzw, config)
-            takes.append(TakeState(p, R, np.zeros((len(p), k, 7)), np.zeros((len(p), k), dtype=bool)))
+            if stamp_ns is not None:
+                stamp_ns = np.asarray(stamp_ns, np.int64)
+                if stamp_ns.shape != (len(p),) or (np.diff(stamp_ns) <= 0).any():
+                    raise ValueError(f"stamps must be {len(p)} increasing integers (ns), one per pose")
+            take = TakeState(p, R, np.zeros((len(p), k, 7)), np.zeros((len(p), k), dtype=bool), stamp_ns=stamp_ns)
+            takes.append(take)
         results = drive([solve_take(t, limits, config) for t in takes], descent)
     finally:
         torch.set_num_threads(threads)
@@ -147,7 +156,9 @@ def solve_ik_batch(
     return results, [_take_stats(r, t, config, run) for r, t in zip(results, takes, strict=True)]
 
 
-def solve_ik(position_m: np.ndarray, quat_xyzw: np.ndarray, config: IkConfig) -> tuple[IkResult, IkStats]:
+def solve_ik(
+    position_m: np.ndarray, quat_xyzw: np.ndarray, config: IkConfig, stamp_ns: np.ndarray | None = None
+) -> tuple[IkResult, IkStats]:
     """Joint configurations of Baxter's right arm for M endpoint poses.
 
     Parameters
@@ -156,11 +167,14 @@ def solve_ik(position_m: np.ndarray, quat_xyzw: np.ndarray, config: IkConfig) ->
     quat_xyzw : (M, 4) target hand orientations, ``base`` frame, x y z w; the tip's target is
         this rotation times ``config.tool_rotation_rpy_deg``
     config : the ``[ik]`` stage config
+    stamp_ns : (M,) increasing int64 stamps of the poses, or None: with them the path choice
+        weighs each step by its joint speed against the URDF's velocity limits, and the
+        summary checks those limits; without them every step counts as one time unit
 
     Returns
     -------
     result : :class:`IkResult` for the M poses, in order
     stats : :class:`IkStats`
     """
-    results, stats = solve_ik_batch([(position_m, quat_xyzw)], config)
+    results, stats = solve_ik_batch([(position_m, quat_xyzw)], config, [stamp_ns])
     return results[0], stats[0]

@@ -24,9 +24,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from demoreel.pipeline import kinematics
 from demoreel.pipeline.config import IkConfig
 from demoreel.pipeline.ik.path import choose_path, max_joint_jump_rad
 from demoreel.pipeline.ik.pool import Request, Solved
+from demoreel.pipeline.ik.speed import speed_check
 from demoreel.pipeline.ik.targets import (
     REASON_JOINT_LIMITS,
     REASON_NOT_CONVERGED,
@@ -73,6 +75,7 @@ class TakeState:
     adopted: int = 0  # track steps that took over another track's state
     restarts: int = 0  # poses where every track was lost and all were started afresh
     repaired: bool = False  # backward tracks were added (see backward)
+    stamp_ns: np.ndarray | None = None  # (M,) the poses' stamps: the path choice's step times
 
 
 def at(take: TakeState, i: int, n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -154,12 +157,14 @@ def track(
         last = q
 
 
-def needs_backward(take: TakeState, path: np.ndarray, config: IkConfig) -> bool:
-    """Whether the best forward path jumps by more than ``repair_jump_rad`` or fails somewhere."""
+def needs_backward(take: TakeState, path: np.ndarray, config: IkConfig, velocity_limits: np.ndarray) -> bool:
+    """Whether the best forward path jumps by more than ``repair_jump_rad``, moves a joint
+    faster than its velocity limit (when the poses have stamps) or fails somewhere."""
     if len(path) < 2:
         return False
     q = take.states[np.arange(len(path)), path]
-    return max_joint_jump_rad(q) > config.repair_jump_rad or not take.ok.any(axis=1).all()
+    too_fast = take.stamp_ns is not None and not speed_check(q, take.stamp_ns, velocity_limits).within.all()
+    return max_joint_jump_rad(q) > config.repair_jump_rad or too_fast or not take.ok.any(axis=1).all()
 
 
 def backward(
@@ -173,6 +178,7 @@ def backward(
     finds a continuous path whenever one branch spans the whole take.
     """
     back = TakeState(take.position_m[::-1], take.rotation[::-1], np.zeros_like(take.states), np.zeros_like(take.ok))
+    # (the backward tracks need no stamps: only the path choice over both sets uses them)
     yield from track(back, take.states[-1].copy(), bool(take.ok[-1].any()), limits, config, rng)
     take.states = np.concatenate([take.states, back.states[::-1]], axis=1)
     take.ok = np.concatenate([take.ok, back.ok[::-1]], axis=1)
@@ -228,12 +234,13 @@ def solve_take(take: TakeState, limits: np.ndarray, config: IkConfig) -> Generat
     rng = np.random.default_rng(config.seed)
     m = len(take.position_m)
     if config.mode == "tracks":
+        speeds = kinematics.baxter_right_arm(config.tip).velocity_limits_rad_s
         first = np.broadcast_to(np.asarray(config.first_seed, dtype=np.float64), (config.tracks, 7)).copy()
         yield from track(take, first, False, limits, config, rng)
-        path = choose_path(take.states, take.ok, limits, config.limit_margin_rad)
-        if needs_backward(take, path, config):
+        path = choose_path(take.states, take.ok, limits, config.limit_margin_rad, take.stamp_ns, speeds)
+        if needs_backward(take, path, config, speeds):
             yield from backward(take, limits, config, rng)
-            path = choose_path(take.states, take.ok, limits, config.limit_margin_rad)
+            path = choose_path(take.states, take.ok, limits, config.limit_margin_rad, take.stamp_ns, speeds)
     else:
         yield from sequential(take, config)
         path = np.zeros(m, dtype=np.int64)

@@ -10,3 +10,6 @@ bool success                        # position <= tolerance, orientation <= tole
 float64 position_residual_m
 float64 orientation_residual_deg
 string reason
+bool within_velocity_limits         # the step from the previous pose keeps every joint within its URDF velocity limit (true for the first)
+float64 max_speed_ratio             # that step's largest joint speed / velocity limit (0 for the first pose)
+string fastest_joint                # the joint with that ratio ("" for the first pose)
