@@ -1,12 +1,16 @@
 """Stages 1-6 on a 1-hour take: demoreel's array version beside a vectorised pandas version.
 
 Both get the same decoded take (the synthetic pick-and-place demonstration stretched to an
-hour, Kinect noise, about 108,000 frames) and must give the same numbers. The pandas version
-does what a careful pandas user would: columns for the robot-frame coordinates, the cosine
-rule as column arithmetic, then one ``groupby`` per window computing median, std, min and max
-over the kept records; orientation and smoothing are the same numpy functions in both, so
-the comparison is about stages 1-4. Figures are CPU seconds (``time.process_time``), best of
-``--repeat``, after loading.
+hour, Kinect noise, about 108,000 frames) and must give the same numbers, with the [clean]
+defaults: the SO(3) orientation filter on. The pandas version does what a careful pandas user
+would: columns for the robot-frame coordinates, the cosine rule as column arithmetic, one
+``groupby`` per window computing median, std, min and max over the kept records, and the
+Huber mean of the records' points (``orientation_source = "points"``) as groupby sums. Stage 5
+past the window statistics (each kept record's R, the angular spread, outliers, the adaptive
+SO(3) filter) and stage 6 are the same numpy functions in both, so the comparison is about
+stages 1-4 and the robust means. Also timed: demoreel with the thesis's orientation
+(``medians``, no filter, no outliers), to show what the filter costs. Figures are CPU seconds
+(``time.process_time``), best of ``--repeat``, after loading.
 
     .venv/bin/python bench/bench_clean.py [--minutes 62] [--repeat 5]
 """
@@ -27,7 +31,7 @@ from demoreel.pipeline.steps import CleanOutput, clean_take
 from demoreel.recorder.synthetic import synthesize
 from demoreel.schemas.arrays import PoseSeries
 
-GOAL_S = 0.1  # stages 1-6 on a 1-hour take, CPU seconds
+GOAL_S = 0.1  # stages 1-6 on a 1-hour take, CPU seconds, orientation filter on
 COLS = [f"{p}_{a}" for p in ("w", "h", "t") for a in "xyz"]
 
 
@@ -140,17 +144,20 @@ def main() -> None:
     for name, h in ours.histograms.items():
         np.testing.assert_array_equal(h.counts, theirs.histograms[name].counts, err_msg=name)
 
+    thesis = dataclasses.replace(cfg, orientation_source="medians", orientation_sigma=0.0, orientation_outlier_deg=0.0)
     t_ours = best_cpu(lambda: clean_take(st.frames, st.joint_names, cfg), args.repeat)
+    t_thesis = best_cpu(lambda: clean_take(st.frames, st.joint_names, thesis), args.repeat)
     t_pd = best_cpu(lambda: pandas_clean(st.frames, st.joint_names, cfg), args.repeat)
     n = len(st.frames)
     print(
         f"take: {n:,} frames ({n / 30 / 60:.1f} min at 30 Hz), {len(ours.windows):,} windows, "
         f"{int(ours.windows.records_discarded.sum()):,} records discarded"
     )
-    print("same numbers: windows, poses and histograms agree to 1e-12")
+    print("same numbers: windows, poses and histograms agree to 1e-12 (the spread in degrees to 1e-9)")
     print(f"{'stages 1-6':<28}{'CPU s':>10}{'frames/s':>14}")
     print(f"{'demoreel (numpy arrays)':<28}{t_ours:>10.4f}{n / t_ours:>14,.0f}")
     print(f"{'pandas groupby':<28}{t_pd:>10.4f}{n / t_pd:>14,.0f}")
+    print(f"{'demoreel, thesis orientation':<28}{t_thesis:>10.4f}{n / t_thesis:>14,.0f}   (no SO(3) filter)")
     print(f"ratio pandas / demoreel: {t_pd / t_ours:.1f}x  (aim >= 2x)")
     scaled = t_ours * 108_000 / n
     print(

@@ -57,6 +57,9 @@ OUTLIER_PASSES = 4
 # summed standard errors) a wider estimate may lie from a narrower one and still be taken.
 ADAPTIVE_LADDER = (0.25, 0.375, 0.5, 0.75, 1.0)
 ADAPTIVE_AGREEMENT = 0.5
+# The least spread a window's weight assumes, degrees: Kinect's records of a still hand scatter
+# by 20-60 deg (thumb jitter), so this only matters for takes far cleaner than that.
+SPREAD_FLOOR_DEG = 10.0
 # Robust means: iterations of the reweighting, and the angle below which a record counts fully.
 ROBUST_ITERATIONS = 3
 ROBUST_FLOOR_DEG = 2.0
@@ -485,18 +488,19 @@ def adaptive_so3(
 
 
 def window_weights(kept: np.ndarray, spread_deg: np.ndarray) -> np.ndarray:
-    """(M,) the smoothing's weight of each window: kept records / max(spread, median spread)^2.
+    """(M,) the smoothing's weight of each window, an inverse variance in deg^-2:
+    kept records / max(spread, the take's median spread, :data:`SPREAD_FLOOR_DEG`)^2.
 
-    The mean of n records scattered by s degrees is uncertain by about s / sqrt(n), so this is
-    its inverse variance; the take's median spread as a floor keeps a window whose few records
-    happen to agree from outweighing its neighbours, so only windows that scatter more than is
-    usual for the take (an Inferred thumb, a burst) count for less.
+    The mean of n records scattered by s degrees is uncertain by about s / sqrt(n). The take's
+    median spread as a floor keeps a window whose few records happen to agree from
+    outweighing its neighbours, so only windows that scatter more than is usual for the take
+    (an Inferred thumb, a burst) count for less; the fixed floor keeps a take with almost no
+    jitter from weighting its still windows millions of times over the ones in a turn, whose
+    records spread by the turn itself.
     """
     s = np.asarray(spread_deg, np.float64)
     finite = np.isfinite(s)
-    if not finite.any():
-        return np.asarray(kept, np.float64)
-    floor = max(float(np.median(s[finite])), 1e-6)
+    floor = max(float(np.median(s[finite])) if finite.any() else 0.0, SPREAD_FLOOR_DEG)
     return np.asarray(kept, np.float64) / np.maximum(np.where(finite, s, floor), floor) ** 2
 
 

@@ -190,9 +190,11 @@ def test_noise_free_take_is_recovered_exactly_enough():
     acc = accuracy(out.pose, st.ground_truth, (0, 0, 0))
     assert stats.clean.records_discarded == 0 and stats.orientation.outlier_windows == 0
     assert acc.orientation_rmse_deg < 1.0 and acc.position_rmse_cm < 0.5
-    # the SO(3) filter's price without noise: it rounds off the 90 deg pour turn a little
+    # the SO(3) filter's price without noise: it rounds off the 90 deg pour turn a little (a
+    # fixed sigma of 1.5 windows costs 4 deg; weights that trusted the still windows' zero
+    # spread millions of times over the turn's cost 8)
     smoothed, _ = clean_take(st.frames, st.joint_names, CleanConfig(gaussian_sigma=0))
-    assert 1.0 < accuracy(smoothed.pose, st.ground_truth, (0, 0, 0)).orientation_rmse_deg < 6.0
+    assert 0.5 < accuracy(smoothed.pose, st.ground_truth, (0, 0, 0)).orientation_rmse_deg < 3.0
 
 
 @settings(max_examples=60, deadline=None)

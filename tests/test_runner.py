@@ -262,3 +262,28 @@ def test_a_later_stage_is_one_step_in_the_list(takes):
         [read_take(takes["pour"])], PipelineConfig(), [*STEPS, Step.each("count", count_poses)]
     )
     assert stats["count"] == {"poses": len(derived.pose)} == seen
+
+
+def test_a_derived_file_of_another_definition_is_one_line_not_a_traceback(takes, tmp_path, cli):
+    from demoreel.schemas import registry
+    from demoreel.schemas.errors import InputError
+    from demoreel.schemas.mcapfile import McapWriter
+
+    good = process_take(takes["pour"], PipelineConfig(), out_dir=tmp_path).derived
+    contents = read_mcap(good)
+    # the WindowStats of the commit before the orientation fields: the same text less them
+    text = registry.definition(registry.WINDOW_STATS)
+    older = "\n".join(x for x in text.splitlines() if not x.startswith(("bool orientation", "float64 orientation")))
+    old = tmp_path / "old" / "pour.derived.mcap"
+    with McapWriter(old) as w:
+        for topic, ch in contents.channels.items():
+            w.add_channel(topic, ch.typename, older if ch.typename == registry.WINDOW_STATS else None)
+            w.write_many(topic, ch.payloads, ch.log_time_ns)
+    with pytest.raises(InputError, match="written with another definition"):
+        dv.read_derived(old)
+    proc = cli("inspect", takes["pour"], "--at", "1.0", "--derived", old)
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    assert proc.stderr.strip() == (
+        f"demoreel: {old}:/clean/windows: {registry.WINDOW_STATS} was written with another definition "
+        "(an older demoreel?); reprocess the take with demoreel process --force"
+    )

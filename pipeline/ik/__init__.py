@@ -9,9 +9,10 @@ Two modes (``IkConfig.mode``):
 ``tracks`` (default)
     K seeded tracks solved together in one batch, each started from a different solution of
     the first solvable pose; a track that fails is re-seeded near its last state (and when
-    the best path still jumps, tracks also run backward from the last pose). Dynamic
-    programming over all track states then picks, per pose, the state that minimises the
-    summed joint motion plus a penalty for coming closer than ``limit_margin_rad`` to a limit.
+    the best path still jumps or is too fast, tracks also run backward from the last pose).
+    Dynamic programming over all track states then picks, per pose, the state that minimises
+    the summed joint speeds (motion over the time between the poses' stamps, when given),
+    penalised above the URDF's velocity limits and closer than ``limit_margin_rad`` to a limit.
 
 Solving is damped least squares in float32 on the geometric Jacobian of a fused kernel,
 every step projected onto the joint limits. Every solution is checked by the independent
@@ -27,6 +28,7 @@ The modules, along the solver's seams:
 - :mod:`~demoreel.pipeline.ik.pool` the row pool: requests of all takes descending together
 - :mod:`~demoreel.pipeline.ik.tracks` one take's solver, a generator of requests
 - :mod:`~demoreel.pipeline.ik.path` the path choice over track states (no torch)
+- :mod:`~demoreel.pipeline.ik.speed` joint speeds against the velocity limits (no torch)
 - :mod:`~demoreel.pipeline.ik.summary` :func:`ik_summary`, the one IK summary of a take
 - :mod:`~demoreel.pipeline.ik.solve` :func:`solve_ik`, :func:`solve_ik_batch` and the stats
 
@@ -35,6 +37,7 @@ torch and pytorch-kinematics are imported when solving starts, never with this p
 
 from demoreel.pipeline.ik.path import max_joint_jump_rad
 from demoreel.pipeline.ik.solve import IkRunStats, IkStats, solve_ik, solve_ik_batch
+from demoreel.pipeline.ik.speed import SpeedCheck, speed_check
 from demoreel.pipeline.ik.summary import IkSummary, ik_summary
 from demoreel.pipeline.ik.targets import (
     REASON_JOINT_LIMITS,
@@ -55,10 +58,12 @@ __all__ = [
     "IkRunStats",
     "IkStats",
     "IkSummary",
+    "SpeedCheck",
     "ik_summary",
     "max_joint_jump_rad",
     "solve_ik",
     "solve_ik_batch",
+    "speed_check",
     "tool_target_rotation",
     "verify",
 ]
