@@ -144,7 +144,7 @@ def main() -> None:
     for name, h in ours.histograms.items():
         np.testing.assert_array_equal(h.counts, theirs.histograms[name].counts, err_msg=name)
 
-    thesis = dataclasses.replace(cfg, orientation_source="medians", orientation_sigma=0.0, orientation_outlier_deg=0.0)
+    thesis = cfg.thesis_orientation()
     t_ours = best_cpu(lambda: clean_take(st.frames, st.joint_names, cfg), args.repeat)
     t_thesis = best_cpu(lambda: clean_take(st.frames, st.joint_names, thesis), args.repeat)
     t_pd = best_cpu(lambda: pandas_clean(st.frames, st.joint_names, cfg), args.repeat)

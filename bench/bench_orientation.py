@@ -27,6 +27,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -42,12 +43,11 @@ DEMOS = ("pick-place", "pour")
 DEMO_SEEDS = {"pick-place": 1, "pour": 2}  # demoreel demo's takes
 STEP_GOAL_DEG = 30.0
 JOINT_STEP_GOAL_RAD = 0.5  # per 0.5 s
-THESIS = {"orientation_source": "medians", "orientation_sigma": 0.0, "orientation_outlier_deg": 0.0}
-VARIANTS: dict[str, dict] = {
-    "position-only": THESIS,
-    "defaults": {},
-    "source medians": {"orientation_source": "medians"},
-    "source rotations": {"orientation_source": "rotations"},
+VARIANTS: dict[str, Callable[[CleanConfig], CleanConfig]] = {
+    "position-only": CleanConfig.thesis_orientation,
+    "defaults": lambda c: c,
+    "source medians": lambda c: dataclasses.replace(c, orientation_source="medians"),
+    "source rotations": lambda c: dataclasses.replace(c, orientation_source="rotations"),
 }
 
 
@@ -125,9 +125,9 @@ def main() -> None:
     takes = {d: [synthesize(d, seed=s, noise="kinect") for s in range(args.seeds)] for d in DEMOS}
     demo_takes = {d: synthesize(d, seed=DEMO_SEEDS[d], noise="kinect") for d in DEMOS}
     results: dict[str, dict[str, list[TakeResult]]] = {}
-    for name, over in VARIANTS.items():
+    for name, variant in VARIANTS.items():
         for d in DEMOS:
-            cfg = dataclasses.replace(load_config(preset=d).clean, **over)
+            cfg = variant(load_config(preset=d).clean)
             results.setdefault(name, {})[d] = [clean_one(st, cfg) for st in takes[d]]
     print(f"{args.seeds} seeds per demonstration, presets; orientation RMSE and position RMSE per take")
     head = f"{'variant':<18}{'demo':<12}{'ori RMSE mean':>14}{'worst':>7}{'ratio':>7}{'pos cm':>8}"
@@ -157,7 +157,7 @@ def main() -> None:
     for d in DEMOS:
         cfg = load_config(preset=d).clean
         new = clean_one(demo_takes[d], cfg)
-        old = clean_one(demo_takes[d], dataclasses.replace(cfg, **THESIS))
+        old = clean_one(demo_takes[d], cfg.thesis_orientation())
         goal = {"pick-place": 6.8, "pour": 10.5}[d]
         print(
             f"  {d} seed {DEMO_SEEDS[d]}: orientation RMSE {old.orientation_rmse_deg:.1f} -> "

@@ -66,6 +66,13 @@ class CleanConfig:
     reject_inferred: bool = False
     histogram_bins: Annotated[int, Range(1, 1000)] = 20
 
+    def thesis_orientation(self) -> CleanConfig:
+        """This config with the thesis's orientation (DESIGN.md step 5): R of the window's
+        medians, no outliers, no SO(3) filter; the position keys as they are."""
+        return dataclasses.replace(
+            self, orientation_source="medians", orientation_sigma=0.0, orientation_outlier_deg=0.0
+        )
+
 
 @dataclass(frozen=True)
 class IkConfig:

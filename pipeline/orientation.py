@@ -27,11 +27,15 @@ not a neighbour):
 1. **outliers** (:func:`outlier_windows`): a window more than ``orientation_outlier_deg`` from
    the robust median of itself and its neighbours within :data:`OUTLIER_RADIUS_WINDOWS` is
    flagged and gets its orientation from its nearest unflagged neighbours
-   (:func:`fill_from_neighbours`, slerp by window index);
-2. **smoothing** (:func:`gaussian_so3`): a Gaussian-weighted mean over neighbouring windows
-   (sigma ``orientation_sigma`` windows) of hemisphere-continuous quaternions, each weighted by
-   its window's kept records, renormalised: the chordal mean on SO(3), which on a constant
-   rotation gives it back and which sees q and -q alike.
+   (:func:`fill_from_neighbours`, slerp by window index); the check repeats on the filled
+   orientations, so a run of bad windows is eaten from its edges;
+2. **smoothing** (:func:`gaussian_so3`): a Gaussian-weighted mean over neighbouring windows of
+   hemisphere-continuous quaternions, each weighted by its window's inverse variance (kept
+   records over spread squared, :func:`window_weights`; 0 for an outlier), renormalised: the
+   chordal mean on SO(3), which on a constant rotation gives it back and which sees q and -q
+   alike. With ``orientation_adaptive`` (:func:`adaptive_so3`) each window takes the widest of
+   several sigmas up to ``orientation_sigma`` that agrees with the narrower ones: wide where
+   the hand holds its orientation, narrow where it turns.
 
 With ``orientation_source = "medians"``, ``orientation_sigma = 0`` and
 ``orientation_outlier_deg = 0`` the stage is the thesis's, bit for bit (:func:`orientation`).
@@ -233,9 +237,9 @@ def record_frames(points_pam: np.ndarray) -> np.ndarray:
     return np.stack([n, o, a])
 
 
-def frames_to_quat_xyzw(frames_cam: np.ndarray) -> np.ndarray:
+def frames_to_quat_xyzw(record_R: np.ndarray) -> np.ndarray:
     """(N, 4) quaternions of (3, 3, N) ``[column, axis, record]`` rotations (:func:`record_frames`)."""
-    return matrix_to_quat_xyzw(np.transpose(frames_cam, (2, 1, 0)))
+    return matrix_to_quat_xyzw(np.transpose(record_R, (2, 1, 0)))
 
 
 def _group_sum(group: np.ndarray, values: np.ndarray, n_groups: int) -> np.ndarray:
@@ -271,12 +275,12 @@ def mean_rotation(quat_xyzw: np.ndarray, group: np.ndarray, n_groups: int, ancho
     return mean
 
 
-def angular_spread_deg(frames_cam: np.ndarray, group: np.ndarray, window_R: np.ndarray) -> np.ndarray:
+def angular_spread_deg(record_R: np.ndarray, group: np.ndarray, window_R: np.ndarray) -> np.ndarray:
     """(G,) RMS angle, degrees, between records' rotations and their group's rotation.
 
     Parameters
     ----------
-    frames_cam : (3, 3, N) ``[column, axis, record]`` the records' R (:func:`record_frames`)
+    record_R : (3, 3, N) ``[column, axis, record]`` the records' R (:func:`record_frames`)
     group : (N,) int64 the group (window) of each
     window_R : (G, 3, 3) each group's rotation (columns n, o, a); NaN for a group without one
 
@@ -286,8 +290,8 @@ def angular_spread_deg(frames_cam: np.ndarray, group: np.ndarray, window_R: np.n
     """
     n_groups = len(window_R)
     count = np.bincount(group, minlength=n_groups)
-    Rk = np.take(np.transpose(window_R, (2, 1, 0)), group, axis=2)  # (3, 3, N) like frames_cam
-    trace = (Rk * frames_cam).sum(axis=(0, 1))
+    Rk = np.take(np.transpose(window_R, (2, 1, 0)), group, axis=2)  # (3, 3, N) like record_R
+    trace = (Rk * record_R).sum(axis=(0, 1))
     a = np.arccos(np.clip(0.5 * (trace - 1.0), -1.0, 1.0))
     with np.errstate(invalid="ignore", divide="ignore"):
         return np.degrees(np.sqrt(np.bincount(group, a * a, n_groups) / count))

@@ -248,7 +248,6 @@ THESIS_POSE_SHA256 = {
 
 @pytest.mark.parametrize("demo, seed", list(THESIS_POSE_SHA256))
 def test_the_thesis_orientation_is_one_config_away_byte_for_byte(demo, seed):
-    import dataclasses
     import hashlib
 
     from demoreel.pipeline import clean, frames, smooth
@@ -259,7 +258,7 @@ def test_the_thesis_orientation_is_one_config_away_byte_for_byte(demo, seed):
 
     st = synthesize(demo, seed=seed, noise="kinect")
     preset = load_config(preset=demo).clean
-    thesis = dataclasses.replace(preset, orientation_source="medians", orientation_sigma=0.0, orientation_outlier_deg=0)
+    thesis = preset.thesis_orientation()
     out, stats = clean_take(st.frames, st.joint_names, thesis)
     payloads = codec.encode_pose_series(out.pose)
     assert hashlib.sha256(b"".join(payloads)).hexdigest() == THESIS_POSE_SHA256[(demo, seed)]
@@ -282,7 +281,6 @@ def test_orientation_goals_on_synthetic_takes(demo):
     """The issue's goals on seeds 0-4 with the preset: orientation RMSE at most half of the
     position-only (thesis) pipeline's, the same position, and no orientation change between
     consecutive poses over 30 deg unless the ground truth turns that fast over the same step."""
-    import dataclasses
 
     from demoreel.pipeline.accuracy import accuracy, orientation_steps_deg, truth_at
     from demoreel.pipeline.config import load_config
@@ -290,7 +288,7 @@ def test_orientation_goals_on_synthetic_takes(demo):
     from demoreel.recorder.synthetic import synthesize
 
     cfg = load_config(preset=demo).clean
-    thesis = dataclasses.replace(cfg, orientation_source="medians", orientation_sigma=0.0, orientation_outlier_deg=0)
+    thesis = cfg.thesis_orientation()
     new_rmse, old_rmse = [], []
     for seed in range(5):
         st = synthesize(demo, seed=seed)

@@ -39,7 +39,7 @@ class IkStats:
     Attributes
     ----------
     mode, tip : the config's
-    summary : success, failures, residuals and largest joint step (:func:`ik_summary`)
+    summary : success, failures, residuals, largest joint step and joint speeds (:func:`ik_summary`)
     first_solved : first pose with a verified solution, -1 when none
     tracks_reseeded : failed track steps rescued by re-seeding near the last state
     tracks_adopted : track steps that took over another track's state
