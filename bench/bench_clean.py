@@ -1,12 +1,16 @@
 """Stages 1-6 on a 1-hour take: demoreel's array version beside a vectorised pandas version.
 
 Both get the same decoded take (the synthetic pick-and-place demonstration stretched to an
-hour, Kinect noise, about 108,000 frames) and must give the same numbers. The pandas version
-does what a careful pandas user would: columns for the robot-frame coordinates, the cosine
-rule as column arithmetic, then one ``groupby`` per window computing median, std, min and max
-over the kept records; orientation and smoothing are the same numpy functions in both, so
-the comparison is about stages 1-4. Figures are CPU seconds (``time.process_time``), best of
-``--repeat``, after loading.
+hour, Kinect noise, about 108,000 frames) and must give the same numbers, with the [clean]
+defaults: the SO(3) orientation filter on. The pandas version does what a careful pandas user
+would: columns for the robot-frame coordinates, the cosine rule as column arithmetic, one
+``groupby`` per window computing median, std, min and max over the kept records, and the
+Huber mean of the records' points (``orientation_source = "points"``) as groupby sums. Stage 5
+past the window statistics (each kept record's R, the angular spread, outliers, the adaptive
+SO(3) filter) and stage 6 are the same numpy functions in both, so the comparison is about
+stages 1-4 and the robust means. Also timed: demoreel with the thesis's orientation
+(``medians``, no filter, no outliers), to show what the filter costs. Figures are CPU seconds
+(``time.process_time``), best of ``--repeat``, after loading.
 
     .venv/bin/python bench/bench_clean.py [--minutes 62] [--repeat 5]
 """
@@ -27,7 +31,7 @@ from demoreel.pipeline.steps import CleanOutput, clean_take
 from demoreel.recorder.synthetic import synthesize
 from demoreel.schemas.arrays import PoseSeries
 
-GOAL_S = 0.1  # stages 1-6 on a 1-hour take, CPU seconds
+GOAL_S = 0.1  # stages 1-6 on a 1-hour take, CPU seconds, orientation filter on
 COLS = [f"{p}_{a}" for p in ("w", "h", "t") for a in "xyz"]
 
 
@@ -58,7 +62,35 @@ def pandas_clean(skeleton, joint_names, config: CleanConfig) -> CleanOutput:
     rng = (gb.max() - gb.min()).reindex(full).to_numpy().reshape(-1, 3, 3)
     rec_in = df.groupby("k").size().reindex(full, fill_value=0).to_numpy()
     n_kept = gb.size().reindex(full, fill_value=0).to_numpy()
-    quat, valid, _ = orientation.orientation(median)
+    points = median
+    if config.orientation_source == "points":
+        # the Huber mean of demoreel.pipeline.clean.window_means, as groupby arithmetic
+        k_rows = kept["k"].to_numpy()
+        med_rows = median[k_rows]
+        std_rows = std[k_rows]
+        vals = kept[COLS].to_numpy().reshape(-1, 3, 3)
+        dist = np.sqrt(((vals - med_rows) ** 2).sum(axis=2))
+        scale = clean.HUBER_K * np.sqrt((std_rows**2).sum(axis=2))
+        with np.errstate(invalid="ignore", divide="ignore"):
+            w = np.where(dist > scale, scale / dist, 1.0)
+        wcols = [f"w{p}" for p in range(3)]
+        weighted = pd.DataFrame((vals * w[:, :, None]).reshape(-1, 9), columns=COLS, index=kept.index).assign(
+            k=kept["k"], **{c: w[:, i] for i, c in enumerate(wcols)}
+        )
+        sums = weighted.groupby("k").sum().reindex(full)
+        points = (sums[COLS].to_numpy().reshape(-1, 3, 3)) / sums[wcols].to_numpy()[:, :, None]
+    # stage 5 on the records pandas kept: the same numpy functions as demoreel's
+    record_R = orientation.record_frames(kept[COLS].to_numpy().T.reshape(3, 3, -1))
+    orient, _ = orientation.window_orientation(
+        points,
+        record_R,
+        kept["k"].to_numpy(),
+        n_kept,
+        source=config.orientation_source,
+        sigma_windows=config.orientation_sigma,
+        outlier_deg=config.orientation_outlier_deg,
+    )
+    quat, valid = orient.quat_xyzw, orient.valid
     wrist, _ = smooth.offset_and_smooth(median[valid, 0], config.offsets, config.gaussian_sigma)
     t0 = int(skeleton.stamp_ns[0])
     k = np.arange(n_windows, dtype=np.int64)
@@ -77,6 +109,8 @@ def pandas_clean(skeleton, joint_names, config: CleanConfig) -> CleanOutput:
         valid,
         rng,
         std,
+        orient.outlier,
+        orient.spread_deg,
     )
     pose = PoseSeries(ws.stamp_ns[valid], wrist, quat, ROBOT_FRAME)
     return CleanOutput(ws, pose, clean.histograms(ws, config.histogram_bins))
@@ -102,23 +136,28 @@ def main() -> None:
     theirs = pandas_clean(st.frames, st.joint_names, cfg)
     for f in dataclasses.fields(ours.windows):
         a, b = getattr(ours.windows, f.name), getattr(theirs.windows, f.name)
-        np.testing.assert_allclose(a, b, rtol=0, atol=1e-12, err_msg=f.name)
+        # degrees near 90 from sums taken in another order: 1e-12 relative
+        atol = 1e-9 if f.name == "orientation_spread_deg" else 1e-12
+        np.testing.assert_allclose(a, b, rtol=0, atol=atol, err_msg=f.name)
     np.testing.assert_allclose(ours.pose.position, theirs.pose.position, rtol=0, atol=1e-12)
     np.testing.assert_allclose(ours.pose.quat_xyzw, theirs.pose.quat_xyzw, rtol=0, atol=1e-12)
     for name, h in ours.histograms.items():
         np.testing.assert_array_equal(h.counts, theirs.histograms[name].counts, err_msg=name)
 
+    thesis = cfg.thesis_orientation()
     t_ours = best_cpu(lambda: clean_take(st.frames, st.joint_names, cfg), args.repeat)
+    t_thesis = best_cpu(lambda: clean_take(st.frames, st.joint_names, thesis), args.repeat)
     t_pd = best_cpu(lambda: pandas_clean(st.frames, st.joint_names, cfg), args.repeat)
     n = len(st.frames)
     print(
         f"take: {n:,} frames ({n / 30 / 60:.1f} min at 30 Hz), {len(ours.windows):,} windows, "
         f"{int(ours.windows.records_discarded.sum()):,} records discarded"
     )
-    print("same numbers: windows, poses and histograms agree to 1e-12")
+    print("same numbers: windows, poses and histograms agree to 1e-12 (the spread in degrees to 1e-9)")
     print(f"{'stages 1-6':<28}{'CPU s':>10}{'frames/s':>14}")
     print(f"{'demoreel (numpy arrays)':<28}{t_ours:>10.4f}{n / t_ours:>14,.0f}")
     print(f"{'pandas groupby':<28}{t_pd:>10.4f}{n / t_pd:>14,.0f}")
+    print(f"{'demoreel, thesis orientation':<28}{t_thesis:>10.4f}{n / t_thesis:>14,.0f}   (no SO(3) filter)")
     print(f"ratio pandas / demoreel: {t_pd / t_ours:.1f}x  (aim >= 2x)")
     scaled = t_ours * 108_000 / n
     print(

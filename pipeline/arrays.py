@@ -37,6 +37,11 @@ class WindowStats:
     range_m : (K, 3, 3) float64, max - min over kept records, ``[window, point, axis]`` with
         points :data:`POINTS` and axes x, y, z; NaN where no record was kept
     std_m : (K, 3, 3) float64, population std (ddof = 0), same layout
+    orientation_outlier : (K,) bool, the window's orientation was an outlier and comes from its
+        neighbours (``[clean] orientation_outlier_deg``)
+    orientation_spread_deg : (K,) float64, RMS angle between the kept records' own rotations
+        R = [n o a] and the window's orientation before outliers and smoothing, degrees; NaN
+        without a pose
     """
 
     index: np.ndarray
@@ -49,6 +54,8 @@ class WindowStats:
     has_pose: np.ndarray
     range_m: np.ndarray
     std_m: np.ndarray
+    orientation_outlier: np.ndarray
+    orientation_spread_deg: np.ndarray
 
     def __len__(self) -> int:
         return len(self.index)
@@ -88,6 +95,10 @@ class IkStatus:
     position_residual_m, orientation_residual_deg : (N,) float64
     reason : (N,) str, one of ``ok``, ``unreachable``, ``joint_limits``, ``not_converged``
     tip : the tip link (the header's frame id)
+    within_velocity_limits : (N,) bool, the step from the previous pose keeps every joint
+        within its URDF velocity limit (true for pose 0)
+    max_speed_ratio : (N,) float64, that step's largest joint speed / velocity limit (0 for pose 0)
+    fastest_joint : (N,) str, the joint with that ratio (empty for pose 0)
     """
 
     stamp_ns: np.ndarray
@@ -97,6 +108,9 @@ class IkStatus:
     orientation_residual_deg: np.ndarray
     reason: tuple[str, ...]
     tip: str
+    within_velocity_limits: np.ndarray
+    max_speed_ratio: np.ndarray
+    fastest_joint: tuple[str, ...]
 
     def __len__(self) -> int:
         return len(self.stamp_ns)

@@ -75,6 +75,8 @@ def encode_windows(ws: WindowStats) -> list[bytes]:
             wrist_std=_vec3(s[0]),
             hand_std=_vec3(s[1]),
             thumb_std=_vec3(s[2]),
+            orientation_outlier=bool(ws.orientation_outlier[k]),
+            orientation_spread_deg=float(ws.orientation_spread_deg[k]),
         )
         out.append(codec.encode(registry.WINDOW_STATS, msg))
     return out
@@ -101,6 +103,8 @@ def decode_windows(payloads: list[bytes]) -> WindowStats:
         has_pose=np.fromiter((m.has_pose for m in msgs), bool, k),
         range_m=vec("wrist_range", "hand_range", "thumb_range"),
         std_m=vec("wrist_std", "hand_std", "thumb_std"),
+        orientation_outlier=np.fromiter((m.orientation_outlier for m in msgs), bool, k),
+        orientation_spread_deg=np.fromiter((m.orientation_spread_deg for m in msgs), np.float64, k),
     )
 
 
@@ -172,6 +176,9 @@ def encode_ik_status(st: IkStatus) -> list[bytes]:
                 position_residual_m=float(st.position_residual_m[i]),
                 orientation_residual_deg=float(st.orientation_residual_deg[i]),
                 reason=st.reason[i],
+                within_velocity_limits=bool(st.within_velocity_limits[i]),
+                max_speed_ratio=float(st.max_speed_ratio[i]),
+                fastest_joint=st.fastest_joint[i],
             ),
         )
         for i in range(len(st))
@@ -190,6 +197,9 @@ def decode_ik_status(payloads: list[bytes]) -> IkStatus:
         orientation_residual_deg=col("orientation_residual_deg", np.float64),
         reason=tuple(m.reason for m in msgs),
         tip=msgs[0].header.frame_id if msgs else "",
+        within_velocity_limits=col("within_velocity_limits", bool),
+        max_speed_ratio=col("max_speed_ratio", np.float64),
+        fastest_joint=tuple(m.fastest_joint for m in msgs),
     )
 
 
@@ -270,6 +280,14 @@ def _payloads(contents: McapContents, topic: str, typename: str) -> list[bytes] 
         return None
     if ch.typename != typename:
         raise InputError(contents.path, topic, f"has type {ch.typename}, expected {typename}")
+    if ch.definition != registry.definition(typename):
+        # the messages are decoded with this version's definition; another one's fields differ
+        raise InputError(
+            contents.path,
+            topic,
+            f"{typename} was written with another definition (an older demoreel?); "
+            "reprocess the take with demoreel process --force",
+        )
     return ch.payloads
 
 

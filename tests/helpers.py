@@ -192,6 +192,8 @@ def make_derived(take_path: Path, *, path_plan: bool = True, config: str = "{}")
         np.ones(k, bool),
         rng.random((k, 3, 3)) * 0.03,
         rng.random((k, 3, 3)) * 0.01,
+        idx % 9 == 4,
+        20.0 + 30.0 * rng.random(k),
     )
     tt = (centre - t0) / 1e9
     js = JointStates(centre, baxter.RIGHT_ARM_JOINTS, arm_motion(tt))
@@ -203,6 +205,9 @@ def make_derived(take_path: Path, *, path_plan: bool = True, config: str = "{}")
         np.full(k, 0.2),
         tuple("ok" if i % 7 != 3 else "unreachable" for i in idx),
         "right_gripper",
+        idx % 11 != 5,
+        np.where(idx % 11 != 5, 0.4, 1.3) * (idx > 0),
+        tuple("" if i == 0 else "right_w1" for i in idx),
     )
     tfs = np.linspace(0.0, 6.0, 61)
     qp = np.tile(baxter.NEUTRAL_RAD, (61, 1))
