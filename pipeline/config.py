@@ -89,16 +89,54 @@ class IkConfig:
     seed: Annotated[int, Range(0, 2**32 - 1)] = 0
 
 
+_Fraction = Annotated[float, Range(0.0, 1.0)]
+
+
+@dataclass(frozen=True)
+class ReportConfig:
+    """``demoreel report``: thresholds that flag a take or a window, and how much of each
+    series a figure shows. Not a stage: it only reads files, so its keys stay out of the
+    provenance and changing one never makes a derived file out of date."""
+
+    # A take is flagged when one of its numbers is past one of these.
+    max_discarded_fraction: _Fraction = 0.3  # mean discarded fraction over windows with records
+    max_windows_without_pose_fraction: _Fraction = 0.2
+    min_tracked_fraction: _Fraction = 0.7  # hand and thumb Tracked, fraction of frames
+    max_gap_s: Annotated[float, Range(0.0, 3600.0)] = 0.5  # longest time between frames
+    max_wrist_std_m: Annotated[float, Range(0.0, 1.0)] = 0.025  # 95th percentile over windows, any axis
+    max_ik_failed_fraction: _Fraction = 0.0
+    max_joint_step_rad: Annotated[float, Range(0.0, 10.0)] = 1.0  # IK: a branch jump, not motion
+    max_position_rmse_cm: Annotated[float, Range(0.0, 1000.0)] = 2.0  # against ground truth
+    max_orientation_rmse_deg: Annotated[float, Range(0.0, 180.0)] = 25.0
+    # A window is listed among the worst when one of its numbers is past one of these.
+    window_max_discarded_fraction: _Fraction = 0.5
+    window_max_range_m: Annotated[float, Range(0.0, 1.0)] = 0.06  # wrist max - min, any axis
+    window_max_std_m: Annotated[float, Range(0.0, 1.0)] = 0.03  # wrist std, any axis
+    worst_windows: Annotated[int, Range(0, 1000)] = 10  # runs of bad windows listed per take
+    # Points per series a figure shows (min and max per bin beyond): one take, and each take of
+    # a report of several.
+    max_points: Annotated[int, Range(100, 100_000)] = 2000
+    archive_max_points: Annotated[int, Range(50, 100_000)] = 300
+
+
+# Sections that are not stages: left out of the provenance (and its sha256).
+NOT_STAGES = ("report",)
+
+
 @dataclass(frozen=True)
 class PipelineConfig:
-    """Every stage's config; the ``provenance`` of a derived file records it whole."""
+    """Every stage's config, and the report's; the ``provenance`` of a derived file records
+    every stage's section (:meth:`to_json`)."""
 
     clean: CleanConfig = field(default_factory=CleanConfig)
     ik: IkConfig = field(default_factory=IkConfig)
+    report: ReportConfig = field(default_factory=ReportConfig)
 
     def to_json(self) -> str:
-        """Canonical JSON (sorted keys): the text whose sha256 identifies this config."""
-        return json.dumps(dataclasses.asdict(self), sort_keys=True, separators=(",", ":"))
+        """Canonical JSON (sorted keys) of the stages' sections: the text whose sha256
+        identifies the config that made a derived file."""
+        stages = {k: v for k, v in dataclasses.asdict(self).items() if k not in NOT_STAGES}
+        return json.dumps(stages, sort_keys=True, separators=(",", ":"))
 
     def sha256(self) -> str:
         return hashlib.sha256(self.to_json().encode()).hexdigest()
