@@ -14,12 +14,13 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from demoreel.pipeline import clean, frames
+from demoreel.pipeline import baxter, clean, frames
 from demoreel.pipeline.arrays import POINTS, Derived
 from demoreel.pipeline.config import CleanConfig, PipelineConfig, config_from_dict
 from demoreel.pipeline.derived import derived_path_for, read_derived
@@ -89,7 +90,9 @@ class TakeView:
         return self.take.path.name.removesuffix(".mcap")
 
 
-def _config_of(derived: Derived | None) -> PipelineConfig:
+def derived_config(derived: Derived | None) -> PipelineConfig:
+    """The config a derived file was made with (its provenance), defaults without one; a
+    config from another code version keeps the cleaning keys this version knows."""
     if derived is None or "config" not in derived.provenance:
         return PipelineConfig()
     data = json.loads(derived.provenance["config"])
@@ -103,6 +106,15 @@ def _config_of(derived: Derived | None) -> PipelineConfig:
             return config_from_dict({"clean": clean}, f"{derived.path}:provenance")
         except (ValueError, InputError):
             return PipelineConfig()
+
+
+def arm_order(names: Sequence[str], q: np.ndarray, path, topic: str) -> np.ndarray:
+    """Columns of ``q`` (M, J) in ``baxter.RIGHT_ARM_JOINTS`` order; ``InputError`` naming
+    ``path`` and ``topic`` if one is missing."""
+    missing = [n for n in baxter.RIGHT_ARM_JOINTS if n not in names]
+    if missing:
+        raise InputError(path, topic, f"lacks the joint(s) {', '.join(missing)}")
+    return q[:, [list(names).index(n) for n in baxter.RIGHT_ARM_JOINTS]]
 
 
 def read_plan_paths(path: Path) -> dict[str, PoseSeries]:
@@ -153,7 +165,7 @@ def load_view(take_path: str | Path, derived_path: str | Path | None = None, *, 
         beside = derived_path_for(take.path)
         derived_path = beside if beside.exists() else None
     derived = read_derived(derived_path) if derived_path is not None else None
-    cfg = _config_of(derived).clean
+    cfg = derived_config(derived).clean
     sk = take.skeleton
     sb = take.joint_index("SpineBase")
     origin = frames.origin_of(sk.positions[:, sb], cfg.origin)

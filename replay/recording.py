@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import os
 import uuid
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -37,7 +37,7 @@ import rerun.blueprint as rrb
 from demoreel.pipeline import baxter
 from demoreel.pipeline.arrays import AXES, POINTS
 from demoreel.replay import robot
-from demoreel.replay.inspect import COSINE, KEPT, TakeView
+from demoreel.replay.inspect import COSINE, KEPT, TakeView, arm_order
 from demoreel.schemas.errors import InputError
 from demoreel.schemas.layouts import KINECT_V2_BONES, RIGHT_ARM_JOINTS
 
@@ -153,14 +153,6 @@ def _log_arm(
 
     for i, joint in enumerate(joints):
         _send(rec, f"{prefix}/{joint.name}", time_s, cols_of(i), block=block)
-
-
-def _arm_order(names: Sequence[str], q: np.ndarray, path, topic: str) -> np.ndarray:
-    """Columns of ``q`` in ``baxter.RIGHT_ARM_JOINTS`` order; ``InputError`` if one is missing."""
-    missing = [n for n in baxter.RIGHT_ARM_JOINTS if n not in names]
-    if missing:
-        raise InputError(path, topic, f"lacks the joint(s) {', '.join(missing)}")
-    return q[:, [list(names).index(n) for n in baxter.RIGHT_ARM_JOINTS]]
 
 
 # -------------------------------------------------------------------------------- skeleton
@@ -372,7 +364,7 @@ def _log_ik(rec: rr.RecordingStream, view: TakeView, joints: list, opt: ViewOpti
     d = view.derived
     if d.ik_joint_states is not None and len(d.ik_joint_states):
         js = d.ik_joint_states
-        q = _arm_order(js.name, js.position, d.path, "/ik/joint_states")
+        q = arm_order(js.name, js.position, d.path, "/ik/joint_states")
         t = view.seconds(js.stamp_ns)
         _log_arm(rec, joints, "/robot/joints", t, q, _rows(t, opt.block_s))
         for i, name in enumerate(baxter.RIGHT_ARM_JOINTS):
@@ -415,7 +407,7 @@ def _log_plans(rec: rr.RecordingStream, view: TakeView, opt: ViewOptions, assets
     plans = d.dmp_plans or {}
     chain = None
     for n_plan, (name, plan) in enumerate(sorted(plans.items())):
-        q = _arm_order(plan.joint_names, plan.positions, d.path, f"/dmp/plan/{name}")
+        q = arm_order(plan.joint_names, plan.positions, d.path, f"/dmp/plan/{name}")
         # A plan's header stamp says where it starts in the take's time base; one stamped
         # before the take (e.g. 0) starts with the take.
         start = max(float(view.seconds(plan.stamp_ns)), 0.0)
