@@ -17,7 +17,9 @@ from pathlib import Path
 
 from demoreel.schemas.errors import InputError
 
-TAKE, DERIVED = "take", "derived"
+TAKE, DERIVED, REPORT = "take", "derived", "report"
+# The mark in the head of every HTML report ``demoreel report`` writes: what makes a file a report.
+REPORT_MARK = '<meta name="generator" content="demoreel report">'
 
 
 def same_file(a: str | Path, b: str | Path) -> bool:
@@ -34,7 +36,8 @@ def same_file(a: str | Path, b: str | Path) -> bool:
 def file_kind(path: str | Path) -> str | None:
     """What an existing file is: ``"take"`` (an MCAP file with ``/skeleton``), ``"derived"``
     (an MCAP file with a ``provenance`` record), ``"mcap"`` (another or unreadable MCAP file),
-    ``"other"`` (anything else); None when nothing is there."""
+    ``"report"`` (an HTML file with :data:`REPORT_MARK` in its first kilobyte), ``"other"``
+    (anything else); None when nothing is there."""
     path = Path(path)
     if not path.exists() and not path.is_symlink():
         return None
@@ -42,11 +45,11 @@ def file_kind(path: str | Path) -> str | None:
 
     try:
         with open(path, "rb") as f:
-            head = f.read(len(MAGIC))
+            head = f.read(1024)
     except OSError:
         return "other"
-    if head != MAGIC:
-        return "other"
+    if not head.startswith(MAGIC):
+        return REPORT if head.startswith(b"<!DOCTYPE html>") and REPORT_MARK.encode() in head else "other"
     try:
         contents = read_mcap(path, topics=[])
     except InputError:
