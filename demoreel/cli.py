@@ -26,6 +26,7 @@ COMMANDS = {
     "process": "demoreel.pipeline.cli:process",
     "view": "demoreel.replay.cli:view",
     "inspect": "demoreel.replay.cli:inspect",
+    "report": "demoreel.replay.cli:report",
     "demo": "demoreel.demo:demo",
 }
 

@@ -1,0 +1,668 @@
+"""The report's figures as plotly figure specs (``{"data": [...], "layout": {...}}``).
+
+Each function returns a :class:`Figure` whose ``spec`` plotly.js draws as it is (the page
+embeds plotly.js once and calls ``Plotly.newPlot(div, spec.data, spec.layout)``). The specs
+are built as plain dicts, not ``plotly.graph_objects`` (whose validation costs ~50 ms a
+figure, more than reading a take); the tests check each spec with ``plotly.graph_objects``.
+Long series are cut to at most ``max_points`` points for display: the minimum and maximum of
+each of ``max_points / 2`` bins, so spikes stay visible, and the figure says so.
+
+The thesis's figures for a take: raw coordinates (5.1, 5.9) with the discarded records
+marked, the cleaned pose (5.5, 5.13), the histograms per window of the discarded fraction
+(5.2, 5.10), of the max - min range (5.3, 5.11) and of the std (5.4, 5.12), and source
+against planned joint trajectories (5.6-5.8, 5.14-5.17); beside them what it could not show:
+the hand orientation over time and against the truth, IK joint trajectories against the
+limits, IK residuals, and the planned endpoint paths against the demonstration's.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from demoreel.pipeline import baxter
+from demoreel.pipeline.accuracy import truth_at
+from demoreel.pipeline.arrays import AXES, POINTS
+from demoreel.replay.inspect import COSINE, KEPT, TRACKING, UNDEFINED, TakeView, arm_order, derived_config
+from demoreel.replay.report import PlanTrack, TakeReport
+
+AXIS_COLOURS = ("#d62728", "#2ca02c", "#1f77b4")  # x, y, z as in the viewer: red, green, blue
+QUAT_COLOURS = ("#d62728", "#2ca02c", "#1f77b4", "#7f7f7f")  # x, y, z, w
+POINT_COLOURS = ("#e6a700", "#0097b8", "#c4008f")  # wrist, hand, thumb (the viewer's yellow, cyan, magenta)
+PLAN_COLOURS = ("#ff7f0e", "#9467bd", "#17becf", "#bcbd22", "#e377c2", "#8c564b")
+VERDICT_COLOURS = {COSINE: "#d62728", UNDEFINED: "#7f7f7f", TRACKING: "#ff7f0e"}
+VERDICT_LABELS = {COSINE: "cosine rule", UNDEFINED: "undefined (non-finite point)", TRACKING: "tracking state"}
+_POINT_JOINTS = ("WristRight", "HandRight", "ThumbRight")
+ROW_PX = 170
+
+
+@dataclass(frozen=True)
+class Figure:
+    """One figure of a report: ``key`` unique within its section, ``title`` its caption,
+    ``spec`` the plotly figure, ``height_px`` the height it is drawn at."""
+
+    key: str
+    title: str
+    spec: dict
+    height_px: int
+
+
+# ---------------------------------------------------------------------------------- helpers
+
+
+def values(a, decimals: int) -> list:
+    """A 1-D array as a JSON-ready list rounded to ``decimals``; None where not finite."""
+    a = np.round(np.asarray(a, np.float64), decimals)
+    out = a.tolist()
+    for i in np.flatnonzero(~np.isfinite(a)):
+        out[i] = None
+    return out
+
+
+def downsample(t: np.ndarray, y: np.ndarray, max_points: int) -> tuple[np.ndarray, np.ndarray, str]:
+    """``y`` (N, S) over ``t`` (N,) cut to at most ``max_points`` rows: the minimum and the
+    maximum of each of ``max_points // 2`` bins of consecutive rows, at the bin's middle time
+    (NaN only where a bin has no finite value). Returns ``(t, y, note)``, the note empty when
+    nothing was cut."""
+    n = len(t)
+    if n <= max_points:
+        return t, y, ""
+    bins = max(max_points // 2, 1)
+    edges = np.linspace(0, n, bins + 1).astype(np.int64)
+    starts = edges[:-1]
+    with np.errstate(invalid="ignore"):
+        lo, hi = np.fmin.reduceat(y, starts, axis=0), np.fmax.reduceat(y, starts, axis=0)
+    mid = 0.5 * (t[starts] + t[edges[1:] - 1])
+    out = np.empty((2 * bins, y.shape[1]))
+    out[0::2], out[1::2] = lo, hi
+    return np.repeat(mid, 2), out, f"shown: min and max of {bins:,} bins of {n:,} points"
+
+
+def _axes(rows: int, titles: Sequence[str], *, gap: float = 0.04, heights: Sequence[float] | None = None) -> dict:
+    """Layout axes for ``rows`` plots stacked on one shared time axis ``x`` (traces on ``y``,
+    ``y2``, ...), top to bottom."""
+    heights = np.asarray(heights if heights is not None else [1.0] * rows, np.float64)
+    span = (1.0 - gap * (rows - 1)) * heights / heights.sum()
+    layout: dict = {
+        "xaxis": {"anchor": f"y{rows if rows > 1 else ''}", "title": {"text": "time (s)"}, "zeroline": False}
+    }
+    top = 1.0
+    for r in range(rows):
+        name = "yaxis" if r == 0 else f"yaxis{r + 1}"
+        layout[name] = {"domain": [max(top - span[r], 0.0), top], "anchor": "x", "title": {"text": titles[r]}}
+        top -= span[r] + gap
+    return layout
+
+
+def _yref(row: int) -> str:
+    return "y" if row == 0 else f"y{row + 1}"
+
+
+def _grid(cols: int, x_titles: Sequence[str], y_title: str, gap: float = 0.06) -> dict:
+    """Layout axes for ``cols`` plots side by side (traces on ``x``/``y``, ``x2``/``y2``, ...),
+    each named by its x axis title."""
+    width = (1.0 - gap * (cols - 1)) / cols
+    layout: dict = {}
+    for c in range(cols):
+        sfx = "" if c == 0 else str(c + 1)
+        left = c * (width + gap)
+        layout[f"xaxis{sfx}"] = {"domain": [left, left + width], "anchor": f"y{sfx}", "title": {"text": x_titles[c]}}
+        layout[f"yaxis{sfx}"] = {"anchor": f"x{sfx}", "title": {"text": y_title if c == 0 else ""}}
+    return layout
+
+
+def _label(text: str, x: float, y: float, anchor: str = "right") -> dict:
+    return {
+        "text": text,
+        "xref": "paper",
+        "yref": "paper",
+        "x": x,
+        "y": y,
+        "xanchor": anchor,
+        "yanchor": "bottom",
+        "showarrow": False,
+        "font": {"size": 11, "color": "#555"},
+    }
+
+
+def _layout(axes: dict, height: int, notes: Sequence[str] = (), **extra) -> dict:
+    """A figure's layout: its axes, a legend on top, and each note (e.g. downsampling) written
+    on the figure, top right."""
+    layout = {
+        "height": height,
+        "margin": {"l": 70, "r": 20, "t": 50, "b": 45},
+        "legend": {"orientation": "h", "x": 0.0, "y": 1.0, "yanchor": "bottom", "font": {"size": 11}},
+        "hovermode": "x",
+        **axes,
+        **extra,
+    }
+    notes = [n for n in notes if n]
+    if notes:
+        layout["annotations"] = [*layout.get("annotations", []), _label("; ".join(notes), 1.0, 1.0)]
+        layout["annotations"][-1]["y"] = 1.0 + 28 / height
+    return layout
+
+
+def _line(
+    x, y, name: str, colour: str, row: int, *, decimals: int = 3, dash: str | None = None, width: float = 1.4, **kw
+) -> dict:
+    trace = {
+        "type": "scatter",
+        "mode": "lines",
+        "x": x,
+        "y": values(y, decimals),
+        "name": name,
+        "line": {"color": colour, "width": width, **({"dash": dash} if dash else {})},
+        "xaxis": "x",
+        "yaxis": _yref(row),
+    }
+    trace.update(kw)
+    return trace
+
+
+def _hline(y: float, row: int, colour: str = "#444", dash: str = "dash") -> dict:
+    return {
+        "type": "line",
+        "xref": "x domain",
+        "x0": 0,
+        "x1": 1,
+        "yref": _yref(row),
+        "y0": y,
+        "y1": y,
+        "line": {"color": colour, "width": 1, "dash": dash},
+    }
+
+
+def _window_grid(view: TakeView) -> np.ndarray:
+    """(K,) the windows' centres, seconds since the take's first frame."""
+    return view.seconds(view.derived.windows.stamp_ns)
+
+
+def _on_windows(view: TakeView, stamp_ns: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Rows of ``y`` stamped ``stamp_ns`` (a window's centre) spread onto every window, NaN
+    where a window has none, so lines break where there is no pose."""
+    ws = view.derived.windows
+    out = np.full((len(ws), *y.shape[1:]), np.nan)
+    at = np.searchsorted(ws.stamp_ns, stamp_ns)
+    ok = (at < len(ws)) & (ws.stamp_ns[np.minimum(at, len(ws) - 1)] == stamp_ns)
+    out[at[ok]] = y[ok]
+    return out
+
+
+# ----------------------------------------------------------------------------- take figures
+
+
+def raw_coordinates(view: TakeView, max_points: int) -> Figure:
+    """Figure 5.1: wrist, hand and thumb over time, robot frame relative to SpineBase, every
+    record; below, the records the cleaning discarded, by rule."""
+    take = view.take
+    t = view.time_s
+    idx = [take.joint_index(j) for j in _POINT_JOINTS]
+    y = view.skeleton_robot_m[:, idx, :].reshape(len(t), 9)
+    ts, ys, note = downsample(t, y, max_points)
+    x = values(ts, 2)
+    data = []
+    for p, point in enumerate(POINTS):
+        for a, axis in enumerate(AXES):
+            data.append(
+                _line(
+                    x,
+                    ys[:, 3 * p + a],
+                    f"{axis}",
+                    AXIS_COLOURS[a],
+                    p,
+                    legendgroup=axis,
+                    showlegend=p == 0,
+                    hovertemplate=f"{point} {axis} %{{y:.3f}} m<extra></extra>",
+                )
+            )
+    width = (t[-1] - t[0]) / max(max_points, 1) if len(t) > 1 else 1.0
+    marks_note = ""
+    for row, code in enumerate((COSINE, UNDEFINED, TRACKING)):
+        tm = t[view.verdict == code]
+        if len(tm) > max_points:  # one mark per display bin
+            tm = (np.unique(np.floor(tm / width)) + 0.5) * width
+            marks_note = "discarded records: one mark per bin"
+        data.append(
+            {
+                "type": "scatter",
+                "mode": "markers",
+                "x": values(tm, 2),
+                "y0": row,
+                "dy": 0,
+                "name": f"discarded: {VERDICT_LABELS[code]} ({int((view.verdict == code).sum())})",
+                "marker": {"symbol": "line-ns-open", "size": 10, "color": VERDICT_COLOURS[code]},
+                "xaxis": "x",
+                "yaxis": "y4",
+                "hovertemplate": f"{VERDICT_LABELS[code]} at %{{x:.3f}} s<extra></extra>",
+            }
+        )
+    axes = _axes(4, ["wrist (m)", "hand (m)", "thumb (m)", "discarded"], heights=[1, 1, 1, 0.45])
+    axes["yaxis4"].update({"range": [-0.5, 2.5], "showticklabels": False, "zeroline": False})
+    kept = int((view.verdict == KEPT).sum())
+    title = f"Raw coordinates of wrist, hand and thumb (robot frame, from SpineBase); {len(t) - kept} of {len(t)} records discarded (Figure 5.1)"
+    return Figure(
+        "raw", title, {"data": data, "layout": _layout(axes, 3 * ROW_PX + 140, [note, marks_note])}, 3 * ROW_PX + 140
+    )
+
+
+def clean_pose(view: TakeView, max_points: int) -> Figure:
+    """Figure 5.5: the cleaned pose per window, position (with the offsets) and quaternion,
+    against the ground truth (plus the offsets) where the take has it; gaps where a window
+    has no pose."""
+    d = view.derived
+    t = _window_grid(view)
+    pos = _on_windows(view, d.pose.stamp_ns, d.pose.position)
+    quat = _on_windows(view, d.pose.stamp_ns, d.pose.quat_xyzw)
+    cols = [pos, quat]
+    gt = view.take.ground_truth
+    if gt is not None and len(gt) > 1:
+        gp, gr = truth_at(gt, d.windows.stamp_ns)
+        gq = gr.as_quat()
+        # q and -q are one rotation: draw the truth in the cleaned pose's hemisphere
+        flip = np.nansum(gq * quat, axis=1) < 0
+        gq[flip] *= -1
+        cols += [gp + np.asarray(view.clean.offsets), gq]
+    ts, ys, note = downsample(t, np.concatenate(cols, axis=1), max_points)
+    x = values(ts, 2)
+    data = [_line(x, ys[:, a], f"position {axis}", AXIS_COLOURS[a], 0) for a, axis in enumerate(AXES)]
+    data += [_line(x, ys[:, 3 + i], f"quat {c}", QUAT_COLOURS[i], 1) for i, c in enumerate("xyzw")]
+    if len(cols) > 2:
+        data += [
+            _line(x, ys[:, 7 + a], f"truth {axis}", AXIS_COLOURS[a], 0, dash="dot", opacity=0.8)
+            for a, axis in enumerate(AXES)
+        ]
+        data += [
+            _line(x, ys[:, 10 + i], f"truth quat {c}", QUAT_COLOURS[i], 1, dash="dot", opacity=0.8)
+            for i, c in enumerate("xyzw")
+        ]
+    axes = _axes(2, ["position (m, base)", "orientation (quaternion)"])
+    title = f"Cleaned pose per {view.clean.window_s:g} s window: wrist position and hand orientation, robot frame base (Figure 5.5)"
+    if len(cols) > 2:
+        title += "; dotted: ground truth"
+    return Figure("pose", title, {"data": data, "layout": _layout(axes, 2 * ROW_PX + 150, [note])}, 2 * ROW_PX + 150)
+
+
+def _bars(h, name: str, colour: str, col: int, scale: float = 1.0) -> dict:
+    edges = np.asarray(h.bin_edges) * scale
+    sfx = "" if col == 0 else str(col + 1)
+    return {
+        "type": "bar",
+        "x": values(0.5 * (edges[:-1] + edges[1:]), 4),
+        "y": [int(c) for c in h.counts],
+        "name": name,
+        "marker": {"color": colour},
+        "xaxis": f"x{sfx}",
+        "yaxis": f"y{sfx}",
+        "legendgroup": name,
+        "showlegend": col == 0,
+        "hovertemplate": f"{name}: %{{y}} windows at %{{x:.2f}}<extra></extra>",
+    }
+
+
+def discarded_histogram(view: TakeView) -> Figure | None:
+    """Figure 5.2: windows by the fraction of their records discarded (``/clean/histograms``)."""
+    h = view.derived.histograms.get("discarded_fraction")
+    if h is None:
+        return None
+    bars = _bars(h, "windows", "#d62728", 0)
+    bars["width"] = values(np.diff(h.bin_edges), 4)  # one series: bars as wide as their bins
+    layout = _layout(
+        {
+            "xaxis": {"title": {"text": "fraction of the window's records discarded"}},
+            "yaxis": {"title": {"text": "windows"}},
+        },
+        300,
+        hovermode="closest",
+        showlegend=False,
+    )
+    title = f"Records discarded per {view.clean.window_s:g} s window, over the take's windows with records (Figure 5.2)"
+    return Figure("hist-discarded", title, {"data": [bars], "layout": layout}, 300)
+
+
+def spread_histograms(view: TakeView, kind: str) -> Figure | None:
+    """Figures 5.3 (``range``) and 5.4 (``std``): windows by the max - min range or the std of
+    their kept records, per axis, wrist, hand and thumb side by side (``/clean/histograms``)."""
+    hs = view.derived.histograms
+    if not all(f"{kind}/{p}/{a}" in hs for p in POINTS for a in AXES):
+        return None
+    data = [
+        _bars(hs[f"{kind}/{p}/{a}"], p, POINT_COLOURS[i], c, scale=100.0)
+        for c, a in enumerate(AXES)
+        for i, p in enumerate(POINTS)
+    ]
+    what = "max − min range" if kind == "range" else "standard deviation"
+    axes = _grid(3, [f"{what}, {a} (cm)" for a in AXES], "windows")
+    layout = _layout(axes, 320, barmode="group", hovermode="closest")
+    number = "5.3" if kind == "range" else "5.4"
+    title = f"{what.capitalize()} of the kept records per {view.clean.window_s:g} s window, per axis (Figure {number})"
+    return Figure(f"hist-{kind}", title, {"data": data, "layout": layout}, 320)
+
+
+def _angle_deg(q1: np.ndarray, q2: np.ndarray) -> np.ndarray:
+    """(K,) angle of the rotation between unit quaternions q1 and q2 (K, 4), degrees."""
+    dot = np.clip(np.abs(np.sum(q1 * q2, axis=-1)), 0.0, 1.0)
+    return np.degrees(2.0 * np.arccos(dot))
+
+
+def hand_orientation(view: TakeView, max_points: int) -> Figure | None:
+    """The hand orientation over time, which the thesis could not show: its angle from the
+    take's first pose, the turn between consecutive windows (the thumb's jitter shows here),
+    and the error against the ground truth where the take has it."""
+    d = view.derived
+    if not len(d.pose):
+        return None
+    t = _window_grid(view)
+    quat = _on_windows(view, d.pose.stamp_ns, d.pose.quat_xyzw)
+    from_first = _angle_deg(quat, d.pose.quat_xyzw[0])
+    step = np.full(len(t), np.nan)
+    step[1:] = _angle_deg(quat[1:], quat[:-1])
+    cols = [from_first[:, None], step[:, None]]
+    gt = view.take.ground_truth
+    truth = gt is not None and len(gt) > 1
+    if truth:
+        _, gr = truth_at(gt, d.windows.stamp_ns)
+        cols += [
+            _angle_deg(gr.as_quat(), gr.as_quat()[np.argmax(d.windows.has_pose)])[:, None],
+            _angle_deg(quat, gr.as_quat())[:, None],
+        ]
+    ts, ys, note = downsample(t, np.concatenate(cols, axis=1), max_points)
+    x = values(ts, 2)
+    data = [
+        _line(x, ys[:, 0], "from the first pose", "#1f77b4", 0, decimals=2),
+        _line(
+            x,
+            ys[:, 1],
+            "turn since the previous window",
+            "#ff7f0e",
+            1,
+            decimals=2,
+            mode="lines+markers",
+            marker={"size": 4},
+        ),
+    ]
+    titles = ["from first pose (deg)", "window to window (deg)"]
+    if truth:
+        data.insert(1, _line(x, ys[:, 2], "truth, from its first pose", "#1f77b4", 0, decimals=2, dash="dot"))
+        data.append(_line(x, ys[:, 3], "error against the truth", "#d62728", 2, decimals=2))
+        titles.append("error (deg)")
+    axes = _axes(len(titles), titles)
+    title = "Hand orientation R = [n o a] over time: angle from the first pose, turn between windows"
+    title += ", error against the ground truth" if truth else ""
+    return Figure(
+        "orientation",
+        title,
+        {"data": data, "layout": _layout(axes, len(titles) * ROW_PX + 110, [note])},
+        len(titles) * ROW_PX + 110,
+    )
+
+
+def ik_joints(view: TakeView, max_points: int) -> Figure | None:
+    """IK joint trajectories of Baxter's right arm against the URDF limits (dashed), failed
+    poses marked."""
+    d = view.derived
+    js, st = d.ik_joint_states, d.ik_status
+    if js is None or not len(js):
+        return None
+    q = arm_order(js.name, js.position, d.path, "/ik/joint_states")
+    t = view.seconds(js.stamp_ns)
+    ts, qs, note = downsample(t, q, max_points)
+    x = values(ts, 2)
+    data, shapes = [], []
+    for i, joint in enumerate(baxter.RIGHT_ARM_JOINTS):
+        data.append(
+            _line(
+                x,
+                qs[:, i],
+                joint,
+                "#1f77b4",
+                i,
+                showlegend=False,
+                hovertemplate=f"{joint} %{{y:.3f}} rad<extra></extra>",
+            )
+        )
+        lo, hi = baxter.RIGHT_ARM_LIMITS_RAD[i]
+        shapes += [_hline(lo, i, "#d62728"), _hline(hi, i, "#d62728")]
+    if st is not None and len(st) == len(js) and (~st.success).any():
+        bad = ~st.success
+        for i in range(len(baxter.RIGHT_ARM_JOINTS)):
+            data.append(
+                {
+                    "type": "scatter",
+                    "mode": "markers",
+                    "x": values(t[bad], 2),
+                    "y": values(q[bad, i], 3),
+                    "name": f"failed pose ({int(bad.sum())})",
+                    "legendgroup": "failed",
+                    "showlegend": i == 0,
+                    "marker": {"symbol": "x", "size": 7, "color": "#d62728"},
+                    "xaxis": "x",
+                    "yaxis": _yref(i),
+                }
+            )
+    axes = _axes(7, [j.removeprefix("right_") + " (rad)" for j in baxter.RIGHT_ARM_JOINTS], gap=0.02)
+    height = 7 * 110 + 110
+    title = f"IK joint trajectories, Baxter right arm (tip {st.tip if st is not None else '?'}), against the joint limits (dashed red)"
+    return Figure("ik-joints", title, {"data": data, "layout": _layout(axes, height, [note], shapes=shapes)}, height)
+
+
+def ik_residuals(view: TakeView, max_points: int) -> Figure | None:
+    """IK residuals per pose, position (mm) and orientation (deg), log scale, against the
+    success tolerances of the config that made the file (dashed)."""
+    d = view.derived
+    st = d.ik_status
+    if st is None or not len(st):
+        return None
+    t = view.seconds(st.stamp_ns)
+    res = np.column_stack([1000 * st.position_residual_m, st.orientation_residual_deg])
+    res = np.maximum(res, 1e-3)  # log axes: 1 µm and 0.001 deg are the floor shown
+    ts, ys, note = downsample(t, res, max_points)
+    x = values(ts, 2)
+    ik = derived_config(d).ik
+    data = [
+        _line(x, ys[:, 0], "position residual", "#1f77b4", 0, decimals=3, mode="lines+markers", marker={"size": 4}),
+        _line(x, ys[:, 1], "orientation residual", "#9467bd", 1, decimals=3, mode="lines+markers", marker={"size": 4}),
+    ]
+    bad = ~st.success
+    if bad.any():
+        for row in (0, 1):
+            data.append(
+                {
+                    "type": "scatter",
+                    "mode": "markers",
+                    "x": values(t[bad], 2),
+                    "y": values(res[bad, row], 3),
+                    "name": f"failed ({int(bad.sum())})",
+                    "legendgroup": "failed",
+                    "showlegend": row == 0,
+                    "text": [r for r, b in zip(st.reason, bad, strict=True) if b],
+                    "hovertemplate": "%{text} at %{x:.2f} s: %{y:.3g}<extra></extra>",
+                    "marker": {"symbol": "x", "size": 8, "color": "#d62728"},
+                    "xaxis": "x",
+                    "yaxis": _yref(row),
+                }
+            )
+    axes = _axes(2, ["position (mm)", "orientation (deg)"])
+    axes["yaxis"]["type"] = axes["yaxis2"]["type"] = "log"
+    shapes = [_hline(1000 * ik.position_tolerance_m, 0), _hline(ik.orientation_tolerance_deg, 1)]
+    title = f"IK residuals per pose (log scale); dashed: the success tolerances {1000 * ik.position_tolerance_m:g} mm and {ik.orientation_tolerance_deg:g} deg"
+    return Figure(
+        "ik-residuals",
+        title,
+        {"data": data, "layout": _layout(axes, 2 * ROW_PX + 110, [note], shapes=shapes)},
+        2 * ROW_PX + 110,
+    )
+
+
+def plans_vs_source(view: TakeView, tracks: Mapping[str, PlanTrack], max_points: int) -> Figure | None:
+    """Figures 5.6-5.8 and 5.14-5.17: per joint, the demonstration's IK trajectory (the DMP's
+    source) against every plan, on the take's timeline."""
+    d = view.derived
+    if not tracks:
+        return None
+    data: list[dict] = []
+    notes = []
+    js = d.ik_joint_states
+    if js is not None and len(js):
+        q = arm_order(js.name, js.position, d.path, "/ik/joint_states")
+        ts, qs, note = downsample(view.seconds(js.stamp_ns), q, max_points)
+        notes.append(note and "source " + note)
+        x = values(ts, 2)
+        data += [
+            _line(x, qs[:, i], "source (IK)", "#222", i, width=2.0, legendgroup="source", showlegend=i == 0)
+            for i in range(7)
+        ]
+    for n, (name, track) in enumerate(tracks.items()):
+        ts, qs, note = downsample(track.time_s, track.q_rad, max_points)
+        notes.append(note and f"{name} {note}")
+        x = values(ts, 2)
+        colour = PLAN_COLOURS[n % len(PLAN_COLOURS)]
+        data += [
+            _line(x, qs[:, i], f"plan {name}", colour, i, dash="dash", legendgroup=name, showlegend=i == 0)
+            for i in range(7)
+        ]
+    axes = _axes(7, [j.removeprefix("right_") + " (rad)" for j in baxter.RIGHT_ARM_JOINTS], gap=0.02)
+    height = 7 * 110 + 110
+    title = "Source against planned joint trajectories, per joint (Figures 5.6–5.8, 5.14–5.17)"
+    return Figure("plans", title, {"data": data, "layout": _layout(axes, height, notes)}, height)
+
+
+def endpoint_paths(view: TakeView, tracks: Mapping[str, PlanTrack], max_points: int) -> Figure | None:
+    """The generalisation: the demonstration's endpoint path (``/clean/pose``) and each plan's
+    (its stored path, else forward kinematics), seen from the front (y left, z up) and from
+    above (y left, x forward); circles mark the starts, squares the goals."""
+    d = view.derived
+    if not tracks:
+        return None
+    paths = []
+    if len(d.pose):
+        paths.append(("demonstration", "#222", d.pose.position, "solid"))
+    paths += [
+        (f"plan {name}", PLAN_COLOURS[n % len(PLAN_COLOURS)], t.endpoint_m, "dash")
+        for n, (name, t) in enumerate(tracks.items())
+        if len(t.endpoint_m)
+    ]
+    data = []
+    notes = []
+    for name, colour, xyz, dash in paths:
+        _, xyz_s, note = downsample(np.arange(len(xyz), dtype=np.float64), xyz, max_points)
+        notes.append(note and f"{name} {note}")
+        for c, (h, v) in enumerate(((1, 2), (1, 0))):
+            sfx = "" if c == 0 else "2"
+            data.append(
+                {
+                    "type": "scatter",
+                    "mode": "lines",
+                    "x": values(xyz_s[:, h], 4),
+                    "y": values(xyz_s[:, v], 4),
+                    "name": name,
+                    "legendgroup": name,
+                    "showlegend": c == 0,
+                    "line": {"color": colour, "dash": dash, "width": 2},
+                    "xaxis": f"x{sfx}",
+                    "yaxis": f"y{sfx}",
+                }
+            )
+            data.append(
+                {
+                    "type": "scatter",
+                    "mode": "markers",
+                    "x": values(xyz[[0, -1], h], 4),
+                    "y": values(xyz[[0, -1], v], 4),
+                    "name": f"{name} start, goal",
+                    "legendgroup": name,
+                    "showlegend": False,
+                    "marker": {"color": colour, "symbol": ["circle", "square"], "size": 9},
+                    "xaxis": f"x{sfx}",
+                    "yaxis": f"y{sfx}",
+                }
+            )
+    axes = _grid(2, ["front view: y, left (m, base)", "top view: y, left (m, base)"], "")
+    axes["yaxis"]["title"] = {"text": "z (m)"}
+    axes["yaxis2"]["title"] = {"text": "x (m)"}
+    axes["yaxis"].update(scaleanchor="x", scaleratio=1)
+    axes["yaxis2"].update(scaleanchor="x2", scaleratio=1)
+    axes["xaxis"]["autorange"] = axes["xaxis2"]["autorange"] = "reversed"  # left on the left, facing the robot's back
+    layout = _layout(axes, 420, notes, hovermode="closest")
+    title = "Generalisation: endpoint paths of the demonstration and the plans (circle: start, square: goal)"
+    return Figure("endpoints", title, {"data": data, "layout": layout}, 420)
+
+
+def take_figures(view: TakeView, tracks: Mapping[str, PlanTrack], max_points: int) -> list[Figure]:
+    """Every figure of a take's section, in page order; without a derived file only the raw
+    coordinates."""
+    figs: list[Figure | None] = [raw_coordinates(view, max_points)]
+    if view.derived is not None:
+        figs += [
+            clean_pose(view, max_points),
+            discarded_histogram(view),
+            spread_histograms(view, "range"),
+            spread_histograms(view, "std"),
+            hand_orientation(view, max_points),
+            ik_joints(view, max_points),
+            ik_residuals(view, max_points),
+            plans_vs_source(view, tracks, max_points),
+            endpoint_paths(view, tracks, max_points),
+        ]
+    return [f for f in figs if f is not None]
+
+
+# -------------------------------------------------------------------------- archive figures
+
+
+def archive_distributions(reports: Sequence[TakeReport]) -> Figure | None:
+    """Distributions across the takes of an archive of every number a threshold rule checks
+    (:data:`demoreel.replay.report.RULES`), the threshold dashed: how many takes are past it."""
+    read = [r for r in reports if r.summary is not None and r.checks]
+    if not read:
+        return None
+    first = read[0].checks
+    cols, n_rows = 3, -(-len(first) // 3)
+    gap_x, gap_y = 0.07, 0.5 / n_rows
+    w, h = (1 - gap_x * (cols - 1)) / cols, (1 - gap_y * (n_rows - 1)) / n_rows
+    layout: dict = {"annotations": [], "shapes": []}
+    data = []
+    for i, check in enumerate(first):
+        r, c = divmod(i, cols)
+        sfx = "" if i == 0 else str(i + 1)
+        left, top = c * (w + gap_x), 1 - r * (h + gap_y)
+        scale, unit = (100.0, "cm") if check.unit == "m" else (1.0, check.unit)
+        layout[f"xaxis{sfx}"] = {"domain": [left, left + w], "anchor": f"y{sfx}"}
+        layout[f"yaxis{sfx}"] = {
+            "domain": [top - h, top],
+            "anchor": f"x{sfx}",
+            "title": {"text": "takes" if c == 0 else ""},
+        }
+        layout["annotations"].append(_label(check.label + (f" ({unit})" if unit else ""), left + w / 2, top, "center"))
+        v = np.array([rep.checks[i].value for rep in read if rep.checks[i].value is not None], np.float64) * scale
+        data.append(
+            {
+                "type": "histogram",
+                "x": values(v, 5),
+                "name": check.label,
+                "marker": {"color": "#1f77b4"},
+                "xaxis": f"x{sfx}",
+                "yaxis": f"y{sfx}",
+                "showlegend": False,
+                "hovertemplate": "%{y} takes at %{x}<extra></extra>",
+            }
+        )
+        x0 = check.threshold * scale
+        layout["shapes"].append(
+            {
+                "type": "line",
+                "xref": f"x{sfx}",
+                "x0": x0,
+                "x1": x0,
+                "yref": f"y{sfx} domain",
+                "y0": 0,
+                "y1": 1,
+                "line": {"color": "#d62728", "dash": "dash", "width": 1},
+            }
+        )
+    height = n_rows * 210 + 60
+    layout.update({"height": height, "margin": {"l": 60, "r": 20, "t": 40, "b": 30}, "bargap": 0.05})
+    title = f"Across the {len(read)} takes read: every number a [report] threshold checks (dashed red: the threshold)"
+    return Figure("distributions", title, {"data": data, "layout": layout}, height)

@@ -1,0 +1,449 @@
+"""The report as one self-contained HTML file: plotly.js embedded once, no network at all.
+
+A page holds one section per take (:func:`take_section`) and, for several takes, the archive
+part before them (:func:`archive_part`: the takes flagged by the thresholds, worst first,
+the distributions across takes and a sortable table of every take). Each section's figure
+specs travel as one gzip-compressed, base64 JSON block that the page's own script inflates
+(``DecompressionStream``) and draws with ``Plotly.newPlot`` when the figure comes near the
+viewport, so a report of hundreds of takes opens as fast as one of a single take. A
+Content-Security-Policy forbids every request the page could make: it works offline by
+construction.
+
+``window.demoreel.drawAll()`` (a promise) draws every figure at once; ``firstScreen`` resolves
+when the figures in view at load are drawn, with the milliseconds since navigation started.
+"""
+
+from __future__ import annotations
+
+import base64
+import datetime as dt
+import functools
+import gzip
+import html
+import json
+import os
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+from demoreel import __version__
+from demoreel.pipeline.config import ReportConfig
+from demoreel.pipeline.derived import derived_path_for
+from demoreel.pipeline.frames import TakeError
+from demoreel.replay.figures import Figure, archive_distributions, raw_coordinates, take_figures
+from demoreel.replay.inspect import load_view
+from demoreel.replay.report import (
+    TABLE_COLUMNS,
+    TakeReport,
+    failed_report,
+    fmt,
+    inspect_command,
+    plan_tracks,
+    summary_rows,
+    table_row,
+    take_report,
+    view_command,
+)
+from demoreel.schemas.errors import InputError
+from demoreel.schemas.outputs import REPORT_MARK, same_file
+from demoreel.schemas.take import sha256_file
+
+CSP = "default-src 'none'; script-src 'unsafe-inline'; style-src 'unsafe-inline'; img-src data: blob:; font-src data:"
+
+
+ASSETS = Path(__file__).parent / "assets"
+# plotly.js's official "cartesian" partial bundle (scatter, bar, histogram, box, heatmap, ...),
+# the same plotly.js version the pinned plotly package ships (assets/README.md says why).
+PLOTLY_BUNDLE = ASSETS / "plotly-cartesian.min.js"
+
+
+@functools.cache
+def plotly_js() -> str:
+    """The plotly.js bundle every report embeds, ready for an inline script."""
+    return _script_text(PLOTLY_BUNDLE.read_text(encoding="utf-8"))
+
+
+def plotly_js_version() -> str:
+    """The version in the bundle's header, e.g. ``4.1.1``."""
+    head = PLOTLY_BUNDLE.read_text(encoding="utf-8")[:200]
+    return head.split(" v", 1)[1].split()[0]
+
+
+def _script_text(js: str) -> str:
+    # an inline script ends at the first "</script": never let the text contain one
+    return js.replace("</script", "<\\/script")
+
+
+@dataclass(frozen=True)
+class Section:
+    """One take's part of a page: its report, its figures, and where its files are."""
+
+    report: TakeReport
+    figures: Sequence[Figure]
+
+
+def payload(figures: Sequence[Figure]) -> str:
+    """The figure specs of one section as gzip-compressed JSON in base64 (what the page's
+    script inflates); the same figures give the same text."""
+    doc = json.dumps({f.key: f.spec for f in figures}, separators=(",", ":"), allow_nan=False)
+    return base64.b64encode(gzip.compress(doc.encode(), compresslevel=6, mtime=0)).decode("ascii")
+
+
+def _e(text: object) -> str:
+    return html.escape(str(text), quote=True)
+
+
+def _anchor(i: int) -> str:
+    return f"take-{i}"
+
+
+def _figure_html(fig: Figure, payload_id: str, dom_id: str) -> str:
+    return (
+        f'<figure class="fig"><figcaption>{_e(fig.title)}</figcaption>'
+        f'<div class="plot" id="{dom_id}" data-payload="{payload_id}" data-key="{_e(fig.key)}" '
+        f'style="height:{fig.height_px}px">drawn when scrolled into view…</div></figure>'
+    )
+
+
+def _table(head: Sequence[str], rows: Sequence[Sequence[str]], cls: str = "") -> str:
+    th = "".join(f"<th>{_e(h)}</th>" for h in head)
+    body = "".join("<tr>" + "".join(f"<td>{c}</td>" for c in row) + "</tr>" for row in rows)
+    return f'<table class="{cls}"><thead><tr>{th}</tr></thead><tbody>{body}</tbody></table>'
+
+
+def _runs_html(rep: TakeReport) -> str:
+    if rep.summary is None:
+        return ""
+    if not rep.runs:
+        return "<h3>Worst windows</h3><p>No window crossed a <code>[report]</code> window threshold.</p>"
+    rows = [
+        [
+            f"{r.start_s:.2f}–{r.end_s:.2f} s",
+            f"{r.first_window}–{r.last_window}" if r.last_window != r.first_window else str(r.first_window),
+            _e(r.what()),
+            f"<code>{_e(inspect_command(rep.take, r.at_s, rep.derived))}</code><br>"
+            f"<code>{_e(view_command(rep.take, rep.derived))}</code> then {r.at_s:.2f} s on the timeline",
+        ]
+        for r in rep.runs
+    ]
+    return (
+        "<h3>Worst windows</h3><p>Runs of consecutive windows past a <code>[report]</code> window threshold, "
+        "the most (window, problem) pairs first; each command goes to the run's worst window.</p>"
+        + _table(["time", "windows", "what went wrong", "go there"], rows, "runs")
+    )
+
+
+def _plans_html(rep: TakeReport) -> str:
+    if not rep.plans:
+        return ""
+
+    def cm(v) -> str:
+        return "—" if v is None else " ".join(f"{100 * c:+.1f}" for c in v)
+
+    rows = [
+        [
+            _e(p.name),
+            str(p.waypoints),
+            f"{p.duration_s:.2f} s",
+            f"{p.start_s:.2f} s",
+            fmt(p.start_change_rad, "rad"),
+            fmt(p.goal_change_rad, "rad"),
+            cm(p.start_shift_m),
+            cm(p.goal_shift_m),
+            _e(p.endpoint_from),
+        ]
+        for p in rep.plans
+    ]
+    head = [
+        "plan",
+        "waypoints",
+        "duration",
+        "starts at",
+        "start Δq max",
+        "goal Δq max",
+        "start shift (cm x y z)",
+        "goal shift (cm x y z)",
+        "endpoint from",
+    ]
+    return (
+        "<h3>DMP plans against the demonstration</h3><p>Joint change: the largest |Δq| of the plan's first (last) "
+        "waypoint against the first (last) IK solution; shift: its endpoint against the first (last) cleaned pose.</p>"
+        + _table(head, rows, "plans")
+    )
+
+
+def take_section(i: int, section: Section) -> tuple[str, str]:
+    """The HTML of take ``i``'s section and its payload script."""
+    rep = section.report
+    pid = f"data-{i}"
+    s = rep.summary
+    sub = f"{s.facts.label or '—'} · {s.facts.subject}" if s else ""
+    parts = [
+        f'<section class="take" id="{_anchor(i)}"><h2>{_e(rep.name)} <small>{_e(sub)}</small></h2>',
+        f'<p class="files">take <code>{_e(rep.take)}</code>'
+        + (f", derived <code>{_e(rep.derived)}</code>" if rep.derived else "")
+        + "</p>",
+    ]
+    if rep.error:
+        parts.append(f'<p class="error">could not be read: {_e(rep.error)}</p>')
+    if s is not None:
+        flags = rep.flags
+        parts.append(
+            '<ul class="flags">' + "".join(f"<li>{_e(c.text())} <code>{_e(c.key)}</code></li>" for c in flags) + "</ul>"
+            if flags
+            else '<p class="ok">No take threshold crossed.</p>'
+        )
+        parts.append(_table(["", ""], [[_e(k), _e(v)] for k, v in summary_rows(rep)], "summary"))
+        parts.append(_runs_html(rep))
+        parts.append(_plans_html(rep))
+    parts += [_figure_html(f, pid, f"fig-{i}-{f.key}") for f in section.figures]
+    parts.append("</section>")
+    script = f'<script type="application/gzip+base64" id="{pid}">{payload(section.figures)}</script>'
+    return "".join(parts), script
+
+
+def _cell(value, unit: str) -> str:
+    if value is None:
+        return '<td data-v="">—</td>'
+    if unit == "text":
+        return f'<td data-v="{_e(value)}">{_e(value)}</td>'
+    if isinstance(value, bool):
+        value = int(value)
+    if unit == "count":
+        text = str(value)
+    elif unit == "m":
+        text = f"{100 * value:.2f} cm"
+    elif unit == "":
+        text = f"{100 * value:.1f} %"
+    else:
+        text = f"{value:.3g} {unit}"
+    return f'<td data-v="{value!r}">{_e(text)}</td>'
+
+
+def archive_part(sections: Sequence[Section], distributions: Figure | None) -> tuple[str, str]:
+    """The HTML before an archive's take sections: the flagged takes, worst first, the
+    distributions across takes and the sortable table; and the distributions' payload script."""
+    reps = [s.report for s in sections]
+    errors = [i for i, r in enumerate(reps) if r.error]
+    flagged = [i for i, r in enumerate(reps) if r.flags or r.error]
+    parts = [
+        f'<p class="counts">{len(reps)} takes: {len(reps) - len(errors)} read, {len(errors)} could not be read, '
+        f"{len([i for i in flagged if not reps[i].error])} flagged by a threshold.</p>",
+        '<h2 id="flagged">Flagged takes, worst first</h2>',
+    ]
+    if flagged:
+        items = []
+        for i in flagged:
+            r = reps[i]
+            what = f"could not be read: {r.error}" if r.error else "; ".join(c.text() for c in r.flags)
+            items.append(f'<li><a href="#{_anchor(i)}">{_e(r.name)}</a>: {_e(what)}</li>')
+        parts.append('<ol class="flagged">' + "".join(items) + "</ol>")
+    else:
+        parts.append("<p>None: every take is within every <code>[report]</code> threshold.</p>")
+    script = ""
+    if distributions is not None:
+        parts.append("<h2>Distributions across takes</h2>" + _figure_html(distributions, "data-archive", "fig-archive"))
+        script = f'<script type="application/gzip+base64" id="data-archive">{payload([distributions])}</script>'
+    head = "".join(
+        f'<th data-col="{c}" data-type="{"text" if unit == "text" else "num"}" aria-sort="none" title="sort">{_e(h)}</th>'
+        for c, (h, _, unit) in enumerate((("take", "", "text"), *TABLE_COLUMNS, ("error", "", "text")))
+    )
+    rows = []
+    for i, r in enumerate(reps):
+        row = table_row(r)
+        cells = [f'<td data-v="{_e(r.name)}"><a href="#{_anchor(i)}">{_e(r.name)}</a></td>']
+        cells += [_cell(row[key], unit) for _, key, unit in TABLE_COLUMNS]
+        cells.append(_cell(r.error, "text"))
+        rows.append(f'<tr class="{"bad" if r.error else ("flag" if r.flags else "")}">' + "".join(cells) + "</tr>")
+    parts.append(
+        '<h2 id="all">Every take</h2><p>Click a column to sort (again to reverse); empty cells stay last.</p>'
+        f'<div class="scroll"><table class="sortable" id="takes"><thead><tr>{head}</tr></thead>'
+        f"<tbody>{''.join(rows)}</tbody></table></div>"
+    )
+    return "".join(parts), script
+
+
+CSS = """
+body{font:14px/1.45 system-ui,-apple-system,"Segoe UI",Roboto,sans-serif;margin:0 auto;max-width:1280px;padding:0 18px 40px;color:#222;background:#fff}
+h1{font-size:22px;margin:18px 0 4px}h2{font-size:18px;margin:28px 0 8px;border-bottom:1px solid #ddd;padding-bottom:4px}
+h2 small{font-weight:normal;color:#666;font-size:14px}h3{font-size:15px;margin:18px 0 6px}
+table{border-collapse:collapse;margin:6px 0 10px}td,th{border:1px solid #ddd;padding:3px 7px;text-align:left;vertical-align:top}
+th{background:#f3f4f7}table.summary td:first-child{color:#555;white-space:nowrap}
+table.sortable th{cursor:pointer;user-select:none;white-space:nowrap}table.sortable th[aria-sort=ascending]::after{content:" ▲"}
+table.sortable th[aria-sort=descending]::after{content:" ▼"}table.sortable td{white-space:nowrap}
+tr.flag td:first-child{border-left:4px solid #e6a700}tr.bad td:first-child{border-left:4px solid #d62728}
+.scroll{overflow-x:auto}code{font:12px ui-monospace,Menlo,Consolas,monospace;background:#f6f6f6;padding:0 3px}
+.error{color:#b00;font-weight:600}.ok{color:#2a7a2a}ul.flags{color:#9a5b00}
+figure.fig{margin:14px 0}figcaption{font-weight:600;margin-bottom:2px}
+.plot{border:1px solid #eee;color:#999;display:flex;align-items:center;justify-content:center}
+.plot[data-rendered]{display:block;color:inherit}p.meta{color:#666;margin:0}
+"""
+
+SCRIPT = """
+(function () {
+  "use strict";
+  var payloads = new Map();
+  function specs(id) {
+    if (!payloads.has(id)) {
+      var text = document.getElementById(id).textContent.trim();
+      var bytes = Uint8Array.from(atob(text), function (c) { return c.charCodeAt(0); });
+      var stream = new Blob([bytes]).stream().pipeThrough(new DecompressionStream("gzip"));
+      payloads.set(id, new Response(stream).text().then(JSON.parse));
+    }
+    return payloads.get(id);
+  }
+  var config = {displaylogo: false, responsive: true};
+  var drawn = new Map();
+  function draw(el) {
+    if (!drawn.has(el)) {
+      drawn.set(el, specs(el.dataset.payload).then(function (all) {
+        var spec = all[el.dataset.key];
+        el.textContent = "";
+        return Plotly.newPlot(el, spec.data, spec.layout, config);
+      }).then(function () { el.dataset.rendered = "1"; }, function (err) {
+        el.dataset.rendered = "error";
+        console.error("figure " + el.id + " could not be drawn: " + err);
+      }));
+    }
+    return drawn.get(el);
+  }
+  var plots = Array.prototype.slice.call(document.querySelectorAll(".plot[data-payload]"));
+  var inView = plots.filter(function (el) { return el.getBoundingClientRect().top < window.innerHeight; });
+  var observer = new IntersectionObserver(function (entries) {
+    entries.forEach(function (e) { if (e.isIntersecting) { observer.unobserve(e.target); draw(e.target); } });
+  }, {rootMargin: "800px 0px"});
+  plots.forEach(function (el) { observer.observe(el); });
+  window.demoreel = {
+    plots: plots,
+    drawAll: function () { return Promise.all(plots.map(draw)).then(function () { return performance.now(); }); },
+    firstScreen: Promise.all(inView.map(draw)).then(function () { return performance.now(); })
+  };
+  function sortBy(th) {
+    var table = th.closest("table"), body = table.tBodies[0], col = +th.dataset.col;
+    var dir = th.getAttribute("aria-sort") === "ascending" ? "descending" : "ascending";
+    var sign = dir === "ascending" ? 1 : -1, numeric = th.dataset.type === "num";
+    var rows = Array.prototype.slice.call(body.rows);
+    rows.sort(function (a, b) {
+      var x = a.cells[col].dataset.v, y = b.cells[col].dataset.v;
+      if (x === "" || y === "") { return (x === "") - (y === ""); }
+      var c = numeric ? parseFloat(x) - parseFloat(y) : x.localeCompare(y);
+      return sign * c;
+    });
+    rows.forEach(function (r) { body.appendChild(r); });
+    table.querySelectorAll("th").forEach(function (h) { h.setAttribute("aria-sort", "none"); });
+    th.setAttribute("aria-sort", dir);
+  }
+  document.querySelectorAll("table.sortable th[data-col]").forEach(function (th) {
+    th.addEventListener("click", function () { sortBy(th); });
+  });
+})();
+"""
+
+
+def page(title: str, meta: str, body: str, scripts: Sequence[str]) -> str:
+    """The whole file: head (generator mark, CSP, styles), plotly.js once, body, payloads, script."""
+    return "".join(
+        [
+            "<!DOCTYPE html>\n",
+            f'<html lang="en"><head><meta charset="utf-8">{REPORT_MARK}',
+            f'<meta http-equiv="Content-Security-Policy" content="{CSP}">',
+            '<meta name="viewport" content="width=device-width, initial-scale=1">',
+            f"<title>{_e(title)}</title><style>{CSS}</style>",
+            f"<script>{plotly_js()}</script></head><body>",
+            f'<h1>{_e(title)}</h1><p class="meta">{meta}</p>',
+            body,
+            *scripts,
+            f"<script>{_script_text(SCRIPT)}</script></body></html>\n",
+        ]
+    )
+
+
+def render(sections: Sequence[Section], distributions: Figure | None, made_at: str) -> str:
+    """The page of one take (its section alone) or of several (the archive part first)."""
+    meta = (
+        f"demoreel {_e(__version__)} · plotly.js {_e(plotly_js_version())} · made {_e(made_at)} · "
+        "long series are shown as the min and max of bins (each figure says so)"
+    )
+    bodies, scripts = [], []
+    if len(sections) == 1:
+        title = f"demoreel report: {sections[0].report.name}"
+    else:
+        title = f"demoreel report: {len(sections)} takes"
+        body, script = archive_part(sections, distributions)
+        bodies.append(body)
+        scripts.append(script)
+    for i, s in enumerate(sections):
+        body, script = take_section(i, s)
+        bodies.append(body)
+        scripts.append(script)
+    return page(title, meta, "".join(bodies), scripts)
+
+
+def write_text_atomic(path: Path, text: str) -> Path:
+    """Write ``text`` to ``.NAME.tmp-PID`` beside ``path``, then rename it over ``path``;
+    nothing is left behind on failure."""
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    try:
+        with open(tmp, "w", encoding="utf-8") as f:
+            f.write(text)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+    return path
+
+
+# ------------------------------------------------------------------------------ assembling
+
+
+def read_section(take: Path, derived: Path | None, config: ReportConfig, max_points: int) -> Section:
+    """One take's :class:`Section`, from its files. A take that cannot be read, a derived file
+    that is missing, unreadable or made from another take: a report with its error (and,
+    when the take itself reads, the raw coordinates)."""
+    derived = derived_path_for(take) if derived is None else derived
+    view, error = None, None
+    try:
+        try:
+            view = load_view(take, derived if derived.exists() else None, find_derived=False)
+        except InputError as err:
+            if same_file(err.path, take):
+                raise
+            error = str(err)  # the derived file is at fault: show what the take alone says
+            view = load_view(take, None, find_derived=False)
+        if view.derived is None and error is None:
+            error = f"{derived}: no derived file (run `demoreel process {take}`)"
+        made_from = view.derived.provenance.get("input_sha256") if view.derived else None
+        if made_from and made_from != sha256_file(take):
+            error = f"{derived}: made from another take (its input_sha256 is not this take's)"
+    except TakeError as err:
+        return Section(failed_report(take, derived, str(InputError(take, err.where, err.what))), ())
+    except InputError as err:
+        return Section(failed_report(take, derived, str(err)), ())
+    if error is not None:
+        return Section(failed_report(take, derived, error), [raw_coordinates(view, max_points)])
+    tracks = plan_tracks(view)
+    return Section(take_report(view, config, tracks), take_figures(view, tracks, max_points))
+
+
+def write_report(
+    out: str | Path,
+    takes: Sequence[tuple[Path, Path | None]],
+    config: ReportConfig,
+    *,
+    on_take: Callable[[TakeReport], None] | None = None,
+) -> list[TakeReport]:
+    """Write the report of ``takes`` (take, derived file or None for the one beside it) to
+    ``out``: one take's page, or an archive's (worst takes first) for several. Returns the
+    reports in page order. The file is written under a temporary name, then renamed."""
+    max_points = config.max_points if len(takes) == 1 else config.archive_max_points
+    sections = []
+    for take, derived in takes:
+        s = read_section(Path(take), None if derived is None else Path(derived), config, max_points)
+        sections.append(s)
+        if on_take:
+            on_take(s.report)
+    if len(sections) > 1:
+        sections.sort(key=lambda s: s.report.rank())
+    distributions = archive_distributions([s.report for s in sections]) if len(sections) > 1 else None
+    made_at = dt.datetime.now(dt.UTC).isoformat(timespec="seconds")
+    write_text_atomic(Path(out), render(sections, distributions, made_at))
+    return [s.report for s in sections]
