@@ -56,7 +56,8 @@ def cli() -> None:
 def main(argv: list[str] | None = None) -> int:
     """Entry point: bad input is one line on stderr and exit status 2, never a traceback."""
     try:
-        cli.main(args=argv, prog_name="demoreel", standalone_mode=False)
+        # without standalone mode click returns a command's `Exit(code)` instead of raising it
+        status = cli.main(args=argv, prog_name="demoreel", standalone_mode=False)
     except InputError as err:
         click.echo(f"demoreel: {err}", err=True)
         return 2
@@ -68,7 +69,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2 if err.exit_code in (1, 2) else err.exit_code
     except click.exceptions.Exit as err:
         return err.exit_code
-    return 0
+    return status if isinstance(status, int) else 0
 
 
 if __name__ == "__main__":

@@ -136,6 +136,8 @@ def fmt(value: float | None, unit: str = "", digits: int = 3) -> str:
         return f"{100 * value:.2f} cm"
     if unit == "":
         return f"{100 * value:.1f} %" if abs(value) <= 1 else f"{value:.{digits}g}"
+    if unit == "s":
+        return f"{value:.3f} s"
     return f"{value:.{digits}g} {unit}"
 
 
