@@ -4,8 +4,9 @@ One function, :func:`run_demo`, runs a list of steps over a shared summary dict;
 command prints as the steps go. Steps so far: make the thesis's two demonstrations as synthetic
 takes (kinect noise, fixed seeds), summarise them as ``demoreel info`` would, then clean them
 as ``demoreel process --preset DEMO`` would (derived files beside the takes, Baxter IK
-included), print each one's IK line, and save a Rerun recording per take. DMP planning and
-the quality report are steps to append to ``STEPS``.
+included), print each one's IK line, save a Rerun recording per take, and write the quality
+report of both (``DIR/report.html``, as ``demoreel report`` would). DMP planning is a step to
+append to ``STEPS``.
 """
 
 from __future__ import annotations
@@ -116,12 +117,30 @@ def save_recordings(out: Path, summary: dict, echo: Echo) -> None:
     save_demo_recordings(out, summary, echo)
 
 
+def write_report(out: Path, summary: dict, echo: Echo) -> None:
+    """``DIR/report.html``: the quality report of both demonstrations (replacing the demo's
+    own earlier report, never another file), and how to open it."""
+    from demoreel.pipeline.config import ReportConfig
+    from demoreel.replay.report_html import write_report as write_html
+    from demoreel.schemas.outputs import REPORT, check_output
+
+    path = check_output(out / "report.html", REPORT, replace=True, hint="choose another --out")
+    reports = write_html(path, [(Path(t["path"]), None) for t in summary["takes"]], ReportConfig())
+    flagged = [r.name for r in reports if r.flags]
+    summary["report"] = str(path)
+    echo(
+        f"report {path}: {len(reports)} takes, flagged: {', '.join(flagged) or 'none'}; "
+        f"open it in a browser: {path.resolve().as_uri()}"
+    )
+
+
 STEPS: list[tuple[str, Callable[[Path, dict, Echo], None]]] = [
     ("takes", make_takes),
     ("info", summarise_takes),
     ("process", process_takes),
     ("ik", report_ik),
     ("recordings", save_recordings),
+    ("report", write_report),
 ]
 
 
@@ -130,7 +149,7 @@ def run_demo(out: str | Path, *, echo: Echo = lambda line: None) -> dict:
 
     Summary keys: ``out``, ``takes`` (per take: demo, seed, path, frames, duration_s, status,
     info, ``result`` the :class:`~demoreel.pipeline.runner.ProcessResult` and ``derived`` its
-    summary as ``process --json`` prints it, rrd) and ``steps`` (name and wall seconds of each
+    summary as ``process --json`` prints it, rrd), ``report`` (the HTML report's path) and ``steps`` (name and wall seconds of each
     step, in order).
     """
     out = Path(out)

@@ -23,6 +23,7 @@ def test_demo_cli_makes_both_thesis_demonstrations(tmp_path):
         assert f"wrote {path}: {demo}, {len(take.skeleton)} frames, {take.time_s[-1]:.2f} s" in proc.stdout
         assert f"{path.name}: hand tracked" in proc.stdout
     assert "done in" in proc.stdout and proc.stderr == ""
+    assert f"report {out / 'report.html'}: 2 takes" in proc.stdout
     # running it again keeps the identical takes untouched
     before = {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in out.glob("*.mcap")}
     again = run_cli("demo", "--out", out, check=True)
@@ -40,10 +41,16 @@ def test_run_demo_summary_and_a_foreign_take_is_never_overwritten(tmp_path):
         assert t["frames"] == len(take.skeleton) and t["status"] == "wrote"
         assert t["info"]["channels"] == {"/ground_truth/pose": t["frames"], "/skeleton": t["frames"]}
         assert 0.5 < t["info"]["hand_tracked"] < 1.0  # the kinect noise's bad-hand bursts show
-    assert len(lines) == 10
-    for t, line in zip(summary["takes"], lines[-2:], strict=True):  # the recordings step: an .rrd per demo
+    assert len(lines) == 11
+    # the report step: one HTML report of both demonstrations, and how to open it
+    report = Path(summary["report"])
+    assert report == tmp_path / "report.html" and lines[-1].startswith(f"report {report}: 2 takes, flagged: ")
+    assert lines[-1].endswith(f"open it in a browser: {report.resolve().as_uri()}")
+    text = report.read_text()
+    assert all(f"<h2>{t['demo']} <small>" in text for t in summary["takes"]) and "(Figure 5.1)" in text
+    for t, line in zip(summary["takes"], lines[-3:-1], strict=True):  # the recordings step: an .rrd per demo
         assert line.startswith(f"recording {t['rrd']}: open it with") and Path(t["rrd"]).stat().st_size > 0
-    for t, line in zip(summary["takes"], lines[-4:-2], strict=True):  # the ik step: every pose of both demos solved
+    for t, line in zip(summary["takes"], lines[-5:-3], strict=True):  # the ik step: every pose of both demos solved
         ik = t["derived"]["ik"]
         assert ik["solved"] == ik["poses"] > 10 and ik["max_position_residual_mm"] <= 1.0
         assert line.startswith(f"  ik {t['demo']}.mcap: {ik['poses']}/{ik['poses']} poses solved")
