@@ -191,6 +191,18 @@ def _on_windows(view: TakeView, stamp_ns: np.ndarray, y: np.ndarray) -> np.ndarr
     return out
 
 
+def truth_on_windows(view: TakeView) -> tuple[np.ndarray, np.ndarray] | None:
+    """The ground truth at the window centres, positions (K, 3) plus the config's offsets
+    (as ``/clean/pose`` has them) and ``quat_xyzw`` (K, 4); None for a take without truth."""
+    gt = view.take.ground_truth
+    if gt is None or len(gt) < 2:
+        return None
+    p, r = truth_at(gt, view.derived.windows.stamp_ns)
+    return p + np.asarray(view.clean.offsets), r.as_quat()
+
+
+_NOT_GIVEN = object()
+
 # ----------------------------------------------------------------------------- take figures
 
 
@@ -248,7 +260,7 @@ def raw_coordinates(view: TakeView, max_points: int) -> Figure:
     )
 
 
-def clean_pose(view: TakeView, max_points: int) -> Figure:
+def clean_pose(view: TakeView, max_points: int, truth=_NOT_GIVEN) -> Figure:
     """Figure 5.5: the cleaned pose per window, position (with the offsets) and quaternion,
     against the ground truth (plus the offsets) where the take has it; gaps where a window
     has no pose."""
@@ -257,14 +269,13 @@ def clean_pose(view: TakeView, max_points: int) -> Figure:
     pos = _on_windows(view, d.pose.stamp_ns, d.pose.position)
     quat = _on_windows(view, d.pose.stamp_ns, d.pose.quat_xyzw)
     cols = [pos, quat]
-    gt = view.take.ground_truth
-    if gt is not None and len(gt) > 1:
-        gp, gr = truth_at(gt, d.windows.stamp_ns)
-        gq = gr.as_quat()
+    truth = truth_on_windows(view) if truth is _NOT_GIVEN else truth
+    if truth is not None:
+        gp, gq = truth[0], truth[1].copy()
         # q and -q are one rotation: draw the truth in the cleaned pose's hemisphere
         flip = np.nansum(gq * quat, axis=1) < 0
         gq[flip] *= -1
-        cols += [gp + np.asarray(view.clean.offsets), gq]
+        cols += [gp, gq]
     ts, ys, note = downsample(t, np.concatenate(cols, axis=1), max_points)
     x = values(ts, 2)
     data = [_line(x, ys[:, a], f"position {axis}", AXIS_COLOURS[a], 0) for a, axis in enumerate(AXES)]
@@ -347,7 +358,7 @@ def _angle_deg(q1: np.ndarray, q2: np.ndarray) -> np.ndarray:
     return np.degrees(2.0 * np.arccos(dot))
 
 
-def hand_orientation(view: TakeView, max_points: int) -> Figure | None:
+def hand_orientation(view: TakeView, max_points: int, truth=_NOT_GIVEN) -> Figure | None:
     """The hand orientation over time, which the thesis could not show: its angle from the
     take's first pose, the turn between consecutive windows (the thumb's jitter shows here),
     and the error against the ground truth where the take has it."""
@@ -595,12 +606,13 @@ def take_figures(view: TakeView, tracks: Mapping[str, PlanTrack], max_points: in
     coordinates."""
     figs: list[Figure | None] = [raw_coordinates(view, max_points)]
     if view.derived is not None:
+        truth = truth_on_windows(view)
         figs += [
-            clean_pose(view, max_points),
+            clean_pose(view, max_points, truth),
             discarded_histogram(view),
             spread_histograms(view, "range"),
             spread_histograms(view, "std"),
-            hand_orientation(view, max_points),
+            hand_orientation(view, max_points, truth),
             ik_joints(view, max_points),
             ik_residuals(view, max_points),
             plans_vs_source(view, tracks, max_points),

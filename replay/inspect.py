@@ -12,6 +12,7 @@ in the take's time base, so ``(stamp_ns - t0_ns) / 1e9`` puts it on the same axi
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import math
 from collections.abc import Sequence
@@ -95,15 +96,21 @@ def derived_config(derived: Derived | None) -> PipelineConfig:
     config from another code version keeps the cleaning keys this version knows."""
     if derived is None or "config" not in derived.provenance:
         return PipelineConfig()
-    data = json.loads(derived.provenance["config"])
+    return _config_of_json(derived.provenance["config"])
+
+
+@functools.lru_cache(maxsize=64)
+def _config_of_json(text: str) -> PipelineConfig:
+    # an archive's takes share a handful of configs: parse each once (the config is frozen)
+    data = json.loads(text)
     try:
-        return config_from_dict(data, f"{derived.path}:provenance")
+        return config_from_dict(data, "provenance")
     except (ValueError, InputError):
         # a config from another code version: keep the cleaning keys this version knows
         known = {f.name for f in dataclasses.fields(CleanConfig)}
         clean = {k: v for k, v in data.get("clean", {}).items() if k in known}
         try:
-            return config_from_dict({"clean": clean}, f"{derived.path}:provenance")
+            return config_from_dict({"clean": clean}, "provenance")
         except (ValueError, InputError):
             return PipelineConfig()
 
