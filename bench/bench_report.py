@@ -81,17 +81,7 @@ def open_times(page: Path, runs: int) -> list[tuple[float, float]]:
         with tempfile.TemporaryDirectory() as profile:
             opts = webdriver.ChromeOptions()
             opts.binary_location = "/usr/bin/chromium"
-            for flag in (
-                "--headless",
-                "--no-sandbox",
-                "--disable-gpu",
-                "--disable-background-networking",
-                "--disable-component-update",
-                "--no-first-run",
-                "--disable-sync",
-                f"--user-data-dir={profile}",
-                "--window-size=1400,1000",
-            ):
+            for flag in (*report_html.CHROMIUM_FLAGS, f"--user-data-dir={profile}", "--window-size=1400,1000"):
                 opts.add_argument(flag)
             driver = webdriver.Chrome(service=Service("/usr/bin/chromedriver"), options=opts)
             try:

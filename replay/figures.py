@@ -175,6 +175,23 @@ def _hline(y: float, row: int, colour: str = "#444", dash: str = "dash") -> dict
     }
 
 
+def _marks(x, y, name: str, row: int, *, show: bool, size: int = 7, **kw) -> dict:
+    """Red crosses at (x, y) on ``row``: failed poses."""
+    return {
+        "type": "scatter",
+        "mode": "markers",
+        "x": values(x, 2),
+        "y": values(y, 3),
+        "name": name,
+        "legendgroup": "failed",
+        "showlegend": show,
+        "marker": {"symbol": "x", "size": size, "color": "#d62728"},
+        "xaxis": "x",
+        "yaxis": _yref(row),
+        **kw,
+    }
+
+
 def _window_grid(view: TakeView) -> np.ndarray:
     """(K,) the windows' centres, seconds since the take's first frame."""
     return view.seconds(view.derived.windows.stamp_ns)
@@ -439,20 +456,7 @@ def ik_joints(view: TakeView, max_points: int) -> Figure | None:
     if st is not None and len(st) == len(js) and (~st.success).any():
         bad = ~st.success
         for i in range(len(baxter.RIGHT_ARM_JOINTS)):
-            data.append(
-                {
-                    "type": "scatter",
-                    "mode": "markers",
-                    "x": values(t[bad], 2),
-                    "y": values(q[bad, i], 3),
-                    "name": f"failed pose ({int(bad.sum())})",
-                    "legendgroup": "failed",
-                    "showlegend": i == 0,
-                    "marker": {"symbol": "x", "size": 7, "color": "#d62728"},
-                    "xaxis": "x",
-                    "yaxis": _yref(i),
-                }
-            )
+            data.append(_marks(t[bad], q[bad, i], f"failed pose ({int(bad.sum())})", i, show=i == 0))
     axes = _axes(7, [j.removeprefix("right_") + " (rad)" for j in baxter.RIGHT_ARM_JOINTS], gap=0.02)
     height = 7 * 110 + 110
     title = f"IK joint trajectories, Baxter right arm (tip {st.tip if st is not None else '?'}), against the joint limits (dashed red)"
@@ -480,20 +484,16 @@ def ik_residuals(view: TakeView, max_points: int) -> Figure | None:
     if bad.any():
         for row in (0, 1):
             data.append(
-                {
-                    "type": "scatter",
-                    "mode": "markers",
-                    "x": values(t[bad], 2),
-                    "y": values(res[bad, row], 3),
-                    "name": f"failed ({int(bad.sum())})",
-                    "legendgroup": "failed",
-                    "showlegend": row == 0,
-                    "text": [r for r, b in zip(st.reason, bad, strict=True) if b],
-                    "hovertemplate": "%{text} at %{x:.2f} s: %{y:.3g}<extra></extra>",
-                    "marker": {"symbol": "x", "size": 8, "color": "#d62728"},
-                    "xaxis": "x",
-                    "yaxis": _yref(row),
-                }
+                _marks(
+                    t[bad],
+                    res[bad, row],
+                    f"failed ({int(bad.sum())})",
+                    row,
+                    show=row == 0,
+                    size=8,
+                    text=[r for r, b in zip(st.reason, bad, strict=True) if b],
+                    hovertemplate="%{text} at %{x:.2f} s: %{y:.3g}<extra></extra>",
+                )
             )
     axes = _axes(2, ["position (mm)", "orientation (deg)"])
     axes["yaxis"]["type"] = axes["yaxis2"]["type"] = "log"

@@ -51,6 +51,17 @@ from demoreel.schemas.take import sha256_file
 CSP = "default-src 'none'; script-src 'unsafe-inline'; style-src 'unsafe-inline'; img-src data: blob:; font-src data:"
 
 
+# How the tests and bench/bench_report.py start Debian's headless Chromium on a report: nothing
+# in the background reaches the network (plus a new, empty --user-data-dir each time).
+CHROMIUM_FLAGS = (
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--no-first-run",
+    "--disable-sync",
+)
 ASSETS = Path(__file__).parent / "assets"
 # plotly.js's official "cartesian" partial bundle (scatter, bar, histogram, box, heatmap, ...),
 # the same plotly.js version the pinned plotly package ships (assets/README.md says why).

@@ -25,6 +25,7 @@ from demoreel.pipeline.derived import (
     encode_windows,
 )
 from demoreel.recorder.synthetic import write_synthetic
+from demoreel.replay.report_html import CHROMIUM_FLAGS
 from demoreel.schemas import codec, registry
 from demoreel.schemas.arrays import PoseSeries, SkeletonFrames
 from demoreel.schemas.layouts import KINECT_V2_JOINTS
@@ -290,17 +291,6 @@ def read_rrd(rrd: Path):
 
 
 CHROMIUM, CHROMEDRIVER = Path("/usr/bin/chromium"), Path("/usr/bin/chromedriver")
-# Headless Chromium that reaches nothing by itself (FIELD-NOTES, "Reports in a browser").
-CHROMIUM_FLAGS = (
-    "--headless",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--no-first-run",
-    "--disable-sync",
-    "--hide-scrollbars",
-)
 
 
 @contextmanager
@@ -313,7 +303,13 @@ def headless_chromium(user_data_dir: Path, width: int = 1400, height: int = 1000
     user_data_dir.mkdir(parents=True, exist_ok=False)
     opts = webdriver.ChromeOptions()
     opts.binary_location = str(CHROMIUM)
-    for flag in (*CHROMIUM_FLAGS, f"--user-data-dir={user_data_dir}", f"--window-size={width},{height}"):
+    flags = (
+        *CHROMIUM_FLAGS,
+        "--hide-scrollbars",
+        f"--user-data-dir={user_data_dir}",
+        f"--window-size={width},{height}",
+    )
+    for flag in flags:
         opts.add_argument(flag)
     opts.set_capability("goog:loggingPrefs", {"browser": "ALL", "performance": "ALL"})
     driver = webdriver.Chrome(service=Service(str(CHROMEDRIVER)), options=opts)
