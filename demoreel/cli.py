@@ -26,6 +26,7 @@ COMMANDS = {
     "process": "demoreel.pipeline.cli:process",
     "view": "demoreel.replay.cli:view",
     "inspect": "demoreel.replay.cli:inspect",
+    "report": "demoreel.replay.cli:report",
     "demo": "demoreel.demo:demo",
 }
 
@@ -56,7 +57,8 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point: bad input, a bad option and a failed write (a full disk, a read-only
     folder) are each one ``demoreel:`` line on stderr and exit status 2, never a traceback."""
     try:
-        cli.main(args=argv, prog_name="demoreel", standalone_mode=False)
+        # without standalone mode click returns a command's `Exit(code)` instead of raising it
+        status = cli.main(args=argv, prog_name="demoreel", standalone_mode=False)
     except InputError as err:
         click.echo(f"demoreel: {err}", err=True)
         return 2
@@ -76,7 +78,7 @@ def main(argv: list[str] | None = None) -> int:
         what = (err.strerror or str(err)).lower()
         click.echo(f"demoreel: {err.filename}: {what}" if err.filename else f"demoreel: {what}", err=True)
         return 2
-    return 0
+    return status if isinstance(status, int) else 0
 
 
 if __name__ == "__main__":

@@ -12,14 +12,16 @@ in the take's time base, so ``(stamp_ns - t0_ns) / 1e9`` puts it on the same axi
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from demoreel.pipeline import clean, frames
+from demoreel.pipeline import baxter, clean, frames
 from demoreel.pipeline.arrays import POINTS, Derived
 from demoreel.pipeline.config import CleanConfig, PipelineConfig, config_from_dict
 from demoreel.pipeline.derived import derived_path_for, read_derived
@@ -89,20 +91,37 @@ class TakeView:
         return self.take.path.name.removesuffix(".mcap")
 
 
-def _config_of(derived: Derived | None) -> PipelineConfig:
+def derived_config(derived: Derived | None) -> PipelineConfig:
+    """The config a derived file was made with (its provenance), defaults without one; a
+    config from another code version keeps the cleaning keys this version knows."""
     if derived is None or "config" not in derived.provenance:
         return PipelineConfig()
-    data = json.loads(derived.provenance["config"])
+    return _config_of_json(derived.provenance["config"])
+
+
+@functools.lru_cache(maxsize=64)
+def _config_of_json(text: str) -> PipelineConfig:
+    # an archive's takes share a handful of configs: parse each once (the config is frozen)
+    data = json.loads(text)
     try:
-        return config_from_dict(data, f"{derived.path}:provenance")
+        return config_from_dict(data, "provenance")
     except (ValueError, InputError):
         # a config from another code version: keep the cleaning keys this version knows
         known = {f.name for f in dataclasses.fields(CleanConfig)}
         clean = {k: v for k, v in data.get("clean", {}).items() if k in known}
         try:
-            return config_from_dict({"clean": clean}, f"{derived.path}:provenance")
+            return config_from_dict({"clean": clean}, "provenance")
         except (ValueError, InputError):
             return PipelineConfig()
+
+
+def arm_order(names: Sequence[str], q: np.ndarray, path, topic: str) -> np.ndarray:
+    """Columns of ``q`` (M, J) in ``baxter.RIGHT_ARM_JOINTS`` order; ``InputError`` naming
+    ``path`` and ``topic`` if one is missing."""
+    missing = [n for n in baxter.RIGHT_ARM_JOINTS if n not in names]
+    if missing:
+        raise InputError(path, topic, f"lacks the joint(s) {', '.join(missing)}")
+    return q[:, [list(names).index(n) for n in baxter.RIGHT_ARM_JOINTS]]
 
 
 def read_plan_paths(path: Path) -> dict[str, PoseSeries]:
@@ -165,7 +184,7 @@ def load_view(take_path: str | Path, derived_path: str | Path | None = None, *, 
     derived = read_derived(derived_path) if derived_path is not None else None
     if derived is not None:
         _check_made_from(derived, take)
-    cfg = _config_of(derived).clean
+    cfg = derived_config(derived).clean
     sk = take.skeleton
     sb = take.joint_index("SpineBase")
     origin = frames.origin_of(sk.positions[:, sb], cfg.origin)

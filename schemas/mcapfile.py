@@ -25,7 +25,7 @@ from mcap.exceptions import McapError
 from mcap.opcode import Opcode
 from mcap.reader import make_reader
 from mcap.records import Channel, Chunk, DataEnd, Message, Metadata, Schema
-from mcap.stream_reader import CRCValidationError, StreamReader, breakup_chunk
+from mcap.stream_reader import StreamReader, breakup_chunk
 from mcap.writer import CompressionType, Writer
 
 from demoreel import __version__
@@ -298,6 +298,59 @@ def _chunk_records(chunk: Chunk) -> list:
     return breakup_chunk(chunk, validate_crc=True)
 
 
+def _zstd(data: bytes, size: int) -> bytes:
+    import zstandard
+
+    return zstandard.ZstdDecompressor().decompress(data, max_output_size=size)
+
+
+def _lz4(data: bytes, size: int) -> bytes:
+    import lz4.frame
+
+    return lz4.frame.decompress(data)
+
+
+_DECOMPRESS = {"": lambda data, size: data, "zstd": _zstd, "lz4": _lz4}
+_MSG_HEAD = struct.Struct("<HIQQ")  # channel, sequence, log and publish time
+_U64 = struct.Struct("<Q")
+
+
+def _chunk_messages(buf: bytes, at: int, ids: set[int], by_id: dict, times: dict) -> None:
+    """Every message of channels ``ids`` in the chunk record at byte ``at`` of ``buf``: its
+    claimed size bounded, its CRC checked, its records parsed with ``struct`` straight from
+    the decompressed bytes (about 5x faster than the mcap package's record objects, which is
+    what dominates reading a take)."""
+    if not len(MAGIC) <= at < len(buf) - 9 or buf[at] != Opcode.CHUNK:
+        raise McapError(f"no chunk record at byte {at}")
+    body = memoryview(buf)[at + 9 : at + 9 + _U64.unpack_from(buf, at + 1)[0]]
+    # message start and end time, uncompressed size and crc, then the compression's name
+    size, crc = _U64.unpack_from(body, 16)[0], struct.unpack_from("<I", body, 24)[0]
+    name_len = struct.unpack_from("<I", body, 28)[0]
+    compression = bytes(body[32 : 32 + name_len]).decode()
+    records_len = _U64.unpack_from(body, 32 + name_len)[0]
+    data = bytes(body[40 + name_len : 40 + name_len + records_len])
+    if compression not in _DECOMPRESS:
+        raise McapError(f"chunk compression {compression!r} is not one demoreel reads")
+    if size > min(_MAX_CHUNK_BYTES, _MAX_INFLATION * max(len(data), 1)):
+        raise McapError(f"chunk claims {size} bytes uncompressed")
+    records = _DECOMPRESS[compression](data, size)
+    if len(records) != size or (crc and zlib.crc32(records) != crc):
+        raise McapError(f"the chunk at byte {at} fails its CRC")
+    o, end = 0, len(records)
+    while o < end:
+        op, length = records[o], _U64.unpack_from(records, o + 1)[0]
+        if op == Opcode.MESSAGE:
+            cid, _, log_time, _ = _MSG_HEAD.unpack_from(records, o + 9)
+            if cid in ids:
+                by_id[cid].payloads.append(records[o + 31 : o + 9 + length])
+                times[cid].append(log_time)
+            elif cid not in by_id:
+                raise McapError(f"a message on channel {cid}, which the summary lacks")
+        o += 9 + length
+    if o != end:
+        raise McapError(f"the chunk at byte {at} ends inside a record")
+
+
 def read_mcap(path: str | Path, topics: Iterable[str] | None = None) -> McapContents:
     """Read a complete MCAP file: every message of ``topics`` (all if None) and all metadata.
 
@@ -315,7 +368,7 @@ def read_mcap(path: str | Path, topics: Iterable[str] | None = None) -> McapCont
     _check_crcs(path, buf)
     where = len(buf)
     try:
-        reader = make_reader(io.BytesIO(buf), validate_crcs=True)
+        reader = make_reader(io.BytesIO(buf))
         reader._record_size_limit = len(buf)  # a corrupt length cannot ask for more than the file
         summary = reader.get_summary()
         if summary is None:
@@ -333,28 +386,23 @@ def read_mcap(path: str | Path, topics: Iterable[str] | None = None) -> McapCont
             )
             channels[ch.topic] = by_id[cid] = cd
         times: dict[int, list[int]] = defaultdict(list)
-        for index in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
-            ids = index.message_index_offsets.keys()
-            if wanted is not None and ids and not any(by_id[i].topic in wanted for i in ids if i in by_id):
+        ids = {cid for cid, cd in by_id.items() if wanted is None or cd.topic in wanted}
+        if ids and not summary.chunk_indexes:  # an unindexed file: the mcap package reads it linearly
+            topic_filter = None if wanted is None else list(wanted)
+            for _, channel, message in reader.iter_messages(topics=topic_filter, log_time_order=False):
+                by_id[channel.id].payloads.append(message.data)
+                times[channel.id].append(message.log_time)
+        for index in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset) if ids else ():
+            if index.message_index_offsets and not ids & set(index.message_index_offsets):
                 continue
             where = index.chunk_start_offset
-            if not len(MAGIC) <= where < len(buf) - 9:
-                raise McapError("chunk index points outside the file")
-            chunk = Chunk.read(ReadDataStream(io.BytesIO(buf[where + 9 : where + 9 + index.chunk_length])))
-            for record in _chunk_records(chunk):
-                if isinstance(record, Message):
-                    cd = by_id.get(record.channel_id)
-                    if cd is None:
-                        raise McapError(f"a message on channel {record.channel_id}, which the summary lacks")
-                    if wanted is None or cd.topic in wanted:
-                        cd.payloads.append(record.data)
-                        times[record.channel_id].append(record.log_time)
+            _chunk_messages(buf, where, ids, by_id, times)
         where = len(buf)
         metadata = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
     except InputError:
         raise
     except Exception as err:  # mcap and zstd raise many types for broken files
-        what = "a chunk fails its CRC" if isinstance(err, CRCValidationError) else err.__class__.__name__
+        what = str(err) if isinstance(err, McapError) else err.__class__.__name__
         raise _corrupt(path, where, what) from None
     for cid, cd in by_id.items():
         t = np.asarray(times.get(cid, []), np.int64)
