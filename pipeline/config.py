@@ -89,12 +89,77 @@ class IkConfig:
     seed: Annotated[int, Range(0, 2**32 - 1)] = 0
 
 
+# A plan's name becomes a channel, /dmp/plan/NAME: letters, digits, "_", "-" and ".".
+PLAN_NAME_CHARS = frozenset("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_-.")
+REPRODUCE = "reproduce"
+PLAN_MODES = ("joint", "cartesian")
+
+
+@dataclass(frozen=True)
+class PlanQuery:
+    """One plan: the demonstration's first and last ``/clean/pose`` moved and turned.
+
+    Offsets are metres in the robot frame ``base`` (+x forward, +y the robot's left, +z up);
+    the goal is turned by ``goal_rotate_deg`` about axis ``goal_rotate_axis`` of the hand
+    frame R = [n o a] (right-handed, positive anticlockwise looking down the axis).
+    """
+
+    name: str
+    start_offset_m: tuple[_Offset, _Offset, _Offset] = (0.0, 0.0, 0.0)
+    goal_offset_m: tuple[_Offset, _Offset, _Offset] = (0.0, 0.0, 0.0)
+    goal_rotate_axis: Literal["n", "o", "a"] = "a"
+    goal_rotate_deg: _Degrees = 0.0
+    mode: Literal["joint", "cartesian"] = "joint"
+
+    def check(self, where: str) -> None:
+        if not self.name or not set(self.name) <= PLAN_NAME_CHARS or self.name.startswith("."):
+            raise InputError(where, "name", f"must be letters, digits, '_', '-' or '.', not {self.name!r}")
+
+    @property
+    def is_reproduction(self) -> bool:
+        return self.start_offset_m == self.goal_offset_m == (0.0, 0.0, 0.0) and self.goal_rotate_deg == 0.0
+
+
+@dataclass(frozen=True)
+class DmpConfig:
+    """Stages 8-9: a DMP per joint learned from the IK joints, and the plans made from it."""
+
+    enabled: bool = True
+    # 0: chosen from the data (cross-validation); the presets set the thesis's 7 and 13.
+    basis_functions: Annotated[int, Range(0, 100)] = 0
+    k_gain: Annotated[float, Range(1.0, 10000.0)] = 100.0
+    # "critical": D = 2 sqrt(K); the thesis's literal table value is d_gain = 10.
+    d_gain: Annotated[float, Range(0.0, 1000.0)] | Literal["critical"] = "critical"
+    # The phase at t = tau, s(tau) = exp(-alpha): the phase constant alpha = -ln(this).
+    phase_at_tau: Annotated[float, Range(1e-6, 0.5)] = 0.01
+    # Each basis function falls to this value halfway to its neighbour's centre.
+    basis_overlap: Annotated[float, Range(0.01, 0.99)] = 0.5
+    # The reproduction ends on the goal at rest (x'(tau) = 0 as well as x(tau) = g): a plan
+    # that ends moving stops the arm abruptly.
+    end_at_rest: bool = True
+    # Sample time of plans, seconds (rounded so tau is a whole number of them).
+    dt_s: Annotated[float, Range(0.001, 0.5)] = 0.01
+    # cartesian mode: the planned endpoint poses are solved every this many seconds and the
+    # joints splined between them.
+    ik_step_s: Annotated[float, Range(0.01, 2.0)] = 0.1
+    plan: tuple[PlanQuery, ...] = ()
+
+    def check(self, where: str) -> None:
+        names = [q.name for q in self.plan]
+        for i, name in enumerate(names):
+            if name == REPRODUCE:
+                raise InputError(where, f"plan[{i}].name", f"{REPRODUCE!r} is always planned; choose another name")
+            if name in names[:i]:
+                raise InputError(where, f"plan[{i}].name", f"plan {name!r} is listed twice")
+
+
 @dataclass(frozen=True)
 class PipelineConfig:
     """Every stage's config; the ``provenance`` of a derived file records it whole."""
 
     clean: CleanConfig = field(default_factory=CleanConfig)
     ik: IkConfig = field(default_factory=IkConfig)
+    dmp: DmpConfig = field(default_factory=DmpConfig)
 
     def to_json(self) -> str:
         """Canonical JSON (sorted keys): the text whose sha256 identifies this config."""
@@ -122,19 +187,26 @@ def _coerce(value: Any, tp: Any, where: str, key: str) -> Any:
     if origin is tuple:
         args = typing.get_args(tp)
         if not isinstance(value, (list, tuple)):
-            raise InputError(where, key, f"must be an array of {len(args)} numbers, not {value!r}")
-        if len(args) == 2 and args[1] is Ellipsis:
+            what = "an array" if len(args) == 2 and args[1] is Ellipsis else f"an array of {len(args)} numbers"
+            raise InputError(where, key, f"must be {what}, not {value!r}")
+        if len(args) == 2 and args[1] is Ellipsis:  # an array of any length (of numbers or tables)
             return tuple(_coerce(v, args[0], where, f"{key}[{i}]") for i, v in enumerate(value))
         if len(value) != len(args):
             raise InputError(where, key, f"must have {len(args)} elements, not {len(value)}")
         return tuple(_coerce(v, a, where, f"{key}[{i}]") for i, (v, a) in enumerate(zip(value, args, strict=True)))
     if origin in (types.UnionType, typing.Union):
+        errors = []
         for arg in typing.get_args(tp):
             try:
                 return _coerce(value, arg, where, key)
-            except InputError:
-                continue
-        raise InputError(where, key, f"has the wrong type: {value!r}")
+            except InputError as err:
+                errors.append(err)
+        # A number out of its range says so rather than "wrong type".
+        ranged = [e for e in errors if e.what.startswith("must be in")]
+        if ranged:
+            raise ranged[0]
+        whats = [e.what.removesuffix(f", not {value!r}") for e in errors]
+        raise InputError(where, key, " or ".join(whats).replace(" or must be ", " or ") + f", not {value!r}")
     if tp is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise InputError(where, key, f"must be a number, not {value!r}")
@@ -228,6 +300,8 @@ def key_ranges(cls: type) -> dict[str, str]:
     ``{"window_s": "[0.05, 60]", "offsets": "[-5, 5] each"}`` (the README's tables list them)."""
     out = {}
     for name, tp in typing.get_type_hints(cls, include_extras=True).items():
+        if typing.get_origin(tp) in (types.UnionType, typing.Union):  # e.g. a number or "critical"
+            tp = next((a for a in typing.get_args(tp) if typing.get_origin(a) is Annotated), tp)
         each = typing.get_origin(tp) is tuple
         inner = typing.get_args(tp)[0] if each else tp
         bounds = (

@@ -7,7 +7,11 @@ Channels (DESIGN.md, "Files and channels"):
 - ``/clean/histograms`` ``demoreel_msgs/msg/HistogramSet``, one message over the take's windows
 - ``/ik/joint_states``  ``sensor_msgs/msg/JointState``, one per IK'd pose (when IK ran)
 - ``/ik/status``        ``demoreel_msgs/msg/IkStatus``, one per IK'd pose (when IK ran)
-- ``/dmp/plan/QUERY``   ``trajectory_msgs/msg/JointTrajectory``, one message per plan
+- ``/dmp/model``        ``demoreel_msgs/msg/DmpModel``, the joint-space DMP (when the DMP stage ran)
+- ``/dmp/model/cartesian`` ``demoreel_msgs/msg/DmpModel``, the endpoint's DMP (the ``cartesian`` mode)
+- ``/dmp/plan/NAME``    ``trajectory_msgs/msg/JointTrajectory``, one message per plan
+- ``/dmp/plan/NAME/path`` ``nav_msgs/msg/Path``, the plan's endpoint by forward kinematics
+- ``/dmp/plan/NAME/status`` ``demoreel_msgs/msg/DmpPlanStatus``, its query and outcome
 
 Metadata ``provenance``: ``config`` (the full stage config, canonical JSON), ``config_sha256``,
 ``code_version``, ``input`` (the take's file name), ``input_sha256``, ``made_at`` (ISO 8601 UTC).
@@ -24,7 +28,17 @@ from pathlib import Path
 
 import numpy as np
 
-from demoreel.pipeline.arrays import ROBOT_FRAME, Derived, Histogram, IkStatus, JointPlan, JointStates, WindowStats
+from demoreel.pipeline.arrays import (
+    ROBOT_FRAME,
+    Derived,
+    DmpModel,
+    Histogram,
+    IkStatus,
+    JointPlan,
+    JointStates,
+    PlanStatus,
+    WindowStats,
+)
 from demoreel.schemas import codec, registry
 from demoreel.schemas.arrays import NS, PoseSeries
 from demoreel.schemas.errors import InputError
@@ -36,6 +50,10 @@ HISTOGRAMS_TOPIC = "/clean/histograms"
 JOINT_STATES_TOPIC = "/ik/joint_states"
 IK_STATUS_TOPIC = "/ik/status"
 PLAN_PREFIX = "/dmp/plan/"
+PATH_SUFFIX = "/path"
+STATUS_SUFFIX = "/status"
+MODEL_TOPIC = "/dmp/model"
+CARTESIAN_MODEL_TOPIC = "/dmp/model/cartesian"
 PROVENANCE = "provenance"
 
 
@@ -232,6 +250,110 @@ def decode_plan(payload: bytes) -> JointPlan:
     )
 
 
+def encode_model(model: DmpModel) -> bytes:
+    msg = codec.msg_class(registry.DMP_MODEL)(
+        header=codec.header_msg(model.stamp_ns, ROBOT_FRAME),
+        label=model.label,
+        names=list(model.names),
+        tau=float(model.tau_s),
+        dt=float(model.dt_s),
+        k_gain=float(model.k_gain),
+        d_gain=float(model.d_gain),
+        alpha=float(model.alpha),
+        basis_reason=model.basis_reason,
+        centres=np.ascontiguousarray(model.centres, np.float64),
+        widths=np.ascontiguousarray(model.widths, np.float64),
+        weights=np.ascontiguousarray(model.weights, np.float64).ravel(),
+        start=np.ascontiguousarray(model.start, np.float64),
+        goal=np.ascontiguousarray(model.goal, np.float64),
+    )
+    return codec.encode(registry.DMP_MODEL, msg)
+
+
+def decode_model(payload: bytes, path: str | Path = "", topic: str = MODEL_TOPIC) -> DmpModel:
+    """A :class:`DmpModel` from its message; ``InputError`` when its arrays do not fit together."""
+    m = codec.decode(registry.DMP_MODEL, payload)
+    j, b = len(m.names), len(m.centres)
+    sizes = {"widths": len(m.widths), "weights": len(m.weights), "start": len(m.start), "goal": len(m.goal)}
+    if sizes != {"widths": b, "weights": j * b, "start": j, "goal": j} or not (m.tau > 0 and m.dt > 0 and j and b):
+        raise InputError(path, topic, f"inconsistent DMP model: {j} names, {b} centres, sizes {sizes}, tau {m.tau}")
+    return DmpModel(
+        names=tuple(m.names),
+        stamp_ns=codec.stamp_ns_of(m.header.stamp),
+        tau_s=float(m.tau),
+        dt_s=float(m.dt),
+        k_gain=float(m.k_gain),
+        d_gain=float(m.d_gain),
+        alpha=float(m.alpha),
+        centres=np.array(m.centres, np.float64),
+        widths=np.array(m.widths, np.float64),
+        weights=np.array(m.weights, np.float64).reshape(j, b),
+        start=np.array(m.start, np.float64),
+        goal=np.array(m.goal, np.float64),
+        label=m.label,
+        basis_reason=m.basis_reason,
+    )
+
+
+def encode_path(path: PoseSeries, stamp_ns: int) -> bytes:
+    """A ``nav_msgs/Path`` of the poses (header stamp ``stamp_ns``, the poses' own stamps)."""
+    cls = {n: codec.msg_class(f"geometry_msgs/msg/{n}") for n in ("Pose", "PoseStamped", "Point", "Quaternion")}
+    poses = [
+        cls["PoseStamped"](
+            header=codec.header_msg(int(t), path.frame_id),
+            pose=cls["Pose"](
+                position=cls["Point"](x=float(p[0]), y=float(p[1]), z=float(p[2])),
+                orientation=cls["Quaternion"](x=float(q[0]), y=float(q[1]), z=float(q[2]), w=float(q[3])),
+            ),
+        )
+        for t, p, q in zip(path.stamp_ns, path.position, path.quat_xyzw, strict=True)
+    ]
+    msg = codec.msg_class(registry.PATH)(header=codec.header_msg(stamp_ns, path.frame_id), poses=poses)
+    return codec.encode(registry.PATH, msg)
+
+
+def decode_path(payload: bytes) -> PoseSeries:
+    msg = codec.decode(registry.PATH, payload)
+    n = len(msg.poses)
+    pos = [(p.pose.position.x, p.pose.position.y, p.pose.position.z) for p in msg.poses]
+    quat = [(p.pose.orientation.x, p.pose.orientation.y, p.pose.orientation.z, p.pose.orientation.w) for p in msg.poses]
+    return PoseSeries(
+        stamp_ns=np.fromiter((codec.stamp_ns_of(p.header.stamp) for p in msg.poses), np.int64, n),
+        position=np.array(pos, np.float64).reshape(n, 3),
+        quat_xyzw=np.array(quat, np.float64).reshape(n, 4),
+        frame_id=msg.header.frame_id,
+    )
+
+
+# PlanStatus fields written as they are (strings and numbers); the rest are converted.
+_STATUS_PLAIN = (
+    "name", "source", "mode", "goal_rotate_axis", "goal_rotate_deg", "status", "detail", "ik_failed_end", "ik_reason",
+    "violated_joint", "violated_time_s", "violated_kind", "violated_value", "violated_limit", "joint_mse_rad2",
+    "final_position_error_m", "final_orientation_error_deg", "max_joint_speed_rad_s", "translation_done_s", "rho",
+    "rho_relative", "max_velocity_jump_fraction",
+)  # fmt: skip
+
+
+def encode_plan_status(st: PlanStatus) -> bytes:
+    msg = codec.msg_class(registry.DMP_PLAN_STATUS)(
+        header=codec.header_msg(st.stamp_ns, ROBOT_FRAME),
+        start_offset_m=_vec3(st.start_offset_m),
+        goal_offset_m=_vec3(st.goal_offset_m),
+        **{k: getattr(st, k) if isinstance(getattr(st, k), str) else float(getattr(st, k)) for k in _STATUS_PLAIN},
+    )
+    return codec.encode(registry.DMP_PLAN_STATUS, msg)
+
+
+def decode_plan_status(payload: bytes) -> PlanStatus:
+    m = codec.decode(registry.DMP_PLAN_STATUS, payload)
+    return PlanStatus(
+        stamp_ns=codec.stamp_ns_of(m.header.stamp),
+        start_offset_m=_xyz(m.start_offset_m),
+        goal_offset_m=_xyz(m.goal_offset_m),
+        **{k: getattr(m, k) for k in _STATUS_PLAIN},
+    )
+
+
 # --------------------------------------------------------------------------------- file I/O
 
 
@@ -257,10 +379,23 @@ def write_derived(path: str | Path, derived: Derived) -> Path:
         if derived.ik_status is not None:
             w.add_channel(IK_STATUS_TOPIC, registry.IK_STATUS)
             w.write_many(IK_STATUS_TOPIC, encode_ik_status(derived.ik_status), derived.ik_status.stamp_ns)
+        for topic, model in ((MODEL_TOPIC, derived.dmp_model), (CARTESIAN_MODEL_TOPIC, derived.dmp_cartesian)):
+            if model is not None:
+                w.add_channel(topic, registry.DMP_MODEL)
+                w.write(topic, encode_model(model), model.stamp_ns)
         for query, plan in sorted((derived.dmp_plans or {}).items()):
             topic = PLAN_PREFIX + query
             w.add_channel(topic, registry.JOINT_TRAJECTORY)
             w.write(topic, encode_plan(plan), plan.stamp_ns)
+        for query, poses in sorted((derived.dmp_plan_paths or {}).items()):
+            topic = PLAN_PREFIX + query + PATH_SUFFIX
+            stamp = int(poses.stamp_ns[0]) if len(poses) else 0
+            w.add_channel(topic, registry.PATH)
+            w.write(topic, encode_path(poses, stamp), stamp)
+        for query, st in sorted((derived.dmp_plan_status or {}).items()):
+            topic = PLAN_PREFIX + query + STATUS_SUFFIX
+            w.add_channel(topic, registry.DMP_PLAN_STATUS)
+            w.write(topic, encode_plan_status(st), st.stamp_ns)
     return Path(path)
 
 
@@ -271,6 +406,20 @@ def _payloads(contents: McapContents, topic: str, typename: str) -> list[bytes] 
     if ch.typename != typename:
         raise InputError(contents.path, topic, f"has type {ch.typename}, expected {typename}")
     return ch.payloads
+
+
+def read_plan_status(path: str | Path) -> dict[str, PlanStatus]:
+    """Only the ``/dmp/plan/NAME/status`` messages of a derived file (cheap: nothing else decoded)."""
+    topics = [
+        t
+        for t, ch in read_mcap(path, topics=[]).channels.items()
+        if t.startswith(PLAN_PREFIX) and t.endswith(STATUS_SUFFIX) and ch.typename == registry.DMP_PLAN_STATUS
+    ]
+    return (
+        _per_plan(read_mcap(path, topics=topics), STATUS_SUFFIX, registry.DMP_PLAN_STATUS, decode_plan_status)
+        if topics
+        else {}
+    )
 
 
 def read_provenance(path: str | Path) -> dict[str, str]:
@@ -293,11 +442,13 @@ def read_derived(path: str | Path) -> Derived:
         pose = PoseSeries(pose.stamp_ns, pose.position, pose.quat_xyzw, ROBOT_FRAME)
     js = _payloads(contents, JOINT_STATES_TOPIC, registry.JOINT_STATE)
     st = _payloads(contents, IK_STATUS_TOPIC, registry.IK_STATUS)
-    plans = {
-        topic.removeprefix(PLAN_PREFIX): decode_plan(ch.payloads[0])
-        for topic, ch in sorted(contents.channels.items())
-        if topic.startswith(PLAN_PREFIX) and ch.typename == registry.JOINT_TRAJECTORY and ch.payloads
-    }
+    plans = _per_plan(contents, "", registry.JOINT_TRAJECTORY, decode_plan)
+    paths = _per_plan(contents, PATH_SUFFIX, registry.PATH, decode_path)
+    status = _per_plan(contents, STATUS_SUFFIX, registry.DMP_PLAN_STATUS, decode_plan_status)
+    models = {}
+    for topic in (MODEL_TOPIC, CARTESIAN_MODEL_TOPIC):
+        payloads = _payloads(contents, topic, registry.DMP_MODEL)
+        models[topic] = decode_model(payloads[0], path, topic) if payloads else None
     return Derived(
         windows=decode_windows(windows),
         pose=pose,
@@ -307,7 +458,24 @@ def read_derived(path: str | Path) -> Derived:
         ik_status=None if st is None else decode_ik_status(st),
         dmp_plans=plans or None,
         path=path,
+        dmp_model=models[MODEL_TOPIC],
+        dmp_cartesian=models[CARTESIAN_MODEL_TOPIC],
+        dmp_plan_paths=paths or None,
+        dmp_plan_status=status or None,
     )
+
+
+def _per_plan(contents: McapContents, suffix: str, typename: str, decode) -> dict:
+    """NAME -> the decoded first message of every ``/dmp/plan/NAME{suffix}`` channel of ``typename``."""
+    out = {}
+    for topic, ch in sorted(contents.channels.items()):
+        if not (topic.startswith(PLAN_PREFIX) and topic.endswith(suffix) and ch.typename == typename and ch.payloads):
+            continue
+        name = topic.removeprefix(PLAN_PREFIX)
+        name = name.removesuffix(suffix) if suffix else name
+        if "/" not in name:
+            out[name] = decode(ch.payloads[0])
+    return out
 
 
 def provenance_config(derived: Derived) -> dict:

@@ -30,6 +30,7 @@ class SerialChain:
     base, tip : root and tip link names
     joint_names : (N,) revolute joints from root to tip
     limits_rad : (N, 2) lower, upper position limits
+    velocity_limits_rad_s : (N,) the URDF's velocity limit of each joint (inf when it has none)
     origins : (N + 1, 4, 4) fixed transform before joint i (index N: joint N-1 to tip); every
         fixed joint along the way is folded into these
     axes : (N, 3) unit rotation axis of each joint in its own frame
@@ -41,6 +42,7 @@ class SerialChain:
     limits_rad: np.ndarray
     origins: np.ndarray
     axes: np.ndarray
+    velocity_limits_rad_s: np.ndarray
 
 
 def _floats(text: str | None, n: int = 3) -> np.ndarray:
@@ -79,7 +81,7 @@ def parse_chain(urdf: str, base: str, tip: str) -> SerialChain:
         link = joint.find("parent").get("link")
     path.reverse()
 
-    origins, axes, names, limits = [], [], [], []
+    origins, axes, names, limits, speeds = [], [], [], [], []
     pending = np.eye(4)
     for joint in path:
         origin = joint.find("origin")
@@ -97,6 +99,7 @@ def parse_chain(urdf: str, base: str, tip: str) -> SerialChain:
             lo, hi = -np.inf, np.inf
         else:
             lo, hi = float(limit.get("lower", "-inf")), float(limit.get("upper", "inf"))
+        speeds.append(np.inf if limit is None else float(limit.get("velocity", "inf")))
         origins.append(pending)
         axes.append(axis / np.linalg.norm(axis))
         names.append(joint.get("name"))
@@ -110,6 +113,7 @@ def parse_chain(urdf: str, base: str, tip: str) -> SerialChain:
         limits_rad=np.array(limits, dtype=np.float64).reshape(-1, 2),
         origins=np.stack(origins),
         axes=np.array(axes, dtype=np.float64).reshape(-1, 3),
+        velocity_limits_rad_s=np.array(speeds, dtype=np.float64),
     )
 
 
@@ -171,22 +175,25 @@ def rotation_from_quat_xyzw(quat_xyzw: np.ndarray) -> np.ndarray:
     return Rotation.from_quat(np.atleast_2d(quat_xyzw)).as_matrix()
 
 
+def rotation_angle_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Angle in degrees of the rotation between rotations ``a`` and ``b`` ((..., 3, 3), broadcast)."""
+    a, b = np.broadcast_arrays(np.asarray(a, np.float64), np.asarray(b, np.float64))
+    # The angle of a^T b from its trace; clipped because rounding can leave [-1, 1].
+    cos = np.clip((np.einsum("...ji,...ji->...", a, b) - 1.0) / 2.0, -1.0, 1.0)
+    # Near 0 the arccos of the trace loses precision (1e-8 rad -> 1e-4 rad); the skew part is exact there.
+    delta = np.swapaxes(a, -1, -2) @ b
+    skew = np.stack(
+        [delta[..., 2, 1] - delta[..., 1, 2], delta[..., 0, 2] - delta[..., 2, 0], delta[..., 1, 0] - delta[..., 0, 1]],
+        -1,
+    )
+    return np.degrees(np.arctan2(np.linalg.norm(skew, axis=-1) / 2.0, cos))
+
+
 def pose_residuals(
     position_m: np.ndarray, rotation: np.ndarray, target_position_m: np.ndarray, target_rotation: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
     """Distance (M,) in metres and rotation angle (M,) in degrees between poses and targets."""
-    position_residual_m = np.linalg.norm(position_m - target_position_m, axis=-1)
-    # The angle of R_target^T R from its trace; clipped because rounding can leave [-1, 1].
-    trace = np.einsum("mji,mji->m", target_rotation, rotation)
-    cos = np.clip((trace - 1.0) / 2.0, -1.0, 1.0)
-    # Near 0 the arccos of the trace loses precision (1e-8 rad -> 1e-4 rad); the skew part is exact there.
-    delta = np.swapaxes(target_rotation, -1, -2) @ rotation
-    skew = np.stack(
-        [delta[:, 2, 1] - delta[:, 1, 2], delta[:, 0, 2] - delta[:, 2, 0], delta[:, 1, 0] - delta[:, 0, 1]], -1
-    )
-    sin = np.linalg.norm(skew, axis=-1) / 2.0
-    angle = np.arctan2(sin, cos)
-    return position_residual_m, np.degrees(angle)
+    return np.linalg.norm(position_m - target_position_m, axis=-1), rotation_angle_deg(target_rotation, rotation)
 
 
 def within_limits(chain: SerialChain, q_rad: np.ndarray, tolerance_rad: float = 1e-9) -> np.ndarray:

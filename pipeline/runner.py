@@ -15,11 +15,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from demoreel.pipeline.arrays import Derived
 from demoreel.pipeline.config import PipelineConfig
-from demoreel.pipeline.derived import derived_path_for, read_derived, write_derived
+from demoreel.pipeline.derived import derived_path_for, read_derived, read_plan_status, write_derived
 from demoreel.pipeline.provenance import is_up_to_date, provenance
 from demoreel.pipeline.steps import run_steps
 from demoreel.pipeline.summary import TakeSummary, summarize
+from demoreel.schemas.errors import InputError
 from demoreel.schemas.take import Take, read_take, sha256_file
 
 
@@ -80,14 +82,46 @@ def process_takes(
                 pending.append((take_path, out, take, digest))
         if not pending:
             continue
-        for (take_path, out, take, digest), (derived, stats) in zip(
-            pending, run_steps([t for _, _, t, _ in pending], config), strict=True
-        ):
+        # Queries `demoreel plan` recorded in the derived files about to be replaced are planned
+        # again on the new models, so a config change does not lose them.
+        recorded = [_recorded(out) for _, out, _, _ in pending]
+        ran = run_steps([t for _, _, t, _ in pending], config)
+        ran = _replan(ran, recorded, config)
+        for (take_path, out, take, digest), (derived, stats) in zip(pending, ran, strict=True):
             derived = dataclasses.replace(derived, provenance=provenance(config, take_path, digest))
             write_derived(out, derived)
             done(ProcessResult(take_path, out, False, summarize(take, derived, config), stats))
     order = {p: i for i, p in enumerate(paths)}
     return sorted(results, key=lambda r: order[r.take])
+
+
+def _recorded(derived_path: Path) -> list:
+    """The queries ``demoreel plan`` recorded in an existing derived file (none if unreadable)."""
+    from demoreel.pipeline.dmp_stage import recorded_queries
+
+    if not derived_path.is_file():
+        return []
+    try:
+        return recorded_queries(read_plan_status(derived_path))
+    except InputError:
+        return []
+
+
+def _replan(
+    ran: list[tuple[Derived, dict]], recorded: list[list], config: PipelineConfig
+) -> list[tuple[Derived, dict]]:
+    """``ran`` with each take's recorded queries planned on its new models (when it has them)."""
+    todo = [i for i, (d, _) in enumerate(ran) if recorded[i] and d.dmp_model is not None]
+    if not todo:
+        return ran
+    from demoreel.pipeline.arrays import SOURCE_COMMAND
+    from demoreel.pipeline.dmp_stage import add_plans
+
+    planned = add_plans([(ran[i][0], [(q, SOURCE_COMMAND) for q in recorded[i]]) for i in todo], config)
+    out = list(ran)
+    for i, d in zip(todo, planned, strict=True):
+        out[i] = (d, ran[i][1])
+    return out
 
 
 def process_take(

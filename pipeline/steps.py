@@ -131,9 +131,16 @@ def _ik_batch(takes: list[Take], deriveds: list[Derived], config: PipelineConfig
     return out
 
 
+def _dmp_batch(takes: list[Take], deriveds: list[Derived], config: PipelineConfig) -> list[tuple[Derived, Any]]:
+    from demoreel.pipeline.dmp_stage import run_dmp  # planning solves IK: torch only when it runs
+
+    return run_dmp([t.meta.label for t in takes], deriveds, config)
+
+
 STEPS: list[Step] = [
     Step.each("clean", _clean_one),
     Step("ik", _ik_batch, lambda config: config.ik.enabled),
+    Step("dmp", _dmp_batch, lambda config: config.ik.enabled and config.dmp.enabled),
 ]
 
 

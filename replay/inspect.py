@@ -22,8 +22,8 @@ import numpy as np
 from demoreel.pipeline import clean, frames
 from demoreel.pipeline.arrays import POINTS, Derived
 from demoreel.pipeline.config import CleanConfig, PipelineConfig, config_from_dict
-from demoreel.pipeline.derived import derived_path_for, read_derived
-from demoreel.schemas import codec
+from demoreel.pipeline.derived import PATH_SUFFIX, PLAN_PREFIX, decode_path, derived_path_for, read_derived
+from demoreel.schemas import registry
 from demoreel.schemas.arrays import PoseSeries
 from demoreel.schemas.errors import InputError
 from demoreel.schemas.layouts import REQUIRED_JOINTS
@@ -31,8 +31,7 @@ from demoreel.schemas.mcapfile import read_mcap
 from demoreel.schemas.take import Take, read_take
 
 # A plan ``/dmp/plan/NAME`` may come with its endpoint path, ``/dmp/plan/NAME/path``.
-PATH_SUFFIX = "/path"
-PATH_TYPE = "nav_msgs/msg/Path"
+PATH_TYPE = registry.PATH
 STATE_NAMES = ("NotTracked", "Inferred", "Tracked")
 
 # Why a record was discarded (or not): the cleaning stage's codes of :attr:`TakeView.verdict`.
@@ -110,30 +109,15 @@ def read_plan_paths(path: Path) -> dict[str, PoseSeries]:
     topics = [
         t
         for t, ch in read_mcap(path, topics=[]).channels.items()
-        if t.startswith("/dmp/plan/") and t.endswith(PATH_SUFFIX) and ch.typename == PATH_TYPE
+        if t.startswith(PLAN_PREFIX) and t.endswith(PATH_SUFFIX) and ch.typename == PATH_TYPE
     ]
     if not topics:
         return {}
-    out = {}
-    for topic, ch in read_mcap(path, topics=topics).channels.items():
-        if topic not in topics or not ch.payloads:
-            continue
-        msg = codec.decode(PATH_TYPE, ch.payloads[0])
-        n = len(msg.poses)
-        out[topic.removeprefix("/dmp/plan/").removesuffix(PATH_SUFFIX)] = PoseSeries(
-            stamp_ns=np.fromiter((codec.stamp_ns_of(p.header.stamp) for p in msg.poses), np.int64, n),
-            position=np.array([[p.pose.position.x, p.pose.position.y, p.pose.position.z] for p in msg.poses]).reshape(
-                n, 3
-            ),
-            quat_xyzw=np.array(
-                [
-                    [p.pose.orientation.x, p.pose.orientation.y, p.pose.orientation.z, p.pose.orientation.w]
-                    for p in msg.poses
-                ]
-            ).reshape(n, 4),
-            frame_id=msg.header.frame_id,
-        )
-    return out
+    return {
+        topic.removeprefix(PLAN_PREFIX).removesuffix(PATH_SUFFIX): decode_path(ch.payloads[0])
+        for topic, ch in read_mcap(path, topics=topics).channels.items()
+        if topic in topics and ch.payloads
+    }
 
 
 def load_view(take_path: str | Path, derived_path: str | Path | None = None, *, find_derived: bool = True) -> TakeView:

@@ -25,6 +25,9 @@ JOINT_TRAJECTORY = "trajectory_msgs/msg/JointTrajectory"
 WINDOW_STATS = "demoreel_msgs/msg/WindowStats"
 HISTOGRAM_SET = "demoreel_msgs/msg/HistogramSet"
 IK_STATUS = "demoreel_msgs/msg/IkStatus"
+DMP_MODEL = "demoreel_msgs/msg/DmpModel"
+DMP_PLAN_STATUS = "demoreel_msgs/msg/DmpPlanStatus"
+PATH = "nav_msgs/msg/Path"
 
 
 def own_msg_texts() -> dict[str, str]:

@@ -8,6 +8,7 @@ same answer. torch is imported here, when solving starts.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Generator, Sequence
 from dataclasses import dataclass
@@ -115,12 +116,16 @@ def _take_stats(result: IkResult, take: TakeState, config: IkConfig, run: IkRunS
 
 
 def solve_ik_batch(
-    targets: Sequence[tuple[np.ndarray, np.ndarray]], config: IkConfig
+    targets: Sequence[tuple[np.ndarray, np.ndarray]],
+    config: IkConfig,
+    seeds_rad: Sequence[np.ndarray] | None = None,
 ) -> tuple[list[IkResult], list[IkStats]]:
     """:func:`solve_ik` for several takes at once, in one row pool.
 
     Each take is solved exactly as alone (its own random stream with the config's seed), and
-    gets its own :class:`IkStats`; their ``run`` is the whole batch's.
+    gets its own :class:`IkStats`; their ``run`` is the whole batch's. ``seeds_rad``: one (7,)
+    seed per take in place of ``config.first_seed`` (the DMP planner seeds a plan's start and
+    goal with the demonstration's first and last joints).
     """
     import torch
 
@@ -131,11 +136,13 @@ def solve_ik_batch(
         descent = Descent(config)
         limits = descent.limits_rad
         k = config.tracks if config.mode == "tracks" else 1
-        takes = []
-        for position_m, quat_xyzw in targets:
+        takes, configs = [], []
+        for i, (position_m, quat_xyzw) in enumerate(targets):
             p, R = tip_targets(position_m, quat_xyzw, config)
             takes.append(TakeState(p, R, np.zeros((len(p), k, 7)), np.zeros((len(p), k), dtype=bool)))
-        results = drive([solve_take(t, limits, config) for t in takes], descent)
+            seed = None if seeds_rad is None else tuple(float(v) for v in np.clip(seeds_rad[i], *limits.T))
+            configs.append(config if seed is None else dataclasses.replace(config, first_seed=seed))
+        results = drive([solve_take(t, limits, c) for t, c in zip(takes, configs, strict=True)], descent)
     finally:
         torch.set_num_threads(threads)
     run = IkRunStats(
@@ -144,7 +151,7 @@ def solve_ik_batch(
         solver_iterations=descent.calls,
         torch_threads=config.torch_threads,
     )
-    return results, [_take_stats(r, t, config, run) for r, t in zip(results, takes, strict=True)]
+    return results, [_take_stats(r, t, c, run) for r, t, c in zip(results, takes, configs, strict=True)]
 
 
 def solve_ik(position_m: np.ndarray, quat_xyzw: np.ndarray, config: IkConfig) -> tuple[IkResult, IkStats]:
