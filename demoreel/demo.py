@@ -4,8 +4,9 @@ One function, :func:`run_demo`, runs a list of steps over a shared summary dict;
 command prints as the steps go. Steps so far: make the thesis's two demonstrations as synthetic
 takes (kinect noise, fixed seeds), summarise them as ``demoreel info`` would, then clean them
 as ``demoreel process --preset DEMO`` would (derived files beside the takes, Baxter IK
-included), print each one's IK line, and save a Rerun recording per take. DMP planning and
-the quality report are steps to append to ``STEPS``.
+included), print each one's IK line and DMP line (the ``[dmp]`` stage learned both and planned
+the preset's thesis queries), run the thesis's experiments on each and print their tables,
+and save a Rerun recording per take. The quality report is a step to append to ``STEPS``.
 """
 
 from __future__ import annotations
@@ -108,6 +109,35 @@ def report_ik(out: Path, summary: dict, echo: Echo) -> None:
             echo("  " + ik_line(Path(entry["path"]).name, ik))
 
 
+def report_dmp(out: Path, summary: dict, echo: Echo) -> None:
+    """The ``[dmp]`` stage's outcome per take (it ran in ``process``): the model, the
+    reproduction and the thesis's plans of the preset."""
+    from demoreel.pipeline.cli import dmp_line
+
+    for entry in summary["takes"]:
+        dmp = entry["result"].summary.dmp if "result" in entry else None
+        if dmp is not None:
+            echo("  " + dmp_line(Path(entry["path"]).name, dmp))
+
+
+def run_experiments(out: Path, summary: dict, echo: Echo) -> None:
+    """``demoreel experiments`` on each derived file: the thesis's queries in joint and
+    cartesian mode, the early-turn study and the reachability boundary, as tables."""
+    from demoreel.pipeline.derived import read_derived
+    from demoreel.pipeline.dmp_cli import report_lines
+    from demoreel.pipeline.dmp_stage import derived_config
+    from demoreel.pipeline.experiments import run_experiments as experiments
+
+    for entry in summary["takes"]:
+        derived = read_derived(entry["derived"]["path"])
+        if derived.dmp_model is None:
+            continue
+        report = experiments(derived, derived_config(derived))
+        entry["experiments"] = report.to_json()
+        for line in report_lines(report):
+            echo(line)
+
+
 def save_recordings(out: Path, summary: dict, echo: Echo) -> None:
     """``DIR/NAME.rrd`` per demonstration (the Rerun recording, blueprint embedded) and how to
     open it; rerun is imported only here."""
@@ -121,6 +151,8 @@ STEPS: list[tuple[str, Callable[[Path, dict, Echo], None]]] = [
     ("info", summarise_takes),
     ("process", process_takes),
     ("ik", report_ik),
+    ("dmp", report_dmp),
+    ("experiments", run_experiments),
     ("recordings", save_recordings),
 ]
 
@@ -130,7 +162,8 @@ def run_demo(out: str | Path, *, echo: Echo = lambda line: None) -> dict:
 
     Summary keys: ``out``, ``takes`` (per take: demo, seed, path, frames, duration_s, status,
     info, ``result`` the :class:`~demoreel.pipeline.runner.ProcessResult` and ``derived`` its
-    summary as ``process --json`` prints it, rrd) and ``steps`` (name and wall seconds of each
+    summary as ``process --json`` prints it, ``experiments`` the experiments report as
+    ``experiments --json`` prints it, rrd) and ``steps`` (name and wall seconds of each
     step, in order).
     """
     out = Path(out)

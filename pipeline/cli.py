@@ -11,6 +11,7 @@ import click
 from demoreel.pipeline.config import load_config
 from demoreel.pipeline.ik.summary import IkSummary
 from demoreel.pipeline.runner import ProcessResult, process_takes
+from demoreel.pipeline.summary import DmpSummary
 
 
 def _cm(x: float | None) -> str:
@@ -91,7 +92,8 @@ def process(
     batch: int,
 ) -> None:
     """Clean TAKES into NAME.derived.mcap: /clean/windows, /clean/pose, /clean/histograms, then
-    solve Baxter right-arm IK for every pose: /ik/joint_states, /ik/status ([ik] in the config)."""
+    solve Baxter right-arm IK for every pose: /ik/joint_states, /ik/status ([ik] in the config),
+    then learn DMPs and plan: /dmp/model, /dmp/plan/NAME ([dmp])."""
     from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
@@ -126,9 +128,25 @@ def process(
         for r in results:
             if r.summary.ik is not None:
                 click.echo(ik_line(r.take.name, r.summary.ik))
+            if r.summary.dmp is not None:
+                click.echo(dmp_line(r.take.name, r.summary.dmp))
+            elif "dmp" in r.stats and r.stats["dmp"].message:
+                click.echo(f"dmp {r.take.name}: {r.stats['dmp'].message}")
         for r in results:
             if not r.skipped:
                 click.echo(f"wrote {r.derived}")
+
+
+def dmp_line(name: str, dmp: DmpSummary) -> str:
+    """One line of DMP results for a take: the model, the reproduction and every plan's status."""
+    mse = "-" if dmp.reproduction_mse_rad2 is None else f"{dmp.reproduction_mse_rad2:.4f}"
+    end = "-" if dmp.goal_error_fraction is None else f"{100 * dmp.goal_error_fraction:.2f}%"
+    plans = ", ".join(f"{n} {p.status}" + (f" ({p.detail})" if p.detail else "") for n, p in dmp.plans.items())
+    filled = f", {dmp.interpolated} interpolated" if dmp.interpolated else ""
+    return (
+        f"dmp {name}: {dmp.basis_functions} basis functions over {dmp.tau_s:.1f} s ({dmp.samples} samples{filled}), "
+        f"reproduction MSE {mse} rad^2, goal error {end} of a joint's range; plans: {plans}"
+    )
 
 
 def ik_line(name: str, ik: IkSummary) -> str:

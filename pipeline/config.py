@@ -245,6 +245,9 @@ def section_from_dict(cls: type, data: Any, where: str, prefix: str) -> Any:
             raise InputError(
                 where, f"{prefix}.{key}" if prefix else key, f"unknown key (known: {', '.join(sorted(names))})"
             )
+    for f in dataclasses.fields(cls):
+        if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING and f.name not in data:
+            raise InputError(where, f"{prefix}.{f.name}" if prefix else f.name, "is required")
     kw = {k: _coerce(v, hints[k], where, f"{prefix}.{k}" if prefix else k) for k, v in data.items()}
     obj = cls(**kw)
     if hasattr(obj, "check"):

@@ -14,10 +14,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from demoreel.pipeline import kinematics
 from demoreel.pipeline.accuracy import Accuracy, accuracy
-from demoreel.pipeline.arrays import AXES, POINTS, Derived, Histogram
-from demoreel.pipeline.config import PipelineConfig
+from demoreel.pipeline.arrays import AXES, PLAN_OK, POINTS, Derived, Histogram, PlanStatus
+from demoreel.pipeline.config import REPRODUCE, PipelineConfig
 from demoreel.pipeline.ik.summary import IkSummary, ik_summary
+from demoreel.pipeline.learn import joint_demonstration
 from demoreel.schemas.take import GAP_S, Take, frame_gaps, tracking_fractions
 
 # The tracked points of POINTS as Kinect v2 joints.
@@ -87,6 +89,89 @@ class TakeFacts:
 
 
 @dataclass(frozen=True)
+class DmpSummary:
+    """The DMP stage's outcome for one take, from its derived file.
+
+    Attributes
+    ----------
+    basis_functions, basis_reason : the basis count and how it was chosen
+    tau_s : the demonstration's length, seconds
+    samples, interpolated : demonstration samples, and those filled in (no pose, or IK failed)
+    reproduction_mse_rad2 : the ``reproduce`` plan's squared joint error against the IK joints
+    goal_error_fraction : its largest |q(tau) - goal| as a fraction of the joint's range
+    rho_demo : the early-turn measure of the ``reproduce`` plan
+    plans : every plan's :class:`~demoreel.pipeline.arrays.PlanStatus` by name
+    """
+
+    basis_functions: int
+    basis_reason: str
+    tau_s: float
+    samples: int
+    interpolated: int
+    reproduction_mse_rad2: float | None
+    goal_error_fraction: float | None
+    rho_demo: float | None
+    plans: Mapping[str, PlanStatus]
+
+    @property
+    def plans_ok(self) -> int:
+        return sum(p.status == PLAN_OK for p in self.plans.values())
+
+    def to_json(self) -> dict:
+        return {
+            "basis_functions": self.basis_functions,
+            "basis_reason": self.basis_reason,
+            "tau_s": self.tau_s,
+            "samples": self.samples,
+            "interpolated": self.interpolated,
+            "reproduction_mse_rad2": self.reproduction_mse_rad2,
+            "goal_error_fraction": self.goal_error_fraction,
+            "rho_demo": self.rho_demo,
+            "plans": {n: _plan_json(p) for n, p in self.plans.items()},
+        }
+
+
+# The PlanStatus fields the summary reports per plan.
+_PLAN_FIELDS = (
+    "status", "mode", "source", "detail", "joint_mse_rad2", "final_position_error_m", "final_orientation_error_deg",
+    "max_joint_speed_rad_s", "translation_done_s", "rho", "rho_relative", "max_velocity_jump_fraction",
+)  # fmt: skip
+
+
+def _finite(x: float) -> float | None:
+    return float(x) if x is not None and np.isfinite(x) else None
+
+
+def _plan_json(p: PlanStatus) -> dict:
+    return {k: _finite(getattr(p, k)) if isinstance(getattr(p, k), float) else getattr(p, k) for k in _PLAN_FIELDS}
+
+
+def dmp_summary(derived: Derived, limits_rad: np.ndarray) -> DmpSummary | None:
+    """The :class:`DmpSummary` of a derived file's DMP channels (None without a model)."""
+    model = derived.dmp_model
+    if model is None or derived.ik_joint_states is None:
+        return None
+    demo = joint_demonstration(derived.ik_joint_states, derived.ik_status, derived.windows)
+    status = derived.dmp_plan_status or {}
+    rep = status.get(REPRODUCE)
+    plan = (derived.dmp_plans or {}).get(REPRODUCE)
+    end = None
+    if plan is not None and len(plan.positions):
+        end = float(np.max(np.abs(plan.positions[-1] - model.goal) / (limits_rad[:, 1] - limits_rad[:, 0])))
+    return DmpSummary(
+        basis_functions=len(model.centres),
+        basis_reason=model.basis_reason,
+        tau_s=model.tau_s,
+        samples=len(demo),
+        interpolated=int((~demo.measured).sum()),
+        reproduction_mse_rad2=None if rep is None else _finite(rep.joint_mse_rad2),
+        goal_error_fraction=end,
+        rho_demo=None if rep is None else _finite(rep.rho),
+        plans=dict(status),
+    )
+
+
+@dataclass(frozen=True)
 class TakeSummary:
     """Cleaning statistics, accuracy and IK of one take, from its files.
 
@@ -102,6 +187,7 @@ class TakeSummary:
         population std, metres, robot frame
     accuracy : against ``/ground_truth/pose`` (synthetic takes), else None
     ik : the IK summary when the stage ran, else None
+    dmp : the DMP summary when the stage ran, else None
     """
 
     facts: TakeFacts
@@ -115,6 +201,7 @@ class TakeSummary:
     std_m: Mapping[str, Mapping[str, Distribution]]
     accuracy: Accuracy | None
     ik: IkSummary | None
+    dmp: DmpSummary | None = None
 
     def to_json(self) -> dict:
         """The nested form ``process --json`` prints per take."""
@@ -135,6 +222,8 @@ class TakeSummary:
             out["accuracy"] = self.accuracy.to_json()
         if self.ik is not None:
             out["ik"] = self.ik.to_json()
+        if self.dmp is not None:
+            out["dmp"] = self.dmp.to_json()
         return out
 
     def row(self) -> dict[str, str | int | float | bool | None]:
@@ -171,6 +260,16 @@ class TakeSummary:
         row["ik_max_position_residual_mm"] = None if ik is None else ik.max_position_residual_mm
         row["ik_max_orientation_residual_deg"] = None if ik is None else ik.max_orientation_residual_deg
         row["ik_max_joint_step_rad"] = None if ik is None else ik.max_joint_step_rad
+        dmp = self.dmp
+        row["dmp_basis_functions"] = None if dmp is None else dmp.basis_functions
+        row["dmp_tau_s"] = None if dmp is None else dmp.tau_s
+        row["dmp_interpolated_samples"] = None if dmp is None else dmp.interpolated
+        row["dmp_reproduction_mse_rad2"] = None if dmp is None else dmp.reproduction_mse_rad2
+        row["dmp_goal_error_fraction"] = None if dmp is None else dmp.goal_error_fraction
+        row["dmp_rho_demo"] = None if dmp is None else dmp.rho_demo
+        row["dmp_plans"] = None if dmp is None else len(dmp.plans)
+        row["dmp_plans_ok"] = None if dmp is None else dmp.plans_ok
+        row["dmp_plan_statuses"] = None if dmp is None else ",".join(f"{n}:{p.status}" for n, p in dmp.plans.items())
         return {c: row[c] for c in COLUMNS}
 
 
@@ -204,11 +303,20 @@ def _columns() -> tuple[str, ...]:
         "ik_max_position_residual_mm",
         "ik_max_orientation_residual_deg",
         "ik_max_joint_step_rad",
+        "dmp_basis_functions",
+        "dmp_tau_s",
+        "dmp_interpolated_samples",
+        "dmp_reproduction_mse_rad2",
+        "dmp_goal_error_fraction",
+        "dmp_rho_demo",
+        "dmp_plans",
+        "dmp_plans_ok",
+        "dmp_plan_statuses",
     )
 
 
 # The columns of TakeSummary.row(), in order. A name ends in its unit (_s, _m, _cm, _deg, _mm,
-# _rad; _fraction and _rate are fractions of 1); counts and text have none.
+# _rad, _rad2; _fraction and _rate are fractions of 1); counts, text and rho (a ratio) have none.
 COLUMNS: tuple[str, ...] = _columns()
 
 
@@ -237,4 +345,7 @@ def summarize(take: Take, derived: Derived, config: PipelineConfig) -> TakeSumma
         else ik_summary(
             st.success, st.position_residual_m, st.orientation_residual_deg, st.reason, js.position, st.tip
         ),
+        dmp=dmp_summary(derived, kinematics.baxter_right_arm(st.tip if st is not None else "right_gripper").limits_rad)
+        if derived.dmp_model is not None
+        else None,
     )

@@ -9,6 +9,7 @@ from helpers import ROOT
 from demoreel.pipeline.config import (
     CleanConfig,
     PipelineConfig,
+    PlanQuery,
     config_from_dict,
     key_ranges,
     load_config,
@@ -85,7 +86,7 @@ def test_cli_reports_config_errors_on_one_line_with_exit_2(tmp_path, cli):
 def _readme_rows(section: str) -> dict[str, list[str]]:
     """Rows of the README table whose header starts ``| `[SECTION]` key``: key -> cells."""
     text = (ROOT / "README.md").read_text().split("\n")
-    start = next(i for i, line in enumerate(text) if line.startswith(f"| `[{section}]` key"))
+    start = next(i for i, line in enumerate(text) if line.startswith(f"| `{section}` key"))
     rows = {}
     for line in text[start + 2 :]:
         if not line.startswith("| `"):
@@ -95,15 +96,54 @@ def _readme_rows(section: str) -> dict[str, list[str]]:
     return rows
 
 
-@pytest.mark.parametrize("section", [f.name for f in dataclasses.fields(PipelineConfig)])
-def test_the_readme_tables_list_every_key_with_its_default_and_range(section):
-    cls = type(getattr(PipelineConfig(), section))
+@pytest.mark.parametrize(
+    "section, cls",
+    [(f"[{f.name}]", type(getattr(PipelineConfig(), f.name))) for f in dataclasses.fields(PipelineConfig)]
+    + [("[[dmp.plan]]", PlanQuery)],
+)
+def test_the_readme_tables_list_every_key_with_its_default_and_range(section, cls):
     rows, ranges = _readme_rows(section), key_ranges(cls)
     assert set(rows) == {f.name for f in dataclasses.fields(cls)}
     for f in dataclasses.fields(cls):
-        default = json.loads(json.dumps(getattr(cls(), f.name)))  # tuples as lists
-        assert json.loads(rows[f.name][1].strip("`")) == default, f.name
+        if f.default is dataclasses.MISSING:  # a required key: no default
+            assert rows[f.name][1] == "required", f.name
+        else:
+            default = json.loads(json.dumps(f.default))  # tuples as lists
+            assert json.loads(rows[f.name][1].strip("`")) == default, f.name
         assert rows[f.name][2] == ranges.get(f.name, "—"), f.name
+
+
+def test_plan_queries_come_from_an_array_of_tables_and_are_checked(tmp_path):
+    f = tmp_path / "c.toml"
+    f.write_text(
+        '[dmp]\nd_gain = 10\n[[dmp.plan]]\nname = "up"\ngoal_offset_m = [0, 0, 0.1]\n'
+        '[[dmp.plan]]\nname = "turn"\ngoal_rotate_axis = "o"\ngoal_rotate_deg = -30\nmode = "cartesian"\n'
+    )
+    c = load_config(f).dmp
+    assert c.d_gain == 10.0 and c.k_gain == 100.0 and c.basis_functions == 0
+    assert c.plan == (
+        PlanQuery("up", goal_offset_m=(0.0, 0.0, 0.1)),
+        PlanQuery("turn", goal_rotate_axis="o", goal_rotate_deg=-30.0, mode="cartesian"),
+    )
+    assert load_config().dmp.d_gain == "critical" and load_config().dmp.plan == ()
+    for preset, basis in (("pick-place", 7), ("pour", 13)):
+        d = load_config(preset=preset).dmp
+        assert d.basis_functions == basis and len(d.plan) >= 2 and d.d_gain == "critical"
+    for text, key, what in (
+        ('[[dmp.plan]]\nname = "a"\n[[dmp.plan]]\nname = "a"\n', "dmp.plan[1].name", "listed twice"),
+        ('[[dmp.plan]]\nname = "reproduce"\n', "dmp.plan[0].name", "always planned"),
+        ('[[dmp.plan]]\nname = "a b"\n', "dmp.plan[0].name", "letters, digits"),
+        ("[[dmp.plan]]\ngoal_offset_m = [0, 0, 0]\n", "dmp.plan[0].name", "is required"),
+        ('[[dmp.plan]]\nname = "a"\ngoal_rotate_axis = "x"\n', "dmp.plan[0].goal_rotate_axis", "one of"),
+        ('[[dmp.plan]]\nname = "a"\ngoal_offset_m = [0, 7, 0]\n', "dmp.plan[0].goal_offset_m[1]", "[-5, 5]"),
+        ('[dmp]\nd_gain = "strong"\n', "dmp.d_gain", "a number or one of 'critical'"),
+        ("[dmp]\nd_gain = 5000\n", "dmp.d_gain", "must be in [0, 1000]"),
+        ("[dmp]\nplan = 3\n", "dmp.plan", "must be an array"),
+    ):
+        f.write_text(text)
+        with pytest.raises(InputError) as err:
+            load_config(f)
+        assert err.value.where.startswith(key) and what in err.value.what, (text, err.value)
 
 
 @pytest.mark.parametrize(

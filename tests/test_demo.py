@@ -33,20 +33,34 @@ def test_demo_cli_makes_both_thesis_demonstrations(tmp_path):
 def test_run_demo_summary_and_a_foreign_take_is_never_overwritten(tmp_path):
     lines = []
     summary = run_demo(tmp_path, echo=lines.append)
-    assert [s["name"] for s in summary["steps"]][:3] == ["takes", "info", "process"]
+    steps = ["takes", "info", "process", "ik", "dmp", "experiments", "recordings"]
+    assert [s["name"] for s in summary["steps"]] == steps
     assert [t["demo"] for t in summary["takes"]] == ["pick-place", "pour"]
     for t in summary["takes"]:
         take = read_take(t["path"])
         assert t["frames"] == len(take.skeleton) and t["status"] == "wrote"
         assert t["info"]["channels"] == {"/ground_truth/pose": t["frames"], "/skeleton": t["frames"]}
         assert 0.5 < t["info"]["hand_tracked"] < 1.0  # the kinect noise's bad-hand bursts show
-    assert len(lines) == 10
     for t, line in zip(summary["takes"], lines[-2:], strict=True):  # the recordings step: an .rrd per demo
         assert line.startswith(f"recording {t['rrd']}: open it with") and Path(t["rrd"]).stat().st_size > 0
-    for t, line in zip(summary["takes"], lines[-4:-2], strict=True):  # the ik step: every pose of both demos solved
+    ik_lines = [line for line in lines if line.startswith("  ik ")]
+    for t, line in zip(summary["takes"], ik_lines, strict=True):  # the ik step: every pose of both demos solved
         ik = t["derived"]["ik"]
         assert ik["solved"] == ik["poses"] > 10 and ik["max_position_residual_mm"] <= 1.0
         assert line.startswith(f"  ik {t['demo']}.mcap: {ik['poses']}/{ik['poses']} poses solved")
+    dmp_lines = [line for line in lines if line.startswith("  dmp ")]
+    for t, line, basis in zip(summary["takes"], dmp_lines, (7, 13), strict=True):  # the dmp step: the thesis's model
+        dmp = t["derived"]["dmp"]
+        assert dmp["basis_functions"] == basis and line.startswith(f"  dmp {t['demo']}.mcap: {basis} basis functions")
+        # at least 5x below the thesis's reproduction MSE (0.08 and 0.075 rad^2), on the goal at tau
+        assert dmp["reproduction_mse_rad2"] < 0.016 and dmp["goal_error_fraction"] < 0.01
+        assert dmp["plans"]["reproduce"]["status"] == "ok"
+    for t in summary["takes"]:  # the experiments step: the thesis's queries, the table printed
+        ex = t["experiments"]
+        assert ex["label"] == t["demo"] and len(ex["boundary"]) == 4
+        assert f"experiments for {t['demo']}:" in "\n".join(lines)
+    goals = summary["takes"][1]["experiments"]["goals"]  # the pour's early-turn study, cartesian mode
+    assert goals["rho"] == goals["final_error"] == goals["limits"] == goals["queries"] == 18
     for t in summary["takes"]:  # the process step: cleaning statistics and accuracy per take
         d = t["derived"]
         assert d["path"].endswith(".derived.mcap") and not d["skipped"]

@@ -18,7 +18,11 @@ from demoreel.schemas.mcapfile import read_mcap
 from demoreel.schemas.take import TakeMeta, read_take, sha256_file, write_take
 
 CLEAN_TOPICS = (dv.WINDOWS_TOPIC, dv.POSE_TOPIC, dv.HISTOGRAMS_TOPIC)
-DERIVED_TOPICS = CLEAN_TOPICS + (dv.JOINT_STATES_TOPIC, dv.IK_STATUS_TOPIC)  # [ik] is on by default
+# [ik] and [dmp] are on by default; without [[dmp.plan]] tables only `reproduce` is planned.
+DMP_TOPICS = (dv.MODEL_TOPIC, dv.CARTESIAN_MODEL_TOPIC) + tuple(
+    dv.PLAN_PREFIX + "reproduce" + suffix for suffix in ("", dv.PATH_SUFFIX, dv.STATUS_SUFFIX)
+)
+DERIVED_TOPICS = CLEAN_TOPICS + (dv.JOINT_STATES_TOPIC, dv.IK_STATUS_TOPIC) + DMP_TOPICS
 
 
 @pytest.fixture(scope="module")
@@ -52,7 +56,9 @@ def test_process_writes_the_clean_channels_and_provenance(takes, tmp_path):
         cfg.clean.offsets
     )
     assert prov["code_version"] == code_version() and prov["made_at"].endswith("+00:00")
-    assert len(d.ik_joint_states) == len(d.ik_status) == len(d.pose) and d.dmp_plans is None
+    assert len(d.ik_joint_states) == len(d.ik_status) == len(d.pose)
+    assert set(d.dmp_plans) == set(d.dmp_plan_status) == {"reproduce", *(q.name for q in cfg.dmp.plan)}
+    assert res.stats["dmp"].learn.basis_functions == 7 == len(d.dmp_model.centres)
     acc = res.summary.accuracy
     assert acc.position_rmse_cm < 3 and acc.orientation_rmse_deg < 30
 
@@ -62,7 +68,8 @@ def test_same_take_and_config_give_the_same_message_bytes(takes, tmp_path):
     a = process_take(takes["pour"], cfg, out_dir=tmp_path / "a").derived
     b = process_take(takes["pour"], cfg, out_dir=tmp_path / "b").derived
     ma, mb = _messages(a), _messages(b)
-    assert set(ma) == set(DERIVED_TOPICS) and ma == mb
+    plans = {dv.PLAN_PREFIX + q.name + sfx for q in cfg.dmp.plan for sfx in ("", dv.PATH_SUFFIX, dv.STATUS_SUFFIX)}
+    assert set(ma) == set(DERIVED_TOPICS) | plans and ma == mb
     other = process_take(takes["pour"], config_from_dict({"clean": {"gaussian_sigma": 2.0}}), out_dir=tmp_path / "c")
     assert _messages(other.derived)[dv.POSE_TOPIC] != ma[dv.POSE_TOPIC]
 
