@@ -276,28 +276,31 @@ def _design(
     return at(r.a, r.ad), at(r.b, r.bd), at(r.F, r.Fd), r
 
 
-def fit_weights(
-    t_s: np.ndarray,
-    x: np.ndarray,
-    k_gain: float,
-    d_gain: float,
-    alpha: float,
-    steps: int,
-    count: int,
-    overlap: float,
-    train: np.ndarray | None = None,
-    at_rest: bool = False,
-) -> Fit:
-    """Weights (J, B) whose reproduction best matches samples ``x`` (N, J) at ``t_s`` (N,) and
-    ends on the goal, x(tau) = x[-1] exactly; with ``at_rest`` also x'(tau) = 0. ``train`` (N,)
-    bool limits the fit to some samples (the error is then over the others)."""
+@dataclass(frozen=True)
+class FitSetup:
+    """What a fit needs besides the samples: the gains K and D, the phase constant, the
+    integration steps over tau, the basis overlap, and whether the reproduction ends at rest."""
+
+    k_gain: float
+    d_gain: float
+    alpha: float
+    steps: int
+    overlap: float
+    at_rest: bool = False
+
+
+def fit_weights(t_s: np.ndarray, x: np.ndarray, setup: FitSetup, count: int, train: np.ndarray | None = None) -> Fit:
+    """Weights (J, B) of ``count`` basis functions whose reproduction best matches samples
+    ``x`` (N, J) at ``t_s`` (N,) and ends on the goal, x(tau) = x[-1] exactly; with
+    ``setup.at_rest`` also x'(tau) = 0. ``train`` (N,) bool limits the fit to some samples (the
+    error is then over the others)."""
     tau = float(t_s[-1])
-    a, b, Phi, r = _design(t_s, k_gain, d_gain, alpha, tau, steps, count, overlap)
+    a, b, Phi, r = _design(t_s, setup.k_gain, setup.d_gain, setup.alpha, tau, setup.steps, count, setup.overlap)
     x0, g = x[0], x[-1]
     target = x - a[:, None] * x0 - b[:, None] * g  # (N, J): what the forcing term must add
     # End constraints C w = e per dimension: position on the goal and, at rest, velocity zero
     # (when there are enough basis functions to meet both).
-    C = np.stack([r.F[-1], r.Fd[-1]])[: 2 if at_rest and count > 2 else 1]
+    C = np.stack([r.F[-1], r.Fd[-1]])[: 2 if setup.at_rest and count > 2 else 1]
     e = np.stack([g - r.a[-1] * x0 - r.b[-1] * g, -(r.ad[-1] * x0 + r.bd[-1] * g)])[: len(C)]
     rows = np.ones(len(t_s), bool) if train is None else train
     A = Phi[rows]
@@ -327,16 +330,7 @@ class BasisChoice:
     cv_mse: tuple[tuple[int, float], ...] = ()
 
 
-def choose_basis_count(
-    t_s: np.ndarray,
-    x: np.ndarray,
-    k_gain: float,
-    d_gain: float,
-    alpha: float,
-    steps: int,
-    overlap: float,
-    at_rest: bool = False,
-) -> BasisChoice:
+def choose_basis_count(t_s: np.ndarray, x: np.ndarray, setup: FitSetup) -> BasisChoice:
     """The smallest basis count whose left-out-sample error stops improving.
 
     Interleaved K-fold cross-validation (the first and last samples, which fix start and goal,
@@ -354,7 +348,7 @@ def choose_basis_count(
         for k in range(_CV_FOLDS):
             test = interior & (folds == k)
             if test.any():
-                errs.append(fit_weights(t_s, x, k_gain, d_gain, alpha, steps, count, overlap, ~test, at_rest).mse)
+                errs.append(fit_weights(t_s, x, setup, count, ~test).mse)
         scores.append((count, float(np.mean(errs)) if errs else 0.0))
     best_count, best = min(scores, key=lambda cs: cs[1])
     count, err = next((c, e) for c, e in scores if e <= best * (1 + _CV_TOLERANCE))

@@ -113,15 +113,12 @@ def learn(demo: Demonstration, config: DmpConfig, *, label: str = "") -> tuple[D
     k, d, alpha = gains(config)
     tau = float(demo.time_s[-1])
     steps = max(1, round(tau / config.dt_s))
+    setup = dmp.FitSetup(k, d, alpha, steps, config.basis_overlap, config.end_at_rest)
     if config.basis_functions:
         choice = dmp.BasisChoice(config.basis_functions, "config", f"{config.basis_functions} from the config")
     else:
-        choice = dmp.choose_basis_count(
-            demo.time_s, demo.values, k, d, alpha, steps, config.basis_overlap, config.end_at_rest
-        )
-    fit = dmp.fit_weights(
-        demo.time_s, demo.values, k, d, alpha, steps, choice.count, config.basis_overlap, at_rest=config.end_at_rest
-    )
+        choice = dmp.choose_basis_count(demo.time_s, demo.values, setup)
+    fit = dmp.fit_weights(demo.time_s, demo.values, setup, choice.count)
     centres, widths = dmp.basis(choice.count, alpha, config.basis_overlap)
     model = DmpModel(
         names=demo.names,

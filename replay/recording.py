@@ -578,13 +578,22 @@ def summary_markdown(view: TakeView) -> str:
                 f"max {ik.max_position_residual_mm:.2f} mm, "
                 f"max {ik.max_orientation_residual_deg:.2f} deg; largest joint step {ik.max_joint_step_rad:.2f} rad",
             ]
-        if d.dmp_plans:
-            lines += ["", "## DMP plans"] + [
-                f"- `{name}`: {len(p.time_from_start_s)} points over {p.time_from_start_s[-1]:.2f} s"
-                if len(p.time_from_start_s)
-                else f"- `{name}`: empty"
-                for name, p in sorted(d.dmp_plans.items())
-            ]
+        if d.dmp_plans or d.dmp_plan_status:
+            status = d.dmp_plan_status or {}
+            plans = d.dmp_plans or {}
+            lines += ["", "## DMP plans"]
+            for name in sorted(set(plans) | set(status)):
+                p, st = plans.get(name), status.get(name)
+                text = f"- `{name}`: "
+                if p is None:
+                    text += "no trajectory"
+                elif len(p.time_from_start_s):
+                    text += f"{len(p.time_from_start_s)} points over {p.time_from_start_s[-1]:.2f} s"
+                else:
+                    text += "empty"
+                if st is not None:
+                    text += f", {st.mode}, **{st.status}**" + (f" ({st.detail})" if st.detail else "")
+                lines.append(text)
         prov = d.provenance
         if prov:
             lines += [

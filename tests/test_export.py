@@ -94,3 +94,14 @@ def test_export_never_writes_over_an_input_a_take_or_an_existing_file(derived, t
     assert (sha256_file(take), sha256_file(derived)) == sums and existing.read_text() == "time\n"
     proc = cli("export", "baxter-csv", derived, "--plan", "nope", "-o", tmp_path / "x.csv")
     assert proc.returncode == 2 and "no such plan (plans: end-left-up, reproduce, start-left-up)" in proc.stderr
+
+
+def test_a_plan_whose_ik_failed_has_nothing_to_export(derived, tmp_path, cli):
+    copy = tmp_path / "pick.derived.mcap"
+    copy.write_bytes(derived.read_bytes())
+    cli("plan", copy, "--name", "far", "--goal-offset", "0,3,0", check=True)
+    proc = cli("export", "baxter-csv", copy, "--plan", "far", "-o", tmp_path / "far.csv")
+    assert (
+        proc.returncode == 2 and "/dmp/plan/far: no trajectory (ik-failed: IK failed for the goal pose" in proc.stderr
+    )
+    assert not (tmp_path / "far.csv").exists()

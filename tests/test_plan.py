@@ -190,3 +190,23 @@ def test_a_velocity_jump_shows_at_its_size_and_a_smooth_velocity_does_not():
     jumped = smooth.copy()
     jumped[150:, 2] += 0.3  # a hand-off whose velocities do not match
     assert velocity_jump(jumped) == pytest.approx(0.3, abs=1e-3)
+
+
+def test_a_model_whose_arrays_do_not_fit_together_is_an_input_error(clean, tmp_path, cli):
+    import dataclasses
+
+    d = dv.read_derived(clean["pick-place"])
+    broken = dataclasses.replace(d.dmp_model, weights=d.dmp_model.weights[:, :-1])  # one weight short per joint
+    path = dv.write_derived(tmp_path / "broken.derived.mcap", dataclasses.replace(d, dmp_model=broken))
+    proc = cli("plan", path, "--name", "x")
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    assert f"{path}:/dmp/model: inconsistent DMP model" in proc.stderr
+
+
+def test_the_recording_summary_lists_every_plan_with_its_status(clean):
+    from demoreel.replay.inspect import load_view
+    from demoreel.replay.recording import summary_markdown
+
+    text = summary_markdown(load_view(clean["pour"].with_name("pour.mcap")))
+    assert "## DMP plans" in text and "- `reproduce`: " in text and "joint, **ok**" in text
+    assert "- `end-turn-45-cartesian`: " in text and "cartesian, **ok**" in text
