@@ -19,9 +19,10 @@ mode plans the endpoint instead, and changes it when the demonstration does:
    P(t) dg`` and ``R(t) = R_r(t) exp(T(t) log C)`` with C the goal's turn in the hand frame.
    Both schedules reach 1 at tau, so the plan ends on the goal pose exactly, and the turn
    starts only when the hand has arrived, as in the demonstration.
-4. The poses every ``ik_step_s`` go through the batched IK (tracks seeded with the
-   demonstration's first joints), and a clamped cubic spline gives joints and velocities on
-   the plan's grid (:func:`spline_joints`); the planner checks limits as for any plan.
+4. The poses every ``ik_step_s`` are solved by the IK stage's solver as one chain from the
+   query's start joints (all plans' chains in one batch, :mod:`demoreel.pipeline.plan`), and
+   a cubic spline clamped to rest at both ends gives joints and velocities on the plan's grid
+   (:func:`spline_joints`); the planner checks limits as for any plan.
 
 A demonstration with almost no turn (below :data:`MIN_TURN_DEG`), or whose turn is over when
 its translation is, gets the requested turn on a minimum-jerk ramp from t_T to tau instead;

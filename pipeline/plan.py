@@ -2,9 +2,10 @@
 
 A query (:class:`~demoreel.pipeline.config.PlanQuery`) moves the demonstration's first and
 last ``/clean/pose`` by offsets (metres, ``base``) and turns the last about a hand-frame axis.
-In ``joint`` mode (the thesis's) the moved poses become joints by the IK stage's solver,
-seeded with the demonstration's first and last joint solutions (the solution nearest the seed
-among the multi-start's), and the joint DMP plans from one to the other. In ``cartesian`` mode
+In ``joint`` mode (the thesis's) the moved poses become joints by the IK stage's solver
+(its tip, tool rotation and tolerances), seeded with the demonstration's first and last joint
+solutions (the solution nearest the seed among the multi-start's), and the joint DMP plans
+from one to the other. In ``cartesian`` mode
 (:mod:`demoreel.pipeline.cartesian`) the endpoint path itself is planned and solved. Either
 way the plan is checked against the URDF's position and velocity limits and measured
 (:class:`~demoreel.pipeline.arrays.PlanStatus`): status, joint MSE against the demonstration,
@@ -41,10 +42,6 @@ from demoreel.pipeline.learn import Demonstration
 from demoreel.schemas.arrays import PoseSeries
 
 AXES = {"n": 0, "o": 1, "a": 2}
-# Plans are solved tighter than the IK stage's default (1 mm, 1 deg): a 1 deg IK error would
-# be 7% of a 15 deg end turn in the early-turn measure.
-PLAN_POSITION_TOLERANCE_M = 1e-3
-PLAN_ORIENTATION_TOLERANCE_DEG = 1.0
 
 
 @dataclass(frozen=True)
@@ -125,20 +122,15 @@ def _quat(rotation: np.ndarray) -> np.ndarray:
     return Rotation.from_matrix(np.reshape(rotation, (-1, 3, 3))).as_quat()
 
 
-def plan_ik_config(ik: IkConfig, mode: str = "tracks") -> IkConfig:
-    """The IK config plans are solved with: tight tolerances, in ``mode``."""
-    return dataclasses.replace(
-        ik,
-        mode=mode,
-        position_tolerance_m=min(ik.position_tolerance_m, PLAN_POSITION_TOLERANCE_M),
-        orientation_tolerance_deg=min(ik.orientation_tolerance_deg, PLAN_ORIENTATION_TOLERANCE_DEG),
-    )
+def plan_ik_config(ik: IkConfig, mode: str) -> IkConfig:
+    """The IK stage's config (tip, tool rotation, tolerances, iterations) in ``mode``."""
+    return dataclasses.replace(ik, mode=mode)
 
 
 @dataclass
 class _Job:
     """One query while it is being planned: its IK results by request name (``start``,
-    ``goal`` or ``path``) and, in cartesian mode, the path samples solved."""
+    ``goal`` or ``path``) and, in cartesian mode, the indices of the path samples solved."""
 
     planner: Planner
     query: PlanQuery
@@ -149,21 +141,18 @@ class _Job:
 
 def plan_batch(items: Sequence[tuple[Planner, PlanQuery, str]]) -> list[PlanOutcome]:
     """Plan every ``(planner, query, source)``: the IK of all their endpoints in one batch (per
-    IK config), then, for cartesian plans, of all their path poses in a second one."""
+    IK config), then, for cartesian plans, of all their paths in a second one."""
     jobs = [_Job(p, q, s) for p, q, s in items]
     _solve([(job, name, target, seed) for job in jobs for name, target, seed in _endpoint_requests(job)], "tracks")
     path_jobs = [job for job in jobs if job.query.mode == "cartesian" and _ik_failure(job) is None]
-    paths = [(job, ("path", i), target, seed) for job in path_jobs for i, target, seed in _path_requests(job)]
-    _solve(paths, "sequential")
-    for job in path_jobs:
-        _gather_path(job)
+    _solve([(job, "path", *_path_request(job)) for job in path_jobs], "sequential")
     return [_finish(job) for job in jobs]
 
 
 def _solve(requests: list[tuple[_Job, object, tuple[np.ndarray, np.ndarray], np.ndarray]], mode: str) -> None:
     """Solve ``(job, key, (positions, hand rotations), seed)`` requests, one batch per IK config;
     each result lands in ``job.results[key]``. ``mode`` ``tracks``: the multi-start's solution
-    nearest the seed; ``sequential``: descent from the seed only."""
+    nearest the seed; ``sequential``: a chain from the seed."""
     from demoreel.pipeline.ik import solve_ik_batch  # torch only when something is solved
 
     groups: dict[IkConfig, list] = {}
@@ -195,10 +184,11 @@ def _joint_rollout(job: _Job) -> dmp.Rollout:
     return dmp.rollout(p.model, start, goal, resp=p.responses)
 
 
-def _path_requests(job: _Job):
-    """(knot, (position, hand rotation), seed) of a cartesian plan's path poses, each seeded with
-    the joint plan of the same query at that time, which keeps the solutions on the
-    demonstration's branch of the arm's configurations."""
+def _path_request(job: _Job) -> tuple[tuple[np.ndarray, np.ndarray], np.ndarray]:
+    """((positions, hand rotations), seed) of a cartesian plan's path: its poses every
+    ``ik_step_s``, solved as one chain (each pose seeded with the last one's solution) from the
+    query's start joints, which keeps it on the demonstration's branch of the arm's
+    configurations (independent multi-starts jumped between branches)."""
     p, q = job.planner, job.query
     t, pos, rot, sched = p.cartesian_reproduction
     job.knots = cartesian.knot_indices(len(t), p.cartesian_model.dt_s, p.config.ik_step_s)
@@ -208,21 +198,12 @@ def _path_requests(job: _Job):
         pos[job.knots], rot[job.knots], _sub(sched, job.knots), np.asarray([q.start_offset_m]),
         np.asarray([q.goal_offset_m]), turn,
     )  # fmt: skip
-    seeds = dmp.hermite(*_grid(_joint_rollout(job)), t[job.knots])
-    yield 0, (path_p[0], path_R[0]), seeds[0]
+    start = job.results["start"].q_rad[0] if "start" in job.results else p.model.start
+    return (path_p[0], path_R[0]), start
 
 
 def _grid(r: dmp.Rollout) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return r.time_s, r.position[0], r.velocity[0]
-
-
-def _gather_path(job: _Job) -> None:
-    """The path poses' results as one ``path`` result (arrays over the knots)."""
-    from demoreel.pipeline.ik import IkResult
-
-    parts = [job.results.pop(("path", i)) for i in range(1)]
-    fields = [f.name for f in dataclasses.fields(IkResult)]
-    job.results["path"] = IkResult(*(np.concatenate([getattr(r, f) for r in parts]) for f in fields))
 
 
 def _sub(sched: cartesian.Schedules, idx: np.ndarray) -> cartesian.Schedules:
