@@ -188,7 +188,8 @@ def run_demo(out: str | Path, *, echo: Echo = lambda line: None) -> dict:
     help="folder for everything the demo makes",
 )
 def demo(out: Path) -> None:
-    """Make the thesis's two demonstrations (synthetic Kinect takes) and summarise them."""
+    """Make the thesis's two demonstrations (synthetic Kinect takes), process them (cleaning, IK,
+    DMPs and the thesis's plans), run the thesis's experiments and save a recording of each."""
     summary = run_demo(out, echo=click.echo)
     total = sum(s["seconds"] for s in summary["steps"])
     click.echo(f"done in {total:.1f} s: {len(summary['takes'])} takes in {summary['out']}")

@@ -138,12 +138,19 @@ def learn(demo: Demonstration, config: DmpConfig, *, label: str = "") -> tuple[D
     return model, choice
 
 
+def measured_mse(time_s: np.ndarray, position: np.ndarray, velocity: np.ndarray, demo: Demonstration) -> float:
+    """Squared difference between a trajectory (M, J) on ``time_s`` (M,) and the
+    demonstration at its measured samples (not the interpolated ones), mean over samples and
+    dimensions; the trajectory between its samples by cubic Hermite interpolation."""
+    at = dmp.hermite(time_s, position, velocity, demo.time_s[demo.measured])
+    return float(np.mean((at - demo.values[demo.measured]) ** 2))
+
+
 def reproduction_error(model: DmpModel, demo: Demonstration, limits_rad: np.ndarray) -> tuple[float, float]:
     """(MSE at the measured samples, rad^2; largest end error as a fraction of a joint's range)."""
     r = dmp.rollout(model)
-    at = dmp.hermite(r.time_s, r.position[0], r.velocity[0], demo.time_s[demo.measured])
-    mse = float(np.mean((at - demo.values[demo.measured]) ** 2))
     span = limits_rad[:, 1] - limits_rad[:, 0]
+    mse = measured_mse(r.time_s, r.position[0], r.velocity[0], demo)
     return mse, float(np.max(np.abs(r.position[0, -1] - model.goal) / span))
 
 

@@ -38,7 +38,7 @@ from demoreel.pipeline.arrays import (
 from demoreel.pipeline.config import DmpConfig, IkConfig, PlanQuery
 from demoreel.pipeline.early_turn import early_turn
 from demoreel.pipeline.ik.targets import tool_target_rotation
-from demoreel.pipeline.learn import Demonstration
+from demoreel.pipeline.learn import Demonstration, measured_mse
 from demoreel.schemas.arrays import PoseSeries
 
 AXES = {"n": 0, "o": 1, "a": 2}
@@ -284,7 +284,7 @@ def velocity_jump(velocity: np.ndarray) -> float:
     """The largest jump of a joint velocity (M, J) between samples: the change across a sample
     less the mean change across its neighbours. A velocity discontinuity (a hand-off between
     chained primitives that does not match velocities) shows at its full size; a smooth
-    velocity's steps cancel to O(jerk dt^2). 0 for fewer than 3 samples."""
+    velocity's steps cancel to O(jerk dt^2). 0 for fewer than 4 samples."""
     if len(velocity) < 4:
         return 0.0
     step = np.diff(velocity, axis=0)
@@ -293,9 +293,8 @@ def velocity_jump(velocity: np.ndarray) -> float:
 
 def joint_mse(plan: JointPlan, demo: Demonstration) -> float:
     """Squared joint difference between a plan and the demonstration at its measured samples,
-    mean over samples and joints, rad^2 (the plan's cubic Hermite interpolant)."""
-    at = dmp.hermite(plan.time_from_start_s, plan.positions, plan.velocities, demo.time_s[demo.measured])
-    return float(np.mean((at - demo.values[demo.measured]) ** 2))
+    mean over samples and joints, rad^2 (:func:`~demoreel.pipeline.learn.measured_mse`)."""
+    return measured_mse(plan.time_from_start_s, plan.positions, plan.velocities, demo)
 
 
 def first_violation(plan: JointPlan, chain: kinematics.SerialChain, tolerance: float = 1e-9) -> dict | None:
