@@ -607,13 +607,22 @@ def summary_markdown(view: TakeView) -> str:
                     f"velocity limits; fastest {ik.worst_joint} {ik.worst_joint_speed_rad_s:.2f} rad/s "
                     f"({100 * ik.max_speed_ratio:.0f}% of its {ik.worst_joint_limit_rad_s:g} rad/s)"
                 )
-        if d.dmp_plans:
-            lines += ["", "## DMP plans"] + [
-                f"- `{name}`: {len(p.time_from_start_s)} points over {p.time_from_start_s[-1]:.2f} s"
-                if len(p.time_from_start_s)
-                else f"- `{name}`: empty"
-                for name, p in sorted(d.dmp_plans.items())
-            ]
+        if d.dmp_plans or d.dmp_plan_status:
+            status = d.dmp_plan_status or {}
+            plans = d.dmp_plans or {}
+            lines += ["", "## DMP plans"]
+            for name in sorted(set(plans) | set(status)):
+                p, st = plans.get(name), status.get(name)
+                text = f"- `{name}`: "
+                if p is None:
+                    text += "no trajectory"
+                elif len(p.time_from_start_s):
+                    text += f"{len(p.time_from_start_s)} points over {p.time_from_start_s[-1]:.2f} s"
+                else:
+                    text += "empty"
+                if st is not None:
+                    text += f", {st.mode}, **{st.status}**" + (f" ({st.detail})" if st.detail else "")
+                lines.append(text)
         prov = d.provenance
         if prov:
             lines += [

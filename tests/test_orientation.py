@@ -242,7 +242,8 @@ def test_window_means_are_huber_means_that_shrug_off_a_spike():
 # derived files of the commit before it).
 THESIS_POSE_SHA256 = {
     ("pick-place", 1): "0fd5091027a5ea0e81f1479c5928d198fd4b8dba9da7e9d07fa73f0ce85303ce",
-    ("pour", 2): "8ce4abb8533ecddd3a4592b5dce9f9484953d1378e45e0d39a345115b6f0ec9b",
+    # the pour preset's offsets [0.35, -0.15, -0.15] (issue 11), through the code before issue 10
+    ("pour", 2): "7a30555e97686eddde8a9adda71ef74dbc81f182c4eb3d30bf27e30682937b28",
 }
 
 

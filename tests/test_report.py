@@ -130,6 +130,8 @@ def test_every_figure_is_a_valid_plotly_figure_drawn_from_the_derived_file(archi
         "orientation",
         "ik-joints",
         "ik-residuals",
+        "plans",  # the [dmp] stage planned the pour preset's queries (Figures 5.6-5.8, 5.14-5.17)
+        "endpoints",
     ]
     for f in figs.values():
         go.Figure(f.spec)  # plotly's own schema check: raises on any unknown property

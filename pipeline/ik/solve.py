@@ -8,6 +8,7 @@ same answer. torch is imported here, when solving starts.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Generator, Sequence
 from dataclasses import dataclass
@@ -119,12 +120,16 @@ def solve_ik_batch(
     targets: Sequence[tuple[np.ndarray, np.ndarray]],
     config: IkConfig,
     stamps_ns: Sequence[np.ndarray | None] | None = None,
+    *,
+    seeds_rad: Sequence[np.ndarray] | None = None,
 ) -> tuple[list[IkResult], list[IkStats]]:
     """:func:`solve_ik` for several takes at once, in one row pool.
 
-    ``stamps_ns``: per take the poses' stamps (or None), see :func:`solve_ik`. Each take is
-    solved exactly as alone (its own random stream with the config's seed), and gets its own
-    :class:`IkStats`; their ``run`` is the whole batch's.
+    ``stamps_ns``: per take the poses' stamps (or None), see :func:`solve_ik`. ``seeds_rad``:
+    one (7,) seed per take in place of ``config.first_seed`` (the DMP planner seeds a plan's
+    start and goal with the demonstration's first and last joints). Each take is solved exactly
+    as alone (its own random stream with the config's seed), and gets its own :class:`IkStats`;
+    their ``run`` is the whole batch's.
     """
     import torch
 
@@ -135,8 +140,10 @@ def solve_ik_batch(
         descent = Descent(config)
         limits = descent.limits_rad
         k = config.tracks if config.mode == "tracks" else 1
-        takes = []
-        for (position_m, quat_xyzw), stamp_ns in zip(targets, stamps_ns or [None] * len(targets), strict=True):
+        takes, configs = [], []
+        for i, ((position_m, quat_xyzw), stamp_ns) in enumerate(
+            zip(targets, stamps_ns or [None] * len(targets), strict=True)
+        ):
             p, R = tip_targets(position_m, quat_xyzw, config)
             if stamp_ns is not None:
                 stamp_ns = np.asarray(stamp_ns, np.int64)
@@ -144,7 +151,9 @@ def solve_ik_batch(
                     raise ValueError(f"stamps must be {len(p)} increasing integers (ns), one per pose")
             take = TakeState(p, R, np.zeros((len(p), k, 7)), np.zeros((len(p), k), dtype=bool), stamp_ns=stamp_ns)
             takes.append(take)
-        results = drive([solve_take(t, limits, config) for t in takes], descent)
+            seed = None if seeds_rad is None else tuple(float(v) for v in np.clip(seeds_rad[i], *limits.T))
+            configs.append(config if seed is None else dataclasses.replace(config, first_seed=seed))
+        results = drive([solve_take(t, limits, c) for t, c in zip(takes, configs, strict=True)], descent)
     finally:
         torch.set_num_threads(threads)
     run = IkRunStats(
@@ -153,7 +162,7 @@ def solve_ik_batch(
         solver_iterations=descent.calls,
         torch_threads=config.torch_threads,
     )
-    return results, [_take_stats(r, t, config, run) for r, t in zip(results, takes, strict=True)]
+    return results, [_take_stats(r, t, c, run) for r, t, c in zip(results, takes, configs, strict=True)]
 
 
 def solve_ik(
