@@ -24,6 +24,7 @@ COMMANDS = {
     "recover": "demoreel.recorder.capture_cli:recover",
     "info": "demoreel.recorder.cli:info",
     "process": "demoreel.pipeline.cli:process",
+    "reprocess": "demoreel.pipeline.archive_cli:reprocess_cmd",
     "view": "demoreel.replay.cli:view",
     "inspect": "demoreel.replay.cli:inspect",
     "demo": "demoreel.demo:demo",
@@ -55,7 +56,7 @@ def cli() -> None:
 def main(argv: list[str] | None = None) -> int:
     """Entry point: bad input is one line on stderr and exit status 2, never a traceback."""
     try:
-        cli.main(args=argv, prog_name="demoreel", standalone_mode=False)
+        code = cli.main(args=argv, prog_name="demoreel", standalone_mode=False)
     except InputError as err:
         click.echo(f"demoreel: {err}", err=True)
         return 2
@@ -67,7 +68,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2 if err.exit_code in (1, 2) else err.exit_code
     except click.exceptions.Exit as err:
         return err.exit_code
-    return 0
+    return code if isinstance(code, int) else 0  # a command's Exit(N) comes back as N here
 
 
 if __name__ == "__main__":

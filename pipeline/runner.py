@@ -10,7 +10,7 @@ and the summary live in their own modules; this one only moves bytes.
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -47,11 +47,13 @@ def process_takes(
     config: PipelineConfig,
     *,
     out_dir: str | Path | None = None,
+    derived_paths: Sequence[str | Path] | None = None,
     force: bool = False,
     batch: int = 32,
     on_result: Callable[[ProcessResult], None] | None = None,
 ) -> list[ProcessResult]:
-    """Process takes into their derived files (beside each, or in ``out_dir``), in input order.
+    """Process takes into their derived files (beside each, or in ``out_dir``, or at
+    ``derived_paths``, one per take), in input order.
 
     Takes go through the steps ``batch`` at a time, so the IK of a whole group is one solve
     (many more poses per second than take by take, the same solutions). An up-to-date derived
@@ -61,6 +63,10 @@ def process_takes(
     """
     results: list[ProcessResult] = []
     paths = [Path(p) for p in take_paths]
+    if derived_paths is None:
+        outs = {p: derived_path_for(p, out_dir) for p in paths}
+    else:
+        outs = dict(zip(paths, map(Path, derived_paths), strict=True))
 
     def done(result: ProcessResult) -> None:
         results.append(result)
@@ -71,7 +77,7 @@ def process_takes(
     for start in range(0, len(paths), size):
         pending: list[tuple[Path, Path, Take, str]] = []
         for take_path in paths[start : start + size]:
-            out = derived_path_for(take_path, out_dir)
+            out = outs[take_path]
             take = read_take(take_path)
             digest = sha256_file(take_path)  # once: for the up-to-date check and the provenance
             if not force and is_up_to_date(take_path, out, config, digest):

@@ -17,7 +17,12 @@ from pathlib import Path
 
 from demoreel.schemas.errors import InputError
 
-TAKE, DERIVED = "take", "derived"
+TAKE, DERIVED, SUMMARY = "take", "derived", "summary"
+
+# How an archive summary (``demoreel reprocess``) is told from its content: the key its Parquet
+# footer's metadata carries, and the start of its CSV header.
+SUMMARY_PARQUET_KEY = b"demoreel.summary"
+SUMMARY_CSV_HEADER = "take,derived,status,error,"
 
 
 def same_file(a: str | Path, b: str | Path) -> bool:
@@ -34,7 +39,8 @@ def same_file(a: str | Path, b: str | Path) -> bool:
 def file_kind(path: str | Path) -> str | None:
     """What an existing file is: ``"take"`` (an MCAP file with ``/skeleton``), ``"derived"``
     (an MCAP file with a ``provenance`` record), ``"mcap"`` (another or unreadable MCAP file),
-    ``"other"`` (anything else); None when nothing is there."""
+    ``"summary"`` (an archive summary, Parquet or CSV), ``"other"`` (anything else); None when
+    nothing is there."""
     path = Path(path)
     if not path.exists() and not path.is_symlink():
         return None
@@ -46,7 +52,7 @@ def file_kind(path: str | Path) -> str | None:
     except OSError:
         return "other"
     if head != MAGIC:
-        return "other"
+        return SUMMARY if _is_summary(path) else "other"
     try:
         contents = read_mcap(path, topics=[])
     except InputError:
@@ -56,6 +62,24 @@ def file_kind(path: str | Path) -> str | None:
     if "provenance" in contents.metadata:
         return DERIVED
     return "mcap"
+
+
+def _is_summary(path: Path) -> bool:
+    """Whether ``path`` is an archive summary: a Parquet file whose footer metadata names it,
+    or a CSV file that starts with its header (no Parquet reader needed to tell)."""
+    try:
+        with open(path, "rb") as f:
+            size = f.seek(0, os.SEEK_END)
+            if size >= 12:
+                f.seek(size - 8)
+                footer_len, magic = int.from_bytes(f.read(4), "little"), f.read(4)
+                if magic == b"PAR1" and footer_len <= size - 12:
+                    f.seek(size - 8 - footer_len)
+                    return SUMMARY_PARQUET_KEY in f.read(footer_len)
+            f.seek(0)
+            return f.read(len(SUMMARY_CSV_HEADER)) == SUMMARY_CSV_HEADER.encode()
+    except OSError:
+        return False
 
 
 def check_output(
