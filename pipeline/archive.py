@@ -246,11 +246,7 @@ def process_batch(batch: Batch) -> tuple[TakeRow, ...]:
         batch_wall_s=time.perf_counter() - t0,
         batch_cpu_s=time.process_time() - c0,
     )
-    out = []
-    for t in batch.takes:
-        row = rows[t.take]
-        out.append(row if row.status == UP_TO_DATE else dataclasses.replace(row, timing=timing))
-    return tuple(out)
+    return tuple(dataclasses.replace(rows[t.take], timing=timing) for t in batch.takes)
 
 
 def plan_batches(sizes: Sequence[int], workers: int, batch: int, max_bytes: int = BATCH_BYTES) -> list[range]:
@@ -267,14 +263,15 @@ def plan_batches(sizes: Sequence[int], workers: int, batch: int, max_bytes: int 
     total = max(sum(sizes), 1)
     k = workers * math.ceil(n / (workers * batch))
     k = max(k, math.ceil(total / max_bytes))
-    out, start, acc, cum = [], 0, 0, 0
+    out, start, acc, left = [], 0, 0, total
     for i, s in enumerate(sizes):
-        share_done = cum * k >= total * (len(out) + 1)  # this batch has its share of the bytes
-        if i > start and (i - start >= batch or acc + s > max_bytes or share_done):
+        # a batch is full with its share of the bytes still to place: one giant take does not
+        # squeeze the batches after it
+        has_share = acc * (k - len(out)) >= left
+        if i > start and (i - start >= batch or acc + s > max_bytes or has_share):
             out.append(range(start, i))
-            start, acc = i, 0
+            start, left, acc = i, left - acc, 0
         acc += s
-        cum += s
     out.append(range(start, n))
     return out
 
@@ -462,8 +459,14 @@ def reprocess(
             for group, group_force in ((to_process, force), (to_summarise, False)):
                 for r in plan_batches([s for _, s in group], pool.workers, batch):
                     batches.append(Batch(len(batches), tuple(group[i][0] for i in r), config, group_force))
+                if group is to_process:
+                    processing = len(batches)  # batches [0, processing) process, the rest summarise
 
             def done(i: int, batch_rows: tuple[TakeRow, ...]) -> None:
+                # up to date in a batch to process: an earlier try of this run wrote it, then its
+                # worker died; in a batch to summarise, no work was done on the take
+                fix = {"status": PROCESSED} if i < processing else {"timing": None}
+                batch_rows = tuple(dataclasses.replace(r, **fix) if r.status == UP_TO_DATE else r for r in batch_rows)
                 rows.update((r.take, r) for r in batch_rows)
                 emit(batch_rows, len(takes))
 

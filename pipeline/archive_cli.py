@@ -104,6 +104,7 @@ def reprocess_cmd(
         TimeRemainingColumn(),
         console=err,
         transient=True,
+        disable=not err.is_terminal,  # a log file gets the lines below, not bar frames
     ) as bar:
         task = bar.add_task("", total=None)
 

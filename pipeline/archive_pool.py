@@ -234,7 +234,7 @@ class DaskPool:
 
         futures = {self.client.submit(fn, t, pure=False): i for i, t in enumerate(tasks)}
         try:
-            for fut in as_completed(futures):
+            for fut in as_completed(futures, loop=self.client.loop):  # our client, not a default one
                 i = futures[fut]
                 try:
                     result = fut.result()
