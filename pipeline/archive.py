@@ -84,32 +84,39 @@ def _walk(folder: Path) -> Iterable[Path]:
                 yield Path(parent, f)
 
 
-def _expand(arg: str) -> tuple[Path, list[Path]]:
-    """The folder an argument is rooted at and the takes it names; ``InputError`` when none."""
+def _root(arg: str) -> Path:
+    """The folder an argument is rooted at: itself, a glob's part before its first wildcard,
+    a file's own folder."""
+    p = Path(arg)
+    if _GLOB.search(arg):
+        fixed = next(i for i, part in enumerate(p.parts) if _GLOB.search(part))
+        return Path(*p.parts[:fixed]) if fixed else Path(".")
+    return p if p.is_dir() else p.parent
+
+
+def _expand(arg: str) -> list[Path]:
+    """The takes an argument names; ``InputError`` when none."""
+    p = Path(arg)
     if _GLOB.search(arg):
         import glob
 
-        parts = Path(arg).parts
-        fixed = next(i for i, p in enumerate(parts) if _GLOB.search(p))
-        root = Path(*parts[:fixed]) if fixed else Path(".")
         found: list[Path] = []
         for m in sorted(glob.glob(arg, recursive=True)):
-            p = Path(m)
-            found.extend(_walk(p) if p.is_dir() else [p] if _is_take_name(p) else [])
+            q = Path(m)
+            found.extend(_walk(q) if q.is_dir() else [q] if _is_take_name(q) else [])
         if not found:
             raise InputError(arg, "", "matches no take (*.mcap that is not *.derived.mcap)")
-        return root, found
-    p = Path(arg)
+        return found
     if p.is_dir():
         found = list(_walk(p))
         if not found:
             raise InputError(p, "", "holds no take (*.mcap that is not *.derived.mcap)")
-        return p, found
+        return found
     if not p.exists():
         raise InputError(p, "", "no such file or folder")
     if not _is_take_name(p):
         raise InputError(p, "", "not a take file name (*.mcap that is not *.derived.mcap)")
-    return p.parent, [p]
+    return [p]
 
 
 def find_takes(inputs: Sequence[str | Path], out_dir: str | Path | None = None) -> list[ArchiveTake]:
@@ -123,9 +130,8 @@ def find_takes(inputs: Sequence[str | Path], out_dir: str | Path | None = None) 
     """
     found: dict[Path, Path] = {}
     for arg in inputs:
-        root, takes = _expand(str(arg))
-        root = root.resolve()
-        for t in takes:
+        root = _root(str(arg)).resolve()
+        for t in _expand(str(arg)):
             take = t.resolve()
             if take in found:
                 continue
@@ -144,7 +150,7 @@ def summary_folder(inputs: Sequence[str | Path], out_dir: str | Path | None) -> 
     root folder (the one folder given, or the folder above several)."""
     if out_dir is not None:
         return Path(out_dir).resolve()
-    roots = [_expand(str(a))[0].resolve() for a in inputs]
+    roots = [_root(str(a)).resolve() for a in inputs]
     return Path(os.path.commonpath(roots))
 
 

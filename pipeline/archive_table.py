@@ -160,7 +160,7 @@ def read_summary(parquet: Path) -> list[TakeRow]:
     import pyarrow.parquet as pq
 
     try:
-        table = pq.read_table(parquet)
+        table = pq.ParquetFile(parquet).read()  # read_table would import pyarrow.dataset, 0.2 s
     except (OSError, ValueError) as err:  # pyarrow's ArrowInvalid is a ValueError
         raise InputError(parquet, "", f"not a readable summary ({err.__class__.__name__})") from None
     if set(table.column_names) != set(ROW_COLUMNS):

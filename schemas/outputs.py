@@ -111,10 +111,22 @@ def check_output(
     return path
 
 
+def _identity(path: Path) -> tuple:
+    """What :func:`same_file` compares, as a key: the inode of an existing file, else the
+    resolved path."""
+    try:
+        st = path.stat()
+        return ("inode", st.st_dev, st.st_ino)
+    except OSError:
+        return ("path", path.resolve())
+
+
 def check_distinct(paths: Iterable[str | Path]) -> None:
-    """``InputError`` naming the first path two outputs of one run would share."""
-    seen: list[Path] = []
+    """``InputError`` naming the first path two outputs of one run would share (one look per
+    path: archives have thousands)."""
+    seen: set[tuple] = set()
     for p in map(Path, paths):
-        if any(same_file(p, q) for q in seen):
+        key = _identity(p)
+        if key in seen:
             raise InputError(p, "", "two outputs of this run would share this path")
-        seen.append(p)
+        seen.add(key)
