@@ -60,7 +60,13 @@ def timed(label: str, takes: int, **kw) -> float:
     run = reprocess(**kw)
     wall = time.perf_counter() - t0
     assert run.ok and run.counts()["processed"] == takes, run.counts()
-    print(f"{label:34s} {wall:7.1f} s  {takes / wall:6.2f} takes/s  ({run.workers} workers)", flush=True)
+    batches = {r.timing.batch: r.timing for r in run.rows}
+    busy = sum(b.batch_wall_s for b in batches.values()) / run.workers
+    print(
+        f"{label:30s} {wall:6.1f} s  {takes / wall:6.2f} takes/s  ({run.workers} workers, {len(batches)} batches,"
+        f" each worker busy {busy:.1f} s)",
+        flush=True,
+    )
     return takes / wall
 
 

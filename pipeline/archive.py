@@ -444,7 +444,8 @@ def reprocess(
                 if not force and is_up_to_date(t.take, t.derived, config, sha):
                     to_summarise.append((bt, t.take.stat().st_size))
                     continue
-                check_output(t.derived, DERIVED, inputs=take_paths, replace=True)
+                # its own take; any other take there is refused as a take (a look per take, not per pair)
+                check_output(t.derived, DERIVED, inputs=[t.take], replace=True)
                 to_process.append((bt, t.take.stat().st_size))
                 continue
         except InputError as err:  # the derived path holds a take or another kind of file

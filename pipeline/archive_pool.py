@@ -33,6 +33,10 @@ from demoreel.pipeline.provenance import code_version
 from demoreel.schemas.errors import InputError
 
 MAX_TRIES = 3
+# One core per worker: numpy's OpenBLAS and torch would otherwise each start a thread per core
+# in every worker (4 threads fighting over 2 cores made 2 workers slower than 1). Dask's
+# nanny sets the same for its workers (distributed.nanny.pre-spawn-environ).
+WORKER_ENVIRON = {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
 STOP_GRACE_S = 10.0  # how long stopping workers get to drop their temporary files before SIGKILL
 
 OnDone = Callable[[int, Any], None]
@@ -78,11 +82,27 @@ def _worker_main(conn, parent_pid: int) -> None:
         return
 
 
+@contextlib.contextmanager
+def _environ(values: dict[str, str]):
+    """``os.environ`` with ``values`` while a child is started (it copies the environment)."""
+    saved = {k: os.environ.get(k) for k in values}
+    os.environ.update(values)
+    try:
+        yield
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
 class _Worker:
     def __init__(self, ctx) -> None:
         self.conn, child = ctx.Pipe()
         self.process = ctx.Process(target=_worker_main, args=(child, os.getpid()), daemon=True)
-        self.process.start()
+        with _environ(WORKER_ENVIRON):
+            self.process.start()
         child.close()
 
     def reply(self) -> tuple[str, Any] | None:
