@@ -12,6 +12,7 @@ import click
 
 from demoreel.pipeline.archive import DEFAULT_BATCH, ArchiveRun, reprocess
 from demoreel.pipeline.archive_table import ERROR, FAILED, TakeRow
+from demoreel.pipeline.cli import config_options, progress_bar
 from demoreel.pipeline.config import load_config
 
 
@@ -34,13 +35,7 @@ def run_json(run: ArchiveRun) -> dict:
 
 @click.command()
 @click.argument("inputs", nargs=-1, required=True, metavar="DIR_OR_GLOB...")
-@click.option(
-    "--config",
-    "config_path",
-    type=click.Path(path_type=Path),
-    help="Stage config (TOML); keys and defaults in the README.",
-)
-@click.option("--preset", help="Start from a named preset (pipeline/presets/NAME.toml).")
+@config_options
 @click.option(
     "--workers",
     type=click.IntRange(min=1),
@@ -80,32 +75,16 @@ def reprocess_cmd(
     """Process every take (*.mcap, not *.derived.mcap) under the folders and globs given, skipping
     those whose derived file is up to date, and write summary.parquet and summary.csv.
 
-    Exit status 0 when every take is processed or up to date, 1 when any failed."""
+    Exit status 0 when every take is processed or up to date, 1 when any failed (or errored)."""
     from rich.console import Console
-    from rich.progress import (
-        BarColumn,
-        MofNCompleteColumn,
-        Progress,
-        TextColumn,
-        TimeElapsedColumn,
-        TimeRemainingColumn,
-    )
+    from rich.progress import TextColumn, TimeRemainingColumn
 
     if workers is not None and scheduler is not None:
         raise click.UsageError("--workers is for the local pool; a cluster's workers are its own")
     config = load_config(config_path, preset)
     err = Console(stderr=True)
-    with Progress(
-        TextColumn("[bold]reprocess"),
-        BarColumn(),
-        MofNCompleteColumn(),
-        TimeElapsedColumn(),
-        TextColumn("ETA"),
-        TimeRemainingColumn(),
-        console=err,
-        transient=True,
-        disable=not err.is_terminal,  # a log file gets the lines below, not bar frames
-    ) as bar:
+    # a log file gets the lines printed at the end, not bar frames
+    with progress_bar("reprocess", err, TextColumn("ETA"), TimeRemainingColumn(), disable=not err.is_terminal) as bar:
         task = bar.add_task("", total=None)
 
         def progress(rows: list[TakeRow], total: int) -> None:

@@ -56,6 +56,33 @@ def _table(results: list[ProcessResult]):
     return table
 
 
+def config_options(command):
+    """The ``--config`` and ``--preset`` options of every command that runs the stages."""
+    command = click.option("--preset", help="Start from a named preset (pipeline/presets/NAME.toml).")(command)
+    return click.option(
+        "--config",
+        "config_path",
+        type=click.Path(path_type=Path),
+        help="Stage config (TOML); keys and defaults in the README.",
+    )(command)
+
+
+def progress_bar(name: str, console, *columns, disable: bool = False):
+    """One bar over all takes on ``console``: NAME, the bar, done/total, elapsed, ``columns``."""
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    return Progress(
+        TextColumn(f"[bold]{name}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        *columns,
+        console=console,
+        transient=True,
+        disable=disable,
+    )
+
+
 @click.command()
 @click.argument("takes", nargs=-1, required=True, type=click.Path(path_type=Path))
 @click.option(
@@ -65,13 +92,7 @@ def _table(results: list[ProcessResult]):
     type=click.Path(file_okay=False, path_type=Path),
     help="Write derived files into this folder (default: beside each take).",
 )
-@click.option(
-    "--config",
-    "config_path",
-    type=click.Path(path_type=Path),
-    help="Stage config (TOML); keys and defaults in the README.",
-)
-@click.option("--preset", help="Start from a named preset (pipeline/presets/NAME.toml).")
+@config_options
 @click.option("--force", is_flag=True, help="Reprocess even when the derived file is up to date.")
 @click.option("--json", "as_json", is_flag=True, help="Print per-take statistics as JSON.")
 @click.option(
@@ -93,19 +114,10 @@ def process(
     """Clean TAKES into NAME.derived.mcap: /clean/windows, /clean/pose, /clean/histograms, then
     solve Baxter right-arm IK for every pose: /ik/joint_states, /ik/status ([ik] in the config)."""
     from rich.console import Console
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+    from rich.progress import TextColumn
 
     config = load_config(config_path, preset)
-    err = Console(stderr=True)
-    with Progress(
-        TextColumn("[bold]process"),
-        BarColumn(),
-        MofNCompleteColumn(),
-        TimeElapsedColumn(),
-        TextColumn("{task.description}"),
-        console=err,
-        transient=True,
-    ) as bar:
+    with progress_bar("process", Console(stderr=True), TextColumn("{task.description}")) as bar:
         task = bar.add_task("", total=len(takes))
 
         def done(result: ProcessResult) -> None:
