@@ -367,7 +367,7 @@ def remove_stale_temps(folders: Iterable[Path]) -> list[Path]:
     """Remove the temporary files (``.NAME.derived.mcap.tmp-PID``, ``.summary.*.tmp-PID``) that
     killed runs left in ``folders``, those of processes still alive on this machine kept;
     returns the files removed."""
-    pattern = re.compile(r"^\..+\.(derived\.mcap|parquet|csv)\.tmp-(\d+)$")
+    pattern = re.compile(r"^\.(.+\.derived\.mcap|summary\.parquet|summary\.csv)\.tmp-(\d+)$")
     removed = []
     for folder in set(folders):
         with contextlib.suppress(OSError):
@@ -470,10 +470,12 @@ def reprocess(
                     processing = len(batches)  # batches [0, processing) process, the rest summarise
 
             def done(i: int, batch_rows: tuple[TakeRow, ...]) -> None:
-                # up to date in a batch to process: an earlier try of this run wrote it, then its
-                # worker died; in a batch to summarise, no work was done on the take
-                fix = {"status": PROCESSED} if i < processing else {"timing": None}
-                batch_rows = tuple(dataclasses.replace(r, **fix) if r.status == UP_TO_DATE else r for r in batch_rows)
+                if i < processing:  # up to date here: an earlier try of this run wrote it, then its worker died
+                    batch_rows = tuple(
+                        dataclasses.replace(r, status=PROCESSED) if r.status == UP_TO_DATE else r for r in batch_rows
+                    )
+                else:  # summarised only: no work was done on these takes
+                    batch_rows = tuple(dataclasses.replace(r, timing=None) for r in batch_rows)
                 rows.update((r.take, r) for r in batch_rows)
                 emit(batch_rows, len(takes))
 

@@ -299,6 +299,17 @@ def test_finding_takes(tmp_path):
             archive.find_takes([bad])
 
 
+def test_only_temporary_files_of_dead_processes_are_removed(tmp_path):
+    dead, alive = 999999999, os.getpid()
+    names = [f".a.derived.mcap.tmp-{dead}", f".summary.csv.tmp-{dead}", f".b.derived.mcap.tmp-{alive}"]
+    names += [f".notes.csv.tmp-{dead}", f"a.derived.mcap.tmp-{dead}"]  # not ours
+    for name in names:
+        (tmp_path / name).write_bytes(b"x")
+    removed = archive.remove_stale_temps([tmp_path])
+    assert sorted(p.name for p in removed) == sorted(names[:2])
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(names[2:])
+
+
 def test_batches_keep_every_worker_busy_and_respect_the_limits():
     sizes = lambda batches: [len(b) for b in batches]
     assert sizes(archive.plan_batches([1] * 200, 2, 50)) == [50] * 4
