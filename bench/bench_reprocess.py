@@ -62,9 +62,11 @@ def timed(label: str, takes: int, **kw) -> float:
     assert run.ok and run.counts()["processed"] == takes, run.counts()
     batches = {r.timing.batch: r.timing for r in run.rows}
     busy = sum(b.batch_wall_s for b in batches.values()) / run.workers
+    cpu = sum(b.batch_cpu_s for b in batches.values()) / run.workers
+    # a worker's wall time beyond its CPU time is time it waited for a core (other load)
     print(
-        f"{label:30s} {wall:6.1f} s  {takes / wall:6.2f} takes/s  ({run.workers} workers, {len(batches)} batches,"
-        f" each worker busy {busy:.1f} s)",
+        f"{label:30s} {wall:6.1f} s  {takes / wall:6.2f} takes/s  ({run.workers} workers, {len(batches)} batches;"
+        f" per worker {busy:.1f} s busy, {cpu:.1f} s CPU)",
         flush=True,
     )
     return takes / wall
