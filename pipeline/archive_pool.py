@@ -23,6 +23,7 @@ import ctypes
 import multiprocessing
 import os
 import signal
+import socket
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -208,6 +209,27 @@ def _stop(workers: list[_Worker]) -> None:
         w.close()
 
 
+def _refused(address: str) -> None:
+    """``InputError`` at once when nothing listens at a TCP address (a wrong port); the client
+    would retry until its timeout."""
+    from distributed.comm import parse_address
+    from distributed.comm.addressing import parse_host_port
+
+    try:
+        scheme, location = parse_address(address)
+        host, port = parse_host_port(location)
+    except (ValueError, TypeError):
+        raise InputError(address, "", "not a Dask scheduler address (tcp://HOST:PORT)") from None
+    if scheme != "tcp":
+        return
+    try:
+        socket.create_connection((host, port), timeout=2.0).close()
+    except ConnectionRefusedError:
+        raise InputError(address, "", "no Dask scheduler answers there (connection refused)") from None
+    except OSError:
+        pass  # unreachable or slow: the client's own timeout says so
+
+
 class DaskPool:
     """The workers of a running Dask distributed scheduler at ``address``.
 
@@ -219,6 +241,7 @@ class DaskPool:
     def __init__(self, address: str, timeout_s: float = 10.0) -> None:
         from distributed import Client
 
+        _refused(address)
         try:
             self.client = Client(address, timeout=f"{timeout_s}s", set_as_default=False)
         except (OSError, TimeoutError, ValueError) as err:

@@ -365,7 +365,8 @@ def test_usage_errors_exit_2(tmp_path):
         ((tmp_path / "arch/*.csv",), "matches no take"),
         ((root, "--workers", "2", "--scheduler", "tcp://127.0.0.1:1"), "--workers is for the local pool"),
         ((root, "--workers", "0"), "--workers"),
-        ((root, "--scheduler", "tcp://127.0.0.1:9"), "no Dask scheduler answers there"),
+        ((root, "--scheduler", "tcp://127.0.0.1:9"), "no Dask scheduler answers there (connection refused)"),
+        ((root, "--scheduler", "localhost:port"), "not a Dask scheduler address"),
         ((root, "--config", tmp_path / "missing.toml"), "missing.toml"),
     ):
         proc = reprocess_cli(*args, timeout=120)
