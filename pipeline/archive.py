@@ -36,6 +36,7 @@ import time
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from demoreel.pipeline.archive_table import (
     ERROR,
@@ -56,6 +57,9 @@ from demoreel.pipeline.summary import TakeSummary
 from demoreel.schemas.errors import InputError
 from demoreel.schemas.outputs import DERIVED, SUMMARY, check_distinct, check_output
 from demoreel.schemas.take import sha256_file
+
+if TYPE_CHECKING:
+    from demoreel.pipeline.archive_pool import DaskPool, LocalPool
 
 DEFAULT_BATCH = 50  # takes per task: the IK of 50 takes in one solve is ~8x faster than take by take
 BATCH_BYTES = 256 << 20  # and at most this much take file per task, so long takes fit in memory
@@ -388,6 +392,72 @@ def default_workers() -> int:
         return os.cpu_count() or 1
 
 
+Pending = list[tuple[BatchTake, int]]  # takes to run, with their file sizes
+
+
+def _classify(
+    takes: list[ArchiveTake], previous: dict[str, TakeRow], config: PipelineConfig, force: bool
+) -> tuple[dict[str, TakeRow], Pending, Pending]:
+    """Rows decided without running anything (carried over, or an output or read error), the
+    takes to process and the up-to-date takes to summarise."""
+    rows: dict[str, TakeRow] = {}
+    to_process: Pending = []
+    to_summarise: Pending = []
+    for t in takes:
+        bt = BatchTake(str(t.take), str(t.derived), "")
+        try:
+            sha = sha256_file(t.take)
+            bt = dataclasses.replace(bt, sha256=sha)
+            row = _carried(previous.get(bt.take), t, sha, config)
+            if row is None:
+                if not force and is_up_to_date(t.take, t.derived, config, sha):
+                    to_summarise.append((bt, t.take.stat().st_size))
+                    continue
+                # its own take; any other take there is refused as a take (a look per take, not per pair)
+                check_output(t.derived, DERIVED, inputs=[t.take], replace=True)
+                to_process.append((bt, t.take.stat().st_size))
+                continue
+        except InputError as err:  # the derived path holds a take or another kind of file
+            row = _failed(bt, ERROR, str(err), config)
+        except OSError as err:
+            row = _failed(bt, FAILED, str(InputError(t.take, "", f"cannot be read ({err.strerror})")), config)
+        rows[row.take] = row
+    return rows, to_process, to_summarise
+
+
+def _cut(pending: Pending, workers: int, batch: int) -> list[tuple[BatchTake, ...]]:
+    return [tuple(pending[i][0] for i in r) for r in plan_batches([size for _, size in pending], workers, batch)]
+
+
+def _run_batches(
+    pool: LocalPool | DaskPool,
+    to_process: Pending,
+    to_summarise: Pending,
+    config: PipelineConfig,
+    force: bool,
+    batch: int,
+    on_rows: Callable[[tuple[TakeRow, ...]], None],
+) -> None:
+    """Run the takes on ``pool`` in batches; ``on_rows`` gets each batch's rows as it ends."""
+    process, summarise = (_cut(pending, pool.workers, batch) for pending in (to_process, to_summarise))
+    batches = [Batch(i, ts, config, force) for i, ts in enumerate(process)]
+    batches += [Batch(len(process) + i, ts, config, False) for i, ts in enumerate(summarise)]
+
+    def done(i: int, batch_rows: tuple[TakeRow, ...]) -> None:
+        if i < len(process):  # up to date here: an earlier try of this run wrote it, then its worker died
+            batch_rows = tuple(
+                dataclasses.replace(r, status=PROCESSED) if r.status == UP_TO_DATE else r for r in batch_rows
+            )
+        else:  # summarised only: no work was done on these takes
+            batch_rows = tuple(dataclasses.replace(r, timing=None) for r in batch_rows)
+        on_rows(batch_rows)
+
+    def lost(i: int, why: str) -> None:
+        on_rows(tuple(_failed(bt, ERROR, f"not processed: {why}", config) for bt in batches[i].takes))
+
+    pool.run(process_batch, batches, done, lost)
+
+
 def reprocess(
     inputs: Sequence[str | Path],
     config: PipelineConfig,
@@ -431,60 +501,20 @@ def reprocess(
     remove_stale_temps({t.derived.parent for t in takes} | {folder})
     emit = on_rows or (lambda rows, total: None)
 
-    rows: dict[str, TakeRow] = {}
-    to_process: list[tuple[BatchTake, int]] = []
-    to_summarise: list[tuple[BatchTake, int]] = []
-    for t in takes:
-        bt = BatchTake(str(t.take), str(t.derived), "")
-        try:
-            sha = sha256_file(t.take)
-            bt = dataclasses.replace(bt, sha256=sha)
-            row = _carried(previous.get(bt.take), t, sha, config)
-            if row is None:
-                if not force and is_up_to_date(t.take, t.derived, config, sha):
-                    to_summarise.append((bt, t.take.stat().st_size))
-                    continue
-                # its own take; any other take there is refused as a take (a look per take, not per pair)
-                check_output(t.derived, DERIVED, inputs=[t.take], replace=True)
-                to_process.append((bt, t.take.stat().st_size))
-                continue
-        except InputError as err:  # the derived path holds a take or another kind of file
-            row = _failed(bt, ERROR, str(err), config)
-        except OSError as err:
-            row = _failed(bt, FAILED, str(InputError(t.take, "", f"cannot be read ({err.strerror})")), config)
-        rows[row.take] = row
+    rows, to_process, to_summarise = _classify(takes, previous, config, force)
     emit(list(rows.values()), len(takes))
-
     workers_used = 0
     if to_process or to_summarise:
         from demoreel.pipeline.archive_pool import DaskPool, LocalPool
 
-        pool = DaskPool(scheduler) if scheduler else LocalPool(workers or default_workers())
-        with pool:
+        with DaskPool(scheduler) if scheduler else LocalPool(workers or default_workers()) as pool:
             workers_used = pool.workers
-            batches: list[Batch] = []
-            for group, group_force in ((to_process, force), (to_summarise, False)):
-                for r in plan_batches([s for _, s in group], pool.workers, batch):
-                    batches.append(Batch(len(batches), tuple(group[i][0] for i in r), config, group_force))
-                if group is to_process:
-                    processing = len(batches)  # batches [0, processing) process, the rest summarise
 
-            def done(i: int, batch_rows: tuple[TakeRow, ...]) -> None:
-                if i < processing:  # up to date here: an earlier try of this run wrote it, then its worker died
-                    batch_rows = tuple(
-                        dataclasses.replace(r, status=PROCESSED) if r.status == UP_TO_DATE else r for r in batch_rows
-                    )
-                else:  # summarised only: no work was done on these takes
-                    batch_rows = tuple(dataclasses.replace(r, timing=None) for r in batch_rows)
+            def ended(batch_rows: tuple[TakeRow, ...]) -> None:
                 rows.update((r.take, r) for r in batch_rows)
                 emit(batch_rows, len(takes))
 
-            def lost(i: int, why: str) -> None:
-                lost_rows = [_failed(bt, ERROR, f"not processed: {why}", config) for bt in batches[i].takes]
-                done(i, tuple(lost_rows))
-
-            pool.run(process_batch, batches, done, lost)
-
+            _run_batches(pool, to_process, to_summarise, config, force, batch, ended)
     ordered = tuple(rows[str(t.take)] for t in takes)
     metadata = {"config": config.to_json(), "code_version": code_version()}
     write_summary(ordered, parquet, csv_path, metadata)
