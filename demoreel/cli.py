@@ -27,6 +27,7 @@ COMMANDS = {
     "plan": "demoreel.pipeline.dmp_cli:plan",
     "experiments": "demoreel.pipeline.dmp_cli:experiments",
     "export": "demoreel.pipeline.dmp_cli:export",
+    "reprocess": "demoreel.pipeline.archive_cli:reprocess_cmd",
     "view": "demoreel.replay.cli:view",
     "inspect": "demoreel.replay.cli:inspect",
     "report": "demoreel.replay.cli:report",

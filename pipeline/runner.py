@@ -10,7 +10,7 @@ and the summary live in their own modules; this one only moves bytes.
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -50,11 +50,13 @@ def process_takes(
     config: PipelineConfig,
     *,
     out_dir: str | Path | None = None,
+    derived_paths: Sequence[str | Path] | None = None,
     force: bool = False,
     batch: int = 32,
     on_result: Callable[[ProcessResult], None] | None = None,
 ) -> list[ProcessResult]:
-    """Process takes into their derived files (beside each, or in ``out_dir``), in input order.
+    """Process takes into their derived files (beside each, or in ``out_dir``, or at
+    ``derived_paths``, one per take), in input order.
 
     Takes go through the steps ``batch`` at a time, so the IK of a whole group is one solve
     (many more poses per second than take by take, the same solutions). An up-to-date derived
@@ -64,7 +66,7 @@ def process_takes(
     """
     results: list[ProcessResult] = []
     paths = [Path(p) for p in take_paths]
-    outs = plan_outputs(paths, out_dir)
+    outs = plan_outputs(paths, out_dir, derived_paths)
 
     def done(result: ProcessResult) -> None:
         results.append(result)
@@ -96,14 +98,22 @@ def process_takes(
     return sorted(results, key=lambda r: order[r.take])
 
 
-def plan_outputs(paths: list[Path], out_dir: str | Path | None) -> list[Path]:
-    """Each take's derived file, checked before any work (the output policy of
-    :mod:`demoreel.schemas.outputs`): never over an input or a file that is not a derived file
-    (an existing derived file is replaced: the provenance says whether it is up to date), never
-    two takes onto one path, and every folder writable now rather than after the IK."""
-    if out_dir is not None:
-        output_folder(out_dir)
-    outs = [derived_path_for(p, out_dir) for p in paths]
+def plan_outputs(
+    paths: list[Path], out_dir: str | Path | None, derived_paths: list[str | Path] | None = None
+) -> list[Path]:
+    """Each take's derived file (``derived_paths`` when given, else beside it or in
+    ``out_dir``), checked before any work (the output policy of :mod:`demoreel.schemas.outputs`):
+    never over an input or a file that is not a derived file (an existing derived file is
+    replaced: the provenance says whether it is up to date), never two takes onto one path, and
+    every folder writable now rather than after the IK."""
+    if derived_paths is not None:
+        outs = [Path(p) for p in derived_paths]
+        if len(outs) != len(paths):
+            raise ValueError(f"{len(paths)} takes but {len(outs)} derived paths")
+    else:
+        if out_dir is not None:
+            output_folder(out_dir)
+        outs = [derived_path_for(p, out_dir) for p in paths]
     check_distinct(outs)
     for out in outs:
         check_output(out, DERIVED, inputs=paths, replace=True, hint="remove it or choose another -o")

@@ -20,7 +20,11 @@ from pathlib import Path
 
 from demoreel.schemas.errors import InputError
 
-TAKE, DERIVED, RRD, REPORT = "take", "derived", "rrd", "report"
+TAKE, DERIVED, RRD, REPORT, SUMMARY = "take", "derived", "rrd", "report", "summary"
+# How an archive summary (``demoreel reprocess``) is told from its content: the key its Parquet
+# footer's metadata carries, and the start of its CSV header.
+SUMMARY_PARQUET_KEY = b"demoreel.summary"
+SUMMARY_CSV_HEADER = "take,derived,status,error,"
 # The mark in the head of every HTML report ``demoreel report`` writes: what makes a file a report.
 REPORT_MARK = '<meta name="generator" content="demoreel report">'
 _RRD_MAGIC = b"RRF2"  # a Rerun recording's first bytes
@@ -32,23 +36,29 @@ def temp_path_for(path: str | Path) -> Path:
     return path.with_name(f".{path.name}.tmp-{os.getpid()}")
 
 
-def remove_stale_temps(path: str | Path) -> list[Path]:
-    """Remove the temporary files a killed run left for ``path`` (``.NAME.tmp-PID`` whose
-    process is gone); returns them. A live process's temporary file is left alone."""
-    path = Path(path)
+def remove_stale_temps(*paths: str | Path) -> list[Path]:
+    """Remove the temporary files killed runs left for ``paths`` (``.NAME.tmp-PID`` beside
+    each, whose process is gone from this machine); returns them. A live process's temporary
+    file, and any other file, is left alone. One look per folder, however many paths."""
+    names: dict[Path, set[str]] = {}
+    for p in map(Path, paths):
+        names.setdefault(p.parent, set()).add(p.name)
     gone = []
-    pattern = re.compile(re.escape(f".{path.name}.tmp-") + r"(\d+)$")
-    try:
-        siblings = list(path.parent.iterdir())
-    except OSError:
-        return gone
-    for p in siblings:
-        m = pattern.match(p.name)
-        if m and not _alive(int(m.group(1))):
-            with contextlib.suppress(OSError):
-                p.unlink()
-                gone.append(p)
+    for folder, wanted in names.items():
+        try:
+            entries = list(os.scandir(folder))
+        except OSError:
+            continue
+        for entry in entries:
+            m = _TEMP.match(entry.name)
+            if m and m.group(1) in wanted and not _alive(int(m.group(2))):
+                with contextlib.suppress(OSError):
+                    os.unlink(entry.path)
+                    gone.append(Path(entry.path))
     return gone
+
+
+_TEMP = re.compile(r"^\.(.+)\.tmp-(\d+)$")
 
 
 def _alive(pid: int) -> bool:
@@ -141,7 +151,8 @@ def file_kind(path: str | Path) -> str | None:
     """What an existing file is: ``"take"`` (an MCAP file with ``/skeleton``), ``"derived"``
     (an MCAP file with a ``provenance`` record), ``"mcap"`` (another or unreadable MCAP file),
     ``"rrd"`` (a Rerun recording), ``"report"`` (an HTML file with :data:`REPORT_MARK` in its
-    first kilobyte), ``"other"`` (anything else); None when nothing is there."""
+    first kilobyte), ``"summary"`` (an archive summary, Parquet or CSV), ``"other"`` (anything
+    else); None when nothing is there."""
     path = Path(path)
     if not path.exists() and not path.is_symlink():
         return None
@@ -155,7 +166,9 @@ def file_kind(path: str | Path) -> str | None:
     if head[: len(_RRD_MAGIC)] == _RRD_MAGIC:
         return RRD
     if not head.startswith(MAGIC):
-        return REPORT if head.startswith(b"<!DOCTYPE html>") and REPORT_MARK.encode() in head else "other"
+        if head.startswith(b"<!DOCTYPE html>") and REPORT_MARK.encode() in head:
+            return REPORT
+        return SUMMARY if _is_summary(path) else "other"
     try:
         contents = read_mcap(path, topics=[])
     except InputError:
@@ -165,6 +178,24 @@ def file_kind(path: str | Path) -> str | None:
     if "provenance" in contents.metadata:
         return DERIVED
     return "mcap"
+
+
+def _is_summary(path: Path) -> bool:
+    """Whether ``path`` is an archive summary: a Parquet file whose footer metadata names it,
+    or a CSV file that starts with its header (no Parquet reader needed to tell)."""
+    try:
+        with open(path, "rb") as f:
+            size = f.seek(0, os.SEEK_END)
+            if size >= 12:
+                f.seek(size - 8)
+                footer_len, magic = int.from_bytes(f.read(4), "little"), f.read(4)
+                if magic == b"PAR1" and footer_len <= size - 12:
+                    f.seek(size - 8 - footer_len)
+                    return SUMMARY_PARQUET_KEY in f.read(footer_len)
+            f.seek(0)
+            return f.read(len(SUMMARY_CSV_HEADER)) == SUMMARY_CSV_HEADER.encode()
+    except OSError:
+        return False
 
 
 def check_output(
@@ -197,10 +228,22 @@ def check_output(
     return path
 
 
+def _identity(path: Path) -> tuple:
+    """What :func:`same_file` compares, as a key: the inode of an existing file, else the
+    resolved path."""
+    try:
+        st = path.stat()
+        return ("inode", st.st_dev, st.st_ino)
+    except OSError:
+        return ("path", path.resolve())
+
+
 def check_distinct(paths: Iterable[str | Path]) -> None:
-    """``InputError`` naming the first path two outputs of one run would share."""
-    seen: list[Path] = []
+    """``InputError`` naming the first path two outputs of one run would share (one look per
+    path: archives have thousands)."""
+    seen: set[tuple] = set()
     for p in map(Path, paths):
-        if any(same_file(p, q) for q in seen):
+        key = _identity(p)
+        if key in seen:
             raise InputError(p, "", "two outputs of this run would share this path")
-        seen.append(p)
+        seen.add(key)
