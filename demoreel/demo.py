@@ -138,6 +138,7 @@ def run_experiments(out: Path, summary: dict, echo: Echo) -> None:
             continue
         report = experiments(derived, derived_config(derived))
         entry["experiments"] = report.to_json()
+        entry["experiments_report"] = report  # the quality report shows it too
         for line in report_lines(report):
             echo(line)
 
@@ -151,14 +152,15 @@ def save_recordings(out: Path, summary: dict, echo: Echo) -> None:
 
 
 def write_report(out: Path, summary: dict, echo: Echo) -> None:
-    """``DIR/report.html``: the quality report of both demonstrations (replacing the demo's
-    own earlier report, never another file), and how to open it."""
+    """``DIR/report.html``: the quality report of both demonstrations with their experiments
+    (replacing the demo's own earlier report, never another file), and how to open it."""
     from demoreel.pipeline.config import ReportConfig
     from demoreel.replay.report_html import write_report as write_html
     from demoreel.schemas.outputs import REPORT, check_output
 
     path = check_output(out / "report.html", REPORT, replace=True, hint="choose another --out")
-    reports = write_html(path, [(Path(t["path"]), None) for t in summary["takes"]], ReportConfig())
+    done = {Path(t["path"]): t["experiments_report"] for t in summary["takes"] if "experiments_report" in t}
+    reports = write_html(path, [(Path(t["path"]), None) for t in summary["takes"]], ReportConfig(), experiments=done)
     flagged = [r.name for r in reports if r.flags]
     summary["report"] = str(path)
     echo(
@@ -185,7 +187,8 @@ def run_demo(out: str | Path, *, echo: Echo = lambda line: None) -> dict:
     Summary keys: ``out``, ``takes`` (per take: demo, seed, path, frames, duration_s, status,
     info, ``result`` the :class:`~demoreel.pipeline.runner.ProcessResult` and ``derived`` its
     summary as ``process --json`` prints it, ``experiments`` the experiments report as
-    ``experiments --json`` prints it, rrd), ``report`` (the HTML report's path) and ``steps``
+    ``experiments --json`` prints it and ``experiments_report`` the
+    :class:`~demoreel.pipeline.experiments.ExperimentsReport` itself, rrd), ``report`` (the HTML report's path) and ``steps``
     (name and wall seconds of each
     step, in order).
     """

@@ -185,11 +185,26 @@ class ReportConfig:
     max_joint_step_rad: Annotated[float, Range(0.0, 10.0)] = 1.0  # IK: a branch jump, not motion
     max_position_rmse_cm: Annotated[float, Range(0.0, 1000.0)] = 2.0  # against ground truth
     max_orientation_rmse_deg: Annotated[float, Range(0.0, 180.0)] = 25.0
+    # The cleaned orientation turns more between two poses than the truth did (issue 10's goal: 30).
+    max_orientation_step_excess_deg: Annotated[float, Range(0.0, 360.0)] = 30.0
+    # 95th percentile over windows of the kept records' angular spread: presets 47-63 deg on
+    # synthetic takes, Inferred thumbs let through 57-98 deg.
+    max_orientation_spread_deg: Annotated[float, Range(0.0, 180.0)] = 75.0
+    max_orientation_outlier_fraction: _Fraction = 0.05  # of the windows with a pose
+    max_velocity_violations: Annotated[int, Range(0, 1_000_000)] = 0  # IK steps over a URDF velocity limit
+    # DMP: the thesis's reproduction error was 0.08 / 0.075 rad^2; the issue's goal 0.008.
+    max_reproduction_mse_rad2: Annotated[float, Range(0.0, 100.0)] = 0.008
+    max_plans_not_ok: Annotated[int, Range(0, 10_000)] = 0  # plans ik-failed or limits-violated
     # A window is listed among the worst when one of its numbers is past one of these.
     window_max_discarded_fraction: _Fraction = 0.5
     window_max_range_m: Annotated[float, Range(0.0, 1.0)] = 0.06  # wrist max - min, any axis
     window_max_std_m: Annotated[float, Range(0.0, 1.0)] = 0.03  # wrist std, any axis
+    window_max_orientation_spread_deg: Annotated[float, Range(0.0, 180.0)] = 90.0
     worst_windows: Annotated[int, Range(0, 1000)] = 10  # runs of bad windows listed per take
+    # `demoreel experiments` costs 1-6 s of CPU a take (planning every query, one IK solve): it
+    # runs for the takes of a report of at most this many takes (0: never); the others show the
+    # plans their derived file records.
+    experiments_max_takes: Annotated[int, Range(0, 1_000_000)] = 1
     # Points per series a figure shows (min and max per bin beyond): one take, and each take of
     # a report of several.
     max_points: Annotated[int, Range(100, 100_000)] = 2000

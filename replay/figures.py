@@ -19,14 +19,19 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from demoreel.pipeline import baxter
 from demoreel.pipeline.accuracy import truth_at
 from demoreel.pipeline.arrays import AXES, POINTS
+from demoreel.pipeline.config import ReportConfig
 from demoreel.replay.inspect import COSINE, KEPT, TRACKING, UNDEFINED, TakeView, arm_order, derived_config
 from demoreel.replay.report import PlanTrack, TakeReport
+
+if TYPE_CHECKING:
+    from demoreel.pipeline.experiments import ExperimentsReport
 
 AXIS_COLOURS = ("#d62728", "#2ca02c", "#1f77b4")  # x, y, z as in the viewer: red, green, blue
 QUAT_COLOURS = ("#d62728", "#2ca02c", "#1f77b4", "#7f7f7f")  # x, y, z, w
@@ -127,21 +132,40 @@ def _label(text: str, x: float, y: float, anchor: str = "right") -> dict:
     }
 
 
-def _layout(axes: dict, height: int, notes: Sequence[str] = (), **extra) -> dict:
-    """A figure's layout: its axes, a legend on top, and each note (e.g. downsampling) written
-    on the figure, top right."""
+def _legend_rows(data: Sequence[dict], width_px: float = 1150.0) -> int:
+    """About how many rows a horizontal legend of ``data``'s entries takes at the page's width
+    (plotly wraps it; an entry is its symbol plus ~6.5 px a character)."""
+    rows, used = 1, 0.0
+    for trace in data:
+        if trace.get("showlegend") is False:
+            continue
+        w = 45.0 + 6.5 * len(str(trace.get("name", "")))
+        if used and used + w > width_px:
+            rows, used = rows + 1, 0.0
+        used += w
+    return rows
+
+
+def _layout(axes: dict, height: int, notes: Sequence[str] = (), legend: Sequence[dict] = (), **extra) -> dict:
+    """A figure's layout: its axes, a legend on top (the top margin grows with the rows the
+    entries of ``legend``, the figure's traces, will take), and each note (e.g. downsampling)
+    written on the figure, top left, above the legend."""
+    notes = [n for n in notes if n]
+    top = 30 + 20 * max(_legend_rows(legend) if legend else 1, 1) + (18 if notes else 0)
+    bottom = 45
     layout = {
         "height": height,
-        "margin": {"l": 70, "r": 20, "t": 50, "b": 45},
+        "margin": {"l": 70, "r": 20, "t": top, "b": bottom},
         "legend": {"orientation": "h", "x": 0.0, "y": 1.0, "yanchor": "bottom", "font": {"size": 11}},
         "hovermode": "x",
         **axes,
         **extra,
     }
-    notes = [n for n in notes if n]
     if notes:
-        layout["annotations"] = [*layout.get("annotations", []), _label("; ".join(notes), 1.0, 1.0)]
-        layout["annotations"][-1]["y"] = 1.0 + 28 / height
+        # top left: plotly's mode bar takes the top right
+        note = _label("; ".join(notes), 0.0, 1.0 + (top - 4) / max(height - top - bottom, 1), "left")
+        note["yanchor"] = "top"
+        layout["annotations"] = [*layout.get("annotations", []), note]
     return layout
 
 
@@ -375,13 +399,16 @@ def _angle_deg(q1: np.ndarray, q2: np.ndarray) -> np.ndarray:
     return np.degrees(2.0 * np.arccos(dot))
 
 
-def hand_orientation(view: TakeView, max_points: int, truth=_NOT_GIVEN) -> Figure | None:
+def hand_orientation(view: TakeView, max_points: int, spread_limit_deg: float | None = None) -> Figure | None:
     """The hand orientation over time, which the thesis could not show: its angle from the
-    take's first pose, the turn between consecutive windows (the thumb's jitter shows here),
-    and the error against the ground truth where the take has it."""
+    take's first pose with the outlier windows marked (the cleaning flagged them and filled
+    them from their neighbours), the turn between consecutive windows (the thumb's jitter shows
+    here), the error against the ground truth where the take has it, and the angular spread of
+    each window's kept records (``/clean/windows``) against ``spread_limit_deg`` (dashed)."""
     d = view.derived
     if not len(d.pose):
         return None
+    ws = d.windows
     t = _window_grid(view)
     quat = _on_windows(view, d.pose.stamp_ns, d.pose.quat_xyzw)
     from_first = _angle_deg(quat, d.pose.quat_xyzw[0])
@@ -391,11 +418,12 @@ def hand_orientation(view: TakeView, max_points: int, truth=_NOT_GIVEN) -> Figur
     gt = view.take.ground_truth
     truth = gt is not None and len(gt) > 1
     if truth:
-        _, gr = truth_at(gt, d.windows.stamp_ns)
+        _, gr = truth_at(gt, ws.stamp_ns)
         cols += [
-            _angle_deg(gr.as_quat(), gr.as_quat()[np.argmax(d.windows.has_pose)])[:, None],
+            _angle_deg(gr.as_quat(), gr.as_quat()[np.argmax(ws.has_pose)])[:, None],
             _angle_deg(quat, gr.as_quat())[:, None],
         ]
+    cols.append(np.asarray(ws.orientation_spread_deg, np.float64)[:, None])
     ts, ys, note = downsample(t, np.concatenate(cols, axis=1), max_points)
     x = values(ts, 2)
     data = [
@@ -416,15 +444,58 @@ def hand_orientation(view: TakeView, max_points: int, truth=_NOT_GIVEN) -> Figur
         data.insert(1, _line(x, ys[:, 2], "truth, from its first pose", "#1f77b4", 0, decimals=2, dash="dot"))
         data.append(_line(x, ys[:, 3], "error against the truth", "#d62728", 2, decimals=2))
         titles.append("error (deg)")
+    spread_row = len(titles)
+    data.append(_line(x, ys[:, -1], "kept records' spread", "#8c564b", spread_row, decimals=1))
+    titles.append("spread (deg)")
+    outlier = np.asarray(ws.orientation_outlier, bool)
+    if outlier.any():
+        data.append(
+            {
+                "type": "scatter",
+                "mode": "markers",
+                "x": values(t[outlier], 2),
+                "y": values(from_first[outlier], 2),
+                "name": f"outlier window, filled from its neighbours ({int(outlier.sum())})",
+                "marker": {"symbol": "diamond-open", "size": 9, "color": "#d62728", "line": {"width": 2}},
+                "xaxis": "x",
+                "yaxis": "y",
+                "hovertemplate": "outlier window at %{x:.2f} s<extra></extra>",
+            }
+        )
+    shapes = [] if spread_limit_deg is None else [_hline(spread_limit_deg, spread_row, "#d62728")]
     axes = _axes(len(titles), titles)
-    title = "Hand orientation R = [n o a] over time: angle from the first pose, turn between windows"
+    if spread_limit_deg is not None:  # the threshold in view: autorange ignores shapes
+        top = max(spread_limit_deg, float(np.nanmax(ys[:, -1], initial=0.0)))
+        axes[f"yaxis{spread_row + 1}"]["range"] = [0.0, 1.08 * top]
+    title = "Hand orientation R = [n o a] over time: angle from the first pose (outlier windows marked), turn between windows"
     title += ", error against the ground truth" if truth else ""
-    return Figure(
-        "orientation",
-        title,
-        {"data": data, "layout": _layout(axes, len(titles) * ROW_PX + 110, [note])},
-        len(titles) * ROW_PX + 110,
+    title += ", the kept records' spread per window"
+    if spread_limit_deg is not None:
+        title += f" (dashed: [report] window_max_orientation_spread_deg {spread_limit_deg:g})"
+    height = len(titles) * ROW_PX + 110
+    layout = _layout(axes, height, [note], legend=data, shapes=shapes)
+    return Figure("orientation", title, {"data": data, "layout": layout}, height)
+
+
+def spread_histogram(view: TakeView) -> Figure | None:
+    """Windows by the angular spread of their kept records' orientations (``/clean/histograms``
+    ``orientation_spread``): a quality figure the thesis did not have."""
+    h = view.derived.histograms.get("orientation_spread")
+    if h is None:
+        return None
+    bars = _bars(h, "windows", "#8c564b", 0)
+    bars["width"] = values(np.diff(h.bin_edges), 4)
+    layout = _layout(
+        {
+            "xaxis": {"title": {"text": "RMS angle of the kept records' R = [n o a] from the window's (deg)"}},
+            "yaxis": {"title": {"text": "windows"}},
+        },
+        300,
+        hovermode="closest",
+        showlegend=False,
     )
+    title = f"Orientation spread of the kept records per {view.clean.window_s:g} s window, over the windows with a pose"
+    return Figure("hist-spread", title, {"data": [bars], "layout": layout}, 300)
 
 
 def ik_joints(view: TakeView, max_points: int) -> Figure | None:
@@ -507,14 +578,71 @@ def ik_residuals(view: TakeView, max_points: int) -> Figure | None:
     )
 
 
+def ik_speed(view: TakeView, max_points: int) -> Figure | None:
+    """The velocity check of ``/ik/status``: per step between consecutive poses, the fastest
+    joint's speed over its URDF velocity limit, against 1 (dashed); steps over it marked."""
+    st = view.derived.ik_status
+    if st is None or len(st) < 2:
+        return None
+    t = view.seconds(st.stamp_ns)[1:]
+    ratio = np.asarray(st.max_speed_ratio, np.float64)[1:]
+    ts, ys, note = downsample(t, ratio[:, None], max_points)
+    text = list(st.fastest_joint[1:]) if len(t) <= max_points else None
+    line = _line(
+        values(ts, 2),
+        ys[:, 0],
+        "fastest joint / its limit",
+        "#1f77b4",
+        0,
+        mode="lines+markers",
+        marker={"size": 4},
+        hovertemplate=("%{text} " if text else "") + "%{y:.2f}× its limit at %{x:.2f} s<extra></extra>",
+    )
+    if text:
+        line["text"] = text
+    data = [line]
+    over = ~np.asarray(st.within_velocity_limits, bool)[1:]
+    if over.any():
+        data.append(
+            _marks(
+                t[over],
+                ratio[over],
+                f"over a velocity limit ({int(over.sum())})",
+                0,
+                show=True,
+                size=9,
+                legendgroup="over",
+                text=[j for j, o in zip(st.fastest_joint[1:], over, strict=True) if o],
+                hovertemplate="%{text} %{y:.2f}× its limit at %{x:.2f} s<extra></extra>",
+            )
+        )
+    axes = _axes(1, ["speed / limit"])
+    axes["yaxis"]["range"] = [0.0, 1.08 * max(1.0, float(np.nanmax(ratio, initial=0.0)))]  # the limit in view
+    layout = _layout(axes, ROW_PX + 140, [note], shapes=[_hline(1.0, 0, "#d62728")])
+    title = (
+        "IK joint speeds: per step between poses, the fastest joint's speed over its URDF velocity limit "
+        "(dashed: the limit)"
+    )
+    return Figure("ik-speed", title, {"data": data, "layout": layout}, ROW_PX + 140)
+
+
+def _plan_label(view: TakeView, name: str) -> str:
+    """``plan NAME`` and, when the file records its status, its mode and status."""
+    st = (view.derived.dmp_plan_status or {}).get(name)
+    return f"plan {name}" if st is None else f"plan {name} ({st.mode}, {st.status})"
+
+
 def plans_vs_source(view: TakeView, tracks: Mapping[str, PlanTrack], max_points: int) -> Figure | None:
     """Figures 5.6-5.8 and 5.14-5.17: per joint, the demonstration's IK trajectory (the DMP's
-    source) against every plan, on the take's timeline."""
+    source) against every plan, on the take's timeline, each labelled with its status; where a
+    plan leaves a URDF limit (``limits-violated``), a mark on that joint at that time; plans
+    without a trajectory (``ik-failed``) are named on the figure."""
     d = view.derived
     if not tracks:
         return None
     data: list[dict] = []
     notes = []
+    statuses = d.dmp_plan_status or {}
     js = d.ik_joint_states
     if js is not None and len(js):
         q = arm_order(js.name, js.position, d.path, "/ik/joint_states")
@@ -525,19 +653,50 @@ def plans_vs_source(view: TakeView, tracks: Mapping[str, PlanTrack], max_points:
             _line(x, qs[:, i], "source (IK)", "#222", i, width=2.0, legendgroup="source", showlegend=i == 0)
             for i in range(7)
         ]
+    cut = []
     for n, (name, track) in enumerate(tracks.items()):
         ts, qs, note = downsample(track.time_s, track.q_rad, max_points)
-        notes.append(note and f"{name} {note}")
+        cut += [name] if note else []
         x = values(ts, 2)
         colour = PLAN_COLOURS[n % len(PLAN_COLOURS)]
+        label = _plan_label(view, name)
         data += [
-            _line(x, qs[:, i], f"plan {name}", colour, i, dash="dash", legendgroup=name, showlegend=i == 0)
-            for i in range(7)
+            _line(x, qs[:, i], label, colour, i, dash="dash", legendgroup=name, showlegend=i == 0) for i in range(7)
         ]
+        st = statuses.get(name)
+        if st is not None and st.violated_joint in baxter.RIGHT_ARM_JOINTS and np.isfinite(st.violated_time_s):
+            j = baxter.RIGHT_ARM_JOINTS.index(st.violated_joint)
+            at = track.time_s[0] + st.violated_time_s
+            data.append(
+                _marks(
+                    [at],
+                    [np.interp(at, track.time_s, track.q_rad[:, j])],
+                    f"{name}: {st.violated_kind} limit left",
+                    j,
+                    show=True,
+                    size=10,
+                    legendgroup=name,
+                    marker={"symbol": "x", "size": 10, "color": colour, "line": {"width": 1, "color": "#d62728"}},
+                    text=[st.detail or f"{st.violated_joint} {st.violated_kind}"],
+                    hovertemplate="%{text}<extra></extra>",
+                )
+            )
+    if cut:
+        notes.append(
+            f"plans shown as min and max of {max(max_points // 2, 1):,} bins ({len(cut)} of {len(tracks)} cut)"
+        )
+    missing = [f"{n} {st.status}" for n, st in sorted(statuses.items()) if n not in tracks]
+    if missing:
+        notes.append("no trajectory: " + ", ".join(missing))
     axes = _axes(7, [j.removeprefix("right_") + " (rad)" for j in baxter.RIGHT_ARM_JOINTS], gap=0.02)
-    height = 7 * 110 + 110
-    title = "Source against planned joint trajectories, per joint (Figures 5.6–5.8, 5.14–5.17)"
-    return Figure("plans", title, {"data": data, "layout": _layout(axes, height, notes)}, height)
+    height = 7 * 110 + 110 + 20 * (_legend_rows(data) - 1)
+    shapes = [_hline(v, i, "#d62728") for i, lim in enumerate(baxter.RIGHT_ARM_LIMITS_RAD) for v in lim]
+    title = (
+        "Source against planned joint trajectories, per joint (Figures 5.6–5.8, 5.14–5.17); dashed red: the joint "
+        "limits, a cross where a plan leaves one"
+    )
+    layout = _layout(axes, height, notes, legend=data, shapes=shapes)
+    return Figure("plans", title, {"data": data, "layout": layout}, height)
 
 
 def endpoint_paths(view: TakeView, tracks: Mapping[str, PlanTrack], max_points: int) -> Figure | None:
@@ -551,15 +710,16 @@ def endpoint_paths(view: TakeView, tracks: Mapping[str, PlanTrack], max_points: 
     if len(d.pose):
         paths.append(("demonstration", "#222", d.pose.position, "solid"))
     paths += [
-        (f"plan {name}", PLAN_COLOURS[n % len(PLAN_COLOURS)], t.endpoint_m, "dash")
+        (_plan_label(view, name), PLAN_COLOURS[n % len(PLAN_COLOURS)], t.endpoint_m, "dash")
         for n, (name, t) in enumerate(tracks.items())
         if len(t.endpoint_m)
     ]
     data = []
     notes = []
+    cut = 0
     for name, colour, xyz, dash in paths:
         _, xyz_s, note = downsample(np.arange(len(xyz), dtype=np.float64), xyz, max_points)
-        notes.append(note and f"{name} {note}")
+        cut += bool(note)
         for c, (h, v) in enumerate(((1, 2), (1, 0))):
             sfx = "" if c == 0 else "2"
             data.append(
@@ -596,15 +756,87 @@ def endpoint_paths(view: TakeView, tracks: Mapping[str, PlanTrack], max_points: 
     axes["yaxis"].update(scaleanchor="x", scaleratio=1)
     axes["yaxis2"].update(scaleanchor="x2", scaleratio=1)
     axes["xaxis"]["autorange"] = axes["xaxis2"]["autorange"] = "reversed"  # left on the left, facing the robot's back
-    layout = _layout(axes, 420, notes, hovermode="closest")
+    if cut:
+        notes.append(f"paths shown as min and max of {max(max_points // 2, 1):,} bins ({cut} of {len(paths)} cut)")
+    height = 420 + 20 * (_legend_rows(data) - 1)
+    layout = _layout(axes, height, notes, legend=data, hovermode="closest")
     title = "Generalisation: endpoint paths of the demonstration and the plans (circle: start, square: goal)"
-    return Figure("endpoints", title, {"data": data, "layout": layout}, 420)
+    return Figure("endpoints", title, {"data": data, "layout": layout}, height)
 
 
-def take_figures(view: TakeView, tracks: Mapping[str, PlanTrack], max_points: int) -> list[Figure]:
+def early_turn(experiments: ExperimentsReport | None) -> Figure | None:
+    """The thesis's Figure 5.17 as a number: for the early-turn study's queries of
+    ``demoreel experiments`` (the end turn set to 15°, 30°, ..., 135°, alone and with the
+    thesis's position offsets), ρ of each plan in joint and in cartesian mode, against the goal
+    (dashed: ρ_demo + 0.1, or 0.1 of ρ relative when ρ_demo ≥ 0.3 and ρ does not measure the
+    early turn on the take). A plan that is not ``ok`` is drawn with an open marker."""
+    if experiments is None or experiments.goals is None:
+        return None
+    study = [e for e in experiments.experiments if e.group == "end turn" and e.end_turn_deg is not None]
+    if not study:
+        return None
+    valid = experiments.measure_valid
+    measure = "rho" if valid else "rho_relative"
+    goal = experiments.rho_demo + 0.10 if valid else 0.10
+    data = []
+    for mode, colour in (("joint", "#ff7f0e"), ("cartesian", "#1f77b4")):
+        for moved, dash in ((False, "solid"), (True, "dash")):
+            rows = [e for e in study if (e.start_offset_m != (0.0, 0.0, 0.0)) == moved]
+            sts = [getattr(e, mode) for e in rows]
+            data.append(
+                {
+                    "type": "scatter",
+                    "mode": "lines+markers",
+                    "x": [e.end_turn_deg for e in rows],
+                    "y": values([getattr(st, measure) for st in sts], 3),
+                    "name": f"{mode}{', thesis offsets' if moved else ''}",
+                    "line": {"color": colour, "dash": dash, "width": 1.6},
+                    "marker": {
+                        "size": 8,
+                        "color": colour,
+                        "symbol": ["circle" if st.status == "ok" else "circle-open" for st in sts],
+                    },
+                    "text": [st.status for st in sts],
+                    "hovertemplate": f"{mode}: end turn %{{x}}°, {measure} %{{y:.3f}} (%{{text}})<extra></extra>",
+                }
+            )
+    axes = {
+        "xaxis": {"title": {"text": "end turn asked for (deg)"}, "dtick": 15},
+        "yaxis": {"title": {"text": "ρ" if valid else "ρ relative"}, "rangemode": "tozero"},
+    }
+    shape = {
+        "type": "line",
+        "xref": "x domain",
+        "x0": 0,
+        "x1": 1,
+        "yref": "y",
+        "y0": goal,
+        "y1": goal,
+        "line": {"color": "#d62728", "width": 1, "dash": "dash"},
+    }
+    layout = _layout(axes, 340, hovermode="closest", shapes=[shape])
+    what = (
+        f"ρ (ρ_demo {experiments.rho_demo:.3f})" if valid else "ρ relative (ρ_demo ≥ 0.3: ρ does not measure it here)"
+    )
+    title = (
+        f"Early turn (the thesis's Figure 5.17 as a number, `demoreel experiments`): {what} of each plan against the "
+        f"end turn; dashed: the goal {goal:.2f}"
+    )
+    return Figure("early-turn", title, {"data": data, "layout": layout}, 340)
+
+
+def take_figures(
+    view: TakeView,
+    tracks: Mapping[str, PlanTrack],
+    max_points: int,
+    config: ReportConfig | None = None,
+    experiments: ExperimentsReport | None = None,
+) -> list[Figure]:
     """Every figure of a take's section, in page order; without a derived file only the raw
-    coordinates."""
+    coordinates. ``config`` gives the window thresholds drawn (defaults when None);
+    ``experiments`` adds the early-turn study."""
     figs: list[Figure | None] = [raw_coordinates(view, max_points)]
+    config = ReportConfig() if config is None else config
     if view.derived is not None:
         truth = truth_on_windows(view)
         figs += [
@@ -612,11 +844,14 @@ def take_figures(view: TakeView, tracks: Mapping[str, PlanTrack], max_points: in
             discarded_histogram(view),
             spread_histograms(view, "range"),
             spread_histograms(view, "std"),
-            hand_orientation(view, max_points, truth),
+            hand_orientation(view, max_points, config.window_max_orientation_spread_deg),
+            spread_histogram(view),
             ik_joints(view, max_points),
             ik_residuals(view, max_points),
+            ik_speed(view, max_points),
             plans_vs_source(view, tracks, max_points),
             endpoint_paths(view, tracks, max_points),
+            early_turn(experiments),
         ]
     return [f for f in figs if f is not None]
 

@@ -19,16 +19,23 @@ import shlex
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
 from demoreel.pipeline import baxter
-from demoreel.pipeline.arrays import AXES, Derived
+from demoreel.pipeline.arrays import AXES, PLAN_OK, Derived, PlanStatus
 from demoreel.pipeline.config import ReportConfig
 from demoreel.pipeline.derived import derived_path_for
 from demoreel.pipeline.summary import TakeSummary, summarize
 from demoreel.replay.inspect import TakeView, arm_order, derived_config
+
+if TYPE_CHECKING:
+    from demoreel.pipeline.experiments import ExperimentsReport
+
+# rho_demo at or above this: rho does not measure the early turn on the take (its reproduction's
+# own orientation wanders); the same bound as demoreel.pipeline.experiments.RHO_VALID_BELOW.
+RHO_VALID_BELOW = 0.30
 
 # ------------------------------------------------------------------------------ take checks
 
@@ -53,8 +60,16 @@ def _wrist_std_p95(s: TakeSummary) -> float | None:
     return max(values) if values else None
 
 
-# One entry per threshold: a later stage's check (orientation spread, velocity violations,
-# DMP reproduction error) is one key in ReportConfig and one line here.
+def _outlier_fraction(s: TakeSummary) -> float | None:
+    with_pose = s.windows - s.windows_without_pose
+    return s.orientation_outlier_windows / with_pose if with_pose else None
+
+
+def _plans_not_ok(s: TakeSummary) -> int | None:
+    return None if s.dmp is None else len(s.dmp.plans) - s.dmp.plans_ok
+
+
+# One entry per threshold: a later stage's check is one key in ReportConfig and one line here.
 RULES: tuple[Rule, ...] = (
     Rule("discarded fraction, mean per window", "max_discarded_fraction", lambda s: s.discarded_fraction.mean),
     Rule(
@@ -85,6 +100,32 @@ RULES: tuple[Rule, ...] = (
         lambda s: None if s.accuracy is None else s.accuracy.orientation_rmse_deg,
         unit="deg",
     ),
+    Rule(
+        "orientation step beyond the truth's",
+        "max_orientation_step_excess_deg",
+        lambda s: None if s.accuracy is None else s.accuracy.max_orientation_step_excess_deg,
+        unit="deg",
+    ),
+    Rule(
+        "orientation spread, 95th percentile of windows",
+        "max_orientation_spread_deg",
+        lambda s: s.orientation_spread_deg.p95,
+        unit="deg",
+    ),
+    Rule("orientation outlier windows", "max_orientation_outlier_fraction", _outlier_fraction),
+    Rule(
+        "IK steps over a velocity limit",
+        "max_velocity_violations",
+        lambda s: None if s.ik is None else s.ik.steps_over_velocity_limit,
+        unit="count",
+    ),
+    Rule(
+        "DMP reproduction MSE",
+        "max_reproduction_mse_rad2",
+        lambda s: None if s.dmp is None else s.dmp.reproduction_mse_rad2,
+        unit="rad²",
+    ),
+    Rule("DMP plans not ok", "max_plans_not_ok", _plans_not_ok, unit="count"),
 )
 
 
@@ -129,9 +170,14 @@ def checks(summary: TakeSummary, config: ReportConfig) -> tuple[Check, ...]:
 
 
 def fmt(value: float | None, unit: str = "", digits: int = 3) -> str:
-    """A number for a table cell: ``—`` for None, metres as cm, fractions as %."""
+    """A number for a table cell: ``—`` for None, metres as cm, fractions as %, counts as
+    integers, ratios (``×``) with two decimals."""
     if value is None or not np.isfinite(value):
         return "—"
+    if unit == "count":
+        return str(int(value))
+    if unit == "×":
+        return f"{value:.2f}×"
     if unit == "m":
         return f"{100 * value:.2f} cm"
     if unit == "":
@@ -157,8 +203,11 @@ class WindowProblem:
 
 def window_problems(derived: Derived, config: ReportConfig) -> list[WindowProblem]:
     """What went wrong in each window of ``derived``: no records, no pose, too many records
-    discarded, wrist range or std past its threshold per axis, a failed IK pose (per reason),
-    a joint step into the window past ``max_joint_step_rad``."""
+    discarded, wrist range or std past its threshold per axis, an orientation outlier (the
+    cleaning flagged it and filled it from its neighbours), the kept records' orientation
+    spread past its threshold, a failed IK pose (per reason), a joint step into the window
+    past ``max_joint_step_rad``, an IK step into it over a URDF velocity limit (the value is
+    ``/ik/status``'s speed / limit ratio)."""
     ws = derived.windows
     k = len(ws)
     nan = np.full(k, np.nan)
@@ -179,6 +228,16 @@ def window_problems(derived: Derived, config: ReportConfig) -> list[WindowProble
         for j, a in enumerate(AXES):
             v = arr[:, 0, j]
             out.append(WindowProblem(f"wrist {kind} {a}", np.nan_to_num(v, nan=0.0) > limit, v, "m"))
+    spread = ws.orientation_spread_deg
+    out += [
+        WindowProblem("orientation outlier (filled from its neighbours)", ws.orientation_outlier.astype(bool), nan),
+        WindowProblem(
+            "orientation spread",
+            np.nan_to_num(spread, nan=0.0) > config.window_max_orientation_spread_deg,
+            spread.astype(np.float64),
+            "deg",
+        ),
+    ]
     st, js = derived.ik_status, derived.ik_joint_states
     if st is not None and len(st):
         at = np.clip(np.searchsorted(ws.index, st.index), 0, max(k - 1, 0))
@@ -195,6 +254,10 @@ def window_problems(derived: Derived, config: ReportConfig) -> list[WindowProble
                     "IK joint step", step > config.max_joint_step_rad, np.where(step > 0, step, np.nan), "rad"
                 )
             )
+        fast = ~np.asarray(st.within_velocity_limits, bool)
+        ratio = np.full(k, np.nan)
+        ratio[at[fast]] = st.max_speed_ratio[fast]
+        out.append(WindowProblem("IK step over a velocity limit", np.isfinite(ratio), ratio, "×"))
     return out
 
 
@@ -336,41 +399,59 @@ def plan_tracks(view: TakeView) -> dict[str, PlanTrack]:
 
 @dataclass(frozen=True)
 class PlanInfo:
-    """A plan against the demonstration it came from: its size, and how far its start and goal
-    are from the demonstration's (joint space: the first and last IK solutions; endpoint: the
-    first and last ``/clean/pose``), which is what a generalisation asks for."""
+    """A plan against the demonstration it came from: its status (``/dmp/plan/NAME/status``:
+    the query, ok or why not, and its measures), its size, and how far its start and goal are
+    from the demonstration's (joint space: the first and last IK solutions; endpoint: the
+    first and last ``/clean/pose``), which is what a generalisation asks for. A plan whose IK
+    failed has a status and no trajectory: ``waypoints`` 0 and the rest None."""
 
     name: str
+    status: PlanStatus | None
     waypoints: int
-    duration_s: float
-    start_s: float
+    duration_s: float | None
+    start_s: float | None
     start_change_rad: float | None
     goal_change_rad: float | None
     start_shift_m: tuple[float, float, float] | None
     goal_shift_m: tuple[float, float, float] | None
     endpoint_from: str
 
+    @property
+    def ok(self) -> bool | None:
+        """Whether its status is ``ok`` (None without a status)."""
+        return None if self.status is None else self.status.status == PLAN_OK
 
-def plan_info(view: TakeView, track: PlanTrack) -> PlanInfo:
+
+def plan_info(view: TakeView, name: str, track: PlanTrack | None) -> PlanInfo:
     d = view.derived
+    status = (d.dmp_plan_status or {}).get(name)
+    if track is None or not len(track.q_rad):
+        return PlanInfo(name, status, 0, None, None, None, None, None, None, "")
     q, xyz = track.q_rad, track.endpoint_m
     src_q = None
     if d.ik_joint_states is not None and len(d.ik_joint_states):
         src_q = arm_order(d.ik_joint_states.name, d.ik_joint_states.position, d.path, "/ik/joint_states")
     src_p = d.pose.position if len(d.pose) else None
-    change = lambda a, b: None if a is None or not len(q) else float(np.abs(a - b).max())
-    shift = lambda a, b: None if a is None or not len(xyz) else tuple(float(v) for v in a - b)
+    change = lambda i: None if src_q is None else float(np.abs(q[i] - src_q[i]).max())
+    shift = lambda i: None if src_p is None or not len(xyz) else tuple(float(v) for v in xyz[i] - src_p[i])
     return PlanInfo(
-        name=track.name,
+        name=name,
+        status=status,
         waypoints=len(q),
-        duration_s=float(track.time_s[-1] - track.time_s[0]) if len(q) else 0.0,
-        start_s=float(track.time_s[0]) if len(q) else 0.0,
-        start_change_rad=change(None if src_q is None else q[0], None if src_q is None else src_q[0]),
-        goal_change_rad=change(None if src_q is None else q[-1], None if src_q is None else src_q[-1]),
-        start_shift_m=shift(None if src_p is None else xyz[0], None if src_p is None else src_p[0]),
-        goal_shift_m=shift(None if src_p is None else xyz[-1], None if src_p is None else src_p[-1]),
+        duration_s=float(track.time_s[-1] - track.time_s[0]),
+        start_s=float(track.time_s[0]),
+        start_change_rad=change(0),
+        goal_change_rad=change(-1),
+        start_shift_m=shift(0),
+        goal_shift_m=shift(-1),
         endpoint_from=track.endpoint_from,
     )
+
+
+def plan_infos(view: TakeView, tracks: Mapping[str, PlanTrack]) -> tuple[PlanInfo, ...]:
+    """Every plan of the take, by name: those with a trajectory and those with only a status."""
+    names = sorted(set(tracks) | set(view.derived.dmp_plan_status or {}))
+    return tuple(plan_info(view, n, tracks.get(n)) for n in names)
 
 
 # --------------------------------------------------------------------------------- reports
@@ -387,10 +468,14 @@ class TakeReport:
     summary : the take's :class:`TakeSummary`, None when its files could not be read
     checks : every threshold rule applied to it
     runs : the worst runs of bad windows
-    plans : its DMP plans against the demonstration
+    plans : its DMP plans against the demonstration, with their statuses
+    experiments : ``demoreel experiments`` on its derived file, when the report ran it
+        (``[report] experiments_max_takes``) or was given it; else None
+    experiments_note : why there are no experiments ("" when there are, or there is no DMP)
     provenance : the derived file's provenance record
     window_s : the cleaning's window length, seconds
-    error : why the take's files could not be read, or None
+    error : why the take's files could not be read (or, for an archive's run, why the take
+        failed), or None
     """
 
     name: str
@@ -400,6 +485,8 @@ class TakeReport:
     checks: tuple[Check, ...] = ()
     runs: tuple[BadRun, ...] = ()
     plans: tuple[PlanInfo, ...] = ()
+    experiments: ExperimentsReport | None = None
+    experiments_note: str = ""
     provenance: Mapping[str, str] = field(default_factory=dict)
     window_s: float = 0.5
     error: str | None = None
@@ -415,8 +502,14 @@ class TakeReport:
         return (self.error is None, -len(self.flags), -worst, self.name)
 
 
-def take_report(view: TakeView, config: ReportConfig, tracks: Mapping[str, PlanTrack] | None = None) -> TakeReport:
-    """The report of a take with its derived file (``view.derived`` must not be None)."""
+def take_report(
+    view: TakeView,
+    config: ReportConfig,
+    tracks: Mapping[str, PlanTrack] | None = None,
+    experiments: ExperimentsReport | str | None = None,
+) -> TakeReport:
+    """The report of a take with its derived file (``view.derived`` must not be None);
+    ``experiments``: its experiments report, or why there is none."""
     d = view.derived
     made_with = derived_config(d)
     summary = summarize(view.take, d, made_with)
@@ -428,10 +521,28 @@ def take_report(view: TakeView, config: ReportConfig, tracks: Mapping[str, PlanT
         summary=summary,
         checks=checks(summary, config),
         runs=bad_runs(view, window_problems(d, config), config.worst_windows),
-        plans=tuple(plan_info(view, t) for t in tracks.values()),
+        plans=plan_infos(view, tracks),
+        experiments=None if isinstance(experiments, str) else experiments,
+        experiments_note=experiments if isinstance(experiments, str) else "",
         provenance=dict(d.provenance),
         window_s=made_with.clean.window_s,
     )
+
+
+def take_experiments(view: TakeView) -> ExperimentsReport | str:
+    """``demoreel experiments`` on the take's derived file (every query planned, one batched
+    IK solve: 1-6 s of CPU), or why it cannot run."""
+    from demoreel.pipeline.experiments import run_experiments
+
+    d = view.derived
+    if d is None or d.dmp_model is None or d.ik_joint_states is None:
+        return "no DMP model in the derived file"
+    if d.dmp_cartesian is None:
+        return "no endpoint DMP (/dmp/model/cartesian) in the derived file"
+    try:
+        return run_experiments(d, derived_config(d))
+    except ValueError as err:  # e.g. no /clean/pose at the DMP's first or last sample
+        return f"could not be planned: {err}"
 
 
 def failed_report(take: Path, derived: Path | None, error: str) -> TakeReport:
@@ -460,15 +571,25 @@ TABLE_COLUMNS: tuple[tuple[str, str, str], ...] = (
     ("IK solved", "ik_success_rate", ""),
     ("IK max residual", "ik_max_position_residual_mm", "mm"),
     ("IK max joint step", "ik_max_joint_step_rad", "rad"),
+    ("IK steps over velocity limit", "ik_steps_over_velocity_limit", "count"),
+    ("IK fastest / limit", "ik_max_speed_ratio", ""),
+    ("orientation outliers", "orientation_outlier_windows", "count"),
+    ("orientation spread median", "orientation_spread_median_deg", "deg"),
     ("position RMSE", "position_rmse_cm", "cm"),
     ("orientation RMSE", "orientation_rmse_deg", "deg"),
+    ("max orientation step", "max_orientation_step_deg", "deg"),
+    ("DMP basis", "dmp_basis_functions", "count"),
+    ("DMP reproduction MSE", "dmp_reproduction_mse_rad2", "rad²"),
+    ("ρ demo", "dmp_rho_demo", "num"),
     ("plans", "plans", "count"),
+    ("plans ok", "dmp_plans_ok", "count"),
     ("flags", "flags", "count"),
 )
 
 
 def table_row(report: TakeReport) -> dict[str, str | int | float | None]:
-    """The archive table's values of one take: its summary row plus ``plans`` and ``flags``."""
+    """The archive table's values of one take: its summary row plus ``plans`` (every plan,
+    with a status or not) and ``flags``."""
     row: dict[str, str | int | float | None] = dict(report.summary.row()) if report.summary else {}
     row["plans"] = len(report.plans) if report.summary else None
     row["flags"] = len(report.flags) if report.summary else None
@@ -486,10 +607,102 @@ def _cm3(d) -> str:
     return f"median {med}, max {mx} cm (x y z)"
 
 
+def _deg3(d) -> str:
+    """Median, 95th percentile and max of a :class:`Distribution` in degrees."""
+    f = lambda v: "—" if v is None else f"{v:.1f}"
+    return f"median {f(d.median)}, 95th percentile {f(d.p95)}, max {f(d.max)} deg"
+
+
+def _num(v: float | None, spec: str) -> str:
+    return "—" if v is None or not np.isfinite(v) else format(v, spec)
+
+
+def _ik_rows(ik) -> list[tuple[str, str]]:
+    failed = ", ".join(f"{c} {r}" for r, c in sorted(ik.failures.items())) or "none failed"
+    rows = [("IK", f"{ik.solved}/{ik.poses} poses solved ({_pct(ik.success_rate)}), tip {ik.tip}; {failed}")]
+    if ik.poses:
+        rows.append(
+            (
+                "IK residuals",
+                f"position median {ik.median_position_residual_mm:.3f} mm, max {ik.max_position_residual_mm:.3f} mm; "
+                f"orientation max {ik.max_orientation_residual_deg:.3f} deg; largest joint step {ik.max_joint_step_rad:.3f} rad"
+                + ("" if ik.first_pose_solved else "; FIRST POSE NOT SOLVED"),
+            )
+        )
+    if ik.steps_over_velocity_limit is not None and ik.poses > 1:
+        rows.append(
+            (
+                "IK joint speeds",
+                f"{ik.steps_over_velocity_limit} of {ik.poses - 1} steps over a URDF velocity limit; fastest "
+                f"{ik.worst_joint} {ik.worst_joint_speed_rad_s:.2f} rad/s ({_pct(ik.max_speed_ratio)} of its "
+                f"{ik.worst_joint_limit_rad_s:g} rad/s limit); fastest of any joint {ik.max_joint_speed_rad_s:.2f} rad/s",
+            )
+        )
+    return rows
+
+
+def plan_text(p: PlanStatus) -> str:
+    """A plan's status in a few words: ``ok (joint, config; rho 0.36, relative 0.01)``."""
+    why = f": {p.detail}" if p.detail and p.status != PLAN_OK else ""
+    rho = f"; ρ {_num(p.rho, '.2f')}, relative {_num(p.rho_relative, '.2f')}" if np.isfinite(p.joint_mse_rad2) else ""
+    return f"{p.status}{why} ({p.mode}, {p.source}{rho})"
+
+
+def _dmp_rows(report: TakeReport) -> list[tuple[str, str]]:
+    dmp = report.summary.dmp
+    if dmp is None:
+        rows = [("DMP", "no model in the derived file (the [dmp] stage did not run, or IK solved fewer than 2 poses)")]
+    else:
+        rho = _num(dmp.rho_demo, ".3f")
+        if dmp.rho_demo is not None and dmp.rho_demo >= RHO_VALID_BELOW:
+            rho += " (≥ 0.3: on this take ρ does not measure the early turn; ρ relative does)"
+        rows = [
+            (
+                "DMP",
+                f"{dmp.basis_functions} basis functions per joint ({dmp.basis_reason or 'no reason recorded'}), "
+                f"τ {dmp.tau_s:.2f} s, {dmp.samples} samples ({dmp.interpolated} interpolated); reproduction MSE "
+                f"{_num(dmp.reproduction_mse_rad2, '.4g')} rad², goal error {_pct(dmp.goal_error_fraction)} of a "
+                f"joint's range; ρ_demo {rho}",
+            )
+        ]
+    with_status = [p for p in report.plans if p.status is not None]
+    if with_status:
+        ok = sum(bool(p.ok) for p in with_status)
+        rows.append(
+            (
+                "DMP plans",
+                f"{ok} of {len(with_status)} ok; " + "; ".join(f"{p.name} {plan_text(p.status)}" for p in with_status),
+            )
+        )
+    other = [p for p in report.plans if p.status is None]
+    if other:
+        rows.append(
+            (
+                "DMP plans without a status",
+                "; ".join(f"{p.name}: {p.waypoints} waypoints over {p.duration_s:.2f} s" for p in other),
+            )
+        )
+    ex = report.experiments
+    if ex is not None:
+        n = len(ex.experiments)
+        joint = sum(e.joint.status == PLAN_OK for e in ex.experiments)
+        cart = sum(e.cartesian.status == PLAN_OK for e in ex.experiments)
+        text = f"{n} queries for {ex.label or 'an unlabelled take'}: joint mode {joint} ok, cartesian {cart} ok"
+        if ex.goals is not None:
+            g = ex.goals
+            text += (
+                f"; early-turn goals (cartesian, {g.measure}): ρ {g.rho}/{g.queries}, final error {g.final_error}/"
+                f"{g.queries}, limits {g.limits}/{g.queries}, velocity jumps {g.continuity}/{g.queries}"
+            )
+        rows.append(("experiments", text))
+    elif report.experiments_note:
+        rows.append(("experiments", report.experiments_note))
+    return rows
+
+
 def summary_rows(report: TakeReport) -> list[tuple[str, str]]:
-    """The take's summary table, (what, value) rows, from its :class:`TakeSummary`, plans and
-    provenance. A later stage's numbers (orientation outliers, velocity checks, DMP
-    reproduction error) are a row each here."""
+    """The take's summary table, (what, value) rows, from its :class:`TakeSummary`, plans,
+    experiments and provenance."""
     s = report.summary
     if s is None:
         return [("error", report.error or "")]
@@ -513,38 +726,28 @@ def summary_rows(report: TakeReport) -> list[tuple[str, str]]:
         ("wrist range per window", _cm3(s.range_m["wrist"])),
         ("wrist std per window", _cm3(s.std_m["wrist"])),
         ("thumb range per window", _cm3(s.range_m["thumb"])),
+        (
+            "hand orientation",
+            f"{s.orientation_outlier_windows} outlier windows of {s.windows - s.windows_without_pose} with a pose "
+            f"(orientation filled from their neighbours); kept records' spread per window "
+            + _deg3(s.orientation_spread_deg),
+        ),
     ]
-    ik = s.ik
-    if ik is not None:
-        failed = ", ".join(f"{c} {r}" for r, c in sorted(ik.failures.items())) or "none failed"
-        rows.append(("IK", f"{ik.solved}/{ik.poses} poses solved ({_pct(ik.success_rate)}), tip {ik.tip}; {failed}"))
-        if ik.poses:
-            rows.append(
-                (
-                    "IK residuals",
-                    f"position median {ik.median_position_residual_mm:.3f} mm, max {ik.max_position_residual_mm:.3f} mm; "
-                    f"orientation max {ik.max_orientation_residual_deg:.3f} deg; largest joint step {ik.max_joint_step_rad:.3f} rad"
-                    + ("" if ik.first_pose_solved else "; FIRST POSE NOT SOLVED"),
-                )
-            )
-    else:
-        rows.append(("IK", "did not run"))
-    if report.plans:
-        rows.append(
-            (
-                "DMP plans",
-                "; ".join(f"{p.name}: {p.waypoints} waypoints over {p.duration_s:.2f} s" for p in report.plans),
-            )
-        )
+    rows += _ik_rows(s.ik) if s.ik is not None else [("IK", "did not run")]
+    rows += _dmp_rows(report)
     acc = s.accuracy
     if acc is not None and acc.poses:
-        rows.append(
-            (
-                "accuracy against ground truth",
-                f"position RMSE {acc.position_rmse_cm:.2f} cm, orientation RMSE {acc.orientation_rmse_deg:.1f} deg "
-                f"over {acc.poses} poses (offsets removed)",
-            )
+        text = (
+            f"position RMSE {acc.position_rmse_cm:.2f} cm, orientation RMSE {acc.orientation_rmse_deg:.1f} deg "
+            f"over {acc.poses} poses (offsets removed)"
         )
+        if acc.max_orientation_step_deg is not None:
+            text += (
+                f"; largest orientation step between poses {acc.max_orientation_step_deg:.1f} deg (the truth's "
+                f"{acc.truth_max_orientation_step_deg:.1f} deg; at most {acc.max_orientation_step_excess_deg:.1f} deg "
+                "beyond the truth's over a step)"
+            )
+        rows.append(("accuracy against ground truth", text))
     prov = report.provenance
     if prov:
         rows.append(

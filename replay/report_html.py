@@ -16,20 +16,27 @@ when the figures in view at load are drawn, with the milliseconds since navigati
 from __future__ import annotations
 
 import base64
+import dataclasses
 import datetime as dt
 import functools
 import gzip
+import hashlib
 import html
 import json
+import math
 import os
-from collections.abc import Callable, Sequence
+import shlex
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from demoreel import __version__
+from demoreel.pipeline.arrays import PLAN_OK, PlanStatus
 from demoreel.pipeline.config import ReportConfig
 from demoreel.pipeline.derived import derived_path_for
 from demoreel.pipeline.frames import TakeError
+from demoreel.pipeline.provenance import code_version
 from demoreel.replay.figures import Figure, archive_distributions, raw_coordinates, take_figures
 from demoreel.replay.inspect import load_view
 from demoreel.replay.report import (
@@ -41,13 +48,20 @@ from demoreel.replay.report import (
     plan_tracks,
     summary_rows,
     table_row,
+    take_experiments,
     take_report,
     view_command,
 )
 from demoreel.schemas.errors import InputError
 from demoreel.schemas.outputs import REPORT_MARK, same_file
 
+if TYPE_CHECKING:
+    from demoreel.pipeline.experiments import ExperimentsReport
+
 CSP = "default-src 'none'; script-src 'unsafe-inline'; style-src 'unsafe-inline'; img-src data: blob:; font-src data:"
+# The head's record of what the report was made from (inputs_digest): a rerun with the same
+# inputs need not write it again.
+INPUTS_META = "demoreel-inputs"
 
 
 # How the tests and bench/bench_report.py start Debian's headless Chromium on a report: nothing
@@ -143,32 +157,69 @@ def _runs_html(rep: TakeReport) -> str:
     )
 
 
+def _cm(v) -> str:
+    return "—" if v is None else " ".join(f"{100 * c:+.1f}" for c in v)
+
+
+def _n(v: float | None, spec: str, unit: str = "") -> str:
+    return "—" if v is None or not math.isfinite(v) else format(v, spec) + unit
+
+
+def _status_cell(st: PlanStatus | None) -> str:
+    """A plan's status, coloured, with why it is not ok."""
+    if st is None:
+        return '<span class="muted">no status</span>'
+    cls = "ok" if st.status == PLAN_OK else "error"
+    why = f"<br><small>{_e(st.detail)}</small>" if st.detail and st.status != PLAN_OK else ""
+    return f'<span class="{cls}">{_e(st.status)}</span>{why}'
+
+
+def _query(st: PlanStatus | None) -> str:
+    if st is None:
+        return "—"
+    turn = f", goal turned {st.goal_rotate_deg:+g}° about {st.goal_rotate_axis}" if st.goal_rotate_deg else ""
+    return _e(f"{st.mode} ({st.source}); start {_cm(st.start_offset_m)}, goal {_cm(st.goal_offset_m)} cm{turn}")
+
+
 def _plans_html(rep: TakeReport) -> str:
     if not rep.plans:
         return ""
-
-    def cm(v) -> str:
-        return "—" if v is None else " ".join(f"{100 * c:+.1f}" for c in v)
-
-    rows = [
-        [
-            _e(p.name),
-            str(p.waypoints),
-            f"{p.duration_s:.2f} s",
-            f"{p.start_s:.2f} s",
-            fmt(p.start_change_rad, "rad"),
-            fmt(p.goal_change_rad, "rad"),
-            cm(p.start_shift_m),
-            cm(p.goal_shift_m),
-            _e(p.endpoint_from),
-        ]
-        for p in rep.plans
-    ]
+    rows = []
+    for p in rep.plans:
+        st = p.status
+        measured = st is not None and math.isfinite(st.joint_mse_rad2)
+        rows.append(
+            [
+                _e(p.name),
+                _status_cell(st),
+                _query(st),
+                _n(st.joint_mse_rad2, ".4g", " rad²") if measured else "—",
+                f"{_n(1000 * st.final_position_error_m, '.1f', ' mm')}, {_n(st.final_orientation_error_deg, '.2f', '°')}"
+                if measured
+                else "—",
+                _n(st.max_joint_speed_rad_s, ".2f", " rad/s") if measured else "—",
+                _n(st.translation_done_s, ".2f", " s") if measured else "—",
+                _n(st.rho, ".2f") if measured else "—",
+                _n(st.rho_relative, ".2f") if measured else "—",
+                f"{p.waypoints} over {p.duration_s:.2f} s from {p.start_s:.2f} s" if p.waypoints else "none",
+                fmt(p.start_change_rad, "rad"),
+                fmt(p.goal_change_rad, "rad"),
+                _cm(p.start_shift_m),
+                _cm(p.goal_shift_m),
+                _e(p.endpoint_from or "—"),
+            ]
+        )
     head = [
         "plan",
-        "waypoints",
-        "duration",
-        "starts at",
+        "status",
+        "query (offsets cm x y z)",
+        "joint MSE",
+        "final error",
+        "max joint speed",
+        "t_T",
+        "ρ",
+        "ρ relative",
+        "trajectory (waypoints)",
         "start Δq max",
         "goal Δq max",
         "start shift (cm x y z)",
@@ -176,10 +227,73 @@ def _plans_html(rep: TakeReport) -> str:
         "endpoint from",
     ]
     return (
-        "<h3>DMP plans against the demonstration</h3><p>Joint change: the largest |Δq| of the plan's first (last) "
-        "waypoint against the first (last) IK solution; shift: its endpoint against the first (last) cleaned pose.</p>"
+        "<h3>DMP plans against the demonstration</h3><p>The plans the derived file records (<code>process</code> "
+        "plans <code>reproduce</code> and the config's queries, <code>demoreel plan</code> adds more) with their "
+        "status and measures from <code>/dmp/plan/NAME/status</code>: joint MSE against the demonstration's IK "
+        "joints, final error against the query's goal pose, t_T the time the translation is done, ρ the early-turn "
+        "measure. Joint change: the largest |Δq| of the plan's first (last) waypoint against the first (last) IK "
+        "solution; shift: its endpoint against the first (last) cleaned pose.</p>"
+        + '<div class="scroll">'
         + _table(head, rows, "plans")
+        + "</div>"
     )
+
+
+def _mode_cell(st: PlanStatus) -> str:
+    if not math.isfinite(st.joint_mse_rad2):
+        return _status_cell(st)
+    return (
+        f"{_status_cell(st)} · ρ {_n(st.rho, '.2f')} / {_n(st.rho_relative, '.2f')} · "
+        f"{_n(1000 * st.final_position_error_m, '.1f', ' mm')} {_n(st.final_orientation_error_deg, '.1f', '°')}"
+    )
+
+
+def _experiments_html(rep: TakeReport) -> str:
+    ex = rep.experiments
+    if ex is None:
+        if not rep.experiments_note:
+            return ""
+        return (
+            f"<h3>Experiments</h3><p>Not run: {_e(rep.experiments_note)}. "
+            f"<code>{_e(f'demoreel experiments {shlex.quote(str(rep.derived))}')}</code> runs them.</p>"
+        )
+    valid = (
+        ""
+        if ex.measure_valid
+        else " ρ_demo ≥ 0.3: on this take ρ does not measure the early turn (the reproduction's own orientation "
+        "wanders before the turn); the goals use ρ relative, measured from each planner's reproduction."
+    )
+    intro = (
+        f"<h3>Experiments: the thesis's generalisation queries, the early turn and the reachability boundary</h3>"
+        f"<p>For {_e(ex.label or 'an unlabelled take')}, as <code>demoreel experiments</code> plans them from the "
+        f"derived file (not stored in it): demonstrated turn about a {ex.demo_turn_deg:.1f}°; ρ_demo "
+        f"{_n(ex.rho_demo, '.3f')} (cartesian reproduction {_n(ex.rho_demo_cartesian, '.3f')}).{_e(valid)} Each "
+        "cell: status · ρ / ρ relative · final error.</p>"
+    )
+    rows = [[_e(e.description), _e(e.group), _mode_cell(e.joint), _mode_cell(e.cartesian)] for e in ex.experiments]
+    rows.insert(0, ["reproduce", "", _mode_cell(ex.reproduce[0]), _mode_cell(ex.reproduce[1])])
+    table = _table(["query", "group", "joint DMP (the thesis's)", "cartesian mode"], rows, "experiments")
+    bounds = [
+        [
+            _e(b.direction),
+            f"{100 * b.last_ok_m:.0f} cm",
+            "none up to " + f"{100 * b.searched_m:.0f} cm"
+            if b.first_failure is None
+            else f"{_status_cell(b.first_failure)}",
+        ]
+        for b in ex.boundary
+    ]
+    out = intro + '<div class="scroll">' + table + "</div>"
+    out += "<p>Reachability boundary: the start moved in 1 cm steps (joint mode).</p>"
+    out += _table(["direction", "ok up to", "first failure"], bounds, "boundary")
+    if ex.goals is not None:
+        g = ex.goals
+        out += (
+            f"<p>Early-turn goals over the {g.queries} study queries in cartesian mode ({_e(g.measure)}): ρ "
+            f"{g.rho}/{g.queries}, final error ≤ 1 cm and 2° {g.final_error}/{g.queries}, limits "
+            f"{g.limits}/{g.queries}, velocity jumps ≤ 5% of the peak {g.continuity}/{g.queries}.</p>"
+        )
+    return out
 
 
 def take_section(i: int, section: Section) -> tuple[str, str]:
@@ -206,6 +320,7 @@ def take_section(i: int, section: Section) -> tuple[str, str]:
         parts.append(_table(["", ""], [[_e(k), _e(v)] for k, v in summary_rows(rep)], "summary"))
         parts.append(_runs_html(rep))
         parts.append(_plans_html(rep))
+        parts.append(_experiments_html(rep))
     parts += [_figure_html(f, pid, f"fig-{i}-{f.key}") for f in section.figures]
     parts.append("</section>")
     script = f'<script type="application/gzip+base64" id="{pid}">{payload(section.figures)}</script>'
@@ -225,6 +340,8 @@ def _cell(value, unit: str) -> str:
         text = f"{100 * value:.2f} cm"
     elif unit == "":
         text = f"{100 * value:.1f} %"
+    elif unit == "num":
+        text = f"{value:.3g}"
     else:
         text = f"{value:.3g} {unit}"
     return f'<td data-v="{value!r}">{_e(text)}</td>'
@@ -283,7 +400,7 @@ table.sortable th{cursor:pointer;user-select:none;white-space:nowrap}table.sorta
 table.sortable th[aria-sort=descending]::after{content:" ▼"}table.sortable td{white-space:nowrap}
 tr.flag td:first-child{border-left:4px solid #e6a700}tr.bad td:first-child{border-left:4px solid #d62728}
 .scroll{overflow-x:auto}code{font:12px ui-monospace,Menlo,Consolas,monospace;background:#f6f6f6;padding:0 3px}
-.error{color:#b00;font-weight:600}.ok{color:#2a7a2a}ul.flags{color:#9a5b00}
+.error{color:#b00;font-weight:600}.ok{color:#2a7a2a}ul.flags{color:#9a5b00}.muted{color:#888}
 figure.fig{margin:14px 0}figcaption{font-weight:600;margin-bottom:2px}
 .plot{border:1px solid #eee;color:#999;display:flex;align-items:center;justify-content:center}
 .plot[data-rendered]{display:block;color:inherit}p.meta{color:#666;margin:0}
@@ -350,12 +467,14 @@ SCRIPT = """
 """
 
 
-def page(title: str, meta: str, body: str, scripts: Sequence[str]) -> str:
-    """The whole file: head (generator mark, CSP, styles), plotly.js once, body, payloads, script."""
+def page(title: str, meta: str, body: str, scripts: Sequence[str], inputs: str = "") -> str:
+    """The whole file: head (generator mark, the digest of its inputs, CSP, styles), plotly.js
+    once, body, payloads, script."""
     return "".join(
         [
             "<!DOCTYPE html>\n",
             f'<html lang="en"><head><meta charset="utf-8">{REPORT_MARK}',
+            f'<meta name="{INPUTS_META}" content="{_e(inputs)}">',
             f'<meta http-equiv="Content-Security-Policy" content="{CSP}">',
             '<meta name="viewport" content="width=device-width, initial-scale=1">',
             f"<title>{_e(title)}</title><style>{CSS}</style>",
@@ -368,8 +487,9 @@ def page(title: str, meta: str, body: str, scripts: Sequence[str]) -> str:
     )
 
 
-def render(sections: Sequence[Section], distributions: Figure | None, made_at: str) -> str:
-    """The page of one take (its section alone) or of several (the archive part first)."""
+def render(sections: Sequence[Section], distributions: Figure | None, made_at: str, inputs: str = "") -> str:
+    """The page of one take (its section alone) or of several (the archive part first);
+    ``inputs`` is the digest of what it was made from (:func:`inputs_digest`)."""
     meta = (
         f"demoreel {_e(__version__)} · plotly.js {_e(plotly_js_version())} · made {_e(made_at)} · "
         "long series are shown as the min and max of bins (each figure says so)"
@@ -386,7 +506,7 @@ def render(sections: Sequence[Section], distributions: Figure | None, made_at: s
         body, script = take_section(i, s)
         bodies.append(body)
         scripts.append(script)
-    return page(title, meta, "".join(bodies), scripts)
+    return page(title, meta, "".join(bodies), scripts, inputs)
 
 
 def write_text_atomic(path: Path, text: str) -> Path:
@@ -405,30 +525,105 @@ def write_text_atomic(path: Path, text: str) -> Path:
 # ------------------------------------------------------------------------------ assembling
 
 
-def read_section(take: Path, derived: Path | None, config: ReportConfig, max_points: int) -> Section:
+def read_section(
+    take: Path,
+    derived: Path | None,
+    config: ReportConfig,
+    max_points: int,
+    *,
+    experiments: ExperimentsReport | str | None = None,
+    run_experiments: bool = False,
+    error: str | None = None,
+) -> Section:
     """One take's :class:`Section`, from its files. A take that cannot be read, a derived file
     that is missing, unreadable or made from another take: a report with its error (and,
-    when the take itself reads, the raw coordinates)."""
+    when the take itself reads, the raw coordinates).
+
+    ``experiments``: the take's experiments report when the caller has it, or why they are
+    not run; else, with ``run_experiments``, they are run on the derived file. ``error``: what
+    the caller already
+    knows went wrong with the take (an archive run's failed row): the section says so, with
+    whatever its files still show.
+    """
     derived = derived_path_for(take) if derived is None else derived
-    view, error = None, None
+    view, read_error = None, None
     try:
         try:
             view = load_view(take, derived if derived.exists() else None, find_derived=False)
         except InputError as err:
             if same_file(err.path, take):
                 raise
-            error = str(err)  # the derived file is at fault: show what the take alone says
+            read_error = str(err)  # the derived file is at fault: show what the take alone says
             view = load_view(take, None, find_derived=False)
-        if view.derived is None and error is None:
-            error = f"{derived}: no derived file (run `demoreel process {take}`)"
+        if view.derived is None and read_error is None:
+            read_error = f"{derived}: no derived file (run `demoreel process {take}`)"
     except TakeError as err:
-        return Section(failed_report(take, derived, str(InputError(take, err.where, err.what))), ())
+        return Section(failed_report(take, derived, error or str(InputError(take, err.where, err.what))), ())
     except InputError as err:
-        return Section(failed_report(take, derived, str(err)), ())
-    if error is not None:
-        return Section(failed_report(take, derived, error), [raw_coordinates(view, max_points)])
+        return Section(failed_report(take, derived, error or str(err)), ())
+    if read_error is not None:
+        return Section(failed_report(take, derived, error or read_error), [raw_coordinates(view, max_points)])
     tracks = plan_tracks(view)
-    return Section(take_report(view, config, tracks), take_figures(view, tracks, max_points))
+    if view.derived.dmp_model is None:
+        experiments = None
+    elif experiments is None:
+        experiments = take_experiments(view) if run_experiments else "not asked for"
+    rep = take_report(view, config, tracks, experiments)
+    if error is not None:
+        rep = dataclasses.replace(rep, error=error)
+    return Section(rep, take_figures(view, tracks, max_points, config, rep.experiments))
+
+
+@functools.cache
+def report_code_version() -> str:
+    """What a report's content depends on besides its inputs: the code that makes derived
+    files and summaries (:func:`~demoreel.pipeline.provenance.code_version`), the replay
+    package's sources and the plotly.js version."""
+    h = hashlib.sha256(f"{code_version()}\0{plotly_js_version()}".encode())
+    for p in sorted(Path(__file__).parent.glob("*.py")):
+        h.update(p.name.encode() + b"\0" + p.read_bytes())
+    return h.hexdigest()[:16]
+
+
+def _stat(path: Path) -> str:
+    try:
+        st = path.stat()
+    except OSError:
+        return "-"
+    return f"{st.st_size}:{st.st_mtime_ns}"
+
+
+def inputs_digest(
+    takes: Sequence[tuple[Path, Path | None]], config: ReportConfig, errors: Mapping[Path, str] | None = None
+) -> str:
+    """The sha256 of everything a report of ``takes`` is made from: each take's and derived
+    file's path, size and modification time (a take never changes; ``process`` and ``plan``
+    rewrite a derived file), the known errors, the ``[report]`` config and
+    :func:`report_code_version`. A report whose head holds the same digest is current."""
+    errors = errors or {}
+    h = hashlib.sha256(report_code_version().encode())
+    h.update(json.dumps(dataclasses.asdict(config), sort_keys=True).encode())
+    for take, derived in takes:
+        take = Path(take)
+        derived = derived_path_for(take) if derived is None else Path(derived)
+        line = f"{take.resolve()}\0{_stat(take)}\0{derived.resolve()}\0{_stat(derived)}\0{errors.get(take, '')}\n"
+        h.update(line.encode())
+    return h.hexdigest()
+
+
+def report_is_current(
+    out: Path, takes: Sequence[tuple[Path, Path | None]], config: ReportConfig, errors: Mapping[Path, str] | None = None
+) -> bool:
+    """Whether ``out`` is a report made from exactly these inputs (:func:`inputs_digest`): its
+    first kilobyte says so, so nothing else of it is read."""
+    try:
+        with open(out, "rb") as f:
+            head = f.read(1024).decode("utf-8", "replace")
+    except OSError:
+        return False
+    if REPORT_MARK not in head:
+        return False
+    return f'<meta name="{INPUTS_META}" content="{inputs_digest(takes, config, errors)}">' in head
 
 
 def write_report(
@@ -437,14 +632,36 @@ def write_report(
     config: ReportConfig,
     *,
     on_take: Callable[[TakeReport], None] | None = None,
+    experiments: Mapping[Path, ExperimentsReport] | None = None,
+    errors: Mapping[Path, str] | None = None,
 ) -> list[TakeReport]:
     """Write the report of ``takes`` (take, derived file or None for the one beside it) to
     ``out``: one take's page, or an archive's (worst takes first) for several. Returns the
-    reports in page order. The file is written under a temporary name, then renamed."""
+    reports in page order. The file is written under a temporary name, then renamed.
+
+    ``experiments``: experiments reports the caller has, by take path (``demoreel demo`` ran
+    them already); the other takes' are run when the report has at most ``[report]
+    experiments_max_takes`` takes. ``errors``: by take path, why an archive run failed it.
+    """
     max_points = config.max_points if len(takes) == 1 else config.archive_max_points
+    run = len(takes) <= config.experiments_max_takes
+    experiments, errors = experiments or {}, errors or {}
+    not_run = (
+        f"the report has {len(takes)} take{'s' if len(takes) != 1 else ''}, more than [report] "
+        f"experiments_max_takes = {config.experiments_max_takes}"
+    )
     sections = []
     for take, derived in takes:
-        s = read_section(Path(take), None if derived is None else Path(derived), config, max_points)
+        take = Path(take)
+        s = read_section(
+            take,
+            None if derived is None else Path(derived),
+            config,
+            max_points,
+            experiments=experiments.get(take, None if run else not_run),
+            run_experiments=run,
+            error=errors.get(take),
+        )
         sections.append(s)
         if on_take:
             on_take(s.report)
@@ -452,5 +669,6 @@ def write_report(
         sections.sort(key=lambda s: s.report.rank())
     distributions = archive_distributions([s.report for s in sections]) if len(sections) > 1 else None
     made_at = dt.datetime.now(dt.UTC).isoformat(timespec="seconds")
-    write_text_atomic(Path(out), render(sections, distributions, made_at))
+    inputs = inputs_digest(takes, config, errors)
+    write_text_atomic(Path(out), render(sections, distributions, made_at, inputs))
     return [s.report for s in sections]

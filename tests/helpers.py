@@ -15,13 +15,14 @@ import numpy as np
 from rosbags.highlevel import AnyReader
 
 from demoreel.pipeline import baxter, kinematics
-from demoreel.pipeline.arrays import Derived, IkStatus, JointPlan, JointStates, WindowStats
+from demoreel.pipeline.arrays import Derived, IkStatus, JointPlan, JointStates, PlanStatus, WindowStats
 from demoreel.pipeline.derived import (
     derived_path_for,
     encode_histograms,
     encode_ik_status,
     encode_joint_states,
     encode_plan,
+    encode_plan_status,
     encode_windows,
 )
 from demoreel.recorder.synthetic import write_synthetic
@@ -168,9 +169,38 @@ def arm_motion(t_s: np.ndarray) -> np.ndarray:
     return q
 
 
-def make_derived(take_path: Path, *, path_plan: bool = True, config: str = "{}") -> Derived:
+UNREACHED_PLAN = "far_right"
+
+
+def plan_statuses(t0_ns: int) -> dict[str, PlanStatus]:
+    """The ``statuses`` of :func:`make_derived`: ``goal_left`` ok, ``with_path`` leaving
+    right_s0's position limit 3 s in, and ``far_right`` (no trajectory) whose goal IK failed."""
+    common = {"source": "config", "mode": "joint", "start_offset_m": (0.0, 0.0, 0.0), "goal_rotate_axis": "a"}
+    return {
+        PLAN: PlanStatus(
+            PLAN, stamp_ns=t0_ns + 2 * 10**9, goal_offset_m=(0.0, 0.1, 0.0), goal_rotate_deg=0.0, status="ok",
+            joint_mse_rad2=0.004, final_position_error_m=0.002, final_orientation_error_deg=0.5,
+            max_joint_speed_rad_s=0.5, translation_done_s=4.0, rho=0.25, rho_relative=0.05, **common,
+        ),
+        PATH_PLAN: PlanStatus(
+            PATH_PLAN, stamp_ns=t0_ns, goal_offset_m=(0.0, 0.0, 0.0), goal_rotate_deg=30.0, status="limits-violated",
+            detail="right_s0 leaves its position limit at 3.00 s", violated_joint="right_s0", violated_time_s=3.0,
+            violated_kind="position", violated_value=1.8, violated_limit=1.7016, joint_mse_rad2=0.02,
+            final_position_error_m=0.01, final_orientation_error_deg=2.5, max_joint_speed_rad_s=0.6,
+            translation_done_s=4.5, rho=0.6, rho_relative=0.4, **common,
+        ),
+        UNREACHED_PLAN: PlanStatus(
+            UNREACHED_PLAN, stamp_ns=t0_ns, goal_offset_m=(0.0, -2.0, 0.0), goal_rotate_deg=0.0, status="ik-failed",
+            detail="IK failed for the goal pose (unreachable)", ik_failed_end="goal", ik_reason="unreachable", **common,
+        ),
+    }  # fmt: skip
+
+
+def make_derived(take_path: Path, *, path_plan: bool = True, config: str = "{}", statuses: bool = False) -> Derived:
     """A derived file beside the take: windows, poses (ground truth at window centres), IK,
-    two DMP plans and, for one of them, its endpoint path ``/dmp/plan/NAME/path``."""
+    two DMP plans and, for one of them, its endpoint path ``/dmp/plan/NAME/path``; with
+    ``statuses``, ``/dmp/plan/NAME/status`` of :func:`plan_statuses` as well (a third plan
+    with a status only)."""
     take = read_take(take_path)
     st = take.skeleton.stamp_ns
     t0, w = int(st[0]), 500_000_000
@@ -241,6 +271,9 @@ def make_derived(take_path: Path, *, path_plan: bool = True, config: str = "{}")
         for name, plan in plans.items():
             wr.add_channel(f"/dmp/plan/{name}", registry.JOINT_TRAJECTORY)
             wr.write(f"/dmp/plan/{name}", encode_plan(plan), plan.stamp_ns)
+        for name, st in (plan_statuses(t0) if statuses else {}).items():
+            wr.add_channel(f"/dmp/plan/{name}/status", registry.DMP_PLAN_STATUS)
+            wr.write(f"/dmp/plan/{name}/status", encode_plan_status(st), st.stamp_ns)
         if path_plan:
             chain = kinematics.baxter_right_arm("right_gripper")
             xyz, rot = kinematics.forward_kinematics(chain, qp)
@@ -265,10 +298,13 @@ def make_derived(take_path: Path, *, path_plan: bool = True, config: str = "{}")
     return d
 
 
-def make_take(folder: Path, name: str = "pick", demo: str = "pick-place", seconds: float = 12.0, seed: int = 1) -> Path:
+def make_take(
+    folder: Path, name: str = "pick", demo: str = "pick-place", seconds: float = 12.0, seed: int = 1, **derived
+) -> Path:
+    """A synthetic take and its :func:`make_derived` file (``derived``: its keywords)."""
     path = folder / f"{name}.mcap"
     write_synthetic(path, demo, seed=seed, duration_s=seconds)
-    make_derived(path)
+    make_derived(path, **derived)
     return path
 
 

@@ -48,6 +48,8 @@ def test_run_demo_summary_and_a_foreign_take_is_never_overwritten(tmp_path):
     assert lines[-1].endswith(f"open it in a browser: {report.resolve().as_uri()}")
     text = report.read_text()
     assert all(f"<h2>{t['demo']} <small>" in text for t in summary["takes"]) and "(Figure 5.1)" in text
+    # the experiments the demo ran are in its report (an archive's report would not run them)
+    assert text.count("Experiments: the thesis's generalisation queries") == 2 and "experiments_max_takes" not in text
     for t, line in zip(summary["takes"], lines[-3:-1], strict=True):  # the recordings step: an .rrd per demo
         assert line.startswith(f"recording {t['rrd']}: open it with") and Path(t["rrd"]).stat().st_size > 0
     ik_lines = [line for line in lines if line.startswith("  ik ")]

@@ -38,13 +38,17 @@ from demoreel.schemas.outputs import file_kind
 
 @pytest.fixture(scope="module")
 def archive(tmp_path_factory) -> Path:
-    """Two processed synthetic demonstrations, a take with DMP plans and failed IK poses
+    """Two processed synthetic demonstrations, a take processed without a preset (its hand
+    far outside Baxter's reach: most IK poses fail, steps over the velocity limits, outlier
+    windows, a plan leaving a limit), a take with DMP plans, their statuses and failed IK poses
     (tests/helpers.make_derived), and a truncated take."""
     d = tmp_path_factory.mktemp("archive")
     for demo, seed in (("pick-place", 1), ("pour", 2)):
         write_synthetic(d / f"{demo}.mcap", demo, seed=seed, duration_s=8.0)
         process_takes([d / f"{demo}.mcap"], load_config(preset=demo))
-    make_take(d, "planned", seconds=12.0)
+    write_synthetic(d / "unplaced.mcap", "pick-place", seed=0, duration_s=8.0)
+    process_takes([d / "unplaced.mcap"], load_config())
+    make_take(d, "planned", seconds=12.0, statuses=True)
     good = (d / "pour.mcap").read_bytes()
     (d / "broken.mcap").write_bytes(good[: len(good) // 3])
     return d
@@ -71,8 +75,10 @@ def test_a_take_report_is_the_files_numbers_and_flags_what_crosses_a_threshold(a
     flagged = {c.key: c for c in rep.flags}
     assert flagged["max_ik_failed_fraction"].value == pytest.approx(4 / len(st))
     assert "max_discarded_fraction" not in flagged
-    failed_at = sorted(r.at_s for r in rep.runs if any(p[0] == "IK failed: unreachable" for p in r.problems))
-    assert failed_at == pytest.approx([1.75, 5.25, 8.75, 12.25])
+    failed_runs = [r for r in rep.runs if any(p[0] == "IK failed: unreachable" for p in r.problems)]
+    for window in np.flatnonzero(~st.success):  # each failed pose is in a run that says so
+        assert any(r.first_window <= window <= r.last_window for r in failed_runs), window
+    assert [r.at_s for r in failed_runs if r.first_window == r.last_window] == pytest.approx([5.25, 12.25])
     for r in rep.runs:
         assert report.inspect_command(rep.take, r.at_s) == f"demoreel inspect {rep.take} --at {r.at_s:.2f}"
     # loosening the threshold unflags it; checks follow the config
@@ -84,7 +90,8 @@ def test_the_plans_are_compared_with_the_demonstration(archive):
     view = load_view(archive / "planned.mcap")
     rep = report.take_report(view, ReportConfig())
     plans = {p.name: p for p in rep.plans}
-    assert set(plans) == {"goal_left", "with_path"}
+    assert set(plans) == {"goal_left", "with_path", "far_right"}  # far_right: a status, no trajectory
+    plans.pop("far_right")
     for p in plans.values():
         assert p.waypoints == 61 and p.duration_s == pytest.approx(6.0)
     assert plans["with_path"].endpoint_from == "path" and plans["goal_left"].endpoint_from == "forward kinematics"
@@ -94,6 +101,106 @@ def test_the_plans_are_compared_with_the_demonstration(archive):
     assert np.allclose(stored.endpoint_m - fk.endpoint_m, [0, 0, 0.1], atol=1e-9)
     src = view.derived.ik_joint_states.position
     assert plans["with_path"].start_change_rad == pytest.approx(np.abs(stored.q_rad[0] - src[0]).max())
+
+
+def test_orientation_and_velocity_checks_flag_takes_and_windows(archive):
+    view = load_view(archive / "planned.mcap")  # outliers at windows 4, 13, 22; too fast into 5 and 16
+    d = view.derived
+    problems = {p.label: p for p in report.window_problems(d, ReportConfig())}
+    outlier = problems["orientation outlier (filled from its neighbours)"]
+    assert np.flatnonzero(outlier.mask).tolist() == [4, 13, 22]
+    fast = problems["IK step over a velocity limit"]
+    assert np.flatnonzero(fast.mask).tolist() == [5, 16] and fast.value[fast.mask].tolist() == [1.3, 1.3]
+    assert fast.unit == "×" and not problems["orientation spread"].mask.any()  # spread 23-45 deg, limit 90
+    spread = report.window_problems(d, dataclasses.replace(ReportConfig(), window_max_orientation_spread_deg=40.0))
+    (sp,) = [p for p in spread if p.label == "orientation spread"]
+    assert np.array_equal(sp.mask, d.windows.orientation_spread_deg > 40.0) and sp.mask.any()
+    rep = report.take_report(view, ReportConfig())
+    flags = {c.key: c for c in rep.flags}
+    assert flags["max_orientation_outlier_fraction"].value == pytest.approx(3 / 25)
+    run = next(r for r in rep.runs if r.first_window <= 16 <= r.last_window)
+    assert "IK step over a velocity limit ×1 (worst 1.30×)" in run.what()
+    # a real take processed without a preset: its hand out of reach, joints too fast, outliers
+    unplaced = report.take_report(load_view(archive / "unplaced.mcap"), ReportConfig())
+    s, flags = unplaced.summary, {c.key: c for c in unplaced.flags}
+    assert flags["max_velocity_violations"].value == s.ik.steps_over_velocity_limit > 0
+    assert flags["max_orientation_spread_deg"].value == s.orientation_spread_deg.p95 > 75.0
+    assert flags["max_orientation_outlier_fraction"].value == pytest.approx(
+        s.orientation_outlier_windows / (s.windows - s.windows_without_pose)
+    )
+    assert "IK steps over a velocity limit" in flags["max_velocity_violations"].text()
+    rows = dict(report.summary_rows(unplaced))
+    assert rows["IK joint speeds"].startswith(f"{s.ik.steps_over_velocity_limit} of {s.ik.poses - 1} steps over")
+    assert f"fastest {s.ik.worst_joint} {s.ik.worst_joint_speed_rad_s:.2f} rad/s" in rows["IK joint speeds"]
+    assert rows["hand orientation"].startswith(f"{s.orientation_outlier_windows} outlier windows of ")
+    acc = s.accuracy
+    assert (
+        f"largest orientation step between poses {acc.max_orientation_step_deg:.1f} deg"
+        in rows["accuracy against ground truth"]
+    )
+    excess = {c.key: c for c in unplaced.checks}["max_orientation_step_excess_deg"]
+    assert excess.value == acc.max_orientation_step_excess_deg and not excess.flagged
+    # the preset's takes cross none of these
+    for name in ("pick-place", "pour"):
+        keys = {c.key for c in report.take_report(load_view(archive / f"{name}.mcap"), ReportConfig()).flags}
+        assert not keys & {"max_velocity_violations", "max_orientation_spread_deg", "max_orientation_outlier_fraction"}
+
+
+def test_dmp_plans_are_reported_with_their_statuses(archive):
+    view = load_view(archive / "pour.mcap")
+    d = view.derived
+    rep = report.take_report(view, ReportConfig())
+    dmp = rep.summary.dmp
+    assert {p.name for p in rep.plans} == set(d.dmp_plan_status) == set(dmp.plans)
+    for p in rep.plans:
+        assert p.status == d.dmp_plan_status[p.name] and p.waypoints == len(d.dmp_plans[p.name].positions)
+    rows = dict(report.summary_rows(rep))
+    assert rows["DMP"].startswith(f"{dmp.basis_functions} basis functions per joint ({dmp.basis_reason})")
+    assert f"reproduction MSE {dmp.reproduction_mse_rad2:.4g} rad²" in rows["DMP"]
+    for name, st in d.dmp_plan_status.items():
+        assert f"{name} {report.plan_text(st)}" in rows["DMP plans"]
+    checks = {c.key: c for c in rep.checks}
+    assert checks["max_reproduction_mse_rad2"].value == dmp.reproduction_mse_rad2
+    assert checks["max_plans_not_ok"].value == len(dmp.plans) - dmp.plans_ok
+    strict = report.take_report(view, dataclasses.replace(ReportConfig(), max_reproduction_mse_rad2=0.0))
+    assert "max_reproduction_mse_rad2" in {c.key for c in strict.flags}
+    # the take without a preset: its reproduction leaves a velocity limit
+    unplaced = report.take_report(load_view(archive / "unplaced.mcap"), ReportConfig())
+    (bad,) = [p for p in unplaced.plans if not p.ok]
+    assert bad.status.status == "limits-violated" and {c.key: c for c in unplaced.flags}["max_plans_not_ok"].value == 1
+    # a plan whose IK failed has a status and no trajectory; without a DMP model nothing is flagged
+    planned = report.take_report(load_view(archive / "planned.mcap"), ReportConfig())
+    far = next(p for p in planned.plans if p.name == "far_right")
+    assert far.status.status == "ik-failed" and far.waypoints == 0 and far.start_shift_m is None
+    assert "max_plans_not_ok" not in {c.key for c in planned.flags}
+
+
+def test_the_experiments_run_for_one_take_and_not_for_an_archive(archive):
+    from demoreel.pipeline.dmp_stage import derived_config as made_with
+    from demoreel.pipeline.experiments import run_experiments
+
+    view = load_view(archive / "pour.mcap")
+    section = report_html.read_section(archive / "pour.mcap", None, ReportConfig(), 2000, run_experiments=True)
+    ex = section.report.experiments
+    assert ex.to_json() == run_experiments(view.derived, made_with(view.derived)).to_json()
+    (fig,) = [f for f in section.figures if f.key == "early-turn"]
+    measure = "rho" if ex.measure_valid else "rho_relative"
+    study = [e for e in ex.experiments if e.group == "end turn" and e.start_offset_m == (0.0, 0.0, 0.0)]
+    joint = next(t for t in fig.spec["data"] if t["name"] == "joint")
+    assert joint["x"] == [e.end_turn_deg for e in study]
+    assert joint["y"] == pytest.approx([getattr(e.joint, measure) for e in study], abs=1e-3)
+    html = report_html.take_section(0, section)[0]
+    assert "Experiments: the thesis's generalisation queries" in html
+    assert html.count("<tr>") >= len(ex.experiments) + len(ex.boundary)
+    # more takes than [report] experiments_max_takes: not run, and the section says so
+    cfg = ReportConfig()
+    other = report_html.read_section(archive / "pour.mcap", None, cfg, 300)
+    assert other.report.experiments is None and other.report.experiments_note == "not asked for"
+    assert "early-turn" not in {f.key for f in other.figures}
+    assert "demoreel experiments" in report_html.take_section(0, other)[0]
+    # a take without a DMP model has no experiments and no note
+    planned = report_html.read_section(archive / "planned.mcap", None, cfg, 300, run_experiments=True)
+    assert planned.report.experiments is None and planned.report.experiments_note == ""
 
 
 def test_windows_past_a_threshold_make_runs_ranked_by_their_problems(archive):
@@ -128,8 +235,10 @@ def test_every_figure_is_a_valid_plotly_figure_drawn_from_the_derived_file(archi
         "hist-range",
         "hist-std",
         "orientation",
+        "hist-spread",
         "ik-joints",
         "ik-residuals",
+        "ik-speed",
         "plans",  # the [dmp] stage planned the pour preset's queries (Figures 5.6-5.8, 5.14-5.17)
         "endpoints",
     ]
@@ -143,9 +252,36 @@ def test_every_figure_is_a_valid_plotly_figure_drawn_from_the_derived_file(archi
     px = figs["pose"].spec["data"][0]["y"]
     assert sum(v is not None for v in px) == len(view.derived.pose)
     assert np.allclose([v for v in px if v is not None], view.derived.pose.position[:, 0], atol=5e-4)
+    assert figs["hist-spread"].spec["data"][0]["y"] == h["orientation_spread"].counts.tolist()
+    # the orientation figure's last row is /clean/windows' spread, the threshold dashed on it
+    spread = figs["orientation"].spec["data"][-1]
+    assert spread["name"] == "kept records' spread" and spread["yaxis"] == "y4"
+    assert np.allclose(
+        np.array(spread["y"], dtype=float), view.derived.windows.orientation_spread_deg, atol=0.05, equal_nan=True
+    )
+    assert figs["orientation"].spec["layout"]["shapes"][0]["y0"] == ReportConfig().window_max_orientation_spread_deg
+    # the IK speed figure is /ik/status's ratio per step, the limit 1 dashed
+    st = view.derived.ik_status
+    speed = figs["ik-speed"].spec
+    assert speed["data"][0]["y"] == pytest.approx(st.max_speed_ratio[1:].tolist(), abs=1e-3)
+    assert speed["data"][0]["text"] == list(st.fastest_joint[1:]) and len(speed["data"]) == 1  # none over
+    assert speed["layout"]["shapes"][0]["y0"] == 1.0
+    # every plan is labelled with its status
+    labels = {t["name"] for t in figs["plans"].spec["data"] if t.get("showlegend")}
+    assert {f"plan {n} ({p.mode}, {p.status})" for n, p in view.derived.dmp_plan_status.items()} <= labels
+
     planned = load_view(archive / "planned.mcap")
-    more = {f.key for f in figures.take_figures(planned, report.plan_tracks(planned), 2000)}
-    assert {"plans", "endpoints"} <= more
+    more = {f.key: f for f in figures.take_figures(planned, report.plan_tracks(planned), 2000)}
+    assert {"plans", "endpoints", "ik-speed"} <= set(more)
+    outliers = more["orientation"].spec["data"][-1]  # outlier windows marked where the cleaning flagged them
+    assert outliers["name"].startswith("outlier window") and outliers["x"] == [2.25, 6.75, 11.25]
+    over = more["ik-speed"].spec["data"][1]
+    assert over["x"] == [2.75, 8.25] and over["y"] == [1.3, 1.3] and over["text"] == ["right_w1", "right_w1"]
+    # with_path leaves right_s0's limit 3 s into the plan (which starts with the take): a cross there
+    cross = next(t for t in more["plans"].spec["data"] if t["name"] == "with_path: position limit left")
+    assert cross["x"] == [3.0] and cross["yaxis"] == "y"
+    notes = " ".join(a["text"] for a in more["plans"].spec["layout"]["annotations"])
+    assert "no trajectory: far_right ik-failed" in notes
 
 
 def test_long_series_are_cut_to_min_and_max_per_bin_and_the_figure_says_so(archive):
@@ -193,7 +329,9 @@ def test_one_take_report_is_one_self_contained_file(archive, tmp_path):
     assert not re.search(r"""(src|href)=["']?(https?:|//)""", ours) and "<link" not in ours
     assert "Content-Security-Policy" in text and "default-src 'none'" in text
     specs = _payloads(text)["data-0"]
-    assert set(specs) >= {"raw", "pose", "hist-discarded", "hist-range", "hist-std", "ik-joints"}
+    assert set(specs) >= {"raw", "pose", "hist-discarded", "hist-range", "hist-std", "ik-joints", "ik-speed"}
+    # one take: its experiments were run ([report] experiments_max_takes = 1)
+    assert "early-turn" in specs and "Experiments: the thesis's generalisation queries" in text
     # the summary, the flags and the worst windows with their commands are on the page
     assert "Worst windows" in text and f"demoreel inspect {archive / 'pour.mcap'} --at " in text
     # a rerun replaces its own report, never anything else; nothing temporary is left
@@ -207,18 +345,22 @@ def test_an_archive_report_lists_every_take_worst_first_and_exits_1_for_an_unrea
     assert proc.returncode == 1
     (err,) = proc.stderr.strip().splitlines()
     assert err.startswith(f"demoreel: {archive / 'broken.mcap'}:") and "truncated or corrupt" in err
-    assert "4 takes, " in proc.stdout and "1 could not be read" in proc.stdout
+    assert "5 takes, " in proc.stdout and "1 could not be read" in proc.stdout
     text = out.read_text()
     order = re.findall(r'<section class="take" id="take-\d+"><h2>([^ <]+)', text)
-    assert order[0] == "broken" and order[-1] == "pick-place"  # unreadable first, unflagged last
-    assert sorted(order) == ["broken", "pick-place", "planned", "pour"]
+    # unreadable first, then 7 flags, 3 (one past a threshold of 0), 3 (at most 1.35x past), unflagged last
+    assert order == ["broken", "unplaced", "planned", "pour", "pick-place"]
     flagged = re.search(r'<ol class="flagged">(.*?)</ol>', text).group(1)
-    assert flagged.index("broken") < flagged.index("pour") < flagged.index("planned")  # 5 flags, then 2
+    assert flagged.index("broken") < flagged.index("unplaced") < flagged.index("planned") < flagged.index("pour")
     assert "IK poses failed 16.0 % &gt; 0.0 %" in flagged and "pick-place" not in flagged
+    assert "IK steps over a velocity limit 3 &gt; 0" in flagged and "DMP plans not ok 1 &gt; 0" in flagged
     rows = re.findall(r'<tr class="[^"]*"><td data-v="([^"]+)">', text)
     assert rows == order
     assert text.count("plotly.js (cartesian - minified) v") == 1
     assert "distributions" in _payloads(text)["data-archive"]
+    # an archive: its takes' experiments were not run, and their sections say why
+    assert "the report has 5 takes, more than [report] experiments_max_takes = 1" in text
+    assert not any("early-turn" in specs for specs in _payloads(text).values())
     # the same takes named by a quoted glob and by a derived file give the same takes
     glob_out = tmp_path / "glob.html"
     proc = run_cli("report", str(archive / "p*.mcap"), archive / "pour.derived.mcap", "-o", glob_out)
@@ -227,12 +369,13 @@ def test_an_archive_report_lists_every_take_worst_first_and_exits_1_for_an_unrea
 
 def test_thresholds_come_from_the_config_file(archive, tmp_path):
     cfg = tmp_path / "strict.toml"
-    cfg.write_text("[report]\nmax_discarded_fraction = 0.01\nmin_tracked_fraction = 0.99\n")
+    cfg.write_text("[report]\nmax_discarded_fraction = 0.01\nmin_tracked_fraction = 0.99\nexperiments_max_takes = 0\n")
     out = tmp_path / "strict.html"
     proc = run_cli("report", archive / "pour.mcap", "-o", out, "--config", cfg)
     assert proc.returncode == 0 and ", 1 flagged," in proc.stdout
     text = out.read_text()
     assert "max_discarded_fraction" in text and "min_tracked_fraction" in text
+    assert "the report has 1 take, more than [report] experiments_max_takes = 0" in text
     bad = tmp_path / "bad.toml"
     bad.write_text("[report]\nmax_gap_s = -1\n")
     proc = run_cli("report", archive / "pour.mcap", "-o", tmp_path / "x.html", "--config", bad)
