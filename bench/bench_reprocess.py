@@ -13,7 +13,11 @@ wall-clock seconds from the call to the summary written, worker start-up include
    the clock (as a user's cluster is running already), its workers fresh (goal: within 15% of
    the local pool of 2);
 3. ``demoreel reprocess`` run again as a command over the output of step 1's 2-worker run,
-   nothing changed: the whole command, interpreter start included (goal: at most 2 s).
+   nothing changed: the whole command, interpreter start included (goal: at most 2 s); its
+   archive report is current, so it is left alone.
+
+Each processing run also writes the archive report after the summary (in the parent process
+alone); its seconds are printed apart and left out of the takes per second.
 
 Outputs of the three processing runs are compared message for message on a sample of takes.
 The machine's load average is printed before and after: on a shared machine the ratios move.
@@ -55,21 +59,25 @@ def make_archive(folder: Path, takes: int, seconds: float) -> list[Path]:
     return paths
 
 
-def timed(label: str, takes: int, **kw) -> float:
+def timed(label: str, takes: int, **kw) -> tuple[float, float]:
+    """Takes per second up to the summary written (the archive report, written after it in the
+    parent alone, is timed apart), and the report's seconds."""
     t0 = time.perf_counter()
     run = reprocess(**kw)
-    wall = time.perf_counter() - t0
+    wall = time.perf_counter() - t0 - run.report_wall_s
     assert run.ok and run.counts()["processed"] == takes, run.counts()
+    assert run.report is not None and not run.report_up_to_date
     batches = {r.timing.batch: r.timing for r in run.rows}
     busy = sum(b.batch_wall_s for b in batches.values()) / run.workers
     cpu = sum(b.batch_cpu_s for b in batches.values()) / run.workers
     # a worker's wall time beyond its CPU time is time it waited for a core (other load)
     print(
         f"{label:30s} {wall:6.1f} s  {takes / wall:6.2f} takes/s  ({run.workers} workers, {len(batches)} batches;"
-        f" per worker {busy:.1f} s busy, {cpu:.1f} s CPU)",
+        f" per worker {busy:.1f} s busy, {cpu:.1f} s CPU); then the archive report "
+        f"{run.report_wall_s:.1f} s ({run.report.stat().st_size / 1e6:.1f} MB)",
         flush=True,
     )
-    return takes / wall
+    return takes / wall, run.report_wall_s
 
 
 def same_messages(a: Path, b: Path) -> bool:
@@ -97,12 +105,12 @@ def main() -> None:
         shutil.rmtree(out, ignore_errors=True)
     config = load_config(preset=PRESET)
     common = dict(inputs=[args.dir / "takes"], config=config)
-    rate1 = timed("local pool, 1 worker", len(takes), out_dir=outs["local1"], workers=1, **common)
-    rate2 = timed("local pool, 2 workers", len(takes), out_dir=outs["local2"], workers=2, **common)
+    rate1, report_s = timed("local pool, 1 worker", len(takes), out_dir=outs["local1"], workers=1, **common)
+    rate2, _ = timed("local pool, 2 workers", len(takes), out_dir=outs["local2"], workers=2, **common)
     with LocalCluster(
         n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None
     ) as cluster:
-        rate_dask = timed(
+        rate_dask, _ = timed(
             "Dask LocalCluster, 2 workers",
             len(takes),
             out_dir=outs["dask2"],
@@ -127,6 +135,7 @@ def main() -> None:
     )
     rerun = time.perf_counter() - t0
     assert proc.returncode == 0 and " 0 processed" in proc.stdout, proc.stdout + proc.stderr
+    assert "is up to date (made from these files)" in proc.stdout, proc.stdout  # the report was left alone
     print(f"{'rerun, nothing changed (command)':34s} {rerun:7.2f} s")
 
     sample = [takes[0], takes[len(takes) // 2], takes[-1]]
@@ -143,6 +152,10 @@ def main() -> None:
         f"Dask / local pool, 2 workers: {rate_dask / rate2:.2f} (goal within {GOAL_DASK:.0%}: >= {1 - GOAL_DASK:.2f})"
     )
     print(f"rerun: {rerun:.2f} s (goal <= {GOAL_RERUN_S} s), {rerun / GOAL_RERUN_S:.2f} of the goal")
+    print(
+        f"the archive report of {len(takes)} takes, written after every run that changed something: {report_s:.1f} s "
+        f"({report_s / GOAL_RERUN_S:.1f}x the rerun goal, so a rerun that changed nothing leaves it alone)"
+    )
 
 
 if __name__ == "__main__":

@@ -15,7 +15,9 @@ batches on a local process pool or a Dask cluster, and tabulate every take.
    each one task, :func:`process_batch`, which runs
    :func:`~demoreel.pipeline.runner.process_takes` on it: the IK of a batch is one solve;
 4. ``summary.parquet`` and ``summary.csv`` (:mod:`demoreel.pipeline.archive_table`), then
-   :func:`archive_report`.
+   :func:`archive_report`: ``report.html`` beside them, the quality report of every take
+   (:mod:`demoreel.replay.report_html`), left alone when it is already the report of exactly
+   these files.
 
 Faults stay with their take: a take that cannot be read, is not a take, or that a stage
 rejects is a ``failed`` row with the error's text and the batch goes on without it. A derived
@@ -48,13 +50,21 @@ from demoreel.pipeline.archive_table import (
     read_summary,
     write_summary,
 )
-from demoreel.pipeline.config import PipelineConfig
+from demoreel.pipeline.config import PipelineConfig, ReportConfig
 from demoreel.pipeline.derived import derived_path_for, read_provenance
 from demoreel.pipeline.provenance import code_version, is_up_to_date
 from demoreel.pipeline.runner import ProcessResult, process_takes
 from demoreel.pipeline.summary import TakeSummary
 from demoreel.schemas.errors import InputError
-from demoreel.schemas.outputs import DERIVED, SUMMARY, check_distinct, check_output, output_folder, remove_stale_temps
+from demoreel.schemas.outputs import (
+    DERIVED,
+    REPORT,
+    SUMMARY,
+    check_distinct,
+    check_output,
+    output_folder,
+    remove_stale_temps,
+)
 from demoreel.schemas.take import sha256_file
 
 if TYPE_CHECKING:
@@ -63,6 +73,7 @@ if TYPE_CHECKING:
 DEFAULT_BATCH = 50  # takes per task: the IK of 50 takes in one solve is ~8x faster than take by take
 BATCH_BYTES = 256 << 20  # and at most this much take file per task, so long takes fit in memory
 SUMMARY_NAMES = ("summary.parquet", "summary.csv")
+REPORT_NAME = "report.html"  # the archive report, beside the summary
 _GLOB = re.compile(r"[*?[]")
 
 
@@ -296,8 +307,11 @@ class ArchiveRun:
     ----------
     rows : one per take, sorted by take path
     summary_parquet, summary_csv : the summary files written
-    report : the archive report, None until a report writer exists (:func:`archive_report`)
-    wall_s : the whole run, seconds
+    report : the archive report (:func:`archive_report`), None when the report code cannot
+        be imported
+    report_up_to_date : the report was already that of these files and was left alone
+    report_wall_s : seconds spent on the report (reading every take again, or finding it current)
+    wall_s : the whole run, seconds (the report included)
     workers : worker processes (local) or worker threads of the cluster; 0 when nothing ran
     scheduler : the Dask scheduler's address, None for the local pool
     """
@@ -309,6 +323,8 @@ class ArchiveRun:
     wall_s: float
     workers: int
     scheduler: str | None
+    report_up_to_date: bool = False
+    report_wall_s: float = 0.0
 
     def counts(self) -> dict[str, int]:
         """Takes per status, every status listed."""
@@ -320,11 +336,33 @@ class ArchiveRun:
         return all(r.status in (PROCESSED, UP_TO_DATE) for r in self.rows)
 
 
-def archive_report(run: ArchiveRun) -> Path | None:
-    """The seam for the archive report (the quality reports' issue): called once the summary
-    files are written, it is to write the report of ``run`` beside them and return its path.
-    No report writer exists yet, so it writes nothing and returns None."""
-    return None
+def report_path(run: ArchiveRun) -> Path:
+    """Where the archive report of ``run`` goes: ``report.html`` beside its summary."""
+    return run.summary_parquet.with_name(REPORT_NAME)
+
+
+def archive_report(
+    run: ArchiveRun, config: ReportConfig, on_take: Callable[[object], None] | None = None
+) -> ArchiveRun:
+    """``run`` with its archive report: the quality report of every take of the run (each row's
+    take and derived file; a failed or lost take's row error shows in its section) written to
+    :func:`report_path` with the ``[report]`` thresholds of ``config``. A report there that was
+    made from exactly these files, errors, thresholds and code (its head records their digest,
+    :func:`~demoreel.replay.report_html.report_is_current`) is left alone, so a rerun with
+    nothing changed costs a stat per file. Without the report code (an install without
+    ``demoreel.replay``) nothing is written and ``report`` stays None. ``on_take`` is called
+    with each take's report as it is read (a progress bar)."""
+    try:
+        from demoreel.replay.report_html import report_is_current, write_report
+    except ImportError:
+        return run
+    out = report_path(run)
+    takes = [(Path(r.take), Path(r.derived)) for r in run.rows]
+    errors = {Path(r.take): r.error for r in run.rows if r.error}
+    if report_is_current(out, takes, config, errors):
+        return dataclasses.replace(run, report=out, report_up_to_date=True)
+    write_report(out, takes, config, errors=errors, on_take=on_take)
+    return dataclasses.replace(run, report=out)
 
 
 def _previous(parquet: Path) -> dict[str, TakeRow]:
@@ -440,6 +478,7 @@ def reprocess(
     force: bool = False,
     batch: int = DEFAULT_BATCH,
     on_rows: Callable[[Sequence[TakeRow], int], None] | None = None,
+    on_report: Callable[[int, int], None] | None = None,
 ) -> ArchiveRun:
     """Reprocess an archive of takes (see the module docstring for the steps).
 
@@ -455,12 +494,14 @@ def reprocess(
     force : process every take, up to date or not
     batch : at most this many takes per task
     on_rows : called with rows as they are decided, and the number of takes (a progress bar)
+    on_report : called with the takes reported so far and the number of takes while the archive
+        report is written (not when it is up to date)
 
     Returns
     -------
     :class:`ArchiveRun`; ``InputError`` (before any work) for arguments naming no take, two
-    takes sharing a derived file, a summary path held by another kind of file, or a scheduler
-    that does not answer.
+    takes sharing a derived file, a summary or report path held by another kind of file, or a
+    scheduler that does not answer.
     """
     t0 = time.perf_counter()
     if out_dir is not None:
@@ -470,11 +511,13 @@ def reprocess(
         folder.mkdir(parents=True, exist_ok=True)  # the takes' sub-folders, mirrored under --out
     folder = summary_folder(inputs, out_dir)
     parquet, csv_path = (folder / name for name in SUMMARY_NAMES)
+    report = folder / REPORT_NAME
     take_paths = [t.take for t in takes]
     for p in (parquet, csv_path):
         check_output(p, SUMMARY, inputs=take_paths, replace=True, hint="remove it or choose another --out")
+    check_output(report, REPORT, inputs=take_paths, replace=True, hint="remove it or choose another --out")
     previous = {} if force else _previous(parquet)
-    remove_stale_temps(*(t.derived for t in takes), parquet, csv_path)
+    remove_stale_temps(*(t.derived for t in takes), parquet, csv_path, report)
     emit = on_rows or (lambda rows, total: None)
 
     rows, to_process, to_summarise = _classify(takes, previous, config, force)
@@ -494,5 +537,15 @@ def reprocess(
     ordered = tuple(rows[str(t.take)] for t in takes)
     metadata = {"config": config.to_json(), "code_version": code_version()}
     write_summary(ordered, parquet, csv_path, metadata)
-    run = ArchiveRun(ordered, parquet, csv_path, None, time.perf_counter() - t0, workers_used, scheduler)
-    return dataclasses.replace(run, report=archive_report(run))
+    run = ArchiveRun(ordered, parquet, csv_path, None, 0.0, workers_used, scheduler)
+    reported = [0]
+
+    def report_progress(_) -> None:
+        reported[0] += 1
+        if on_report:
+            on_report(reported[0], len(ordered))
+
+    t1 = time.perf_counter()
+    run = archive_report(run, config.report, report_progress)
+    t2 = time.perf_counter()
+    return dataclasses.replace(run, report_wall_s=t2 - t1, wall_s=t2 - t0)

@@ -27,6 +27,8 @@ def run_json(run: ArchiveRun) -> dict:
         "counts": run.counts(),
         "summary": {"parquet": str(run.summary_parquet), "csv": str(run.summary_csv)},
         "report": None if run.report is None else str(run.report),
+        "report_up_to_date": run.report_up_to_date,
+        "report_wall_s": run.report_wall_s,
         "wall_s": run.wall_s,
         "workers": run.workers,
         "scheduler": run.scheduler,
@@ -73,7 +75,8 @@ def reprocess_cmd(
     batch: int,
 ) -> None:
     """Process every take (*.mcap, not *.derived.mcap) under the folders and globs given, skipping
-    those whose derived file is up to date, and write summary.parquet and summary.csv.
+    those whose derived file is up to date, and write summary.parquet, summary.csv and the
+    quality report of every take, report.html.
 
     Exit status 0 when every take is processed or up to date, 1 when any failed (or errored)."""
     from rich.console import Console
@@ -84,11 +87,15 @@ def reprocess_cmd(
     config = load_config(config_path, preset)
     err = Console(stderr=True)
     # a log file gets the lines printed at the end, not bar frames
-    with progress_bar("reprocess", err, TextColumn("ETA"), TimeRemainingColumn(), disable=not err.is_terminal) as bar:
-        task = bar.add_task("", total=None)
+    columns = (TextColumn("{task.description}"), TextColumn("ETA"), TimeRemainingColumn())
+    with progress_bar("reprocess", err, *columns, disable=not err.is_terminal) as bar:
+        task = bar.add_task("takes", total=None)
 
         def progress(rows: list[TakeRow], total: int) -> None:
             bar.update(task, total=total, advance=len(rows))
+
+        def reporting(done: int, total: int) -> None:  # the same bar, again, for the archive report
+            bar.update(task, description="report", total=total, completed=done)
 
         try:
             run = reprocess(
@@ -100,6 +107,7 @@ def reprocess_cmd(
                 force=force,
                 batch=batch,
                 on_rows=progress,
+                on_report=reporting,
             )
         except KeyboardInterrupt:
             bar.stop()
@@ -117,7 +125,7 @@ def reprocess_cmd(
 
 
 def report_lines(run: ArchiveRun) -> list[str]:
-    """The text form: the counts, one line per failed take, where the summary is."""
+    """The text form: the counts, one line per failed take, where the summary and the report are."""
     counts = run.counts()
     n = len(run.rows)
     if not run.workers:
@@ -133,6 +141,8 @@ def report_lines(run: ArchiveRun) -> list[str]:
     ]
     lines += [f"{r.status}: {r.error}" for r in run.rows if r.status in (FAILED, ERROR)]
     lines.append(f"wrote {run.summary_parquet} and {run.summary_csv}")
-    if run.report is not None:
+    if run.report is not None and run.report_up_to_date:
+        lines.append(f"{run.report} is up to date (made from these files)")
+    elif run.report is not None:
         lines.append(f"wrote {run.report}")
     return lines

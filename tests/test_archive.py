@@ -6,8 +6,10 @@ from __future__ import annotations
 import csv
 import dataclasses
 import hashlib
+import html
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -40,7 +42,7 @@ from demoreel.recorder.synthetic import synthesize
 from demoreel.schemas import codec, registry
 from demoreel.schemas.errors import InputError
 from demoreel.schemas.mcapfile import McapWriter, read_mcap
-from demoreel.schemas.outputs import SUMMARY, file_kind, remove_stale_temps
+from demoreel.schemas.outputs import REPORT, SUMMARY, file_kind, remove_stale_temps
 from demoreel.schemas.take import write_take
 
 PRESET = "pick-place"
@@ -200,6 +202,26 @@ def test_the_summary_files_hold_every_row_and_match_the_json(local_run):
     assert file_kind(root / "summary.parquet") == file_kind(root / "summary.csv") == SUMMARY
 
 
+def test_the_archive_report_has_every_take_and_the_rows_errors(local_run):
+    root, _, proc = local_run
+    doc = json.loads(proc.stdout)
+    report = root / "report.html"
+    assert doc["report"] == str(report) and doc["report_up_to_date"] is False
+    assert file_kind(report) == REPORT and not list(root.glob(".report.html.tmp-*"))
+    text = report.read_text()
+    sections = re.findall(r'<section class="take" id="take-\d+"><h2>([^ <]+)', text)
+    assert sorted(sections) == sorted(Path(n).name.removesuffix(".mcap") for n in (*GOOD, *BROKEN))
+    assert set(sections[: len(BROKEN)]) == {Path(n).name.removesuffix(".mcap") for n in BROKEN}  # failed first
+    rows = rows_by_name(doc["takes"], root)
+    for name in BROKEN:  # each failed take's section and table row carry the summary's error
+        assert html.escape(rows[name]["error"]) in text, name
+    # the take IK rejected still shows what its derived file says: its figures and its flags
+    giant = text[text.index("<h2>giant ") :]
+    giant = giant[: giant.index("</section>")]
+    assert "IK poses failed 100.0 % &gt; 0.0 %" in giant and 'data-key="ik-joints"' in giant
+    assert "summary" in giant and html.escape(rows["s2/giant.mcap"]["error"]) in giant
+
+
 def test_derived_files_equal_process_and_read_by_rosbags(local_run, tmp_path):
     root, _, _ = local_run
     take = root / "s2/deep/d.mcap"
@@ -214,11 +236,15 @@ def test_a_rerun_with_nothing_changed_processes_nothing_and_carries_the_rows_ove
     root, hashes, first = local_run
     derived = {p: p.stat().st_mtime_ns for p in root.rglob("*.derived.mcap")}
     t0 = time.perf_counter()
+    report = root / "report.html"
+    made = report.stat().st_mtime_ns
     proc = reprocess_cli(root, "--preset", PRESET, "--json")
     wall = time.perf_counter() - t0
     assert proc.returncode == 1
     doc = json.loads(proc.stdout)
     assert doc["workers"] == 0  # no pool started
+    assert doc["report"] == str(report) and doc["report_up_to_date"] is True  # nothing it shows changed
+    assert report.stat().st_mtime_ns == made
     before, after = rows_by_name(json.loads(first.stdout)["takes"], root), rows_by_name(doc["takes"], root)
     for name, r in after.items():
         assert r["status"] == (UP_TO_DATE if name in GOOD else FAILED)
@@ -237,7 +263,8 @@ def test_text_output_lists_the_failures(local_run):
     lines = proc.stdout.splitlines()
     assert lines[0].startswith(f"reprocess: {len(GOOD) + len(BROKEN)} takes: 0 processed, 4 up-to-date, 7 failed")
     assert sum(line.startswith(f"failed: {root}") for line in lines) == len(BROKEN)
-    assert lines[-1] == f"wrote {root / 'summary.parquet'} and {root / 'summary.csv'}"
+    assert lines[-2] == f"wrote {root / 'summary.parquet'} and {root / 'summary.csv'}"
+    assert lines[-1] == f"{root / 'report.html'} is up to date (made from these files)"
 
 
 def test_a_changed_take_or_config_is_processed_again_and_force_does_all(tmp_path):
@@ -245,11 +272,22 @@ def test_a_changed_take_or_config_is_processed_again_and_force_does_all(tmp_path
     cfg = load_config(preset=PRESET)
     run = archive.reprocess([root], cfg, workers=1)
     assert [r.status for r in run.rows] == [PROCESSED, PROCESSED] and run.ok
+    assert run.report == root / "report.html" and not run.report_up_to_date
+    assert run.report.read_text().count('<section class="take"') == 2
     synthesize("pour", seed=77, duration_s=3).write(root / "c.mcap")
     (root / "b.mcap").unlink()
     synthesize("pour", seed=78, duration_s=3).write(root / "b.mcap")  # same name, other bytes
     run = archive.reprocess([root], cfg, workers=1)
     assert [r.status for r in run.rows] == [UP_TO_DATE, PROCESSED, PROCESSED]
+    assert not run.report_up_to_date and run.report.read_text().count('<section class="take"') == 3
+    # only the [report] thresholds change: no take is processed, the report is written again
+    strict = dataclasses.replace(cfg, report=dataclasses.replace(cfg.report, max_discarded_fraction=0.0))
+    made = run.report.stat().st_mtime_ns
+    run = archive.reprocess([root], strict, workers=1)
+    assert [r.status for r in run.rows] == [UP_TO_DATE] * 3 and run.workers == 0
+    assert not run.report_up_to_date and run.report.stat().st_mtime_ns != made
+    assert run.report.read_text().count("max_discarded_fraction") >= 3  # every take crosses it now
+    assert archive.reprocess([root], strict, workers=1).report_up_to_date
     other = dataclasses.replace(cfg, clean=dataclasses.replace(cfg.clean, gaussian_sigma=2.0))
     run = archive.reprocess([root], other, workers=1, batch=2)
     assert [r.status for r in run.rows] == [PROCESSED] * 3
@@ -265,6 +303,7 @@ def test_out_mirrors_the_sub_folders_and_holds_the_summary(tmp_path):
     assert proc.returncode == 0, proc.stderr
     assert (out / "x/t.derived.mcap").is_file() and (out / "y/t.derived.mcap").is_file()
     assert (out / "summary.parquet").is_file() and not (root / "summary.parquet").exists()
+    assert (out / "report.html").is_file() and not (root / "report.html").exists()
     assert not list(root.rglob("*.derived.mcap"))
     assert [r.status for r in read_summary(out / "summary.parquet")] == [PROCESSED, PROCESSED]
 
@@ -357,6 +396,13 @@ def test_summary_round_trip_and_output_policy(tmp_path):
     proc = reprocess_cli(root, "--preset", PRESET)
     assert proc.returncode == 2 and proc.stderr.startswith(f"demoreel: {root / 'summary.csv'}: exists and is not")
     assert (root / "summary.csv").read_text() == "my own notes\n" and not (root / "a.derived.mcap").exists()
+    # nor is an HTML file of one's own where the archive report goes
+    (root / "summary.csv").unlink()
+    (root / "report.html").write_text("<!DOCTYPE html><p>my own report</p>")
+    proc = reprocess_cli(root, "--preset", PRESET)
+    assert proc.returncode == 2 and proc.stderr.startswith(f"demoreel: {root / 'report.html'}: exists and is not")
+    assert (root / "report.html").read_text() == "<!DOCTYPE html><p>my own report</p>"
+    assert not (root / "a.derived.mcap").exists() and not (root / "summary.csv").exists()
 
 
 def test_usage_errors_exit_2(tmp_path):
@@ -519,6 +565,7 @@ def test_a_dask_cluster_gives_the_local_run_message_for_message(local_run, clust
         if r["status"] == PROCESSED:
             assert messages(Path(r["derived"])) == messages(Path(local[name]["derived"]))
             assert Path(r["derived"]).is_relative_to(out)
+    assert doc["report"] == str(out / "report.html") and file_kind(out / "report.html") == REPORT
     assert {p: sha256(p) for p in hashes} == hashes
 
 
