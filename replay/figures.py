@@ -10,9 +10,12 @@ each of ``max_points / 2`` bins, so spikes stay visible, and the figure says so.
 The thesis's figures for a take: raw coordinates (5.1, 5.9) with the discarded records
 marked, the cleaned pose (5.5, 5.13), the histograms per window of the discarded fraction
 (5.2, 5.10), of the max - min range (5.3, 5.11) and of the std (5.4, 5.12), and source
-against planned joint trajectories (5.6-5.8, 5.14-5.17); beside them what it could not show:
-the hand orientation over time and against the truth, IK joint trajectories against the
-limits, IK residuals, and the planned endpoint paths against the demonstration's.
+against planned joint trajectories (5.6-5.8, 5.14-5.17), each plan with its status; beside
+them what it could not show: the hand orientation over time and against the truth with its
+outlier windows and the kept records' spread, the spread's histogram, IK joint trajectories
+against the limits, IK residuals, the IK's joint speeds against the velocity limits, the
+planned endpoint paths against the demonstration's, and, when ``demoreel experiments`` ran,
+the early-turn study (5.17 as a number).
 """
 
 from __future__ import annotations
@@ -354,24 +357,28 @@ def _bars(h, name: str, colour: str, col: int, scale: float = 1.0) -> dict:
     }
 
 
-def discarded_histogram(view: TakeView) -> Figure | None:
-    """Figure 5.2: windows by the fraction of their records discarded (``/clean/histograms``)."""
-    h = view.derived.histograms.get("discarded_fraction")
+def _histogram(view: TakeView, name: str, key: str, colour: str, x_title: str, title: str) -> Figure | None:
+    """One ``/clean/histograms`` histogram as bars as wide as their bins (None without it)."""
+    h = view.derived.histograms.get(name)
     if h is None:
         return None
-    bars = _bars(h, "windows", "#d62728", 0)
+    bars = _bars(h, "windows", colour, 0)
     bars["width"] = values(np.diff(h.bin_edges), 4)  # one series: bars as wide as their bins
-    layout = _layout(
-        {
-            "xaxis": {"title": {"text": "fraction of the window's records discarded"}},
-            "yaxis": {"title": {"text": "windows"}},
-        },
-        300,
-        hovermode="closest",
-        showlegend=False,
+    axes = {"xaxis": {"title": {"text": x_title}}, "yaxis": {"title": {"text": "windows"}}}
+    layout = _layout(axes, 300, hovermode="closest", showlegend=False)
+    return Figure(key, title, {"data": [bars], "layout": layout}, 300)
+
+
+def discarded_histogram(view: TakeView) -> Figure | None:
+    """Figure 5.2: windows by the fraction of their records discarded (``/clean/histograms``)."""
+    return _histogram(
+        view,
+        "discarded_fraction",
+        "hist-discarded",
+        "#d62728",
+        "fraction of the window's records discarded",
+        f"Records discarded per {view.clean.window_s:g} s window, over the take's windows with records (Figure 5.2)",
     )
-    title = f"Records discarded per {view.clean.window_s:g} s window, over the take's windows with records (Figure 5.2)"
-    return Figure("hist-discarded", title, {"data": [bars], "layout": layout}, 300)
 
 
 def spread_histograms(view: TakeView, kind: str) -> Figure | None:
@@ -480,22 +487,14 @@ def hand_orientation(view: TakeView, max_points: int, spread_limit_deg: float | 
 def spread_histogram(view: TakeView) -> Figure | None:
     """Windows by the angular spread of their kept records' orientations (``/clean/histograms``
     ``orientation_spread``): a quality figure the thesis did not have."""
-    h = view.derived.histograms.get("orientation_spread")
-    if h is None:
-        return None
-    bars = _bars(h, "windows", "#8c564b", 0)
-    bars["width"] = values(np.diff(h.bin_edges), 4)
-    layout = _layout(
-        {
-            "xaxis": {"title": {"text": "RMS angle of the kept records' R = [n o a] from the window's (deg)"}},
-            "yaxis": {"title": {"text": "windows"}},
-        },
-        300,
-        hovermode="closest",
-        showlegend=False,
+    return _histogram(
+        view,
+        "orientation_spread",
+        "hist-spread",
+        "#8c564b",
+        "RMS angle of the kept records' R = [n o a] from the window's (deg)",
+        f"Orientation spread of the kept records per {view.clean.window_s:g} s window, over the windows with a pose",
     )
-    title = f"Orientation spread of the kept records per {view.clean.window_s:g} s window, over the windows with a pose"
-    return Figure("hist-spread", title, {"data": [bars], "layout": layout}, 300)
 
 
 def ik_joints(view: TakeView, max_points: int) -> Figure | None:

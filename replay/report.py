@@ -4,9 +4,11 @@
 file, and the cleaning stage's own verdict per record) into a :class:`TakeReport`: the
 summary (:func:`demoreel.pipeline.summary.summarize`, the numbers ``process`` prints), the
 take's :class:`Check` against each ``[report]`` threshold, the runs of bad windows
-(:class:`BadRun`, the worst first, each with the commands that go there) and the DMP plans
-against the demonstration (:class:`PlanInfo`). It recomputes nothing the pipeline wrote:
-windows, histograms, poses and IK come from the derived file. :func:`failed_report` is the
+(:class:`BadRun`, the worst first, each with the commands that go there), the DMP plans
+against the demonstration with their statuses (:class:`PlanInfo`) and, when asked for, the
+take's experiments (:func:`take_experiments`, ``demoreel experiments``). It recomputes
+nothing the pipeline wrote: windows, histograms, poses, IK and plans come from the derived
+file. :func:`failed_report` is the
 report of a take whose files could not be read. The figures are
 :mod:`demoreel.replay.figures`; the page is :mod:`demoreel.replay.report_html`.
 
@@ -60,6 +62,11 @@ def _wrist_std_p95(s: TakeSummary) -> float | None:
     return max(values) if values else None
 
 
+def _of(part: str, name: str) -> Callable[[TakeSummary], float | None]:
+    """``summary.PART.NAME``, None when the take has no ``PART`` (no ground truth, no IK, no DMP)."""
+    return lambda s: None if getattr(s, part) is None else getattr(getattr(s, part), name)
+
+
 def _outlier_fraction(s: TakeSummary) -> float | None:
     with_pose = s.windows - s.windows_without_pose
     return s.orientation_outlier_windows / with_pose if with_pose else None
@@ -88,43 +95,33 @@ RULES: tuple[Rule, ...] = (
         lambda s: None if s.ik is None or not s.ik.poses else s.ik.max_joint_step_rad,
         unit="rad",
     ),
-    Rule(
-        "position RMSE against ground truth",
-        "max_position_rmse_cm",
-        lambda s: None if s.accuracy is None else s.accuracy.position_rmse_cm,
-        unit="cm",
-    ),
+    Rule("position RMSE against ground truth", "max_position_rmse_cm", _of("accuracy", "position_rmse_cm"), unit="cm"),
     Rule(
         "orientation RMSE against ground truth",
         "max_orientation_rmse_deg",
-        lambda s: None if s.accuracy is None else s.accuracy.orientation_rmse_deg,
+        _of("accuracy", "orientation_rmse_deg"),
         unit="deg",
     ),
     Rule(
         "orientation step beyond the truth's",
         "max_orientation_step_excess_deg",
-        lambda s: None if s.accuracy is None else s.accuracy.max_orientation_step_excess_deg,
+        _of("accuracy", "max_orientation_step_excess_deg"),
         unit="deg",
     ),
     Rule(
         "orientation spread, 95th percentile of windows",
         "max_orientation_spread_deg",
-        lambda s: s.orientation_spread_deg.p95,
+        _of("orientation_spread_deg", "p95"),
         unit="deg",
     ),
     Rule("orientation outlier windows", "max_orientation_outlier_fraction", _outlier_fraction),
     Rule(
         "IK steps over a velocity limit",
         "max_velocity_violations",
-        lambda s: None if s.ik is None else s.ik.steps_over_velocity_limit,
+        _of("ik", "steps_over_velocity_limit"),
         unit="count",
     ),
-    Rule(
-        "DMP reproduction MSE",
-        "max_reproduction_mse_rad2",
-        lambda s: None if s.dmp is None else s.dmp.reproduction_mse_rad2,
-        unit="rad²",
-    ),
+    Rule("DMP reproduction MSE", "max_reproduction_mse_rad2", _of("dmp", "reproduction_mse_rad2"), unit="rad²"),
     Rule("DMP plans not ok", "max_plans_not_ok", _plans_not_ok, unit="count"),
 )
 

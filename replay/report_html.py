@@ -24,7 +24,6 @@ import hashlib
 import html
 import json
 import math
-import os
 import shlex
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
@@ -53,7 +52,7 @@ from demoreel.replay.report import (
     view_command,
 )
 from demoreel.schemas.errors import InputError
-from demoreel.schemas.outputs import REPORT_MARK, same_file
+from demoreel.schemas.outputs import REPORT_MARK, same_file, written_atomically
 
 if TYPE_CHECKING:
     from demoreel.pipeline.experiments import ExperimentsReport
@@ -511,14 +510,9 @@ def render(sections: Sequence[Section], distributions: Figure | None, made_at: s
 
 def write_text_atomic(path: Path, text: str) -> Path:
     """Write ``text`` to ``.NAME.tmp-PID`` beside ``path``, then rename it over ``path``;
-    nothing is left behind on failure."""
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    try:
-        with open(tmp, "w", encoding="utf-8") as f:
-            f.write(text)
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
+    nothing is left behind on failure (:func:`~demoreel.schemas.outputs.written_atomically`)."""
+    with written_atomically(path) as tmp, open(tmp, "w", encoding="utf-8") as f:
+        f.write(text)
     return path
 
 
