@@ -11,8 +11,11 @@ Printed side by side:
   package ships (when Chromium, chromedriver, selenium and plotly are installed).
 
 The takes are made once (synthetic, kinect noise, half pick-place, half pour) and processed
-with ``process_takes`` in batches into ``--dir`` (default ``~/.cache/demoreel/bench_report``);
-a rerun reuses them. Only the report is timed.
+with ``process_takes`` in batches into ``--dir`` (default ``~/.cache/demoreel/bench_report``)
+with their presets, every stage on (the DMP stage plans the presets' thesis queries: 3 plans a
+pick-place take, 5 a pour, 6,001 waypoints each); a rerun reuses them. Only the report is
+timed; one take's report is timed with and without its experiments
+(``[report] experiments_max_takes``).
 
 Run: ``.venv/bin/python bench/bench_report.py [--takes 500] [--seconds 60] [--dir DIR]``.
 """
@@ -20,6 +23,7 @@ Run: ``.venv/bin/python bench/bench_report.py [--takes 500] [--seconds 60] [--di
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import tempfile
@@ -135,7 +139,16 @@ def main() -> None:
         print("one take in a browser: no /usr/bin/chromium or /usr/bin/chromedriver (bash .ci/install --test)")
         return
     one = out.with_name("one.html")
-    report_html.write_report(one, [(paths[0], None)], config)
+    t0 = time.process_time()
+    report_html.write_report(one, [(paths[0], None)], dataclasses.replace(config, experiments_max_takes=0))
+    plain_s = time.process_time() - t0
+    t0 = time.process_time()
+    report_html.write_report(one, [(paths[0], None)], config)  # its experiments run: one take
+    one_s = time.process_time() - t0
+    print(
+        f"one take's report ({paths[0].name}): {one_s:.2f} s CPU with its experiments, {plain_s:.2f} s without "
+        f"(the experiments cost {one_s - plain_s:.2f} s: why an archive's report does not run them)"
+    )
     pages = {"cartesian bundle (embedded)": one}
     try:
         from importlib.resources import files

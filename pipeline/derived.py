@@ -104,7 +104,35 @@ def _xyz(v) -> tuple[float, float, float]:
     return (v.x, v.y, v.z)
 
 
+def _windows_spec(payload: bytes):
+    return (
+        *codec.header_spec(payload),
+        ("index", "u4", 1), ("start_sec", "i4", 1), ("start_nanosec", "u4", 1), ("end_sec", "i4", 1),
+        ("end_nanosec", "u4", 1), ("records_in", "u4", 1), ("records_discarded", "u4", 1),
+        ("discarded_fraction", "f4", 1), ("has_pose", "u1", 1),
+        ("stats", "f8", 18),  # wrist, hand, thumb range, then wrist, hand, thumb std: 6 Vector3
+        ("orientation_outlier", "u1", 1), ("orientation_spread_deg", "f8", 1),
+    )  # fmt: skip
+
+
 def decode_windows(payloads: list[bytes]) -> WindowStats:
+    rec = codec.decode_flat(payloads, _windows_spec(payloads[0])) if payloads else None
+    if rec is not None:  # one frame id, so one layout: in bulk
+        stats = rec["stats"].reshape(len(rec), 2, 3, 3)
+        return WindowStats(
+            index=rec["index"].astype(np.int64),
+            stamp_ns=codec.stamps_ns(rec),
+            start_ns=codec.stamps_ns(rec, "start_sec", "start_nanosec"),
+            end_ns=codec.stamps_ns(rec, "end_sec", "end_nanosec"),
+            records_in=rec["records_in"].astype(np.int64),
+            records_discarded=rec["records_discarded"].astype(np.int64),
+            discarded_fraction=rec["discarded_fraction"].astype(np.float32),
+            has_pose=rec["has_pose"] != 0,
+            range_m=stats[:, 0].copy(),
+            std_m=stats[:, 1].copy(),
+            orientation_outlier=rec["orientation_outlier"] != 0,
+            orientation_spread_deg=rec["orientation_spread_deg"][:, 0].copy(),
+        )
     msgs = [codec.decode(registry.WINDOW_STATS, p) for p in payloads]
     k = len(msgs)
     ns = lambda get: np.fromiter((codec.stamp_ns_of(get(m)) for m in msgs), np.int64, k)
@@ -172,7 +200,37 @@ def encode_joint_states(js: JointStates) -> list[bytes]:
     ]
 
 
+def _joint_states_spec(payload: bytes):
+    """The layout of a JointState with ``payload``'s frame id and joint names, positions only."""
+    head = codec.header_spec(payload)
+    body = np.frombuffer(payload, "<u4", offset=4, count=(len(payload) - 4) // 4)
+    pos = codec.struct_end(head)
+    j = int(body[_align4(pos) // 4])
+    spec, pos = [*head, ("name#", "u4", 1)], _align4(pos) + 4
+    for i in range(j):
+        n = int(body[_align4(pos) // 4])
+        spec.append((f"name{i}", "str", n))
+        pos = _align4(pos) + 4 + n
+    return (*spec, ("position", "f8seq", j), ("velocity", "f8seq", 0), ("effort", "f8seq", 0)), j
+
+
+def _align4(pos: int) -> int:
+    return (pos + 3) // 4 * 4
+
+
 def decode_joint_states(payloads: list[bytes]) -> JointStates:
+    try:
+        spec, j = _joint_states_spec(payloads[0]) if payloads else ((), 0)
+        rec = codec.decode_flat(payloads, spec) if payloads else None
+    except IndexError:  # a length past the end: rosbags says what is wrong
+        rec = None
+    names = [f"name{i}" for i in range(j)]
+    if rec is not None and (rec["name#"] == j).all() and all((rec[n] == rec[n][0]).all() for n in names):
+        return JointStates(  # one frame id and the same joints in every message: in bulk
+            stamp_ns=codec.stamps_ns(rec),
+            name=tuple(rec[n][0].decode() for n in names),
+            position=rec["position"].copy(),
+        )
     msgs = [codec.decode(registry.JOINT_STATE, p) for p in payloads]
     names = tuple(msgs[0].name) if msgs else ()
     return JointStates(
@@ -247,6 +305,10 @@ def encode_plan(plan: JointPlan) -> bytes:
 
 
 def decode_plan(payload: bytes) -> JointPlan:
+    fast = codec.decode_joint_trajectory_arrays(payload)  # every point alike: in bulk
+    if fast is not None:
+        stamp_ns, _, names, t, q, v = fast
+        return JointPlan(stamp_ns=stamp_ns, joint_names=names, time_from_start_s=t, positions=q, velocities=v)
     msg = codec.decode(registry.JOINT_TRAJECTORY, payload)
     m, j = len(msg.points), len(msg.joint_names)
     vel = [p.velocities for p in msg.points]
@@ -323,6 +385,10 @@ def encode_path(path: PoseSeries, stamp_ns: int) -> bytes:
 
 
 def decode_path(payload: bytes) -> PoseSeries:
+    fast = codec.decode_path_arrays(payload)  # every pose alike: in bulk
+    if fast is not None:
+        _, frame_id, stamp_ns, pose = fast
+        return PoseSeries(stamp_ns, pose[:, :3].copy(), pose[:, 3:].copy(), frame_id)
     msg = codec.decode(registry.PATH, payload)
     n = len(msg.poses)
     pos = [(p.pose.position.x, p.pose.position.y, p.pose.position.z) for p in msg.poses]

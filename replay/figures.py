@@ -60,12 +60,23 @@ class Figure:
 # ---------------------------------------------------------------------------------- helpers
 
 
-def values(a, decimals: int) -> list:
+class Rounded(list):
+    """A JSON-ready list of numbers rounded to ``decimals`` places (None where missing) that
+    keeps its rounded ``array`` (NaN where missing), so the page's packing
+    (:func:`demoreel.replay.report_html.pack_numbers`) need not parse it back. It is a list to
+    JSON and to plotly."""
+
+    decimals: int
+    array: np.ndarray
+
+
+def values(a, decimals: int) -> Rounded:
     """A 1-D array as a JSON-ready list rounded to ``decimals``; None where not finite."""
     a = np.round(np.asarray(a, np.float64), decimals)
-    out = a.tolist()
+    out = Rounded(a.tolist())
     for i in np.flatnonzero(~np.isfinite(a)):
         out[i] = None
+    out.decimals, out.array = decimals, a
     return out
 
 
@@ -86,6 +97,20 @@ def downsample(t: np.ndarray, y: np.ndarray, max_points: int) -> tuple[np.ndarra
     out = np.empty((2 * bins, y.shape[1]))
     out[0::2], out[1::2] = lo, hi
     return np.repeat(mid, 2), out, f"shown: min and max of {bins:,} bins of {n:,} points"
+
+
+def decimate(t: np.ndarray, y: np.ndarray, max_points: int) -> tuple[np.ndarray, np.ndarray, str]:
+    """``y`` (N, S) over ``t`` (N,) cut to at most about ``max_points`` rows by keeping every
+    k-th and the last: for series smooth by construction (a DMP plan, sampled every 10 ms) and
+    for curves drawn one coordinate against another (an endpoint path), where the min and max
+    of each coordinate apart (:func:`downsample`) would pair values of different samples.
+    Returns ``(t, y, note)``, the note empty when nothing was cut."""
+    n = len(t)
+    if n <= max_points:
+        return t, y, ""
+    k = -(-(n - 1) // max(max_points - 1, 1))
+    idx = np.unique(np.append(np.arange(0, n, k), n - 1))
+    return t[idx], y[idx], f"shown: one in {k} of {n:,} samples"
 
 
 def _axes(rows: int, titles: Sequence[str], *, gap: float = 0.04, heights: Sequence[float] | None = None) -> dict:
@@ -406,7 +431,9 @@ def _angle_deg(q1: np.ndarray, q2: np.ndarray) -> np.ndarray:
     return np.degrees(2.0 * np.arccos(dot))
 
 
-def hand_orientation(view: TakeView, max_points: int, spread_limit_deg: float | None = None) -> Figure | None:
+def hand_orientation(
+    view: TakeView, max_points: int, spread_limit_deg: float | None = None, truth=_NOT_GIVEN
+) -> Figure | None:
     """The hand orientation over time, which the thesis could not show: its angle from the
     take's first pose with the outlier windows marked (the cleaning flagged them and filled
     them from their neighbours), the turn between consecutive windows (the thumb's jitter shows
@@ -422,14 +449,10 @@ def hand_orientation(view: TakeView, max_points: int, spread_limit_deg: float | 
     step = np.full(len(t), np.nan)
     step[1:] = _angle_deg(quat[1:], quat[:-1])
     cols = [from_first[:, None], step[:, None]]
-    gt = view.take.ground_truth
-    truth = gt is not None and len(gt) > 1
-    if truth:
-        _, gr = truth_at(gt, ws.stamp_ns)
-        cols += [
-            _angle_deg(gr.as_quat(), gr.as_quat()[np.argmax(ws.has_pose)])[:, None],
-            _angle_deg(quat, gr.as_quat())[:, None],
-        ]
+    truth = truth_on_windows(view) if truth is _NOT_GIVEN else truth
+    if truth is not None:
+        gq = truth[1]
+        cols += [_angle_deg(gq, gq[np.argmax(ws.has_pose)])[:, None], _angle_deg(quat, gq)[:, None]]
     cols.append(np.asarray(ws.orientation_spread_deg, np.float64)[:, None])
     ts, ys, note = downsample(t, np.concatenate(cols, axis=1), max_points)
     x = values(ts, 2)
@@ -447,7 +470,7 @@ def hand_orientation(view: TakeView, max_points: int, spread_limit_deg: float | 
         ),
     ]
     titles = ["from first pose (deg)", "window to window (deg)"]
-    if truth:
+    if truth is not None:
         data.insert(1, _line(x, ys[:, 2], "truth, from its first pose", "#1f77b4", 0, decimals=2, dash="dot"))
         data.append(_line(x, ys[:, 3], "error against the truth", "#d62728", 2, decimals=2))
         titles.append("error (deg)")
@@ -475,7 +498,7 @@ def hand_orientation(view: TakeView, max_points: int, spread_limit_deg: float | 
         top = max(spread_limit_deg, float(np.nanmax(ys[:, -1], initial=0.0)))
         axes[f"yaxis{spread_row + 1}"]["range"] = [0.0, 1.08 * top]
     title = "Hand orientation R = [n o a] over time: angle from the first pose (outlier windows marked), turn between windows"
-    title += ", error against the ground truth" if truth else ""
+    title += ", error against the ground truth" if truth is not None else ""
     title += ", the kept records' spread per window"
     if spread_limit_deg is not None:
         title += f" (dashed: [report] window_max_orientation_spread_deg {spread_limit_deg:g})"
@@ -654,8 +677,8 @@ def plans_vs_source(view: TakeView, tracks: Mapping[str, PlanTrack], max_points:
         ]
     cut = []
     for n, (name, track) in enumerate(tracks.items()):
-        ts, qs, note = downsample(track.time_s, track.q_rad, max_points)
-        cut += [name] if note else []
+        ts, qs, note = decimate(track.time_s, track.q_rad, max(max_points // 2, 2))
+        cut += [note.removeprefix("shown: ")] if note else []
         x = values(ts, 2)
         colour = PLAN_COLOURS[n % len(PLAN_COLOURS)]
         label = _plan_label(view, name)
@@ -681,9 +704,8 @@ def plans_vs_source(view: TakeView, tracks: Mapping[str, PlanTrack], max_points:
                 )
             )
     if cut:
-        notes.append(
-            f"plans shown as min and max of {max(max_points // 2, 1):,} bins ({len(cut)} of {len(tracks)} cut)"
-        )
+        same = len(set(cut)) == 1
+        notes.append("plans (smooth) shown: " + (cut[0] if same else f"at most {max_points // 2:,} samples each"))
     missing = [f"{n} {st.status}" for n, st in sorted(statuses.items()) if n not in tracks]
     if missing:
         notes.append("no trajectory: " + ", ".join(missing))
@@ -717,7 +739,7 @@ def endpoint_paths(view: TakeView, tracks: Mapping[str, PlanTrack], max_points: 
     notes = []
     cut = 0
     for name, colour, xyz, dash in paths:
-        _, xyz_s, note = downsample(np.arange(len(xyz), dtype=np.float64), xyz, max_points)
+        _, xyz_s, note = decimate(np.arange(len(xyz), dtype=np.float64), xyz, max(max_points // 2, 2))
         cut += bool(note)
         for c, (h, v) in enumerate(((1, 2), (1, 0))):
             sfx = "" if c == 0 else "2"
@@ -756,7 +778,7 @@ def endpoint_paths(view: TakeView, tracks: Mapping[str, PlanTrack], max_points: 
     axes["yaxis2"].update(scaleanchor="x2", scaleratio=1)
     axes["xaxis"]["autorange"] = axes["xaxis2"]["autorange"] = "reversed"  # left on the left, facing the robot's back
     if cut:
-        notes.append(f"paths shown as min and max of {max(max_points // 2, 1):,} bins ({cut} of {len(paths)} cut)")
+        notes.append(f"paths shown: one point in k, at most {max(max_points // 2, 2):,} ({cut} of {len(paths)} cut)")
     height = 420 + 20 * (_legend_rows(data) - 1)
     layout = _layout(axes, height, notes, legend=data, hovermode="closest")
     title = "Generalisation: endpoint paths of the demonstration and the plans (circle: start, square: goal)"
@@ -824,6 +846,72 @@ def early_turn(experiments: ExperimentsReport | None) -> Figure | None:
     return Figure("early-turn", title, {"data": data, "layout": layout}, 340)
 
 
+PAGE_WIDTH_PX = 1150.0  # a figure's width on the page (its max-width less the margins)
+PX_FRACTION = 1.0
+
+
+def _numbers(vals) -> np.ndarray:
+    """A JSON-ready list of numbers (None for missing) as floats (NaN for None); empty for
+    anything else (text)."""
+    if isinstance(vals, Rounded):
+        return vals.array
+    try:
+        return np.array(vals, np.float64)
+    except (TypeError, ValueError):
+        return np.zeros(0)
+
+
+def overview(fig: Figure, width_px: float = PAGE_WIDTH_PX) -> Figure:
+    """``fig`` for an archive's page, where a take's figures are overviews: every line's and
+    marker's coordinates rounded to half a pixel of its axis at full extent (the span of what
+    is drawn on the axis, shapes included: a position over 0.6 m in a 170 px row to 1 mm, a
+    joint over its limits in a 110 px row to 0.01 rad), never more finely than before. Bars,
+    log axes and integer series are left alone."""
+    spec = fig.spec
+    layout = spec["layout"]
+    margin = layout.get("margin", {})
+    extent = {
+        "x": width_px - margin.get("l", 0) - margin.get("r", 0),
+        "y": fig.height_px - margin.get("t", 0) - margin.get("b", 0),
+    }
+    lines = {id(t): t for t in spec["data"] if t.get("type") == "scatter"}
+    spans: dict[str, list[float]] = {}
+    arrays: dict[tuple[int, str], np.ndarray] = {}
+    for t in lines.values():
+        for c in "xy":
+            a = arrays[id(t), c] = _numbers(t.get(c, []))
+            if np.isfinite(a).any():
+                spans.setdefault(t.get(f"{c}axis", c), []).extend((np.nanmin(a), np.nanmax(a)))
+    for shape in layout.get("shapes", []):
+        for c in "xy":
+            ref = shape.get(f"{c}ref", "")
+            if ref in spans:
+                spans[ref].extend(float(shape[f"{c}{i}"]) for i in (0, 1))
+    decimals = {}
+    for ref, v in spans.items():
+        axis = layout.get(f"{ref[0]}axis{ref[1:]}", {})
+        lo, hi = axis.get("domain", [0.0, 1.0])
+        px = (hi - lo) * extent[ref[0]]
+        span = max(v) - min(v)
+        if span > 0 and px > 0 and axis.get("type") != "log":
+            decimals[ref] = int(np.clip(np.ceil(-np.log10(span / px / PX_FRACTION)), 0, 6))
+    data = []
+    for trace in spec["data"]:
+        if id(trace) in lines:
+            a = {c: arrays[id(trace), c] for c in "xy"}
+            trace = dict(trace)
+            for c in "xy":
+                d, vals = decimals.get(trace.get(f"{c}axis", c)), trace.get(c)
+                if d is None or not isinstance(vals, list) or not a[c].size:
+                    continue
+                if isinstance(vals, Rounded) and vals.decimals <= d:
+                    continue  # as coarse already
+                if not all(type(v) is int for v in vals):
+                    trace[c] = values(a[c], d)
+        data.append(trace)
+    return Figure(fig.key, fig.title, {"data": data, "layout": layout}, fig.height_px)
+
+
 def take_figures(
     view: TakeView,
     tracks: Mapping[str, PlanTrack],
@@ -843,7 +931,7 @@ def take_figures(
             discarded_histogram(view),
             spread_histograms(view, "range"),
             spread_histograms(view, "std"),
-            hand_orientation(view, max_points, config.window_max_orientation_spread_deg),
+            hand_orientation(view, max_points, config.window_max_orientation_spread_deg, truth),
             spread_histogram(view),
             ik_joints(view, max_points),
             ik_residuals(view, max_points),

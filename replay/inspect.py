@@ -24,16 +24,12 @@ import numpy as np
 from demoreel.pipeline import baxter, clean, frames
 from demoreel.pipeline.arrays import POINTS, Derived
 from demoreel.pipeline.config import CleanConfig, PipelineConfig, config_from_dict
-from demoreel.pipeline.derived import PATH_SUFFIX, PLAN_PREFIX, decode_path, derived_path_for, read_derived
-from demoreel.schemas import registry
+from demoreel.pipeline.derived import derived_path_for, read_derived
 from demoreel.schemas.arrays import PoseSeries
 from demoreel.schemas.errors import InputError
 from demoreel.schemas.layouts import REQUIRED_JOINTS
-from demoreel.schemas.mcapfile import read_mcap
 from demoreel.schemas.take import Take, read_take, sha256_file
 
-# A plan ``/dmp/plan/NAME`` may come with its endpoint path, ``/dmp/plan/NAME/path``.
-PATH_TYPE = registry.PATH
 STATE_NAMES = ("NotTracked", "Inferred", "Tracked")
 
 # Why a record was discarded (or not): the cleaning stage's codes of :attr:`TakeView.verdict`.
@@ -123,22 +119,6 @@ def arm_order(names: Sequence[str], q: np.ndarray, path, topic: str) -> np.ndarr
     return q[:, [list(names).index(n) for n in baxter.RIGHT_ARM_JOINTS]]
 
 
-def read_plan_paths(path: Path) -> dict[str, PoseSeries]:
-    """Endpoint paths ``/dmp/plan/NAME/path`` (``nav_msgs/Path``) of a derived file."""
-    topics = [
-        t
-        for t, ch in read_mcap(path, topics=[]).channels.items()
-        if t.startswith(PLAN_PREFIX) and t.endswith(PATH_SUFFIX) and ch.typename == PATH_TYPE
-    ]
-    if not topics:
-        return {}
-    return {
-        topic.removeprefix(PLAN_PREFIX).removesuffix(PATH_SUFFIX): decode_path(ch.payloads[0])
-        for topic, ch in read_mcap(path, topics=topics).channels.items()
-        if topic in topics and ch.payloads
-    }
-
-
 def _check_made_from(derived: Derived, take: Take) -> None:
     """A derived file whose provenance names another take is not this take's: refuse it."""
     claimed = derived.provenance.get("input_sha256")
@@ -184,7 +164,7 @@ def load_view(take_path: str | Path, derived_path: str | Path | None = None, *, 
         cosine=cosine,
         verdict=verdict,
         window=window,
-        plan_paths=read_plan_paths(Path(derived_path)) if derived_path is not None else {},
+        plan_paths=dict(derived.dmp_plan_paths or {}) if derived is not None else {},
     )
 
 

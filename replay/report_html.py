@@ -30,13 +30,16 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+import numpy as np
+
 from demoreel import __version__
 from demoreel.pipeline.arrays import PLAN_OK, PlanStatus
 from demoreel.pipeline.config import ReportConfig
 from demoreel.pipeline.derived import derived_path_for
 from demoreel.pipeline.frames import TakeError
 from demoreel.pipeline.provenance import code_version
-from demoreel.replay.figures import Figure, archive_distributions, raw_coordinates, take_figures
+from demoreel.replay.figures import Figure, Rounded, archive_distributions, raw_coordinates, take_figures
+from demoreel.replay.figures import overview as figures_overview
 from demoreel.replay.inspect import load_view
 from demoreel.replay.report import (
     TABLE_COLUMNS,
@@ -105,11 +108,89 @@ class Section:
     figures: Sequence[Figure]
 
 
+# Coordinates travel as the integer steps between consecutive values in units of their
+# rounding (10^-e): {"e": 3, "d": [2393, 1, 1, 2, null, ...]}. A smooth series is then mostly
+# small integers, which compress several times better than its decimals; the page's script
+# (SCRIPT, `numbers`) turns them back into exactly the decimals the figures were built with.
+_PACKED = ("x", "y")
+
+
+def pack_numbers(vals: list) -> list | dict:
+    """A list of numbers (None for a gap) as ``{"e": E, "d": steps}``: ``d[i]`` the value
+    times 10^E minus the previous finite one's (None kept); E the fewest decimals that hold
+    every value exactly (a :class:`~demoreel.replay.figures.Rounded` list says its own).
+    Anything else (text, a list of fewer than 16, none finite, more than 6 decimals) is
+    returned as it is."""
+    if len(vals) < 16 or isinstance(vals[0], (str, bool)):  # a few numbers: not worth it
+        return vals
+    if isinstance(vals, Rounded) and 0 <= vals.decimals <= 6:  # the figures' own: rounded already
+        a, decimals = vals.array, [vals.decimals]
+    else:
+        try:
+            a, decimals = np.array(vals, np.float64), range(7)  # None becomes NaN
+        except (TypeError, ValueError):  # text, markers' symbols
+            return vals
+    finite = np.isfinite(a)
+    if not finite.any():
+        return vals
+    v = np.where(finite, a, 0.0)
+    for e in decimals:
+        scaled = np.round(v * 10.0**e)
+        if (scaled / 10.0**e == v).all():
+            break
+    else:
+        return vals
+    if np.abs(scaled).max() >= 2**52:
+        return vals
+    if finite.all():
+        return {"e": e, "d": np.diff(scaled, prepend=0.0).astype(np.int64).tolist()}
+    # a gap: each step is from the last finite value before it
+    last = np.maximum.accumulate(np.where(finite, np.arange(len(a)), -1))
+    before = np.concatenate([[-1], last[:-1]])
+    steps = (scaled - np.where(before >= 0, scaled[np.maximum(before, 0)], 0.0)).astype(np.int64).tolist()
+    for i in np.flatnonzero(~finite).tolist():
+        steps[i] = None
+    return {"e": e, "d": steps}
+
+
+def unpack_numbers(packed: list | dict) -> list:
+    """The list :func:`pack_numbers` packed (what the page's script does, in Python)."""
+    if not isinstance(packed, dict):
+        return packed
+    out, acc, scale = [], 0, 10.0 ** packed["e"]
+    for d in packed["d"]:
+        if d is None:
+            out.append(None)
+        else:
+            acc += d
+            out.append(acc / scale)
+    return out
+
+
 def payload(figures: Sequence[Figure]) -> str:
     """The figure specs of one section as gzip-compressed JSON in base64 (what the page's
-    script inflates); the same figures give the same text."""
-    doc = json.dumps({f.key: f.spec for f in figures}, separators=(",", ":"), allow_nan=False)
+    script inflates), every trace's coordinates packed (:func:`pack_numbers`); the same
+    figures give the same text."""
+    specs = {}
+    for f in figures:
+        data = [
+            {k: pack_numbers(v) if k in _PACKED and isinstance(v, list) else v for k, v in t.items()}
+            for t in f.spec["data"]
+        ]
+        specs[f.key] = {**f.spec, "data": data}
+    doc = json.dumps(specs, separators=(",", ":"), allow_nan=False)
     return base64.b64encode(gzip.compress(doc.encode(), compresslevel=6, mtime=0)).decode("ascii")
+
+
+def payload_specs(text: str) -> dict[str, dict]:
+    """The figure specs of a payload, unpacked (what the page's script draws)."""
+    doc = json.loads(gzip.decompress(base64.b64decode(text)))
+    for spec in doc.values():
+        for t in spec["data"]:
+            for k in _PACKED:
+                if k in t:
+                    t[k] = unpack_numbers(t[k])
+    return doc
 
 
 def _e(text: object) -> str:
@@ -134,7 +215,23 @@ def _table(head: Sequence[str], rows: Sequence[Sequence[str]], cls: str = "") ->
     return f'<table class="{cls}"><thead><tr>{th}</tr></thead><tbody>{body}</tbody></table>'
 
 
-def _runs_html(rep: TakeReport) -> str:
+# What the tables of a take's section mean: under each of them on a take's page, once before
+# the take sections on an archive's.
+RUNS_NOTE = (
+    "Runs of consecutive windows past a <code>[report]</code> window threshold, the most (window, problem) pairs "
+    "first; each command goes to the run's worst window."
+)
+PLANS_NOTE = (
+    "The plans the derived file records (<code>process</code> plans <code>reproduce</code> and the config's "
+    "queries, <code>demoreel plan</code> adds more) with their status and measures from "
+    "<code>/dmp/plan/NAME/status</code>: joint MSE against the demonstration's IK joints, final error against the "
+    "query's goal pose, t_T the time the translation is done, ρ the early-turn measure. Joint change: the largest "
+    "|Δq| of the plan's first (last) waypoint against the first (last) IK solution; shift: its endpoint against the "
+    "first (last) cleaned pose."
+)
+
+
+def _runs_html(rep: TakeReport, notes: bool = True) -> str:
     if rep.summary is None:
         return ""
     if not rep.runs:
@@ -144,15 +241,13 @@ def _runs_html(rep: TakeReport) -> str:
             f"{r.start_s:.2f}–{r.end_s:.2f} s",
             f"{r.first_window}–{r.last_window}" if r.last_window != r.first_window else str(r.first_window),
             _e(r.what()),
-            f"<code>{_e(inspect_command(rep.take, r.at_s, rep.derived))}</code><br>"
-            f"<code>{_e(view_command(rep.take, rep.derived))}</code> then {r.at_s:.2f} s on the timeline",
+            f"<code>{_e(inspect_command(rep.take, r.at_s, rep.derived))}</code>",
         ]
         for r in rep.runs
     ]
-    return (
-        "<h3>Worst windows</h3><p>Runs of consecutive windows past a <code>[report]</code> window threshold, "
-        "the most (window, problem) pairs first; each command goes to the run's worst window.</p>"
-        + _table(["time", "windows", "what went wrong", "go there"], rows, "runs")
+    view = f"<code>{_e(view_command(rep.take, rep.derived))}</code> shows the take in Rerun: seek to a run's time."
+    return f"<h3>Worst windows</h3><p>{RUNS_NOTE + ' ' if notes else ''}{view}</p>" + _table(
+        ["time", "windows", "what went wrong", "go there"], rows, "runs"
     )
 
 
@@ -180,7 +275,7 @@ def _query(st: PlanStatus | None) -> str:
     return _e(f"{st.mode} ({st.source}); start {_cm(st.start_offset_m)}, goal {_cm(st.goal_offset_m)} cm{turn}")
 
 
-def _plans_html(rep: TakeReport) -> str:
+def _plans_html(rep: TakeReport, notes: bool = True) -> str:
     if not rep.plans:
         return ""
     rows = []
@@ -226,12 +321,8 @@ def _plans_html(rep: TakeReport) -> str:
         "endpoint from",
     ]
     return (
-        "<h3>DMP plans against the demonstration</h3><p>The plans the derived file records (<code>process</code> "
-        "plans <code>reproduce</code> and the config's queries, <code>demoreel plan</code> adds more) with their "
-        "status and measures from <code>/dmp/plan/NAME/status</code>: joint MSE against the demonstration's IK "
-        "joints, final error against the query's goal pose, t_T the time the translation is done, ρ the early-turn "
-        "measure. Joint change: the largest |Δq| of the plan's first (last) waypoint against the first (last) IK "
-        "solution; shift: its endpoint against the first (last) cleaned pose.</p>"
+        "<h3>DMP plans against the demonstration</h3>"
+        + (f"<p>{PLANS_NOTE}</p>" if notes else "")
         + '<div class="scroll">'
         + _table(head, rows, "plans")
         + "</div>"
@@ -295,8 +386,9 @@ def _experiments_html(rep: TakeReport) -> str:
     return out
 
 
-def take_section(i: int, section: Section) -> tuple[str, str]:
-    """The HTML of take ``i``'s section and its payload script."""
+def take_section(i: int, section: Section, notes: bool = True) -> tuple[str, str]:
+    """The HTML of take ``i``'s section and its payload script; ``notes``: with what its
+    tables mean (an archive's page says it once, :data:`RUNS_NOTE`, :data:`PLANS_NOTE`)."""
     rep = section.report
     pid = f"data-{i}"
     s = rep.summary
@@ -317,8 +409,8 @@ def take_section(i: int, section: Section) -> tuple[str, str]:
             else '<p class="ok">No take threshold crossed.</p>'
         )
         parts.append(_table(["", ""], [[_e(k), _e(v)] for k, v in summary_rows(rep)], "summary"))
-        parts.append(_runs_html(rep))
-        parts.append(_plans_html(rep))
+        parts.append(_runs_html(rep, notes))
+        parts.append(_plans_html(rep, notes))
         parts.append(_experiments_html(rep))
     parts += [_figure_html(f, pid, f"fig-{i}-{f.key}") for f in section.figures]
     parts.append("</section>")
@@ -386,6 +478,12 @@ def archive_part(sections: Sequence[Section], distributions: Figure | None) -> t
         f'<div class="scroll"><table class="sortable" id="takes"><thead><tr>{head}</tr></thead>'
         f"<tbody>{''.join(rows)}</tbody></table></div>"
     )
+    parts.append(
+        f'<h2 id="reading">Reading a take\'s section</h2><p><b>Worst windows</b>: {RUNS_NOTE}</p>'
+        f"<p><b>DMP plans</b>: {PLANS_NOTE}</p><p>An archive's figures are overviews: at most "
+        "<code>[report] archive_max_points</code> points a series, values rounded to what a pixel shows; "
+        "<code>demoreel report TAKE</code> gives a take's own page.</p>"
+    )
     return "".join(parts), script
 
 
@@ -414,9 +512,22 @@ SCRIPT = """
       var text = document.getElementById(id).textContent.trim();
       var bytes = Uint8Array.from(atob(text), function (c) { return c.charCodeAt(0); });
       var stream = new Blob([bytes]).stream().pipeThrough(new DecompressionStream("gzip"));
-      payloads.set(id, new Response(stream).text().then(JSON.parse));
+      payloads.set(id, new Response(stream).text().then(JSON.parse).then(function (all) {
+        Object.keys(all).forEach(function (key) { all[key].data.forEach(unpack); });
+        return all;
+      }));
     }
     return payloads.get(id);
+  }
+  function numbers(packed) {  // report_html.unpack_numbers
+    var scale = Math.pow(10, packed.e), acc = 0;
+    return packed.d.map(function (d) { if (d === null) { return null; } acc += d; return acc / scale; });
+  }
+  function unpack(trace) {
+    ["x", "y"].forEach(function (k) {
+      var v = trace[k];
+      if (v && !Array.isArray(v) && typeof v === "object" && "d" in v) { trace[k] = numbers(v); }
+    });
   }
   var config = {displaylogo: false, responsive: true};
   var drawn = new Map();
@@ -502,7 +613,7 @@ def render(sections: Sequence[Section], distributions: Figure | None, made_at: s
         bodies.append(body)
         scripts.append(script)
     for i, s in enumerate(sections):
-        body, script = take_section(i, s)
+        body, script = take_section(i, s, notes=len(sections) == 1)
         bodies.append(body)
         scripts.append(script)
     return page(title, meta, "".join(bodies), scripts, inputs)
@@ -528,6 +639,7 @@ def read_section(
     experiments: ExperimentsReport | str | None = None,
     run_experiments: bool = False,
     error: str | None = None,
+    overview: bool = False,
 ) -> Section:
     """One take's :class:`Section`, from its files. A take that cannot be read, a derived file
     that is missing, unreadable or made from another take: a report with its error (and,
@@ -535,9 +647,9 @@ def read_section(
 
     ``experiments``: the take's experiments report when the caller has it, or why they are
     not run; else, with ``run_experiments``, they are run on the derived file. ``error``: what
-    the caller already
-    knows went wrong with the take (an archive run's failed row): the section says so, with
-    whatever its files still show.
+    the caller already knows went wrong with the take (an archive run's failed row): the
+    section says so, with whatever its files still show. ``overview``: the figures of an
+    archive's page, rounded to what they show (:func:`~demoreel.replay.figures.overview`).
     """
     derived = derived_path_for(take) if derived is None else derived
     view, read_error = None, None
@@ -555,8 +667,9 @@ def read_section(
         return Section(failed_report(take, derived, error or str(InputError(take, err.where, err.what))), ())
     except InputError as err:
         return Section(failed_report(take, derived, error or str(err)), ())
+    shown = figures_overview if overview else (lambda f: f)
     if read_error is not None:
-        return Section(failed_report(take, derived, error or read_error), [raw_coordinates(view, max_points)])
+        return Section(failed_report(take, derived, error or read_error), [shown(raw_coordinates(view, max_points))])
     tracks = plan_tracks(view)
     if view.derived.dmp_model is None:
         experiments = None
@@ -565,7 +678,7 @@ def read_section(
     rep = take_report(view, config, tracks, experiments)
     if error is not None:
         rep = dataclasses.replace(rep, error=error)
-    return Section(rep, take_figures(view, tracks, max_points, config, rep.experiments))
+    return Section(rep, [shown(f) for f in take_figures(view, tracks, max_points, config, rep.experiments)])
 
 
 @functools.cache
@@ -655,6 +768,7 @@ def write_report(
             experiments=experiments.get(take, None if run else not_run),
             run_experiments=run,
             error=errors.get(take),
+            overview=len(takes) > 1,
         )
         sections.append(s)
         if on_take:

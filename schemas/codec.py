@@ -204,3 +204,224 @@ def decode_pose_series(payloads: Sequence[bytes]) -> PoseSeries:
         quat_xyzw=rec["pose"][:, 3:].copy(),
         frame_id=rec["frame_id"][0].decode(),
     )
+
+
+# ------------------------------------------------------- one message holding thousands of structs
+
+# A ``nav_msgs/Path`` or a ``trajectory_msgs/JointTrajectory`` is one message with a struct per
+# pose or waypoint (a DMP plan: one per 10 ms, 6,001 for a minute). rosbags builds a Python
+# object per struct (about 0.2 s for 6,000 of them). When every struct has the same layout (the
+# same frame id length, the same array lengths), the offsets of their fields repeat with the
+# CDR alignment, and numpy gathers every field at once.
+
+# A struct's fields: (name, kind, count); kinds "u1" (a bool or byte), "i4", "u4", "f4",
+# "str" (a string of `count` bytes with its NUL), "f8" (`count` float64, fixed) and "f8seq"
+# (a float64 sequence of `count`).
+_Spec = tuple[tuple[str, str, int], ...]
+
+
+def _struct_layout(pos: int, spec: _Spec) -> tuple[dict[str, int], int]:
+    """Offsets (from the CDR body's start) of each field of a struct starting at ``pos``, the
+    offset of each string's or sequence's length as ``NAME#``, and where the struct ends."""
+    out: dict[str, int] = {}
+    for name, kind, n in spec:
+        if kind == "u1":
+            out[name], pos = pos, pos + 1
+        elif kind in ("i4", "u4", "f4"):
+            pos = _align(pos, 4)
+            out[name], pos = pos, pos + 4
+        elif kind == "str":
+            pos = _align(pos, 4)
+            out[name + "#"], out[name], pos = pos, pos + 4, pos + 4 + n
+        elif kind == "f8":
+            pos = _align(pos, 8)
+            out[name], pos = pos, pos + 8 * n
+        else:  # f8seq: rosbags aligns the data only when there is some
+            pos = _align(pos, 4)
+            out[name + "#"], pos = pos, pos + 4
+            pos = _align(pos, 8) if n else pos
+            out[name], pos = pos, pos + 8 * n
+    return out, pos
+
+
+def _struct_offsets(first: int, n: int, spec: _Spec) -> tuple[dict[str, np.ndarray], int]:
+    """Field offsets (n,) of ``n`` consecutive structs of one layout from ``first`` (each
+    4-aligned), and where the last ends. A struct's padding depends only on where it starts
+    modulo 8, so the starts follow at most two strides."""
+    rel, stride = {}, {}
+    if not n:
+        return {name: np.zeros(0, np.int64) for name in _struct_layout(0, spec)[0]}, first
+    for phase in (0, 4):
+        fields, end = _struct_layout(phase, spec)
+        rel[phase] = {k: v - phase for k, v in fields.items()}
+        stride[phase] = _align(end, 4) - phase
+    p0 = first % 8
+    p1 = (p0 + stride[p0]) % 8
+    p2 = (p1 + stride[p1]) % 8
+    phases = np.full(n, p1, np.int64)
+    phases[0] = p0
+    if p2 != p1:  # the two phases alternate
+        phases[0::2] = p0
+    steps = np.where(phases == 0, stride[0], stride[4])
+    starts = first + np.concatenate([[0], np.cumsum(steps[:-1])])
+    offsets = {k: starts + np.where(phases == 0, rel[0][k], rel[4][k]) for k in rel[0]}
+    end = int(starts[-1]) + _struct_layout(int(phases[-1]), spec)[1] - int(phases[-1])
+    return offsets, end
+
+
+class _Body:
+    """A CDR payload after its encapsulation header, read as little-endian u32, i32 and f64 at
+    offsets from the body's start (where CDR alignment counts from)."""
+
+    def __init__(self, payload: bytes):
+        body = bytes(payload[4:])
+        self.size = len(body)
+        self.raw = body + b"\0" * (-len(body) % 8)
+        self.u4 = np.frombuffer(self.raw, "<u4")
+        self.i4 = np.frombuffer(self.raw, "<i4")
+        self.f8 = np.frombuffer(self.raw, "<f8")
+
+    def string(self, pos: int) -> tuple[str, int]:
+        """The string whose length is at ``pos`` (4-aligned first), and where it ends."""
+        pos = _align(pos, 4)
+        n = int(self.u4[pos // 4])
+        if not 1 <= n <= self.size - pos - 4:
+            raise ValueError("a string runs past the payload")
+        return self.raw[pos + 4 : pos + 3 + n].decode(), pos + 4 + n
+
+    def header(self) -> tuple[int, str, int]:
+        """(stamp ns, frame id, where it ends) of a leading ``std_msgs/Header``."""
+        frame_id, end = self.string(8)
+        return int(self.i4[0]) * NS + int(self.u4[1]), frame_id, end
+
+    def count(self, pos: int) -> tuple[int, int]:
+        pos = _align(pos, 4)
+        if pos + 4 > self.size:
+            raise ValueError("a sequence length runs past the payload")
+        return int(self.u4[pos // 4]), pos + 4
+
+    def gather(self, offsets: np.ndarray, view: str, n: int = 1) -> np.ndarray:
+        """(len(offsets), n) values of ``view`` (``u4``, ``i4``, ``f8``) from each offset."""
+        size = 8 if view == "f8" else 4
+        idx = offsets[:, None] // size + np.arange(n)
+        return getattr(self, view)[idx]
+
+
+def _structs(body: _Body, first: int, count: int, spec: _Spec) -> dict[str, np.ndarray] | None:
+    """Field offsets of ``count`` structs of layout ``spec`` from ``first``, if they all have
+    that layout (every length field as the spec says) and end where the payload does; else None."""
+    offsets, end = _struct_offsets(first, count, spec)
+    if end != body.size:
+        return None
+    for name, kind, n in spec:
+        if kind in ("str", "f8seq") and count and not (body.gather(offsets[name + "#"], "u4")[:, 0] == n).all():
+            return None
+    return offsets
+
+
+def decode_path_arrays(payload: bytes) -> tuple[int, str, np.ndarray, np.ndarray] | None:
+    """A ``nav_msgs/Path`` as arrays: (header stamp ns, header frame id, the poses' stamps (N,)
+    ns, their poses (N, 7): position x y z and quaternion x y z w). None when its poses do not
+    share one layout (frame ids of different lengths) or it does not fit together: decode it
+    with :func:`decode`, which says what is wrong."""
+    try:
+        body = _Body(payload)
+        stamp_ns, frame_id, pos = body.header()
+        n, first = body.count(pos)
+        fid_len = int(body.u4[_align(first, 4) // 4 + 2]) if n else 0
+        spec = (("sec", "i4", 1), ("nanosec", "u4", 1), ("frame_id", "str", fid_len), ("pose", "f8", 7))
+        at = _structs(body, first, n, spec)
+        if at is None:
+            return None
+        sec, nanosec = body.gather(at["sec"], "i4")[:, 0], body.gather(at["nanosec"], "u4")[:, 0]
+        if (nanosec >= NS).any():
+            return None
+        return stamp_ns, frame_id, sec.astype(np.int64) * NS + nanosec, body.gather(at["pose"], "f8", 7)
+    except (ValueError, IndexError, UnicodeDecodeError):
+        return None
+
+
+def decode_joint_trajectory_arrays(
+    payload: bytes,
+) -> tuple[int, str, tuple[str, ...], np.ndarray, np.ndarray, np.ndarray | None] | None:
+    """A ``trajectory_msgs/JointTrajectory`` as arrays: (header stamp ns, header frame id, the
+    joint names, each point's time from start (M,) s, positions (M, J) and velocities (M, J),
+    None when the points have none). None when its points do not share one layout (array
+    lengths that differ between points, or positions not one per joint): decode it with
+    :func:`decode`."""
+    try:
+        body = _Body(payload)
+        stamp_ns, frame_id, pos = body.header()
+        j, pos = body.count(pos)
+        if j > body.size // 5:
+            return None
+        names = []
+        for _ in range(j):
+            name, pos = body.string(pos)
+            names.append(name)
+        m, first = body.count(pos)
+        counts, p = [j, 0, 0, 0], first
+        for k in range(4 if m else 0):  # point 0's positions, velocities, accelerations and effort lengths
+            counts[k], p = body.count(p)
+            p = (_align(p, 8) if counts[k] else p) + 8 * counts[k]
+        if counts[0] != j or counts[1] not in (0, j):
+            return None
+        arrays = ("positions", "velocities", "accelerations", "effort")
+        spec = (
+            *((f, "f8seq", c) for f, c in zip(arrays, counts, strict=True)),
+            ("sec", "i4", 1),
+            ("nanosec", "u4", 1),
+        )
+        at = _structs(body, first, m, spec)
+        if at is None:
+            return None
+        sec, nanosec = body.gather(at["sec"], "i4")[:, 0], body.gather(at["nanosec"], "u4")[:, 0]
+        if (nanosec >= NS).any():
+            return None
+        positions = body.gather(at["positions"], "f8", j) if j else np.zeros((m, 0))
+        velocities = body.gather(at["velocities"], "f8", j) if counts[1] and m else None
+        return stamp_ns, frame_id, tuple(names), sec + nanosec / 1e9, positions, velocities
+    except (ValueError, IndexError, UnicodeDecodeError):
+        return None
+
+
+_FORMATS = {"u1": "u1", "i4": "<i4", "u4": "<u4", "f4": "<f4"}
+
+
+def decode_flat(payloads: Sequence[bytes], spec: _Spec) -> np.ndarray | None:
+    """Messages of one fixed layout (``spec``, every string and sequence of the length it
+    says) as one structured array over their joined bytes, a field per spec entry (and
+    ``NAME#`` for each length); None when their sizes differ or a length is not the spec's
+    (decode them one by one with :func:`decode` then)."""
+    fields, end = _struct_layout(0, spec)
+    names, formats, offsets = [], [], []
+    for name, kind, n in spec:
+        if kind in ("str", "f8seq"):
+            names.append(name + "#"), formats.append("<u4"), offsets.append(4 + fields[name + "#"])
+        fmt = f"S{n}" if kind == "str" else ("<f8", (n,)) if kind in ("f8", "f8seq") else _FORMATS[kind]
+        names.append(name), formats.append(fmt), offsets.append(4 + fields[name])
+    dtype = np.dtype({"names": names, "formats": formats, "offsets": offsets, "itemsize": 4 + end})
+    buf = b"".join(payloads)
+    if not payloads or len(buf) != dtype.itemsize * len(payloads):
+        return None
+    rec = np.frombuffer(buf, dtype)
+    for name, kind, n in spec:
+        if kind in ("str", "f8seq") and not (rec[name + "#"] == n).all():
+            return None
+    return rec
+
+
+def header_spec(payload: bytes) -> _Spec:
+    """The fields of a leading ``std_msgs/Header`` with the frame id ``payload`` has."""
+    fid_len = int(np.frombuffer(payload, "<u4", 1, 12)[0]) if len(payload) >= 16 else 0
+    return (("sec", "i4", 1), ("nanosec", "u4", 1), ("frame_id", "str", fid_len))
+
+
+def stamps_ns(rec: np.ndarray, sec: str = "sec", nanosec: str = "nanosec") -> np.ndarray:
+    """Integer nanosecond stamps of a structured array's ``builtin_interfaces/Time`` fields."""
+    return rec[sec].astype(np.int64) * NS + rec[nanosec]
+
+
+def struct_end(spec: _Spec, pos: int = 0) -> int:
+    """Where a struct of layout ``spec`` starting at ``pos`` of the CDR body ends."""
+    return _struct_layout(pos, spec)[1]

@@ -54,11 +54,12 @@ def archive(tmp_path_factory) -> Path:
     return d
 
 
-def _payloads(text: str) -> dict[str, dict]:
-    """Every figure spec of a report page, by DOM id of its payload."""
+def _payloads(text: str, unpack: bool = True) -> dict[str, dict]:
+    """Every figure spec of a report page, by DOM id of its payload (its numbers unpacked as
+    the page's script does, or as they travel)."""
     out = {}
     for pid, b64 in re.findall(r'<script type="application/gzip\+base64" id="([^"]+)">([^<]*)</script>', text):
-        out[pid] = json.loads(gzip.decompress(base64.b64decode(b64)))
+        out[pid] = report_html.payload_specs(b64) if unpack else json.loads(gzip.decompress(base64.b64decode(b64)))
     return out
 
 
@@ -314,6 +315,52 @@ def test_the_embedded_plotly_js_is_the_pinned_plotly_version_and_draws_every_tra
         assert f'moduleType:"trace",name:"{trace}"' in bundle
 
 
+def test_numbers_travel_as_integer_steps_and_come_back_exactly():
+    rng = np.random.default_rng(3)
+    series = np.cumsum(rng.normal(size=400)) * 0.01
+    series[[0, 7, 8, 399]] = np.nan  # gaps, at the ends too
+    for vals in (figures.values(series, 3), list(figures.values(series, 2)), figures.values(series * 1e4, 0)):
+        packed = report_html.pack_numbers(vals)
+        assert set(packed) == {"e", "d"} and report_html.unpack_numbers(packed) == list(vals)
+        assert len(json.dumps(packed)) < 0.7 * len(json.dumps(vals))  # small integers: shorter, and they compress
+    assert report_html.pack_numbers(figures.values(series, 3))["e"] == 3
+    for left in (["a"] * 20, [1.0, 2.0], [None] * 20, [0.1234567] * 20):  # text, short, empty, 7 decimals
+        assert report_html.pack_numbers(left) == left
+
+
+def test_an_archive_page_rounds_its_figures_to_what_they_show(archive):
+    view = load_view(archive / "pour.mcap")
+    tracks = report.plan_tracks(view)
+    figs = {f.key: f for f in figures.take_figures(view, tracks, 300)}
+    plans = figures.overview(figs["plans"])
+    # joints drawn over their limits in 110 px rows: to 0.01 rad, and within 0.005 rad of the full figure's
+    for full, shown in zip(figs["plans"].spec["data"], plans.spec["data"], strict=True):
+        if full["type"] == "scatter" and len(full["y"]) > 20:
+            assert all(v is None or round(v, 2) == v for v in shown["y"])
+            assert np.nanmax(np.abs(np.array(full["y"], float) - np.array(shown["y"], float))) <= 0.005 + 1e-12
+            assert shown["x"] == full["x"]  # time to 0.01 s already: never more finely
+    residuals = figures.overview(figs["ik-residuals"])  # log axes are left alone
+    assert [t["y"] for t in residuals.spec["data"]] == [t["y"] for t in figs["ik-residuals"].spec["data"]]
+    bars = figures.overview(figs["hist-range"])
+    assert bars.spec["data"] == figs["hist-range"].spec["data"]
+    for f in figs.values():
+        go.Figure(figures.overview(f).spec)
+    # an archive's sections are overviews, a take's own page is not
+    one = report_html.read_section(archive / "pour.mcap", None, ReportConfig(), 300)
+    many = report_html.read_section(archive / "pour.mcap", None, ReportConfig(), 300, overview=True)
+    key = lambda s: next(f for f in s.figures if f.key == "plans").spec["data"][8]["y"]
+    assert key(one) == figs["plans"].spec["data"][8]["y"] and key(many) == plans.spec["data"][8]["y"]
+
+
+def test_plans_and_paths_are_decimated_not_binned():
+    t = np.linspace(0.0, 60.0, 6001)
+    y = np.column_stack([np.sin(t), np.cos(t)])
+    ts, ys, note = figures.decimate(t, y, 150)
+    assert note == "shown: one in 41 of 6,001 samples" and len(ts) <= 150
+    assert ts[-1] == 60.0 and np.array_equal(ys, y[np.searchsorted(t, ts)])  # real samples, the last kept
+    assert figures.decimate(t[:100], y[:100], 150)[2] == ""
+
+
 # ------------------------------------------------------------------------------- the files
 
 
@@ -358,6 +405,8 @@ def test_an_archive_report_lists_every_take_worst_first_and_exits_1_for_an_unrea
     assert rows == order
     assert text.count("plotly.js (cartesian - minified) v") == 1
     assert "distributions" in _payloads(text)["data-archive"]
+    # what the tables mean is said once, not per take
+    assert text.count(report_html.RUNS_NOTE) == 1 and text.count(report_html.PLANS_NOTE) == 1
     # an archive: its takes' experiments were not run, and their sections say why
     assert "the report has 5 takes, more than [report] experiments_max_takes = 1" in text
     assert not any("early-turn" in specs for specs in _payloads(text).values())
@@ -459,6 +508,13 @@ def test_one_take_report_renders_every_figure_in_headless_chromium(archive, tmp_
         opened_ms = driver.execute_async_script("window.demoreel.firstScreen.then(arguments[0])")
         fractions = _check_every_figure_drawn(driver, artifacts, "planned")
         driver.save_screenshot(str(artifacts / "report-planned.png"))
+        # the page's script unpacked every coordinate to the figures' own numbers
+        specs = _payloads(out.read_text())["data-0"]
+        for key in ("raw", "plans", "orientation"):
+            drawn = driver.execute_script(
+                "return document.getElementById(arguments[0]).data.map(t => [t.x, t.y])", f"fig-0-{key}"
+            )
+            assert drawn == [[t.get("x"), t.get("y")] for t in specs[key]["data"]], key
         assert page_problems(driver, out) == []
     assert min(fractions) > 0.02, fractions  # a blank element is ~0, the placeholder text and border ~0.01
     print(f"one take's report: first screen drawn {opened_ms:.0f} ms after navigation started")

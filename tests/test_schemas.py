@@ -55,6 +55,89 @@ def test_pose_series_round_trip():
     np.testing.assert_array_equal(back.position, poses.position)
 
 
+def _trajectory(names, lengths, points=5, seed=0):
+    """A JointTrajectory by rosbags; ``lengths(i)`` gives point i's (positions, velocities,
+    accelerations, effort) lengths."""
+    rng = np.random.default_rng(seed)
+    point, duration = codec.msg_class("trajectory_msgs/msg/JointTrajectoryPoint"), "builtin_interfaces/msg/Duration"
+    pts = [
+        point(
+            *(rng.normal(size=n) for n in lengths(i)),
+            time_from_start=codec.msg_class(duration)(sec=i // 3, nanosec=(333_333_333 * i) % 1_000_000_000),
+        )
+        for i in range(points)
+    ]
+    msg = codec.msg_class(registry.JOINT_TRAJECTORY)(
+        header=codec.header_msg(12_345_678_901, "base"), joint_names=list(names), points=pts
+    )
+    return codec.encode(registry.JOINT_TRAJECTORY, msg)
+
+
+def _path(frame_id, pose_frame_ids, seed=0):
+    rng = np.random.default_rng(seed)
+    cls = {n: codec.msg_class(f"geometry_msgs/msg/{n}") for n in ("Pose", "PoseStamped", "Point", "Quaternion")}
+    poses = [
+        cls["PoseStamped"](
+            header=codec.header_msg(1_000_000_007 * i, fid),
+            pose=cls["Pose"](
+                position=cls["Point"](*rng.normal(size=3)), orientation=cls["Quaternion"](*rng.normal(size=4))
+            ),
+        )
+        for i, fid in enumerate(pose_frame_ids)
+    ]
+    msg = codec.msg_class(registry.PATH)(header=codec.header_msg(5, frame_id), poses=poses)
+    return codec.encode(registry.PATH, msg)
+
+
+@pytest.mark.parametrize("names", [("a",), ("s0", "s1", "e0"), tuple(f"right_joint_{i}" for i in range(7)), ()])
+@pytest.mark.parametrize("counts", [(1, 1, 0, 0), (1, 0, 0, 0), (1, 1, 1, 0), (1, 0, 1, 1), (1, 1, 0, 3)])
+def test_trajectories_decode_in_bulk_as_rosbags_does(names, counts):
+    """Every alignment the CDR padding can take (names' lengths, empty and odd arrays)."""
+    j = len(names)
+    sizes = lambda i: tuple(j if c == 1 else c for c in counts[:2]) + counts[2:]
+    data = _trajectory(names, sizes)
+    msg = codec.decode(registry.JOINT_TRAJECTORY, data)
+    stamp, frame_id, got_names, t, q, v = codec.decode_joint_trajectory_arrays(data)
+    assert (stamp, frame_id, got_names) == (12_345_678_901, "base", names)
+    assert t.tolist() == [p.time_from_start.sec + p.time_from_start.nanosec / 1e9 for p in msg.points]
+    np.testing.assert_array_equal(q, np.array([p.positions for p in msg.points]).reshape(5, j))
+    if counts[1] and j:
+        np.testing.assert_array_equal(v, np.array([p.velocities for p in msg.points]).reshape(5, j))
+    else:
+        assert v is None
+    assert codec.decode_joint_trajectory_arrays(_trajectory(names, sizes, points=0))[3].shape == (0,)
+
+
+def test_a_trajectory_whose_points_differ_is_left_to_rosbags():
+    names = ("a", "b")
+    ragged = _trajectory(names, lambda i: (2, 2 if i != 3 else 0, 0, 0))  # point 3 has no velocities
+    assert codec.decode_joint_trajectory_arrays(ragged) is None
+    assert codec.decode_joint_trajectory_arrays(_trajectory(names, lambda i: (3, 0, 0, 0))) is None  # 3 per 2 joints
+    whole = _trajectory(names, lambda i: (2, 2, 0, 0))
+    assert codec.decode_joint_trajectory_arrays(whole[:-4]) is None  # truncated
+    assert codec.decode_joint_trajectory_arrays(whole + b"\0" * 8) is None  # bytes after it
+
+
+@pytest.mark.parametrize("frame_id", ["", "b", "base", "odom_frame"])
+@pytest.mark.parametrize("pose_frame", ["", "map", "base_link"])
+def test_paths_decode_in_bulk_as_rosbags_does(frame_id, pose_frame):
+    data = _path(frame_id, [pose_frame] * 6)
+    msg = codec.decode(registry.PATH, data)
+    stamp, fid, stamps, pose = codec.decode_path_arrays(data)
+    assert (stamp, fid) == (5, frame_id) and stamps.tolist() == [1_000_000_007 * i for i in range(6)]
+    want = [
+        [*(getattr(p.pose.position, a) for a in "xyz"), *(getattr(p.pose.orientation, a) for a in "xyzw")]
+        for p in msg.poses
+    ]
+    np.testing.assert_array_equal(pose, np.array(want))
+    assert codec.decode_path_arrays(_path(frame_id, []))[2].shape == (0,)
+
+
+def test_a_path_whose_poses_differ_is_left_to_rosbags():
+    assert codec.decode_path_arrays(_path("base", ["a", "a", "bb", "a"])) is None
+    assert codec.decode_path_arrays(_path("base", ["a"] * 3)[:-8]) is None
+
+
 @pytest.mark.parametrize(
     "typename",
     [
