@@ -23,7 +23,6 @@ arrays only, so the same arrays give the same bytes.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
@@ -41,7 +40,7 @@ from demoreel.pipeline.arrays import (
 )
 from demoreel.schemas import codec, registry
 from demoreel.schemas.arrays import NS, PoseSeries
-from demoreel.schemas.errors import InputError
+from demoreel.schemas.errors import InputError, untrusted_json
 from demoreel.schemas.mcapfile import McapContents, McapWriter, read_mcap
 
 WINDOWS_TOPIC = "/clean/windows"
@@ -509,5 +508,12 @@ def _per_plan(contents: McapContents, suffix: str, typename: str, decode) -> dic
 
 
 def provenance_config(derived: Derived) -> dict:
-    """The stage config recorded in the provenance, parsed."""
-    return json.loads(derived.provenance.get("config", "{}"))
+    """The stage config recorded in the provenance, parsed (``{}`` without one); ``InputError``
+    naming the file when it is not a JSON object (a file someone else wrote is untrusted)."""
+    try:
+        data = untrusted_json(derived.provenance.get("config", "{}"))
+    except ValueError as err:
+        raise InputError(derived.path or "", "provenance", f"config is not JSON ({err})") from None
+    if not isinstance(data, dict):
+        raise InputError(derived.path or "", "provenance", "config is not a JSON object")
+    return data

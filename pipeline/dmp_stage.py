@@ -11,7 +11,6 @@ serves the stage (``reproduce`` and the config's ``[[dmp.plan]]``), the runner (
 from __future__ import annotations
 
 import dataclasses
-import json
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -19,6 +18,7 @@ from demoreel.pipeline import kinematics
 from demoreel.pipeline.arrays import SOURCE_BUILTIN, SOURCE_COMMAND, SOURCE_CONFIG, Derived, PlanStatus
 from demoreel.pipeline.cartesian import learn_cartesian
 from demoreel.pipeline.config import REPRODUCE, PipelineConfig, PlanQuery, config_from_dict
+from demoreel.pipeline.derived import provenance_config
 from demoreel.pipeline.learn import DemonstrationError, DmpStats, joint_demonstration, learn_joints
 from demoreel.pipeline.plan import PlanOutcome, plan_batch, planner_of
 from demoreel.schemas.errors import InputError
@@ -122,12 +122,7 @@ def recorded_queries(status: dict[str, PlanStatus] | None) -> list[PlanQuery]:
 
 def derived_config(derived: Derived) -> PipelineConfig:
     """The config a derived file was made with (its provenance), ``InputError`` if unreadable."""
-    where = f"{derived.path}:provenance"
-    try:
-        data = json.loads(derived.provenance.get("config", "{}"))
-    except json.JSONDecodeError as err:
-        raise InputError(derived.path or "", "provenance", f"config is not JSON ({err})") from None
-    return config_from_dict(data, where)
+    return config_from_dict(provenance_config(derived), f"{derived.path}:provenance")
 
 
 def require_models(derived: Derived) -> None:

@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from demoreel.schemas.errors import untrusted_json
 from demoreel.schemas.layouts import RIGHT_ARM_JOINTS
 from demoreel.schemas.mcapfile import read_mcap
 from demoreel.schemas.take import GAP_S, SKELETON_TOPIC, frame_gaps, take_from_contents, tracking_fractions
@@ -89,7 +90,7 @@ def _decoded(record: dict[str, str]) -> dict:
     for key, value in record.items():
         if value[:1] in ("{", "["):
             try:
-                out[key] = json.loads(value)
+                out[key] = untrusted_json(value)
                 continue
             except ValueError:
                 pass

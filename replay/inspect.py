@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import json
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -24,10 +23,17 @@ import numpy as np
 from demoreel.pipeline import baxter, clean, frames
 from demoreel.pipeline.arrays import POINTS, Derived
 from demoreel.pipeline.config import CleanConfig, PipelineConfig, config_from_dict
-from demoreel.pipeline.derived import PATH_SUFFIX, PLAN_PREFIX, decode_path, derived_path_for, read_derived
+from demoreel.pipeline.derived import (
+    PATH_SUFFIX,
+    PLAN_PREFIX,
+    decode_path,
+    derived_path_for,
+    provenance_config,
+    read_derived,
+)
 from demoreel.schemas import registry
 from demoreel.schemas.arrays import PoseSeries
-from demoreel.schemas.errors import InputError
+from demoreel.schemas.errors import InputError, untrusted_json
 from demoreel.schemas.layouts import REQUIRED_JOINTS
 from demoreel.schemas.mcapfile import read_mcap
 from demoreel.schemas.take import Take, read_take, sha256_file
@@ -95,19 +101,29 @@ def derived_config(derived: Derived | None) -> PipelineConfig:
     config from another code version keeps the cleaning keys this version knows."""
     if derived is None or "config" not in derived.provenance:
         return PipelineConfig()
-    return _config_of_json(derived.provenance["config"])
+    config = _config_of_json(derived.provenance["config"])
+    if config is None:
+        provenance_config(derived)  # raises the InputError that names the file
+    return config
 
 
 @functools.lru_cache(maxsize=64)
-def _config_of_json(text: str) -> PipelineConfig:
+def _config_of_json(text: str) -> PipelineConfig | None:
+    """The config of a provenance's JSON text; None when it is not a JSON object."""
     # an archive's takes share a handful of configs: parse each once (the config is frozen)
-    data = json.loads(text)
+    try:
+        data = untrusted_json(text)
+    except ValueError:
+        return None
+    if not isinstance(data, dict):
+        return None
     try:
         return config_from_dict(data, "provenance")
     except (ValueError, InputError):
         # a config from another code version: keep the cleaning keys this version knows
         known = {f.name for f in dataclasses.fields(CleanConfig)}
-        clean = {k: v for k, v in data.get("clean", {}).items() if k in known}
+        clean = data.get("clean")
+        clean = {k: v for k, v in clean.items() if k in known} if isinstance(clean, dict) else {}
         try:
             return config_from_dict({"clean": clean}, "provenance")
         except (ValueError, InputError):

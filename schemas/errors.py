@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
+from typing import Any
 
 
 class InputError(Exception):
@@ -41,3 +43,12 @@ def read_text_input(path: str | Path, *, empty_ok: bool = False) -> str:
     if not text.strip() and not empty_ok:
         raise InputError(path, "line 1", "empty file")
     return text
+
+
+def untrusted_json(text: str) -> Any:
+    """The value of JSON text from a file someone else wrote; ``ValueError`` when it is not
+    JSON, including JSON nested too deeply for the parser (which raises ``RecursionError``)."""
+    try:
+        return json.loads(text)
+    except RecursionError:
+        raise ValueError("JSON nested too deeply") from None

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import contextlib
 import io
-import json
 import os
 import struct
 import time
@@ -30,7 +29,7 @@ from mcap.writer import CompressionType, Writer
 
 from demoreel import __version__
 from demoreel.schemas import registry
-from demoreel.schemas.errors import InputError
+from demoreel.schemas.errors import InputError, untrusted_json
 from demoreel.schemas.outputs import remove_stale_temps, temp_path_for
 
 MAGIC = b"\x89MCAP0\r\n"
@@ -207,9 +206,9 @@ class McapContents:
     metadata: dict[str, dict[str, str]]
 
     def json_metadata(self, name: str, key: str, default=None):
-        """A metadata value that holds JSON, decoded."""
+        """A metadata value that holds JSON, decoded; ``ValueError`` when it is not JSON."""
         raw = self.metadata.get(name, {}).get(key)
-        return default if raw is None else json.loads(raw)
+        return default if raw is None else untrusted_json(raw)
 
 
 def check_magic(path: Path) -> None:

@@ -21,7 +21,7 @@ import numpy as np
 
 from demoreel.schemas import codec, registry
 from demoreel.schemas.arrays import MAX_POSITION_M, PoseSeries, SkeletonFrames, within_position_bound
-from demoreel.schemas.errors import InputError
+from demoreel.schemas.errors import InputError, untrusted_json
 from demoreel.schemas.layouts import INFERRED, NOT_TRACKED, RIGHT_ARM_JOINTS, TRACKED
 from demoreel.schemas.mcapfile import McapContents, McapWriter, read_mcap
 
@@ -172,6 +172,8 @@ def take_from_contents(contents: McapContents) -> Take:
         generator = contents.json_metadata("generator", "params")
     except ValueError:
         raise InputError(path, "metadata generator", "params is not JSON") from None
+    if generator is not None and not isinstance(generator, dict):
+        raise InputError(path, "metadata generator", "params is not a JSON object")
     try:
         meta = TakeMeta.from_record(contents.metadata.get("take", {}))
     except ValueError as err:
@@ -210,7 +212,7 @@ def _layout_names(contents: McapContents, frames: SkeletonFrames) -> tuple[str, 
     if layout is None:
         raise InputError(path, "metadata", f"no joint names for layout {frames.layout!r}")
     try:
-        names = json.loads(layout.get("joints", ""))
+        names = untrusted_json(layout.get("joints", ""))
     except ValueError:
         raise InputError(path, record, "joints is not JSON") from None
     if not isinstance(names, list) or not all(isinstance(n, str) and n for n in names) or len(set(names)) != len(names):

@@ -1,0 +1,79 @@
+"""Regression tests of what the fuzz suite (``test_fuzz_*.py``) found: each case raised another
+exception than ``InputError`` (a traceback at the CLI) or broke a take before its fix, and is
+kept here as the smallest file that shows it."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+from helpers import rewrite_mcap
+
+from demoreel.cli import main
+from demoreel.pipeline.derived import read_derived
+from demoreel.pipeline.dmp_stage import derived_config
+from demoreel.recorder.info import take_info
+from demoreel.replay.inspect import load_view
+from demoreel.schemas.errors import InputError
+from demoreel.schemas.mcapfile import read_mcap
+from demoreel.schemas.take import read_take
+
+DEEP = "[" * 5000 + "]" * 5000  # JSON nested past the parser's recursion limit
+
+
+def _with_metadata(src: Path, out: Path, name: str, **values: str) -> Path:
+    contents = read_mcap(src)
+    meta = {k: dict(v) for k, v in contents.metadata.items()}
+    meta.setdefault(name, {}).update(values)
+    return rewrite_mcap(contents, out, metadata=meta)
+
+
+def _one_line(capsys, args, *fragments) -> str:
+    assert main([str(a) for a in args]) == 2
+    (line,) = capsys.readouterr().err.strip().splitlines()
+    assert line.startswith("demoreel: ")
+    for f in fragments:
+        assert f in line, (f, line)
+    return line
+
+
+# --- JSON in metadata records -------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "record, key, value, where",
+    [
+        ("layout.kinect_v2", "joints", DEEP, "metadata layout.kinect_v2"),
+        ("generator", "params", DEEP, "metadata generator"),
+        ("generator", "params", "[1, 2]", "metadata generator"),
+    ],
+)
+def test_metadata_json_a_take_cannot_hold_is_refused(processed, tmp_path, record, key, value, where):
+    bad = _with_metadata(processed[0], tmp_path / "t.mcap", record, **{key: value})
+    with pytest.raises(InputError) as err:
+        read_take(bad)
+    assert err.value.where == where
+
+
+def test_info_shows_a_metadata_value_nested_too_deeply_as_text(processed, tmp_path):
+    bad = _with_metadata(processed[0], tmp_path / "t.mcap", "notes", text=DEEP)
+    assert take_info(bad)["metadata"]["notes"]["text"] == DEEP
+
+
+@pytest.mark.parametrize("config", [DEEP, "not json", "[1, 2]", '{"clean": 3}'])
+def test_a_provenance_config_that_is_no_config_is_one_line(processed, tmp_path, capsys, config):
+    take, derived = processed
+    bad = _with_metadata(derived, tmp_path / "pick.derived.mcap", "provenance", config=config)
+    d = read_derived(bad)
+    if config.startswith("{"):  # an object with sections of the wrong shape: the config's own errors
+        with pytest.raises(InputError, match="clean"):
+            derived_config(d)
+        load_view(take, bad)  # the viewer falls back to the defaults, as for an older config
+        return
+    with pytest.raises(InputError) as err:
+        derived_config(d)
+    assert err.value.where == "provenance" and err.value.path == str(bad)
+    with pytest.raises(InputError, match="provenance"):
+        load_view(take, bad)
+    _one_line(capsys, ["inspect", take, "--at", "1", "--derived", bad], "provenance", "config is not")
+    _one_line(capsys, ["plan", bad, "--name", "x"], "provenance", "config is not")
