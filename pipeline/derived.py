@@ -23,6 +23,8 @@ arrays only, so the same arrays give the same bytes.
 
 from __future__ import annotations
 
+import contextlib
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -432,11 +434,11 @@ def read_plan_status(path: str | Path) -> dict[str, PlanStatus]:
         for t, ch in read_mcap(path, topics=[]).channels.items()
         if t.startswith(PLAN_PREFIX) and t.endswith(STATUS_SUFFIX) and ch.typename == registry.DMP_PLAN_STATUS
     ]
-    return (
-        _per_plan(read_mcap(path, topics=topics), STATUS_SUFFIX, registry.DMP_PLAN_STATUS, decode_plan_status)
-        if topics
-        else {}
-    )
+    if not topics:
+        return {}
+    contents = read_mcap(path, topics=topics)
+    with decoding(contents.path):
+        return _per_plan(contents, STATUS_SUFFIX, registry.DMP_PLAN_STATUS, decode_plan_status)
 
 
 def read_provenance(path: str | Path) -> dict[str, str]:
@@ -449,13 +451,22 @@ def read_derived(path: str | Path) -> Derived:
     """Load a derived file into arrays; ``InputError`` if it is not one, or if a message does
     not decode (a file someone else wrote is untrusted)."""
     contents = read_mcap(path)
-    try:
+    with decoding(contents.path):
         return _derived_of(contents)
+
+
+@contextlib.contextmanager
+def decoding(path: str | Path) -> Iterator[None]:
+    """Decode messages of the derived file ``path`` inside this block: any failure but an
+    ``InputError`` (rosbags and numpy raise many types for payloads that do not fit) becomes
+    one ``InputError`` naming the file."""
+    try:
+        yield
     except InputError:
         raise
-    except Exception as err:  # rosbags and numpy raise many types for payloads that do not fit
+    except Exception as err:
         raise InputError(
-            contents.path, "", f"a message does not decode ({err.__class__.__name__}): not a derived file"
+            path, "", f"a message does not decode ({err.__class__.__name__}): not a derived file"
         ) from None
 
 

@@ -27,6 +27,7 @@ from demoreel.pipeline.derived import (
     PATH_SUFFIX,
     PLAN_PREFIX,
     decode_path,
+    decoding,
     derived_path_for,
     provenance_config,
     read_derived,
@@ -148,11 +149,13 @@ def read_plan_paths(path: Path) -> dict[str, PoseSeries]:
     ]
     if not topics:
         return {}
-    return {
-        topic.removeprefix(PLAN_PREFIX).removesuffix(PATH_SUFFIX): decode_path(ch.payloads[0])
-        for topic, ch in read_mcap(path, topics=topics).channels.items()
-        if topic in topics and ch.payloads
-    }
+    contents = read_mcap(path, topics=topics)
+    with decoding(contents.path):
+        return {
+            topic.removeprefix(PLAN_PREFIX).removesuffix(PATH_SUFFIX): decode_path(ch.payloads[0])
+            for topic, ch in contents.channels.items()
+            if topic in topics and ch.payloads
+        }
 
 
 def _check_made_from(derived: Derived, take: Take) -> None:

@@ -10,12 +10,13 @@ import pytest
 from helpers import rewrite_mcap
 
 from demoreel.cli import main
-from demoreel.pipeline.derived import read_derived
+from demoreel.pipeline.derived import read_derived, read_plan_status
 from demoreel.pipeline.dmp_stage import derived_config
 from demoreel.recorder.info import take_info
 from demoreel.replay.inspect import load_view
+from demoreel.schemas import registry
 from demoreel.schemas.errors import InputError
-from demoreel.schemas.mcapfile import read_mcap
+from demoreel.schemas.mcapfile import ChannelData, read_mcap
 from demoreel.schemas.take import read_take
 
 DEEP = "[" * 5000 + "]" * 5000  # JSON nested past the parser's recursion limit
@@ -77,3 +78,36 @@ def test_a_provenance_config_that_is_no_config_is_one_line(processed, tmp_path, 
         load_view(take, bad)
     _one_line(capsys, ["inspect", take, "--at", "1", "--derived", bad], "provenance", "config is not")
     _one_line(capsys, ["plan", bad, "--name", "x"], "provenance", "config is not")
+
+
+# --- messages that do not decode, outside read_derived ---------------------------------------
+
+
+def _with_payload(src: Path, out: Path, topic: str, payload: bytes, typename: str | None = None) -> Path:
+    contents = read_mcap(src)
+    if topic not in contents.channels:  # a channel of its own
+        first = next(iter(contents.channels.values()))
+        contents.channels[topic] = ChannelData(
+            topic, typename, registry.definition(typename), first.log_time_ns[:1], [payload]
+        )
+    return rewrite_mcap(contents, out, payloads={topic: [payload]})
+
+
+def test_a_plan_status_that_does_not_decode_is_one_line_and_process_replaces_its_file(processed, tmp_path, capsys):
+    take = tmp_path / "pick.mcap"
+    take.write_bytes(processed[0].read_bytes())
+    bad = _with_payload(processed[1], tmp_path / "pick.derived.mcap", "/dmp/plan/reproduce/status", b"\0\1\0\0garbage")
+    with pytest.raises(InputError, match="does not decode"):
+        read_plan_status(bad)
+    # process reads the queries `plan` recorded in the file it replaces: a broken one has none
+    (tmp_path / "no-ik.toml").write_text("[ik]\nenabled = false\n")
+    assert main(["process", str(take), "--config", str(tmp_path / "no-ik.toml")]) == 0
+    assert read_derived(bad).ik_status is None  # replaced
+
+
+def test_a_plan_path_that_does_not_decode_is_one_line(processed, tmp_path):
+    take = tmp_path / "pick.mcap"
+    take.write_bytes(processed[0].read_bytes())
+    bad = _with_payload(processed[1], tmp_path / "pick.derived.mcap", "/dmp/plan/a/b/path", b"\0\1", registry.PATH)
+    with pytest.raises(InputError, match="does not decode"):
+        load_view(take, bad)
