@@ -192,7 +192,11 @@ def decode_pose_series(payloads: Sequence[bytes]) -> PoseSeries:
     """Decode ``geometry_msgs/PoseStamped`` payloads that share one frame id."""
     if not payloads:
         return PoseSeries(np.zeros(0, np.int64), np.zeros((0, 3)), np.zeros((0, 4)), "")
+    if len(payloads[0]) < 16:
+        raise ValueError("pose 0 is not a PoseStamped payload (shorter than its header)")
     fid_len = int(np.frombuffer(payloads[0], "<u4", 1, 12)[0])
+    if 16 + fid_len > len(payloads[0]):  # checked before a dtype of that many bytes is made
+        raise ValueError("pose 0 is not a PoseStamped payload (its frame id runs past its end)")
     dtype = _pose_stamped_dtype(fid_len)
     buf = b"".join(payloads)
     if len(buf) != dtype.itemsize * len(payloads):

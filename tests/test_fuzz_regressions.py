@@ -111,3 +111,16 @@ def test_a_plan_path_that_does_not_decode_is_one_line(processed, tmp_path):
     bad = _with_payload(processed[1], tmp_path / "pick.derived.mcap", "/dmp/plan/a/b/path", b"\0\1", registry.PATH)
     with pytest.raises(InputError, match="does not decode"):
         load_view(take, bad)
+
+
+# --- length fields that point far past a payload ---------------------------------------------
+
+
+def test_a_pose_claiming_a_frame_id_of_gigabytes_is_refused(processed, tmp_path):
+    payload = bytearray(read_mcap(processed[0]).channels["/ground_truth/pose"].payloads[0])
+    payload[12:16] = (3_687_906_400).to_bytes(4, "little")
+    bad = _with_payload(processed[0], tmp_path / "t.mcap", "/ground_truth/pose", bytes(payload))
+    with pytest.raises(InputError, match="frame id runs past its end"):
+        read_take(bad)
+    with pytest.raises(InputError, match="shorter than its header"):
+        read_take(_with_payload(processed[0], tmp_path / "u.mcap", "/ground_truth/pose", b"\0\1\0\0"))
