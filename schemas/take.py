@@ -192,8 +192,21 @@ def take_from_contents(contents: McapContents) -> Take:
     )
 
 
+def _check_increasing(path: Path, where: str, stamp_ns: np.ndarray) -> None:
+    """Device times strictly increase: every recorder and importer writes them so, and the
+    stages (windows, slerp of the ground truth) rely on it."""
+    back = np.flatnonzero(np.diff(stamp_ns) <= 0)
+    if len(back):
+        i = int(back[0]) + 1
+        raise InputError(
+            path, f"{where} {i}", f"its time {stamp_ns[i] / 1e9:.9f} s does not follow {stamp_ns[i - 1] / 1e9:.9f} s"
+        )
+
+
 def _check_frames(path: Path, frames: SkeletonFrames) -> None:
-    """Every position NaN (no data) or within ``MAX_POSITION_M``, every state 0/1/2."""
+    """Every position NaN (no data) or within ``MAX_POSITION_M``, every state 0/1/2, times
+    increasing."""
+    _check_increasing(path, f"{SKELETON_TOPIC} frame", frames.stamp_ns)
     bad_state = frames.tracking_state > TRACKED
     bad_pos = (~np.isnan(frames.positions) & ~within_position_bound(frames.positions)).any(axis=2)
     for bad, what in (
@@ -234,6 +247,7 @@ def _ground_truth(path: Path, channel) -> PoseSeries:
         gt = codec.decode_pose_series(channel.payloads)
     except ValueError as err:
         raise InputError(path, GROUND_TRUTH_TOPIC, str(err)) from None
+    _check_increasing(path, f"{GROUND_TRUTH_TOPIC} message", gt.stamp_ns)
     bad = ~within_position_bound(gt.position).all(axis=1) | ~(np.abs(np.linalg.norm(gt.quat_xyzw, axis=1) - 1) < 1e-3)
     if bad.any():
         raise InputError(

@@ -124,3 +124,17 @@ def test_a_pose_claiming_a_frame_id_of_gigabytes_is_refused(processed, tmp_path)
         read_take(bad)
     with pytest.raises(InputError, match="shorter than its header"):
         read_take(_with_payload(processed[0], tmp_path / "u.mcap", "/ground_truth/pose", b"\0\1\0\0"))
+
+
+# --- device times that do not increase -------------------------------------------------------
+
+
+@pytest.mark.parametrize("topic", ["/skeleton", "/ground_truth/pose"])
+def test_a_take_whose_times_go_back_is_refused(processed, tmp_path, topic):
+    contents = read_mcap(processed[0])
+    payloads = list(contents.channels[topic].payloads)
+    payloads[5], payloads[6] = payloads[6], payloads[5]  # log times stay, stamps swap
+    bad = rewrite_mcap(contents, tmp_path / "t.mcap", payloads={topic: payloads})
+    with pytest.raises(InputError) as err:
+        read_take(bad)
+    assert err.value.where.endswith(" 6") and topic in err.value.where and "does not follow" in err.value.what
