@@ -19,8 +19,20 @@ class InputError(Exception):
     """
 
     def __init__(self, path: str | Path, where: str, what: str) -> None:
-        self.path, self.where, self.what = str(path), where, what
+        # one short line whatever the file holds: a place or a value quoted from a file written
+        # by others (a layout name, a metadata value) may be thousands of characters long
+        self.path, self.where, self.what = str(path), _line(where, MAX_WHERE), _line(what, MAX_WHAT)
+        where, what = self.where, self.what
         super().__init__(f"{self.path}:{where}: {what}" if where else f"{self.path}: {what}")
+
+
+MAX_WHERE, MAX_WHAT = 120, 400  # characters of an error's place and of its message
+
+
+def _line(text: str, limit: int) -> str:
+    """``text`` on one line, cut to ``limit`` characters (its end marked ``...``)."""
+    text = " ".join(str(text).splitlines())
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 def read_text_input(path: str | Path, *, empty_ok: bool = False) -> str:

@@ -138,3 +138,17 @@ def test_a_take_whose_times_go_back_is_refused(processed, tmp_path, topic):
     with pytest.raises(InputError) as err:
         read_take(bad)
     assert err.value.where.endswith(" 6") and topic in err.value.where and "does not follow" in err.value.what
+
+
+# --- one short line, whatever a file holds ---------------------------------------------------
+
+
+def test_an_error_quoting_a_huge_value_from_a_file_is_one_short_line(processed, tmp_path, capsys):
+    take, derived = processed
+    bad = _with_metadata(derived, tmp_path / "pick.derived.mcap", "provenance", input="x\n" * 3000, input_sha256="0")
+    line = _one_line(capsys, ["inspect", take, "--at", "1", "--derived", bad], "made from x x x")
+    assert len(line) < 700
+    huge = _with_metadata(take, tmp_path / "t.mcap", "take", take="9" * 4000)
+    with pytest.raises(InputError) as err:
+        read_take(huge)
+    assert len(str(err.value)) < len(str(huge)) + 600 and err.value.what.endswith("...")
