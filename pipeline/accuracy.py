@@ -66,8 +66,8 @@ def accuracy(pose: PoseSeries, ground_truth: PoseSeries, offsets_m) -> Accuracy:
     Ground truth has no offsets, so the configured offsets (metres, robot frame) are
     subtracted from ``pose`` first.
     """
-    if len(pose) == 0 or len(ground_truth) < 2:
-        return Accuracy(None, None, len(pose))
+    if len(pose) == 0 or len(ground_truth) < 2:  # nothing to compare: no pose, or no truth to slerp
+        return Accuracy(None, None, 0)
     gt_p, gt_r = truth_at(ground_truth, pose.stamp_ns)
     err_p = pose.position - np.asarray(offsets_m, np.float64) - gt_p
     angle = (Rotation.from_quat(pose.quat_xyzw) * gt_r.inv()).magnitude()

@@ -10,14 +10,17 @@ import pytest
 from helpers import rewrite_mcap
 
 from demoreel.cli import main
+from demoreel.pipeline.config import ReportConfig, load_config
 from demoreel.pipeline.derived import read_derived, read_plan_status
 from demoreel.pipeline.dmp_stage import derived_config
+from demoreel.pipeline.summary import summarize
 from demoreel.recorder.info import take_info
 from demoreel.replay.inspect import load_view
+from demoreel.replay.report_html import write_report
 from demoreel.schemas import registry
 from demoreel.schemas.errors import InputError
 from demoreel.schemas.mcapfile import ChannelData, read_mcap
-from demoreel.schemas.take import read_take
+from demoreel.schemas.take import read_take, sha256_file
 
 DEEP = "[" * 5000 + "]" * 5000  # JSON nested past the parser's recursion limit
 
@@ -152,3 +155,21 @@ def test_an_error_quoting_a_huge_value_from_a_file_is_one_short_line(processed, 
     with pytest.raises(InputError) as err:
         read_take(huge)
     assert len(str(err.value)) < len(str(huge)) + 600 and err.value.what.endswith("...")
+
+
+# --- a ground truth of one pose ---------------------------------------------------------------
+
+
+def test_a_take_with_one_ground_truth_pose_compares_no_pose_and_its_report_is_written(processed, tmp_path):
+    take_src, derived_src = processed
+    contents = read_mcap(take_src)
+    take = rewrite_mcap(
+        contents,
+        tmp_path / "pick.mcap",
+        payloads={"/ground_truth/pose": contents.channels["/ground_truth/pose"].payloads[:1]},
+    )
+    derived = _with_metadata(derived_src, tmp_path / "pick.derived.mcap", "provenance", input_sha256=sha256_file(take))
+    summary = summarize(read_take(take), read_derived(derived), load_config(preset="pick-place"))
+    assert summary.accuracy.poses == 0 and summary.accuracy.position_rmse_cm is None
+    (report,) = write_report(tmp_path / "r.html", [(take, derived)], ReportConfig())
+    assert report.error is None
