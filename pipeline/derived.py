@@ -40,8 +40,9 @@ from demoreel.pipeline.arrays import (
     PlanStatus,
     WindowStats,
 )
+from demoreel.pipeline.baxter import TIP_LINKS
 from demoreel.schemas import codec, registry
-from demoreel.schemas.arrays import NS, PoseSeries
+from demoreel.schemas.arrays import NS, PoseSeries, within_position_bound
 from demoreel.schemas.errors import InputError, untrusted_json
 from demoreel.schemas.mcapfile import McapContents, McapWriter, read_mcap
 
@@ -288,6 +289,9 @@ def decode_model(payload: bytes, path: str | Path = "", topic: str = MODEL_TOPIC
     sizes = {"widths": len(m.widths), "weights": len(m.weights), "start": len(m.start), "goal": len(m.goal)}
     if sizes != {"widths": b, "weights": j * b, "start": j, "goal": j} or not (m.tau > 0 and m.dt > 0 and j and b):
         raise InputError(path, topic, f"inconsistent DMP model: {j} names, {b} centres, sizes {sizes}, tau {m.tau}")
+    values = [m.tau, m.dt, m.k_gain, m.d_gain, m.alpha, *m.centres, *m.widths, *m.weights, *m.start, *m.goal]
+    if not np.isfinite(values).all():
+        raise InputError(path, topic, "a DMP model value is not a finite number")
     return DmpModel(
         names=tuple(m.names),
         stamp_ns=codec.stamp_ns_of(m.header.stamp),
@@ -489,7 +493,7 @@ def _derived_of(contents: McapContents) -> Derived:
     for topic in (MODEL_TOPIC, CARTESIAN_MODEL_TOPIC):
         payloads = _payloads(contents, topic, registry.DMP_MODEL)
         models[topic] = decode_model(payloads[0], path, topic) if payloads else None
-    return Derived(
+    derived = Derived(
         windows=decode_windows(windows),
         pose=pose,
         histograms=decode_histograms(hists[0]) if hists else {},
@@ -503,6 +507,66 @@ def _derived_of(contents: McapContents) -> Derived:
         dmp_plan_paths=paths or None,
         dmp_plan_status=status or None,
     )
+    check_derived(derived, path)
+    return derived
+
+
+def check_derived(d: Derived, path: str | Path) -> None:
+    """``InputError`` naming the channel unless the arrays fit together as the stages write
+    them (a file someone else wrote is untrusted, and the summary, the report, the viewer,
+    ``plan`` and the export index one channel by another): windows 0, 1, 2, ... in time;
+    one pose per window with a pose, at its stamp, a position within bound and a unit
+    quaternion; IK joint states and statuses in pairs, at windows' stamps, for a known tip;
+    plans whose waypoints are finite and follow each other in time; finite DMP models."""
+    ws, pose = d.windows, d.pose
+    k = len(ws)
+    if not np.array_equal(ws.index, np.arange(k)) or np.any(np.diff(ws.stamp_ns) <= 0):
+        raise InputError(path, WINDOWS_TOPIC, "windows are not numbered 0, 1, 2, ... in time order")
+    if len(pose) != int(ws.has_pose.sum()) or not np.array_equal(pose.stamp_ns, ws.stamp_ns[ws.has_pose]):
+        raise InputError(
+            path, POSE_TOPIC, f"{len(pose)} poses do not match the {int(ws.has_pose.sum())} windows with a pose"
+        )
+    bad = ~within_position_bound(pose.position).all(axis=1) | ~(
+        np.abs(np.linalg.norm(pose.quat_xyzw, axis=1) - 1) < 1e-3
+    )
+    if bad.any():
+        raise InputError(
+            path,
+            f"{POSE_TOPIC} message {int(np.flatnonzero(bad)[0])}",
+            "not a pose (a position beyond bound or a quaternion not of unit length)",
+        )
+    js, st = d.ik_joint_states, d.ik_status
+    if (js is None) != (st is None):
+        raise InputError(
+            path,
+            IK_STATUS_TOPIC if st is None else JOINT_STATES_TOPIC,
+            f"missing: {JOINT_STATES_TOPIC} and {IK_STATUS_TOPIC} come together",
+        )
+    if st is not None:
+        in_range = not len(st) or (st.index.min() >= 0 and st.index.max() < k)
+        at_windows = in_range and np.array_equal(ws.stamp_ns[st.index] if len(st) else st.stamp_ns, st.stamp_ns)
+        if len(js) != len(st) or not np.array_equal(js.stamp_ns, st.stamp_ns) or not at_windows:
+            raise InputError(
+                path,
+                IK_STATUS_TOPIC,
+                f"{len(st)} statuses and {len(js)} joint states are not one pair per window with a pose",
+            )
+        if len(st) and st.tip not in TIP_LINKS:
+            raise InputError(path, IK_STATUS_TOPIC, f"tip {st.tip!r} is not one of {', '.join(TIP_LINKS)}")
+        if len(set(js.name)) != len(js.name) or not np.isfinite(js.position).all():
+            raise InputError(path, JOINT_STATES_TOPIC, "joint names repeat or a position is not a finite number")
+    for topic, model in ((MODEL_TOPIC, d.dmp_model), (CARTESIAN_MODEL_TOPIC, d.dmp_cartesian)):
+        if model is not None and (st is None or not len(st)):
+            raise InputError(path, topic, f"a DMP model without IK joints ({JOINT_STATES_TOPIC})")
+    for name, plan in (d.dmp_plans or {}).items():
+        t = plan.time_from_start_s
+        finite = np.isfinite(plan.positions).all() and (plan.velocities is None or np.isfinite(plan.velocities).all())
+        if not (len(t) and finite and np.all(np.diff(t) > 0)) or len(set(plan.joint_names)) != len(plan.joint_names):
+            raise InputError(
+                path,
+                PLAN_PREFIX + name,
+                "waypoints that are not finite, repeat a joint name, or do not follow each other in time",
+            )
 
 
 def _per_plan(contents: McapContents, suffix: str, typename: str, decode) -> dict:

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pytest
 from helpers import rewrite_mcap
 
@@ -13,11 +14,13 @@ from demoreel.cli import main
 from demoreel.pipeline.config import ReportConfig, load_config
 from demoreel.pipeline.derived import read_derived, read_plan_status
 from demoreel.pipeline.dmp_stage import derived_config
+from demoreel.pipeline.export import export_baxter_csv
+from demoreel.pipeline.ik.summary import ik_summary
 from demoreel.pipeline.summary import summarize
 from demoreel.recorder.info import take_info
 from demoreel.replay.inspect import load_view
 from demoreel.replay.report_html import write_report
-from demoreel.schemas import registry
+from demoreel.schemas import codec, registry
 from demoreel.schemas.errors import InputError
 from demoreel.schemas.mcapfile import ChannelData, read_mcap
 from demoreel.schemas.take import read_take, sha256_file
@@ -173,3 +176,72 @@ def test_a_take_with_one_ground_truth_pose_compares_no_pose_and_its_report_is_wr
     assert summary.accuracy.poses == 0 and summary.accuracy.position_rmse_cm is None
     (report,) = write_report(tmp_path / "r.html", [(take, derived)], ReportConfig())
     assert report.error is None
+
+
+# --- a derived file whose channels do not fit together ---------------------------------------
+
+
+def _derived_with(derived: Path, out: Path, topic: str, change) -> Path:
+    """``derived`` written again with the payloads of ``topic`` replaced by ``change(payloads)``."""
+    contents = read_mcap(derived)
+    return rewrite_mcap(contents, out, payloads={topic: change(list(contents.channels[topic].payloads))})
+
+
+def _set_nan(point) -> None:
+    point.positions = point.positions.copy()
+    point.positions[2] = np.nan
+
+
+def _decoded_changed(typename: str, change):
+    def edit(payloads: list[bytes]) -> list[bytes]:
+        msg = codec.decode(typename, payloads[0])
+        change(msg)
+        return [codec.encode(typename, msg), *payloads[1:]]
+
+    return edit
+
+
+@pytest.mark.parametrize(
+    "topic, change, where, what",
+    [
+        ("/ik/status", lambda p: p[:-1], "/ik/status", "not one pair per window"),
+        (
+            "/ik/status",
+            _decoded_changed(registry.IK_STATUS, lambda m: setattr(m.header, "frame_id", "")),
+            "/ik/status",
+            "tip ''",
+        ),
+        ("/clean/pose", lambda p: p[1:], "/clean/pose", "do not match the"),
+        ("/clean/windows", lambda p: p[::-1], "/clean/windows", "in time order"),
+        (
+            "/dmp/plan/reproduce",
+            _decoded_changed(registry.JOINT_TRAJECTORY, lambda m: _set_nan(m.points[3])),
+            "/dmp/plan/reproduce",
+            "not finite",
+        ),
+        (
+            "/dmp/model",
+            _decoded_changed(registry.DMP_MODEL, lambda m: setattr(m, "k_gain", float("inf"))),
+            "/dmp/model",
+            "not a finite number",
+        ),
+    ],
+)
+def test_a_derived_file_whose_channels_do_not_fit_together_is_refused(processed, tmp_path, topic, change, where, what):
+    take, derived = processed
+    bad = _derived_with(derived, tmp_path / "pick.derived.mcap", topic, change)
+    with pytest.raises(InputError) as err:
+        read_derived(bad)
+    assert err.value.where == where and what in err.value.what, err.value
+    # what crashed before: the summary, the export and the report of such a file
+    with pytest.raises(InputError):
+        summarize(read_take(take), read_derived(bad), load_config(preset="pick-place"))
+    with pytest.raises(InputError):
+        export_baxter_csv(bad, "reproduce", tmp_path / "r.csv")
+    assert not (tmp_path / "r.csv").exists()
+
+
+def test_the_ik_summary_of_no_pose_has_no_steps_to_check():
+    empty = np.zeros(0)
+    s = ik_summary(empty.astype(bool), empty, empty, [], np.zeros((0, 7)), "", empty.astype(np.int64))
+    assert s.poses == 0 and s.steps_over_velocity_limit is None

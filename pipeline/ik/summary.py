@@ -100,7 +100,7 @@ def ik_summary(
     q = np.asarray(q_rad)
     reasons, counts = np.unique(np.asarray(reason, dtype=str)[~success], return_counts=True)
     speed: dict = {}
-    if stamp_ns is not None:
+    if stamp_ns is not None and n:  # no pose, no step to check (and no tip to name: it rides on each status)
         chain = kinematics.baxter_right_arm(tip)
         check = speed_check(q, stamp_ns, chain.velocity_limits_rad_s)
         worst = int(np.argmax(check.ratio)) if n > 1 else 0
