@@ -200,8 +200,10 @@ class LiveTake:
     ) -> None:
         self.path = Path(path)
         self.part_path = self.path.with_name(self.path.name + ".part")
+        self._meta_cli, bad = TakeMeta.coerce({k: v for k, v in (meta or {}).items() if v is not None})
+        if bad:  # checked now: a value the file cannot hold would stop the recording at its first frame
+            raise InputError("command line", f"--{bad[0]}", f"must be {TakeMeta.expected(bad[0])}")
         self._writer = McapWriter(self.path, temp_path=self.part_path, flush_interval_s=FLUSH_INTERVAL_S)
-        self._meta_cli = {k: v for k, v in (meta or {}).items() if v is not None}
         self._meta_hello: dict = {}
         self._source = source
         self._layout: str | None = None

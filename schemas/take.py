@@ -29,6 +29,7 @@ SKELETON_TOPIC = "/skeleton"
 # Consecutive frames further apart than this are a gap worth a warning (Kinect v2: 33 ms).
 GAP_S = 0.2
 GROUND_TRUTH_TOPIC = "/ground_truth/pose"
+MAX_FRAME_RATE = 1000.0  # Hz: a take's ``frame_rate`` is in (0, this]
 
 
 @dataclass(frozen=True)
@@ -51,7 +52,8 @@ class TakeMeta:
     def coerce(cls, values: Mapping[str, object]) -> tuple[dict[str, str | int | float], list[str]]:
         """The fields of ``values`` this record knows, converted to their types (``take`` an
         int, ``frame_rate`` a float, the rest text), and the names of those that would not
-        convert; unknown keys are ignored. The one place a record's strings become types."""
+        convert or are out of range (:meth:`expected`); unknown keys are ignored. The one place
+        a record's values become types: the reader, the recorder's hello and its options."""
         kinds = typing.get_type_hints(cls)
         out: dict[str, str | int | float] = {}
         bad: list[str] = []
@@ -60,23 +62,34 @@ class TakeMeta:
                 continue
             try:
                 value = kind(values[name]) if kind in (int, float) else str(values[name])
+                if kind is str:
+                    value.encode("utf-8")  # a lone surrogate (from JSON or a command line) cannot be written
             except (TypeError, ValueError, OverflowError):
                 bad.append(name)
                 continue
-            if (kind is float and not math.isfinite(value)) or (kind is int and abs(value) >= 2**63):
+            if (
+                (kind is float and not math.isfinite(value))
+                or (kind is int and abs(value) >= 2**63)
+                or (name == "frame_rate" and not 0 < value <= MAX_FRAME_RATE)
+            ):
                 bad.append(name)
             else:
                 out[name] = value
         return out, bad
 
     @classmethod
+    def expected(cls, name: str) -> str:
+        """What field ``name`` must be, in words."""
+        if name == "frame_rate":
+            return f"a frame rate in (0, {MAX_FRAME_RATE:g}] Hz"
+        return {int: "an integer", float: "a finite number"}.get(typing.get_type_hints(cls)[name], "UTF-8 text")
+
+    @classmethod
     def from_record(cls, record: Mapping[str, str]) -> TakeMeta:
         """The record as a file stores it; ``ValueError`` naming a field that does not convert."""
         fields, bad = cls.coerce(record)
         if bad:
-            raise ValueError(
-                f"take metadata {bad[0]} = {record[bad[0]]!r} is not a {typing.get_type_hints(cls)[bad[0]].__name__}"
-            )
+            raise ValueError(f"take metadata {bad[0]} = {record[bad[0]]!r} is not {cls.expected(bad[0])}")
         return cls(**fields)
 
 
@@ -178,8 +191,6 @@ def take_from_contents(contents: McapContents) -> Take:
         meta = TakeMeta.from_record(contents.metadata.get("take", {}))
     except ValueError as err:
         raise InputError(path, "metadata take", str(err)) from None
-    if not 0 < meta.frame_rate <= 1000:
-        raise InputError(path, "metadata take", f"frame_rate {meta.frame_rate:g} is not in (0, 1000] Hz")
     return Take(
         path=path,
         skeleton=frames,

@@ -4,6 +4,7 @@ kept here as the smallest file that shows it."""
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -17,6 +18,7 @@ from demoreel.pipeline.dmp_stage import derived_config
 from demoreel.pipeline.export import export_baxter_csv
 from demoreel.pipeline.ik.summary import ik_summary
 from demoreel.pipeline.summary import summarize
+from demoreel.recorder import live
 from demoreel.recorder.info import take_info
 from demoreel.replay.inspect import load_view
 from demoreel.replay.report_html import write_report
@@ -245,3 +247,31 @@ def test_the_ik_summary_of_no_pose_has_no_steps_to_check():
     empty = np.zeros(0)
     s = ik_summary(empty.astype(bool), empty, empty, [], np.zeros((0, 7)), "", empty.astype(np.int64))
     assert s.poses == 0 and s.steps_over_velocity_limit is None
+
+
+# --- the live recorder ------------------------------------------------------------------------
+
+
+def _frame(t: float) -> bytes:
+    return json.dumps({"t": t, "joints": [[0.1, 0.2, 2.0]] * 25}).encode()
+
+
+@pytest.mark.parametrize(
+    "hello", [{"frame_rate": 0}, {"frame_rate": 1e9}, {"subject": "\ud800"}, {"label": "a\udcffb", "take": 3}]
+)
+def test_a_hello_the_take_record_cannot_hold_is_dropped_and_the_take_reads_back(tmp_path, hello):
+    lt = live.LiveTake(tmp_path / "t.mcap", {})
+    lt.receive(json.dumps({"type": "hello", **hello}).encode("utf-8", "surrogatepass"), 1)
+    for i in range(3):
+        lt.receive(_frame(1.0 + i / 30), 2 + i)
+    assert lt.close().frames == 3
+    take = read_take(tmp_path / "t.mcap")
+    assert len(take.skeleton) == 3 and take.meta.frame_rate == 30.0 and take.meta.subject == "unknown"
+    assert take.meta.take == hello.get("take", 1)
+
+
+def test_a_command_line_value_the_take_record_cannot_hold_is_refused_before_anything_is_written(tmp_path):
+    with pytest.raises(InputError) as err:
+        live.LiveTake(tmp_path / "t.mcap", {"subject": "caf\udce9"})  # a Latin-1 byte in a UTF-8 argv
+    assert err.value.where == "--subject" and "UTF-8" in err.value.what
+    assert list(tmp_path.iterdir()) == []
