@@ -12,8 +12,8 @@ Wire format (README, "record"), UTF-8 JSON, one object per datagram:
   "take": 3, "notes": ..., "device": ..., "frame_rate": 30}`` — take metadata; the recorder's
   own options win over it.
 
-Frames are written as they arrive: log time = receive wall-clock ns, header stamp = device
-time. The file is ``TAKE.mcap.part`` until a clean close renames it; its open chunk is flushed
+Frames are written as they arrive: log time = receive wall-clock ns (never less than the
+previous frame's, should the clock step back), header stamp = device time. The file is ``TAKE.mcap.part`` until a clean close renames it; its open chunk is flushed
 every ``FLUSH_INTERVAL_S`` (also while no frame arrives), so a killed recorder loses at most
 that much and ``demoreel recover`` restores the rest. A malformed datagram or a frame whose
 device time does not increase is counted and dropped, never fatal.
@@ -207,6 +207,7 @@ class LiveTake:
         self._meta_hello: dict = {}
         self._source = source
         self._layout: str | None = None
+        self._last_log_ns = 0
         self.max_jump_ns = round(max_jump_s * NS)
         self.stats = RecordStats(self.path)
 
@@ -264,7 +265,9 @@ class LiveTake:
             layout=item.layout,
             frame_id=KINECT_V2_CAMERA_FRAME,
         )
-        self._writer.write(SKELETON_TOPIC, codec.encode_skeleton_frames(frames)[0], recv_ns)
+        # readers order messages by log time: a wall clock stepped back (NTP) must not reorder frames
+        self._last_log_ns = max(int(recv_ns), self._last_log_ns)
+        self._writer.write(SKELETON_TOPIC, codec.encode_skeleton_frames(frames)[0], self._last_log_ns)
         self.stats.frames += 1
         self.stats.last_stamp_ns = item.stamp_ns
         if self.stats.first_stamp_ns is None:

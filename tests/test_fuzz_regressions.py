@@ -275,3 +275,13 @@ def test_a_command_line_value_the_take_record_cannot_hold_is_refused_before_anyt
         live.LiveTake(tmp_path / "t.mcap", {"subject": "caf\udce9"})  # a Latin-1 byte in a UTF-8 argv
     assert err.value.where == "--subject" and "UTF-8" in err.value.what
     assert list(tmp_path.iterdir()) == []
+
+
+def test_frames_keep_their_arrival_order_when_the_wall_clock_steps_back(tmp_path):
+    lt = live.LiveTake(tmp_path / "t.mcap", {})
+    for i, recv_ns in enumerate([5_000, 6_000, 2_000, 7_000]):  # NTP stepped the clock back once
+        lt.receive(_frame(1.0 + i / 30), recv_ns)
+    assert lt.close().frames == 4
+    take = read_take(tmp_path / "t.mcap")
+    assert list(take.log_time_ns) == [5_000, 6_000, 6_000, 7_000]
+    assert list(take.time_s.round(4)) == [0.0, 0.0333, 0.0667, 0.1]
