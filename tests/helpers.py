@@ -499,7 +499,7 @@ def untrusted_readers(
         format_info(take_info(out))
 
     def exported() -> None:
-        for name in read_derived(derived).dmp_plans or {}:
+        for name in sorted(read_derived(derived).dmp_plans or {})[:1]:  # one: each reads the file again
             export_baxter_csv(derived, name, work / f"{name}-{next(n)}.csv")
 
     def inspected() -> None:
