@@ -10,10 +10,14 @@ from pathlib import Path
 
 import click
 
+from demoreel.options import Bounded
 from demoreel.pipeline.archive import DEFAULT_BATCH, ArchiveRun, reprocess
 from demoreel.pipeline.archive_table import ERROR, FAILED, TakeRow
-from demoreel.pipeline.cli import config_options, progress_bar
+from demoreel.pipeline.cli import MAX_BATCH, config_options, progress_bar
 from demoreel.pipeline.config import load_config
+
+# Local worker processes at most: each is a Python process with torch (~300 MB).
+MAX_WORKERS = 256
 
 
 def _jsonable(v):
@@ -38,7 +42,7 @@ def run_json(run: ArchiveRun) -> dict:
 @config_options
 @click.option(
     "--workers",
-    type=click.IntRange(min=1),
+    type=Bounded(1, MAX_WORKERS, kind=int),
     help="Local worker processes (default: the cores this process may use).",
 )
 @click.option(
@@ -58,7 +62,7 @@ def run_json(run: ArchiveRun) -> dict:
     "--batch",
     default=DEFAULT_BATCH,
     show_default=True,
-    type=click.IntRange(min=1),
+    type=Bounded(1, MAX_BATCH, kind=int),
     help="At most this many takes per task: their IK is one batched solve.",
 )
 def reprocess_cmd(

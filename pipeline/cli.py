@@ -8,11 +8,15 @@ from pathlib import Path
 
 import click
 
+from demoreel.options import Bounded
 from demoreel.pipeline.accuracy import Accuracy
 from demoreel.pipeline.config import load_config
 from demoreel.pipeline.ik.summary import IkSummary
 from demoreel.pipeline.runner import ProcessResult, process_takes
 from demoreel.pipeline.summary import DmpSummary
+
+# Takes in one batched IK solve at most: its buffers grow with the batch's poses.
+MAX_BATCH = 1000
 
 
 def _cm(x: float | None) -> str:
@@ -112,7 +116,7 @@ def progress_bar(name: str, console, *columns, disable: bool = False):
     "--batch",
     default=32,
     show_default=True,
-    type=click.IntRange(min=1),
+    type=Bounded(1, MAX_BATCH, kind=int),
     help="Takes processed together: their IK is one batched solve (same solutions, more poses/s).",
 )
 def process(

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import click
 
+from demoreel.options import Bounded
 from demoreel.pipeline.arrays import SOURCE_COMMAND, PlanStatus
 from demoreel.pipeline.config import PLAN_MODES, REPRODUCE, PlanQuery, section_from_dict
 from demoreel.schemas.errors import InputError
@@ -198,7 +199,7 @@ def export() -> None:
 @click.option("-o", "--out", type=click.Path(path_type=Path), required=True, help="The CSV to write (never replaced).")
 @click.option(
     "--grippers",
-    type=click.FloatRange(0, 100),
+    type=Bounded(0, 100),
     default=None,
     help="Add left_gripper and right_gripper columns at this position (0 closed, 100 open).",
 )

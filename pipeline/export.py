@@ -13,7 +13,6 @@ plan that breaks one is an error naming the row. The example also reads ``left_g
 from __future__ import annotations
 
 import io
-import os
 from pathlib import Path
 
 import numpy as np
@@ -22,7 +21,7 @@ from demoreel.pipeline import kinematics
 from demoreel.pipeline.arrays import JointPlan
 from demoreel.pipeline.derived import PLAN_PREFIX, read_derived
 from demoreel.schemas.errors import InputError
-from demoreel.schemas.outputs import check_output
+from demoreel.schemas.outputs import check_output, written_atomically
 
 
 def row_violation(plan: JointPlan, chain: kinematics.SerialChain) -> tuple[int, str] | None:
@@ -93,10 +92,6 @@ def export_baxter_csv(derived_path: str | Path, plan_name: str, out: str | Path,
     if bad is not None:
         k, what = bad
         raise InputError(derived_path, f"{topic}: row {k + 1} (t = {plan.time_from_start_s[k]:.2f} s)", what)
-    tmp = out.with_name(f".{out.name}.tmp-{os.getpid()}")
-    try:
+    with written_atomically(out) as tmp:
         tmp.write_text(baxter_csv(plan, grippers))
-        os.replace(tmp, out)
-    finally:
-        tmp.unlink(missing_ok=True)
     return out

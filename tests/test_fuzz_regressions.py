@@ -285,3 +285,26 @@ def test_frames_keep_their_arrival_order_when_the_wall_clock_steps_back(tmp_path
     take = read_take(tmp_path / "t.mcap")
     assert list(take.log_time_ns) == [5_000, 6_000, 6_000, 7_000]
     assert list(take.time_s.round(4)) == [0.0, 0.0333, 0.0667, 0.1]
+
+
+# --- numeric options of the commands added since issue 9 (the audit) ---------------------------
+
+
+@pytest.mark.parametrize(
+    "args, what",
+    [
+        (["export", "baxter-csv", "x.derived.mcap", "--plan", "p", "-o", "x.csv", "--grippers", "nan"], "not a finite"),
+        (["export", "baxter-csv", "x.derived.mcap", "--plan", "p", "-o", "x.csv", "--grippers", "101"], "is not in"),
+        (["process", "x.mcap", "--batch", "1000000000"], "is not in [1, 1000]"),
+        (["reprocess", "x", "--workers", "100000"], "is not in [1, 256]"),
+        (["reprocess", "x", "--batch", "0"], "is not in [1, 1000]"),
+        (["plan", "x.derived.mcap", "--name", "p", "--goal-offset", "1e9,0,0"], "must be in [-5, 5]"),
+        (["plan", "x.derived.mcap", "--name", "p", "--start-offset", "0,nan,0"], "three numbers"),
+        (["plan", "x.derived.mcap", "--name", "p", "--goal-rotate", "a:inf"], "AXIS:DEG"),
+        (["plan", "x.derived.mcap", "--name", "p", "--goal-rotate", "a:1e9"], "must be in [-360, 360]"),
+    ],
+)
+def test_every_numeric_option_is_finite_and_in_range(tmp_path, capsys, monkeypatch, args, what):
+    monkeypatch.chdir(tmp_path)
+    _one_line(capsys, args, what)
+    assert list(tmp_path.iterdir()) == []
