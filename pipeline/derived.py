@@ -23,7 +23,8 @@ arrays only, so the same arrays give the same bytes.
 
 from __future__ import annotations
 
-import json
+import contextlib
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -39,9 +40,10 @@ from demoreel.pipeline.arrays import (
     PlanStatus,
     WindowStats,
 )
+from demoreel.pipeline.baxter import TIP_LINKS
 from demoreel.schemas import codec, registry
-from demoreel.schemas.arrays import NS, PoseSeries
-from demoreel.schemas.errors import InputError
+from demoreel.schemas.arrays import NS, PoseSeries, within_position_bound
+from demoreel.schemas.errors import InputError, untrusted_json
 from demoreel.schemas.mcapfile import McapContents, McapWriter, read_mcap
 
 WINDOWS_TOPIC = "/clean/windows"
@@ -349,6 +351,9 @@ def decode_model(payload: bytes, path: str | Path = "", topic: str = MODEL_TOPIC
     sizes = {"widths": len(m.widths), "weights": len(m.weights), "start": len(m.start), "goal": len(m.goal)}
     if sizes != {"widths": b, "weights": j * b, "start": j, "goal": j} or not (m.tau > 0 and m.dt > 0 and j and b):
         raise InputError(path, topic, f"inconsistent DMP model: {j} names, {b} centres, sizes {sizes}, tau {m.tau}")
+    values = [m.tau, m.dt, m.k_gain, m.d_gain, m.alpha, *m.centres, *m.widths, *m.weights, *m.start, *m.goal]
+    if not np.isfinite(values).all():
+        raise InputError(path, topic, "a DMP model value is not a finite number")
     return DmpModel(
         names=tuple(m.names),
         stamp_ns=codec.stamp_ns_of(m.header.stamp),
@@ -499,11 +504,11 @@ def read_plan_status(path: str | Path) -> dict[str, PlanStatus]:
         for t, ch in read_mcap(path, topics=[]).channels.items()
         if t.startswith(PLAN_PREFIX) and t.endswith(STATUS_SUFFIX) and ch.typename == registry.DMP_PLAN_STATUS
     ]
-    return (
-        _per_plan(read_mcap(path, topics=topics), STATUS_SUFFIX, registry.DMP_PLAN_STATUS, decode_plan_status)
-        if topics
-        else {}
-    )
+    if not topics:
+        return {}
+    contents = read_mcap(path, topics=topics)
+    with decoding(contents.path):
+        return _per_plan(contents, STATUS_SUFFIX, registry.DMP_PLAN_STATUS, decode_plan_status)
 
 
 def read_provenance(path: str | Path) -> dict[str, str]:
@@ -516,13 +521,22 @@ def read_derived(path: str | Path) -> Derived:
     """Load a derived file into arrays; ``InputError`` if it is not one, or if a message does
     not decode (a file someone else wrote is untrusted)."""
     contents = read_mcap(path)
-    try:
+    with decoding(contents.path):
         return _derived_of(contents)
+
+
+@contextlib.contextmanager
+def decoding(path: str | Path) -> Iterator[None]:
+    """Decode messages of the derived file ``path`` inside this block: any failure but an
+    ``InputError`` (rosbags and numpy raise many types for payloads that do not fit) becomes
+    one ``InputError`` naming the file."""
+    try:
+        yield
     except InputError:
         raise
-    except Exception as err:  # rosbags and numpy raise many types for payloads that do not fit
+    except Exception as err:
         raise InputError(
-            contents.path, "", f"a message does not decode ({err.__class__.__name__}): not a derived file"
+            path, "", f"a message does not decode ({err.__class__.__name__}): not a derived file"
         ) from None
 
 
@@ -545,7 +559,7 @@ def _derived_of(contents: McapContents) -> Derived:
     for topic in (MODEL_TOPIC, CARTESIAN_MODEL_TOPIC):
         payloads = _payloads(contents, topic, registry.DMP_MODEL)
         models[topic] = decode_model(payloads[0], path, topic) if payloads else None
-    return Derived(
+    derived = Derived(
         windows=decode_windows(windows),
         pose=pose,
         histograms=decode_histograms(hists[0]) if hists else {},
@@ -559,6 +573,77 @@ def _derived_of(contents: McapContents) -> Derived:
         dmp_plan_paths=paths or None,
         dmp_plan_status=status or None,
     )
+    check_derived(derived, path)
+    return derived
+
+
+def check_derived(d: Derived, path: str | Path) -> None:
+    """``InputError`` naming the channel unless the arrays fit together as the stages write
+    them (a file someone else wrote is untrusted, and the summary, the report, the viewer,
+    ``plan`` and the export index one channel by another): windows 0, 1, 2, ... in time;
+    one pose per window with a pose, at its stamp, a position within bound and a unit
+    quaternion; IK joint states and statuses in pairs, at windows' stamps, for a known tip;
+    plans whose waypoints are finite and follow each other in time; finite DMP models."""
+    ws, pose = d.windows, d.pose
+    k = len(ws)
+    if not np.array_equal(ws.index, np.arange(k)) or np.any(np.diff(ws.stamp_ns) <= 0):
+        raise InputError(path, WINDOWS_TOPIC, "windows are not numbered 0, 1, 2, ... in time order")
+    if len(pose) != int(ws.has_pose.sum()) or not np.array_equal(pose.stamp_ns, ws.stamp_ns[ws.has_pose]):
+        raise InputError(
+            path, POSE_TOPIC, f"{len(pose)} poses do not match the {int(ws.has_pose.sum())} windows with a pose"
+        )
+    bad = ~within_position_bound(pose.position).all(axis=1) | ~(
+        np.abs(np.linalg.norm(pose.quat_xyzw, axis=1) - 1) < 1e-3
+    )
+    if bad.any():
+        raise InputError(
+            path,
+            f"{POSE_TOPIC} message {int(np.flatnonzero(bad)[0])}",
+            "not a pose (a position beyond bound or a quaternion not of unit length)",
+        )
+    js, st = d.ik_joint_states, d.ik_status
+    if (js is None) != (st is None):
+        raise InputError(
+            path,
+            IK_STATUS_TOPIC if st is None else JOINT_STATES_TOPIC,
+            f"missing: {JOINT_STATES_TOPIC} and {IK_STATUS_TOPIC} come together",
+        )
+    if st is not None:
+        in_range = not len(st) or (st.index.min() >= 0 and st.index.max() < k)
+        at_windows = in_range and np.array_equal(ws.stamp_ns[st.index] if len(st) else st.stamp_ns, st.stamp_ns)
+        if len(js) != len(st) or not np.array_equal(js.stamp_ns, st.stamp_ns) or not at_windows:
+            raise InputError(
+                path,
+                IK_STATUS_TOPIC,
+                f"{len(st)} statuses and {len(js)} joint states are not one pair per window with a pose",
+            )
+        if len(st) and st.tip not in TIP_LINKS:
+            raise InputError(path, IK_STATUS_TOPIC, f"tip {st.tip!r} is not one of {', '.join(TIP_LINKS)}")
+        if len(set(js.name)) != len(js.name) or not np.isfinite(js.position).all():
+            raise InputError(path, JOINT_STATES_TOPIC, "joint names repeat or a position is not a finite number")
+    for topic, model in ((MODEL_TOPIC, d.dmp_model), (CARTESIAN_MODEL_TOPIC, d.dmp_cartesian)):
+        if model is not None and (st is None or not len(st)):
+            raise InputError(path, topic, f"a DMP model without IK joints ({JOINT_STATES_TOPIC})")
+    for name, plan in (d.dmp_plans or {}).items():
+        t = plan.time_from_start_s
+        finite = np.isfinite(plan.positions).all() and (plan.velocities is None or np.isfinite(plan.velocities).all())
+        if not (len(t) and finite and np.all(np.diff(t) > 0)) or len(set(plan.joint_names)) != len(plan.joint_names):
+            raise InputError(
+                path,
+                PLAN_PREFIX + name,
+                "waypoints that are not finite, repeat a joint name, or do not follow each other in time",
+            )
+    for name, poses in (d.dmp_plan_paths or {}).items():
+        # the viewer and the report draw these: a position past the bound or a non-unit quaternion is not a pose
+        fine = within_position_bound(poses.position).all() and np.all(
+            np.abs(np.linalg.norm(poses.quat_xyzw, axis=1) - 1) < 1e-3
+        )
+        if not fine:
+            raise InputError(
+                path,
+                PLAN_PREFIX + name + PATH_SUFFIX,
+                "a pose that is not finite, out of bounds or not a unit quaternion",
+            )
 
 
 def _per_plan(contents: McapContents, suffix: str, typename: str, decode) -> dict:
@@ -575,5 +660,12 @@ def _per_plan(contents: McapContents, suffix: str, typename: str, decode) -> dic
 
 
 def provenance_config(derived: Derived) -> dict:
-    """The stage config recorded in the provenance, parsed."""
-    return json.loads(derived.provenance.get("config", "{}"))
+    """The stage config recorded in the provenance, parsed (``{}`` without one); ``InputError``
+    naming the file when it is not a JSON object (a file someone else wrote is untrusted)."""
+    try:
+        data = untrusted_json(derived.provenance.get("config", "{}"))
+    except ValueError as err:
+        raise InputError(derived.path or "", "provenance", f"config is not JSON ({err})") from None
+    if not isinstance(data, dict):
+        raise InputError(derived.path or "", "provenance", "config is not a JSON object")
+    return data

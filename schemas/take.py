@@ -21,7 +21,7 @@ import numpy as np
 
 from demoreel.schemas import codec, registry
 from demoreel.schemas.arrays import MAX_POSITION_M, PoseSeries, SkeletonFrames, within_position_bound
-from demoreel.schemas.errors import InputError
+from demoreel.schemas.errors import InputError, untrusted_json
 from demoreel.schemas.layouts import INFERRED, NOT_TRACKED, RIGHT_ARM_JOINTS, TRACKED
 from demoreel.schemas.mcapfile import McapContents, McapWriter, read_mcap
 
@@ -29,6 +29,7 @@ SKELETON_TOPIC = "/skeleton"
 # Consecutive frames further apart than this are a gap worth a warning (Kinect v2: 33 ms).
 GAP_S = 0.2
 GROUND_TRUTH_TOPIC = "/ground_truth/pose"
+MAX_FRAME_RATE = 1000.0  # Hz: a take's ``frame_rate`` is in (0, this]
 
 
 @dataclass(frozen=True)
@@ -51,7 +52,8 @@ class TakeMeta:
     def coerce(cls, values: Mapping[str, object]) -> tuple[dict[str, str | int | float], list[str]]:
         """The fields of ``values`` this record knows, converted to their types (``take`` an
         int, ``frame_rate`` a float, the rest text), and the names of those that would not
-        convert; unknown keys are ignored. The one place a record's strings become types."""
+        convert or are out of range (:meth:`expected`); unknown keys are ignored. The one place
+        a record's values become types: the reader, the recorder's hello and its options."""
         kinds = typing.get_type_hints(cls)
         out: dict[str, str | int | float] = {}
         bad: list[str] = []
@@ -60,23 +62,34 @@ class TakeMeta:
                 continue
             try:
                 value = kind(values[name]) if kind in (int, float) else str(values[name])
+                if kind is str:
+                    value.encode("utf-8")  # a lone surrogate (from JSON or a command line) cannot be written
             except (TypeError, ValueError, OverflowError):
                 bad.append(name)
                 continue
-            if (kind is float and not math.isfinite(value)) or (kind is int and abs(value) >= 2**63):
+            if (
+                (kind is float and not math.isfinite(value))
+                or (kind is int and abs(value) >= 2**63)
+                or (name == "frame_rate" and not 0 < value <= MAX_FRAME_RATE)
+            ):
                 bad.append(name)
             else:
                 out[name] = value
         return out, bad
 
     @classmethod
+    def expected(cls, name: str) -> str:
+        """What field ``name`` must be, in words."""
+        if name == "frame_rate":
+            return f"a frame rate in (0, {MAX_FRAME_RATE:g}] Hz"
+        return {int: "an integer", float: "a finite number"}.get(typing.get_type_hints(cls)[name], "UTF-8 text")
+
+    @classmethod
     def from_record(cls, record: Mapping[str, str]) -> TakeMeta:
         """The record as a file stores it; ``ValueError`` naming a field that does not convert."""
         fields, bad = cls.coerce(record)
         if bad:
-            raise ValueError(
-                f"take metadata {bad[0]} = {record[bad[0]]!r} is not a {typing.get_type_hints(cls)[bad[0]].__name__}"
-            )
+            raise ValueError(f"take metadata {bad[0]} = {record[bad[0]]!r} is not {cls.expected(bad[0])}")
         return cls(**fields)
 
 
@@ -172,12 +185,12 @@ def take_from_contents(contents: McapContents) -> Take:
         generator = contents.json_metadata("generator", "params")
     except ValueError:
         raise InputError(path, "metadata generator", "params is not JSON") from None
+    if generator is not None and not isinstance(generator, dict):
+        raise InputError(path, "metadata generator", "params is not a JSON object")
     try:
         meta = TakeMeta.from_record(contents.metadata.get("take", {}))
     except ValueError as err:
         raise InputError(path, "metadata take", str(err)) from None
-    if not 0 < meta.frame_rate <= 1000:
-        raise InputError(path, "metadata take", f"frame_rate {meta.frame_rate:g} is not in (0, 1000] Hz")
     return Take(
         path=path,
         skeleton=frames,
@@ -190,8 +203,21 @@ def take_from_contents(contents: McapContents) -> Take:
     )
 
 
+def _check_increasing(path: Path, where: str, stamp_ns: np.ndarray) -> None:
+    """Device times strictly increase: every recorder and importer writes them so, and the
+    stages (windows, slerp of the ground truth) rely on it."""
+    back = np.flatnonzero(np.diff(stamp_ns) <= 0)
+    if len(back):
+        i = int(back[0]) + 1
+        raise InputError(
+            path, f"{where} {i}", f"its time {stamp_ns[i] / 1e9:.9f} s does not follow {stamp_ns[i - 1] / 1e9:.9f} s"
+        )
+
+
 def _check_frames(path: Path, frames: SkeletonFrames) -> None:
-    """Every position NaN (no data) or within ``MAX_POSITION_M``, every state 0/1/2."""
+    """Every position NaN (no data) or within ``MAX_POSITION_M``, every state 0/1/2, times
+    increasing."""
+    _check_increasing(path, f"{SKELETON_TOPIC} frame", frames.stamp_ns)
     bad_state = frames.tracking_state > TRACKED
     bad_pos = (~np.isnan(frames.positions) & ~within_position_bound(frames.positions)).any(axis=2)
     for bad, what in (
@@ -210,7 +236,7 @@ def _layout_names(contents: McapContents, frames: SkeletonFrames) -> tuple[str, 
     if layout is None:
         raise InputError(path, "metadata", f"no joint names for layout {frames.layout!r}")
     try:
-        names = json.loads(layout.get("joints", ""))
+        names = untrusted_json(layout.get("joints", ""))
     except ValueError:
         raise InputError(path, record, "joints is not JSON") from None
     if not isinstance(names, list) or not all(isinstance(n, str) and n for n in names) or len(set(names)) != len(names):
@@ -232,6 +258,7 @@ def _ground_truth(path: Path, channel) -> PoseSeries:
         gt = codec.decode_pose_series(channel.payloads)
     except ValueError as err:
         raise InputError(path, GROUND_TRUTH_TOPIC, str(err)) from None
+    _check_increasing(path, f"{GROUND_TRUTH_TOPIC} message", gt.stamp_ns)
     bad = ~within_position_bound(gt.position).all(axis=1) | ~(np.abs(np.linalg.norm(gt.quat_xyzw, axis=1) - 1) < 1e-3)
     if bad.any():
         raise InputError(
