@@ -13,7 +13,7 @@ from helpers import rewrite_mcap
 
 from demoreel.cli import main
 from demoreel.pipeline.config import ReportConfig, load_config
-from demoreel.pipeline.derived import read_derived, read_plan_status
+from demoreel.pipeline.derived import encode_path, read_derived, read_plan_status
 from demoreel.pipeline.dmp_stage import derived_config
 from demoreel.pipeline.export import export_baxter_csv
 from demoreel.pipeline.ik.summary import ik_summary
@@ -23,6 +23,7 @@ from demoreel.recorder.info import take_info
 from demoreel.replay.inspect import load_view
 from demoreel.replay.report_html import write_report
 from demoreel.schemas import codec, registry
+from demoreel.schemas.arrays import PoseSeries
 from demoreel.schemas.errors import InputError
 from demoreel.schemas.mcapfile import ChannelData, read_mcap
 from demoreel.schemas.take import read_take, sha256_file
@@ -116,9 +117,21 @@ def test_a_plan_status_that_does_not_decode_is_one_line_and_process_replaces_its
 def test_a_plan_path_that_does_not_decode_is_one_line(processed, tmp_path):
     take = tmp_path / "pick.mcap"
     take.write_bytes(processed[0].read_bytes())
-    bad = _with_payload(processed[1], tmp_path / "pick.derived.mcap", "/dmp/plan/a/b/path", b"\0\1", registry.PATH)
+    bad = _with_payload(processed[1], tmp_path / "pick.derived.mcap", "/dmp/plan/a/path", b"\0\1", registry.PATH)
     with pytest.raises(InputError, match="does not decode"):
         load_view(take, bad)
+
+
+def test_a_plan_path_of_no_pose_is_refused_where_it_is_read(processed, tmp_path):
+    # the viewer and the report draw a plan's path: a decodable one of non-finite positions
+    # or zero quaternions is refused by the derived file's one validator
+    n = 3
+    poses = PoseSeries(np.arange(n, dtype=np.int64) * 10**7, np.full((n, 3), np.nan), np.zeros((n, 4)), "base")
+    bad = _with_payload(
+        processed[1], tmp_path / "pick.derived.mcap", "/dmp/plan/a/path", encode_path(poses, 0), registry.PATH
+    )
+    with pytest.raises(InputError, match="/dmp/plan/a/path: a pose that is not finite"):
+        read_derived(bad)
 
 
 # --- length fields that point far past a payload ---------------------------------------------
