@@ -265,7 +265,7 @@ def _check_crcs(path: Path, buf: bytes) -> None:
     if data_end < len(MAGIC) or buf[data_end] != Opcode.DATA_END:
         raise _corrupt(path, max(data_end, 0), "no data-end record where the summary says the data section ends")
     (data_crc,) = struct.unpack_from("<I", buf, data_end + 9)
-    if data_crc and zlib.crc32(buf[:data_end]) != data_crc:
+    if data_crc and zlib.crc32(memoryview(buf)[:data_end]) != data_crc:  # a view: no copy of the file
         bad = _first_bad_chunk(buf, data_end)
         if bad is not None:
             raise _corrupt(path, bad, "the chunk here fails its CRC")
@@ -335,11 +335,13 @@ def _chunk_messages(buf: bytes, at: int, ids: set[int], by_id: dict, times: dict
     records = _DECOMPRESS[compression](data, size)
     if len(records) != size or (crc and zlib.crc32(records) != crc):
         raise McapError(f"the chunk at byte {at} fails its CRC")
-    o, end = 0, len(records)
+    # the loop runs once per message of every take read: its lookups are bound to locals
+    o, end, message = 0, len(records), int(Opcode.MESSAGE)
+    length_at, head_at = _U64.unpack_from, _MSG_HEAD.unpack_from
     while o < end:
-        op, length = records[o], _U64.unpack_from(records, o + 1)[0]
-        if op == Opcode.MESSAGE:
-            cid, _, log_time, _ = _MSG_HEAD.unpack_from(records, o + 9)
+        length = length_at(records, o + 1)[0]
+        if records[o] == message:
+            cid, _, log_time, _ = head_at(records, o + 9)
             if cid in ids:
                 by_id[cid].payloads.append(records[o + 31 : o + 9 + length])
                 times[cid].append(log_time)
