@@ -3,9 +3,11 @@
     .venv/bin/python bench/bench_rrd.py [--minutes 60] [--baseline-minutes 10]
 
 Makes a synthetic pick-and-place take (30 Hz skeleton) with a derived file (2 Hz windows,
-poses, IK joint states and status), then writes the same recording twice in this process and
-prints CPU seconds side by side. The per-row baseline logs the same entities with the same
-components, row by row; it can run on a shorter take (``--baseline-minutes``), and its cost
+poses, IK joint states and status, the preset's DMP plans at 100 Hz), then writes the same
+recording twice in this process and prints CPU seconds side by side: columnar without the DMP
+plans against the per-row baseline, which logs those same entities with the same components,
+row by row (the ratio compares equal work), and the columnar recording with its plans, the
+one ``demoreel view`` writes (the goal's figure); it can run on a shorter take (``--baseline-minutes``), and its cost
 is then scaled to the full length (it is linear in rows). Goal: the columnar .rrd of a
 1-hour take in at most 5 s of CPU, at least 10x faster than per-row logging.
 """
@@ -13,6 +15,7 @@ is then scaled to the full length (it is linear in rows). Goal: the columnar .rr
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import tempfile
 import time
 from pathlib import Path
@@ -22,7 +25,7 @@ import numpy as np
 
 def make_inputs(folder: Path, minutes: float) -> Path:
     """A synthetic pick-and-place take of ``minutes`` and its derived file, made by the real
-    pipeline (cleaning and IK with the demonstration's preset)."""
+    pipeline (every stage, with the demonstration's preset)."""
     from demoreel.pipeline.config import load_config
     from demoreel.pipeline.runner import process_take
     from demoreel.recorder.synthetic import write_synthetic
@@ -106,6 +109,12 @@ def per_row(view, out: Path) -> None:
     rec.disconnect()
 
 
+def without_plans(view):
+    """The view with its DMP plans left out: the entities :func:`per_row` logs."""
+    d = dataclasses.replace(view.derived, dmp_plans=None, dmp_plan_paths=None, dmp_plan_status=None)
+    return dataclasses.replace(view, derived=d, plan_paths={})
+
+
 def cpu(fn) -> tuple[float, float]:
     c, w = time.process_time(), time.perf_counter()
     fn()
@@ -135,21 +144,25 @@ def main() -> None:
         )
         n = len(view.take.skeleton)
         col_cpu, col_wall = cpu(lambda: save_rrd(view, tmp / "columnar.rrd"))
+        bare_cpu, bare_wall = cpu(lambda: save_rrd(without_plans(view), tmp / "bare.rrd"))
         row_cpu, row_wall = cpu(lambda: per_row(base_view, tmp / "per_row.rrd"))
         scale = args.minutes / args.baseline_minutes
         size_c = (tmp / "columnar.rrd").stat().st_size / 1e6
+        size_b = (tmp / "bare.rrd").stat().st_size / 1e6
+        plans = len(view.derived.dmp_plans or {})
         size_r = (tmp / "per_row.rrd").stat().st_size / 1e6 * scale
 
     print(
         f"take: {args.minutes:g} min, {n} skeleton frames at 30 Hz, {len(view.derived.pose)} poses and joint states at 2 Hz"
     )
     print(f"{'':<28}{'CPU s':>10}{'wall s':>10}{'MB':>10}")
-    print(f"{'columnar (send_columns)':<28}{col_cpu:>10.2f}{col_wall:>10.2f}{size_c:>10.1f}")
+    print(f"{'columnar, without plans':<28}{bare_cpu:>10.2f}{bare_wall:>10.2f}{size_b:>10.1f}")
     label = "per-row rr.log" + (f" (x{scale:g})" if scale != 1 else "")
     print(f"{label:<28}{row_cpu * scale:>10.2f}{row_wall * scale:>10.2f}{size_r:>10.1f}")
+    print(f"{f'columnar, {plans} DMP plans':<28}{col_cpu:>10.2f}{col_wall:>10.2f}{size_c:>10.1f}")
     if scale != 1:
         print(f"  (per-row measured on {args.baseline_minutes:g} min: {row_cpu:.2f} s CPU, scaled linearly)")
-    print(f"ratio per-row / columnar CPU: {row_cpu * scale / col_cpu:.1f}x  (goal >= 10x)")
+    print(f"ratio per-row / columnar CPU, same entities: {row_cpu * scale / bare_cpu:.1f}x  (goal >= 10x)")
     print(f"columnar CPU per hour of take: {col_cpu * 60 / args.minutes:.2f} s  (goal <= 5 s)")
 
 
