@@ -40,6 +40,15 @@ MAX_TRIES = 3
 WORKER_ENVIRON = {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
 STOP_GRACE_S = 10.0  # how long stopping workers get to drop their temporary files before SIGKILL
 
+# Dask's nanny starts its workers with MALLOC_TRIM_THRESHOLD_=65536 (to hand freed memory back
+# to the system); glibc then also fixes its mmap threshold at 128 KiB, so every array above that
+# is mapped and unmapped again on each free, its pages faulted in anew: a local worker given
+# the same variable took 14% more CPU per take (22.3 against 19.6 s for 25 takes). A task on a
+# Dask worker puts glibc's usual behaviour back first: blocks up to 32 MiB from the heap, the
+# heap trimmed past 64 MiB free (mallopt's M_MMAP_THRESHOLD and M_TRIM_THRESHOLD).
+_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3
+_heap_set = False
+
 OnDone = Callable[[int, Any], None]
 OnLost = Callable[[int, str], None]
 
@@ -209,6 +218,23 @@ def _stop(workers: list[_Worker]) -> None:
         w.close()
 
 
+def plain_heap() -> None:
+    """glibc's usual heap in this process, once (Linux; elsewhere nothing)."""
+    global _heap_set
+    if _heap_set or not sys.platform.startswith("linux"):
+        return
+    _heap_set = True
+    with contextlib.suppress(OSError, AttributeError):
+        libc = ctypes.CDLL(None)
+        libc.mallopt(_M_MMAP_THRESHOLD, 32 << 20)
+        libc.mallopt(_M_TRIM_THRESHOLD, 64 << 20)
+
+
+def _on_dask_worker(fn: Callable[[Any], Any], task: Any) -> Any:
+    plain_heap()
+    return fn(task)
+
+
 def _refused(address: str) -> None:
     """``InputError`` at once when nothing listens at a TCP address (a wrong port); the client
     would retry until its timeout."""
@@ -275,7 +301,7 @@ class DaskPool:
         from distributed import as_completed
         from distributed.scheduler import KilledWorker
 
-        futures = {self.client.submit(fn, t, pure=False): i for i, t in enumerate(tasks)}
+        futures = {self.client.submit(_on_dask_worker, fn, t, pure=False): i for i, t in enumerate(tasks)}
         try:
             for fut in as_completed(futures, loop=self.client.loop):  # our client, not a default one
                 i = futures[fut]

@@ -598,3 +598,34 @@ def test_a_killed_dask_worker_has_its_tasks_retried_and_the_outputs_are_the_same
     for r in run.rows:
         assert messages(Path(r.derived)) == messages(reference / Path(r.derived).name)
     np.testing.assert_equal(len(list(root.glob(".*.tmp-*"))), 0)
+
+
+_FAULTS = """
+import resource, sys
+import numpy as np
+from demoreel.pipeline.archive_pool import plain_heap
+if sys.argv[1] == "plain":
+    plain_heap()
+before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+for _ in range(200):
+    np.ones(1 << 17)  # 1 MiB, freed at once
+print(resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before)
+"""
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's mallopt")
+def test_a_dask_workers_heap_does_not_map_every_array_anew():
+    # Dask's nanny sets MALLOC_TRIM_THRESHOLD_=65536: then each 1 MiB array is mapped and its
+    # 256 pages faulted in again; plain_heap (what a task on a Dask worker calls first) keeps
+    # such arrays on the heap
+    env = {**os.environ, "MALLOC_TRIM_THRESHOLD_": "65536"}
+    faults = {
+        mode: int(
+            subprocess.run(
+                [sys.executable, "-c", _FAULTS, mode], env=env, capture_output=True, text=True, check=True
+            ).stdout
+        )
+        for mode in ("dask", "plain")
+    }
+    assert faults["dask"] > 200 * 200  # every array faulted in anew
+    assert faults["plain"] < 5_000, faults
