@@ -6,7 +6,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial.transform import Rotation, Slerp
+from scipy.spatial.transform import Rotation
 
 from demoreel.schemas.arrays import PoseSeries
 
@@ -57,7 +57,23 @@ def truth_at(ground_truth: PoseSeries, stamp_ns: np.ndarray) -> tuple[np.ndarray
     gt_t = (ground_truth.stamp_ns - ground_truth.stamp_ns[0]) / 1e9
     t = np.clip((np.asarray(stamp_ns) - ground_truth.stamp_ns[0]) / 1e9, gt_t[0], gt_t[-1])
     gt_p = np.column_stack([np.interp(t, gt_t, ground_truth.position[:, i]) for i in range(3)])
-    return gt_p, Slerp(gt_t, Rotation.from_quat(ground_truth.quat_xyzw))(t)
+    return gt_p, slerp_at(gt_t, ground_truth.quat_xyzw, t)
+
+
+def slerp_at(t_known: np.ndarray, quat_xyzw: np.ndarray, t: np.ndarray) -> Rotation:
+    """Rotations (M,) at times ``t`` (M,) by slerp between the rotations ``quat_xyzw`` (N, 4)
+    known at increasing times ``t_known`` (N,), N >= 2; ``t`` within their span.
+
+    What ``scipy.spatial.transform.Slerp`` gives, computed only for the intervals ``t`` falls
+    in: Slerp's constructor takes the relative rotation of every interval (about 2 ms for a
+    minute of 30 Hz ground truth, to be read at 120 windows).
+    """
+    if not np.all(np.diff(t_known) > 0):
+        raise ValueError("slerp needs strictly increasing times")
+    i = np.clip(np.searchsorted(t_known, t, side="right") - 1, 0, len(t_known) - 2)
+    frac = (t - t_known[i]) / (t_known[i + 1] - t_known[i])
+    r0, r1 = Rotation.from_quat(quat_xyzw[i]), Rotation.from_quat(quat_xyzw[i + 1])
+    return r0 * Rotation.from_rotvec((r0.inv() * r1).as_rotvec() * frac[:, None])
 
 
 def accuracy(pose: PoseSeries, ground_truth: PoseSeries, offsets_m) -> Accuracy:

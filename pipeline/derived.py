@@ -24,6 +24,8 @@ arrays only, so the same arrays give the same bytes.
 from __future__ import annotations
 
 import contextlib
+import functools
+import struct
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -263,7 +265,82 @@ def encode_ik_status(st: IkStatus) -> list[bytes]:
     ]
 
 
+# An IkStatus has three strings (the tip, the reason, the fastest joint), so its messages come in
+# a few layouts, one per triple of string lengths ("ok" and "unreachable", "" for the first
+# pose's fastest joint and "right_w1" after it): each layout is decoded in bulk.
+_IK_NUMBERS = (
+    ("index", "u4", 1), ("success", "u1", 1), ("position_residual_m", "f8", 1), ("orientation_residual_deg", "f8", 1),
+)  # fmt: skip
+_IK_SPEED = (("within_velocity_limits", "u1", 1), ("max_speed_ratio", "f8", 1))
+_U32 = struct.Struct("<I")
+_MAX_IK_LAYOUTS = 32  # the stage writes at most 8 (4 reasons, 2 joint-name lengths); more: rosbags, one by one
+
+
+@functools.lru_cache(maxsize=64)
+def _ik_status_spec(tip_len: int, reason_len: int = -1, fastest_len: int = -1):
+    """The layout of an IkStatus with strings of these lengths (NUL included), up to the
+    first length not given (-1)."""
+    spec = (("sec", "i4", 1), ("nanosec", "u4", 1), ("frame_id", "str", tip_len), *_IK_NUMBERS)
+    if reason_len >= 0:
+        spec += (("reason", "str", reason_len), *_IK_SPEED)
+    if fastest_len >= 0:
+        spec += (("fastest_joint", "str", fastest_len),)
+    return spec
+
+
+def _ik_status_layout(payload: bytes) -> tuple[int, int, int]:
+    """The three string lengths of one IkStatus payload (``struct.error`` when one lies past its end)."""
+    tip = _U32.unpack_from(payload, 4 + 8)[0]
+    reason = _U32.unpack_from(payload, _length_at(tip))[0]
+    fastest = _U32.unpack_from(payload, _length_at(tip, reason))[0]
+    return tip, reason, fastest
+
+
+@functools.lru_cache(maxsize=256)
+def _length_at(*lengths: int) -> int:
+    """Where in the payload the next string's length stands after strings of ``lengths``."""
+    return 4 + _align4(codec.struct_end(_ik_status_spec(*lengths)))
+
+
+def _ik_status_in_bulk(payloads: list[bytes]) -> IkStatus | None:
+    """The statuses decoded layout by layout; None when they do not fit (rosbags then)."""
+    groups: dict[tuple[int, int, int], list[int]] = {}
+    try:
+        for i, p in enumerate(payloads):
+            groups.setdefault(_ik_status_layout(p), []).append(i)
+    except struct.error:
+        return None
+    if not payloads or len(groups) > _MAX_IK_LAYOUTS:
+        return None
+    n = len(payloads)
+    cols = {
+        "stamp_ns": np.empty(n, np.int64), "index": np.empty(n, np.int64), "success": np.empty(n, bool),
+        "position_residual_m": np.empty(n, np.float64), "orientation_residual_deg": np.empty(n, np.float64),
+        "within_velocity_limits": np.empty(n, bool), "max_speed_ratio": np.empty(n, np.float64),
+    }  # fmt: skip
+    reason, fastest = [""] * n, [""] * n
+    tip = ""
+    for layout, idx in groups.items():
+        rec = codec.decode_flat([payloads[i] for i in idx], _ik_status_spec(*layout))
+        if rec is None:
+            return None
+        cols["stamp_ns"][idx] = codec.stamps_ns(rec)
+        for name in ("index", "position_residual_m", "orientation_residual_deg", "max_speed_ratio"):
+            cols[name][idx] = rec[name].reshape(len(idx))
+        for name in ("success", "within_velocity_limits"):
+            cols[name][idx] = rec[name] != 0
+        for out, name in ((reason, "reason"), (fastest, "fastest_joint")):
+            for i, text in zip(idx, rec[name].tolist(), strict=True):
+                out[i] = text.decode()
+        if idx[0] == 0:
+            tip = rec["frame_id"][0].decode()
+    return IkStatus(**cols, reason=tuple(reason), tip=tip, fastest_joint=tuple(fastest))
+
+
 def decode_ik_status(payloads: list[bytes]) -> IkStatus:
+    bulk = _ik_status_in_bulk(payloads)
+    if bulk is not None:
+        return bulk
     msgs = [codec.decode(registry.IK_STATUS, p) for p in payloads]
     n = len(msgs)
     col = lambda attr, dt: np.fromiter((getattr(m, attr) for m in msgs), dt, n)

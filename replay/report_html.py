@@ -143,7 +143,9 @@ def pack_numbers(vals: list) -> list | dict:
     if np.abs(scaled).max() >= 2**52:
         return vals
     if finite.all():
-        return {"e": e, "d": np.diff(scaled, prepend=0.0).astype(np.int64).tolist()}
+        ints = scaled.astype(np.int64)
+        ints[1:] -= ints[:-1].copy()  # the steps (np.diff with prepend costs several times this)
+        return {"e": e, "d": ints.tolist()}
     # a gap: each step is from the last finite value before it
     last = np.maximum.accumulate(np.where(finite, np.arange(len(a)), -1))
     before = np.concatenate([[-1], last[:-1]])

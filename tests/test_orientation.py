@@ -356,3 +356,18 @@ def test_a_run_of_outliers_is_eaten_from_its_edges(seed):
     filled, stats = clean_take(st.frames, st.joint_names, cfg)
     assert filled.windows.orientation_outlier[index].tolist() == bad.tolist() and stats.orientation.outlier_windows
     assert angle_deg(filled.pose.quat_xyzw, truth.as_quat())[bad].max() < 45
+
+
+def test_slerp_at_is_scipys_slerp():
+    from demoreel.pipeline.accuracy import slerp_at
+
+    rng = np.random.default_rng(7)
+    t_known = np.cumsum(rng.uniform(0.01, 0.05, 300))
+    q = Rotation.random(300, random_state=8).as_quat()
+    t = np.concatenate([t_known[[0, 5, -1]], rng.uniform(t_known[0], t_known[-1], 200)])
+    got = slerp_at(t_known, q, t)
+    want = Slerp(t_known, Rotation.from_quat(q))(t)
+    assert np.degrees((got * want.inv()).magnitude()).max() < 1e-9
+    np.testing.assert_allclose(got.as_quat(), want.as_quat(), atol=1e-12)  # the same hemisphere too: figures plot them
+    with pytest.raises(ValueError, match="increasing"):
+        slerp_at(np.array([0.0, 1.0, 1.0]), q[:3], np.array([0.5]))

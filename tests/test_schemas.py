@@ -164,3 +164,42 @@ def test_kinect_layout_has_25_joints_in_sdk_order():
     assert len(KINECT_V2_JOINTS) == 25
     assert KINECT_V2_JOINTS[0] == "SpineBase" and KINECT_V2_JOINTS[24] == "ThumbRight"
     assert KINECT_V2_JOINTS.index("WristRight") == 10 and KINECT_V2_JOINTS.index("HandRight") == 11
+
+
+@pytest.mark.parametrize("tip", ["", "a", "right_hand", "right_gripper"])
+def test_ik_statuses_decode_in_bulk_as_rosbags_does(tip):
+    """Every alignment the three strings give (the tip's length, reasons and joints of several lengths)."""
+    from demoreel.pipeline.arrays import IkStatus
+    from demoreel.pipeline.derived import _ik_status_in_bulk, decode_ik_status, encode_ik_status
+
+    rng = np.random.default_rng(3)
+    n = 40
+    reasons = ("ok", "unreachable", "joint_limits", "not_converged", "")
+    joints = ("", "right_s0", "right_w1", "x", "joint_with_a_long_name")
+    st = IkStatus(
+        stamp_ns=np.arange(n, dtype=np.int64) * 500_000_007 + 3,
+        index=np.arange(n, dtype=np.int64) * 2,
+        success=rng.random(n) < 0.7,
+        position_residual_m=rng.random(n) * 1e-3,
+        orientation_residual_deg=rng.random(n),
+        reason=tuple(rng.choice(reasons, n)),
+        tip=tip,
+        within_velocity_limits=rng.random(n) < 0.5,
+        max_speed_ratio=rng.random(n) * 2,
+        fastest_joint=tuple(rng.choice(joints, n)),
+    )
+    payloads = encode_ik_status(st)
+    bulk = _ik_status_in_bulk(payloads)
+    assert bulk is not None
+    msgs = [codec.decode(registry.IK_STATUS, p) for p in payloads]
+    assert bulk.tip == tip and bulk.reason == tuple(m.reason for m in msgs) == st.reason
+    assert bulk.fastest_joint == tuple(m.fastest_joint for m in msgs) == st.fastest_joint
+    for name in ("index", "success", "position_residual_m", "orientation_residual_deg"):
+        np.testing.assert_array_equal(getattr(bulk, name), [getattr(m, name) for m in msgs])
+    for name in ("within_velocity_limits", "max_speed_ratio"):
+        np.testing.assert_array_equal(getattr(bulk, name), [getattr(m, name) for m in msgs])
+    np.testing.assert_array_equal(bulk.stamp_ns, st.stamp_ns)
+    # a truncated or padded message is not one of these layouts: rosbags decodes (and refuses) it
+    assert _ik_status_in_bulk([*payloads[:-1], payloads[-1][:-3]]) is None
+    assert _ik_status_in_bulk([*payloads[:-1], payloads[-1] + b"\0" * 8]) is None
+    assert decode_ik_status([]).tip == ""
