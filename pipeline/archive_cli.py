@@ -92,7 +92,7 @@ def reprocess_cmd(
     err = Console(stderr=True)
     # a log file gets the lines printed at the end, not bar frames
     columns = (TextColumn("{task.description}"), TextColumn("ETA"), TimeRemainingColumn())
-    with progress_bar("reprocess", err, *columns, disable=not err.is_terminal) as bar:
+    with progress_bar("reprocess", err, *columns) as bar:
         task = bar.add_task("takes", total=None)
 
         def progress(rows: list[TakeRow], total: int) -> None:

@@ -84,8 +84,10 @@ def config_options(command):
     )(command)
 
 
-def progress_bar(name: str, console, *columns, disable: bool = False):
-    """One bar over all takes on ``console``: NAME, the bar, done/total, elapsed, ``columns``."""
+def progress_bar(name: str, console, *columns):
+    """One bar over all takes on ``console``: NAME, the bar, done/total, elapsed, ``columns``;
+    none when ``console`` is not a terminal (a log or a pipe would get only a blank line, which
+    then stood before an error's one line)."""
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
     return Progress(
@@ -96,7 +98,7 @@ def progress_bar(name: str, console, *columns, disable: bool = False):
         *columns,
         console=console,
         transient=True,
-        disable=disable,
+        disable=not console.is_terminal,
     )
 
 
