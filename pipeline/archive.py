@@ -28,6 +28,7 @@ what the killed run finished (the provenance check) and processes the rest.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
 import os
@@ -62,6 +63,7 @@ from demoreel.schemas.outputs import (
     SUMMARY,
     check_distinct,
     check_output,
+    new_folder_removed_on_failure,
     output_folder,
     remove_stale_temps,
 )
@@ -501,8 +503,23 @@ def reprocess(
     -------
     :class:`ArchiveRun`; ``InputError`` (before any work) for arguments naming no take, two
     takes sharing a derived file, a summary or report path held by another kind of file, or a
-    scheduler that does not answer.
+    scheduler that does not answer. A failure leaves no empty folder of its own making.
     """
+    with new_folder_removed_on_failure(out_dir) if out_dir is not None else contextlib.nullcontext():
+        return _reprocess(inputs, config, out_dir, workers, scheduler, force, batch, on_rows, on_report)
+
+
+def _reprocess(
+    inputs: Sequence[str | Path],
+    config: PipelineConfig,
+    out_dir: str | Path | None,
+    workers: int | None,
+    scheduler: str | None,
+    force: bool,
+    batch: int,
+    on_rows: Callable[[Sequence[TakeRow], int], None] | None,
+    on_report: Callable[[int, int], None] | None,
+) -> ArchiveRun:
     t0 = time.perf_counter()
     if out_dir is not None:
         output_folder(out_dir)  # made when missing; its own parent must exist

@@ -9,6 +9,7 @@ and the summary live in their own modules; this one only moves bytes.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -22,7 +23,14 @@ from demoreel.pipeline.provenance import is_up_to_date, provenance
 from demoreel.pipeline.steps import run_steps
 from demoreel.pipeline.summary import TakeSummary, summarize
 from demoreel.schemas.errors import InputError
-from demoreel.schemas.outputs import DERIVED, check_distinct, check_output, check_writable, output_folder
+from demoreel.schemas.outputs import (
+    DERIVED,
+    check_distinct,
+    check_output,
+    check_writable,
+    new_folder_removed_on_failure,
+    output_folder,
+)
 from demoreel.schemas.take import Take, read_take, sha256_file
 
 
@@ -64,8 +72,21 @@ def process_takes(
     read; each derived file is written under a temporary name, then renamed. ``on_result`` is
     called as each take's result is ready (a progress bar).
     """
+    made = out_dir is not None and derived_paths is None
+    with new_folder_removed_on_failure(out_dir) if made else contextlib.nullcontext():
+        return _process_takes([Path(p) for p in take_paths], config, out_dir, derived_paths, force, batch, on_result)
+
+
+def _process_takes(
+    paths: list[Path],
+    config: PipelineConfig,
+    out_dir: str | Path | None,
+    derived_paths: Sequence[str | Path] | None,
+    force: bool,
+    batch: int,
+    on_result: Callable[[ProcessResult], None] | None,
+) -> list[ProcessResult]:
     results: list[ProcessResult] = []
-    paths = [Path(p) for p in take_paths]
     outs = plan_outputs(paths, out_dir, derived_paths)
 
     def done(result: ProcessResult) -> None:

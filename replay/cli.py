@@ -7,6 +7,7 @@ runs.
 
 from __future__ import annotations
 
+import contextlib
 import glob
 import json
 import os
@@ -89,8 +90,7 @@ def view(
     Each take is its own recording in the same viewer. TAKES are take files or folders of them.
     """
     from demoreel.replay.inspect import load_view
-    from demoreel.replay.recording import ViewOptions, build_recording, save_rrd, viewer_command
-    from demoreel.schemas.outputs import RRD, check_distinct, check_output, output_folder
+    from demoreel.replay.recording import ViewOptions, build_recording
 
     paths = take_paths(takes)
     if derived is not None and len(paths) > 1:
@@ -99,22 +99,13 @@ def view(
         raise click.UsageError("--save, --web and --no-spawn exclude each other")
     options = ViewOptions(person_offset_m=tuple(person_offset), plan=plan)
     if save is not None:
-        # several takes (or an existing folder): one NAME.rrd each inside the folder
-        folder = len(paths) > 1 or save.is_dir()
-        outs = [output_folder(save) / f"{p.name.removesuffix('.mcap')}.rrd" for p in paths] if folder else [save]
-        check_distinct(outs)
-        for out in outs:
-            check_output(out, RRD, inputs=paths, replace=True, hint="choose another --save")
-    elif not (web or no_spawn):
+        _save(paths, derived, save, options)
+        return
+    if not (web or no_spawn):
         _need_a_display()
     elif no_spawn:
         _need_a_viewer(url)
     views = [load_view(p, derived) for p in paths]
-    if save is not None:
-        for v, out in zip(views, outs, strict=True):
-            save_rrd(v, out, options)
-            click.echo(f"wrote {out}  (open it: {viewer_command()} {out})")
-        return
 
     import rerun as rr
 
@@ -156,6 +147,25 @@ def view(
     for rec in recs:
         rec.disconnect()
     click.echo(f"sent {len(recs)} recording(s) to the viewer")
+
+
+def _save(paths: list[Path], derived: Path | None, save: Path, options) -> None:
+    """``view --save``: one ``.rrd`` per take, at ``save`` or (several takes, or an existing
+    folder) as NAME.rrd inside the folder ``save``; a folder made here goes again on failure."""
+    from demoreel.replay.inspect import load_view
+    from demoreel.replay.recording import save_rrd, viewer_command
+    from demoreel.schemas.outputs import RRD, check_distinct, check_output, new_folder_removed_on_failure, output_folder
+
+    folder = len(paths) > 1 or save.is_dir()
+    with new_folder_removed_on_failure(save) if folder else contextlib.nullcontext():
+        outs = [output_folder(save) / f"{p.name.removesuffix('.mcap')}.rrd" for p in paths] if folder else [save]
+        check_distinct(outs)
+        for out in outs:
+            check_output(out, RRD, inputs=paths, replace=True, hint="choose another --save")
+        views = [load_view(p, derived) for p in paths]
+        for v, out in zip(views, outs, strict=True):
+            save_rrd(v, out, options)
+            click.echo(f"wrote {out}  (open it: {viewer_command()} {out})")
 
 
 def _need_a_display() -> None:

@@ -120,6 +120,23 @@ def output_folder(path: str | Path) -> Path:
     return path
 
 
+@contextlib.contextmanager
+def new_folder_removed_on_failure(path: str | Path) -> Iterator[None]:
+    """Run the block; when it fails and the folder ``path`` did not exist before it, the
+    folders the block left empty in it, and ``path`` itself when empty, are removed again: a
+    command that fails leaves no folder of its own behind (whatever it wrote stays)."""
+    path = Path(path)
+    new = not path.exists()
+    try:
+        yield
+    except BaseException:
+        if new and path.is_dir():
+            for folder, _, _ in os.walk(path, topdown=False):  # the deepest first
+                with contextlib.suppress(OSError):  # not empty: kept
+                    os.rmdir(folder)
+        raise
+
+
 def check_writable(folder: str | Path) -> None:
     """Fail now, not after long work, when nothing can be written into ``folder`` (read-only,
     full, not ours): a probe file is written, synced and removed. The OSError names it."""

@@ -90,6 +90,24 @@ def test_an_output_whose_folder_is_missing_or_a_file_is_one_line(take, tmp_path)
     _one_line(run_cli("process", take, "-o", tmp_path / "no" / "such"), "does not exist")
 
 
+def test_a_command_that_fails_leaves_no_output_folder_of_its_own(take, tmp_path):
+    # the folders process, view --save and reprocess make for their outputs go again when the
+    # command fails before writing into them; the error is the only line on stderr (no blank
+    # line of a progress bar before it when stderr is not a terminal)
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(take.read_bytes()[: take.stat().st_size // 2])
+    (tmp_path / "out").mkdir()
+    proc = run_cli("process", cut, "-o", tmp_path / "out" / "a")
+    _one_line(proc, "cut.mcap")
+    assert proc.stderr.startswith("demoreel: ") and proc.stderr.count("\n") == 1
+    _one_line(run_cli("view", take, cut, "--save", tmp_path / "out" / "b"), "cut.mcap")
+    (tmp_path / "takes" / "session").mkdir(parents=True)
+    (tmp_path / "takes" / "session" / "t.mcap").write_bytes(take.read_bytes())
+    dead = run_cli("reprocess", tmp_path / "takes", "--out", tmp_path / "out" / "c", "--scheduler", "tcp://127.0.0.1:9")
+    _one_line(dead, "127.0.0.1:9")
+    assert list((tmp_path / "out").iterdir()) == []  # only what was there before: nothing
+
+
 # --- corrupt files are refused, recover keeps what holds ------------------------------------
 
 
