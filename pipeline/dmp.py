@@ -289,13 +289,26 @@ class FitSetup:
     at_rest: bool = False
 
 
-def fit_weights(t_s: np.ndarray, x: np.ndarray, setup: FitSetup, count: int, train: np.ndarray | None = None) -> Fit:
+def fit_design(t_s: np.ndarray, setup: FitSetup, count: int) -> tuple:
+    """What a fit of ``count`` basis functions at samples ``t_s`` (N,) solves with, whatever
+    the samples' values and the training rows: the reproduction's responses to start, goal and
+    each basis function (one propagation of 3 + B systems over tau)."""
+    return _design(t_s, setup.k_gain, setup.d_gain, setup.alpha, float(t_s[-1]), setup.steps, count, setup.overlap)
+
+
+def fit_weights(
+    t_s: np.ndarray,
+    x: np.ndarray,
+    setup: FitSetup,
+    count: int,
+    train: np.ndarray | None = None,
+    design: tuple | None = None,
+) -> Fit:
     """Weights (J, B) of ``count`` basis functions whose reproduction best matches samples
     ``x`` (N, J) at ``t_s`` (N,) and ends on the goal, x(tau) = x[-1] exactly; with
     ``setup.at_rest`` also x'(tau) = 0. ``train`` (N,) bool limits the fit to some samples (the
-    error is then over the others)."""
-    tau = float(t_s[-1])
-    a, b, Phi, r = _design(t_s, setup.k_gain, setup.d_gain, setup.alpha, tau, setup.steps, count, setup.overlap)
+    error is then over the others); ``design``: :func:`fit_design`'s, when already made."""
+    a, b, Phi, r = fit_design(t_s, setup, count) if design is None else design
     x0, g = x[0], x[-1]
     target = x - a[:, None] * x0 - b[:, None] * g  # (N, J): what the forcing term must add
     # End constraints C w = e per dimension: position on the goal and, at rest, velocity zero
@@ -344,11 +357,12 @@ def choose_basis_count(t_s: np.ndarray, x: np.ndarray, setup: FitSetup) -> Basis
     interior[1:-1] = True
     scores = []
     for count in range(2, top + 1):
+        design = fit_design(t_s, setup, count)  # the same for every fold
         errs = []
         for k in range(_CV_FOLDS):
             test = interior & (folds == k)
             if test.any():
-                errs.append(fit_weights(t_s, x, setup, count, ~test).mse)
+                errs.append(fit_weights(t_s, x, setup, count, ~test, design).mse)
         scores.append((count, float(np.mean(errs)) if errs else 0.0))
     best_count, best = min(scores, key=lambda cs: cs[1])
     count, err = next((c, e) for c, e in scores if e <= best * (1 + _CV_TOLERANCE))
