@@ -68,14 +68,14 @@ def pose_demonstration(pose: PoseSeries, windows: WindowStats, first_ns: int, la
 
 def learn_cartesian(
     pose: PoseSeries, windows: WindowStats, joint_model: DmpModel, config: DmpConfig, basis_functions: int
-) -> tuple[DmpModel, np.ndarray]:
-    """The Cartesian DMP over the joint model's span, with its basis count; returns it and the
-    first pose's hand rotation (3, 3), which the rotation vectors are relative to."""
+) -> DmpModel:
+    """The Cartesian DMP over the joint model's span, with its basis count (its rotation
+    vectors are relative to the first pose's hand rotation, which the planner reads from the
+    pose itself)."""
     last = joint_model.stamp_ns + round(joint_model.tau_s * 1e9)
     demo = pose_demonstration(pose, windows, joint_model.stamp_ns, last)
-    first = pose.quat_xyzw[np.searchsorted(pose.stamp_ns, joint_model.stamp_ns)]
     model, _ = learn(demo, dataclasses.replace(config, basis_functions=basis_functions), label=joint_model.label)
-    return model, Rotation.from_quat(first).as_matrix()
+    return model
 
 
 def minimum_jerk(u: np.ndarray) -> np.ndarray:

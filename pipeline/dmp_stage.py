@@ -46,7 +46,7 @@ def learn_take(derived: Derived, config: PipelineConfig, label: str) -> tuple[De
         derived.ik_joint_states, derived.ik_status, derived.windows, config.dmp, chain.limits_rad, label
     )
     model = dataclasses.replace(model, basis_reason=stats.basis_reason)
-    cart, _ = learn_cartesian(derived.pose, derived.windows, model, config.dmp, stats.basis_functions)
+    cart = learn_cartesian(derived.pose, derived.windows, model, config.dmp, stats.basis_functions)
     return dataclasses.replace(derived, dmp_model=model, dmp_cartesian=cart), stats
 
 
