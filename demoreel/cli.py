@@ -76,8 +76,6 @@ def main(argv: list[str] | None = None) -> int:
     except click.ClickException as err:
         click.echo(f"demoreel: {err.format_message()}", err=True)
         return 2 if err.exit_code in (1, 2) else err.exit_code
-    except click.exceptions.Exit as err:
-        return err.exit_code
     except OSError as err:  # a write the disk refused: every writer names its file
         what = (err.strerror or str(err)).lower()
         click.echo(f"demoreel: {err.filename}: {what}" if err.filename else f"demoreel: {what}", err=True)

@@ -171,10 +171,6 @@ class DmpModel:
         """Integration steps from 0 to tau (plans have ``steps + 1`` samples)."""
         return max(1, round(self.tau_s / self.dt_s))
 
-    def times(self) -> np.ndarray:
-        """(M,) plan sample times 0 .. tau, seconds."""
-        return np.linspace(0.0, self.tau_s, self.steps + 1)
-
 
 # A plan's outcome (demoreel_msgs/DmpPlanStatus): planned and within the limits, an endpoint
 # the IK could not solve, or a trajectory leaving the URDF's position or velocity limits.

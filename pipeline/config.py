@@ -128,10 +128,6 @@ class PlanQuery:
         if not self.name or not set(self.name) <= PLAN_NAME_CHARS or self.name.startswith("."):
             raise InputError(where, "name", f"must be letters, digits, '_', '-' or '.', not {self.name!r}")
 
-    @property
-    def is_reproduction(self) -> bool:
-        return self.start_offset_m == self.goal_offset_m == (0.0, 0.0, 0.0) and self.goal_rotate_deg == 0.0
-
 
 @dataclass(frozen=True)
 class DmpConfig:

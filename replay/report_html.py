@@ -91,7 +91,8 @@ def plotly_js() -> str:
 
 def plotly_js_version() -> str:
     """The version in the bundle's header, e.g. ``4.1.1``."""
-    head = PLOTLY_BUNDLE.read_text(encoding="utf-8")[:200]
+    with open(PLOTLY_BUNDLE, encoding="utf-8") as f:  # its first line, not the 1.5 MB
+        head = f.read(200)
     return head.split(" v", 1)[1].split()[0]
 
 
