@@ -28,7 +28,6 @@ what the killed run finished (the provenance check) and processes the rest.
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import math
 import os
@@ -63,8 +62,7 @@ from demoreel.schemas.outputs import (
     SUMMARY,
     check_distinct,
     check_output,
-    new_folder_removed_on_failure,
-    output_folder,
+    made_output_folder,
     remove_stale_temps,
 )
 from demoreel.schemas.take import sha256_file
@@ -505,64 +503,48 @@ def reprocess(
     takes sharing a derived file, a summary or report path held by another kind of file, or a
     scheduler that does not answer. A failure leaves no empty folder of its own making.
     """
-    with new_folder_removed_on_failure(out_dir) if out_dir is not None else contextlib.nullcontext():
-        return _reprocess(inputs, config, out_dir, workers, scheduler, force, batch, on_rows, on_report)
-
-
-def _reprocess(
-    inputs: Sequence[str | Path],
-    config: PipelineConfig,
-    out_dir: str | Path | None,
-    workers: int | None,
-    scheduler: str | None,
-    force: bool,
-    batch: int,
-    on_rows: Callable[[Sequence[TakeRow], int], None] | None,
-    on_report: Callable[[int, int], None] | None,
-) -> ArchiveRun:
     t0 = time.perf_counter()
-    if out_dir is not None:
-        output_folder(out_dir)  # made when missing; its own parent must exist
-    takes = find_takes(inputs, out_dir)
-    for folder in {t.derived.parent for t in takes} - {t.take.parent for t in takes}:
-        folder.mkdir(parents=True, exist_ok=True)  # the takes' sub-folders, mirrored under --out
-    folder = summary_folder(inputs, out_dir)
-    parquet, csv_path = (folder / name for name in SUMMARY_NAMES)
-    report = folder / REPORT_NAME
-    take_paths = [t.take for t in takes]
-    for p in (parquet, csv_path):
-        check_output(p, SUMMARY, inputs=take_paths, replace=True, hint="remove it or choose another --out")
-    check_output(report, REPORT, inputs=take_paths, replace=True, hint="remove it or choose another --out")
-    previous = {} if force else _previous(parquet)
-    remove_stale_temps(*(t.derived for t in takes), parquet, csv_path, report)
-    emit = on_rows or (lambda rows, total: None)
+    with made_output_folder(out_dir):  # made when missing; its own parent must exist
+        takes = find_takes(inputs, out_dir)
+        for folder in {t.derived.parent for t in takes} - {t.take.parent for t in takes}:
+            folder.mkdir(parents=True, exist_ok=True)  # the takes' sub-folders, mirrored under --out
+        folder = summary_folder(inputs, out_dir)
+        parquet, csv_path = (folder / name for name in SUMMARY_NAMES)
+        report = folder / REPORT_NAME
+        take_paths = [t.take for t in takes]
+        for p in (parquet, csv_path):
+            check_output(p, SUMMARY, inputs=take_paths, replace=True, hint="remove it or choose another --out")
+        check_output(report, REPORT, inputs=take_paths, replace=True, hint="remove it or choose another --out")
+        previous = {} if force else _previous(parquet)
+        remove_stale_temps(*(t.derived for t in takes), parquet, csv_path, report)
+        emit = on_rows or (lambda rows, total: None)
 
-    rows, to_process, to_summarise = _classify(takes, previous, config, force)
-    emit(list(rows.values()), len(takes))
-    workers_used = 0
-    if to_process or to_summarise:
-        from demoreel.pipeline.archive_pool import DaskPool, LocalPool
+        rows, to_process, to_summarise = _classify(takes, previous, config, force)
+        emit(list(rows.values()), len(takes))
+        workers_used = 0
+        if to_process or to_summarise:
+            from demoreel.pipeline.archive_pool import DaskPool, LocalPool
 
-        with DaskPool(scheduler) if scheduler else LocalPool(workers or default_workers()) as pool:
-            workers_used = pool.workers
+            with DaskPool(scheduler) if scheduler else LocalPool(workers or default_workers()) as pool:
+                workers_used = pool.workers
 
-            def ended(batch_rows: tuple[TakeRow, ...]) -> None:
-                rows.update((r.take, r) for r in batch_rows)
-                emit(batch_rows, len(takes))
+                def ended(batch_rows: tuple[TakeRow, ...]) -> None:
+                    rows.update((r.take, r) for r in batch_rows)
+                    emit(batch_rows, len(takes))
 
-            _run_batches(pool, to_process, to_summarise, config, force, batch, ended)
-    ordered = tuple(rows[str(t.take)] for t in takes)
-    metadata = {"config": config.to_json(), "code_version": code_version()}
-    write_summary(ordered, parquet, csv_path, metadata)
-    run = ArchiveRun(ordered, parquet, csv_path, None, 0.0, workers_used, scheduler)
-    reported = [0]
+                _run_batches(pool, to_process, to_summarise, config, force, batch, ended)
+        ordered = tuple(rows[str(t.take)] for t in takes)
+        metadata = {"config": config.to_json(), "code_version": code_version()}
+        write_summary(ordered, parquet, csv_path, metadata)
+        run = ArchiveRun(ordered, parquet, csv_path, None, 0.0, workers_used, scheduler)
+        reported = [0]
 
-    def report_progress(_) -> None:
-        reported[0] += 1
-        if on_report:
-            on_report(reported[0], len(ordered))
+        def report_progress(_) -> None:
+            reported[0] += 1
+            if on_report:
+                on_report(reported[0], len(ordered))
 
-    t1 = time.perf_counter()
-    run = archive_report(run, config.report, report_progress)
-    t2 = time.perf_counter()
-    return dataclasses.replace(run, report_wall_s=t2 - t1, wall_s=t2 - t0)
+        t1 = time.perf_counter()
+        run = archive_report(run, config.report, report_progress)
+        t2 = time.perf_counter()
+        return dataclasses.replace(run, report_wall_s=t2 - t1, wall_s=t2 - t0)

@@ -9,7 +9,6 @@ and the summary live in their own modules; this one only moves bytes.
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -28,8 +27,7 @@ from demoreel.schemas.outputs import (
     check_distinct,
     check_output,
     check_writable,
-    new_folder_removed_on_failure,
-    output_folder,
+    made_output_folder,
 )
 from demoreel.schemas.take import Take, read_take, sha256_file
 
@@ -72,51 +70,39 @@ def process_takes(
     read; each derived file is written under a temporary name, then renamed. ``on_result`` is
     called as each take's result is ready (a progress bar).
     """
-    made = out_dir is not None and derived_paths is None
-    with new_folder_removed_on_failure(out_dir) if made else contextlib.nullcontext():
-        return _process_takes([Path(p) for p in take_paths], config, out_dir, derived_paths, force, batch, on_result)
+    paths = [Path(p) for p in take_paths]
+    with made_output_folder(out_dir if derived_paths is None else None):
+        results: list[ProcessResult] = []
+        outs = plan_outputs(paths, out_dir, derived_paths)
 
+        def done(result: ProcessResult) -> None:
+            results.append(result)
+            if on_result:
+                on_result(result)
 
-def _process_takes(
-    paths: list[Path],
-    config: PipelineConfig,
-    out_dir: str | Path | None,
-    derived_paths: Sequence[str | Path] | None,
-    force: bool,
-    batch: int,
-    on_result: Callable[[ProcessResult], None] | None,
-) -> list[ProcessResult]:
-    results: list[ProcessResult] = []
-    outs = plan_outputs(paths, out_dir, derived_paths)
-
-    def done(result: ProcessResult) -> None:
-        results.append(result)
-        if on_result:
-            on_result(result)
-
-    size = max(batch, 1)
-    for start in range(0, len(paths), size):
-        pending: list[tuple[Path, Path, Take, str]] = []
-        for take_path, out in zip(paths[start : start + size], outs[start : start + size], strict=True):
-            take = read_take(take_path)
-            digest = sha256_file(take_path)  # once: for the up-to-date check and the provenance
-            if not force and is_up_to_date(take_path, out, config, digest):
-                done(ProcessResult(take_path, out, True, summarize(take, read_derived(out), config), {}))
-            else:
-                pending.append((take_path, out, take, digest))
-        if not pending:
-            continue
-        # Queries `demoreel plan` recorded in the derived files about to be replaced are planned
-        # again on the new models, so a config change does not lose them.
-        recorded = [_recorded(out) for _, out, _, _ in pending]
-        ran = run_steps([t for _, _, t, _ in pending], config)
-        ran = _replan(ran, recorded, config)
-        for (take_path, out, take, digest), (derived, stats) in zip(pending, ran, strict=True):
-            derived = dataclasses.replace(derived, provenance=provenance(config, take_path, digest))
-            write_derived(out, derived)
-            done(ProcessResult(take_path, out, False, summarize(take, derived, config), stats))
-    order = {p: i for i, p in enumerate(paths)}
-    return sorted(results, key=lambda r: order[r.take])
+        size = max(batch, 1)
+        for start in range(0, len(paths), size):
+            pending: list[tuple[Path, Path, Take, str]] = []
+            for take_path, out in zip(paths[start : start + size], outs[start : start + size], strict=True):
+                take = read_take(take_path)
+                digest = sha256_file(take_path)  # once: for the up-to-date check and the provenance
+                if not force and is_up_to_date(take_path, out, config, digest):
+                    done(ProcessResult(take_path, out, True, summarize(take, read_derived(out), config), {}))
+                else:
+                    pending.append((take_path, out, take, digest))
+            if not pending:
+                continue
+            # Queries `demoreel plan` recorded in the derived files about to be replaced are planned
+            # again on the new models, so a config change does not lose them.
+            recorded = [_recorded(out) for _, out, _, _ in pending]
+            ran = run_steps([t for _, _, t, _ in pending], config)
+            ran = _replan(ran, recorded, config)
+            for (take_path, out, take, digest), (derived, stats) in zip(pending, ran, strict=True):
+                derived = dataclasses.replace(derived, provenance=provenance(config, take_path, digest))
+                write_derived(out, derived)
+                done(ProcessResult(take_path, out, False, summarize(take, derived, config), stats))
+        order = {p: i for i, p in enumerate(paths)}
+        return sorted(results, key=lambda r: order[r.take])
 
 
 def plan_outputs(
@@ -132,9 +118,7 @@ def plan_outputs(
         if len(outs) != len(paths):
             raise ValueError(f"{len(paths)} takes but {len(outs)} derived paths")
     else:
-        if out_dir is not None:
-            output_folder(out_dir)
-        outs = [derived_path_for(p, out_dir) for p in paths]
+        outs = [derived_path_for(p, out_dir) for p in paths]  # out_dir: made by process_takes
     check_distinct(outs)
     for out in outs:
         check_output(out, DERIVED, inputs=paths, replace=True, hint="remove it or choose another -o")

@@ -7,7 +7,6 @@ runs.
 
 from __future__ import annotations
 
-import contextlib
 import glob
 import json
 import os
@@ -154,11 +153,10 @@ def _save(paths: list[Path], derived: Path | None, save: Path, options) -> None:
     folder) as NAME.rrd inside the folder ``save``; a folder made here goes again on failure."""
     from demoreel.replay.inspect import load_view
     from demoreel.replay.recording import save_rrd, viewer_command
-    from demoreel.schemas.outputs import RRD, check_distinct, check_output, new_folder_removed_on_failure, output_folder
+    from demoreel.schemas.outputs import RRD, check_distinct, check_output, made_output_folder
 
-    folder = len(paths) > 1 or save.is_dir()
-    with new_folder_removed_on_failure(save) if folder else contextlib.nullcontext():
-        outs = [output_folder(save) / f"{p.name.removesuffix('.mcap')}.rrd" for p in paths] if folder else [save]
+    with made_output_folder(save if len(paths) > 1 or save.is_dir() else None) as folder:
+        outs = [folder / f"{p.name.removesuffix('.mcap')}.rrd" for p in paths] if folder else [save]
         check_distinct(outs)
         for out in outs:
             check_output(out, RRD, inputs=paths, replace=True, hint="choose another --save")

@@ -121,14 +121,19 @@ def output_folder(path: str | Path) -> Path:
 
 
 @contextlib.contextmanager
-def new_folder_removed_on_failure(path: str | Path) -> Iterator[None]:
-    """Run the block; when it fails and the folder ``path`` did not exist before it, the
-    folders the block left empty in it, and ``path`` itself when empty, are removed again: a
-    command that fails leaves no folder of its own behind (whatever it wrote stays)."""
+def made_output_folder(path: str | Path | None) -> Iterator[Path | None]:
+    """:func:`output_folder` for the block (nothing for None): when the block fails and the
+    folder was made here, the folders the block left empty in it, and the folder itself when
+    empty, are removed again; a command that fails leaves no folder of its own behind
+    (whatever it wrote stays)."""
+    if path is None:
+        yield None
+        return
     path = Path(path)
     new = not path.exists()
+    folder = output_folder(path)
     try:
-        yield
+        yield folder
     except BaseException:
         if new and path.is_dir():
             for folder, _, _ in os.walk(path, topdown=False):  # the deepest first
