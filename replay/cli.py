@@ -21,7 +21,7 @@ import click
 from demoreel.options import Bounded
 from demoreel.pipeline.derived import derived_path_for
 from demoreel.schemas.errors import InputError
-from demoreel.schemas.outputs import same_file
+from demoreel.schemas.outputs import file_identity
 
 
 def take_paths(paths: tuple[Path, ...]) -> list[Path]:
@@ -237,16 +237,15 @@ def report_inputs(paths: tuple[Path, ...], derived_dir: Path | None = None) -> l
             raise InputError(p, "", "no such file")
         else:
             takes.append(p)
-    out: list[Path] = []
+    out: dict[tuple, Path] = {}  # one entry per file, however it was named
     for t in takes:
         if t.name.endswith(".derived.mcap"):  # a derived file stands for the take beside it
             beside = t.with_name(t.name.removesuffix(".derived.mcap") + ".mcap")
             if not beside.exists():
                 raise InputError(t, "", f"is a derived file and its take {beside.name} is not beside it")
             t = beside
-        if not any(same_file(t, o) for o in out):
-            out.append(t)
-    return [(t, None if derived_dir is None else derived_path_for(t, derived_dir)) for t in out]
+        out.setdefault(file_identity(t), t)
+    return [(t, None if derived_dir is None else derived_path_for(t, derived_dir)) for t in out.values()]
 
 
 @click.command()

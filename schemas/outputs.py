@@ -250,9 +250,9 @@ def check_output(
     return path
 
 
-def _identity(path: Path) -> tuple:
-    """What :func:`same_file` compares, as a key: the inode of an existing file, else the
-    resolved path."""
+def file_identity(path: Path) -> tuple:
+    """What :func:`same_file` compares, as a key (one look per path, where comparing pairs
+    costs two): the inode of an existing file, else the resolved path."""
     try:
         st = path.stat()
         return ("inode", st.st_dev, st.st_ino)
@@ -265,7 +265,7 @@ def check_distinct(paths: Iterable[str | Path]) -> None:
     path: archives have thousands)."""
     seen: set[tuple] = set()
     for p in map(Path, paths):
-        key = _identity(p)
+        key = file_identity(p)
         if key in seen:
             raise InputError(p, "", "two outputs of this run would share this path")
         seen.add(key)
