@@ -44,7 +44,7 @@ from demoreel.pipeline.arrays import (
 )
 from demoreel.pipeline.baxter import TIP_LINKS
 from demoreel.schemas import codec, registry
-from demoreel.schemas.arrays import NS, PoseSeries, within_position_bound
+from demoreel.schemas.arrays import NS, PoseSeries, valid_poses
 from demoreel.schemas.errors import InputError, untrusted_json
 from demoreel.schemas.mcapfile import McapContents, McapWriter, read_mcap
 
@@ -669,9 +669,7 @@ def check_derived(d: Derived, path: str | Path) -> None:
         raise InputError(
             path, POSE_TOPIC, f"{len(pose)} poses do not match the {int(ws.has_pose.sum())} windows with a pose"
         )
-    bad = ~within_position_bound(pose.position).all(axis=1) | ~(
-        np.abs(np.linalg.norm(pose.quat_xyzw, axis=1) - 1) < 1e-3
-    )
+    bad = ~valid_poses(pose.position, pose.quat_xyzw)
     if bad.any():
         raise InputError(
             path,
@@ -712,9 +710,7 @@ def check_derived(d: Derived, path: str | Path) -> None:
             )
     for name, poses in (d.dmp_plan_paths or {}).items():
         # the viewer and the report draw these: a position past the bound or a non-unit quaternion is not a pose
-        fine = within_position_bound(poses.position).all() and np.all(
-            np.abs(np.linalg.norm(poses.quat_xyzw, axis=1) - 1) < 1e-3
-        )
+        fine = valid_poses(poses.position, poses.quat_xyzw).all()
         if not fine:
             raise InputError(
                 path,

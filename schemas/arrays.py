@@ -25,6 +25,17 @@ def within_position_bound(values_m: np.ndarray) -> np.ndarray:
         return np.abs(np.asarray(values_m, np.float64)) <= MAX_POSITION_M
 
 
+UNIT_QUAT_TOLERANCE = 1e-3  # |norm - 1| a stored quaternion may be off by and still be a rotation
+
+
+def valid_poses(position_m: np.ndarray, quat_xyzw: np.ndarray) -> np.ndarray:
+    """(N,) bool: where pose k is one, a position (N, 3) within bound and a quaternion (N, 4)
+    of unit length (what every reader of poses written by others checks)."""
+    with np.errstate(invalid="ignore"):
+        unit = np.abs(np.linalg.norm(quat_xyzw, axis=1) - 1) < UNIT_QUAT_TOLERANCE
+    return within_position_bound(position_m).all(axis=1) & unit
+
+
 @dataclass(frozen=True)
 class SkeletonFrames:
     """Frames of one layout as arrays, N frames of J joints.

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from demoreel.schemas import codec, registry
-from demoreel.schemas.arrays import MAX_POSITION_M, PoseSeries, SkeletonFrames, within_position_bound
+from demoreel.schemas.arrays import MAX_POSITION_M, PoseSeries, SkeletonFrames, valid_poses, within_position_bound
 from demoreel.schemas.errors import InputError, untrusted_json
 from demoreel.schemas.layouts import INFERRED, NOT_TRACKED, RIGHT_ARM_JOINTS, TRACKED
 from demoreel.schemas.mcapfile import McapContents, McapWriter, read_mcap
@@ -259,7 +259,7 @@ def _ground_truth(path: Path, channel) -> PoseSeries:
     except ValueError as err:
         raise InputError(path, GROUND_TRUTH_TOPIC, str(err)) from None
     _check_increasing(path, f"{GROUND_TRUTH_TOPIC} message", gt.stamp_ns)
-    bad = ~within_position_bound(gt.position).all(axis=1) | ~(np.abs(np.linalg.norm(gt.quat_xyzw, axis=1) - 1) < 1e-3)
+    bad = ~valid_poses(gt.position, gt.quat_xyzw)
     if bad.any():
         raise InputError(
             path,
