@@ -241,8 +241,9 @@ def _corrupt(path: Path, offset: int, what: str) -> InputError:
     return InputError(path, f"byte {offset}", f"truncated or corrupt MCAP: {what}; {_RECOVER}")
 
 
-def _check_crcs(path: Path, buf: bytes) -> None:
-    """The file's framing and its summary and data-section CRCs (where the writer set them).
+def _check_crcs(path: Path, buf: bytes) -> int:
+    """The file's framing and its summary and data-section CRCs (where the writer set them);
+    returns where the data section ends (its data-end record).
 
     Every demoreel file carries both (``McapWriter``); files from other writers may set 0,
     which means "not computed" and is not checked. Chunk CRCs are checked as chunks are read.
@@ -270,6 +271,7 @@ def _check_crcs(path: Path, buf: bytes) -> None:
         if bad is not None:
             raise _corrupt(path, bad, "the chunk here fails its CRC")
         raise _corrupt(path, data_end, "the data section fails its CRC (a record outside the chunks is damaged)")
+    return data_end
 
 
 def _first_bad_chunk(buf: bytes, data_end: int) -> int | None:
@@ -335,21 +337,33 @@ def _chunk_messages(buf: bytes, at: int, ids: set[int], by_id: dict, times: dict
     records = _DECOMPRESS[compression](data, size)
     if len(records) != size or (crc and zlib.crc32(records) != crc):
         raise McapError(f"the chunk at byte {at} fails its CRC")
+    if _records_messages(records, 0, len(records), ids, by_id, times) != len(records):
+        raise McapError(f"the chunk at byte {at} ends inside a record")
+
+
+def _records_messages(
+    records: bytes, start: int, end: int, ids: set[int], by_id: dict, times: dict, top_level: bool = False
+) -> int:
+    """Every message of channels ``ids`` among the records from ``start`` to ``end`` of
+    ``records`` (a chunk's, or with ``top_level`` a file's data section, whose chunks are read
+    with :func:`_chunk_messages`); returns where the last record ends."""
     # the loop runs once per message of every take read: its lookups are bound to locals
-    o, end, message = 0, len(records), int(Opcode.MESSAGE)
+    o, message, chunk = start, int(Opcode.MESSAGE), int(Opcode.CHUNK)
     length_at, head_at = _U64.unpack_from, _MSG_HEAD.unpack_from
     while o < end:
         length = length_at(records, o + 1)[0]
-        if records[o] == message:
+        op = records[o]
+        if op == message:
             cid, _, log_time, _ = head_at(records, o + 9)
             if cid in ids:
                 by_id[cid].payloads.append(records[o + 31 : o + 9 + length])
                 times[cid].append(log_time)
             elif cid not in by_id:
                 raise McapError(f"a message on channel {cid}, which the summary lacks")
+        elif op == chunk and top_level:
+            _chunk_messages(records, o, ids, by_id, times)
         o += 9 + length
-    if o != end:
-        raise McapError(f"the chunk at byte {at} ends inside a record")
+    return o
 
 
 def read_mcap(path: str | Path, topics: Iterable[str] | None = None) -> McapContents:
@@ -366,7 +380,7 @@ def read_mcap(path: str | Path, topics: Iterable[str] | None = None) -> McapCont
         buf = path.read_bytes()
     except OSError as err:
         raise InputError(path, "", f"cannot be read ({err.strerror or err})") from None
-    _check_crcs(path, buf)
+    data_end = _check_crcs(path, buf)
     where = len(buf)
     try:
         reader = make_reader(io.BytesIO(buf))
@@ -388,11 +402,10 @@ def read_mcap(path: str | Path, topics: Iterable[str] | None = None) -> McapCont
             channels[ch.topic] = by_id[cid] = cd
         times: dict[int, list[int]] = defaultdict(list)
         ids = {cid for cid, cd in by_id.items() if wanted is None or cd.topic in wanted}
-        if ids and not summary.chunk_indexes:  # an unindexed file: the mcap package reads it linearly
-            topic_filter = None if wanted is None else list(wanted)
-            for _, channel, message in reader.iter_messages(topics=topic_filter, log_time_order=False):
-                by_id[channel.id].payloads.append(message.data)
-                times[channel.id].append(message.log_time)
+        if ids and not summary.chunk_indexes:  # an unindexed file: its data section in order, chunks checked
+            where = len(MAGIC)
+            if _records_messages(buf, where, data_end, ids, by_id, times, top_level=True) != data_end:
+                raise McapError("a record runs past the data section")
         for index in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset) if ids else ():
             if index.message_index_offsets and not ids & set(index.message_index_offsets):
                 continue

@@ -321,3 +321,47 @@ def test_every_numeric_option_is_finite_and_in_range(tmp_path, capsys, monkeypat
     monkeypatch.chdir(tmp_path)
     _one_line(capsys, args, what)
     assert list(tmp_path.iterdir()) == []
+
+
+# --- files without chunk indexes --------------------------------------------------------------
+
+
+def _unindexed(chunked: bool, payloads: list[bytes]) -> bytes:
+    import io
+
+    from mcap.writer import CompressionType, IndexType, Writer
+
+    buf = io.BytesIO()
+    w = Writer(
+        buf,
+        chunk_size=256,
+        compression=CompressionType.NONE,
+        use_chunking=chunked,
+        index_types=IndexType.NONE,
+        enable_data_crcs=False,  # the chunk CRC alone must catch a flip
+    )
+    w.start(profile="ros2", library="test")
+    sid = w.register_schema(registry.POSE_STAMPED, "ros2msg", registry.definition(registry.POSE_STAMPED).encode())
+    cid = w.register_channel("/p", "cdr", sid)
+    for i, p in enumerate(payloads):
+        w.add_message(cid, log_time=i, data=p, publish_time=i)
+    w.finish()
+    return buf.getvalue()
+
+
+@pytest.mark.parametrize("chunked", [False, True])
+def test_a_file_without_chunk_indexes_is_read_and_its_chunks_checked(processed, tmp_path, chunked):
+    # such a file was handed to the mcap package's linear reader, which checks no chunk CRC
+    payloads = read_mcap(processed[0]).channels["/ground_truth/pose"].payloads[:40]
+    blob = _unindexed(chunked, payloads)
+    path = tmp_path / "u.mcap"
+    path.write_bytes(blob)
+    got = read_mcap(path)
+    assert got.channels["/p"].payloads == payloads and got.channels["/p"].log_time_ns.tolist() == list(range(40))
+    if chunked:  # a flipped byte inside a chunk's records: refused by that chunk's CRC
+        bad = bytearray(blob)
+        at = blob.index(payloads[5])
+        bad[at + 20] ^= 0x01
+        path.write_bytes(bytes(bad))
+        with pytest.raises(InputError, match="CRC"):
+            read_mcap(path)
