@@ -87,12 +87,14 @@ class WindowedArm:
         orientation fields are stage 5's to fill (no outlier, NaN spread)
     median_m : (K, 3, 3) float64 median per ``[window, point, axis]``, NaN where nothing kept
     keep : (N,) bool, the records that passed the filters
+    kept : those records, grouped by window (:class:`KeptRecords`)
     """
 
     windows: Windows
     stats: WindowStats
     median_m: np.ndarray
     keep: np.ndarray
+    kept: KeptRecords
 
 
 def window_ns_of(window_s: float) -> int:
@@ -237,7 +239,8 @@ def clean_windows(arm: ArmRecords, config: CleanConfig) -> tuple[WindowedArm, Cl
         rows = rows[np.argsort(win.index[rows], kind="stable")]
     k = win.count
     coords = np.ascontiguousarray(np.moveaxis(arm.points_robot_m, 0, 2)).reshape(9, -1)  # no copy from frames
-    median, rng, std, kept_count = grouped_stats(win.index[rows], np.take(coords, rows, axis=1).T, k)
+    kept = KeptRecords(win.index[rows], np.take(coords, rows, axis=1).reshape(3, 3, -1))
+    median, rng, std, kept_count = grouped_stats(kept.window, kept.points_m.reshape(9, -1).T, k)
     records_in = np.bincount(win.index, minlength=k)
     discarded = records_in - kept_count
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -266,7 +269,7 @@ def clean_windows(arm: ArmRecords, config: CleanConfig) -> tuple[WindowedArm, Cl
         discarded_by_cosine=int(len(arm) - len(rows)) - by_state,
         discarded_by_tracking_state=by_state,
     )
-    return WindowedArm(win, ws, median.reshape(k, 3, 3), keep), stats
+    return WindowedArm(win, ws, median.reshape(k, 3, 3), keep, kept), stats
 
 
 # Huber's constant, in units of a window's RMS distance of a point from its median: records
@@ -286,15 +289,6 @@ class KeptRecords:
 
     window: np.ndarray
     points_m: np.ndarray
-
-
-def kept_records(arm: ArmRecords, win: WindowedArm) -> KeptRecords:
-    """The records :func:`clean_windows` kept, grouped by window."""
-    rows = np.flatnonzero(win.keep)
-    if not (np.diff(win.windows.index) >= 0).all():
-        rows = rows[np.argsort(win.windows.index[rows], kind="stable")]
-    coords = np.ascontiguousarray(np.moveaxis(arm.points_robot_m, 0, 2)).reshape(9, -1)  # no copy from frames
-    return KeptRecords(win.windows.index[rows], np.take(coords, rows, axis=1).reshape(3, 3, -1))
 
 
 def window_means(kept: KeptRecords, win: WindowedArm) -> np.ndarray:

@@ -64,7 +64,7 @@ def clean_take(
     """
     arm, s_frames = frames.arm_in_robot_frame(skeleton, joint_names, config.origin)
     win, s_clean = clean.clean_windows(arm, config)
-    kept = clean.kept_records(arm, win)
+    kept = win.kept
     points = clean.window_means(kept, win) if config.orientation_source == "points" else win.median_m
     orient, s_orient = orientation.window_orientation(
         points,

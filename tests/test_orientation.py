@@ -231,7 +231,7 @@ def test_window_means_are_huber_means_that_shrug_off_a_spike():
     stamp = np.arange(15, dtype=np.int64) * 33_333_333
     arm = ArmRecords(stamp, pts, np.full(15, 2, np.uint8), np.zeros((15, 3)))
     win, _ = clean.clean_windows(arm, CleanConfig())
-    mean = clean.window_means(clean.kept_records(arm, win), win)
+    mean = clean.window_means(win.kept, win)
     clean_mean = np.delete(pts, 7, axis=0).mean(axis=0)
     assert np.linalg.norm(mean[0, 0] - clean_mean[0]) < 0.5 * np.linalg.norm(pts[:, 0].mean(0) - clean_mean[0])
     np.testing.assert_allclose(mean[0, 1:], pts[:, 1:].mean(axis=0), atol=2e-3)
