@@ -190,7 +190,7 @@ def file_kind(path: str | Path) -> str | None:
     if not head.startswith(MAGIC):
         if head.startswith(b"<!DOCTYPE html>") and REPORT_MARK.encode() in head:
             return REPORT
-        return SUMMARY if _is_summary(path) else "other"
+        return SUMMARY if _is_summary(path, head) else "other"
     try:
         contents = read_mcap(path, topics=[])
     except InputError:
@@ -202,9 +202,10 @@ def file_kind(path: str | Path) -> str | None:
     return "mcap"
 
 
-def _is_summary(path: Path) -> bool:
-    """Whether ``path`` is an archive summary: a Parquet file whose footer metadata names it,
-    or a CSV file that starts with its header (no Parquet reader needed to tell)."""
+def _is_summary(path: Path, head: bytes) -> bool:
+    """Whether ``path``, which starts with ``head``, is an archive summary: a Parquet file
+    whose footer metadata names it, or a CSV file that starts with its header (no Parquet
+    reader needed to tell)."""
     try:
         with open(path, "rb") as f:
             size = f.seek(0, os.SEEK_END)
@@ -214,8 +215,7 @@ def _is_summary(path: Path) -> bool:
                 if magic == b"PAR1" and footer_len <= size - 12:
                     f.seek(size - 8 - footer_len)
                     return SUMMARY_PARQUET_KEY in f.read(footer_len)
-            f.seek(0)
-            return f.read(len(SUMMARY_CSV_HEADER)) == SUMMARY_CSV_HEADER.encode()
+            return head.startswith(SUMMARY_CSV_HEADER.encode())
     except OSError:
         return False
 
