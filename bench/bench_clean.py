@@ -24,9 +24,10 @@ import time
 import numpy as np
 import pandas as pd
 
-from demoreel.pipeline import clean, orientation, smooth
-from demoreel.pipeline.arrays import ROBOT_FRAME
+from demoreel.pipeline.clean import orientation, smooth
+from demoreel.pipeline.clean import windows as clean
 from demoreel.pipeline.config import CleanConfig
+from demoreel.pipeline.derived.contents import ROBOT_FRAME
 from demoreel.pipeline.steps import CleanOutput, clean_take
 from demoreel.recorder.synthetic import synthesize
 from demoreel.schemas.arrays import PoseSeries
@@ -64,7 +65,7 @@ def pandas_clean(skeleton, joint_names, config: CleanConfig) -> CleanOutput:
     n_kept = gb.size().reindex(full, fill_value=0).to_numpy()
     points = median
     if config.orientation_source == "points":
-        # the Huber mean of demoreel.pipeline.clean.window_means, as groupby arithmetic
+        # the Huber mean of demoreel.pipeline.clean.windows.window_means, as groupby arithmetic
         k_rows = kept["k"].to_numpy()
         med_rows = median[k_rows]
         std_rows = std[k_rows]
@@ -96,7 +97,7 @@ def pandas_clean(skeleton, joint_names, config: CleanConfig) -> CleanOutput:
     k = np.arange(n_windows, dtype=np.int64)
     with np.errstate(invalid="ignore", divide="ignore"):
         frac = ((rec_in - n_kept) / rec_in).astype(np.float32)
-    from demoreel.pipeline.arrays import WindowStats
+    from demoreel.pipeline.derived.contents import WindowStats
 
     ws = WindowStats(
         k,

@@ -3,7 +3,7 @@
 The same 7-joint trajectory (a smooth path inside Baxter's right-arm limits, 12 s, sampled
 every 0.5 s like a demo take's IK joints) is learned by both with 13 basis functions; then
 2,000 goal variations (the goal moved by N(0, 0.1 rad) per joint) are planned at dt = 0.01 s.
-demoreel plans all 2,000 at once (:func:`demoreel.pipeline.dmp.rollout`, the model's responses
+demoreel plans all 2,000 at once (:func:`demoreel.pipeline.dmp.primitive.rollout`, the model's responses
 included in the time); movement_primitives (a development dependency: ``bash .ci/install
 --bench``) plans one goal per ``configure`` + ``open_loop``, timed on a subset and given per
 goal, with its default internal step (int_dt = 0.001 s) and with int_dt = dt.
@@ -19,11 +19,11 @@ import time
 
 import numpy as np
 
-from demoreel.pipeline import dmp
-from demoreel.pipeline.baxter import RIGHT_ARM_JOINTS
 from demoreel.pipeline.config import DmpConfig
-from demoreel.pipeline.learn import Demonstration, learn
-from demoreel.pipeline.reachable import smooth_joint_paths
+from demoreel.pipeline.dmp import primitive as dmp
+from demoreel.pipeline.dmp.learn import Demonstration, learn
+from demoreel.pipeline.robot.baxter import RIGHT_ARM_JOINTS
+from demoreel.pipeline.robot.reachable import smooth_joint_paths
 
 TAU_S, SAMPLE_S, DT_S, BASIS = 12.0, 0.5, 0.01, 13
 

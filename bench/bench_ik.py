@@ -23,7 +23,7 @@ import time
 import numpy as np
 
 from demoreel.pipeline.config import IkConfig
-from demoreel.pipeline.reachable import poses_of, smooth_joint_paths
+from demoreel.pipeline.robot.reachable import poses_of, smooth_joint_paths
 
 JUMP_RAD = 0.5
 

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from demoreel.recorder import kinect_csv, ntu
+from demoreel.recorder.importers import kinect_csv, ntu
 from demoreel.recorder.synthetic import synthesize
 from demoreel.schemas.layouts import KINECT_V2_JOINTS
 

@@ -31,11 +31,13 @@ import time
 from pathlib import Path
 
 from demoreel.pipeline.config import ReportConfig, load_config
-from demoreel.pipeline.derived import derived_path_for
+from demoreel.pipeline.derived.file import derived_path_for
 from demoreel.pipeline.runner import process_takes
 from demoreel.recorder.synthetic import write_synthetic
-from demoreel.replay import figures, report, report_html
-from demoreel.replay.inspect import load_view
+from demoreel.replay.report import figures
+from demoreel.replay.report import html as report_html
+from demoreel.replay.report import take as report
+from demoreel.replay.take_view import load_view
 
 GOAL_CPU_S, GOAL_MB, GOAL_OPEN_MS = 30.0, 20.0, 2000.0
 

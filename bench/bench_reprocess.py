@@ -36,10 +36,10 @@ import tempfile
 import time
 from pathlib import Path
 
-from demoreel.pipeline.archive import reprocess
+from demoreel.pipeline.archive.reprocess import reprocess
 from demoreel.pipeline.config import load_config
 from demoreel.recorder.synthetic import synthesize
-from demoreel.schemas.mcapfile import read_mcap
+from demoreel.schemas.reader import read_mcap
 
 PRESET = "pick-place"
 GOAL_SCALING = 1.7

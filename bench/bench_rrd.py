@@ -36,13 +36,13 @@ def make_inputs(folder: Path, minutes: float) -> Path:
 
 
 def per_row(view, out: Path) -> None:
-    """The recording of :func:`demoreel.replay.recording.save_rrd`, one ``rec.log`` per row."""
+    """The recording of :func:`demoreel.replay.rerun.recording.save_rrd`, one ``rec.log`` per row."""
     import rerun as rr
     from scipy.spatial.transform import Rotation
 
-    from demoreel.pipeline import baxter
-    from demoreel.replay import recording as R
-    from demoreel.replay import robot
+    from demoreel.pipeline.robot import baxter
+    from demoreel.replay.rerun import recording as R
+    from demoreel.replay.rerun import robot
 
     rec = rr.RecordingStream(R.APPLICATION_ID, recording_id="per-row", make_default=False)
     rr.set_log_time_enabled(False, recording=rec)
@@ -129,9 +129,9 @@ def main() -> None:
 
     import rerun as rr
 
-    from demoreel.replay.inspect import load_view
-    from demoreel.replay.recording import save_rrd
-    from demoreel.replay.robot import robot_assets
+    from demoreel.replay.rerun.recording import save_rrd
+    from demoreel.replay.rerun.robot import robot_assets
+    from demoreel.replay.take_view import load_view
 
     robot_assets()  # GLB conversion is cached: not part of either figure
     with tempfile.TemporaryDirectory() as tmp:

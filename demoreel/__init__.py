@@ -3,7 +3,7 @@
 One installed namespace: ``demoreel.schemas`` (message definitions, codecs, MCAP files, errors),
 ``demoreel.recorder`` (sources -> takes), ``demoreel.pipeline`` (batch stages -> derived files)
 and ``demoreel.replay`` (Rerun, inspection). This package itself holds the version, the
-``demoreel`` command (:mod:`demoreel.cli`) and the demo (:mod:`demoreel.demo`): the top floor,
+``demoreel`` command (:mod:`demoreel.cli`) and the demo (:mod:`demoreel.cli.demo`): the top floor,
 which nothing below imports.
 """
 

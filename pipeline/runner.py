@@ -1,7 +1,7 @@
 """The runner, the I/O edge of the pipeline: read takes, run the steps, write derived files.
 
 :func:`process_takes` reads each take, skips it when its derived file is up to date
-(:func:`~demoreel.pipeline.provenance.is_up_to_date`), runs the others through
+(:func:`~demoreel.pipeline.derived.provenance.is_up_to_date`), runs the others through
 :data:`~demoreel.pipeline.steps.STEPS` a batch at a time, and writes ``NAME.derived.mcap``
 with its provenance (temporary name, then rename). The stages, the registry, the provenance
 and the summary live in their own modules; this one only moves bytes.
@@ -15,10 +15,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from demoreel.pipeline.arrays import Derived
 from demoreel.pipeline.config import PipelineConfig
-from demoreel.pipeline.derived import derived_path_for, read_derived, read_plan_status, write_derived
-from demoreel.pipeline.provenance import is_up_to_date, provenance
+from demoreel.pipeline.derived.contents import Derived
+from demoreel.pipeline.derived.file import derived_path_for, read_derived, read_plan_status, write_derived
+from demoreel.pipeline.derived.provenance import is_up_to_date, provenance
 from demoreel.pipeline.steps import run_steps
 from demoreel.pipeline.summary import TakeSummary, summarize
 from demoreel.schemas.errors import InputError
@@ -129,7 +129,7 @@ def plan_outputs(
 
 def _recorded(derived_path: Path) -> list:
     """The queries ``demoreel plan`` recorded in an existing derived file (none if unreadable)."""
-    from demoreel.pipeline.dmp_stage import recorded_queries
+    from demoreel.pipeline.dmp.stage import recorded_queries
 
     if not derived_path.is_file():
         return []
@@ -146,8 +146,8 @@ def _replan(
     todo = [i for i, (d, _) in enumerate(ran) if recorded[i] and d.dmp_model is not None]
     if not todo:
         return ran
-    from demoreel.pipeline.arrays import SOURCE_COMMAND
-    from demoreel.pipeline.dmp_stage import add_plans
+    from demoreel.pipeline.derived.contents import SOURCE_COMMAND
+    from demoreel.pipeline.dmp.stage import add_plans
 
     planned = add_plans([(ran[i][0], [(q, SOURCE_COMMAND) for q in recorded[i]]) for i in todo], config)
     out = list(ran)

@@ -2,7 +2,7 @@
 
 :func:`clean_take` composes stages 1-6 (``frames``, ``clean``, ``orientation``, ``smooth``).
 :data:`STEPS` is the runner's list of :class:`Step`; each takes a batch of takes, the
-:class:`~demoreel.pipeline.arrays.Derived` of each so far (None before the first step) and the
+:class:`~demoreel.pipeline.derived.contents.Derived` of each so far (None before the first step) and the
 config, and returns each take's extended ``Derived`` with its statistics. One code path serves
 one take and many: a step without a batched form maps its single-take function
 (:meth:`Step.each`); the IK step solves a whole batch at once with the same results as take
@@ -16,11 +16,13 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from demoreel.pipeline import clean, frames, kinematics, orientation, smooth
-from demoreel.pipeline.arrays import ROBOT_FRAME, Derived, Histogram, IkStatus, JointStates, WindowStats
-from demoreel.pipeline.baxter import RIGHT_ARM_JOINTS
+from demoreel.pipeline.clean import frames, orientation, smooth
+from demoreel.pipeline.clean import windows as clean
 from demoreel.pipeline.config import CleanConfig, PipelineConfig
+from demoreel.pipeline.derived.contents import ROBOT_FRAME, Derived, Histogram, IkStatus, JointStates, WindowStats
 from demoreel.pipeline.ik.speed import speed_check
+from demoreel.pipeline.robot import kinematics
+from demoreel.pipeline.robot.baxter import RIGHT_ARM_JOINTS
 from demoreel.schemas.arrays import PoseSeries, SkeletonFrames
 from demoreel.schemas.errors import InputError
 from demoreel.schemas.take import Take
@@ -59,7 +61,7 @@ def clean_take(
 
     Returns
     -------
-    The output and its statistics; ``demoreel.pipeline.frames.TakeError`` for a take the
+    The output and its statistics; ``demoreel.pipeline.clean.frames.TakeError`` for a take the
     stages cannot use.
     """
     arm, s_frames = frames.arm_in_robot_frame(skeleton, joint_names, config.origin)
@@ -157,7 +159,7 @@ def _ik_batch(takes: list[Take], deriveds: list[Derived], config: PipelineConfig
 
 
 def _dmp_batch(takes: list[Take], deriveds: list[Derived], config: PipelineConfig) -> list[tuple[Derived, Any]]:
-    from demoreel.pipeline.dmp_stage import run_dmp  # planning solves IK: torch only when it runs
+    from demoreel.pipeline.dmp.stage import run_dmp  # planning solves IK: torch only when it runs
 
     return run_dmp([t.meta.label for t in takes], deriveds, config)
 

@@ -11,7 +11,7 @@ from pathlib import Path
 
 from demoreel.schemas.errors import untrusted_json
 from demoreel.schemas.layouts import RIGHT_ARM_JOINTS
-from demoreel.schemas.mcapfile import read_mcap
+from demoreel.schemas.reader import read_mcap
 from demoreel.schemas.take import GAP_S, SKELETON_TOPIC, frame_gaps, take_from_contents, tracking_fractions
 
 

@@ -13,8 +13,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from demoreel.schemas.errors import InputError
-from demoreel.schemas.mcapfile import McapWriter, check_magic, stream_records
 from demoreel.schemas.outputs import TAKE, check_output
+from demoreel.schemas.reader import McapWriter, check_magic, stream_records
 
 PART_SUFFIX = ".part"
 

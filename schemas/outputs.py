@@ -178,7 +178,7 @@ def file_kind(path: str | Path) -> str | None:
     path = Path(path)
     if not path.exists() and not path.is_symlink():
         return None
-    from demoreel.schemas.mcapfile import MAGIC, read_mcap
+    from demoreel.schemas.reader import MAGIC, read_mcap
 
     try:
         with open(path, "rb") as f:

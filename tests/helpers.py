@@ -22,9 +22,8 @@ from hypothesis import strategies as hs
 from mcap.opcode import Opcode
 from rosbags.highlevel import AnyReader
 
-from demoreel.pipeline import baxter, kinematics
-from demoreel.pipeline.arrays import Derived, IkStatus, JointPlan, JointStates, PlanStatus, WindowStats
-from demoreel.pipeline.derived import (
+from demoreel.pipeline.derived.contents import Derived, IkStatus, JointPlan, JointStates, PlanStatus, WindowStats
+from demoreel.pipeline.derived.file import (
     derived_path_for,
     encode_histograms,
     encode_ik_status,
@@ -33,13 +32,14 @@ from demoreel.pipeline.derived import (
     encode_plan_status,
     encode_windows,
 )
+from demoreel.pipeline.robot import baxter, kinematics
 from demoreel.recorder.synthetic import write_synthetic
-from demoreel.replay.report_html import CHROMIUM_FLAGS
+from demoreel.replay.report.html import CHROMIUM_FLAGS
 from demoreel.schemas import codec, registry
 from demoreel.schemas.arrays import PoseSeries, SkeletonFrames
 from demoreel.schemas.errors import InputError
 from demoreel.schemas.layouts import KINECT_V2_JOINTS
-from demoreel.schemas.mcapfile import CHUNK_SIZE, McapContents, McapWriter
+from demoreel.schemas.reader import CHUNK_SIZE, McapContents, McapWriter
 from demoreel.schemas.take import read_take
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -514,17 +514,17 @@ def untrusted_readers(
     Only those that read a file named in ``broken`` (``"take"``, ``"derived"``): the others
     would only read the intact one again."""
     from demoreel.pipeline.config import load_config
-    from demoreel.pipeline.derived import read_derived, read_plan_status, read_provenance
-    from demoreel.pipeline.dmp_stage import derived_config, require_models
-    from demoreel.pipeline.export import export_baxter_csv
-    from demoreel.pipeline.provenance import is_up_to_date
+    from demoreel.pipeline.derived.file import read_derived, read_plan_status, read_provenance
+    from demoreel.pipeline.derived.provenance import is_up_to_date
+    from demoreel.pipeline.dmp.export import export_baxter_csv
+    from demoreel.pipeline.dmp.stage import derived_config, require_models
     from demoreel.pipeline.summary import summarize
     from demoreel.recorder.info import format_info, take_info
     from demoreel.recorder.recover import recover
-    from demoreel.replay.inspect import format_report, frame_report, load_view
-    from demoreel.replay.report_html import write_report
-    from demoreel.schemas.mcapfile import read_mcap, stream_records
+    from demoreel.replay.report.html import write_report
+    from demoreel.replay.take_view import format_report, frame_report, load_view
     from demoreel.schemas.outputs import file_kind
+    from demoreel.schemas.reader import read_mcap, stream_records
 
     config = load_config(preset="pick-place")
     n = iter(range(10**9))  # a new output name for each call

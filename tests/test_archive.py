@@ -23,8 +23,8 @@ import pyarrow.parquet as pq
 import pytest
 from helpers import ROOT, rosbags_messages
 
-from demoreel.pipeline import archive
-from demoreel.pipeline.archive_table import (
+from demoreel.pipeline.archive import reprocess as archive
+from demoreel.pipeline.archive.table import (
     ERROR,
     FAILED,
     PROCESSED,
@@ -41,8 +41,8 @@ from demoreel.pipeline.summary import COLUMNS
 from demoreel.recorder.synthetic import synthesize
 from demoreel.schemas import codec, registry
 from demoreel.schemas.errors import InputError
-from demoreel.schemas.mcapfile import McapWriter, read_mcap
 from demoreel.schemas.outputs import REPORT, SUMMARY, file_kind, remove_stale_temps
+from demoreel.schemas.reader import McapWriter, read_mcap
 from demoreel.schemas.take import write_take
 
 PRESET = "pick-place"
@@ -523,7 +523,7 @@ def die_the_first_time(flag: str) -> str:
 
 
 def test_the_local_pool_retries_a_task_whose_worker_died_and_gives_up_after_three(tmp_path):
-    from demoreel.pipeline.archive_pool import MAX_TRIES, LocalPool
+    from demoreel.pipeline.archive.pool import MAX_TRIES, LocalPool
 
     tasks = [str(tmp_path / name) for name in ("a", "always", "b", "c")]
     done, lost = {}, {}
@@ -603,7 +603,7 @@ def test_a_killed_dask_worker_has_its_tasks_retried_and_the_outputs_are_the_same
 _FAULTS = """
 import resource, sys
 import numpy as np
-from demoreel.pipeline.archive_pool import plain_heap
+from demoreel.pipeline.archive.pool import plain_heap
 if sys.argv[1] == "plain":
     plain_heap()
 before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt

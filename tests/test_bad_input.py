@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 from helpers import write_ntu
 
-from demoreel.recorder import importers
+from demoreel.recorder.importers import formats as importers
 from demoreel.schemas.errors import InputError
-from demoreel.schemas.mcapfile import McapWriter
+from demoreel.schemas.reader import McapWriter
 
 HEADER = (
     "timestamp,SpineBase_x,SpineBase_y,SpineBase_z,SpineBase_state,WristRight_x,WristRight_y,"

@@ -9,11 +9,12 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as hs
 
-from demoreel.pipeline import clean, frames, orientation
-from demoreel.pipeline.accuracy import accuracy
+from demoreel.pipeline.clean import frames, orientation
+from demoreel.pipeline.clean import windows as clean
+from demoreel.pipeline.clean.accuracy import accuracy
+from demoreel.pipeline.clean.frames import ArmRecords, TakeError
+from demoreel.pipeline.clean.smooth import offset_and_smooth
 from demoreel.pipeline.config import CleanConfig
-from demoreel.pipeline.frames import ArmRecords, TakeError
-from demoreel.pipeline.smooth import offset_and_smooth
 from demoreel.pipeline.steps import clean_take
 from demoreel.schemas.arrays import PoseSeries
 
@@ -227,11 +228,17 @@ def test_grouped_stats_property(sizes, data):
 def test_the_cleaning_stages_import_no_file_io():
     """Stages 1-6 are pure computation: no MCAP, CDR or derived-file module comes with them."""
     code = (
-        "import sys; import demoreel.pipeline.clean, demoreel.pipeline.frames, demoreel.pipeline.orientation, "
-        "demoreel.pipeline.smooth; print(' '.join(sys.modules))"
+        "import sys; import demoreel.pipeline.clean.windows, demoreel.pipeline.clean.frames, demoreel.pipeline.clean.orientation, "
+        "demoreel.pipeline.clean.smooth; print(' '.join(sys.modules))"
     )
     loaded = set(
         subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
     )
-    io_modules = {"mcap", "rosbags", "demoreel.schemas.mcapfile", "demoreel.schemas.codec", "demoreel.pipeline.derived"}
-    assert "demoreel.pipeline.clean" in loaded and not (io_modules & loaded)
+    io_modules = {
+        "mcap",
+        "rosbags",
+        "demoreel.schemas.reader",
+        "demoreel.schemas.codec",
+        "demoreel.pipeline.derived.file",
+    }
+    assert "demoreel.pipeline.clean.windows" in loaded and not (io_modules & loaded)

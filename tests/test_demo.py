@@ -6,7 +6,7 @@ from pathlib import Path
 import pytest
 from helpers import run_cli
 
-from demoreel.demo import DEMO_TAKES, run_demo
+from demoreel.cli.demo import DEMO_TAKES, run_demo
 from demoreel.schemas.errors import InputError
 from demoreel.schemas.take import read_take
 

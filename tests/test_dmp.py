@@ -4,12 +4,12 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from demoreel.pipeline import dmp
-from demoreel.pipeline.arrays import DmpModel
-from demoreel.pipeline.baxter import RIGHT_ARM_JOINTS
 from demoreel.pipeline.config import DmpConfig
-from demoreel.pipeline.learn import Demonstration, learn
-from demoreel.pipeline.reachable import smooth_joint_paths
+from demoreel.pipeline.derived.contents import DmpModel
+from demoreel.pipeline.dmp import primitive as dmp
+from demoreel.pipeline.dmp.learn import Demonstration, learn
+from demoreel.pipeline.robot.baxter import RIGHT_ARM_JOINTS
+from demoreel.pipeline.robot.reachable import smooth_joint_paths
 
 
 def _model(j=3, b=9, tau=7.3, dt=0.01, k=100.0, d=20.0, seed=0) -> DmpModel:

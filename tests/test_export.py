@@ -6,10 +6,10 @@ import dataclasses
 import numpy as np
 import pytest
 
-from demoreel.pipeline import derived as dv
-from demoreel.pipeline.arrays import JointPlan
-from demoreel.pipeline.baxter import RIGHT_ARM_JOINTS
 from demoreel.pipeline.config import load_config
+from demoreel.pipeline.derived import file as dv
+from demoreel.pipeline.derived.contents import JointPlan
+from demoreel.pipeline.robot.baxter import RIGHT_ARM_JOINTS
 from demoreel.pipeline.runner import process_take
 from demoreel.recorder.synthetic import write_synthetic
 from demoreel.schemas.take import sha256_file

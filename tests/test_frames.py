@@ -5,7 +5,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from demoreel.pipeline.frames import (
+from demoreel.pipeline.clean.frames import (
     CAMERA_TO_ROBOT,
     TakeError,
     arm_in_robot_frame,

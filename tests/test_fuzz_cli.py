@@ -21,7 +21,7 @@ from hypothesis import given
 from hypothesis import strategies as hs
 
 from demoreel.cli import main
-from demoreel.schemas.mcapfile import read_mcap
+from demoreel.schemas.reader import read_mcap
 from demoreel.schemas.take import sha256_file
 
 # command -> its arguments for a folder holding t.mcap and t.derived.mcap; OUT is a new output

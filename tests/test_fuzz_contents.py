@@ -18,7 +18,7 @@ from helpers import JSON_VALUES, digests, fuzz_settings, mutated, read_or_refuse
 from hypothesis import given
 from hypothesis import strategies as hs
 
-from demoreel.schemas.mcapfile import McapContents, read_mcap
+from demoreel.schemas.reader import McapContents, read_mcap
 from demoreel.schemas.take import TakeMeta, sha256_file
 
 

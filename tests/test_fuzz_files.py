@@ -31,11 +31,11 @@ from hypothesis import given
 from hypothesis import strategies as hs
 from mcap.writer import CompressionType, Writer
 
-from demoreel.pipeline import derived as dv
+from demoreel.pipeline.derived import file as dv
 from demoreel.recorder.recover import recover
 from demoreel.schemas import registry
 from demoreel.schemas.errors import InputError
-from demoreel.schemas.mcapfile import read_mcap
+from demoreel.schemas.reader import read_mcap
 from demoreel.schemas.take import GROUND_TRUTH_TOPIC, SKELETON_TOPIC, read_take, sha256_file
 
 SMALL_CHUNKS = 4096  # a 6 s take in ~20 chunks: many boundaries to cut at

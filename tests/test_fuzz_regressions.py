@@ -13,19 +13,19 @@ from helpers import rewrite_mcap
 
 from demoreel.cli import main
 from demoreel.pipeline.config import ReportConfig, load_config
-from demoreel.pipeline.derived import encode_path, read_derived, read_plan_status
-from demoreel.pipeline.dmp_stage import derived_config
-from demoreel.pipeline.export import export_baxter_csv
+from demoreel.pipeline.derived.file import encode_path, read_derived, read_plan_status
+from demoreel.pipeline.dmp.export import export_baxter_csv
+from demoreel.pipeline.dmp.stage import derived_config
 from demoreel.pipeline.ik.summary import ik_summary
 from demoreel.pipeline.summary import summarize
-from demoreel.recorder import live
 from demoreel.recorder.info import take_info
-from demoreel.replay.inspect import load_view
-from demoreel.replay.report_html import write_report
+from demoreel.recorder.live import wire as live
+from demoreel.replay.report.html import write_report
+from demoreel.replay.take_view import load_view
 from demoreel.schemas import codec, registry
 from demoreel.schemas.arrays import PoseSeries
 from demoreel.schemas.errors import InputError
-from demoreel.schemas.mcapfile import ChannelData, read_mcap
+from demoreel.schemas.reader import ChannelData, read_mcap
 from demoreel.schemas.take import read_take, sha256_file
 
 DEEP = "[" * 5000 + "]" * 5000  # JSON nested past the parser's recursion limit

@@ -9,11 +9,12 @@ import pytest
 from helpers import ROOT
 from rosbags.highlevel import AnyReader
 
-from demoreel.pipeline import baxter, ik, kinematics
+from demoreel.pipeline import ik
 from demoreel.pipeline.config import IkConfig, PipelineConfig, config_from_dict, load_config
 from demoreel.pipeline.ik.kernel import ArmKernel, torch_chain
 from demoreel.pipeline.ik.pool import Pool
-from demoreel.pipeline.reachable import poses_of, smooth_joint_paths
+from demoreel.pipeline.robot import baxter, kinematics
+from demoreel.pipeline.robot.reachable import poses_of, smooth_joint_paths
 from demoreel.pipeline.runner import process_take
 from demoreel.schemas.errors import InputError
 
@@ -136,7 +137,7 @@ def test_bad_targets_and_config_keys():
 
 
 def test_importing_the_pipeline_does_not_import_torch():
-    code = "import sys, demoreel.pipeline.ik, demoreel.pipeline.runner, demoreel.pipeline.cli; assert 'torch' not in sys.modules, 'torch'"
+    code = "import sys, demoreel.pipeline.ik, demoreel.pipeline.runner, demoreel.cli.process; assert 'torch' not in sys.modules, 'torch'"
     subprocess.run([sys.executable, "-c", code], check=True, cwd=ROOT)
 
 
@@ -333,7 +334,7 @@ def test_solving_with_stamps_checks_the_steps_and_refuses_bad_stamps():
 def test_joint_speed_goals_on_synthetic_takes(demo):
     """The issue's goals on seeds 0-4 with the preset: no step over a velocity limit, and no
     joint step over 0.5 rad per 0.5 s that the ground truth's own IK path does not make."""
-    from demoreel.pipeline.accuracy import truth_at
+    from demoreel.pipeline.clean.accuracy import truth_at
     from demoreel.pipeline.ik.speed import speed_check, step_durations_s
     from demoreel.pipeline.steps import clean_take
     from demoreel.recorder.synthetic import synthesize

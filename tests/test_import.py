@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 from helpers import rosbags_messages, write_csv, write_ntu
 
-from demoreel.recorder import importers, kinect_csv, ntu
+from demoreel.recorder.importers import formats as importers
+from demoreel.recorder.importers import kinect_csv, ntu
 from demoreel.recorder.synthetic import synthesize
 from demoreel.schemas.layouts import KINECT_V2_JOINTS
 from demoreel.schemas.take import read_take

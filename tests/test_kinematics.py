@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from demoreel.pipeline import baxter, kinematics
+from demoreel.pipeline.robot import baxter, kinematics
 
 SQRT_HALF = np.sqrt(0.5)
 

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation, Slerp
 
-from demoreel.pipeline.orientation import (
+from demoreel.pipeline.clean.orientation import (
     angle_deg,
     angular_spread_deg,
     fill_from_neighbours,
@@ -220,9 +220,9 @@ def test_robust_mean_rotation_ignores_a_few_records_far_off():
 
 
 def test_window_means_are_huber_means_that_shrug_off_a_spike():
-    from demoreel.pipeline import clean
+    from demoreel.pipeline.clean import windows as clean
+    from demoreel.pipeline.clean.frames import ArmRecords
     from demoreel.pipeline.config import CleanConfig
-    from demoreel.pipeline.frames import ArmRecords
 
     rng = np.random.default_rng(4)
     base = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 0.085], [0.05, 0.0, 0.03]])
@@ -251,7 +251,8 @@ THESIS_POSE_SHA256 = {
 def test_the_thesis_orientation_is_one_config_away_byte_for_byte(demo, seed):
     import hashlib
 
-    from demoreel.pipeline import clean, frames, smooth
+    from demoreel.pipeline.clean import frames, smooth
+    from demoreel.pipeline.clean import windows as clean
     from demoreel.pipeline.config import load_config
     from demoreel.pipeline.steps import clean_take
     from demoreel.recorder.synthetic import synthesize
@@ -283,7 +284,7 @@ def test_orientation_goals_on_synthetic_takes(demo):
     position-only (thesis) pipeline's, the same position, and no orientation change between
     consecutive poses over 30 deg unless the ground truth turns that fast over the same step."""
 
-    from demoreel.pipeline.accuracy import accuracy, orientation_steps_deg, truth_at
+    from demoreel.pipeline.clean.accuracy import accuracy, orientation_steps_deg, truth_at
     from demoreel.pipeline.config import load_config
     from demoreel.pipeline.steps import clean_take
     from demoreel.recorder.synthetic import synthesize
@@ -309,7 +310,7 @@ def test_orientation_goals_on_synthetic_takes(demo):
 
 
 def test_adaptive_filter_is_wide_where_the_hand_holds_still_and_narrow_where_it_turns():
-    from demoreel.pipeline.orientation import adaptive_so3, window_weights
+    from demoreel.pipeline.clean.orientation import adaptive_so3, window_weights
 
     k = 60
     t = np.clip((np.arange(k) - 25) / 5.0, 0, 1)
@@ -335,9 +336,9 @@ def test_a_run_of_outliers_is_eaten_from_its_edges(seed):
     middle sees mostly bad neighbours. The repeated passes flag it all."""
     import dataclasses
 
-    from demoreel.pipeline.accuracy import truth_at
+    from demoreel.pipeline.clean.accuracy import truth_at
+    from demoreel.pipeline.clean.orientation import _hampel_pass
     from demoreel.pipeline.config import CleanConfig
-    from demoreel.pipeline.orientation import _hampel_pass
     from demoreel.pipeline.steps import clean_take
     from demoreel.recorder.synthetic import synthesize
 
@@ -359,7 +360,7 @@ def test_a_run_of_outliers_is_eaten_from_its_edges(seed):
 
 
 def test_slerp_at_is_scipys_slerp():
-    from demoreel.pipeline.accuracy import slerp_at
+    from demoreel.pipeline.clean.accuracy import slerp_at
 
     rng = np.random.default_rng(7)
     t_known = np.cumsum(rng.uniform(0.01, 0.05, 300))

@@ -9,14 +9,15 @@ import numpy as np
 import pytest
 from helpers import rosbags_messages
 
-from demoreel.pipeline import derived as dv
-from demoreel.pipeline import dmp, kinematics
-from demoreel.pipeline.arrays import JointPlan
 from demoreel.pipeline.config import load_config
-from demoreel.pipeline.plan import first_violation, velocity_jump
+from demoreel.pipeline.derived import file as dv
+from demoreel.pipeline.derived.contents import JointPlan
+from demoreel.pipeline.dmp import primitive as dmp
+from demoreel.pipeline.dmp.plan import first_violation, velocity_jump
+from demoreel.pipeline.robot import kinematics
 from demoreel.pipeline.runner import process_take
 from demoreel.recorder.synthetic import write_synthetic
-from demoreel.schemas.mcapfile import read_mcap
+from demoreel.schemas.reader import read_mcap
 from demoreel.schemas.take import sha256_file
 
 ARM = kinematics.baxter_right_arm()
@@ -204,8 +205,8 @@ def test_a_model_whose_arrays_do_not_fit_together_is_an_input_error(clean, tmp_p
 
 
 def test_the_recording_summary_lists_every_plan_with_its_status(clean):
-    from demoreel.replay.inspect import load_view
-    from demoreel.replay.recording import summary_markdown
+    from demoreel.replay.rerun.recording import summary_markdown
+    from demoreel.replay.take_view import load_view
 
     text = summary_markdown(load_view(clean["pour"].with_name("pour.mcap")))
     assert "## DMP plans" in text and "- `reproduce`: " in text and "joint, **ok**" in text

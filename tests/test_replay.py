@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 from helpers import PATH_PLAN, PLAN, make_derived, make_take, read_rrd, verify
 
-from demoreel.pipeline import baxter, kinematics
-from demoreel.pipeline.arrays import JointStates
-from demoreel.pipeline.derived import derived_path_for
+from demoreel.pipeline.derived.contents import JointStates
+from demoreel.pipeline.derived.file import derived_path_for
+from demoreel.pipeline.robot import baxter, kinematics
 from demoreel.recorder.synthetic import write_synthetic
 
 
@@ -24,8 +24,8 @@ def take(tmp_path_factory) -> Path:
 
 @pytest.fixture(scope="module")
 def saved(take, tmp_path_factory):
-    from demoreel.replay.inspect import load_view
-    from demoreel.replay.recording import ViewOptions, save_rrd
+    from demoreel.replay.rerun.recording import ViewOptions, save_rrd
+    from demoreel.replay.take_view import load_view
 
     view = load_view(take)
     out = save_rrd(view, tmp_path_factory.mktemp("rrd") / "pick.rrd", ViewOptions(plan=PLAN))
@@ -166,8 +166,8 @@ def test_plan_path_from_the_file_or_forward_kinematics(saved):
 
 
 def test_summary_reports_take_accuracy_and_ik(saved):
-    from demoreel.pipeline.accuracy import accuracy
-    from demoreel.replay.recording import summary_markdown
+    from demoreel.pipeline.clean.accuracy import accuracy
+    from demoreel.replay.rerun.recording import summary_markdown
 
     view = saved[0]
     text = summary_markdown(view)
@@ -183,7 +183,7 @@ def test_robot_assets_are_glb_cached_outside_the_repo(tmp_path, monkeypatch):
 
     import trimesh
 
-    from demoreel.replay import robot
+    from demoreel.replay.rerun import robot
 
     monkeypatch.setenv("DEMOREEL_CACHE", str(tmp_path / "cache"))
     assets = robot.robot_assets()
@@ -249,7 +249,7 @@ def test_view_bad_input_is_one_line(take, tmp_path, cli, args, message):
 def test_joint_states_without_an_arm_joint_are_bad_input(tmp_path, cli):
     import dataclasses
 
-    from demoreel.pipeline.derived import read_derived, write_derived
+    from demoreel.pipeline.derived.file import read_derived, write_derived
 
     take = make_take(tmp_path, seconds=3.0)
     d = read_derived(derived_path_for(take))
@@ -273,7 +273,7 @@ def test_rerun_joint_transforms_compose_to_the_ik_forward_kinematics():
     import rerun as rr
     from scipy.spatial.transform import Rotation
 
-    from demoreel.replay import robot
+    from demoreel.replay.rerun import robot
 
     tree = rr.urdf.UrdfTree.from_file_path(robot.robot_assets().urdf)
     by_child = {j.child_link: j for j in tree.joints()}
@@ -301,8 +301,8 @@ def test_rerun_joint_transforms_compose_to_the_ik_forward_kinematics():
 
 def test_demo_step_saves_a_recording_per_take(tmp_path):
     """The step ``demoreel demo`` ends with: an .rrd per demonstration and how to open it."""
-    from demoreel.demo import make_takes
-    from demoreel.replay.recording import save_demo_recordings
+    from demoreel.cli.demo import make_takes
+    from demoreel.replay.rerun.recording import save_demo_recordings
 
     summary, lines = {"out": str(tmp_path), "takes": [], "steps": []}, []
     make_takes(tmp_path, summary, lines.append)

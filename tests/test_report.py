@@ -27,12 +27,14 @@ from helpers import (
 )
 
 from demoreel.pipeline.config import PipelineConfig, ReportConfig, config_from_dict, load_config
-from demoreel.pipeline.derived import read_derived
+from demoreel.pipeline.derived.file import read_derived
 from demoreel.pipeline.runner import process_takes
 from demoreel.pipeline.summary import summarize
 from demoreel.recorder.synthetic import write_synthetic
-from demoreel.replay import figures, report, report_html
-from demoreel.replay.inspect import derived_config, load_view
+from demoreel.replay.report import figures
+from demoreel.replay.report import html as report_html
+from demoreel.replay.report import take as report
+from demoreel.replay.take_view import derived_config, load_view
 from demoreel.schemas.outputs import file_kind
 
 
@@ -177,8 +179,8 @@ def test_dmp_plans_are_reported_with_their_statuses(archive):
 
 
 def test_the_experiments_run_for_one_take_and_not_for_an_archive(archive):
-    from demoreel.pipeline.dmp_stage import derived_config as made_with
-    from demoreel.pipeline.experiments import run_experiments
+    from demoreel.pipeline.dmp.experiments import run_experiments
+    from demoreel.pipeline.dmp.stage import derived_config as made_with
 
     view = load_view(archive / "pour.mcap")
     section = report_html.read_section(archive / "pour.mcap", None, ReportConfig(), 2000, run_experiments=True)

@@ -57,7 +57,7 @@ def test_rerun_reads_every_frame_of_a_take(processed, tmp_path):
 
 def test_rerun_reads_every_channel_of_a_derived_file(processed, tmp_path):
     _, derived_path = processed
-    from demoreel.pipeline.derived import read_derived
+    from demoreel.pipeline.derived.file import read_derived
 
     derived = read_derived(derived_path)
     rows = _convert_and_count(derived_path, tmp_path)

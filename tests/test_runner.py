@@ -7,15 +7,15 @@ import numpy as np
 import pytest
 from rosbags.highlevel import AnyReader
 
-from demoreel.pipeline import baxter
-from demoreel.pipeline import derived as dv
 from demoreel.pipeline.config import PipelineConfig, config_from_dict, load_config
-from demoreel.pipeline.provenance import code_version, is_up_to_date
+from demoreel.pipeline.derived import file as dv
+from demoreel.pipeline.derived.provenance import code_version, is_up_to_date
+from demoreel.pipeline.robot import baxter
 from demoreel.pipeline.runner import process_take, process_takes
 from demoreel.pipeline.steps import STEPS, Step, run_steps
 from demoreel.recorder.synthetic import write_synthetic
 from demoreel.schemas.arrays import PoseSeries, SkeletonFrames
-from demoreel.schemas.mcapfile import read_mcap
+from demoreel.schemas.reader import read_mcap
 from demoreel.schemas.take import TakeMeta, read_take, sha256_file, write_take
 
 CLEAN_TOPICS = (dv.WINDOWS_TOPIC, dv.POSE_TOPIC, dv.HISTOGRAMS_TOPIC)
@@ -274,7 +274,7 @@ def test_a_later_stage_is_one_step_in_the_list(takes):
 def test_a_derived_file_of_another_definition_is_one_line_not_a_traceback(takes, tmp_path, cli):
     from demoreel.schemas import registry
     from demoreel.schemas.errors import InputError
-    from demoreel.schemas.mcapfile import McapWriter
+    from demoreel.schemas.reader import McapWriter
 
     good = process_take(takes["pour"], PipelineConfig(), out_dir=tmp_path).derived
     contents = read_mcap(good)

@@ -59,8 +59,8 @@ def _skeleton_green(img: np.ndarray) -> int:
 def rrd(tmp_path_factory) -> Path:
     from helpers import PLAN, verify
 
-    from demoreel.replay.inspect import load_view
-    from demoreel.replay.recording import ViewOptions, save_rrd
+    from demoreel.replay.rerun.recording import ViewOptions, save_rrd
+    from demoreel.replay.take_view import load_view
 
     folder = tmp_path_factory.mktemp("viewer")
     out = save_rrd(load_view(make_take(folder)), folder / "pick.rrd", ViewOptions(plan=PLAN))  # with the ghost arm

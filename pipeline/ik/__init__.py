@@ -16,7 +16,7 @@ Two modes (``IkConfig.mode``):
 
 Solving is damped least squares in float32 on the geometric Jacobian of a fused kernel,
 every step projected onto the joint limits. Every solution is checked by the independent
-float64 forward kinematics of :mod:`demoreel.pipeline.kinematics`: success means position and
+float64 forward kinematics of :mod:`demoreel.pipeline.robot.kinematics`: success means position and
 orientation residuals within tolerance and every joint within its limits. Failures are
 reported per pose with a reason (``unreachable``, ``joint_limits``, ``not_converged``), never
 dropped.

@@ -21,7 +21,7 @@ import numpy as np
 def torch_chain(tip: str) -> Any:
     import pytorch_kinematics as pk
 
-    from demoreel.pipeline import baxter
+    from demoreel.pipeline.robot import baxter
 
     # urdf_parser_py complains on stderr about gripper tags it does not know; they do not matter here.
     with contextlib.redirect_stderr(io.StringIO()):
@@ -33,7 +33,7 @@ def serial_constants(chain: Any) -> tuple[np.ndarray, np.ndarray]:
 
     Walks the chain's frames from root to tip, folding every fixed joint's link and joint
     offsets into the origin of the next revolute joint (index N: last joint to the tip), the
-    layout of :class:`demoreel.pipeline.kinematics.SerialChain`, but from pytorch-kinematics' own parse.
+    layout of :class:`demoreel.pipeline.robot.kinematics.SerialChain`, but from pytorch-kinematics' own parse.
     """
     origins, axes = [], []
     pending = np.eye(4)

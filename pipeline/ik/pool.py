@@ -21,10 +21,10 @@ from typing import Any
 
 import numpy as np
 
-from demoreel.pipeline import kinematics
 from demoreel.pipeline.config import IkConfig
 from demoreel.pipeline.ik.kernel import ArmKernel, torch_chain
 from demoreel.pipeline.ik.targets import verify
+from demoreel.pipeline.robot import kinematics
 
 # Orientation error weight in the least-squares step (m per rad): a 1 degree error then weighs
 # like 1.7 mm, so neither tolerance dominates the step.

@@ -13,9 +13,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from demoreel.pipeline import kinematics
 from demoreel.pipeline.ik.path import max_joint_jump_rad
 from demoreel.pipeline.ik.speed import speed_check
+from demoreel.pipeline.robot import kinematics
 
 
 @dataclass(frozen=True)

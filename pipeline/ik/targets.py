@@ -2,8 +2,8 @@
 
 Frames: targets are the tip link's pose in ``base`` (metres; rotations as (3, 3) matrices
 whose columns are the tip's axes); joint configurations are rad in
-``demoreel.pipeline.baxter.RIGHT_ARM_JOINTS`` order. Torch-free: the check uses the independent
-float64 forward kinematics of :mod:`demoreel.pipeline.kinematics`.
+``demoreel.pipeline.robot.baxter.RIGHT_ARM_JOINTS`` order. Torch-free: the check uses the independent
+float64 forward kinematics of :mod:`demoreel.pipeline.robot.kinematics`.
 """
 
 from __future__ import annotations
@@ -13,8 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from demoreel.pipeline import kinematics
 from demoreel.pipeline.config import IkConfig
+from demoreel.pipeline.robot import kinematics
 
 REASON_OK = "ok"
 REASON_UNREACHABLE = "unreachable"

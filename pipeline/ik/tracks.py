@@ -24,7 +24,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from demoreel.pipeline import kinematics
 from demoreel.pipeline.config import IkConfig
 from demoreel.pipeline.ik.path import choose_path, max_joint_jump_rad
 from demoreel.pipeline.ik.pool import Request, Solved
@@ -37,6 +36,7 @@ from demoreel.pipeline.ik.targets import (
     IkResult,
     verify,
 )
+from demoreel.pipeline.robot import kinematics
 
 # Seeds of the free re-solve that tells why a pose failed.
 CLASSIFY_SEEDS = 32

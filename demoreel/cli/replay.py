@@ -1,0 +1,292 @@
+"""``demoreel view``, ``demoreel inspect`` and ``demoreel report``: thin click layers over
+replay's functions.
+
+``inspect`` and ``report`` import neither torch nor rerun; ``view`` imports rerun only when it
+runs.
+"""
+
+from __future__ import annotations
+
+import glob
+import json
+import os
+import socket
+import sys
+import time
+from pathlib import Path
+from urllib.parse import quote, urlparse
+
+import click
+
+from demoreel.cli.options import Bounded
+from demoreel.pipeline.derived.file import derived_path_for
+from demoreel.schemas.errors import InputError
+from demoreel.schemas.outputs import file_identity
+
+
+def take_paths(paths: tuple[Path, ...]) -> list[Path]:
+    """The takes named: files as given, folders as their ``*.mcap`` takes (not derived files),
+    sorted by name."""
+    out: list[Path] = []
+    for p in paths:
+        if p.is_dir():
+            found = sorted(f for f in p.glob("*.mcap") if not f.name.endswith(".derived.mcap"))
+            if not found:
+                raise InputError(p, "", "folder holds no take (*.mcap)")
+            out += found
+        else:
+            out.append(p)
+    return out
+
+
+@click.command()
+@click.argument("takes", nargs=-1, required=True, type=click.Path(path_type=Path))
+@click.option(
+    "--derived",
+    "derived",
+    type=click.Path(path_type=Path),
+    help="The derived file (one take only). Default: NAME.derived.mcap beside the take, if there.",
+)
+@click.option(
+    "--save",
+    "save",
+    type=click.Path(path_type=Path),
+    help="Write OUT.rrd (blueprint embedded) instead of showing; with several takes, a folder "
+    "that gets NAME.rrd per take.",
+)
+@click.option("--web", is_flag=True, help="Serve the web viewer (and its gRPC server) until Ctrl-C.")
+@click.option(
+    "--no-spawn", is_flag=True, help="Send to an already running viewer at --connect instead of starting one."
+)
+@click.option(
+    "--connect",
+    "url",
+    default="rerun+http://127.0.0.1:9876/proxy",
+    show_default=True,
+    help="Viewer to send to with --no-spawn.",
+)
+@click.option("--plan", help="Drive a ghost arm with this DMP plan (/dmp/plan/NAME).")
+@click.option(
+    "--person-offset",
+    nargs=3,
+    type=Bounded(-100, 100),
+    default=(0.0, -1.3, 0.0),
+    show_default=True,
+    help="Where the demonstrator's SpineBase stands in the robot's base frame, metres (x y z).",
+)
+def view(
+    takes: tuple[Path, ...],
+    derived: Path | None,
+    save: Path | None,
+    web: bool,
+    no_spawn: bool,
+    url: str,
+    plan: str | None,
+    person_offset: tuple[float, float, float],
+) -> None:
+    """Show takes in Rerun: skeleton, cleaned poses, the Baxter arm, DMP plans and series.
+
+    Each take is its own recording in the same viewer. TAKES are take files or folders of them.
+    """
+    from demoreel.replay.rerun.recording import ViewOptions, build_recording
+    from demoreel.replay.take_view import load_view
+
+    paths = take_paths(takes)
+    if derived is not None and len(paths) > 1:
+        raise click.UsageError("--derived names the derived file of one take; give one take")
+    if sum(bool(x) for x in (save, web, no_spawn)) > 1:
+        raise click.UsageError("--save, --web and --no-spawn exclude each other")
+    options = ViewOptions(person_offset_m=tuple(person_offset), plan=plan)
+    if save is not None:
+        _save(paths, derived, save, options)
+        return
+    if not (web or no_spawn):
+        _need_a_display()
+    elif no_spawn:
+        _need_a_viewer(url)
+    views = [load_view(p, derived) for p in paths]
+
+    import rerun as rr
+
+    # `rec.spawn` runs the `rerun` found on PATH: the one installed beside this interpreter
+    # (.venv/bin) goes first, so `.venv/bin/demoreel view` works without activating the venv.
+    bindir = str(Path(sys.executable).parent)
+    if (Path(bindir) / "rerun").exists() and bindir not in os.environ.get("PATH", "").split(os.pathsep):
+        os.environ["PATH"] = bindir + os.pathsep + os.environ.get("PATH", "")
+    server: dict[str, str] = {}
+
+    def sink(rec, bp) -> None:
+        if web:
+            if "url" not in server:
+                server["url"] = rec.serve_grpc(default_blueprint=bp)
+            else:
+                rec.connect_grpc(server["url"], default_blueprint=bp)
+        elif no_spawn or server:
+            rec.connect_grpc(url if no_spawn else None, default_blueprint=bp)
+        else:
+            rec.spawn(default_blueprint=bp)
+            server["url"] = "spawned"
+            # a viewer that cannot open its window never listens: say so instead of waiting
+            _need_a_viewer(SPAWNED_VIEWER, wait_s=20.0, what="the spawned Rerun viewer did not start")
+
+    recs = [build_recording(v, options, sink=sink) for v in views]
+    for rec in recs:
+        rec.flush()
+    if web:
+        rr.serve_web_viewer(web_port=9090, connect_to=server["url"], open_browser=True)
+        click.echo(
+            f"serving {len(recs)} recording(s): open http://localhost:9090/?url={quote(server['url'], safe='')}"
+            "  (Ctrl-C to stop)"
+        )
+        try:
+            while True:
+                time.sleep(1)
+        except KeyboardInterrupt:
+            pass
+    for rec in recs:
+        rec.disconnect()
+    click.echo(f"sent {len(recs)} recording(s) to the viewer")
+
+
+def _save(paths: list[Path], derived: Path | None, save: Path, options) -> None:
+    """``view --save``: one ``.rrd`` per take, at ``save`` or (several takes, or an existing
+    folder) as NAME.rrd inside the folder ``save``; a folder made here goes again on failure."""
+    from demoreel.replay.rerun.recording import save_rrd, viewer_command
+    from demoreel.replay.take_view import load_view
+    from demoreel.schemas.outputs import RRD, check_distinct, check_output, made_output_folder
+
+    with made_output_folder(save if len(paths) > 1 or save.is_dir() else None) as folder:
+        outs = [folder / f"{p.name.removesuffix('.mcap')}.rrd" for p in paths] if folder else [save]
+        check_distinct(outs)
+        for out in outs:
+            check_output(out, RRD, inputs=paths, replace=True, hint="choose another --save")
+        views = [load_view(p, derived) for p in paths]
+        for v, out in zip(views, outs, strict=True):
+            save_rrd(v, out, options)
+            click.echo(f"wrote {out}  (open it: {viewer_command()} {out})")
+
+
+def _need_a_display() -> None:
+    """The native viewer needs a screen: without one it would wait for a window forever."""
+    if sys.platform.startswith("linux") and not any(
+        os.environ.get(v) for v in ("DISPLAY", "WAYLAND_DISPLAY", "WAYLAND_SOCKET")
+    ):
+        raise click.UsageError(
+            "no display for the native viewer (DISPLAY and WAYLAND_DISPLAY are unset): "
+            "use --save OUT.rrd, --web, or --no-spawn with a viewer running elsewhere"
+        )
+
+
+SPAWNED_VIEWER = "rerun+http://127.0.0.1:9876/proxy"  # where `rec.spawn` starts the native viewer
+
+
+def _need_a_viewer(url: str, wait_s: float = 3.0, what: str = "no Rerun viewer answers there") -> None:
+    """A viewer must listen at ``url`` (``--no-spawn``, or the one just spawned): check it
+    does within ``wait_s`` instead of buffering silently for one that is not there."""
+    address = urlparse(url.removeprefix("rerun+"))
+    host, port = address.hostname or "127.0.0.1", address.port or 9876
+    deadline = time.monotonic() + wait_s
+    while True:
+        try:
+            socket.create_connection((host, port), timeout=max(deadline - time.monotonic(), 0.1)).close()
+            return
+        except OSError as err:
+            if time.monotonic() >= deadline:
+                raise InputError(url, "", f"{what} ({err.strerror or err}); start one with `rerun`") from None
+            time.sleep(0.2)
+
+
+@click.command()
+@click.argument("take", type=click.Path(path_type=Path))
+@click.option("--at", "at_s", type=Bounded(-1e9, 1e9), required=True, help="Seconds since the take's first frame.")
+@click.option(
+    "--derived",
+    "derived",
+    type=click.Path(path_type=Path),
+    help="The derived file. Default: NAME.derived.mcap beside the take, if there.",
+)
+@click.option("--json", "as_json", is_flag=True, help="Print the report as JSON.")
+def inspect(take: Path, at_s: float, derived: Path | None, as_json: bool) -> None:
+    """One frame of a take: joints and states, its window, the cosine filter's verdict and why,
+    the window's pose, IK solution and residual."""
+    from demoreel.replay.take_view import format_report, frame_report, load_view
+
+    report = frame_report(load_view(take, derived), at_s)
+    click.echo(json.dumps(report, indent=2) if as_json else format_report(report))
+
+
+def _has_glob(p: Path) -> bool:
+    return any(c in str(p) for c in "*?[")
+
+
+def report_inputs(paths: tuple[Path, ...], derived_dir: Path | None = None) -> list[tuple[Path, Path | None]]:
+    """The takes a report covers, in order, each once, with its derived file (None: the one
+    beside it). PATHS are takes, derived files (standing for the take beside them), folders
+    (their takes) or glob patterns (``'archive/*.mcap'``, quoted so the shell leaves them)."""
+    takes: list[Path] = []
+    for p in paths:
+        if not p.exists() and _has_glob(p):
+            found = sorted(Path(x) for x in glob.glob(str(p)))
+            if not found:
+                raise InputError(p, "", "the pattern matches no file")
+            named = [f for f in found if f.is_dir() or f.suffix == ".mcap"]
+            takes += take_paths(tuple(named))
+        elif p.is_dir():
+            takes += take_paths((p,))
+        elif not p.exists():
+            raise InputError(p, "", "no such file")
+        else:
+            takes.append(p)
+    out: dict[tuple, Path] = {}  # one entry per file, however it was named
+    for t in takes:
+        if t.name.endswith(".derived.mcap"):  # a derived file stands for the take beside it
+            beside = t.with_name(t.name.removesuffix(".derived.mcap") + ".mcap")
+            if not beside.exists():
+                raise InputError(t, "", f"is a derived file and its take {beside.name} is not beside it")
+            t = beside
+        out.setdefault(file_identity(t), t)
+    return [(t, None if derived_dir is None else derived_path_for(t, derived_dir)) for t in out.values()]
+
+
+@click.command()
+@click.argument("paths", nargs=-1, required=True, type=click.Path(path_type=Path))
+@click.option("-o", "--out", "out", required=True, type=click.Path(path_type=Path), help="The HTML report to write.")
+@click.option(
+    "--config",
+    "config_path",
+    type=click.Path(path_type=Path),
+    help="TOML whose [report] section sets the thresholds (README, `[report]`).",
+)
+@click.option(
+    "--derived-dir",
+    type=click.Path(file_okay=False, path_type=Path),
+    help="Where the derived files are (process -o DIR). Default: beside each take.",
+)
+def report(paths: tuple[Path, ...], out: Path, config_path: Path | None, derived_dir: Path | None) -> None:
+    """Write one self-contained HTML quality report of PATHS: takes, derived files, folders or
+    quoted globs. One take: its section; several: an archive (flagged takes worst first,
+    distributions, a sortable table, a section per take). Exit status 1 when a take could not
+    be read (its row says why), 2 for bad arguments."""
+    from demoreel.pipeline.config import load_config
+    from demoreel.replay.report.html import write_report
+    from demoreel.schemas.outputs import REPORT, check_output
+
+    config = load_config(config_path).report
+    if derived_dir is not None and not derived_dir.is_dir():
+        raise InputError(derived_dir, "", "no such folder (--derived-dir)")
+    takes = report_inputs(paths, derived_dir)
+    inputs = [t for t, _ in takes] + [d for _, d in takes if d is not None]
+    inputs += [derived_path_for(t) for t, d in takes if d is None] + ([config_path] if config_path else [])
+    check_output(out, REPORT, inputs=inputs, replace=True, hint="choose another -o")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    reports = write_report(out, takes, config)
+    failed = [r for r in reports if r.error]
+    for r in failed:
+        click.echo(f"demoreel: {r.error}" if str(r.take) in r.error else f"demoreel: {r.take}: {r.error}", err=True)
+    flagged = sum(1 for r in reports if r.flags and not r.error)
+    click.echo(
+        f"wrote {out}: {len(reports)} take{'s' if len(reports) != 1 else ''}, {flagged} flagged, "
+        f"{len(failed)} could not be read  (open it in a browser: file://{out.resolve()})"
+    )
+    if failed:
+        raise click.exceptions.Exit(1)

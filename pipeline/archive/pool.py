@@ -1,0 +1,318 @@
+"""Where an archive's tasks run: a local pool of worker processes, or a Dask cluster.
+
+Both run ``fn(task)`` for a list of tasks and report each task's end, in completion order, to
+``on_done(i, result)`` or, when the task is lost, to ``on_lost(i, why)``. A task is lost when
+it raised (the archive's task never does: it turns every take's failure into a row) or when
+its worker died :data:`MAX_TRIES` times while running it; a task whose worker died fewer times
+is run again on another worker (a Dask scheduler does this itself, up to its
+``distributed.scheduler.allowed-failures``, 3 by default).
+
+:class:`LocalPool` keeps one pipe per worker process (``spawn``ed, so nothing of the parent's
+threads or torch state is inherited) and hands each idle worker the next task, so the pool
+knows which task a worker held when it died, and a dead worker takes only its own pipe with
+it. Workers ignore SIGINT (the parent decides), end cleanly on SIGTERM (a derived file being
+written is dropped, not left half-written), and get SIGTERM from the kernel when the parent
+dies, even by ``kill -9`` (Linux ``PR_SET_PDEATHSIG``), so no orphan goes on writing.
+"""
+
+from __future__ import annotations
+
+import collections
+import contextlib
+import ctypes
+import multiprocessing
+import os
+import signal
+import socket
+import sys
+import time
+from collections.abc import Callable, Sequence
+from multiprocessing import connection
+from typing import Any
+
+from demoreel.pipeline.derived.provenance import code_version
+from demoreel.schemas.errors import InputError
+
+MAX_TRIES = 3
+# One core per worker: numpy's OpenBLAS and torch would otherwise each start a thread per core
+# in every worker (4 threads fighting over 2 cores made 2 workers slower than 1). Dask's
+# nanny sets the same for its workers (distributed.nanny.pre-spawn-environ).
+WORKER_ENVIRON = {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
+STOP_GRACE_S = 10.0  # how long stopping workers get to drop their temporary files before SIGKILL
+
+# Dask's nanny starts its workers with MALLOC_TRIM_THRESHOLD_=65536 (to hand freed memory back
+# to the system); glibc then also fixes its mmap threshold at 128 KiB, so every array above that
+# is mapped and unmapped again on each free, its pages faulted in anew: a local worker given
+# the same variable took 14% more CPU per take (22.3 against 19.6 s for 25 takes). A task on a
+# Dask worker puts glibc's usual behaviour back first: blocks up to 32 MiB from the heap, the
+# heap trimmed past 64 MiB free (mallopt's M_MMAP_THRESHOLD and M_TRIM_THRESHOLD).
+_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3
+_heap_set = False
+
+OnDone = Callable[[int, Any], None]
+OnLost = Callable[[int, str], None]
+
+
+class _Stop(BaseException):
+    """Raised in a worker by SIGTERM: unwinds (temporary files are removed) and ends it."""
+
+
+def _raise_stop(signum, frame) -> None:
+    raise _Stop
+
+
+def _die_with_parent(parent_pid: int) -> None:
+    """Ask the kernel for SIGTERM when the parent dies (Linux); end now if it already has."""
+    if sys.platform.startswith("linux"):
+        with contextlib.suppress(OSError, AttributeError):
+            pr_set_pdeathsig = 1
+            ctypes.CDLL(None, use_errno=True).prctl(pr_set_pdeathsig, signal.SIGTERM)
+    if os.getppid() != parent_pid:
+        raise _Stop
+
+
+def _worker_main(conn, parent_pid: int) -> None:
+    """A worker process: run each ``(fn, task)`` received, send back ``("ok", result)`` or
+    ``("raised", why)``; ``None`` or a closed pipe ends it."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, _raise_stop)
+    try:
+        _die_with_parent(parent_pid)
+        while True:
+            msg = conn.recv()
+            if msg is None:
+                return
+            fn, task = msg
+            try:
+                reply = ("ok", fn(task))
+            except Exception as err:
+                reply = ("raised", f"{err.__class__.__name__}: {err}")
+            conn.send(reply)
+    except (_Stop, EOFError, OSError):
+        return
+
+
+@contextlib.contextmanager
+def _environ(values: dict[str, str]):
+    """``os.environ`` with ``values`` while a child is started (it copies the environment)."""
+    saved = {k: os.environ.get(k) for k in values}
+    os.environ.update(values)
+    try:
+        yield
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
+class _Worker:
+    def __init__(self, ctx) -> None:
+        self.conn, child = ctx.Pipe()
+        self.process = ctx.Process(target=_worker_main, args=(child, os.getpid()), daemon=True)
+        with _environ(WORKER_ENVIRON):
+            self.process.start()
+        child.close()
+
+    def reply(self) -> tuple[str, Any] | None:
+        """Its answer, or None when it died without one."""
+        try:
+            if self.conn.poll():
+                return self.conn.recv()
+        except (EOFError, OSError):
+            pass
+        except Exception:  # a reply cut off mid-way does not unpickle
+            pass
+        return None
+
+    def why_dead(self) -> str:
+        self.process.join(1.0)
+        code = self.process.exitcode
+        if code is not None and code < 0:
+            return f"killed by {signal.Signals(-code).name}"
+        return f"exit status {code}"
+
+    def close(self) -> None:
+        self.conn.close()
+
+
+class LocalPool:
+    """``workers`` worker processes on this machine, started when :meth:`run` needs them."""
+
+    def __init__(self, workers: int) -> None:
+        self.workers = max(1, int(workers))
+        self._ctx = multiprocessing.get_context("spawn")
+
+    def __enter__(self) -> LocalPool:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        pass
+
+    def run(self, fn: Callable[[Any], Any], tasks: Sequence[Any], on_done: OnDone, on_lost: OnLost) -> None:
+        """Run ``fn`` over ``tasks`` in order of the list, as workers come free."""
+        queue = collections.deque(range(len(tasks)))
+        tries: collections.Counter[int] = collections.Counter()
+        idle = [_Worker(self._ctx) for _ in range(min(self.workers, len(tasks)))]
+        busy: dict[_Worker, int] = {}
+        try:
+            while queue or busy:
+                while idle and queue:
+                    w, i = idle.pop(), queue.popleft()
+                    try:
+                        w.conn.send((fn, tasks[i]))
+                        busy[w] = i
+                    except OSError:  # it died idle: replace it, the task was never started
+                        queue.appendleft(i)
+                        w.close()
+                        idle.append(_Worker(self._ctx))
+                by_handle = {h: w for w in busy for h in (w.conn, w.process.sentinel)}
+                ready = {by_handle[h] for h in connection.wait(list(by_handle))}
+                for w in ready:
+                    i = busy.pop(w)
+                    reply = w.reply()
+                    if reply is not None:
+                        (on_done if reply[0] == "ok" else on_lost)(i, reply[1])
+                        idle.append(w)
+                        continue
+                    tries[i] += 1
+                    why = w.why_dead()
+                    w.close()
+                    if tries[i] < MAX_TRIES:
+                        queue.appendleft(i)
+                    else:
+                        on_lost(i, f"its worker process died {tries[i]} times (last {why})")
+                    if queue:
+                        idle.append(_Worker(self._ctx))
+        except BaseException:
+            _stop(list(busy) + idle)
+            raise
+        _finish(idle)
+
+
+def _finish(workers: list[_Worker]) -> None:
+    """Tell idle workers to end and wait for them."""
+    for w in workers:
+        with contextlib.suppress(OSError):
+            w.conn.send(None)
+    for w in workers:
+        w.process.join(STOP_GRACE_S)
+        if w.process.is_alive():
+            w.process.kill()
+        w.close()
+
+
+def _stop(workers: list[_Worker]) -> None:
+    """SIGTERM every worker (each drops the file it is writing), SIGKILL what is left after
+    :data:`STOP_GRACE_S`."""
+    for w in workers:
+        if w.process.is_alive():
+            w.process.terminate()
+    deadline = time.monotonic() + STOP_GRACE_S
+    for w in workers:
+        w.process.join(max(0.0, deadline - time.monotonic()))
+        if w.process.is_alive():
+            w.process.kill()
+            w.process.join()
+        w.close()
+
+
+def plain_heap() -> None:
+    """glibc's usual heap in this process, once (Linux; elsewhere nothing)."""
+    global _heap_set
+    if _heap_set or not sys.platform.startswith("linux"):
+        return
+    _heap_set = True
+    with contextlib.suppress(OSError, AttributeError):
+        libc = ctypes.CDLL(None)
+        libc.mallopt(_M_MMAP_THRESHOLD, 32 << 20)
+        libc.mallopt(_M_TRIM_THRESHOLD, 64 << 20)
+
+
+def _on_dask_worker(fn: Callable[[Any], Any], task: Any) -> Any:
+    plain_heap()
+    return fn(task)
+
+
+def _refused(address: str) -> None:
+    """``InputError`` at once when nothing listens at a TCP address (a wrong port); the client
+    would retry until its timeout."""
+    from distributed.comm import parse_address
+    from distributed.comm.addressing import parse_host_port
+
+    try:
+        scheme, location = parse_address(address)
+        host, port = parse_host_port(location)
+    except (ValueError, TypeError):
+        raise InputError(address, "", "not a Dask scheduler address (tcp://HOST:PORT)") from None
+    if scheme != "tcp":
+        return
+    try:
+        socket.create_connection((host, port), timeout=2.0).close()
+    except ConnectionRefusedError:
+        raise InputError(address, "", "no Dask scheduler answers there (connection refused)") from None
+    except OSError:
+        pass  # unreachable or slow: the client's own timeout says so
+
+
+class DaskPool:
+    """The workers of a running Dask distributed scheduler at ``address``.
+
+    Connecting checks that every worker runs the same demoreel code as this process (the
+    derived files' provenance records the code; a worker with other code would make files the
+    next run thinks out of date); ``InputError`` naming the address otherwise.
+    """
+
+    def __init__(self, address: str, timeout_s: float = 10.0) -> None:
+        from distributed import Client
+
+        _refused(address)
+        try:
+            self.client = Client(address, timeout=f"{timeout_s}s", set_as_default=False)
+        except (OSError, TimeoutError, ValueError) as err:
+            raise InputError(address, "", f"no Dask scheduler answers there ({err.__class__.__name__})") from None
+        try:
+            self.client.wait_for_workers(1, timeout=timeout_s)
+            ours = code_version()
+            for worker, theirs in sorted(self.client.run(code_version).items()):
+                if theirs != ours:
+                    raise InputError(
+                        address, f"worker {worker}", f"runs demoreel {theirs}, this is {ours}: install the same code"
+                    )
+            self.workers = sum(self.client.nthreads().values())
+        except (OSError, TimeoutError) as err:
+            self.client.close()
+            raise InputError(address, "", f"the cluster has no worker ({err.__class__.__name__})") from None
+        except BaseException:
+            self.client.close()
+            raise
+
+    def __enter__(self) -> DaskPool:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.client.close()
+
+    def run(self, fn: Callable[[Any], Any], tasks: Sequence[Any], on_done: OnDone, on_lost: OnLost) -> None:
+        """Submit every task (not cached: each run does its work) and collect them as they end;
+        on an interrupt the tasks not started are cancelled (running ones finish on their
+        workers: their derived files are written whole or not at all)."""
+        from distributed import as_completed
+        from distributed.scheduler import KilledWorker
+
+        futures = {self.client.submit(_on_dask_worker, fn, t, pure=False): i for i, t in enumerate(tasks)}
+        try:
+            for fut in as_completed(futures, loop=self.client.loop):  # our client, not a default one
+                i = futures[fut]
+                try:
+                    result = fut.result()
+                except KilledWorker:
+                    on_lost(i, "Dask gave up on it: every worker that ran it died (KilledWorker)")
+                except Exception as err:
+                    on_lost(i, f"{err.__class__.__name__}: {err}")
+                else:
+                    on_done(i, result)
+        except BaseException:
+            self.client.cancel(list(futures))
+            raise
