@@ -24,11 +24,10 @@ import time
 import numpy as np
 import pandas as pd
 
-from demoreel.pipeline.clean import orientation, smooth
+from demoreel.pipeline.clean import CleanOutput, clean_take, orientation, smooth
 from demoreel.pipeline.clean import windows as clean
 from demoreel.pipeline.config import CleanConfig
-from demoreel.pipeline.derived.contents import ROBOT_FRAME
-from demoreel.pipeline.steps import CleanOutput, clean_take
+from demoreel.pipeline.contents import ROBOT_FRAME
 from demoreel.recorder.synthetic import synthesize
 from demoreel.schemas.arrays import PoseSeries
 
@@ -97,7 +96,7 @@ def pandas_clean(skeleton, joint_names, config: CleanConfig) -> CleanOutput:
     k = np.arange(n_windows, dtype=np.int64)
     with np.errstate(invalid="ignore", divide="ignore"):
         frac = ((rec_in - n_kept) / rec_in).astype(np.float32)
-    from demoreel.pipeline.derived.contents import WindowStats
+    from demoreel.pipeline.contents import WindowStats
 
     ws = WindowStats(
         k,

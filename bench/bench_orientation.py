@@ -32,11 +32,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from demoreel.pipeline.clean import clean_take
 from demoreel.pipeline.clean.accuracy import accuracy, orientation_steps_deg, truth_at
 from demoreel.pipeline.config import CleanConfig, IkConfig, load_config
 from demoreel.pipeline.ik.speed import speed_check, step_durations_s
 from demoreel.pipeline.robot import kinematics
-from demoreel.pipeline.steps import clean_take
 from demoreel.recorder.synthetic import synthesize
 
 DEMOS = ("pick-place", "pour")

@@ -15,11 +15,11 @@ import tempfile
 import time
 from pathlib import Path
 
-from demoreel.recorder.live import wire as live
+from demoreel.recorder import live
 from demoreel.recorder.synthetic import synthesize
 from demoreel.schemas.layouts import KINECT_V2_JOINTS
-from demoreel.schemas.reader import McapWriter
 from demoreel.schemas.take import TakeMeta, write_take
+from demoreel.schemas.writer import McapWriter
 
 
 def main() -> None:

@@ -35,8 +35,10 @@ from demoreel.pipeline.derived.file import derived_path_for
 from demoreel.pipeline.runner import process_takes
 from demoreel.recorder.synthetic import write_synthetic
 from demoreel.replay.report import figures
-from demoreel.replay.report import html as report_html
 from demoreel.replay.report import take as report
+from demoreel.replay.report.assets import plotly_js
+from demoreel.replay.report.page import CHROMIUM_FLAGS
+from demoreel.replay.report.write import write_report
 from demoreel.replay.take_view import load_view
 
 GOAL_CPU_S, GOAL_MB, GOAL_OPEN_MS = 30.0, 20.0, 2000.0
@@ -87,7 +89,7 @@ def open_times(page: Path, runs: int) -> list[tuple[float, float]]:
         with tempfile.TemporaryDirectory() as profile:
             opts = webdriver.ChromeOptions()
             opts.binary_location = "/usr/bin/chromium"
-            for flag in (*report_html.CHROMIUM_FLAGS, f"--user-data-dir={profile}", "--window-size=1400,1000"):
+            for flag in (*CHROMIUM_FLAGS, f"--user-data-dir={profile}", "--window-size=1400,1000"):
                 opts.add_argument(flag)
             driver = webdriver.Chrome(service=Service("/usr/bin/chromedriver"), options=opts)
             try:
@@ -118,12 +120,12 @@ def main() -> None:
         load_view(p)
     read_s = time.process_time() - t0
     t0 = time.process_time()
-    reports = report_html.write_report(out, [(p, None) for p in paths], config)
+    reports = write_report(out, [(p, None) for p in paths], config)
     cpu_s = time.process_time() - t0
     mb = out.stat().st_size / 1e6
     subset = paths[:20]
     go_s = graph_objects_s(subset, config.archive_max_points) * len(paths) / len(subset)
-    js_mb = len(report_html.plotly_js()) / 1e6
+    js_mb = len(plotly_js()) / 1e6
     print(f"archive of {len(paths)} takes of {args.seconds:g} s ({sum(r.summary is not None for r in reports)} read):")
     print(f"  report: {cpu_s:.1f} s CPU (goal <= {GOAL_CPU_S:g} s: {GOAL_CPU_S / cpu_s:.2f}x inside it)")
     print(f"    of which reading the takes and derived files (load_view alone): {read_s:.1f} s")
@@ -142,10 +144,10 @@ def main() -> None:
         return
     one = out.with_name("one.html")
     t0 = time.process_time()
-    report_html.write_report(one, [(paths[0], None)], dataclasses.replace(config, experiments_max_takes=0))
+    write_report(one, [(paths[0], None)], dataclasses.replace(config, experiments_max_takes=0))
     plain_s = time.process_time() - t0
     t0 = time.process_time()
-    report_html.write_report(one, [(paths[0], None)], config)  # its experiments run: one take
+    write_report(one, [(paths[0], None)], config)  # its experiments run: one take
     one_s = time.process_time() - t0
     print(
         f"one take's report ({paths[0].name}): {one_s:.2f} s CPU with its experiments, {plain_s:.2f} s without "
@@ -157,7 +159,7 @@ def main() -> None:
 
         full_js = (files("plotly") / "package_data" / "plotly.min.js").read_text(encoding="utf-8")
         full = one.with_name("one-full-plotly.html")
-        full.write_text(one.read_text(encoding="utf-8").replace(report_html.plotly_js(), full_js), encoding="utf-8")
+        full.write_text(one.read_text(encoding="utf-8").replace(plotly_js(), full_js), encoding="utf-8")
         pages["full plotly.min.js"] = full
     except (ImportError, FileNotFoundError):
         pass

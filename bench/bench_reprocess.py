@@ -36,9 +36,10 @@ import tempfile
 import time
 from pathlib import Path
 
-from demoreel.pipeline.archive.reprocess import reprocess
+from demoreel.pipeline.archive import reprocess
 from demoreel.pipeline.config import load_config
 from demoreel.recorder.synthetic import synthesize
+from demoreel.replay.report import archive_report
 from demoreel.schemas.reader import read_mcap
 
 PRESET = "pick-place"
@@ -64,9 +65,10 @@ def timed(label: str, takes: int, **kw) -> tuple[float, float]:
     parent alone, is timed apart), and the report's seconds."""
     t0 = time.perf_counter()
     run = reprocess(**kw)
-    wall = time.perf_counter() - t0 - run.report_wall_s
+    wall = time.perf_counter() - t0
+    report = archive_report(run, kw["config"].report)
     assert run.ok and run.counts()["processed"] == takes, run.counts()
-    assert run.report is not None and not run.report_up_to_date
+    assert not report.up_to_date
     batches = {r.timing.batch: r.timing for r in run.rows}
     busy = sum(b.batch_wall_s for b in batches.values()) / run.workers
     cpu = sum(b.batch_cpu_s for b in batches.values()) / run.workers
@@ -74,10 +76,10 @@ def timed(label: str, takes: int, **kw) -> tuple[float, float]:
     print(
         f"{label:30s} {wall:6.1f} s  {takes / wall:6.2f} takes/s  ({run.workers} workers, {len(batches)} batches;"
         f" per worker {busy:.1f} s busy, {cpu:.1f} s CPU); then the archive report "
-        f"{run.report_wall_s:.1f} s ({run.report.stat().st_size / 1e6:.1f} MB)",
+        f"{report.wall_s:.1f} s ({report.path.stat().st_size / 1e6:.1f} MB)",
         flush=True,
     )
-    return takes / wall, run.report_wall_s
+    return takes / wall, report.wall_s
 
 
 def same_messages(a: Path, b: Path) -> bool:

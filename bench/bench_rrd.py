@@ -36,7 +36,7 @@ def make_inputs(folder: Path, minutes: float) -> Path:
 
 
 def per_row(view, out: Path) -> None:
-    """The recording of :func:`demoreel.replay.rerun.recording.save_rrd`, one ``rec.log`` per row."""
+    """The recording of :func:`demoreel.replay.rerun.save.save_rrd`, one ``rec.log`` per row."""
     import rerun as rr
     from scipy.spatial.transform import Rotation
 
@@ -129,8 +129,8 @@ def main() -> None:
 
     import rerun as rr
 
-    from demoreel.replay.rerun.recording import save_rrd
     from demoreel.replay.rerun.robot import robot_assets
+    from demoreel.replay.rerun.save import save_rrd
     from demoreel.replay.take_view import load_view
 
     robot_assets()  # GLB conversion is cached: not part of either figure

@@ -1,16 +1,17 @@
 """demoreel: record, clean, retarget and replay human arm demonstrations.
 
-One installed namespace: ``demoreel.schemas`` (message definitions, codecs, MCAP files, errors),
-``demoreel.recorder`` (sources -> takes), ``demoreel.pipeline`` (batch stages -> derived files)
-and ``demoreel.replay`` (Rerun, inspection). This package itself holds the version, the
-``demoreel`` command (:mod:`demoreel.cli`) and the demo (:mod:`demoreel.cli.demo`): the top floor,
-which nothing below imports.
+One installed namespace, in layers from the ground floor up:
+
+- :mod:`demoreel.schemas` message definitions, codecs, MCAP files, the output policy, errors
+- :mod:`demoreel.recorder` sources -> takes (synthetic, importers, live UDP, recovery)
+- :mod:`demoreel.pipeline` batch stages -> derived files (cleaning, IK, DMP), archives
+- :mod:`demoreel.replay` Rerun recordings, frame-by-frame inspection, HTML reports
+- :mod:`demoreel.cli` the ``demoreel`` command and the demo: the top floor
+
+Each layer imports only the layers below it (``lint-imports`` checks the contracts in
+``pyproject.toml``).
 """
 
-from importlib.metadata import PackageNotFoundError
-from importlib.metadata import version as _version
+from demoreel.schemas.version import __version__
 
-try:
-    __version__ = _version("demoreel")
-except PackageNotFoundError:  # running from a source tree that was never installed
-    __version__ = "0.0.0+unknown"
+__all__ = ["__version__"]

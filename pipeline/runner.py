@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from demoreel.pipeline.config import PipelineConfig
-from demoreel.pipeline.derived.contents import Derived
+from demoreel.pipeline.contents import Derived
 from demoreel.pipeline.derived.file import derived_path_for, read_derived, read_plan_status, write_derived
 from demoreel.pipeline.derived.provenance import is_up_to_date, provenance
 from demoreel.pipeline.steps import run_steps
@@ -146,7 +146,7 @@ def _replan(
     todo = [i for i, (d, _) in enumerate(ran) if recorded[i] and d.dmp_model is not None]
     if not todo:
         return ran
-    from demoreel.pipeline.derived.contents import SOURCE_COMMAND
+    from demoreel.pipeline.contents import SOURCE_COMMAND
     from demoreel.pipeline.dmp.stage import add_plans
 
     planned = add_plans([(ran[i][0], [(q, SOURCE_COMMAND) for q in recorded[i]]) for i in todo], config)

@@ -16,7 +16,7 @@ import numpy as np
 
 from demoreel.pipeline.clean.accuracy import Accuracy, accuracy
 from demoreel.pipeline.config import REPRODUCE, PipelineConfig
-from demoreel.pipeline.derived.contents import AXES, PLAN_OK, POINTS, Derived, Histogram, PlanStatus
+from demoreel.pipeline.contents import AXES, PLAN_OK, POINTS, Derived, Histogram, PlanStatus
 from demoreel.pipeline.dmp.learn import joint_demonstration
 from demoreel.pipeline.ik.summary import IkSummary, ik_summary
 from demoreel.pipeline.robot import kinematics
@@ -100,7 +100,7 @@ class DmpSummary:
     reproduction_mse_rad2 : the ``reproduce`` plan's squared joint error against the IK joints
     goal_error_fraction : its largest |q(tau) - goal| as a fraction of the joint's range
     rho_demo : the early-turn measure of the ``reproduce`` plan
-    plans : every plan's :class:`~demoreel.pipeline.derived.contents.PlanStatus` by name
+    plans : every plan's :class:`~demoreel.pipeline.contents.PlanStatus` by name
     """
 
     basis_functions: int

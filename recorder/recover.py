@@ -14,7 +14,8 @@ from pathlib import Path
 
 from demoreel.schemas.errors import InputError
 from demoreel.schemas.outputs import TAKE, check_output
-from demoreel.schemas.reader import McapWriter, check_magic, stream_records
+from demoreel.schemas.reader import check_magic, stream_records
+from demoreel.schemas.writer import McapWriter
 
 PART_SUFFIX = ".part"
 

@@ -50,7 +50,8 @@ def stamp_ns_of(stamp: Any) -> int:
     return int(stamp.sec) * NS + int(stamp.nanosec)
 
 
-def _align(offset: int, n: int) -> int:
+def align(offset: int, n: int) -> int:
+    """``offset`` rounded up to a multiple of ``n``: where CDR puts a field of that size."""
     return (offset + n - 1) // n * n
 
 
@@ -68,12 +69,12 @@ def _skeleton_dtype(frame_id_len: int, layout_len: int, n_joints: int) -> np.dty
     o = 8
     fields["frame_id_len"] = ("<u4", 4 + o)
     fields["frame_id"] = (f"S{frame_id_len}", 4 + o + 4)
-    o = _align(o + 4 + frame_id_len, 8)
+    o = align(o + 4 + frame_id_len, 8)
     fields["body_id"] = ("<u8", 4 + o)
     o += 8
     fields["layout_len"] = ("<u4", 4 + o)
     fields["layout"] = (f"S{layout_len}", 4 + o + 4)
-    o = _align(o + 4 + layout_len, 4)
+    o = align(o + 4 + layout_len, 4)
     fields["n_positions"] = ("<u4", 4 + o)
     fields["positions"] = (("<f4", (n_joints, 3)), 4 + o + 4)
     o += 4 + 12 * n_joints
@@ -114,9 +115,9 @@ def _skeleton_layout_of(payload: bytes) -> tuple[int, int, int]:
     buf = memoryview(payload)[4:]
     try:
         fid_len = int(np.frombuffer(buf, "<u4", 1, 8)[0])
-        o = _align(12 + fid_len, 8) + 8
+        o = align(12 + fid_len, 8) + 8
         lay_len = int(np.frombuffer(buf, "<u4", 1, o)[0])
-        o = _align(o + 4 + lay_len, 4)
+        o = align(o + 4 + lay_len, 4)
         n_pos = int(np.frombuffer(buf, "<u4", 1, o)[0])
     except ValueError:  # a length field pointing past the payload
         raise ValueError("frame 0 is not a SkeletonFrame payload (a length runs past its end)") from None
@@ -164,7 +165,7 @@ def decode_skeleton_frames(payloads: Sequence[bytes]) -> SkeletonFrames:
 
 
 def _pose_stamped_dtype(frame_id_len: int) -> np.dtype:
-    o = _align(12 + frame_id_len, 8)
+    o = align(12 + frame_id_len, 8)
     return np.dtype(
         {
             "names": ["cdr", "sec", "nanosec", "frame_id_len", "frame_id", "pose"],
@@ -232,18 +233,18 @@ def _struct_layout(pos: int, spec: _Spec) -> tuple[dict[str, int], int]:
         if kind == "u1":
             out[name], pos = pos, pos + 1
         elif kind in ("i4", "u4", "f4"):
-            pos = _align(pos, 4)
+            pos = align(pos, 4)
             out[name], pos = pos, pos + 4
         elif kind == "str":
-            pos = _align(pos, 4)
+            pos = align(pos, 4)
             out[name + "#"], out[name], pos = pos, pos + 4, pos + 4 + n
         elif kind == "f8":
-            pos = _align(pos, 8)
+            pos = align(pos, 8)
             out[name], pos = pos, pos + 8 * n
         else:  # f8seq: rosbags aligns the data only when there is some
-            pos = _align(pos, 4)
+            pos = align(pos, 4)
             out[name + "#"], pos = pos, pos + 4
-            pos = _align(pos, 8) if n else pos
+            pos = align(pos, 8) if n else pos
             out[name], pos = pos, pos + 8 * n
     return out, pos
 
@@ -258,7 +259,7 @@ def _struct_offsets(first: int, n: int, spec: _Spec) -> tuple[dict[str, np.ndarr
     for phase in (0, 4):
         fields, end = _struct_layout(phase, spec)
         rel[phase] = {k: v - phase for k, v in fields.items()}
-        stride[phase] = _align(end, 4) - phase
+        stride[phase] = align(end, 4) - phase
     p0 = first % 8
     p1 = (p0 + stride[p0]) % 8
     p2 = (p1 + stride[p1]) % 8
@@ -287,7 +288,7 @@ class _Body:
 
     def string(self, pos: int) -> tuple[str, int]:
         """The string whose length is at ``pos`` (4-aligned first), and where it ends."""
-        pos = _align(pos, 4)
+        pos = align(pos, 4)
         n = int(self.u4[pos // 4])
         if not 1 <= n <= self.size - pos - 4:
             raise ValueError("a string runs past the payload")
@@ -299,7 +300,7 @@ class _Body:
         return int(self.i4[0]) * NS + int(self.u4[1]), frame_id, end
 
     def count(self, pos: int) -> tuple[int, int]:
-        pos = _align(pos, 4)
+        pos = align(pos, 4)
         if pos + 4 > self.size:
             raise ValueError("a sequence length runs past the payload")
         return int(self.u4[pos // 4]), pos + 4
@@ -332,7 +333,7 @@ def decode_path_arrays(payload: bytes) -> tuple[int, str, np.ndarray, np.ndarray
         body = _Body(payload)
         stamp_ns, frame_id, pos = body.header()
         n, first = body.count(pos)
-        fid_len = int(body.u4[_align(first, 4) // 4 + 2]) if n else 0
+        fid_len = int(body.u4[align(first, 4) // 4 + 2]) if n else 0
         spec = (("sec", "i4", 1), ("nanosec", "u4", 1), ("frame_id", "str", fid_len), ("pose", "f8", 7))
         at = _structs(body, first, n, spec)
         if at is None:
@@ -367,7 +368,7 @@ def decode_joint_trajectory_arrays(
         counts, p = [j, 0, 0, 0], first
         for k in range(4 if m else 0):  # point 0's positions, velocities, accelerations and effort lengths
             counts[k], p = body.count(p)
-            p = (_align(p, 8) if counts[k] else p) + 8 * counts[k]
+            p = (align(p, 8) if counts[k] else p) + 8 * counts[k]
         if counts[0] != j or counts[1] not in (0, j):
             return None
         arrays = ("positions", "velocities", "accelerations", "effort")

@@ -14,11 +14,11 @@ from __future__ import annotations
 import contextlib
 import errno
 import os
-import re
 from collections.abc import Iterable, Iterator
 from pathlib import Path
 
 from demoreel.schemas.errors import InputError
+from demoreel.schemas.reader import MAGIC, read_mcap
 
 TAKE, DERIVED, RRD, REPORT, SUMMARY = "take", "derived", "rrd", "report", "summary"
 # How an archive summary (``demoreel reprocess``) is told from its content: the key its Parquet
@@ -28,70 +28,6 @@ SUMMARY_CSV_HEADER = "take,derived,status,error,"
 # The mark in the head of every HTML report ``demoreel report`` writes: what makes a file a report.
 REPORT_MARK = '<meta name="generator" content="demoreel report">'
 _RRD_MAGIC = b"RRF2"  # a Rerun recording's first bytes
-
-
-def temp_path_for(path: str | Path) -> Path:
-    """The hidden sibling an output is written to before the rename: ``.NAME.tmp-PID``."""
-    path = Path(path)
-    return path.with_name(f".{path.name}.tmp-{os.getpid()}")
-
-
-def remove_stale_temps(*paths: str | Path) -> list[Path]:
-    """Remove the temporary files killed runs left for ``paths`` (``.NAME.tmp-PID`` beside
-    each, whose process is gone from this machine); returns them. A live process's temporary
-    file, and any other file, is left alone. One look per folder, however many paths."""
-    names: dict[Path, set[str]] = {}
-    for p in map(Path, paths):
-        names.setdefault(p.parent, set()).add(p.name)
-    gone = []
-    for folder, wanted in names.items():
-        try:
-            entries = list(os.scandir(folder))
-        except OSError:
-            continue
-        for entry in entries:
-            m = _TEMP.match(entry.name)
-            if m and m.group(1) in wanted and not _alive(int(m.group(2))):
-                with contextlib.suppress(OSError):
-                    os.unlink(entry.path)
-                    gone.append(Path(entry.path))
-    return gone
-
-
-_TEMP = re.compile(r"^\.(.+)\.tmp-(\d+)$")
-
-
-def _alive(pid: int) -> bool:
-    if pid == os.getpid():
-        return True
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except OSError:  # exists but not ours (EPERM)
-        return True
-    return True
-
-
-@contextlib.contextmanager
-def written_atomically(path: str | Path) -> Iterator[Path]:
-    """Write ``path`` through a temporary sibling: yields the temporary path, renames it to
-    ``path`` when the block succeeds, removes it when it fails. Stale temporary files of
-    killed runs are removed first; an OSError names ``path``."""
-    path = Path(path)
-    remove_stale_temps(path)
-    tmp = temp_path_for(path)
-    try:
-        yield tmp
-        os.replace(tmp, path)
-    except OSError as err:
-        with contextlib.suppress(OSError):
-            tmp.unlink()
-        raise OSError(err.errno, err.strerror, str(path)) from None
-    except BaseException:
-        with contextlib.suppress(OSError):
-            tmp.unlink()
-        raise
 
 
 def check_parent(path: str | Path) -> Path:
@@ -178,8 +114,6 @@ def file_kind(path: str | Path) -> str | None:
     path = Path(path)
     if not path.exists() and not path.is_symlink():
         return None
-    from demoreel.schemas.reader import MAGIC, read_mcap
-
     try:
         with open(path, "rb") as f:
             head = f.read(1024)

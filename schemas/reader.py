@@ -1,20 +1,17 @@
-"""MCAP files as demoreel writes and reads them: profile ``ros2``, CDR messages, zstd chunks.
+"""Reading MCAP files, every one of them untrusted: CRCs checked, sizes bounded.
 
-The writer is crash-safe: it writes to a temporary name, renames on a clean close, and flushes
-the open chunk at least every ``flush_interval_s`` so a killed process loses at most that much.
-The readers turn every way a file can be broken into one ``InputError`` naming file and byte.
+:func:`read_mcap` reads a complete file (what every command reads); :func:`stream_records`
+reads what a killed or damaged file still holds (``demoreel recover``). Every way a file can
+be broken is one ``InputError`` naming the file and the byte.
 """
 
 from __future__ import annotations
 
-import contextlib
 import io
-import os
 import struct
-import time
 import zlib
 from collections import defaultdict
-from collections.abc import Iterable, Iterator, Sequence
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -25,163 +22,10 @@ from mcap.opcode import Opcode
 from mcap.reader import make_reader
 from mcap.records import Channel, Chunk, DataEnd, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader, breakup_chunk
-from mcap.writer import CompressionType, Writer
 
-from demoreel import __version__
-from demoreel.schemas import registry
 from demoreel.schemas.errors import InputError, untrusted_json
-from demoreel.schemas.outputs import remove_stale_temps, temp_path_for
 
 MAGIC = b"\x89MCAP0\r\n"
-CHUNK_SIZE = 1 << 20
-
-
-class McapWriter:
-    """Write one ``ros2``-profile MCAP file.
-
-    Parameters
-    ----------
-    path : final name; nothing appears there until :meth:`close` succeeds
-    temp_path : where the bytes go meanwhile (default: a hidden sibling); a live recording uses
-        a visible ``NAME.mcap.part`` so ``demoreel recover`` can find it after a crash
-    flush_interval_s : the open chunk is closed and written at least this often
-
-    Use as a context manager: an exception inside removes the temporary file.
-    """
-
-    def __init__(
-        self,
-        path: str | Path,
-        *,
-        temp_path: str | Path | None = None,
-        chunk_size: int = CHUNK_SIZE,
-        flush_interval_s: float = 1.0,
-    ) -> None:
-        self.path = Path(path)
-        if temp_path is None:
-            remove_stale_temps(self.path)
-        self.temp_path = Path(temp_path) if temp_path else temp_path_for(self.path)
-        try:
-            self._file = open(self.temp_path, "wb")  # noqa: SIM115 (the writer owns it until close/abort)
-        except OSError as err:
-            raise OSError(err.errno, err.strerror, str(self.path)) from None
-        # data CRCs too: a damaged metadata, schema or channel record is then caught on reading
-        self._writer = Writer(
-            self._file, chunk_size=chunk_size, compression=CompressionType.ZSTD, enable_data_crcs=True
-        )
-        self._writer.start(profile="ros2", library=f"demoreel {__version__}")
-        self._schemas: dict[str, int] = {}
-        self._channels: dict[str, int] = {}
-        self._sequence: dict[int, int] = defaultdict(int)
-        self.flush_interval_s = flush_interval_s
-        self._last_flush = time.monotonic()
-        self.closed = False
-
-    def add_channel(self, topic: str, typename: str, definition: str | None = None) -> int:
-        """Register ``topic`` with message type ``typename`` (once) and return its id.
-
-        ``definition`` overrides the registry's text (recovery copies a file's own schemas).
-        """
-        if topic in self._channels:
-            return self._channels[topic]
-        if typename not in self._schemas:
-            text = registry.definition(typename) if definition is None else definition
-            self._schemas[typename] = self._writer.register_schema(
-                name=typename, encoding="ros2msg", data=text.encode()
-            )
-        cid = self._writer.register_channel(topic=topic, message_encoding="cdr", schema_id=self._schemas[typename])
-        self._channels[topic] = cid
-        return cid
-
-    def write(self, topic: str, data: bytes, log_time_ns: int, publish_time_ns: int | None = None) -> None:
-        """Append one CDR payload to a registered topic."""
-        cid = self._channels[topic]
-        seq = self._sequence[cid]
-        self._sequence[cid] = seq + 1
-        try:  # a full chunk is written out here: a full disk shows up first in this call
-            self._writer.add_message(
-                channel_id=cid,
-                log_time=int(log_time_ns),
-                data=data,
-                publish_time=int(log_time_ns if publish_time_ns is None else publish_time_ns),
-                sequence=seq,
-            )
-        except OSError as err:
-            raise OSError(err.errno, err.strerror, str(self.temp_path)) from None
-        self.tick()
-
-    def write_many(self, topic: str, payloads: Sequence[bytes], log_time_ns: Iterable[int]) -> None:
-        """Append payloads in order, one per log time."""
-        self.write_interleaved([(topic, payloads, log_time_ns)])
-
-    def write_interleaved(self, streams: Sequence[tuple[str, Sequence[bytes], Iterable[int]]]) -> None:
-        """Append several topics' payloads merged by log time, so that a reader streaming the
-        file meets the channels together. Equal times keep the order of ``streams``, then of
-        the payloads within a stream; one stream is written in its own order."""
-        times = [np.asarray(t, np.int64) for _, _, t in streams]
-        for (_, payloads, _), t in zip(streams, times, strict=True):
-            if len(payloads) != len(t):
-                raise ValueError(f"{len(payloads)} payloads but {len(t)} log times")
-        which = np.concatenate([np.full(len(t), k) for k, t in enumerate(times)])
-        within = np.concatenate([np.arange(len(t)) for t in times])
-        all_times = np.concatenate(times)
-        order = np.lexsort((within, which, all_times)) if len(streams) > 1 else slice(None)
-        for k, i, t in zip(*(a[order].tolist() for a in (which, within, all_times)), strict=True):
-            topic, payloads, _ = streams[k]
-            self.write(topic, payloads[i], t)
-
-    def add_metadata(self, name: str, values: dict[str, str]) -> None:
-        """A metadata record; values must be strings (JSON-encode structured ones)."""
-        self._writer.add_metadata(name, {k: str(v) for k, v in values.items()})
-
-    def tick(self) -> None:
-        """Close the open chunk if the flush interval has passed (call it from idle loops too)."""
-        now = time.monotonic()
-        if now - self._last_flush >= self.flush_interval_s:
-            self.flush()
-            self._last_flush = now
-
-    def flush(self) -> None:
-        try:
-            self._writer.flush()
-            self._file.flush()
-            os.fsync(self._file.fileno())
-        except OSError as err:
-            raise OSError(err.errno, err.strerror, str(self.temp_path)) from None
-
-    def close(self) -> Path:
-        """Finish the file (summary, index) and rename it to its final name; on failure (a full
-        disk) nothing is left under either name and the OSError names the file."""
-        if not self.closed:
-            try:
-                self._writer.finish()
-                self._file.flush()
-                os.fsync(self._file.fileno())
-                self._file.close()
-                os.replace(self.temp_path, self.path)
-            except OSError as err:
-                self.abort()
-                raise OSError(err.errno, err.strerror, str(self.path)) from None
-            self.closed = True
-        return self.path
-
-    def abort(self) -> None:
-        """Drop the file: nothing is left under either name."""
-        if not self.closed:
-            self.closed = True
-            with contextlib.suppress(OSError):  # closing flushes, which fails on a full disk
-                self._file.close()
-            with contextlib.suppress(OSError):
-                self.temp_path.unlink()
-
-    def __enter__(self) -> McapWriter:
-        return self
-
-    def __exit__(self, exc_type, exc, tb) -> None:
-        if exc_type is None:
-            self.close()
-        else:
-            self.abort()
 
 
 @dataclass

@@ -23,7 +23,8 @@ from demoreel.schemas import codec, registry
 from demoreel.schemas.arrays import MAX_POSITION_M, PoseSeries, SkeletonFrames, valid_poses, within_position_bound
 from demoreel.schemas.errors import InputError, untrusted_json
 from demoreel.schemas.layouts import INFERRED, NOT_TRACKED, RIGHT_ARM_JOINTS, TRACKED
-from demoreel.schemas.reader import McapContents, McapWriter, read_mcap
+from demoreel.schemas.reader import McapContents, read_mcap
+from demoreel.schemas.writer import McapWriter
 
 SKELETON_TOPIC = "/skeleton"
 # Consecutive frames further apart than this are a gap worth a warning (Kinect v2: 33 ms).

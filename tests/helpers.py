@@ -22,9 +22,8 @@ from hypothesis import strategies as hs
 from mcap.opcode import Opcode
 from rosbags.highlevel import AnyReader
 
-from demoreel.pipeline.derived.contents import Derived, IkStatus, JointPlan, JointStates, PlanStatus, WindowStats
-from demoreel.pipeline.derived.file import (
-    derived_path_for,
+from demoreel.pipeline.contents import Derived, IkStatus, JointPlan, JointStates, PlanStatus, WindowStats
+from demoreel.pipeline.derived.codec import (
     encode_histograms,
     encode_ik_status,
     encode_joint_states,
@@ -32,15 +31,17 @@ from demoreel.pipeline.derived.file import (
     encode_plan_status,
     encode_windows,
 )
+from demoreel.pipeline.derived.file import derived_path_for
 from demoreel.pipeline.robot import baxter, kinematics
 from demoreel.recorder.synthetic import write_synthetic
-from demoreel.replay.report.html import CHROMIUM_FLAGS
+from demoreel.replay.report.page import CHROMIUM_FLAGS
 from demoreel.schemas import codec, registry
 from demoreel.schemas.arrays import PoseSeries, SkeletonFrames
 from demoreel.schemas.errors import InputError
 from demoreel.schemas.layouts import KINECT_V2_JOINTS
-from demoreel.schemas.reader import CHUNK_SIZE, McapContents, McapWriter
+from demoreel.schemas.reader import McapContents
 from demoreel.schemas.take import read_take
+from demoreel.schemas.writer import CHUNK_SIZE, McapWriter
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -521,8 +522,9 @@ def untrusted_readers(
     from demoreel.pipeline.summary import summarize
     from demoreel.recorder.info import format_info, take_info
     from demoreel.recorder.recover import recover
-    from demoreel.replay.report.html import write_report
-    from demoreel.replay.take_view import format_report, frame_report, load_view
+    from demoreel.replay.frame import format_report, frame_report
+    from demoreel.replay.report.write import write_report
+    from demoreel.replay.take_view import load_view
     from demoreel.schemas.outputs import file_kind
     from demoreel.schemas.reader import read_mcap, stream_records
 

@@ -23,7 +23,7 @@ import pyarrow.parquet as pq
 import pytest
 from helpers import ROOT, rosbags_messages
 
-from demoreel.pipeline.archive import reprocess as archive
+from demoreel.pipeline import archive
 from demoreel.pipeline.archive.table import (
     ERROR,
     FAILED,
@@ -39,11 +39,14 @@ from demoreel.pipeline.config import load_config
 from demoreel.pipeline.runner import process_take
 from demoreel.pipeline.summary import COLUMNS
 from demoreel.recorder.synthetic import synthesize
+from demoreel.replay.report import archive_report
 from demoreel.schemas import codec, registry
+from demoreel.schemas.atomic import remove_stale_temps
 from demoreel.schemas.errors import InputError
-from demoreel.schemas.outputs import REPORT, SUMMARY, file_kind, remove_stale_temps
-from demoreel.schemas.reader import McapWriter, read_mcap
+from demoreel.schemas.outputs import REPORT, SUMMARY, file_kind
+from demoreel.schemas.reader import read_mcap
 from demoreel.schemas.take import write_take
+from demoreel.schemas.writer import McapWriter
 
 PRESET = "pick-place"
 GOOD = ("s1/a.mcap", "s1/b.mcap", "s2/c.mcap", "s2/deep/d.mcap")
@@ -267,27 +270,33 @@ def test_text_output_lists_the_failures(local_run):
     assert lines[-1] == f"{root / 'report.html'} is up to date (made from these files)"
 
 
+def _reprocessed(root, cfg, **kw):
+    """An archive run and its report, as ``demoreel reprocess`` makes them one after the other."""
+    run = archive.reprocess([root], cfg, **kw)
+    return run, archive_report(run, cfg.report)
+
+
 def test_a_changed_take_or_config_is_processed_again_and_force_does_all(tmp_path):
     root = write_archive(tmp_path / "arch", good=("a.mcap", "b.mcap"), broken=False, seconds=3)
     cfg = load_config(preset=PRESET)
-    run = archive.reprocess([root], cfg, workers=1)
+    run, report = _reprocessed(root, cfg, workers=1)
     assert [r.status for r in run.rows] == [PROCESSED, PROCESSED] and run.ok
-    assert run.report == root / "report.html" and not run.report_up_to_date
-    assert run.report.read_text().count('<section class="take"') == 2
+    assert report.path == root / "report.html" and not report.up_to_date
+    assert report.path.read_text().count('<section class="take"') == 2
     synthesize("pour", seed=77, duration_s=3).write(root / "c.mcap")
     (root / "b.mcap").unlink()
     synthesize("pour", seed=78, duration_s=3).write(root / "b.mcap")  # same name, other bytes
-    run = archive.reprocess([root], cfg, workers=1)
+    run, report = _reprocessed(root, cfg, workers=1)
     assert [r.status for r in run.rows] == [UP_TO_DATE, PROCESSED, PROCESSED]
-    assert not run.report_up_to_date and run.report.read_text().count('<section class="take"') == 3
+    assert not report.up_to_date and report.path.read_text().count('<section class="take"') == 3
     # only the [report] thresholds change: no take is processed, the report is written again
     strict = dataclasses.replace(cfg, report=dataclasses.replace(cfg.report, max_discarded_fraction=0.0))
-    made = run.report.stat().st_mtime_ns
-    run = archive.reprocess([root], strict, workers=1)
+    made = report.path.stat().st_mtime_ns
+    run, report = _reprocessed(root, strict, workers=1)
     assert [r.status for r in run.rows] == [UP_TO_DATE] * 3 and run.workers == 0
-    assert not run.report_up_to_date and run.report.stat().st_mtime_ns != made
-    assert run.report.read_text().count("max_discarded_fraction") >= 3  # every take crosses it now
-    assert archive.reprocess([root], strict, workers=1).report_up_to_date
+    assert not report.up_to_date and report.path.stat().st_mtime_ns != made
+    assert report.path.read_text().count("max_discarded_fraction") >= 3  # every take crosses it now
+    assert _reprocessed(root, strict, workers=1)[1].up_to_date
     other = dataclasses.replace(cfg, clean=dataclasses.replace(cfg.clean, gaussian_sigma=2.0))
     run = archive.reprocess([root], other, workers=1, batch=2)
     assert [r.status for r in run.rows] == [PROCESSED] * 3

@@ -12,7 +12,7 @@ from helpers import write_ntu
 
 from demoreel.recorder.importers import formats as importers
 from demoreel.schemas.errors import InputError
-from demoreel.schemas.reader import McapWriter
+from demoreel.schemas.writer import McapWriter
 
 HEADER = (
     "timestamp,SpineBase_x,SpineBase_y,SpineBase_z,SpineBase_state,WristRight_x,WristRight_y,"

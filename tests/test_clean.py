@@ -9,13 +9,12 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as hs
 
-from demoreel.pipeline.clean import frames, orientation
+from demoreel.pipeline.clean import clean_take, frames, orientation
 from demoreel.pipeline.clean import windows as clean
 from demoreel.pipeline.clean.accuracy import accuracy
 from demoreel.pipeline.clean.frames import ArmRecords, TakeError
 from demoreel.pipeline.clean.smooth import offset_and_smooth
 from demoreel.pipeline.config import CleanConfig
-from demoreel.pipeline.steps import clean_take
 from demoreel.schemas.arrays import PoseSeries
 
 W, H, T = np.zeros(3), np.array([0.0, 0.0, 0.1]), np.array([0.06, 0.0, 0.03])  # cos(WT, WH) ~ 0.447

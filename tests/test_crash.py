@@ -13,7 +13,7 @@ import time
 import numpy as np
 from helpers import make_frames, rosbags_messages, start_recorder
 
-from demoreel.recorder.live import wire as live
+from demoreel.recorder import live
 from demoreel.recorder.recover import recover
 from demoreel.schemas.errors import InputError
 from demoreel.schemas.take import read_take

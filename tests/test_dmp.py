@@ -5,7 +5,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from demoreel.pipeline.config import DmpConfig
-from demoreel.pipeline.derived.contents import DmpModel
+from demoreel.pipeline.contents import DmpModel
 from demoreel.pipeline.dmp import primitive as dmp
 from demoreel.pipeline.dmp.learn import Demonstration, learn
 from demoreel.pipeline.robot.baxter import RIGHT_ARM_JOINTS

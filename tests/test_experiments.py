@@ -5,8 +5,8 @@ import json
 import pytest
 
 from demoreel.cli.demo import DEMO_TAKES
+from demoreel.pipeline import derived as dv
 from demoreel.pipeline.config import load_config
-from demoreel.pipeline.derived import file as dv
 from demoreel.pipeline.dmp.experiments import END_TURNS_DEG, _queries, end_turn_rotation, run_experiments
 from demoreel.pipeline.runner import process_take
 from demoreel.recorder.synthetic import write_synthetic

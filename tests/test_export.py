@@ -6,9 +6,9 @@ import dataclasses
 import numpy as np
 import pytest
 
+from demoreel.pipeline import derived as dv
 from demoreel.pipeline.config import load_config
-from demoreel.pipeline.derived import file as dv
-from demoreel.pipeline.derived.contents import JointPlan
+from demoreel.pipeline.contents import JointPlan
 from demoreel.pipeline.robot.baxter import RIGHT_ARM_JOINTS
 from demoreel.pipeline.runner import process_take
 from demoreel.recorder.synthetic import write_synthetic

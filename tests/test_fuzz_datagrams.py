@@ -15,7 +15,7 @@ from helpers import JSON_VALUES, fuzz_settings
 from hypothesis import given
 from hypothesis import strategies as hs
 
-from demoreel.recorder.live import wire as live
+from demoreel.recorder import live
 from demoreel.schemas.errors import InputError
 from demoreel.schemas.take import read_take
 

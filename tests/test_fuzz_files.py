@@ -31,7 +31,7 @@ from hypothesis import given
 from hypothesis import strategies as hs
 from mcap.writer import CompressionType, Writer
 
-from demoreel.pipeline.derived import file as dv
+from demoreel.pipeline import derived as dv
 from demoreel.recorder.recover import recover
 from demoreel.schemas import registry
 from demoreel.schemas.errors import InputError

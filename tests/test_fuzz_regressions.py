@@ -13,14 +13,15 @@ from helpers import rewrite_mcap
 
 from demoreel.cli import main
 from demoreel.pipeline.config import ReportConfig, load_config
-from demoreel.pipeline.derived.file import encode_path, read_derived, read_plan_status
+from demoreel.pipeline.derived.codec import encode_path
+from demoreel.pipeline.derived.file import read_derived, read_plan_status
 from demoreel.pipeline.dmp.export import export_baxter_csv
 from demoreel.pipeline.dmp.stage import derived_config
 from demoreel.pipeline.ik.summary import ik_summary
 from demoreel.pipeline.summary import summarize
+from demoreel.recorder import live
 from demoreel.recorder.info import take_info
-from demoreel.recorder.live import wire as live
-from demoreel.replay.report.html import write_report
+from demoreel.replay.report.write import write_report
 from demoreel.replay.take_view import load_view
 from demoreel.schemas import codec, registry
 from demoreel.schemas.arrays import PoseSeries

@@ -334,9 +334,9 @@ def test_solving_with_stamps_checks_the_steps_and_refuses_bad_stamps():
 def test_joint_speed_goals_on_synthetic_takes(demo):
     """The issue's goals on seeds 0-4 with the preset: no step over a velocity limit, and no
     joint step over 0.5 rad per 0.5 s that the ground truth's own IK path does not make."""
+    from demoreel.pipeline.clean import clean_take
     from demoreel.pipeline.clean.accuracy import truth_at
     from demoreel.pipeline.ik.speed import speed_check, step_durations_s
-    from demoreel.pipeline.steps import clean_take
     from demoreel.recorder.synthetic import synthesize
 
     cfg = load_config(preset=demo)

@@ -12,8 +12,8 @@ from demoreel.recorder.info import format_info, take_info
 from demoreel.recorder.synthetic import synthesize
 from demoreel.schemas import arrays, codec, registry
 from demoreel.schemas.layouts import KINECT_V2_JOINTS, TRACKED
-from demoreel.schemas.reader import McapWriter
 from demoreel.schemas.take import write_take
+from demoreel.schemas.writer import McapWriter
 
 
 @pytest.fixture(scope="module")

@@ -30,7 +30,7 @@ def hand_cosine(positions_cam: np.ndarray, names: tuple[str, ...], i: int) -> fl
 
 
 def test_report_numbers_match_the_take_and_derived_file(view):
-    from demoreel.replay.take_view import frame_report
+    from demoreel.replay.frame import frame_report
 
     take, d = view.take, view.derived
     r = frame_report(view, 3.3)
@@ -60,7 +60,8 @@ def test_report_numbers_match_the_take_and_derived_file(view):
 
 
 def test_verdict_and_reason_for_kept_and_discarded_records(view):
-    from demoreel.replay.take_view import COSINE, KEPT, format_report, frame_report
+    from demoreel.pipeline.clean.windows import COSINE, KEPT
+    from demoreel.replay.frame import format_report, frame_report
 
     kept = int(np.flatnonzero(view.verdict == KEPT)[0])
     dropped = int(np.flatnonzero(view.verdict == COSINE)[0])
@@ -72,7 +73,9 @@ def test_verdict_and_reason_for_kept_and_discarded_records(view):
 
 
 def test_a_frame_with_a_missing_thumb_is_undefined(tmp_path):
-    from demoreel.replay.take_view import UNDEFINED, frame_report, load_view
+    from demoreel.pipeline.clean.windows import UNDEFINED
+    from demoreel.replay.frame import frame_report
+    from demoreel.replay.take_view import load_view
     from demoreel.schemas.take import read_take, write_take
 
     src = make_take(tmp_path, "src", seconds=3.0)
@@ -113,7 +116,7 @@ def test_cli_bad_input(take, cli, tmp_path, args, message):
 
 def test_inspect_imports_neither_torch_nor_rerun(take):
     code = (
-        "import sys; from demoreel.cli.replay import inspect; from demoreel.replay.take_view import frame_report, load_view;"
+        "import sys; from demoreel.cli.inspect import inspect; from demoreel.replay.frame import frame_report; from demoreel.replay.take_view import load_view;"
         f"frame_report(load_view({str(take)!r}), 1.0);"
         "print(sorted(m for m in ('torch', 'rerun', 'pytorch_kinematics') if m in sys.modules))"
     )
@@ -124,7 +127,8 @@ def test_inspect_imports_neither_torch_nor_rerun(take):
 def test_the_derived_files_cleaning_config_decides_the_verdicts(tmp_path, view):
     """A derived file made with a stricter cosine threshold (and a key from another code
     version) re-runs the filter with that threshold."""
-    from demoreel.replay.take_view import COSINE, load_view
+    from demoreel.pipeline.clean.windows import COSINE
+    from demoreel.replay.take_view import load_view
 
     take = make_take(tmp_path, seconds=12.0)  # the same seed as `view`'s take
     make_derived(take, config=json.dumps({"clean": {"cosine_max": 0.6, "from_the_future": 1}}))
@@ -140,9 +144,9 @@ def test_the_derived_files_cleaning_config_decides_the_verdicts(tmp_path, view):
 def test_verdicts_agree_with_the_cleaning_stage(tmp_path, clean):
     """The replay's per-record verdict is the cleaning stage's keep mask, rule for rule."""
     from demoreel.pipeline.clean.frames import arm_in_robot_frame
-    from demoreel.pipeline.clean.windows import clean_windows
+    from demoreel.pipeline.clean.windows import KEPT, TRACKING_STATE, clean_windows
     from demoreel.pipeline.config import config_from_dict
-    from demoreel.replay.take_view import KEPT, TRACKING, load_view
+    from demoreel.replay.take_view import load_view
 
     take = make_take(tmp_path, seconds=20.0, seed=4)
     make_derived(take, config=json.dumps({"clean": clean}))
@@ -152,7 +156,7 @@ def test_verdicts_agree_with_the_cleaning_stage(tmp_path, clean):
     windowed, stats = clean_windows(arm, cfg)
     np.testing.assert_array_equal(view.verdict == KEPT, windowed.keep)
     np.testing.assert_array_equal(view.window, windowed.windows.index)
-    assert int((view.verdict == TRACKING).sum()) == stats.discarded_by_tracking_state
+    assert int((view.verdict == TRACKING_STATE).sum()) == stats.discarded_by_tracking_state
     if clean.get("reject_inferred"):  # bad-hand bursts hold Inferred hands with plausible thumbs
         assert stats.discarded_by_tracking_state > 0
 
@@ -162,7 +166,8 @@ def test_ground_truth_is_shown_with_the_offsets_of_the_derived_files_config(tmp_
     from demoreel.pipeline.config import load_config
     from demoreel.pipeline.runner import process_take
     from demoreel.recorder.synthetic import write_synthetic
-    from demoreel.replay.take_view import frame_report, load_view
+    from demoreel.replay.frame import frame_report
+    from demoreel.replay.take_view import load_view
 
     take = write_synthetic(tmp_path / "pick.mcap", "pick-place", seed=3, noise="none")
     config = load_config(preset="pick-place")

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from helpers import make_frames, rosbags_messages, start_recorder
 
-from demoreel.recorder.live import wire as live
+from demoreel.recorder import live
 from demoreel.recorder.synthetic import synthesize
 from demoreel.schemas.take import read_take
 

@@ -16,13 +16,14 @@ import pytest
 from helpers import make_take, run_cli
 from mcap.reader import make_reader
 
-from demoreel.recorder.live import wire as live
+from demoreel.recorder import live
 from demoreel.recorder.recover import recover
 from demoreel.recorder.synthetic import write_synthetic
+from demoreel.schemas.atomic import temp_path_for
 from demoreel.schemas.errors import InputError
-from demoreel.schemas.outputs import temp_path_for
-from demoreel.schemas.reader import McapWriter, read_mcap
+from demoreel.schemas.reader import read_mcap
 from demoreel.schemas.take import read_take
+from demoreel.schemas.writer import McapWriter
 
 
 def _sha(path: Path) -> str:

@@ -251,10 +251,9 @@ THESIS_POSE_SHA256 = {
 def test_the_thesis_orientation_is_one_config_away_byte_for_byte(demo, seed):
     import hashlib
 
-    from demoreel.pipeline.clean import frames, smooth
+    from demoreel.pipeline.clean import clean_take, frames, smooth
     from demoreel.pipeline.clean import windows as clean
     from demoreel.pipeline.config import load_config
-    from demoreel.pipeline.steps import clean_take
     from demoreel.recorder.synthetic import synthesize
     from demoreel.schemas import codec
 
@@ -284,9 +283,9 @@ def test_orientation_goals_on_synthetic_takes(demo):
     position-only (thesis) pipeline's, the same position, and no orientation change between
     consecutive poses over 30 deg unless the ground truth turns that fast over the same step."""
 
+    from demoreel.pipeline.clean import clean_take
     from demoreel.pipeline.clean.accuracy import accuracy, orientation_steps_deg, truth_at
     from demoreel.pipeline.config import load_config
-    from demoreel.pipeline.steps import clean_take
     from demoreel.recorder.synthetic import synthesize
 
     cfg = load_config(preset=demo).clean
@@ -336,10 +335,10 @@ def test_a_run_of_outliers_is_eaten_from_its_edges(seed):
     middle sees mostly bad neighbours. The repeated passes flag it all."""
     import dataclasses
 
+    from demoreel.pipeline.clean import clean_take
     from demoreel.pipeline.clean.accuracy import truth_at
     from demoreel.pipeline.clean.orientation import _hampel_pass
     from demoreel.pipeline.config import CleanConfig
-    from demoreel.pipeline.steps import clean_take
     from demoreel.recorder.synthetic import synthesize
 
     st = synthesize("pour", seed=seed)

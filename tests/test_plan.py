@@ -9,9 +9,10 @@ import numpy as np
 import pytest
 from helpers import rosbags_messages
 
+from demoreel.pipeline import derived as dv
 from demoreel.pipeline.config import load_config
-from demoreel.pipeline.derived import file as dv
-from demoreel.pipeline.derived.contents import JointPlan
+from demoreel.pipeline.contents import JointPlan
+from demoreel.pipeline.derived.codec import decode_plan
 from demoreel.pipeline.dmp import primitive as dmp
 from demoreel.pipeline.dmp.plan import first_violation, velocity_jump
 from demoreel.pipeline.robot import kinematics
@@ -118,7 +119,7 @@ def test_plan_adds_a_plan_rewrites_the_file_atomically_and_records_the_query(cle
     d = dv.read_derived(derived)
     st = d.dmp_plan_status["left10"]
     assert st.source == "command" and st.goal_offset_m == (0.0, 0.1, 0.0) and d.dmp_model.k_gain == 150
-    assert d.dmp_plans["left10"].positions.tolist() != dv.decode_plan(after["/dmp/plan/left10"][0]).positions.tolist()
+    assert d.dmp_plans["left10"].positions.tolist() != decode_plan(after["/dmp/plan/left10"][0]).positions.tolist()
 
 
 def test_a_goal_out_of_reach_is_an_ik_failed_status_not_a_plan(clean, tmp_path, cli):
@@ -205,7 +206,7 @@ def test_a_model_whose_arrays_do_not_fit_together_is_an_input_error(clean, tmp_p
 
 
 def test_the_recording_summary_lists_every_plan_with_its_status(clean):
-    from demoreel.replay.rerun.recording import summary_markdown
+    from demoreel.replay.rerun.summary import summary_markdown
     from demoreel.replay.take_view import load_view
 
     text = summary_markdown(load_view(clean["pour"].with_name("pour.mcap")))

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from helpers import PATH_PLAN, PLAN, make_derived, make_take, read_rrd, verify
 
-from demoreel.pipeline.derived.contents import JointStates
+from demoreel.pipeline.contents import JointStates
 from demoreel.pipeline.derived.file import derived_path_for
 from demoreel.pipeline.robot import baxter, kinematics
 from demoreel.recorder.synthetic import write_synthetic
@@ -24,7 +24,8 @@ def take(tmp_path_factory) -> Path:
 
 @pytest.fixture(scope="module")
 def saved(take, tmp_path_factory):
-    from demoreel.replay.rerun.recording import ViewOptions, save_rrd
+    from demoreel.replay.rerun.recording import ViewOptions
+    from demoreel.replay.rerun.save import save_rrd
     from demoreel.replay.take_view import load_view
 
     view = load_view(take)
@@ -167,7 +168,7 @@ def test_plan_path_from_the_file_or_forward_kinematics(saved):
 
 def test_summary_reports_take_accuracy_and_ik(saved):
     from demoreel.pipeline.clean.accuracy import accuracy
-    from demoreel.replay.rerun.recording import summary_markdown
+    from demoreel.replay.rerun.summary import summary_markdown
 
     view = saved[0]
     text = summary_markdown(view)
@@ -301,13 +302,12 @@ def test_rerun_joint_transforms_compose_to_the_ik_forward_kinematics():
 
 def test_demo_step_saves_a_recording_per_take(tmp_path):
     """The step ``demoreel demo`` ends with: an .rrd per demonstration and how to open it."""
-    from demoreel.cli.demo import make_takes
-    from demoreel.replay.rerun.recording import save_demo_recordings
+    from demoreel.cli.demo import make_takes, save_recordings
 
     summary, lines = {"out": str(tmp_path), "takes": [], "steps": []}, []
     make_takes(tmp_path, summary, lines.append)
     make_derived(Path(summary["takes"][0]["path"]))  # one processed take, one not
-    save_demo_recordings(tmp_path, summary, lines.append)
+    save_recordings(tmp_path, summary, lines.append)
     for entry in summary["takes"]:
         rrd = Path(entry["rrd"])
         assert rrd.parent == tmp_path and rrd.name == Path(entry["path"]).name.replace(".mcap", ".rrd")

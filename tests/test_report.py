@@ -31,9 +31,12 @@ from demoreel.pipeline.derived.file import read_derived
 from demoreel.pipeline.runner import process_takes
 from demoreel.pipeline.summary import summarize
 from demoreel.recorder.synthetic import write_synthetic
+from demoreel.replay import report
 from demoreel.replay.report import figures
-from demoreel.replay.report import html as report_html
-from demoreel.replay.report import take as report
+from demoreel.replay.report.assets import PLOTLY_BUNDLE, plotly_js, plotly_js_version
+from demoreel.replay.report.packing import pack_numbers, payload_specs, unpack_numbers
+from demoreel.replay.report.page import PLANS_NOTE, RUNS_NOTE, render, take_section
+from demoreel.replay.report.write import read_section
 from demoreel.replay.take_view import derived_config, load_view
 from demoreel.schemas.outputs import file_kind
 
@@ -61,7 +64,7 @@ def _payloads(text: str, unpack: bool = True) -> dict[str, dict]:
     the page's script does, or as they travel)."""
     out = {}
     for pid, b64 in re.findall(r'<script type="application/gzip\+base64" id="([^"]+)">([^<]*)</script>', text):
-        out[pid] = report_html.payload_specs(b64) if unpack else json.loads(gzip.decompress(base64.b64decode(b64)))
+        out[pid] = payload_specs(b64) if unpack else json.loads(gzip.decompress(base64.b64decode(b64)))
     return out
 
 
@@ -183,7 +186,7 @@ def test_the_experiments_run_for_one_take_and_not_for_an_archive(archive):
     from demoreel.pipeline.dmp.stage import derived_config as made_with
 
     view = load_view(archive / "pour.mcap")
-    section = report_html.read_section(archive / "pour.mcap", None, ReportConfig(), 2000, run_experiments=True)
+    section = read_section(archive / "pour.mcap", None, ReportConfig(), 2000, run_experiments=True)
     ex = section.report.experiments
     assert ex.to_json() == run_experiments(view.derived, made_with(view.derived)).to_json()
     (fig,) = [f for f in section.figures if f.key == "early-turn"]
@@ -192,17 +195,17 @@ def test_the_experiments_run_for_one_take_and_not_for_an_archive(archive):
     joint = next(t for t in fig.spec["data"] if t["name"] == "joint")
     assert joint["x"] == [e.end_turn_deg for e in study]
     assert joint["y"] == pytest.approx([getattr(e.joint, measure) for e in study], abs=1e-3)
-    html = report_html.take_section(0, section)[0]
+    html = take_section(0, section)[0]
     assert "Experiments: the thesis's generalisation queries" in html
     assert html.count("<tr>") >= len(ex.experiments) + len(ex.boundary)
     # more takes than [report] experiments_max_takes: not run, and the section says so
     cfg = ReportConfig()
-    other = report_html.read_section(archive / "pour.mcap", None, cfg, 300)
+    other = read_section(archive / "pour.mcap", None, cfg, 300)
     assert other.report.experiments is None and other.report.experiments_note == "not asked for"
     assert "early-turn" not in {f.key for f in other.figures}
-    assert "demoreel experiments" in report_html.take_section(0, other)[0]
+    assert "demoreel experiments" in take_section(0, other)[0]
     # a take without a DMP model has no experiments and no note
-    planned = report_html.read_section(archive / "planned.mcap", None, cfg, 300, run_experiments=True)
+    planned = read_section(archive / "planned.mcap", None, cfg, 300, run_experiments=True)
     assert planned.report.experiments is None and planned.report.experiments_note == ""
 
 
@@ -303,12 +306,12 @@ def test_long_series_are_cut_to_min_and_max_per_bin_and_the_figure_says_so(archi
 
 
 def test_the_embedded_plotly_js_is_the_pinned_plotly_version_and_draws_every_trace_type_used(archive):
-    assert report_html.plotly_js_version() == plotly.offline.get_plotlyjs_version()
-    head = report_html.PLOTLY_BUNDLE.read_text()[:300]
+    assert plotly_js_version() == plotly.offline.get_plotlyjs_version()
+    head = PLOTLY_BUNDLE.read_text()[:300]
     assert "(cartesian - minified)" in head
-    bundle = report_html.plotly_js()
+    bundle = plotly_js()
     pages = [
-        report_html.render([report_html.read_section(archive / n, None, ReportConfig(), 2000)], None, "now")
+        render([read_section(archive / n, None, ReportConfig(), 2000)], None, "now")
         for n in ("pour.mcap", "planned.mcap")
     ]
     used = {t["type"] for page in pages for spec in _payloads(page).values() for f in spec.values() for t in f["data"]}
@@ -322,12 +325,12 @@ def test_numbers_travel_as_integer_steps_and_come_back_exactly():
     series = np.cumsum(rng.normal(size=400)) * 0.01
     series[[0, 7, 8, 399]] = np.nan  # gaps, at the ends too
     for vals in (figures.values(series, 3), list(figures.values(series, 2)), figures.values(series * 1e4, 0)):
-        packed = report_html.pack_numbers(vals)
-        assert set(packed) == {"e", "d"} and report_html.unpack_numbers(packed) == list(vals)
+        packed = pack_numbers(vals)
+        assert set(packed) == {"e", "d"} and unpack_numbers(packed) == list(vals)
         assert len(json.dumps(packed)) < 0.7 * len(json.dumps(vals))  # small integers: shorter, and they compress
-    assert report_html.pack_numbers(figures.values(series, 3))["e"] == 3
+    assert pack_numbers(figures.values(series, 3))["e"] == 3
     for left in (["a"] * 20, [1.0, 2.0], [None] * 20, [0.1234567] * 20):  # text, short, empty, 7 decimals
-        assert report_html.pack_numbers(left) == left
+        assert pack_numbers(left) == left
 
 
 def test_an_archive_page_rounds_its_figures_to_what_they_show(archive):
@@ -348,8 +351,8 @@ def test_an_archive_page_rounds_its_figures_to_what_they_show(archive):
     for f in figs.values():
         go.Figure(figures.overview(f).spec)
     # an archive's sections are overviews, a take's own page is not
-    one = report_html.read_section(archive / "pour.mcap", None, ReportConfig(), 300)
-    many = report_html.read_section(archive / "pour.mcap", None, ReportConfig(), 300, overview=True)
+    one = read_section(archive / "pour.mcap", None, ReportConfig(), 300)
+    many = read_section(archive / "pour.mcap", None, ReportConfig(), 300, overview=True)
     key = lambda s: next(f for f in s.figures if f.key == "plans").spec["data"][8]["y"]
     assert key(one) == figs["plans"].spec["data"][8]["y"] and key(many) == plans.spec["data"][8]["y"]
 
@@ -374,7 +377,7 @@ def test_one_take_report_is_one_self_contained_file(archive, tmp_path):
     text = out.read_text()
     assert file_kind(out) == "report"
     assert text.count("plotly.js (cartesian - minified) v") == 1  # embedded once
-    ours = text.replace(report_html.plotly_js(), "")  # plotly.js holds its own (unused) links
+    ours = text.replace(plotly_js(), "")  # plotly.js holds its own (unused) links
     assert not re.search(r"""(src|href)=["']?(https?:|//)""", ours) and "<link" not in ours
     assert "Content-Security-Policy" in text and "default-src 'none'" in text
     specs = _payloads(text)["data-0"]
@@ -408,7 +411,7 @@ def test_an_archive_report_lists_every_take_worst_first_and_exits_1_for_an_unrea
     assert text.count("plotly.js (cartesian - minified) v") == 1
     assert "distributions" in _payloads(text)["data-archive"]
     # what the tables mean is said once, not per take
-    assert text.count(report_html.RUNS_NOTE) == 1 and text.count(report_html.PLANS_NOTE) == 1
+    assert text.count(RUNS_NOTE) == 1 and text.count(PLANS_NOTE) == 1
     # an archive: its takes' experiments were not run, and their sections say why
     assert "the report has 5 takes, more than [report] experiments_max_takes = 1" in text
     assert not any("early-turn" in specs for specs in _payloads(text).values())
@@ -467,11 +470,11 @@ def test_bad_arguments_are_one_line_and_exit_2_and_change_nothing(archive, tmp_p
 
 def test_a_missing_or_foreign_derived_file_is_the_takes_error_with_its_raw_coordinates(archive, tmp_path):
     shutil.copy(archive / "pour.mcap", tmp_path / "pour.mcap")
-    s = report_html.read_section(tmp_path / "pour.mcap", None, ReportConfig(), 500)
+    s = read_section(tmp_path / "pour.mcap", None, ReportConfig(), 500)
     assert s.report.error.endswith("no derived file (run `demoreel process " + str(tmp_path / "pour.mcap") + "`)")
     assert [f.key for f in s.figures] == ["raw"]
     shutil.copy(archive / "pick-place.derived.mcap", tmp_path / "pour.derived.mcap")  # another take's
-    s = report_html.read_section(tmp_path / "pour.mcap", None, ReportConfig(), 500)
+    s = read_section(tmp_path / "pour.mcap", None, ReportConfig(), 500)
     assert "provenance: made from pick-place.mcap" in s.report.error and s.report.summary is None
     assert read_derived(tmp_path / "pour.derived.mcap").provenance["input"] == "pick-place.mcap"
 

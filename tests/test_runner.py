@@ -7,8 +7,9 @@ import numpy as np
 import pytest
 from rosbags.highlevel import AnyReader
 
+from demoreel.pipeline import contents
+from demoreel.pipeline import derived as dv
 from demoreel.pipeline.config import PipelineConfig, config_from_dict, load_config
-from demoreel.pipeline.derived import file as dv
 from demoreel.pipeline.derived.provenance import code_version, is_up_to_date
 from demoreel.pipeline.robot import baxter
 from demoreel.pipeline.runner import process_take, process_takes
@@ -120,7 +121,7 @@ def test_rosbags_reads_every_channel_with_only_the_stored_definitions(takes, tmp
 
 def test_derived_round_trip_with_ik_and_plans(tmp_path):
     k = 4
-    ws = dv.WindowStats(
+    ws = contents.WindowStats(
         np.arange(k),
         np.arange(k) * 5 + 2,
         np.arange(k) * 5,
@@ -136,8 +137,8 @@ def test_derived_round_trip_with_ik_and_plans(tmp_path):
     )
     pose = PoseSeries(ws.stamp_ns[ws.has_pose], np.ones((3, 3)), np.tile([0, 0, 0, 1.0], (3, 1)), "base")
     names = tuple(f"right_{j}" for j in ("s0", "s1", "e0", "e1", "w0", "w1", "w2"))
-    js = dv.JointStates(pose.stamp_ns, names, np.arange(21.0).reshape(3, 7))
-    st = dv.IkStatus(
+    js = contents.JointStates(pose.stamp_ns, names, np.arange(21.0).reshape(3, 7))
+    st = contents.IkStatus(
         pose.stamp_ns,
         np.array([0, 2, 3]),
         np.array([True, False, True]),
@@ -149,11 +150,13 @@ def test_derived_round_trip_with_ik_and_plans(tmp_path):
         np.array([0.0, 1.25, 0.5]),
         ("", "right_w0", "right_s1"),
     )
-    plan = dv.JointPlan(7, names, np.array([0.0, 0.5, 1.0]), np.arange(21.0).reshape(3, 7), np.ones((3, 7)))
+    plan = contents.JointPlan(7, names, np.array([0.0, 0.5, 1.0]), np.arange(21.0).reshape(3, 7), np.ones((3, 7)))
     # columns picked by index give rows that are not contiguous in memory: still encodable
     order = [6, 5, 4, 3, 2, 1, 0]
-    picked = dv.JointPlan(7, tuple(names[i] for i in order), plan.time_from_start_s, plan.positions[:, order], None)
-    src = dv.Derived(ws, pose, {}, {"x": "y"}, js, st, {"goal_left": plan, "picked": picked})
+    picked = contents.JointPlan(
+        7, tuple(names[i] for i in order), plan.time_from_start_s, plan.positions[:, order], None
+    )
+    src = contents.Derived(ws, pose, {}, {"x": "y"}, js, st, {"goal_left": plan, "picked": picked})
     back = dv.read_derived(dv.write_derived(tmp_path / "t.derived.mcap", src))
     np.testing.assert_array_equal(back.windows.records_discarded, ws.records_discarded)
     np.testing.assert_array_equal(back.windows.orientation_outlier, ws.orientation_outlier)
@@ -274,7 +277,7 @@ def test_a_later_stage_is_one_step_in_the_list(takes):
 def test_a_derived_file_of_another_definition_is_one_line_not_a_traceback(takes, tmp_path, cli):
     from demoreel.schemas import registry
     from demoreel.schemas.errors import InputError
-    from demoreel.schemas.reader import McapWriter
+    from demoreel.schemas.writer import McapWriter
 
     good = process_take(takes["pour"], PipelineConfig(), out_dir=tmp_path).derived
     contents = read_mcap(good)

@@ -169,8 +169,8 @@ def test_kinect_layout_has_25_joints_in_sdk_order():
 @pytest.mark.parametrize("tip", ["", "a", "right_hand", "right_gripper"])
 def test_ik_statuses_decode_in_bulk_as_rosbags_does(tip):
     """Every alignment the three strings give (the tip's length, reasons and joints of several lengths)."""
-    from demoreel.pipeline.derived.contents import IkStatus
-    from demoreel.pipeline.derived.file import _ik_status_in_bulk, decode_ik_status, encode_ik_status
+    from demoreel.pipeline.contents import IkStatus
+    from demoreel.pipeline.derived.codec import _ik_status_in_bulk, decode_ik_status, encode_ik_status
 
     rng = np.random.default_rng(3)
     n = 40

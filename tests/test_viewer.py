@@ -59,7 +59,8 @@ def _skeleton_green(img: np.ndarray) -> int:
 def rrd(tmp_path_factory) -> Path:
     from helpers import PLAN, verify
 
-    from demoreel.replay.rerun.recording import ViewOptions, save_rrd
+    from demoreel.replay.rerun.recording import ViewOptions
+    from demoreel.replay.rerun.save import save_rrd
     from demoreel.replay.take_view import load_view
 
     folder = tmp_path_factory.mktemp("viewer")

@@ -1,7 +1,19 @@
-"""The ``demoreel`` command: a thin layer over library functions.
+"""The ``demoreel`` command, the top floor: one module per subcommand, each a thin layer over
+library functions.
 
-Subcommands are contributed by the packages and imported only when invoked, so light
-commands (``info``, ``inspect``) never pay for importing torch or rerun.
+A subcommand's module is imported only when it is invoked, and imports the library inside the
+command, so ``--help`` and light commands (``info``, ``inspect``) never pay for torch or rerun.
+
+- :mod:`~demoreel.cli.demo` ``demo``: what a new user runs first
+- :mod:`~demoreel.cli.synth`, :mod:`~demoreel.cli.import_`, :mod:`~demoreel.cli.record`,
+  :mod:`~demoreel.cli.stream_synth`, :mod:`~demoreel.cli.recover`, :mod:`~demoreel.cli.info`:
+  takes
+- :mod:`~demoreel.cli.process`, :mod:`~demoreel.cli.plan`, :mod:`~demoreel.cli.experiments`,
+  :mod:`~demoreel.cli.export`, :mod:`~demoreel.cli.reprocess`: derived files and archives
+- :mod:`~demoreel.cli.view`, :mod:`~demoreel.cli.inspect`, :mod:`~demoreel.cli.report`: replay
+- :mod:`~demoreel.cli.options` what several subcommands share: option types, the config and
+  metadata options, the progress bar
+- :mod:`~demoreel.cli.text` results as terminal text
 """
 
 from __future__ import annotations
@@ -16,21 +28,21 @@ from demoreel.schemas.errors import InputError
 
 # name -> "module:attribute" of a click command.
 COMMANDS = {
-    "synth": "demoreel.cli.synth:synth",
-    "import": "demoreel.cli.capture:import_",
-    "record": "demoreel.cli.capture:record",
-    "stream-synth": "demoreel.cli.capture:stream_synth",
-    "recover": "demoreel.cli.capture:recover",
-    "info": "demoreel.cli.synth:info",
-    "process": "demoreel.cli.process:process",
-    "plan": "demoreel.cli.dmp:plan",
-    "experiments": "demoreel.cli.dmp:experiments",
-    "export": "demoreel.cli.dmp:export",
-    "reprocess": "demoreel.cli.reprocess:reprocess_cmd",
-    "view": "demoreel.cli.replay:view",
-    "inspect": "demoreel.cli.replay:inspect",
-    "report": "demoreel.cli.replay:report",
     "demo": "demoreel.cli.demo:demo",
+    "synth": "demoreel.cli.synth:synth",
+    "import": "demoreel.cli.import_:import_",
+    "record": "demoreel.cli.record:record",
+    "stream-synth": "demoreel.cli.stream_synth:stream_synth",
+    "recover": "demoreel.cli.recover:recover",
+    "info": "demoreel.cli.info:info",
+    "process": "demoreel.cli.process:process",
+    "plan": "demoreel.cli.plan:plan",
+    "experiments": "demoreel.cli.experiments:experiments",
+    "export": "demoreel.cli.export:export",
+    "reprocess": "demoreel.cli.reprocess:reprocess_cmd",
+    "view": "demoreel.cli.view:view",
+    "inspect": "demoreel.cli.inspect:inspect",
+    "report": "demoreel.cli.report:report",
 }
 
 

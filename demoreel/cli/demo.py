@@ -105,7 +105,7 @@ def process_takes(out: Path, summary: dict, echo: Echo) -> None:
 def report_ik(out: Path, summary: dict, echo: Echo) -> None:
     """The ``[ik]`` stage's outcome per take (it ran in ``process``): success, residuals, and
     the joint speeds against the URDF's velocity limits."""
-    from demoreel.cli.process import ik_line
+    from demoreel.cli.text import ik_line
 
     for entry in summary["takes"]:
         ik = entry["result"].summary.ik if "result" in entry else None
@@ -116,7 +116,7 @@ def report_ik(out: Path, summary: dict, echo: Echo) -> None:
 def report_dmp(out: Path, summary: dict, echo: Echo) -> None:
     """The ``[dmp]`` stage's outcome per take (it ran in ``process``): the model, the
     reproduction and the thesis's plans of the preset."""
-    from demoreel.cli.process import dmp_line
+    from demoreel.cli.text import dmp_line
 
     for entry in summary["takes"]:
         dmp = entry["result"].summary.dmp if "result" in entry else None
@@ -127,7 +127,7 @@ def report_dmp(out: Path, summary: dict, echo: Echo) -> None:
 def run_experiments(out: Path, summary: dict, echo: Echo) -> None:
     """``demoreel experiments`` on each derived file: the thesis's queries in joint and
     cartesian mode, the early-turn study and the reachability boundary, as tables."""
-    from demoreel.cli.dmp import report_lines
+    from demoreel.cli.text import experiments_lines
     from demoreel.pipeline.derived.file import read_derived
     from demoreel.pipeline.dmp.experiments import run_experiments as experiments
     from demoreel.pipeline.dmp.stage import derived_config
@@ -139,23 +139,29 @@ def run_experiments(out: Path, summary: dict, echo: Echo) -> None:
         report = experiments(derived, derived_config(derived))
         entry["experiments"] = report.to_json()
         entry["experiments_report"] = report  # the quality report shows it too
-        for line in report_lines(report):
+        for line in experiments_lines(report):
             echo(line)
 
 
 def save_recordings(out: Path, summary: dict, echo: Echo) -> None:
-    """``DIR/NAME.rrd`` per demonstration (the Rerun recording, blueprint embedded) and how to
-    open it; rerun is imported only here."""
-    from demoreel.replay.rerun.recording import save_demo_recordings
+    """``DIR/NAME.rrd`` per demonstration (the Rerun recording, blueprint embedded, its ghost
+    arm on the first plan) and how to open it; rerun is imported only here."""
+    from demoreel.replay.rerun import ViewOptions, save_rrd, viewer_command
+    from demoreel.replay.take_view import load_view
 
-    save_demo_recordings(out, summary, echo)
+    for entry in summary["takes"]:
+        view = load_view(entry["path"])
+        plans = sorted((view.derived.dmp_plans or {}) if view.derived else {})
+        rrd = save_rrd(view, Path(out) / f"{view.name}.rrd", ViewOptions(plan=plans[0] if plans else None))
+        entry["rrd"] = str(rrd)
+        echo(f"recording {rrd}: open it with `{viewer_command()} {rrd}` (or `demoreel view {entry['path']}`)")
 
 
 def write_report(out: Path, summary: dict, echo: Echo) -> None:
     """``DIR/report.html``: the quality report of both demonstrations with their experiments
     (replacing the demo's own earlier report, never another file), and how to open it."""
     from demoreel.pipeline.config import ReportConfig
-    from demoreel.replay.report.html import write_report as write_html
+    from demoreel.replay.report.write import write_report as write_html
     from demoreel.schemas.outputs import REPORT, check_output
 
     path = check_output(out / "report.html", REPORT, replace=True, hint="choose another --out")

@@ -1,9 +1,11 @@
-"""Option types every ``demoreel`` subcommand shares: numbers that are finite and in range,
-network addresses. A bad value is click's usage error (one ``demoreel:`` line, exit 2)."""
+"""What several ``demoreel`` subcommands share: option types (numbers that are finite and in
+range, network addresses; a bad value is click's usage error, one ``demoreel:`` line, exit 2),
+the take-metadata and config options, and the progress bar."""
 
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import click
 
@@ -47,3 +49,51 @@ class Address(click.ParamType):
         if not sep or not host or not port.isdigit() or not lowest <= int(port) <= 65535:
             self.fail(f"{value!r} is not HOST:PORT (port {lowest}-65535)", param, ctx)
         return host.strip("[]"), int(port)
+
+
+# Takes in one batched IK solve at most: its buffers grow with the batch's poses.
+MAX_BATCH = 1000
+
+
+def config_options(command):
+    """The ``--config`` and ``--preset`` options of every command that runs the stages."""
+    command = click.option("--preset", help="Start from a named preset (pipeline/presets/NAME.toml).")(command)
+    return click.option(
+        "--config",
+        "config_path",
+        type=click.Path(path_type=Path),
+        help="Stage config (TOML); keys and defaults in the README.",
+    )(command)
+
+
+def progress_bar(name: str, console, *columns):
+    """One bar over all takes on ``console``: NAME, the bar, done/total, elapsed, ``columns``;
+    none when ``console`` is not a terminal (a log or a pipe would get only a blank line, which
+    then stood before an error's one line)."""
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    return Progress(
+        TextColumn(f"[bold]{name}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        *columns,
+        console=console,
+        transient=True,
+        disable=not console.is_terminal,
+    )
+
+
+META_OPTIONS = (
+    click.option("--subject", default=None, help="who demonstrated (take metadata)"),
+    click.option("--label", default=None, help="demonstration label, e.g. pick-place"),
+    click.option("--take", "take_no", type=Bounded(0, 2**31 - 1, kind=int), default=None, help="take number"),
+    click.option("--notes", default=None, help="free notes"),
+)
+
+
+def meta_options(fn):
+    """The take-metadata options of every command that writes a take."""
+    for opt in reversed(META_OPTIONS):
+        fn = opt(fn)
+    return fn

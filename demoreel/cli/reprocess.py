@@ -1,5 +1,6 @@
-"""``demoreel reprocess``: an archive of takes -> derived files and a summary, a thin layer over
-:func:`demoreel.pipeline.archive.reprocess.reprocess`."""
+"""``demoreel reprocess``: an archive of takes -> derived files, a summary and the archive's
+report; a thin layer over :func:`demoreel.pipeline.archive.reprocess` and
+:func:`demoreel.replay.report.archive_report`, which it runs one after the other."""
 
 from __future__ import annotations
 
@@ -10,11 +11,10 @@ from pathlib import Path
 
 import click
 
-from demoreel.cli.options import Bounded
-from demoreel.cli.process import MAX_BATCH, config_options, progress_bar
-from demoreel.pipeline.archive.reprocess import DEFAULT_BATCH, ArchiveRun, reprocess
-from demoreel.pipeline.archive.table import ERROR, FAILED, TakeRow
+from demoreel.cli.options import MAX_BATCH, Bounded, config_options, progress_bar
+from demoreel.pipeline.archive import DEFAULT_BATCH, ERROR, FAILED, ArchiveRun, TakeRow, reprocess
 from demoreel.pipeline.config import load_config
+from demoreel.replay.report import ArchiveReport, archive_report
 
 # Local worker processes at most: each is a Python process with torch (~300 MB).
 MAX_WORKERS = 256
@@ -24,16 +24,16 @@ def _jsonable(v):
     return None if isinstance(v, float) and not math.isfinite(v) else v
 
 
-def run_json(run: ArchiveRun) -> dict:
-    """What ``--json`` prints: the summary's rows and the run's totals."""
+def run_json(run: ArchiveRun, report: ArchiveReport) -> dict:
+    """What ``--json`` prints: the summary's rows, the run's totals and the report."""
     return {
         "takes": [{k: _jsonable(v) for k, v in r.flat().items()} for r in run.rows],
         "counts": run.counts(),
         "summary": {"parquet": str(run.summary_parquet), "csv": str(run.summary_csv)},
-        "report": None if run.report is None else str(run.report),
-        "report_up_to_date": run.report_up_to_date,
-        "report_wall_s": run.report_wall_s,
-        "wall_s": run.wall_s,
+        "report": str(report.path),
+        "report_up_to_date": report.up_to_date,
+        "report_wall_s": report.wall_s,
+        "wall_s": run.wall_s + report.wall_s,
         "workers": run.workers,
         "scheduler": run.scheduler,
     }
@@ -98,9 +98,6 @@ def reprocess_cmd(
         def progress(rows: list[TakeRow], total: int) -> None:
             bar.update(task, total=total, advance=len(rows))
 
-        def reporting(done: int, total: int) -> None:  # the same bar, again, for the archive report
-            bar.update(task, description="report", total=total, completed=done)
-
         try:
             run = reprocess(
                 inputs,
@@ -111,24 +108,25 @@ def reprocess_cmd(
                 force=force,
                 batch=batch,
                 on_rows=progress,
-                on_report=reporting,
             )
         except KeyboardInterrupt:
             bar.stop()
             done = int(bar.tasks[0].completed)
             click.echo(f"demoreel reprocess: interrupted after {done} takes; run it again to go on", err=True)
             raise
+        bar.update(task, description="report", total=len(run.rows), completed=0)  # the same bar, again
+        report = archive_report(run, config.report, lambda _: bar.update(task, advance=1))
     if as_json:
-        json.dump(run_json(run), sys.stdout, indent=2, allow_nan=False)
+        json.dump(run_json(run, report), sys.stdout, indent=2, allow_nan=False)
         sys.stdout.write("\n")
     else:
-        for line in report_lines(run):
+        for line in report_lines(run, report):
             click.echo(line)
     if not run.ok:
         raise click.exceptions.Exit(1)
 
 
-def report_lines(run: ArchiveRun) -> list[str]:
+def report_lines(run: ArchiveRun, report: ArchiveReport) -> list[str]:
     """The text form: the counts, one line per failed take, where the summary and the report are."""
     counts = run.counts()
     n = len(run.rows)
@@ -138,15 +136,16 @@ def report_lines(run: ArchiveRun) -> list[str]:
         where = f"on {run.scheduler}, {run.workers} worker threads"
     else:
         where = f"{run.workers} worker processes"
-    rate = f", {n / run.wall_s:.1f} takes/s" if run.wall_s > 0 else ""
+    wall_s = run.wall_s + report.wall_s
+    rate = f", {n / wall_s:.1f} takes/s" if wall_s > 0 else ""
     lines = [
-        f"reprocess: {n} takes: " + ", ".join(f"{c} {s}" for s, c in counts.items()) + f" in {run.wall_s:.1f} s"
+        f"reprocess: {n} takes: " + ", ".join(f"{c} {s}" for s, c in counts.items()) + f" in {wall_s:.1f} s"
         f" ({where}{rate})"
     ]
     lines += [f"{r.status}: {r.error}" for r in run.rows if r.status in (FAILED, ERROR)]
     lines.append(f"wrote {run.summary_parquet} and {run.summary_csv}")
-    if run.report is not None and run.report_up_to_date:
-        lines.append(f"{run.report} is up to date (made from these files)")
-    elif run.report is not None:
-        lines.append(f"wrote {run.report}")
+    if report.up_to_date:
+        lines.append(f"{report.path} is up to date (made from these files)")
+    else:
+        lines.append(f"wrote {report.path}")
     return lines

@@ -1,8 +1,7 @@
-"""``demoreel synth | info``: thin click layers over the synthetic demonstrator and the summary."""
+"""``demoreel synth``: a synthetic Kinect v2 take of one of the thesis's demonstrations."""
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import click
@@ -53,22 +52,3 @@ def synth(demo: str, out: Path, seed: int, noise: str, duration_s: float | None)
             f"{ev['thumb_collapse_frames']} thumb-collapse frames, {ev['dropped_frames']} dropped"
         )
     click.echo(f"{path}: {demo}, {len(st.frames)} frames, {span:.2f} s, seed {seed}{extra}")
-
-
-@click.command("info")
-@click.argument("file", type=click.Path(dir_okay=False, path_type=Path))
-@click.option("--json", "as_json", is_flag=True, help="print the summary as JSON")
-@click.option(
-    "--gap",
-    "gap_s",
-    type=Bounded(0, 3600),
-    default=0.2,
-    show_default=True,
-    help="warn about gaps between consecutive frames longer than this (s)",
-)
-def info(file: Path, as_json: bool, gap_s: float) -> None:
-    """Channels, duration, layout, metadata, right-arm tracking and frame gaps of FILE."""
-    from demoreel.recorder.info import format_info, take_info
-
-    summary = take_info(file, gap_s=gap_s)
-    click.echo(json.dumps(summary, indent=2) if as_json else format_info(summary))

@@ -29,9 +29,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from demoreel.pipeline.summary import COLUMNS
+from demoreel.schemas.atomic import temp_path_for
 from demoreel.schemas.errors import InputError
 from demoreel.schemas.outputs import SUMMARY_CSV_HEADER, SUMMARY_PARQUET_KEY
-from demoreel.schemas.reader import temp_path_for
 
 Value = str | int | float | bool | None
 

@@ -20,7 +20,7 @@ import numpy as np
 
 from demoreel.pipeline.clean.frames import ArmRecords, TakeError
 from demoreel.pipeline.config import CleanConfig
-from demoreel.pipeline.derived.contents import AXES, POINTS, Histogram, WindowStats
+from demoreel.pipeline.contents import AXES, POINTS, Histogram, WindowStats
 from demoreel.schemas.layouts import INFERRED, NOT_TRACKED
 
 # Why a record was discarded, or not: one code per record (:func:`record_verdicts`).

@@ -12,11 +12,12 @@ import functools
 import hashlib
 from pathlib import Path
 
-from demoreel import __version__
 from demoreel.pipeline.config import PipelineConfig
+from demoreel.pipeline.contents import Derived
 from demoreel.pipeline.derived.file import read_provenance
-from demoreel.schemas.errors import InputError
+from demoreel.schemas.errors import InputError, untrusted_json
 from demoreel.schemas.take import sha256_file
+from demoreel.schemas.version import __version__
 
 # The sources whose every byte goes into the code version: a change to a stage, a codec or a
 # message definition makes older derived files out of date.
@@ -64,3 +65,15 @@ def is_up_to_date(
         and prov.get("code_version") == code_version()
         and prov.get("input_sha256") == (take_sha256 or sha256_file(take))
     )
+
+
+def provenance_config(derived: Derived) -> dict:
+    """The stage config recorded in the provenance, parsed (``{}`` without one); ``InputError``
+    naming the file when it is not a JSON object (a file someone else wrote is untrusted)."""
+    try:
+        data = untrusted_json(derived.provenance.get("config", "{}"))
+    except ValueError as err:
+        raise InputError(derived.path or "", "provenance", f"config is not JSON ({err})") from None
+    if not isinstance(data, dict):
+        raise InputError(derived.path or "", "provenance", "config is not a JSON object")
+    return data

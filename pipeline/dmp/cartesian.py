@@ -39,7 +39,7 @@ from scipy.interpolate import CubicSpline
 from scipy.spatial.transform import Rotation
 
 from demoreel.pipeline.config import DmpConfig
-from demoreel.pipeline.derived.contents import DmpModel, WindowStats
+from demoreel.pipeline.contents import DmpModel, WindowStats
 from demoreel.pipeline.dmp import primitive as dmp
 from demoreel.pipeline.dmp.early_turn import translation_done_index
 from demoreel.pipeline.dmp.learn import Demonstration, learn, on_window_grid

@@ -30,7 +30,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from demoreel.pipeline.config import REPRODUCE, PipelineConfig, PlanQuery
-from demoreel.pipeline.derived.contents import PLAN_OK, SOURCE_CONFIG, Derived, PlanStatus
+from demoreel.pipeline.contents import PLAN_OK, SOURCE_CONFIG, Derived, PlanStatus
 from demoreel.pipeline.dmp.learn import joint_demonstration
 from demoreel.pipeline.dmp.plan import AXES, Planner, plan_batch, planner_of
 

@@ -17,11 +17,13 @@ from pathlib import Path
 
 import numpy as np
 
-from demoreel.pipeline.derived.contents import JointPlan
-from demoreel.pipeline.derived.file import PLAN_PREFIX, read_derived
+from demoreel.pipeline.contents import JointPlan
+from demoreel.pipeline.derived.file import read_derived
+from demoreel.pipeline.derived.topics import PLAN_PREFIX
 from demoreel.pipeline.robot import kinematics
+from demoreel.schemas.atomic import written_atomically
 from demoreel.schemas.errors import InputError
-from demoreel.schemas.outputs import check_output, written_atomically
+from demoreel.schemas.outputs import check_output
 
 
 def row_violation(plan: JointPlan, chain: kinematics.SerialChain) -> tuple[int, str] | None:

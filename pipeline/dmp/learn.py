@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from demoreel.pipeline.config import DmpConfig
-from demoreel.pipeline.derived.contents import DmpModel, IkStatus, JointStates, WindowStats
+from demoreel.pipeline.contents import DmpModel, IkStatus, JointStates, WindowStats
 from demoreel.pipeline.dmp import primitive as dmp
 from demoreel.schemas.arrays import NS
 

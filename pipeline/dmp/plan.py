@@ -8,7 +8,7 @@ solutions (the solution nearest the seed among the multi-start's), and the joint
 from one to the other. In ``cartesian`` mode
 (:mod:`demoreel.pipeline.dmp.cartesian`) the endpoint path itself is planned and solved. Either
 way the plan is checked against the URDF's position and velocity limits and measured
-(:class:`~demoreel.pipeline.derived.contents.PlanStatus`): status, joint MSE against the demonstration,
+(:class:`~demoreel.pipeline.contents.PlanStatus`): status, joint MSE against the demonstration,
 final pose error, largest joint speed, the early-turn measure.
 
 :func:`plan_batch` plans any number of queries of any number of takes with one batched IK
@@ -26,7 +26,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from demoreel.pipeline.config import DmpConfig, IkConfig, PlanQuery
-from demoreel.pipeline.derived.contents import (
+from demoreel.pipeline.contents import (
     PLAN_IK_FAILED,
     PLAN_LIMITS_VIOLATED,
     PLAN_OK,
@@ -113,7 +113,7 @@ class Planner:
 @dataclass(frozen=True)
 class PlanOutcome:
     """One planned query: the trajectory and its endpoint path (None when the IK failed) and
-    its :class:`~demoreel.pipeline.derived.contents.PlanStatus`."""
+    its :class:`~demoreel.pipeline.contents.PlanStatus`."""
 
     plan: JointPlan | None
     path: PoseSeries | None

@@ -43,7 +43,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import expm
 
-from demoreel.pipeline.derived.contents import DmpModel
+from demoreel.pipeline.contents import DmpModel
 
 # Gauss-Legendre nodes per integration step (see the module docstring).
 _QUADRATURE_NODES = 4

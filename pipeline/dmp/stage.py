@@ -15,8 +15,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 from demoreel.pipeline.config import REPRODUCE, PipelineConfig, PlanQuery, config_from_dict
-from demoreel.pipeline.derived.contents import SOURCE_BUILTIN, SOURCE_COMMAND, SOURCE_CONFIG, Derived, PlanStatus
-from demoreel.pipeline.derived.file import provenance_config
+from demoreel.pipeline.contents import SOURCE_BUILTIN, SOURCE_COMMAND, SOURCE_CONFIG, Derived, PlanStatus
+from demoreel.pipeline.derived.provenance import provenance_config
 from demoreel.pipeline.dmp.cartesian import learn_cartesian
 from demoreel.pipeline.dmp.learn import DemonstrationError, DmpStats, joint_demonstration, learn_joints
 from demoreel.pipeline.dmp.plan import PlanOutcome, plan_batch, planner_of

@@ -1,1 +1,50 @@
-"""TODO"""
+"""Baxter's right arm: its facts, its URDF and a float64 forward kinematics of our own.
+
+- :mod:`~demoreel.pipeline.robot.baxter` joint names, limits, the neutral pose, the tip links
+  and where the URDF lives
+- :mod:`~demoreel.pipeline.robot.kinematics` float64 forward kinematics of a serial URDF chain
+  (independent of pytorch-kinematics: every IK solution is checked with it), quaternion and
+  residual helpers
+- :mod:`~demoreel.pipeline.robot.reachable` pose sequences the arm can follow by
+  construction, to test and benchmark IK
+"""
+
+from demoreel.pipeline.robot.baxter import (
+    BASE_LINK,
+    NEUTRAL_RAD,
+    RIGHT_ARM_JOINTS,
+    RIGHT_ARM_LIMITS_RAD,
+    TIP_LINKS,
+    urdf_path,
+    urdf_text,
+)
+from demoreel.pipeline.robot.kinematics import (
+    SerialChain,
+    baxter_right_arm,
+    forward_kinematics,
+    parse_chain,
+    pose_residuals,
+    quat_xyzw_from_rotation,
+    rotation_angle_deg,
+    rotation_from_quat_xyzw,
+    within_limits,
+)
+
+__all__ = [
+    "BASE_LINK",
+    "NEUTRAL_RAD",
+    "RIGHT_ARM_JOINTS",
+    "RIGHT_ARM_LIMITS_RAD",
+    "TIP_LINKS",
+    "SerialChain",
+    "baxter_right_arm",
+    "forward_kinematics",
+    "parse_chain",
+    "pose_residuals",
+    "quat_xyzw_from_rotation",
+    "rotation_angle_deg",
+    "rotation_from_quat_xyzw",
+    "urdf_path",
+    "urdf_text",
+    "within_limits",
+]

@@ -25,26 +25,24 @@ Entity paths (README, "What the recording shows"):
 
 from __future__ import annotations
 
-import os
-import sys
 import uuid
 from collections.abc import Callable
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from demoreel.pipeline.derived.contents import AXES, POINTS
+from demoreel.pipeline.clean.windows import KEPT
+from demoreel.pipeline.contents import AXES, POINTS
 from demoreel.pipeline.robot import baxter
 from demoreel.replay.rerun import robot
-from demoreel.replay.take_view import COSINE, KEPT, TakeView, arm_order
+from demoreel.replay.rerun.blueprint import FRAME, TIME, blueprint
+from demoreel.replay.rerun.summary import summary_markdown
+from demoreel.replay.take_view import TakeView, arm_order
 from demoreel.schemas.errors import InputError
 from demoreel.schemas.layouts import KINECT_V2_BONES, RIGHT_ARM_JOINTS
-from demoreel.schemas.outputs import RRD, check_output, written_atomically
 
-TIME, FRAME = "time", "frame"
 PERSON_FRAME = "person"
 APPLICATION_ID = "demoreel"
 
@@ -524,164 +522,6 @@ def _log_ground_truth(rec: rr.RecordingStream, view: TakeView) -> None:
     )
 
 
-# --------------------------------------------------------------------------------- summary
-
-
-def summary_markdown(view: TakeView) -> str:
-    """The text panel: what the take is, how clean it was, how IK and plans went."""
-    take, d, m = view.take, view.derived, view.take.meta
-    n = len(take.skeleton)
-    dur = float(view.time_s[-1]) if n else 0.0
-    lines = [
-        f"# {view.name}",
-        "",
-        f"- **subject** {m.subject} · **demonstration** {m.label or '—'} · **take** {m.take}",
-        f"- **source** {m.source or '—'} · **device** {m.device} · {m.frame_rate:g} Hz · recorded {m.recorded_at or '—'}",
-        f"- {n} frames, {dur:.1f} s, layout {take.skeleton.layout}",
-    ]
-    if m.notes:
-        lines.append(f"- notes: {m.notes}")
-    kept = view.verdict == KEPT
-    lines += [
-        "",
-        "## Cleaning",
-        f"- cosine filter (cos > {view.clean.cosine_max}): {int((view.verdict == COSINE).sum())} "
-        f"records discarded, {int((~kept).sum())} in all ({100 * (1 - kept.mean()):.1f} %)",
-    ]
-    if d is None:
-        lines.append("- no derived file: run `demoreel process` on the take")
-    else:
-        ws = d.windows
-        lines.append(
-            f"- {len(ws)} windows of {view.clean.window_s:g} s, {int((~ws.has_pose).sum())} without a pose; "
-            f"max range wrist {100 * np.nanmax(ws.range_m[:, 0], initial=0):.1f} cm, "
-            f"max std {100 * np.nanmax(ws.std_m[:, 0], initial=0):.1f} cm"
-        )
-        spread = ws.orientation_spread_deg[ws.has_pose]
-        if np.isfinite(spread).any():
-            lines.append(
-                f"- orientation: {int(ws.orientation_outlier.sum())} outlier windows filled from their neighbours; "
-                f"records' angular spread median {np.nanmedian(spread):.1f} deg, max {np.nanmax(spread):.1f} deg"
-            )
-        gt = take.ground_truth
-        if gt is not None and len(gt) > 1 and len(d.pose):
-            from demoreel.pipeline.clean.accuracy import accuracy
-
-            acc = accuracy(d.pose, gt, view.clean.offsets)
-            lines += [
-                "",
-                "## Accuracy against ground truth",
-                f"- cleaned wrist pose vs truth over {acc.poses} poses (offsets removed): position RMSE "
-                f"{acc.position_rmse_cm:.2f} cm, orientation RMSE {acc.orientation_rmse_deg:.1f} deg",
-            ]
-            if acc.max_orientation_step_deg is not None:
-                lines.append(
-                    f"- largest orientation change between consecutive poses {acc.max_orientation_step_deg:.1f} deg "
-                    f"(the truth's over the same steps {acc.truth_max_orientation_step_deg:.1f} deg)"
-                )
-        if d.ik_status is not None and len(d.ik_status) and d.ik_joint_states is not None:
-            from demoreel.pipeline.ik.summary import ik_summary
-
-            st = d.ik_status
-            ik = ik_summary(
-                st.success,
-                st.position_residual_m,
-                st.orientation_residual_deg,
-                st.reason,
-                d.ik_joint_states.position,
-                st.tip,
-                st.stamp_ns,
-            )
-            failed = ", ".join(f"{r} {c}" for r, c in sorted(ik.failures.items())) or "none failed"
-            lines += [
-                "",
-                "## IK",
-                f"- tip {ik.tip}: {ik.solved}/{ik.poses} poses solved; {failed}",
-                f"- residual: median {ik.median_position_residual_mm:.2f} mm, "
-                f"max {ik.max_position_residual_mm:.2f} mm, "
-                f"max {ik.max_orientation_residual_deg:.2f} deg; largest joint step {ik.max_joint_step_rad:.2f} rad",
-            ]
-            if ik.steps_over_velocity_limit is not None and ik.worst_joint is not None:
-                lines.append(
-                    f"- joint speeds: {ik.steps_over_velocity_limit} of {ik.poses - 1} steps over the URDF "
-                    f"velocity limits; fastest {ik.worst_joint} {ik.worst_joint_speed_rad_s:.2f} rad/s "
-                    f"({100 * ik.max_speed_ratio:.0f}% of its {ik.worst_joint_limit_rad_s:g} rad/s)"
-                )
-        if d.dmp_plans or d.dmp_plan_status:
-            status = d.dmp_plan_status or {}
-            plans = d.dmp_plans or {}
-            lines += ["", "## DMP plans"]
-            for name in sorted(set(plans) | set(status)):
-                p, st = plans.get(name), status.get(name)
-                text = f"- `{name}`: "
-                if p is None:
-                    text += "no trajectory"
-                elif len(p.time_from_start_s):
-                    text += f"{len(p.time_from_start_s)} points over {p.time_from_start_s[-1]:.2f} s"
-                else:
-                    text += "empty"
-                if st is not None:
-                    text += f", {st.mode}, **{st.status}**" + (f" ({st.detail})" if st.detail else "")
-                lines.append(text)
-        prov = d.provenance
-        if prov:
-            lines += [
-                "",
-                "## Provenance",
-                f"- {d.path.name if d.path else ''}: code {prov.get('code_version', '?')}, "
-                f"config sha256 {prov.get('config_sha256', '?')[:12]}, made {prov.get('made_at', '?')}",
-            ]
-    return "\n".join(lines) + "\n"
-
-
-# ------------------------------------------------------------------------------- blueprint
-
-
-def blueprint(view: TakeView) -> rrb.Blueprint:
-    """3D view and summary on the left, time series on the right, ``time`` selected."""
-    d = view.derived
-    tabs = [rrb.TimeSeriesView(name="quaternion", origin="/series/quat")]
-    if d is not None and (d.ik_joint_states is not None or d.dmp_plans):
-        tabs.insert(0, rrb.TimeSeriesView(name="joints: IK vs plans (rad)", origin="/series/joints"))
-    if d is not None:
-        tabs += [
-            rrb.TimeSeriesView(name="windows: discarded fraction", origin="/series/windows/discarded_fraction"),
-            rrb.TimeSeriesView(name="windows: range (cm)", origin="/series/windows/range_cm"),
-            rrb.TimeSeriesView(name="windows: std (cm)", origin="/series/windows/std_cm"),
-            rrb.TimeSeriesView(
-                name="windows: orientation spread (deg)", origin="/series/windows/orientation_spread_deg"
-            ),
-        ]
-        if d.ik_status is not None:
-            tabs.append(rrb.TimeSeriesView(name="IK residuals", origin="/series/ik"))
-    eye = rrb.EyeControls3D(position=(2.3, -2.9, 1.1), look_target=(0.3, -0.7, 0.0), eye_up=(0, 0, 1))
-    return rrb.Blueprint(
-        rrb.Horizontal(
-            rrb.Vertical(
-                rrb.Spatial3DView(
-                    name="robot and demonstrator",
-                    origin="/",
-                    eye_controls=eye,
-                    contents=["/robot/**", "/skeleton/**", "/clean/**", "/plan/**", "/plan_arm/**", "/ground_truth/**"],
-                ),
-                rrb.TextDocumentView(name="summary", origin="/summary"),
-                row_shares=[3, 1],
-            ),
-            rrb.Vertical(
-                *[
-                    rrb.TimeSeriesView(name=f"wrist {a} (m): raw, kept, clean", origin=f"/series/wrist/{a}")
-                    for a in AXES
-                ],
-                rrb.Tabs(*tabs),
-                row_shares=[1, 1, 1, 2],
-            ),
-            column_shares=[3, 2],
-        ),
-        rrb.TimePanel(timeline=TIME),
-        collapse_panels=False,
-    )
-
-
 # --------------------------------------------------------------------------------- builder
 
 
@@ -737,59 +577,3 @@ def build_recording(
         _log_plans(rec, view, options, assets)
     rec.log("/summary", rr.TextDocument(summary_markdown(view), media_type=rr.MediaType.MARKDOWN), static=True)
     return rec
-
-
-def save_rrd(view: TakeView, out: str | Path, options: ViewOptions = ViewOptions(), **kw) -> Path:
-    """Write the take's recording to ``out`` with its blueprint embedded as the default
-    (temporary name, then rename). ``out`` may replace an older recording, nothing else.
-
-    The recording is encoded in memory and written by this function, not by rerun's file
-    sink: when a disk fills, that sink's writer thread dies and rerun can wait for it forever;
-    here a full disk is an ``OSError`` naming ``out``, with nothing left behind.
-    """
-    out = Path(out)
-    inputs = [view.take.path] + ([view.derived.path] if view.derived is not None and view.derived.path else [])
-    check_output(out, RRD, inputs=inputs, replace=True, hint="choose another --save")
-    streams: list[rr.BinaryStream] = []
-
-    def to_memory(rec: rr.RecordingStream, bp: rrb.Blueprint) -> None:
-        streams.append(rec.binary_stream())
-        rec.send_blueprint(bp, make_active=False, make_default=True)
-
-    try:
-        rec = build_recording(view, options, sink=to_memory, **kw)
-        rec.flush()
-    finally:  # drained on failure too: rerun warns about a stream dropped with data in it
-        data = (streams[0].read(flush=True) if streams else None) or b""
-    rec.disconnect()
-    with written_atomically(out) as tmp, open(tmp, "wb") as f:
-        f.write(data)
-        f.flush()
-        os.fsync(f.fileno())
-    return out
-
-
-def save_demo_recordings(out: Path, summary: dict, echo: Callable[[str], None]) -> None:
-    """The ``demoreel demo`` step: ``DIR/NAME.rrd`` for each take of the summary (with its
-    derived file when the demo processed it), and how to open it."""
-    from demoreel.replay.take_view import load_view
-
-    for entry in summary["takes"]:
-        view = load_view(entry["path"])
-        plans = sorted((view.derived.dmp_plans or {}) if view.derived else {})
-        rrd = save_rrd(view, Path(out) / f"{view.name}.rrd", ViewOptions(plan=plans[0] if plans else None))
-        entry["rrd"] = str(rrd)
-        echo(f"recording {rrd}: open it with `{viewer_command()} {rrd}` (or `demoreel view {entry['path']}`)")
-
-
-def viewer_command() -> str:
-    """How to start the Rerun viewer: the one installed beside this interpreter if it is there
-    (``.venv/bin/rerun``), else ``rerun`` from PATH."""
-
-    beside = Path(sys.executable).parent / "rerun"
-    if beside.exists():
-        try:
-            return str(beside.relative_to(Path.cwd()))
-        except ValueError:
-            return str(beside)
-    return "rerun"

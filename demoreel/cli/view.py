@@ -1,14 +1,7 @@
-"""``demoreel view``, ``demoreel inspect`` and ``demoreel report``: thin click layers over
-replay's functions.
-
-``inspect`` and ``report`` import neither torch nor rerun; ``view`` imports rerun only when it
-runs.
-"""
+"""``demoreel view``: takes in Rerun, spawned, sent to a running viewer, served or saved."""
 
 from __future__ import annotations
 
-import glob
-import json
 import os
 import socket
 import sys
@@ -19,9 +12,7 @@ from urllib.parse import quote, urlparse
 import click
 
 from demoreel.cli.options import Bounded
-from demoreel.pipeline.derived.file import derived_path_for
 from demoreel.schemas.errors import InputError
-from demoreel.schemas.outputs import file_identity
 
 
 def take_paths(paths: tuple[Path, ...]) -> list[Path]:
@@ -151,7 +142,7 @@ def view(
 def _save(paths: list[Path], derived: Path | None, save: Path, options) -> None:
     """``view --save``: one ``.rrd`` per take, at ``save`` or (several takes, or an existing
     folder) as NAME.rrd inside the folder ``save``; a folder made here goes again on failure."""
-    from demoreel.replay.rerun.recording import save_rrd, viewer_command
+    from demoreel.replay.rerun.save import save_rrd, viewer_command
     from demoreel.replay.take_view import load_view
     from demoreel.schemas.outputs import RRD, check_distinct, check_output, made_output_folder
 
@@ -194,99 +185,3 @@ def _need_a_viewer(url: str, wait_s: float = 3.0, what: str = "no Rerun viewer a
             if time.monotonic() >= deadline:
                 raise InputError(url, "", f"{what} ({err.strerror or err}); start one with `rerun`") from None
             time.sleep(0.2)
-
-
-@click.command()
-@click.argument("take", type=click.Path(path_type=Path))
-@click.option("--at", "at_s", type=Bounded(-1e9, 1e9), required=True, help="Seconds since the take's first frame.")
-@click.option(
-    "--derived",
-    "derived",
-    type=click.Path(path_type=Path),
-    help="The derived file. Default: NAME.derived.mcap beside the take, if there.",
-)
-@click.option("--json", "as_json", is_flag=True, help="Print the report as JSON.")
-def inspect(take: Path, at_s: float, derived: Path | None, as_json: bool) -> None:
-    """One frame of a take: joints and states, its window, the cosine filter's verdict and why,
-    the window's pose, IK solution and residual."""
-    from demoreel.replay.take_view import format_report, frame_report, load_view
-
-    report = frame_report(load_view(take, derived), at_s)
-    click.echo(json.dumps(report, indent=2) if as_json else format_report(report))
-
-
-def _has_glob(p: Path) -> bool:
-    return any(c in str(p) for c in "*?[")
-
-
-def report_inputs(paths: tuple[Path, ...], derived_dir: Path | None = None) -> list[tuple[Path, Path | None]]:
-    """The takes a report covers, in order, each once, with its derived file (None: the one
-    beside it). PATHS are takes, derived files (standing for the take beside them), folders
-    (their takes) or glob patterns (``'archive/*.mcap'``, quoted so the shell leaves them)."""
-    takes: list[Path] = []
-    for p in paths:
-        if not p.exists() and _has_glob(p):
-            found = sorted(Path(x) for x in glob.glob(str(p)))
-            if not found:
-                raise InputError(p, "", "the pattern matches no file")
-            named = [f for f in found if f.is_dir() or f.suffix == ".mcap"]
-            takes += take_paths(tuple(named))
-        elif p.is_dir():
-            takes += take_paths((p,))
-        elif not p.exists():
-            raise InputError(p, "", "no such file")
-        else:
-            takes.append(p)
-    out: dict[tuple, Path] = {}  # one entry per file, however it was named
-    for t in takes:
-        if t.name.endswith(".derived.mcap"):  # a derived file stands for the take beside it
-            beside = t.with_name(t.name.removesuffix(".derived.mcap") + ".mcap")
-            if not beside.exists():
-                raise InputError(t, "", f"is a derived file and its take {beside.name} is not beside it")
-            t = beside
-        out.setdefault(file_identity(t), t)
-    return [(t, None if derived_dir is None else derived_path_for(t, derived_dir)) for t in out.values()]
-
-
-@click.command()
-@click.argument("paths", nargs=-1, required=True, type=click.Path(path_type=Path))
-@click.option("-o", "--out", "out", required=True, type=click.Path(path_type=Path), help="The HTML report to write.")
-@click.option(
-    "--config",
-    "config_path",
-    type=click.Path(path_type=Path),
-    help="TOML whose [report] section sets the thresholds (README, `[report]`).",
-)
-@click.option(
-    "--derived-dir",
-    type=click.Path(file_okay=False, path_type=Path),
-    help="Where the derived files are (process -o DIR). Default: beside each take.",
-)
-def report(paths: tuple[Path, ...], out: Path, config_path: Path | None, derived_dir: Path | None) -> None:
-    """Write one self-contained HTML quality report of PATHS: takes, derived files, folders or
-    quoted globs. One take: its section; several: an archive (flagged takes worst first,
-    distributions, a sortable table, a section per take). Exit status 1 when a take could not
-    be read (its row says why), 2 for bad arguments."""
-    from demoreel.pipeline.config import load_config
-    from demoreel.replay.report.html import write_report
-    from demoreel.schemas.outputs import REPORT, check_output
-
-    config = load_config(config_path).report
-    if derived_dir is not None and not derived_dir.is_dir():
-        raise InputError(derived_dir, "", "no such folder (--derived-dir)")
-    takes = report_inputs(paths, derived_dir)
-    inputs = [t for t, _ in takes] + [d for _, d in takes if d is not None]
-    inputs += [derived_path_for(t) for t, d in takes if d is None] + ([config_path] if config_path else [])
-    check_output(out, REPORT, inputs=inputs, replace=True, hint="choose another -o")
-    out.parent.mkdir(parents=True, exist_ok=True)
-    reports = write_report(out, takes, config)
-    failed = [r for r in reports if r.error]
-    for r in failed:
-        click.echo(f"demoreel: {r.error}" if str(r.take) in r.error else f"demoreel: {r.take}: {r.error}", err=True)
-    flagged = sum(1 for r in reports if r.flags and not r.error)
-    click.echo(
-        f"wrote {out}: {len(reports)} take{'s' if len(reports) != 1 else ''}, {flagged} flagged, "
-        f"{len(failed)} could not be read  (open it in a browser: file://{out.resolve()})"
-    )
-    if failed:
-        raise click.exceptions.Exit(1)

@@ -1,0 +1,117 @@
+"""UDP at both ends: the recorder's socket loop into a :class:`~demoreel.recorder.live.take.LiveTake`,
+and a sender that plays frames in real time."""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import socket
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+from demoreel.recorder.live.take import MAX_JUMP_S, LiveTake, RecordStats
+from demoreel.recorder.live.wire import frame_datagrams
+from demoreel.schemas.arrays import NS, SkeletonFrames
+from demoreel.schemas.errors import InputError
+
+POLL_S = 0.2  # socket timeout: the flush timer fires even when no datagram arrives
+MAX_DATAGRAM = 65_507
+
+
+def record_udp(
+    host: str,
+    port: int,
+    path: str | Path,
+    meta: dict | None = None,
+    *,
+    should_stop: Callable[[], bool] = lambda: False,
+    on_listening: Callable[[tuple[str, int]], None] | None = None,
+    max_jump_s: float = MAX_JUMP_S,
+) -> RecordStats:
+    """Receive frames on ``host:port`` into the take ``path`` until ``should_stop()``.
+
+    ``on_listening`` gets the bound address (port 0 asks the OS for one); a frame stamped more
+    than ``max_jump_s`` after the previous one is dropped. Returns the stats once the take is
+    closed and renamed.
+    """
+    sock = socket.socket(socket.AF_INET6 if ":" in host else socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 21)
+        try:
+            sock.bind((host, port))
+        except OSError as err:
+            raise InputError(f"{host}:{port}", "", f"cannot listen: {err.strerror or err}") from None
+        sock.settimeout(POLL_S)
+        bound = sock.getsockname()[:2]
+        take = LiveTake(path, meta, source=f"udp {bound[0]}:{bound[1]}", max_jump_s=max_jump_s)
+        try:
+            if on_listening is not None:
+                on_listening(bound)
+            while not should_stop():
+                try:
+                    data = sock.recv(MAX_DATAGRAM)
+                except TimeoutError:
+                    take.tick()
+                    continue
+                except InterruptedError:
+                    continue
+                take.receive(data, time.time_ns())
+        except KeyboardInterrupt:
+            pass  # Ctrl-C in a library caller: a clean close, like the CLI's signal handlers
+        except BaseException:
+            # a failure of the recorder itself (a full disk): keep the .part for `demoreel recover`
+            with contextlib.suppress(OSError):
+                take.flush()
+            raise
+        return take.close()
+    finally:
+        sock.close()
+
+
+def send_frames(
+    frames: SkeletonFrames,
+    host: str,
+    port: int,
+    *,
+    speed: float = 1.0,
+    hello: dict | None = None,
+    on_sent: Callable[[int, int], None] | None = None,
+    should_stop: Callable[[], bool] = lambda: False,
+) -> int:
+    """Send frames in real time (device time / ``speed``) to ``host:port``; returns frames sent.
+
+    ``on_sent(stamp_ns, sent_wall_ns)`` is called after each frame: the sender's log.
+    """
+    datagrams = frame_datagrams(frames)
+    try:
+        family, kind, proto, _, address = socket.getaddrinfo(host, port, type=socket.SOCK_DGRAM)[0]
+    except (OSError, UnicodeError) as err:
+        raise InputError(f"{host}:{port}", "", f"cannot send there: {getattr(err, 'strerror', None) or err}") from None
+    sock = socket.socket(family, kind, proto)
+    try:
+        if hello is not None:
+            _send(sock, json.dumps({"type": "hello", **hello}).encode(), address, host, port)
+        offset_s = (frames.stamp_ns - frames.stamp_ns[0]) / NS / speed
+        start = time.monotonic()
+        sent = 0
+        for i, data in enumerate(datagrams):
+            if should_stop():
+                break
+            delay = start + offset_s[i] - time.monotonic()
+            if delay > 0:
+                time.sleep(delay)
+            _send(sock, data, address, host, port)
+            sent += 1
+            if on_sent is not None:
+                on_sent(int(frames.stamp_ns[i]), time.time_ns())
+        return sent
+    finally:
+        sock.close()
+
+
+def _send(sock: socket.socket, data: bytes, address, host: str, port: int) -> None:
+    try:
+        sock.sendto(data, address)
+    except OSError as err:
+        raise InputError(f"{host}:{port}", "", f"cannot send there: {err.strerror or err}") from None

@@ -1,0 +1,59 @@
+"""A take's recording written to an ``.rrd`` file (its blueprint embedded as the default), and
+how to start the viewer that opens it."""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+
+import rerun as rr
+import rerun.blueprint as rrb
+
+from demoreel.replay.rerun.recording import ViewOptions, build_recording
+from demoreel.replay.take_view import TakeView
+from demoreel.schemas.atomic import written_atomically
+from demoreel.schemas.outputs import RRD, check_output
+
+
+def save_rrd(view: TakeView, out: str | Path, options: ViewOptions = ViewOptions(), **kw) -> Path:
+    """Write the take's recording to ``out`` with its blueprint embedded as the default
+    (temporary name, then rename). ``out`` may replace an older recording, nothing else.
+
+    The recording is encoded in memory and written by this function, not by rerun's file
+    sink: when a disk fills, that sink's writer thread dies and rerun can wait for it forever;
+    here a full disk is an ``OSError`` naming ``out``, with nothing left behind.
+    """
+    out = Path(out)
+    inputs = [view.take.path] + ([view.derived.path] if view.derived is not None and view.derived.path else [])
+    check_output(out, RRD, inputs=inputs, replace=True, hint="choose another --save")
+    streams: list[rr.BinaryStream] = []
+
+    def to_memory(rec: rr.RecordingStream, bp: rrb.Blueprint) -> None:
+        streams.append(rec.binary_stream())
+        rec.send_blueprint(bp, make_active=False, make_default=True)
+
+    try:
+        rec = build_recording(view, options, sink=to_memory, **kw)
+        rec.flush()
+    finally:  # drained on failure too: rerun warns about a stream dropped with data in it
+        data = (streams[0].read(flush=True) if streams else None) or b""
+    rec.disconnect()
+    with written_atomically(out) as tmp, open(tmp, "wb") as f:
+        f.write(data)
+        f.flush()
+        os.fsync(f.fileno())
+    return out
+
+
+def viewer_command() -> str:
+    """How to start the Rerun viewer: the one installed beside this interpreter if it is there
+    (``.venv/bin/rerun``), else ``rerun`` from PATH."""
+
+    beside = Path(sys.executable).parent / "rerun"
+    if beside.exists():
+        try:
+            return str(beside.relative_to(Path.cwd()))
+        except ValueError:
+            return str(beside)
+    return "rerun"
