@@ -10,7 +10,8 @@ import os
 from pathlib import Path
 
 import pytest
-from helpers import ARTIFACTS, FUZZ_PROFILE, run_cli
+from helpers.cli import ARTIFACTS, run_cli
+from helpers.fuzz import FUZZ_PROFILE
 from hypothesis import HealthCheck, settings
 
 _SLOW_OK = [HealthCheck.too_slow, HealthCheck.data_too_large, HealthCheck.function_scoped_fixture]

@@ -5,7 +5,7 @@ import subprocess
 import sys
 import zipfile
 
-from helpers import ROOT
+from helpers.cli import ROOT
 
 
 def test_wheel_holds_only_the_demoreel_namespace_with_msg_files_and_presets(tmp_path):

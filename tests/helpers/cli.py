@@ -1,0 +1,45 @@
+"""Running ``demoreel`` as a user does: a subprocess of the CLI, and the live recorder."""
+
+from __future__ import annotations
+
+import select
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+ARTIFACTS = ROOT / "artifacts"
+
+
+def run_cli(*args: str, check: bool = False, timeout: float = 300, **kw) -> subprocess.CompletedProcess:
+    """Run ``demoreel ARGS`` as a real subprocess (the installed entry point's module)."""
+    proc = subprocess.run(
+        [sys.executable, "-m", "demoreel.cli", *map(str, args)],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        cwd=kw.pop("cwd", ROOT),
+        **kw,
+    )
+    if check and proc.returncode != 0:
+        raise AssertionError(f"demoreel {' '.join(map(str, args))} -> {proc.returncode}\n{proc.stderr}")
+    return proc
+
+
+def start_recorder(out: Path, *args: str) -> tuple[subprocess.Popen, int]:
+    """``demoreel record`` on a free loopback port; returns the process and its port."""
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "demoreel.cli", "record", "--listen", "127.0.0.1:0", "-o", str(out), *args],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    ready, _, _ = select.select([proc.stderr], [], [], 60)
+    assert ready, "recorder did not start"
+    line = proc.stderr.readline()
+    assert "listening on 127.0.0.1:" in line, line
+    port = int(line.split("listening on 127.0.0.1:")[1].split(",")[0])
+    return proc, port

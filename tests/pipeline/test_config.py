@@ -1,0 +1,179 @@
+"""The stage config: one TOML, defaults, presets, and errors that name the key."""
+
+import dataclasses
+import json
+
+import pytest
+from helpers.cli import ROOT
+
+from demoreel.pipeline.config import (
+    CleanConfig,
+    PipelineConfig,
+    PlanQuery,
+    config_from_dict,
+    key_ranges,
+    load_config,
+    preset_names,
+)
+from demoreel.schemas.errors import InputError
+
+
+def test_defaults_are_the_documented_ones():
+    c = load_config().clean
+    assert c == CleanConfig()
+    assert (c.window_s, c.cosine_max, c.origin, c.offsets, c.gaussian_sigma) == (
+        0.5,
+        0.95,
+        "frame",
+        (0.0, 0.0, 0.0),
+        1.0,
+    )
+    assert (c.reject_not_tracked, c.reject_inferred, c.histogram_bins) == (False, False, 20)
+
+
+def test_presets_for_both_demonstrations_load_and_a_file_overrides_them(tmp_path):
+    assert {"pick-place", "pour"} <= set(preset_names())
+    for name in ("pick-place", "pour"):
+        assert load_config(preset=name).clean.reject_inferred is True
+    f = tmp_path / "c.toml"
+    f.write_text('preset = "pour"\n[clean]\ngaussian_sigma = 0\norigin = "median"\n')
+    c = load_config(f).clean
+    assert c.gaussian_sigma == 0.0 and c.origin == "median" and c.offsets == load_config(preset="pour").clean.offsets
+
+
+def test_config_json_and_sha_change_with_any_key():
+    a, b = PipelineConfig(), config_from_dict({"clean": {"cosine_max": 0.9}})
+    assert a.sha256() != b.sha256() and a.to_json() == PipelineConfig().to_json()
+    assert '"cosine_max":0.9' in b.to_json()
+
+
+@pytest.mark.parametrize(
+    "text, key",
+    [
+        ("[clean]\nwindow = 0.5\n", "clean.window"),
+        ('[clean]\nwindow_s = "half"\n', "clean.window_s"),
+        ("[clean]\noffsets = [0, 0]\n", "clean.offsets"),
+        ('[clean]\noffsets = [0, "a", 0]\n', "clean.offsets[1]"),
+        ('[clean]\norigin = "hips"\n', "clean.origin"),
+        ("[clean]\nreject_not_tracked = 1\n", "clean.reject_not_tracked"),
+        ("[clean]\nwindow_s = -1.0\n", "clean.window_s"),
+        ("[cleaning]\n", "cleaning"),
+        ('preset = "juggle"\n', "preset"),
+    ],
+)
+def test_bad_keys_are_input_errors_naming_the_key(tmp_path, text, key):
+    f = tmp_path / "bad.toml"
+    f.write_text(text)
+    with pytest.raises(InputError) as err:
+        load_config(f)
+    assert err.value.where == key and err.value.path == str(f)
+
+
+@pytest.mark.slow
+def test_cli_reports_config_errors_on_one_line_with_exit_2(tmp_path, cli):
+    f = tmp_path / "bad.toml"
+    f.write_text("[clean]\ncosine = 0.9\n")
+    take = tmp_path / "t.mcap"  # never opened: the config is checked first
+    for args, key in (([take, "--config", f], "clean.cosine"), ([take, "--preset", "juggle"], "preset")):
+        proc = cli("process", *args)
+        assert proc.returncode == 2 and "Traceback" not in proc.stderr
+        (line,) = proc.stderr.strip().splitlines()
+        assert line.startswith("demoreel: ") and f":{key}: " in line
+    f.write_text("[clean\n")
+    proc = cli("process", take, "--config", f)
+    assert proc.returncode == 2 and "invalid TOML" in proc.stderr
+
+
+def _readme_rows(section: str) -> dict[str, list[str]]:
+    """Rows of the README table whose header starts ``| `[SECTION]` key``: key -> cells."""
+    text = (ROOT / "README.md").read_text().split("\n")
+    start = next(i for i, line in enumerate(text) if line.startswith(f"| `{section}` key"))
+    rows = {}
+    for line in text[start + 2 :]:
+        if not line.startswith("| `"):
+            break
+        cells = [c.strip() for c in line.strip("|").split(" | ")]
+        rows[cells[0].strip("`")] = cells
+    return rows
+
+
+@pytest.mark.parametrize(
+    "section, cls",
+    [(f"[{f.name}]", type(getattr(PipelineConfig(), f.name))) for f in dataclasses.fields(PipelineConfig)]
+    + [("[[dmp.plan]]", PlanQuery)],
+)
+def test_the_readme_tables_list_every_key_with_its_default_and_range(section, cls):
+    rows, ranges = _readme_rows(section), key_ranges(cls)
+    assert set(rows) == {f.name for f in dataclasses.fields(cls)}
+    for f in dataclasses.fields(cls):
+        if f.default is dataclasses.MISSING:  # a required key: no default
+            assert rows[f.name][1] == "required", f.name
+        else:
+            default = json.loads(json.dumps(f.default))  # tuples as lists
+            assert json.loads(rows[f.name][1].strip("`")) == default, f.name
+        assert rows[f.name][2] == ranges.get(f.name, "—"), f.name
+
+
+def test_plan_queries_come_from_an_array_of_tables_and_are_checked(tmp_path):
+    f = tmp_path / "c.toml"
+    f.write_text(
+        '[dmp]\nd_gain = 10\n[[dmp.plan]]\nname = "up"\ngoal_offset_m = [0, 0, 0.1]\n'
+        '[[dmp.plan]]\nname = "turn"\ngoal_rotate_axis = "o"\ngoal_rotate_deg = -30\nmode = "cartesian"\n'
+    )
+    c = load_config(f).dmp
+    assert c.d_gain == 10.0 and c.k_gain == 100.0 and c.basis_functions == 0
+    assert c.plan == (
+        PlanQuery("up", goal_offset_m=(0.0, 0.0, 0.1)),
+        PlanQuery("turn", goal_rotate_axis="o", goal_rotate_deg=-30.0, mode="cartesian"),
+    )
+    assert load_config().dmp.d_gain == "critical" and load_config().dmp.plan == ()
+    for preset, basis in (("pick-place", 7), ("pour", 13)):
+        d = load_config(preset=preset).dmp
+        assert d.basis_functions == basis and len(d.plan) >= 2 and d.d_gain == "critical"
+    for text, key, what in (
+        ('[[dmp.plan]]\nname = "a"\n[[dmp.plan]]\nname = "a"\n', "dmp.plan[1].name", "listed twice"),
+        ('[[dmp.plan]]\nname = "reproduce"\n', "dmp.plan[0].name", "always planned"),
+        ('[[dmp.plan]]\nname = "a b"\n', "dmp.plan[0].name", "letters, digits"),
+        ("[[dmp.plan]]\ngoal_offset_m = [0, 0, 0]\n", "dmp.plan[0].name", "is required"),
+        ('[[dmp.plan]]\nname = "a"\ngoal_rotate_axis = "x"\n', "dmp.plan[0].goal_rotate_axis", "one of"),
+        ('[[dmp.plan]]\nname = "a"\ngoal_offset_m = [0, 7, 0]\n', "dmp.plan[0].goal_offset_m[1]", "[-5, 5]"),
+        ('[dmp]\nd_gain = "strong"\n', "dmp.d_gain", "a number or one of 'critical'"),
+        ("[dmp]\nd_gain = 5000\n", "dmp.d_gain", "must be in [0, 1000]"),
+        ("[dmp]\nplan = 3\n", "dmp.plan", "must be an array"),
+    ):
+        f.write_text(text)
+        with pytest.raises(InputError) as err:
+            load_config(f)
+        assert err.value.where.startswith(key) and what in err.value.what, (text, err.value)
+
+
+@pytest.mark.parametrize(
+    "text, key, what",
+    [
+        ("[clean]\nwindow_s = 1e-9\n", "clean.window_s", "must be in [0.05, 60]"),
+        ("[clean]\ngaussian_sigma = 1e9\n", "clean.gaussian_sigma", "must be in [0, 100]"),
+        ("[clean]\nhistogram_bins = 100000000\n", "clean.histogram_bins", "must be in [1, 1000]"),
+        ("[clean]\nwindow_s = inf\n", "clean.window_s", "finite"),
+        ("[clean]\noffsets = [0, nan, 0]\n", "clean.offsets[1]", "finite"),
+        ("[ik]\ntorch_threads = 100000\n", "ik.torch_threads", "must be in [1, 64]"),
+        ("[ik]\nseed = -1\n", "ik.seed", "must be in"),
+    ],
+)
+def test_numbers_out_of_their_range_or_not_finite_are_refused(tmp_path, text, key, what):
+    f = tmp_path / "bad.toml"
+    f.write_text(text)
+    with pytest.raises(InputError) as err:
+        load_config(f)
+    assert err.value.where == key and what in err.value.what
+
+
+def test_the_config_file_must_be_a_utf8_text_file(tmp_path):
+    bom = tmp_path / "bom.toml"
+    bom.write_bytes(b"\xef\xbb\xbf[clean]\ncosine_max = 0.9\n")
+    assert load_config(bom).clean.cosine_max == 0.9
+    with pytest.raises(InputError, match="is a directory"):
+        load_config(tmp_path)
+    binary = tmp_path / "take.toml"
+    binary.write_bytes(b"\x89MCAP0\r\n\x01\x00")
+    with pytest.raises(InputError, match="not UTF-8"):
+        load_config(binary)

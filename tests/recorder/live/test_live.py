@@ -1,0 +1,148 @@
+"""Live recording over UDP (loopback): wire format, the recorder's bookkeeping, clean shutdown."""
+
+from __future__ import annotations
+
+import json
+import signal
+import socket
+import threading
+from pathlib import Path
+
+import numpy as np
+import pytest
+from helpers.cli import start_recorder
+from helpers.takes import make_frames, rosbags_messages
+
+from demoreel.recorder import live
+from demoreel.recorder.synthetic import synthesize
+from demoreel.schemas.take import read_take
+
+# --- wire format ---------------------------------------------------------------------------
+
+
+def test_datagrams_round_trip_through_the_parser():
+    frames = make_frames(5)
+    for use_ticks in (False, True):
+        for i, data in enumerate(live.frame_datagrams(frames, use_ticks=use_ticks)):
+            f = live.parse_datagram(data)
+            assert f.stamp_ns == (frames.stamp_ns[i] // 100 * 100 if use_ticks else frames.stamp_ns[i])
+            np.testing.assert_array_equal(f.positions, frames.positions[i])
+            np.testing.assert_array_equal(f.states, frames.tracking_state[i])
+            assert f.body_id == 72057594037927999 and f.layout == "kinect_v2"
+    minimal = live.parse_datagram(json.dumps({"t": 1.5, "joints": [[0, 0, 1]] * 24 + [None]}).encode())
+    assert minimal.stamp_ns == 1_500_000_000 and minimal.body_id == 0
+    assert list(minimal.states[-2:]) == [2, 0]  # no states: tracked, and NotTracked where null
+    hello = live.parse_datagram(b'{"type": "hello", "subject": "ann", "take": 2}')
+    assert hello.meta == {"subject": "ann", "take": 2}
+
+
+@pytest.mark.parametrize(
+    "data, why",
+    [
+        (b"\xff\xfe", "not JSON"),
+        (b"[1, 2]", "not a JSON object"),
+        (b'{"t": 1, "joints": [[0, 0, 0]]}', "must list 25"),
+        (b'{"joints": []}', "exactly one of"),
+        (json.dumps({"t": 1, "ticks": 3, "joints": [[0, 0, 0]] * 25}).encode(), "exactly one of"),
+        (json.dumps({"ticks": 1.5, "joints": [[0, 0, 0]] * 25}).encode(), "integer"),
+        (json.dumps({"t": 1, "layout": "coco", "joints": [[0, 0, 0]] * 25}).encode(), "unknown layout"),
+        (json.dumps({"t": 1, "joints": [[0, 0]] * 25}).encode(), "[x, y, z]"),
+        (json.dumps({"t": 1, "joints": [["a", 0, 0]] * 25}).encode(), "[x, y, z]"),
+        (json.dumps({"t": 1, "joints": [None] * 25, "states": [2] * 25}).encode(), "marked tracked"),
+        (json.dumps({"t": 1, "joints": [[0, 0, 0]] * 25, "states": [3] * 25}).encode(), "0, 1, 2"),
+        (json.dumps({"t": 1, "body": True, "joints": [[0, 0, 0]] * 25}).encode(), "unsigned"),
+        (b'{"type": "hello", "colour": "red"}', "unknown keys"),
+    ],
+)
+def test_malformed_datagrams_say_why(data, why):
+    with pytest.raises(live.Malformed) as err:
+        live.parse_datagram(data)
+    assert why in str(err.value)
+
+
+def test_live_take_counts_what_it_drops_and_keeps_the_rest(tmp_path):
+    frames = make_frames(20)
+    grams = live.frame_datagrams(frames)
+    take = live.LiveTake(tmp_path / "t.mcap", {"subject": "cli wins", "label": None}, source="test")
+    assert take.part_path == tmp_path / "t.mcap.part" and take.part_path.exists()
+    take.receive(b'{"type": "hello", "subject": "ann", "label": "pour", "take": "3"}', 10)
+    for i, g in enumerate(grams[:10]):
+        take.receive(g, 1_000 + i)
+    take.receive(grams[4], 2_000)  # replayed: device time goes back
+    take.receive(b"not json", 2_001)
+    take.receive(b'{"type": "hello", "subject": "late"}', 2_002)
+    for i, g in enumerate(grams[10:]):
+        take.receive(g, 3_000 + i)
+    stats = take.close()
+    assert (stats.frames, stats.malformed, stats.out_of_order, stats.late_hello) == (20, 1, 1, 1)
+    assert "1 malformed" in stats.summary() and "20 frames" in stats.summary()
+    assert not take.part_path.exists()
+    back = read_take(tmp_path / "t.mcap")
+    np.testing.assert_array_equal(back.skeleton.stamp_ns, frames.stamp_ns)
+    np.testing.assert_array_equal(back.skeleton.positions, frames.positions)
+    np.testing.assert_array_equal(back.log_time_ns, [1_000 + i for i in range(10)] + [3_000 + i for i in range(10)])
+    assert (back.meta.subject, back.meta.label, back.meta.take, back.meta.source) == ("cli wins", "pour", 3, "test")
+
+
+# --- the real recorder, as a subprocess ------------------------------------------------------
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
+def test_record_stops_cleanly_on_signal_with_every_frame(tmp_path, sig):
+    out = tmp_path / "live.mcap"
+    proc, port = start_recorder(out, "--subject", "ann", "--take", "7")
+    frames = make_frames(45, seed=int(sig))
+    sent = live.send_frames(frames, "127.0.0.1", port, speed=3.0, hello={"label": "pick-place"})
+    # garbage in between must be counted, not fatal
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.sendto(b"\x00garbage", ("127.0.0.1", port))
+        s.sendto(b'{"t": 1}', ("127.0.0.1", port))
+    threading.Event().wait(0.5)
+    proc.send_signal(sig)
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode == 0, err
+    assert sent == 45 and out.exists() and not Path(str(out) + ".part").exists()
+    assert "45 frames" in err and "2 malformed datagrams" in err
+    take = read_take(out)
+    np.testing.assert_array_equal(take.skeleton.stamp_ns, frames.stamp_ns)
+    np.testing.assert_array_equal(take.skeleton.positions, frames.positions)
+    np.testing.assert_array_equal(take.skeleton.tracking_state, frames.tracking_state)
+    assert (take.skeleton.body_id == 72057594037927999).all()
+    assert np.all(np.diff(take.log_time_ns) > 0)  # receive wall-clock, in order
+    assert (take.meta.subject, take.meta.take, take.meta.label) == ("ann", 7, "pick-place")
+    msgs = rosbags_messages(out)
+    assert len(msgs["/skeleton"]) == 45
+    assert msgs["/skeleton"][3].header.stamp.nanosec == frames.stamp_ns[3] % 1_000_000_000
+
+
+@pytest.mark.slow
+def test_stream_synth_into_record_end_to_end(tmp_path, cli):
+    out = tmp_path / "synth.mcap"
+    proc, port = start_recorder(out)
+    log = tmp_path / "sent.csv"
+    sender = cli("stream-synth", f"127.0.0.1:{port}", "pour", "--seed", "3", "--speed", "8", "--log", log, check=True)
+    assert "sent" in sender.stderr
+    threading.Event().wait(0.5)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode == 0, err
+    truth = synthesize("pour", seed=3).frames
+    take = read_take(out)
+    np.testing.assert_array_equal(take.skeleton.stamp_ns, truth.stamp_ns)
+    np.testing.assert_array_equal(take.skeleton.positions, truth.positions)
+    np.testing.assert_array_equal(take.skeleton.tracking_state, truth.tracking_state)
+    assert (take.meta.subject, take.meta.label) == ("synthetic", "pour")
+    logged = np.loadtxt(log, delimiter=",", skiprows=1, dtype=np.int64)
+    np.testing.assert_array_equal(logged[:, 0], truth.stamp_ns)
+    # paced at 8x real time: never faster than the device-time span compressed eightfold
+    span = (logged[-1, 1] - logged[0, 1]) / 1e9
+    assert span >= 0.99 * (truth.stamp_ns[-1] - truth.stamp_ns[0]) / 8e9
+
+
+def test_record_refuses_to_overwrite_and_bad_address(tmp_path, cli):
+    (tmp_path / "x.mcap.part").write_bytes(b"left by a crash")
+    proc = cli("record", "--listen", "127.0.0.1:0", "-o", tmp_path / "x.mcap")
+    assert proc.returncode == 2 and "recover" in proc.stderr and proc.stderr.count("\n") == 1
+    assert (tmp_path / "x.mcap.part").read_bytes() == b"left by a crash"
+    proc = cli("record", "--listen", "nonsense", "-o", tmp_path / "y.mcap")
+    assert proc.returncode == 2 and "HOST:PORT" in proc.stderr and not (tmp_path / "y.mcap.part").exists()
