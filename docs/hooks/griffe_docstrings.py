@@ -74,9 +74,7 @@ def _fix(obj: Object, sections: list[DocstringSection]) -> None:
             if not _is_prose(item.annotation):
                 continue
             # the "type" is the description's first line
-            item.description = _roles(str(item.annotation)) + (
-                "\n" + item.description if item.description else ""
-            )
+            item.description = _roles(str(item.annotation)) + ("\n" + item.description if item.description else "")
             if isinstance(section, DocstringSectionReturns):
                 single = len(section.value) == 1
                 item.annotation = getattr(obj, "returns", None) if single else None
