@@ -1,8 +1,8 @@
 """Stage configs: one dataclass per stage, all loaded from one TOML file.
 
 A TOML file has one table per stage (``[clean]``, ``[ik]``, ...). Unknown keys and wrong types
-are ``InputError``s that name the key; missing keys take the documented defaults (README,
-"Configuration"). ``preset = "pick-place"`` at the top level starts from a named preset.
+are ``InputError``s that name the key; missing keys take the documented defaults
+(docs/configuration.md). ``preset = "pick-place"`` at the top level starts from a named preset.
 """
 
 from __future__ import annotations
@@ -362,7 +362,7 @@ def load_config(path: str | Path | None = None, preset: str | None = None) -> Pi
 
 def key_ranges(cls: type) -> dict[str, str]:
     """Each numeric key of config dataclass ``cls`` and its documented range, e.g.
-    ``{"window_s": "[0.05, 60]", "offsets": "[-5, 5] each"}`` (the README's tables list them)."""
+    ``{"window_s": "[0.05, 60]", "offsets": "[-5, 5] each"}`` (the tables of docs/configuration.md list them)."""
     out = {}
     for name, tp in typing.get_type_hints(cls, include_extras=True).items():
         if typing.get_origin(tp) in (types.UnionType, typing.Union):  # e.g. a number or "critical"

@@ -4,7 +4,7 @@
 2. An output never replaces a file of another kind: a take is never replaced by anything.
 3. Two outputs of one run never share a path (checked before any work).
 4. An existing output of the same kind is replaced only where the command says so
-   (``replace=True``; the README lists which commands do).
+   (``replace=True``; docs/errors.md lists which commands do).
 
 Kinds are told from a file's content, never from its name alone (:func:`file_kind`).
 """

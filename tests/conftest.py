@@ -4,7 +4,7 @@ are in ``helpers.py``.
 Profiles (``DEMOREEL_FUZZ=NAME``): ``ci``, the default, runs every property test with fixed
 seeds (``derandomize``) and the examples each test asks for, so CI sees the same cases every
 run; ``long`` runs 40 times as many with fresh random seeds and keeps failures in
-``.hypothesis/`` to replay (README, "Working on demoreel")."""
+``.hypothesis/`` to replay (docs/development.md)."""
 
 import os
 from pathlib import Path

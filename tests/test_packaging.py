@@ -7,6 +7,8 @@ import zipfile
 
 from helpers.cli import ROOT
 
+FOLDERS = ("schemas", "recorder", "pipeline", "replay")  # installed as demoreel.<folder>
+
 
 def test_wheel_holds_only_the_demoreel_namespace_with_msg_files_and_presets(tmp_path):
     src = tmp_path / "src"
@@ -26,8 +28,12 @@ def test_wheel_holds_only_the_demoreel_namespace_with_msg_files_and_presets(tmp_
     assert top == {"demoreel"}
     info = next(n for n in names if n.endswith(".dist-info/top_level.txt"))
     assert zipfile.ZipFile(wheel).read(info).decode().split() == ["demoreel"]
-    for package in ("schemas", "recorder", "pipeline", "replay"):
-        assert f"demoreel/{package}/__init__.py" in names
+    # every module of every folder, so a subpackage missing from pyproject's list cannot hide
+    sources = {f"demoreel/{rel}" for rel in files if rel.endswith(".py") and rel.split("/")[0] in FOLDERS}
+    sources |= {rel for rel in files if rel.startswith("demoreel/") and rel.endswith(".py")}
+    assert sources <= set(names), sorted(sources - set(names))
+    assets = {n.rsplit("/", 1)[1] for n in names if n.startswith("demoreel/replay/report/assets/")}
+    assert {"plotly-cartesian.min.js", "report.css", "report.js"} <= assets
     msgs = {n.rsplit("/", 1)[1] for n in names if n.startswith("demoreel/schemas/msg/")}
     assert msgs == {p.name for p in (ROOT / "schemas" / "msg").glob("*.msg")} and "SkeletonFrame.msg" in msgs
     presets = {n.rsplit("/", 1)[1] for n in names if n.startswith("demoreel/pipeline/presets/")}

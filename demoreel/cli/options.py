@@ -62,7 +62,7 @@ def config_options(command):
         "--config",
         "config_path",
         type=click.Path(path_type=Path),
-        help="Stage config (TOML); keys and defaults in the README.",
+        help="Stage config (TOML); keys and defaults in docs/configuration.md.",
     )(command)
 
 

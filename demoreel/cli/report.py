@@ -54,7 +54,7 @@ def report_inputs(paths: tuple[Path, ...], derived_dir: Path | None = None) -> l
     "--config",
     "config_path",
     type=click.Path(path_type=Path),
-    help="TOML whose [report] section sets the thresholds (README, `[report]`).",
+    help="TOML whose [report] section sets the thresholds (docs/configuration.md, `[report]`).",
 )
 @click.option(
     "--derived-dir",

@@ -17,7 +17,7 @@ Where a window's orientation comes from (``[clean] orientation_source``):
 ``points``
     R of the window's robust (Huber) mean of the kept records' W, H and T
     (:func:`demoreel.pipeline.clean.windows.window_means`): on Kinect-like noise a mean wastes less of
-    the records than a median (the README has the figures).
+    the records than a median (docs/stages/clean.md has the figures).
 ``rotations``
     The robust mean of the kept records' own rotations R_i (:func:`mean_rotation`).
 

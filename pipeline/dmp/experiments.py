@@ -16,7 +16,7 @@ Every query is planned in ``joint`` mode (the thesis's) and ``cartesian`` mode s
 round. "The end turn at T" turns the goal about the hand's approach axis ``a`` so that the
 rotation about ``a`` from the first pose to the goal is T (signed like the demonstration's).
 
-The early-turn goals (README, "The [dmp] stage"): rho <= rho_demo + 0.10 with rho_demo the
+The early-turn goals (docs/stages/dmp.md): rho <= rho_demo + 0.10 with rho_demo the
 ``reproduce`` plan's; when rho_demo >= 0.3 the measure is not measuring the early turn on the
 take (orientation noise) and ``rho_relative`` <= 0.10 is used instead, and the report says so.
 """

@@ -28,7 +28,7 @@ rollout itself: x(t) is affine in the weights (x(t) = a x0 + b g + sum_i w_i phi
 the response to basis function i alone), so minimising the squared joint error between the
 reproduction and the demonstration samples is a linear least-squares problem, solved with
 the reproduction's end constrained to the goal (x(tau) = g exactly). On the demo's takes it
-leaves about half the error of the eq. 3.24 fit (README, "The [dmp] stage").
+leaves about half the error of the eq. 3.24 fit (docs/stages/dmp.md).
 
 Units: time in seconds, positions in the dimension's unit (rad for joints), velocities in
 that unit per second (``xd``, not the DMP's internal v = tau xd).

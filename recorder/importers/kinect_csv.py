@@ -1,6 +1,6 @@
 """Import the CSV files the thesis's modified BodyBasics recorder saved.
 
-Format (README, "import"): one header row; a time column ``timestamp`` (seconds) or
+Format (docs/formats/kinect-csv.md): one header row; a time column ``timestamp`` (seconds) or
 ``time_ticks`` (Kinect 100 ns ticks; taken when both are present); per recorded joint
 ``<Joint>_x``, ``<Joint>_y``, ``<Joint>_z`` (metres, camera frame) and optionally
 ``<Joint>_state`` (0 NotTracked, 1 Inferred, 2 Tracked; a missing column means Tracked); an

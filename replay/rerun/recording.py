@@ -8,7 +8,7 @@ demonstrator's SpineBase, eq. 3.6), placed beside the robot by one static transf
 Data goes out column-wise (``send_columns``) in blocks of ``block_s`` seconds, so an hour of
 skeleton frames is a few dozen chunks rather than 108,000 log calls.
 
-Entity paths (README, "What the recording shows"):
+Entity paths (docs/commands/view.md, "What the recording shows"):
 
 - ``/robot/baxter/...`` the URDF model (GLB meshes), ``/robot/joints/<joint>`` its right arm's joint
   transforms from ``/ik/joint_states``

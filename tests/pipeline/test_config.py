@@ -84,9 +84,10 @@ def test_cli_reports_config_errors_on_one_line_with_exit_2(tmp_path, cli):
     assert proc.returncode == 2 and "invalid TOML" in proc.stderr
 
 
-def _readme_rows(section: str) -> dict[str, list[str]]:
-    """Rows of the README table whose header starts ``| `[SECTION]` key``: key -> cells."""
-    text = (ROOT / "README.md").read_text().split("\n")
+def _documented_rows(section: str) -> dict[str, list[str]]:
+    """Rows of the configuration reference's table whose header starts ``| `[SECTION]` key``:
+    key -> cells."""
+    text = (ROOT / "docs" / "configuration.md").read_text().split("\n")
     start = next(i for i, line in enumerate(text) if line.startswith(f"| `{section}` key"))
     rows = {}
     for line in text[start + 2 :]:
@@ -102,8 +103,8 @@ def _readme_rows(section: str) -> dict[str, list[str]]:
     [(f"[{f.name}]", type(getattr(PipelineConfig(), f.name))) for f in dataclasses.fields(PipelineConfig)]
     + [("[[dmp.plan]]", PlanQuery)],
 )
-def test_the_readme_tables_list_every_key_with_its_default_and_range(section, cls):
-    rows, ranges = _readme_rows(section), key_ranges(cls)
+def test_the_configuration_tables_list_every_key_with_its_default_and_range(section, cls):
+    rows, ranges = _documented_rows(section), key_ranges(cls)
     assert set(rows) == {f.name for f in dataclasses.fields(cls)}
     for f in dataclasses.fields(cls):
         if f.default is dataclasses.MISSING:  # a required key: no default

@@ -126,8 +126,8 @@ def test_cli_import_guesses_format_and_rosbags_reads_every_channel(tmp_path, cli
     assert (back.tracking_state[:, [J[j] for j in joints]] == 1).all()
 
 
-def test_readme_example_csv_imports(tmp_path):
-    readme = (ROOT / "README.md").read_text()
+def test_the_documented_example_csv_imports(tmp_path):
+    readme = (ROOT / "docs" / "formats" / "kinect-csv.md").read_text()
     example = readme.split("```csv\n", 1)[1].split("```", 1)[0]
     (tmp_path / "ex.csv").write_text(example)
     frames = kinect_csv.read_kinect_csv(tmp_path / "ex.csv")
