@@ -50,6 +50,14 @@ def _floats(text: str | None, n: int = 3) -> np.ndarray:
     return np.zeros(n) if text is None else np.array([float(v) for v in text.split()], dtype=np.float64)
 
 
+def _attribute(element: ET.Element | None, key: str, what: str) -> str:
+    """Attribute ``key`` of ``element`` (``what``, for the message); ``ValueError`` when either is missing."""
+    value = None if element is None else element.get(key)
+    if value is None:
+        raise ValueError(f"URDF {what} has no {key}")
+    return value
+
+
 def origin_matrix(xyz: np.ndarray, rpy: np.ndarray) -> np.ndarray:
     """(4, 4) transform of a URDF ``<origin>``: rpy are fixed-axis roll, pitch, yaw (Rz Ry Rx)."""
     T = np.eye(4)
@@ -63,11 +71,12 @@ def parse_chain(urdf: str, base: str, tip: str) -> SerialChain:
 
     Raises
     ------
-    ValueError : a link is missing, the tip is not below the base, or a joint type other than
-        fixed/revolute lies on the way
+    ValueError : a link is missing, the tip is not below the base, a joint type other than
+        fixed/revolute lies on the way, or a joint on it lacks its name, parent or child link
     """
     root = ET.fromstring(urdf)
-    by_child = {j.find("child").get("link"): j for j in root.findall("joint")}  # transmissions nest <joint> too
+    joints = root.findall("joint")  # transmissions nest <joint> too
+    by_child = {_attribute(j.find("child"), "link", f"joint {j.get('name')!r} <child>"): j for j in joints}
     links = {link.get("name") for link in root.findall("link")}
     for name in (base, tip):
         if name not in links:
@@ -79,7 +88,7 @@ def parse_chain(urdf: str, base: str, tip: str) -> SerialChain:
             raise ValueError(f"link {tip!r} is not below {base!r}")
         joint = by_child[link]
         path.append(joint)
-        link = joint.find("parent").get("link")
+        link = _attribute(joint.find("parent"), "link", f"joint {joint.get('name')!r} <parent>")
     path.reverse()
 
     origins, axes, names, limits, speeds = [], [], [], [], []
@@ -104,7 +113,7 @@ def parse_chain(urdf: str, base: str, tip: str) -> SerialChain:
         speed = float(limit.get("velocity", "inf")) if limit is not None else np.inf
         origins.append(pending)
         axes.append(axis / np.linalg.norm(axis))
-        names.append(joint.get("name"))
+        names.append(_attribute(joint, "name", "moving joint"))
         limits.append((lo, hi))
         speeds.append(speed if speed > 0 else np.inf)
         pending = np.eye(4)

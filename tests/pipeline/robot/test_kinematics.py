@@ -122,6 +122,20 @@ def test_within_limits_and_bad_chains():
         kinematics.baxter_right_arm("left_gripper")
 
 
+@pytest.mark.parametrize(
+    ("joint", "message"),
+    [
+        ('<joint name="j1" type="fixed"><parent link="a"/></joint>', "joint 'j1' <child> has no link"),
+        ('<joint name="j1" type="fixed"><parent/><child link="b"/></joint>', "joint 'j1' <parent> has no link"),
+        ('<joint type="revolute"><parent link="a"/><child link="b"/></joint>', "moving joint has no name"),
+    ],
+)
+def test_malformed_urdf_joints_are_value_errors(joint, message):
+    urdf = f'<robot name="r"><link name="a"/><link name="b"/>{joint}</robot>'
+    with pytest.raises(ValueError, match=message):
+        kinematics.parse_chain(urdf, "a", "b")
+
+
 def test_z_axis_shortcut_matches_rodrigues():
     # forward_kinematics turns z-axis joints by mixing two columns; Rodrigues' formula is the
     # general path. Both must compose the same chain.
