@@ -23,7 +23,7 @@ def experiments(derived: Path, as_json: bool) -> None:
     from demoreel.pipeline.dmp.stage import derived_config, require_models
 
     d = read_derived(derived)
-    require_models(d)
+    require_models(d, cartesian=True)  # every query is planned in both modes
     report = run_experiments(d, derived_config(d))
     if as_json:
         json.dump(report.to_json(), sys.stdout, indent=2)

@@ -76,7 +76,7 @@ def plan(
     query = parse_query(name, start_offset, goal_offset, goal_rotate, mode)
     check_output(derived, DERIVED, replace=True, hint="give a derived file")
     d = read_derived(derived)
-    require_models(d)
+    require_models(d, cartesian=query.mode == "cartesian")
     config = derived_config(d)
     if name == REPRODUCE or name in {q.name for q in config.dmp.plan}:
         raise click.BadParameter(

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 from demoreel.pipeline.config import REPRODUCE, PipelineConfig, PlanQuery, config_from_dict
 from demoreel.pipeline.contents import SOURCE_BUILTIN, SOURCE_COMMAND, SOURCE_CONFIG, Derived, PlanStatus
 from demoreel.pipeline.derived.provenance import provenance_config
+from demoreel.pipeline.derived.topics import CARTESIAN_MODEL_TOPIC
 from demoreel.pipeline.dmp.cartesian import learn_cartesian
 from demoreel.pipeline.dmp.learn import DemonstrationError, DmpStats, joint_demonstration, learn_joints
 from demoreel.pipeline.dmp.plan import PlanOutcome, plan_batch, planner_of
@@ -125,7 +126,10 @@ def derived_config(derived: Derived) -> PipelineConfig:
     return config_from_dict(provenance_config(derived), f"{derived.path}:provenance")
 
 
-def require_models(derived: Derived) -> None:
-    """``InputError`` unless the derived file has the DMP stage's output."""
+def require_models(derived: Derived, *, cartesian: bool = False) -> None:
+    """``InputError`` unless the derived file has the DMP stage's output (and, for ``cartesian``
+    plans, its endpoint DMP)."""
     if derived.dmp_model is None or derived.ik_joint_states is None:
         raise InputError(derived.path or "", "/dmp/model", "no DMP model: process the take with the [dmp] stage on")
+    if cartesian and derived.dmp_cartesian is None:
+        raise InputError(derived.path or "", CARTESIAN_MODEL_TOPIC, "no endpoint DMP: a cartesian plan needs it")

@@ -208,6 +208,23 @@ def test_a_model_whose_arrays_do_not_fit_together_is_an_input_error(clean, tmp_p
     assert f"{path}:/dmp/model: inconsistent DMP model" in proc.stderr
 
 
+@pytest.mark.slow
+def test_cartesian_plans_need_the_endpoint_dmp_and_say_so(clean, tmp_path, cli):
+    import dataclasses
+
+    d = dv.read_derived(clean["pour"])
+    path = dv.write_derived(tmp_path / "joint-only.derived.mcap", dataclasses.replace(d, dmp_cartesian=None))
+    before = sha256_file(path)
+    for args in (["plan", path, "--name", "x", "--mode", "cartesian"], ["experiments", path]):
+        proc = cli(*args)
+        assert proc.returncode == 2 and "Traceback" not in proc.stderr, proc.stderr
+        assert (
+            proc.stderr.strip() == f"demoreel: {path}:/dmp/model/cartesian: no endpoint DMP: a cartesian plan needs it"
+        )
+    assert sha256_file(path) == before
+    cli("plan", path, "--name", "x", check=True)  # a joint plan needs only the joint model
+
+
 def test_the_recording_summary_lists_every_plan_with_its_status(clean):
     from demoreel.replay.rerun.summary import summary_markdown
     from demoreel.replay.take_view import load_view
