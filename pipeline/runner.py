@@ -128,13 +128,14 @@ def plan_outputs(
 
 
 def _recorded(derived_path: Path) -> list:
-    """The queries ``demoreel plan`` recorded in an existing derived file (none if unreadable)."""
+    """The queries ``demoreel plan`` recorded in an existing derived file (none if unreadable,
+    or if one is not a query)."""
     from demoreel.pipeline.dmp.stage import recorded_queries
 
     if not derived_path.is_file():
         return []
     try:
-        return recorded_queries(read_plan_status(derived_path))
+        return recorded_queries(read_plan_status(derived_path), str(derived_path))
     except InputError:
         return []
 

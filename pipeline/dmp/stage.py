@@ -14,10 +14,10 @@ import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from demoreel.pipeline.config import REPRODUCE, PipelineConfig, PlanQuery, config_from_dict
+from demoreel.pipeline.config import REPRODUCE, PipelineConfig, PlanQuery, config_from_dict, section_from_dict
 from demoreel.pipeline.contents import SOURCE_BUILTIN, SOURCE_COMMAND, SOURCE_CONFIG, Derived, PlanStatus
 from demoreel.pipeline.derived.provenance import provenance_config
-from demoreel.pipeline.derived.topics import CARTESIAN_MODEL_TOPIC
+from demoreel.pipeline.derived.topics import CARTESIAN_MODEL_TOPIC, PLAN_PREFIX, STATUS_SUFFIX
 from demoreel.pipeline.dmp.cartesian import learn_cartesian
 from demoreel.pipeline.dmp.learn import DemonstrationError, DmpStats, joint_demonstration, learn_joints
 from demoreel.pipeline.dmp.plan import PlanOutcome, plan_batch, planner_of
@@ -110,13 +110,25 @@ def run_dmp(
     ]
 
 
-def recorded_queries(status: dict[str, PlanStatus] | None) -> list[PlanQuery]:
-    """The queries ``demoreel plan`` recorded (source ``command``), to plan again."""
+def recorded_queries(status: dict[str, PlanStatus] | None, where: str = "<derived file>") -> list[PlanQuery]:
+    """The queries ``demoreel plan`` recorded (source ``command``), to plan again, checked like a
+    ``[[dmp.plan]]`` table: ``InputError`` at ``where`` naming the status channel of one that is
+    not a query (a file written by others)."""
     return [
-        PlanQuery(
-            s.name, tuple(s.start_offset_m), tuple(s.goal_offset_m), s.goal_rotate_axis, s.goal_rotate_deg, s.mode
+        section_from_dict(
+            PlanQuery,
+            {
+                "name": s.name,
+                "start_offset_m": s.start_offset_m,
+                "goal_offset_m": s.goal_offset_m,
+                "goal_rotate_axis": s.goal_rotate_axis,
+                "goal_rotate_deg": s.goal_rotate_deg,
+                "mode": s.mode,
+            },
+            where,
+            PLAN_PREFIX + name + STATUS_SUFFIX,
         )
-        for s in (status or {}).values()
+        for name, s in (status or {}).items()
         if s.source == SOURCE_COMMAND
     ]
 

@@ -225,6 +225,29 @@ def test_cartesian_plans_need_the_endpoint_dmp_and_say_so(clean, tmp_path, cli):
     cli("plan", path, "--name", "x", check=True)  # a joint plan needs only the joint model
 
 
+@pytest.mark.slow
+def test_a_recorded_query_a_file_gets_wrong_is_not_planned_again(clean, tmp_path):
+    import dataclasses
+    import shutil
+
+    from demoreel.pipeline.dmp.stage import recorded_queries
+    from demoreel.schemas.errors import InputError
+
+    take = shutil.copy(clean["pour"].with_name("pour.mcap"), tmp_path / "pour.mcap")
+    d = dv.read_derived(clean["pour"])
+    ok = dataclasses.replace(d.dmp_plan_status["reproduce"], name="again", source="command")
+    odd = dataclasses.replace(ok, name="odd", goal_rotate_axis="x", mode="sideways")  # no axis x, no such mode
+    path = dv.write_derived(
+        dv.derived_path_for(take), dataclasses.replace(d, dmp_plan_status={**d.dmp_plan_status, "odd": odd})
+    )
+    with pytest.raises(InputError, match=r"/dmp/plan/odd/status\.goal_rotate_axis: must be one of 'n', 'o', 'a'"):
+        recorded_queries(dv.read_plan_status(path), str(path))
+    assert [q.name for q in recorded_queries({"again": ok})] == ["again"]
+    # process replaces the file as it would an unreadable one: the stage's plans, not the odd query
+    result = process_take(take, load_config(preset="pour"), force=True)
+    assert "odd" not in dv.read_derived(result.derived).dmp_plan_status
+
+
 def test_the_recording_summary_lists_every_plan_with_its_status(clean):
     from demoreel.replay.rerun.summary import summary_markdown
     from demoreel.replay.take_view import load_view
