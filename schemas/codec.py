@@ -399,12 +399,18 @@ def decode_flat(payloads: Sequence[bytes], spec: _Spec) -> np.ndarray | None:
     ``NAME#`` for each length); None when their sizes differ or a length is not the spec's
     (decode them one by one with :func:`decode` then)."""
     fields, end = _struct_layout(0, spec)
-    names, formats, offsets = [], [], []
+    names: list[str] = []
+    formats: list[str | tuple[str, tuple[int]]] = []
+    offsets: list[int] = []
     for name, kind, n in spec:
         if kind in ("str", "f8seq"):
-            names.append(name + "#"), formats.append("<u4"), offsets.append(4 + fields[name + "#"])
+            names.append(name + "#")
+            formats.append("<u4")
+            offsets.append(4 + fields[name + "#"])
         fmt = f"S{n}" if kind == "str" else ("<f8", (n,)) if kind in ("f8", "f8seq") else _FORMATS[kind]
-        names.append(name), formats.append(fmt), offsets.append(4 + fields[name])
+        names.append(name)
+        formats.append(fmt)
+        offsets.append(4 + fields[name])
     dtype = np.dtype({"names": names, "formats": formats, "offsets": offsets, "itemsize": 4 + end})
     buf = b"".join(payloads)
     if not payloads or len(buf) != dtype.itemsize * len(payloads):

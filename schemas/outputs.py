@@ -72,9 +72,9 @@ def made_output_folder(path: str | Path | None) -> Iterator[Path | None]:
         yield folder
     except BaseException:
         if new and path.is_dir():
-            for folder, _, _ in os.walk(path, topdown=False):  # the deepest first
+            for below, _, _ in os.walk(path, topdown=False):  # the deepest first
                 with contextlib.suppress(OSError):  # not empty: kept
-                    os.rmdir(folder)
+                    os.rmdir(below)
         raise
 
 

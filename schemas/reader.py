@@ -14,12 +14,13 @@ from collections import defaultdict
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
 from mcap.opcode import Opcode
-from mcap.reader import make_reader
+from mcap.reader import SeekingReader
 from mcap.records import Channel, Chunk, DataEnd, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader, breakup_chunk
 
@@ -49,7 +50,7 @@ class McapContents:
     channels: dict[str, ChannelData]
     metadata: dict[str, dict[str, str]]
 
-    def json_metadata(self, name: str, key: str, default=None):
+    def json_metadata(self, name: str, key: str, default: Any = None) -> Any:
         """A metadata value that holds JSON, decoded; ``ValueError`` when it is not JSON."""
         raw = self.metadata.get(name, {}).get(key)
         return default if raw is None else untrusted_json(raw)
@@ -227,8 +228,8 @@ def read_mcap(path: str | Path, topics: Iterable[str] | None = None) -> McapCont
     data_end = _check_crcs(path, buf)
     where = len(buf)
     try:
-        reader = make_reader(io.BytesIO(buf))
-        reader._record_size_limit = len(buf)  # a corrupt length cannot ask for more than the file
+        # make_reader's choice for a seekable stream; a corrupt length cannot ask for more than the file
+        reader = SeekingReader(io.BytesIO(buf), record_size_limit=len(buf))
         summary = reader.get_summary()
         if summary is None:
             raise McapError("no summary section")

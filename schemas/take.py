@@ -13,7 +13,7 @@ import hashlib
 import json
 import math
 import typing
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -23,7 +23,7 @@ from demoreel.schemas import codec, registry
 from demoreel.schemas.arrays import MAX_POSITION_M, PoseSeries, SkeletonFrames, valid_poses, within_position_bound
 from demoreel.schemas.errors import InputError, untrusted_json
 from demoreel.schemas.layouts import INFERRED, NOT_TRACKED, RIGHT_ARM_JOINTS, TRACKED
-from demoreel.schemas.reader import McapContents, read_mcap
+from demoreel.schemas.reader import ChannelData, McapContents, read_mcap
 from demoreel.schemas.writer import McapWriter
 
 SKELETON_TOPIC = "/skeleton"
@@ -62,16 +62,16 @@ class TakeMeta:
             if name not in values:
                 continue
             try:
-                value = kind(values[name]) if kind in (int, float) else str(values[name])
-                if kind is str:
+                value: str | int | float = kind(values[name]) if kind in (int, float) else str(values[name])
+                if isinstance(value, str):
                     value.encode("utf-8")  # a lone surrogate (from JSON or a command line) cannot be written
             except (TypeError, ValueError, OverflowError):
                 bad.append(name)
                 continue
             if (
-                (kind is float and not math.isfinite(value))
-                or (kind is int and abs(value) >= 2**63)
-                or (name == "frame_rate" and not 0 < value <= MAX_FRAME_RATE)
+                (isinstance(value, float) and not math.isfinite(value))
+                or (isinstance(value, int) and abs(value) >= 2**63)
+                or (name == "frame_rate" and isinstance(value, float) and not 0 < value <= MAX_FRAME_RATE)
             ):
                 bad.append(name)
             else:
@@ -91,7 +91,7 @@ class TakeMeta:
         fields, bad = cls.coerce(record)
         if bad:
             raise ValueError(f"take metadata {bad[0]} = {record[bad[0]]!r} is not {cls.expected(bad[0])}")
-        return cls(**fields)
+        return cls(**typing.cast(dict[str, typing.Any], fields))  # coerce gave each field its type
 
 
 @dataclass(frozen=True)
@@ -251,7 +251,7 @@ def _layout_names(contents: McapContents, frames: SkeletonFrames) -> tuple[str, 
     return tuple(names)
 
 
-def _ground_truth(path: Path, channel) -> PoseSeries:
+def _ground_truth(path: Path, channel: ChannelData) -> PoseSeries:
     """``/ground_truth/pose`` decoded and checked: finite positions within bound, unit quaternions."""
     if channel.typename != registry.POSE_STAMPED:
         raise InputError(path, GROUND_TRUTH_TOPIC, f"has type {channel.typename}, expected {registry.POSE_STAMPED}")
@@ -275,7 +275,7 @@ def read_take(path: str | Path) -> Take:
     return take_from_contents(read_mcap(path, topics=[SKELETON_TOPIC, GROUND_TRUTH_TOPIC]))
 
 
-def tracking_fractions(tracking_state: np.ndarray, joint_names) -> dict[str, dict[str, float]]:
+def tracking_fractions(tracking_state: np.ndarray, joint_names: Sequence[str]) -> dict[str, dict[str, float]]:
     """Per right-arm joint present in ``joint_names``: fraction of (N,) frames in each state."""
     out = {}
     n = max(len(tracking_state), 1)
