@@ -75,7 +75,7 @@ class Recovery:
         if self.data_crc_ok is False and not self.bad_chunks:
             where += "; its data section fails its CRC though every chunk holds (a metadata record may be damaged)"
         span = ""
-        if self.first_log_ns is not None:
+        if self.first_log_ns is not None and self.last_log_ns is not None:  # both or neither
             span = f" spanning {(self.last_log_ns - self.first_log_ns) / 1e9:.2f} s"
         lead = f"{self.note}; " if self.note else ""
         return (

@@ -64,9 +64,11 @@ The same seed gives the same bytes: no wall clock goes into a file.
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from datetime import UTC, datetime, timedelta
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from scipy.signal import lfilter
@@ -374,10 +376,12 @@ def _unit(v: np.ndarray) -> np.ndarray:
 # --- the motion -------------------------------------------------------------------------------
 
 
-def _perturbed_script(script, rng, duration_s):
+def _perturbed_script(
+    script: dict[str, tuple[tuple[float, float], ...]], rng: np.random.Generator, duration_s: float | None
+) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """Seeded knots: (times, values) per channel, times rescaled to ``duration_s`` if given."""
     scale = rng.uniform(0.9, 1.1)
-    out = {}
+    out: dict[str, list[np.ndarray]] = {}
     for name in ("x", "y", "z", "tilt", "yaw", "roll"):
         t, v = (np.array(c, np.float64) for c in zip(*script[name], strict=True))
         sd = 2.0 if name in ("tilt", "yaw", "roll") else 0.01
@@ -402,7 +406,7 @@ def _min_jerk(t: np.ndarray, knot_t: np.ndarray, knot_v: np.ndarray) -> np.ndarr
     return knot_v[i] + (knot_v[i + 1] - knot_v[i]) * s
 
 
-def _body_params(rng) -> dict:
+def _body_params(rng: np.random.Generator) -> dict:
     return {
         "spine_base_cam_m": np.array([rng.uniform(-0.15, 0.15), rng.uniform(-0.35, -0.15), rng.uniform(2.0, 2.5)]),
         "sway_amplitude_m": np.array([0.008, 0.010, 0.003]) * rng.uniform(0.7, 1.3, 3),
@@ -419,7 +423,9 @@ def _rotate_about(v: np.ndarray, axis: np.ndarray, angle: np.ndarray) -> np.ndar
     return v * c + np.cross(axis, v) * s + axis * np.einsum("ij,ij->i", axis, v)[:, None] * (1 - c)
 
 
-def _right_arm(t_s, knots, thumb_cos):
+def _right_arm(
+    t_s: np.ndarray, knots: Mapping[str, tuple[np.ndarray, ...]], thumb_cos: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Wrist, approach a, thumb direction: (N, 3) each, robot axes relative to SpineBase."""
     f = {k: _min_jerk(t_s, *knots[k]) for k in knots}
     wrist = np.stack([f["x"], f["y"], f["z"]], axis=-1)
@@ -432,7 +438,7 @@ def _right_arm(t_s, knots, thumb_cos):
     return wrist, a, thumb_dir
 
 
-def _elbow(shoulder, wrist):
+def _elbow(shoulder: np.ndarray, wrist: np.ndarray) -> np.ndarray:
     """Two-link IK: the elbow on its circle, swung towards back-right-down (natural posture)."""
     d_vec = wrist - shoulder
     d = np.linalg.norm(d_vec, axis=-1, keepdims=True)
@@ -444,7 +450,7 @@ def _elbow(shoulder, wrist):
     return shoulder + along * u + radius * v
 
 
-def _true_joints_cam(t_s: np.ndarray, knots, body) -> np.ndarray:
+def _true_joints_cam(t_s: np.ndarray, knots: Mapping[str, tuple[np.ndarray, ...]], body: dict) -> np.ndarray:
     """All 25 joints, (N, 25, 3) camera frame, metres."""
     n = len(t_s)
     rel = np.zeros((n, len(KINECT_V2_JOINTS), 3))
@@ -487,12 +493,12 @@ def _intervals_mask(n: int, starts: np.ndarray, stops: np.ndarray) -> np.ndarray
     return np.cumsum(marks[:-1]) > 0
 
 
-def _poisson_starts(n: int, rate_per_frame: float, rng) -> np.ndarray:
+def _poisson_starts(n: int, rate_per_frame: float, rng: np.random.Generator) -> np.ndarray:
     k = rng.poisson(rate_per_frame * n)
     return np.sort(rng.integers(0, n, k))
 
 
-def _kept_frames(n: int, rng, nz: KinectNoise) -> tuple[np.ndarray, dict]:
+def _kept_frames(n: int, rng: np.random.Generator, nz: KinectNoise) -> tuple[np.ndarray, dict]:
     """(n,) bool, the frames not dropped, and the drop events."""
     keep = rng.random(n) >= nz.drop_fraction
     starts = _poisson_starts(n, nz.dropout_rate_per_min / (60 * FRAME_RATE), rng)
@@ -511,7 +517,7 @@ def _kept_frames(n: int, rng, nz: KinectNoise) -> tuple[np.ndarray, dict]:
 
 
 def _kinect_noise(
-    truth: np.ndarray, t_s: np.ndarray, demo: str, rng, keep: np.ndarray, nz: KinectNoise
+    truth: np.ndarray, t_s: np.ndarray, demo: str, rng: np.random.Generator, keep: np.ndarray, nz: KinectNoise
 ) -> tuple[np.ndarray, np.ndarray, dict]:
     """Measured joints (N, 25, 3) float32 and states (N, 25) uint8 from exact ``truth``.
 
@@ -582,7 +588,7 @@ def _kinect_noise(
     return pos.astype(np.float32), state, events
 
 
-def _jsonable(obj):
+def _jsonable(obj: Any) -> Any:
     if isinstance(obj, dict):
         return {k: _jsonable(v) for k, v in obj.items()}
     if isinstance(obj, (tuple, list)):

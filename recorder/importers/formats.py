@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 from datetime import UTC, datetime
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -79,7 +80,7 @@ def import_take(
     fmt = fmt or guess_format(path)
     frames = read_frames(path, fmt, body=body)
     mtime = datetime.fromtimestamp(path.stat().st_mtime, UTC)
-    fields = {
+    fields: dict[str, Any] = {
         "source": f"{fmt} {path.name}",
         "device": "kinect_v2",
         "frame_rate": ntu.FRAME_RATE if fmt == "ntu" else _frame_rate(frames),

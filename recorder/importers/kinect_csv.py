@@ -17,7 +17,9 @@ from __future__ import annotations
 import csv
 import io
 import re
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -127,7 +129,7 @@ class _Problems:
     def __init__(self) -> None:
         self.first: tuple[int, int, str] | None = None
 
-    def add(self, bad: np.ndarray, col: int, message) -> None:
+    def add(self, bad: np.ndarray, col: int, message: Callable[[int], str]) -> None:
         """``bad`` is a (N,) mask over rows; ``message(row)`` describes the first bad row."""
         rows = np.flatnonzero(bad)
         if len(rows):
@@ -136,7 +138,7 @@ class _Problems:
                 self.first = (cand[0], col, message(cand[0]))
 
 
-def _numeric(frame: pd.DataFrame, col: int, problems: _Problems, names) -> np.ndarray:
+def _numeric(frame: pd.DataFrame, col: int, problems: _Problems, names: Sequence[str]) -> np.ndarray:
     """Column ``col`` as float64 (NaN where empty); text cells are reported as problems."""
     raw = frame[col]
     if raw.dtype.kind in "fiub":
@@ -219,7 +221,7 @@ def _joints(table: pd.DataFrame, cols: CsvColumns, problems: _Problems) -> tuple
     for j, c in cols.state.items():
         s = _numeric(table, c, problems, names)
         ok = np.isin(s, (0, 1, 2))
-        problems.add(~ok, c, lambda r, s=s, c=c: bad_state(r, s, c))
+        problems.add(~ok, c, partial(bad_state, s=s, c=c))
         states[:, j] = np.where(ok, s, NOT_TRACKED).astype(np.uint8)
     for j, xyz in cols.xyz.items():
         if j not in cols.state:
@@ -232,7 +234,7 @@ def _joints(table: pd.DataFrame, cols: CsvColumns, problems: _Problems) -> tuple
             problems.add(
                 (~np.isfinite(v) & tracked) | (~np.isnan(v) & ~within_position_bound(v)),
                 c,
-                lambda r, v=v, c=c, j=j: bad_position(r, v, c, j),
+                partial(bad_position, v=v, c=c, j=j),
             )
             positions[:, j, axis] = v
     return positions, states
@@ -259,13 +261,14 @@ def read_kinect_csv(path: str | Path) -> SkeletonFrames:
     problems.add(blank, -1, lambda r: "empty line")
     stamp_ns = _stamps(table, cols, problems)
     positions, states = _joints(table, cols, problems)
-    body = np.zeros(len(table), np.uint64)
+    body: np.ndarray = np.zeros(len(table), np.uint64)
     if cols.body is not None:
         b = _numeric(table, cols.body, problems, cols.names)
+        name = cols.names[cols.body]
         problems.add(
             ~(np.isfinite(b) & (b >= 0) & (b == np.round(b))),
             cols.body,
-            lambda r: f"column {cols.names[cols.body]}: {b[r]!r} is not a body id",
+            lambda r: f"column {name}: {b[r]!r} is not a body id",
         )
         if problems.first is None:  # re-read exactly: float64 drops the low bits of 64-bit ids
             body = table[cols.body].astype("uint64").to_numpy()

@@ -48,7 +48,8 @@ class RecordStats:
     last_stamp_ns: int | None = None
 
     def summary(self) -> str:
-        span = 0.0 if self.first_stamp_ns is None else (self.last_stamp_ns - self.first_stamp_ns) / 1e9
+        first, last = self.first_stamp_ns, self.last_stamp_ns  # set together, by the first frame
+        span = 0.0 if first is None or last is None else (last - first) / 1e9
         text = f"{self.path}: {self.frames} frames, {span:.2f} s"
         dropped = [f"{self.malformed} malformed datagrams"] if self.malformed else []
         if self.out_of_order:

@@ -110,7 +110,7 @@ def send_frames(
         sock.close()
 
 
-def _send(sock: socket.socket, data: bytes, address, host: str, port: int) -> None:
+def _send(sock: socket.socket, data: bytes, address: tuple[object, ...], host: str, port: int) -> None:
     try:
         sock.sendto(data, address)
     except OSError as err:
