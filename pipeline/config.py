@@ -291,7 +291,7 @@ def _coerce(value: Any, tp: Any, where: str, key: str) -> Any:
         if value is not None:
             raise InputError(where, key, "must be empty")
         return None
-    if dataclasses.is_dataclass(tp):
+    if isinstance(tp, type) and dataclasses.is_dataclass(tp):
         return section_from_dict(tp, value, where, key)
     raise TypeError(f"unsupported config annotation {tp!r}")
 

@@ -106,7 +106,7 @@ def process_takes(
 
 
 def plan_outputs(
-    paths: list[Path], out_dir: str | Path | None, derived_paths: list[str | Path] | None = None
+    paths: list[Path], out_dir: str | Path | None, derived_paths: Sequence[str | Path] | None = None
 ) -> list[Path]:
     """Each take's derived file (``derived_paths`` when given, else beside it or in
     ``out_dir``), checked before any work (the output policy of :mod:`demoreel.schemas.outputs`):

@@ -45,7 +45,7 @@ class Step:
         """A step from its single-take form ``run_one(take, derived_so_far, config)``; a stage's
         ``TakeError`` becomes an ``InputError`` naming the take."""
 
-        def run(takes: list[Take], deriveds: list[Derived | None], config: PipelineConfig):
+        def run(takes: list[Take], deriveds: list[Derived | None], config: PipelineConfig) -> list[tuple[Derived, Any]]:
             out = []
             for take, derived in zip(takes, deriveds, strict=True):
                 try:
@@ -62,12 +62,19 @@ def _clean_one(take: Take, _: Derived | None, config: PipelineConfig) -> tuple[D
     return Derived(windows=out.windows, pose=out.pose, histograms=out.histograms), stats
 
 
-def _ik_batch(takes: list[Take], deriveds: list[Derived], config: PipelineConfig) -> list[tuple[Derived, Any]]:
-    return run_ik(deriveds, config.ik)
+def _made(deriveds: list[Derived | None]) -> list[Derived]:
+    """``deriveds`` once made: every step after the first extends what the first made."""
+    made = [d for d in deriveds if d is not None]
+    assert len(made) == len(deriveds), "the first step makes the derived data"
+    return made
 
 
-def _dmp_batch(takes: list[Take], deriveds: list[Derived], config: PipelineConfig) -> list[tuple[Derived, Any]]:
-    return run_dmp([t.meta.label for t in takes], deriveds, config)
+def _ik_batch(takes: list[Take], deriveds: list[Derived | None], config: PipelineConfig) -> list[tuple[Derived, Any]]:
+    return run_ik(_made(deriveds), config.ik)
+
+
+def _dmp_batch(takes: list[Take], deriveds: list[Derived | None], config: PipelineConfig) -> list[tuple[Derived, Any]]:
+    return run_dmp([t.meta.label for t in takes], _made(deriveds), config)
 
 
 STEPS: list[Step] = [
@@ -90,5 +97,4 @@ def run_steps(
         for i, (derived, st) in enumerate(step.run(takes, deriveds, config)):
             deriveds[i] = derived
             stats[i][step.name] = st
-    assert all(d is not None for d in deriveds), "the first step makes the derived data"
-    return list(zip(deriveds, stats, strict=True))  # type: ignore[arg-type]
+    return list(zip(_made(deriveds), stats, strict=True))

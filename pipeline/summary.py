@@ -373,7 +373,7 @@ def summarize(take: Take, derived: Derived, config: PipelineConfig) -> TakeSumma
         orientation_spread_deg=Distribution.of(ws.orientation_spread_deg[ws.has_pose]),
         accuracy=None if gt is None else accuracy(derived.pose, gt, config.clean.offsets),
         ik=None
-        if st is None
+        if st is None or js is None  # together or neither (check_derived)
         else ik_summary(
             st.success, st.position_residual_m, st.orientation_residual_deg, st.reason, js.position, st.tip, st.stamp_ns
         ),

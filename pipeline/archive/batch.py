@@ -140,6 +140,7 @@ def plan_batches(sizes: Sequence[int], workers: int, batch: int, max_bytes: int 
     total = max(sum(sizes), 1)
     k = workers * math.ceil(n / (workers * batch))
     k = max(k, math.ceil(total / max_bytes))
+    out: list[range]
     out, start, acc, left = [], 0, 0, total
     for i, s in enumerate(sizes):
         # a batch is full with its share of the bytes still to place: one giant take does not

@@ -26,8 +26,10 @@ import signal
 import socket
 import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from multiprocessing import connection
+from multiprocessing.context import SpawnContext
+from types import FrameType
 from typing import Any
 
 from demoreel.pipeline.derived.provenance import code_version
@@ -57,7 +59,7 @@ class _Stop(BaseException):
     """Raised in a worker by SIGTERM: unwinds (temporary files are removed) and ends it."""
 
 
-def _raise_stop(signum, frame) -> None:
+def _raise_stop(signum: int, frame: FrameType | None) -> None:
     raise _Stop
 
 
@@ -71,7 +73,7 @@ def _die_with_parent(parent_pid: int) -> None:
         raise _Stop
 
 
-def _worker_main(conn, parent_pid: int) -> None:
+def _worker_main(conn: connection.Connection, parent_pid: int) -> None:
     """A worker process: run each ``(fn, task)`` received, send back ``("ok", result)`` or
     ``("raised", why)``; ``None`` or a closed pipe ends it."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -93,7 +95,7 @@ def _worker_main(conn, parent_pid: int) -> None:
 
 
 @contextlib.contextmanager
-def _environ(values: dict[str, str]):
+def _environ(values: dict[str, str]) -> Iterator[None]:
     """``os.environ`` with ``values`` while a child is started (it copies the environment)."""
     saved = {k: os.environ.get(k) for k in values}
     os.environ.update(values)
@@ -108,7 +110,7 @@ def _environ(values: dict[str, str]):
 
 
 class _Worker:
-    def __init__(self, ctx) -> None:
+    def __init__(self, ctx: SpawnContext) -> None:
         self.conn, child = ctx.Pipe()
         self.process = ctx.Process(target=_worker_main, args=(child, os.getpid()), daemon=True)
         with _environ(WORKER_ENVIRON):
@@ -147,7 +149,7 @@ class LocalPool:
     def __enter__(self) -> LocalPool:
         return self
 
-    def __exit__(self, *exc) -> None:
+    def __exit__(self, *exc: object) -> None:
         pass
 
     def run(self, fn: Callable[[Any], Any], tasks: Sequence[Any], on_done: OnDone, on_lost: OnLost) -> None:
@@ -167,7 +169,8 @@ class LocalPool:
                         queue.appendleft(i)
                         w.close()
                         idle.append(_Worker(self._ctx))
-                by_handle = {h: w for w in busy for h in (w.conn, w.process.sentinel)}
+                # connection.wait hands back the pipe ends and sentinels, typed as any it waits on
+                by_handle: dict[Any, _Worker] = {h: w for w in busy for h in (w.conn, w.process.sentinel)}
                 ready = {by_handle[h] for h in connection.wait(list(by_handle))}
                 for w in ready:
                     i = busy.pop(w)
@@ -291,7 +294,7 @@ class DaskPool:
     def __enter__(self) -> DaskPool:
         return self
 
-    def __exit__(self, *exc) -> None:
+    def __exit__(self, *exc: object) -> None:
         self.client.close()
 
     def run(self, fn: Callable[[Any], Any], tasks: Sequence[Any], on_done: OnDone, on_lost: OnLost) -> None:

@@ -27,11 +27,15 @@ import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING, Any, cast
 
 from demoreel.pipeline.summary import COLUMNS
 from demoreel.schemas.atomic import temp_path_for
 from demoreel.schemas.errors import InputError
 from demoreel.schemas.outputs import SUMMARY_CSV_HEADER, SUMMARY_PARQUET_KEY
+
+if TYPE_CHECKING:
+    import pyarrow as pa
 
 Value = str | int | float | bool | None
 
@@ -100,19 +104,20 @@ class TakeRow:
         has_stats = any(row.get(c) is not None for c in COLUMNS)
         timing = None
         if row.get("worker") is not None:
-            timing = Timing(**{c: row[c] for c in TIMING_COLUMNS})  # type: ignore[arg-type]
+            # the columns' types are the Parquet schema's (_arrow_table): Timing's fields, text
+            timing = Timing(**cast(dict[str, Any], {c: row[c] for c in TIMING_COLUMNS}))
         return cls(
             take=str(row["take"]),
             derived=str(row["derived"]),
             status=str(row["status"]),
             error=None if row.get("error") is None else str(row["error"]),
             stats={c: row.get(c) for c in COLUMNS} if has_stats else None,
-            provenance={c: row.get(c) for c in PROVENANCE_COLUMNS},  # type: ignore[misc]
+            provenance={c: cast(str | None, row.get(c)) for c in PROVENANCE_COLUMNS},
             timing=timing,
         )
 
 
-def _arrow_table(rows: Sequence[TakeRow], metadata: Mapping[str, str]):
+def _arrow_table(rows: Sequence[TakeRow], metadata: Mapping[str, str]) -> pa.Table:
     import pyarrow as pa
 
     flat = [r.flat() for r in rows]

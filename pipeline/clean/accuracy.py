@@ -3,6 +3,7 @@ orientation turns between consecutive poses against how fast the truth did."""
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -76,7 +77,7 @@ def slerp_at(t_known: np.ndarray, quat_xyzw: np.ndarray, t: np.ndarray) -> Rotat
     return r0 * Rotation.from_rotvec((r0.inv() * r1).as_rotvec() * frac[:, None])
 
 
-def accuracy(pose: PoseSeries, ground_truth: PoseSeries, offsets_m) -> Accuracy:
+def accuracy(pose: PoseSeries, ground_truth: PoseSeries, offsets_m: Sequence[float] | np.ndarray) -> Accuracy:
     """RMSE of ``pose`` against the ground truth taken at the pose stamps (:func:`truth_at`).
 
     Ground truth has no offsets, so the configured offsets (metres, robot frame) are

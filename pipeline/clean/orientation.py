@@ -444,7 +444,9 @@ def gaussian_so3(quat_xyzw: np.ndarray, index: np.ndarray, sigma_windows: float,
     return hemisphere_continuous(_gaussian(hemisphere_continuous(quat_xyzw), index, sigma_windows, weight)[0])
 
 
-def _gaussian(q: np.ndarray, index: np.ndarray, sigma_windows: float, weight: np.ndarray):
+def _gaussian(
+    q: np.ndarray, index: np.ndarray, sigma_windows: float, weight: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """:func:`gaussian_so3` of hemisphere-continuous ``q`` (signs of the output as they come),
     and the standard error (M,) of each estimate in the units of ``weight ** -0.5``, when a
     window of weight w has variance 1 / w (NaN where no weight)."""

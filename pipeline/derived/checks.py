@@ -51,7 +51,7 @@ def check_derived(d: Derived, path: str | Path) -> None:
             IK_STATUS_TOPIC if st is None else JOINT_STATES_TOPIC,
             f"missing: {JOINT_STATES_TOPIC} and {IK_STATUS_TOPIC} come together",
         )
-    if st is not None:
+    if st is not None and js is not None:  # both or neither, as checked above
         in_range = not len(st) or (st.index.min() >= 0 and st.index.max() < k)
         at_windows = in_range and np.array_equal(ws.stamp_ns[st.index] if len(st) else st.stamp_ns, st.stamp_ns)
         if len(js) != len(st) or not np.array_equal(js.stamp_ns, st.stamp_ns) or not at_windows:

@@ -11,7 +11,9 @@ from __future__ import annotations
 
 import functools
 import struct
+from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -30,8 +32,10 @@ from demoreel.schemas import codec, registry
 from demoreel.schemas.arrays import NS, PoseSeries
 from demoreel.schemas.errors import InputError
 
+_Spec = tuple[tuple[str, str, int], ...]  # a fixed layout: (field, kind, length), as codec.decode_flat reads
 
-def _vec3(v: np.ndarray):
+
+def _vec3(v: Sequence[float] | np.ndarray) -> Any:
     return codec.msg_class("geometry_msgs/msg/Vector3")(x=float(v[0]), y=float(v[1]), z=float(v[2]))
 
 
@@ -64,11 +68,11 @@ def encode_windows(ws: WindowStats) -> list[bytes]:
     return out
 
 
-def _xyz(v) -> tuple[float, float, float]:
+def _xyz(v: Any) -> tuple[float, float, float]:
     return (v.x, v.y, v.z)
 
 
-def _windows_spec(payload: bytes):
+def _windows_spec(payload: bytes) -> _Spec:
     return (
         *codec.header_spec(payload),
         ("index", "u4", 1), ("start_sec", "i4", 1), ("start_nanosec", "u4", 1), ("end_sec", "i4", 1),
@@ -164,13 +168,15 @@ def encode_joint_states(js: JointStates) -> list[bytes]:
     ]
 
 
-def _joint_states_spec(payload: bytes):
-    """The layout of a JointState with ``payload``'s frame id and joint names, positions only."""
+def _joint_states_spec(payload: bytes) -> tuple[_Spec, int]:
+    """The layout of a JointState with ``payload``'s frame id and joint names, positions only,
+    and its number of joints."""
     head = codec.header_spec(payload)
     body = np.frombuffer(payload, "<u4", offset=4, count=(len(payload) - 4) // 4)
     pos = codec.struct_end(head)
     j = int(body[codec.align(pos, 4) // 4])
-    spec, pos = [*head, ("name#", "u4", 1)], codec.align(pos, 4) + 4
+    spec: list[tuple[str, str, int]] = [*head, ("name#", "u4", 1)]
+    pos = codec.align(pos, 4) + 4
     for i in range(j):
         n = int(body[codec.align(pos, 4) // 4])
         spec.append((f"name{i}", "str", n))
@@ -184,7 +190,7 @@ def decode_joint_states(payloads: list[bytes]) -> JointStates:
         rec = codec.decode_flat(payloads, spec) if payloads else None
     except IndexError:  # a length past the end: rosbags says what is wrong
         rec = None
-    names = [f"name{i}" for i in range(j)]
+    names = tuple(f"name{i}" for i in range(j))
     if rec is not None and (rec["name#"] == j).all() and all((rec[n] == rec[n][0]).all() for n in names):
         return JointStates(  # one frame id and the same joints in every message: in bulk
             stamp_ns=codec.stamps_ns(rec),
@@ -233,10 +239,10 @@ _MAX_IK_LAYOUTS = 32  # the stage writes at most 8 (4 reasons, 2 joint-name leng
 
 
 @functools.lru_cache(maxsize=64)
-def _ik_status_spec(tip_len: int, reason_len: int = -1, fastest_len: int = -1):
+def _ik_status_spec(tip_len: int, reason_len: int = -1, fastest_len: int = -1) -> _Spec:
     """The layout of an IkStatus with strings of these lengths (NUL included), up to the
     first length not given (-1)."""
-    spec = (("sec", "i4", 1), ("nanosec", "u4", 1), ("frame_id", "str", tip_len), *_IK_NUMBERS)
+    spec: _Spec = (("sec", "i4", 1), ("nanosec", "u4", 1), ("frame_id", "str", tip_len), *_IK_NUMBERS)
     if reason_len >= 0:
         spec += (("reason", "str", reason_len), *_IK_SPEED)
     if fastest_len >= 0:
@@ -314,7 +320,7 @@ def decode_ik_status(payloads: list[bytes]) -> IkStatus:
     )
 
 
-def _duration(seconds: float):
+def _duration(seconds: float) -> Any:
     sec, nanosec = divmod(int(round(seconds * 1e9)), NS)
     return codec.msg_class("builtin_interfaces/msg/Duration")(sec=sec, nanosec=nanosec)
 

@@ -9,8 +9,9 @@ Reading checks the arrays (:func:`~demoreel.pipeline.derived.checks.check_derive
 from __future__ import annotations
 
 import contextlib
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
+from typing import TypeVar
 
 from demoreel.pipeline.contents import ROBOT_FRAME, Derived, PlanStatus
 from demoreel.pipeline.derived.checks import check_derived
@@ -50,6 +51,8 @@ from demoreel.schemas.arrays import PoseSeries
 from demoreel.schemas.errors import InputError
 from demoreel.schemas.reader import McapContents, read_mcap
 from demoreel.schemas.writer import McapWriter
+
+_T = TypeVar("_T")
 
 
 def derived_path_for(take_path: str | Path, out_dir: str | Path | None = None) -> Path:
@@ -198,9 +201,9 @@ def _derived_of(contents: McapContents) -> Derived:
     return derived
 
 
-def _per_plan(contents: McapContents, suffix: str, typename: str, decode) -> dict:
+def _per_plan(contents: McapContents, suffix: str, typename: str, decode: Callable[[bytes], _T]) -> dict[str, _T]:
     """NAME -> the decoded first message of every ``/dmp/plan/NAME{suffix}`` channel of ``typename``."""
-    out = {}
+    out: dict[str, _T] = {}
     for topic, ch in sorted(contents.channels.items()):
         if not (topic.startswith(PLAN_PREFIX) and topic.endswith(suffix) and ch.typename == typename and ch.payloads):
             continue

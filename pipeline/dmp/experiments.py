@@ -183,7 +183,7 @@ def end_turn_rotation(demo_turn: float, end_turn: float) -> float:
 
 def _queries(label: str, turn: float) -> list[tuple[str, str, tuple, tuple, float, float | None]]:
     """(group, description, start offset, goal offset, goal rotation, end turn) of a label's queries."""
-    out = []
+    out: list[tuple[str, str, tuple, tuple, float, float | None]] = []
     if label == "pick-place":
         out += [
             ("thesis", "end 17 cm left, 13 cm up", (0.0, 0.0, 0.0), PICK_END, 0.0, None),
@@ -209,15 +209,17 @@ def _boundary_queries() -> list[tuple[str, float, PlanQuery]]:
     for direction, unit in DIRECTIONS.items():
         for k in range(1, steps + 1):
             d = k * BOUNDARY_STEP_M
-            offset = tuple(round(d * u, 6) + 0.0 for u in unit)
-            out.append((direction, d, PlanQuery(f"start-{direction}-{k}cm", offset)))
+            dx, dy, dz = (round(d * u, 6) + 0.0 for u in unit)
+            out.append((direction, d, PlanQuery(f"start-{direction}-{k}cm", (dx, dy, dz))))
     return out
 
 
 def run_experiments(derived: Derived, config: PipelineConfig) -> ExperimentsReport:
     """Plan every query of the take's label in both modes, and the boundary search."""
-    model = derived.dmp_model
-    demo = joint_demonstration(derived.ik_joint_states, derived.ik_status, derived.windows)
+    model, joints = derived.dmp_model, derived.ik_joint_states
+    if model is None or joints is None:
+        raise ValueError("no DMP model in the derived data")
+    demo = joint_demonstration(joints, derived.ik_status, derived.windows)
     planner = planner_of(model, derived.dmp_cartesian, demo, derived.pose, config.ik, config.dmp)
     turn = demo_turn_deg(planner)
     specs = _queries(model.label, turn)

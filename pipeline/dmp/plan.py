@@ -19,8 +19,9 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
+from typing import Any, Literal
 
 import numpy as np
 from scipy.spatial.transform import Rotation
@@ -44,6 +45,7 @@ from demoreel.pipeline.robot import kinematics
 from demoreel.schemas.arrays import PoseSeries
 
 AXES = {"n": 0, "o": 1, "a": 2}
+_IkMode = Literal["tracks", "sequential"]  # IkConfig.mode
 
 
 @dataclass(frozen=True)
@@ -94,6 +96,8 @@ class Planner:
     @functools.cached_property
     def cartesian_reproduction(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, cartesian.Schedules]:
         """(time, hand position (M, 3), hand rotation (M, 3, 3), schedules) of the endpoint DMP."""
+        if self.cartesian_model is None:
+            raise ValueError("a cartesian plan needs the endpoint DMP")
         t, p, R = cartesian.reproduction(self.cartesian_model, self.start_rotation)
         return t, p, R, cartesian.schedules(t, p, R)
 
@@ -124,7 +128,7 @@ def _quat(rotation: np.ndarray) -> np.ndarray:
     return Rotation.from_matrix(np.reshape(rotation, (-1, 3, 3))).as_quat()
 
 
-def plan_ik_config(ik: IkConfig, mode: str) -> IkConfig:
+def plan_ik_config(ik: IkConfig, mode: _IkMode) -> IkConfig:
     """The IK stage's config (tip, tool rotation, tolerances, iterations) in ``mode``."""
     return dataclasses.replace(ik, mode=mode)
 
@@ -151,7 +155,7 @@ def plan_batch(items: Sequence[tuple[Planner, PlanQuery, str]]) -> list[PlanOutc
     return [_finish(job) for job in jobs]
 
 
-def _solve(requests: list[tuple[_Job, object, tuple[np.ndarray, np.ndarray], np.ndarray]], mode: str) -> None:
+def _solve(requests: list[tuple[_Job, object, tuple[np.ndarray, np.ndarray], np.ndarray]], mode: _IkMode) -> None:
     """Solve ``(job, key, (positions, hand rotations), seed)`` requests, one batch per IK config;
     each result lands in ``job.results[key]``. ``mode`` ``tracks``: the multi-start's solution
     nearest the seed; ``sequential``: a chain from the seed."""
@@ -167,7 +171,7 @@ def _solve(requests: list[tuple[_Job, object, tuple[np.ndarray, np.ndarray], np.
             job.results[key] = result
 
 
-def _endpoint_requests(job: _Job):
+def _endpoint_requests(job: _Job) -> Iterator[tuple[str, tuple[np.ndarray, np.ndarray], np.ndarray]]:
     """(name, (position, hand rotation), seed) of the endpoints a query moves: ``start`` seeded
     with the demonstration's first joints, ``goal`` with its last."""
     q = job.query
@@ -193,6 +197,7 @@ def _path_request(job: _Job) -> tuple[tuple[np.ndarray, np.ndarray], np.ndarray]
     configurations (independent multi-starts jumped between branches)."""
     p, q = job.planner, job.query
     t, pos, rot, sched = p.cartesian_reproduction
+    assert p.cartesian_model is not None  # cartesian_reproduction needs it
     job.knots = cartesian.knot_indices(len(t), p.cartesian_model.dt_s, p.config.ik_step_s)
     turn = np.zeros((1, 3))
     turn[0, AXES[q.goal_rotate_axis]] = np.radians(q.goal_rotate_deg)
@@ -214,7 +219,7 @@ def _sub(sched: cartesian.Schedules, idx: np.ndarray) -> cartesian.Schedules:
     )
 
 
-def _status(job: _Job, status: str, **kw) -> PlanStatus:
+def _status(job: _Job, status: str, **kw: Any) -> PlanStatus:
     q = job.query
     return PlanStatus(
         name=q.name,
@@ -238,6 +243,7 @@ def _ik_failure(job: _Job) -> PlanOutcome | None:
         i = int(np.flatnonzero(~r.success)[0])
         end, reason = name, str(r.reason[i])
         if name == "path":
+            assert job.knots is not None  # set with the path's request
             t = job.planner.cartesian_reproduction[0][job.knots[i]]
             end = "start" if i == 0 else "goal" if i == len(r.success) - 1 else "path"
             detail = f"IK failed on the {end} pose at {t:.2f} s ({reason}); {int((~r.success).sum())} of {len(r.success)} path poses failed"
@@ -265,7 +271,7 @@ def _finish(job: _Job) -> PlanOutcome:
     _, _, goal_p, goal_R = p.targets(q)
     pos_err, ang_err = kinematics.pose_residuals(tip_p[-1:], tip_R[-1:], goal_p[None], (goal_R @ p.tool)[None])
     turn = early_turn(t, tip_p, tip_R, reference)
-    speed = np.abs(plan.velocities)
+    speed = np.abs(velocity)
     metrics = dict(
         joint_mse_rad2=joint_mse(plan, p.demo),
         final_position_error_m=float(pos_err[0]),
@@ -274,7 +280,7 @@ def _finish(job: _Job) -> PlanOutcome:
         translation_done_s=turn.translation_done_s,
         rho=turn.rho,
         rho_relative=turn.rho_relative,
-        max_velocity_jump_fraction=velocity_jump(plan.velocities) / max(float(speed.max()), 1e-12),
+        max_velocity_jump_fraction=velocity_jump(velocity) / max(float(speed.max()), 1e-12),
     )
     v = first_violation(plan, p.chain)
     if v is None:
@@ -296,12 +302,16 @@ def velocity_jump(velocity: np.ndarray) -> float:
 def joint_mse(plan: JointPlan, demo: Demonstration) -> float:
     """Squared joint difference between a plan and the demonstration at its measured samples,
     mean over samples and joints, rad^2 (:func:`~demoreel.pipeline.dmp.learn.measured_mse`)."""
+    if plan.velocities is None:
+        raise ValueError("the joint MSE needs the plan's velocities")
     return measured_mse(plan.time_from_start_s, plan.positions, plan.velocities, demo)
 
 
 def first_violation(plan: JointPlan, chain: kinematics.SerialChain, tolerance: float = 1e-9) -> dict | None:
     """The earliest sample where a joint leaves its URDF position or velocity limit, as
     :class:`PlanStatus` fields (``violated_*`` and ``detail``), or None."""
+    if plan.velocities is None:
+        raise ValueError("the velocity limits need the plan's velocities")
     q, qd, t = plan.positions, plan.velocities, plan.time_from_start_s
     lo, hi, vmax = chain.limits_rad[:, 0], chain.limits_rad[:, 1], chain.velocity_limits_rad_s
     checks = (
@@ -310,12 +320,12 @@ def first_violation(plan: JointPlan, chain: kinematics.SerialChain, tolerance: f
         ("velocity", np.abs(qd) > vmax + tolerance, np.copysign(vmax, qd), qd),
     )
     first = None
-    for kind, bad, limit, value in checks:
+    for kind, bad, limits, values in checks:
         rows = np.flatnonzero(bad.any(axis=1))
         if len(rows) and (first is None or rows[0] < first[1]):
             k = rows[0]
             j = int(np.flatnonzero(bad[k])[0])
-            first = (kind, k, j, float(value[k, j]), float(np.broadcast_to(limit, q.shape)[k, j]))
+            first = (kind, k, j, float(values[k, j]), float(np.broadcast_to(limits, q.shape)[k, j]))
     if first is None:
         return None
     kind, k, j, value, limit = first

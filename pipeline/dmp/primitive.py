@@ -145,7 +145,7 @@ class Responses:
 
 
 def _drives(
-    k_gain: float, d_gain: float, alpha: float, tau_s: float, steps: int, forcing: np.ndarray | None
+    k_gain: float, d_gain: float, alpha: float, tau_s: float, steps: int, forcing: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """E and the per-step drives of a unit goal (M, 2), a unit start (M, 2) and of ``forcing``,
     a callable's values f at the quadrature times (M, Q, N) -> (M, N, 2)."""
@@ -157,7 +157,7 @@ def _drives(
     shaped = np.einsum("q,qi,mq->mi", wq, P, s) * (k_gain / tau_s)  # of K s / tau
     goal = unit[None, :] - shaped  # K (g - x) ... - K g s: the goal's part
     start = shaped  # + K x0 s
-    f = None if forcing is None else np.einsum("q,qi,mqn->mni", wq, P, forcing) * (k_gain / tau_s)
+    f = np.einsum("q,qi,mqn->mni", wq, P, forcing) * (k_gain / tau_s)
     return E, goal, start, f
 
 

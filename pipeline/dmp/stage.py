@@ -42,6 +42,8 @@ def reproduce_query() -> PlanQuery:
 
 def learn_take(derived: Derived, config: PipelineConfig, label: str) -> tuple[Derived, DmpStats]:
     """``derived`` with its joint and endpoint DMPs; ``DemonstrationError`` without two solved poses."""
+    if derived.ik_joint_states is None:
+        raise DemonstrationError("no IK joints: a DMP needs at least two solved poses")
     chain = kinematics.baxter_right_arm(config.ik.tip)
     model, _, stats = learn_joints(
         derived.ik_joint_states, derived.ik_status, derived.windows, config.dmp, chain.limits_rad, label
@@ -58,8 +60,11 @@ def add_plans(
     the same name is replaced), all IK in one batch. ``derived`` must have its DMP models."""
     jobs = []
     for derived, queries in items:
-        demo = joint_demonstration(derived.ik_joint_states, derived.ik_status, derived.windows)
-        planner = planner_of(derived.dmp_model, derived.dmp_cartesian, demo, derived.pose, config.ik, config.dmp)
+        model, joints = derived.dmp_model, derived.ik_joint_states
+        if model is None or joints is None:
+            raise ValueError("no DMP model in the derived data (require_models)")
+        demo = joint_demonstration(joints, derived.ik_status, derived.windows)
+        planner = planner_of(model, derived.dmp_cartesian, demo, derived.pose, config.ik, config.dmp)
         jobs += [(planner, q, source) for q, source in queries]
     outcomes = iter(plan_batch(jobs))
     return [_with(derived, [next(outcomes) for _ in queries]) for derived, queries in items]
@@ -74,10 +79,12 @@ def _with(derived: Derived, outcomes: list[PlanOutcome]) -> Derived:
     for o in outcomes:
         name = o.status.name
         status[name] = o.status
-        for table, value in ((plans, o.plan), (paths, o.path)):
-            table.pop(name, None)
-            if value is not None:
-                table[name] = value
+        plans.pop(name, None)
+        paths.pop(name, None)
+        if o.plan is not None:
+            plans[name] = o.plan
+        if o.path is not None:
+            paths[name] = o.path
     return dataclasses.replace(derived, dmp_plans=plans or None, dmp_plan_paths=paths or None, dmp_plan_status=status)
 
 

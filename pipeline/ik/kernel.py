@@ -52,8 +52,8 @@ def serial_constants(chain: Any) -> tuple[np.ndarray, np.ndarray]:
             break
         frame = frame.children[0]  # a serial chain: one child per frame
     origins.append(pending)
-    axes = np.array(axes).reshape(-1, 3)
-    return np.stack(origins), axes / np.linalg.norm(axes, axis=1, keepdims=True)
+    unit = np.array(axes).reshape(-1, 3)
+    return np.stack(origins), unit / np.linalg.norm(unit, axis=1, keepdims=True)
 
 
 class ArmKernel:

@@ -12,6 +12,7 @@ import dataclasses
 import time
 from collections.abc import Generator, Sequence
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 
@@ -20,6 +21,8 @@ from demoreel.pipeline.ik.pool import Descent, Request, Solved
 from demoreel.pipeline.ik.summary import IkSummary, ik_summary
 from demoreel.pipeline.ik.targets import IkResult, tip_targets
 from demoreel.pipeline.ik.tracks import TakeState, solve_take
+
+_Seed = tuple[float, float, float, float, float, float, float]  # one angle per joint
 
 
 @dataclass(frozen=True)
@@ -69,7 +72,7 @@ def drive(solvers: list[Generator[Request, Solved, IkResult]], descent: Descent)
 
     def advance(j: int, value: Solved | None) -> None:
         try:
-            request = solvers[j].send(value)
+            request = next(solvers[j]) if value is None else solvers[j].send(value)  # next: send(None)
         except StopIteration as stop:
             results[j] = stop.value
             return
@@ -84,7 +87,9 @@ def drive(solvers: list[Generator[Request, Solved, IkResult]], descent: Descent)
         if not pool.active():
             break
         pool.step()
-    return results  # type: ignore[return-value]
+    done = [r for r in results if r is not None]
+    assert len(done) == len(results), "the pool runs every solver to its end"
+    return done
 
 
 def _take_stats(result: IkResult, take: TakeState, config: IkConfig, run: IkRunStats) -> IkStats:
@@ -151,7 +156,9 @@ def solve_ik_batch(
                     raise ValueError(f"stamps must be {len(p)} increasing integers (ns), one per pose")
             take = TakeState(p, R, np.zeros((len(p), k, 7)), np.zeros((len(p), k), dtype=bool), stamp_ns=stamp_ns)
             takes.append(take)
-            seed = None if seeds_rad is None else tuple(float(v) for v in np.clip(seeds_rad[i], *limits.T))
+            seed = None
+            if seeds_rad is not None:  # seven angles: clipped to the seven joints' (7, 2) limits
+                seed = cast(_Seed, tuple(float(v) for v in np.clip(seeds_rad[i], *limits.T)))
             configs.append(config if seed is None else dataclasses.replace(config, first_seed=seed))
         results = drive([solve_take(t, limits, c) for t, c in zip(takes, configs, strict=True)], descent)
     finally:
