@@ -6,6 +6,8 @@ rerun: ``inspect`` stays a fast terminal command."""
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
+from typing import Any, SupportsFloat
 
 import numpy as np
 
@@ -17,12 +19,12 @@ from demoreel.schemas.errors import InputError
 STATE_NAMES = ("NotTracked", "Inferred", "Tracked")
 
 
-def _num(x) -> float | None:
+def _num(x: SupportsFloat) -> float | None:
     x = float(x)
     return x if math.isfinite(x) else None
 
 
-def _vec(v) -> list[float | None]:
+def _vec(v: Iterable[SupportsFloat]) -> list[float | None]:
     return [_num(c) for c in v]
 
 
@@ -91,9 +93,9 @@ def frame_report(view: TakeView, at_s: float) -> dict:
     d = view.derived
     if d is not None:
         report["derived"] = str(d.path)
-        k = np.flatnonzero(d.windows.index == view.window[i])
-        if len(k):
-            k = int(k[0])
+        found = np.flatnonzero(d.windows.index == view.window[i])
+        if len(found):
+            k = int(found[0])
             ws = d.windows
             report["window"].update(
                 {
@@ -110,9 +112,9 @@ def frame_report(view: TakeView, at_s: float) -> dict:
                 }
             )
             centre = int(ws.stamp_ns[k])
-            p = np.flatnonzero(d.pose.stamp_ns == centre)
-            if len(p):
-                p = int(p[0])
+            found = np.flatnonzero(d.pose.stamp_ns == centre)
+            if len(found):
+                p = int(found[0])
                 report["pose"] = {
                     "index": p,
                     "time_s": float(view.seconds(centre)),
@@ -121,15 +123,15 @@ def frame_report(view: TakeView, at_s: float) -> dict:
                     "quat_xyzw": _vec(d.pose.quat_xyzw[p]),
                 }
             if d.ik_joint_states is not None:
-                q = np.flatnonzero(d.ik_joint_states.stamp_ns == centre)
-                if len(q):
-                    q = int(q[0])
+                found = np.flatnonzero(d.ik_joint_states.stamp_ns == centre)
+                if len(found):
+                    q = int(found[0])
                     js = d.ik_joint_states
                     report["ik"] = {"joints_rad": dict(zip(js.name, _vec(js.position[q]), strict=True))}
             if d.ik_status is not None:
-                s = np.flatnonzero(d.ik_status.stamp_ns == centre)
-                if len(s):
-                    s, st = int(s[0]), d.ik_status
+                found = np.flatnonzero(d.ik_status.stamp_ns == centre)
+                if len(found):
+                    s, st = int(found[0]), d.ik_status
                     report.setdefault("ik", {}).update(
                         {
                             "success": bool(st.success[s]),
@@ -157,7 +159,7 @@ def frame_report(view: TakeView, at_s: float) -> dict:
     return report
 
 
-def _fmt(v, unit: str = "", scale: float = 1.0, digits: int = 3) -> str:
+def _fmt(v: Any, unit: str = "", scale: float = 1.0, digits: int = 3) -> str:
     if v is None:
         return "—"
     if isinstance(v, list):

@@ -85,6 +85,7 @@ def derived_config(derived: Derived | None) -> PipelineConfig:
     config = _config_of_json(derived.provenance["config"])
     if config is None:
         provenance_config(derived)  # raises the InputError that names the file
+    assert config is not None  # provenance_config refuses exactly the text _config_of_json does
     return config
 
 
@@ -111,12 +112,12 @@ def _config_of_json(text: str) -> PipelineConfig | None:
             return PipelineConfig()
 
 
-def arm_order(names: Sequence[str], q: np.ndarray, path, topic: str) -> np.ndarray:
+def arm_order(names: Sequence[str], q: np.ndarray, path: str | Path | None, topic: str) -> np.ndarray:
     """Columns of ``q`` (M, J) in ``baxter.RIGHT_ARM_JOINTS`` order; ``InputError`` naming
     ``path`` and ``topic`` if one is missing."""
     missing = [n for n in baxter.RIGHT_ARM_JOINTS if n not in names]
     if missing:
-        raise InputError(path, topic, f"lacks the joint(s) {', '.join(missing)}")
+        raise InputError(path or "", topic, f"lacks the joint(s) {', '.join(missing)}")
     return q[:, [list(names).index(n) for n in baxter.RIGHT_ARM_JOINTS]]
 
 
@@ -126,7 +127,9 @@ def _check_made_from(derived: Derived, take: Take) -> None:
     if claimed and claimed != sha256_file(take.path):
         made_from = derived.provenance.get("input", "another take")
         raise InputError(
-            derived.path, "provenance", f"made from {made_from} (sha256 {claimed[:12]}...), not from {take.path.name}"
+            derived.path or "",
+            "provenance",
+            f"made from {made_from} (sha256 {claimed[:12]}...), not from {take.path.name}",
         )
 
 

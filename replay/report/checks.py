@@ -30,7 +30,7 @@ class Rule:
 
 
 def _wrist_std_p95(s: TakeSummary) -> float | None:
-    values = [s.std_m["wrist"][a].p95 for a in AXES if s.std_m["wrist"][a].p95 is not None]
+    values = [p for p in (s.std_m["wrist"][a].p95 for a in AXES) if p is not None]
     return max(values) if values else None
 
 
@@ -118,9 +118,9 @@ class Check:
     @property
     def ratio(self) -> float:
         """How far past its threshold a flagged value is, as a factor (inf past a threshold of 0)."""
-        num, den = (self.value, self.threshold) if self.kind == "max" else (self.threshold, self.value)
-        if not self.flagged:
+        if self.value is None or not self.flagged:
             return 0.0
+        num, den = (self.value, self.threshold) if self.kind == "max" else (self.threshold, self.value)
         return num / den if den > 0 else float("inf")
 
     def text(self) -> str:

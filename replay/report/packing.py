@@ -32,7 +32,7 @@ def pack_numbers(vals: list) -> list | dict:
         a, decimals = vals.array, [vals.decimals]
     else:
         try:
-            a, decimals = np.array(vals, np.float64), range(7)  # None becomes NaN
+            a, decimals = np.array(vals, np.float64), list(range(7))  # None becomes NaN
         except (TypeError, ValueError):  # text, markers' symbols
             return vals
     finite = np.isfinite(a)
@@ -64,6 +64,7 @@ def unpack_numbers(packed: list | dict) -> list:
     """The list :func:`pack_numbers` packed (what the page's script does, in Python)."""
     if not isinstance(packed, dict):
         return packed
+    out: list[float | None]
     out, acc, scale = [], 0, 10.0 ** packed["e"]
     for d in packed["d"]:
         if d is None:

@@ -18,6 +18,7 @@ import math
 import shlex
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 from demoreel.pipeline.contents import PLAN_OK, PlanStatus
 from demoreel.replay.report.assets import css, page_script, plotly_js, plotly_js_version
@@ -119,7 +120,7 @@ def _runs_html(rep: TakeReport, notes: bool = True) -> str:
     )
 
 
-def _cm(v) -> str:
+def _cm(v: Sequence[float] | None) -> str:
     return "—" if v is None else " ".join(f"{100 * c:+.1f}" for c in v)
 
 
@@ -149,20 +150,20 @@ def _plans_html(rep: TakeReport, notes: bool = True) -> str:
     rows = []
     for p in rep.plans:
         st = p.status
-        measured = st is not None and math.isfinite(st.joint_mse_rad2)
+        measured = st if st is not None and math.isfinite(st.joint_mse_rad2) else None
         rows.append(
             [
                 _e(p.name),
                 _status_cell(st),
                 _query(st),
-                _n(st.joint_mse_rad2, ".4g", " rad²") if measured else "—",
-                f"{_n(1000 * st.final_position_error_m, '.1f', ' mm')}, {_n(st.final_orientation_error_deg, '.2f', '°')}"
+                _n(measured.joint_mse_rad2, ".4g", " rad²") if measured else "—",
+                f"{_n(1000 * measured.final_position_error_m, '.1f', ' mm')}, {_n(measured.final_orientation_error_deg, '.2f', '°')}"
                 if measured
                 else "—",
-                _n(st.max_joint_speed_rad_s, ".2f", " rad/s") if measured else "—",
-                _n(st.translation_done_s, ".2f", " s") if measured else "—",
-                _n(st.rho, ".2f") if measured else "—",
-                _n(st.rho_relative, ".2f") if measured else "—",
+                _n(measured.max_joint_speed_rad_s, ".2f", " rad/s") if measured else "—",
+                _n(measured.translation_done_s, ".2f", " s") if measured else "—",
+                _n(measured.rho, ".2f") if measured else "—",
+                _n(measured.rho_relative, ".2f") if measured else "—",
                 f"{p.waypoints} over {p.duration_s:.2f} s from {p.start_s:.2f} s" if p.waypoints else "none",
                 fmt(p.start_change_rad, "rad"),
                 fmt(p.goal_change_rad, "rad"),
@@ -286,7 +287,7 @@ def take_section(i: int, section: Section, notes: bool = True) -> tuple[str, str
     return "".join(parts), script
 
 
-def _cell(value, unit: str) -> str:
+def _cell(value: Any, unit: str) -> str:
     if value is None:
         return '<td data-v="">—</td>'
     if unit == "text":

@@ -83,8 +83,8 @@ class PlanInfo:
 
 def plan_info(view: TakeView, name: str, track: PlanTrack | None) -> PlanInfo:
     d = view.derived
-    status = (d.dmp_plan_status or {}).get(name)
-    if track is None or not len(track.q_rad):
+    status = None if d is None else (d.dmp_plan_status or {}).get(name)
+    if d is None or track is None or not len(track.q_rad):
         return PlanInfo(name, status, 0, None, None, None, None, None, None, "")
     q, xyz = track.q_rad, track.endpoint_m
     src_q = None
@@ -92,7 +92,13 @@ def plan_info(view: TakeView, name: str, track: PlanTrack | None) -> PlanInfo:
         src_q = arm_order(d.ik_joint_states.name, d.ik_joint_states.position, d.path, "/ik/joint_states")
     src_p = d.pose.position if len(d.pose) else None
     change = lambda i: None if src_q is None else float(np.abs(q[i] - src_q[i]).max())
-    shift = lambda i: None if src_p is None or not len(xyz) else tuple(float(v) for v in xyz[i] - src_p[i])
+
+    def shift(i: int) -> tuple[float, float, float] | None:
+        if src_p is None or not len(xyz):
+            return None
+        x, y, z = (float(v) for v in xyz[i] - src_p[i])
+        return x, y, z
+
     return PlanInfo(
         name=name,
         status=status,
@@ -109,5 +115,5 @@ def plan_info(view: TakeView, name: str, track: PlanTrack | None) -> PlanInfo:
 
 def plan_infos(view: TakeView, tracks: Mapping[str, PlanTrack]) -> tuple[PlanInfo, ...]:
     """Every plan of the take, by name: those with a trajectory and those with only a status."""
-    names = sorted(set(tracks) | set(view.derived.dmp_plan_status or {}))
+    names = sorted(set(tracks) | set((view.derived.dmp_plan_status if view.derived is not None else None) or {}))
     return tuple(plan_info(view, n, tracks.get(n)) for n in names)

@@ -3,10 +3,14 @@ row) and the take's summary table (:func:`summary_rows`), formatted from the sum
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+
 import numpy as np
 
 from demoreel.pipeline.contents import AXES, PLAN_OK, PlanStatus
 from demoreel.pipeline.dmp.experiments import RHO_VALID_BELOW
+from demoreel.pipeline.ik.summary import IkSummary
+from demoreel.pipeline.summary import Distribution
 from demoreel.replay.report.take import TakeReport
 
 # Columns of an archive's table: (header, TakeSummary.row() column or a TakeReport key, unit).
@@ -59,14 +63,14 @@ def _pct(x: float | None) -> str:
     return "—" if x is None else f"{100 * x:.1f} %"
 
 
-def _cm3(d) -> str:
+def _cm3(d: Mapping[str, Distribution]) -> str:
     """Median and max of the x, y, z :class:`Distribution` of a statistic, cm."""
-    med = " ".join("—" if d[a].median is None else f"{100 * d[a].median:.2f}" for a in AXES)
-    mx = " ".join("—" if d[a].max is None else f"{100 * d[a].max:.2f}" for a in AXES)
+    med = " ".join("—" if m is None else f"{100 * m:.2f}" for m in (d[a].median for a in AXES))
+    mx = " ".join("—" if m is None else f"{100 * m:.2f}" for m in (d[a].max for a in AXES))
     return f"median {med}, max {mx} cm (x y z)"
 
 
-def _deg3(d) -> str:
+def _deg3(d: Distribution) -> str:
     """Median, 95th percentile and max of a :class:`Distribution` in degrees."""
     f = lambda v: "—" if v is None else f"{v:.1f}"
     return f"median {f(d.median)}, 95th percentile {f(d.p95)}, max {f(d.max)} deg"
@@ -76,7 +80,7 @@ def _num(v: float | None, spec: str) -> str:
     return "—" if v is None or not np.isfinite(v) else format(v, spec)
 
 
-def _ik_rows(ik) -> list[tuple[str, str]]:
+def _ik_rows(ik: IkSummary) -> list[tuple[str, str]]:
     failed = ", ".join(f"{c} {r}" for r, c in sorted(ik.failures.items())) or "none failed"
     rows = [("IK", f"{ik.solved}/{ik.poses} poses solved ({_pct(ik.success_rate)}), tip {ik.tip}; {failed}")]
     if ik.poses:
@@ -108,7 +112,7 @@ def plan_text(p: PlanStatus) -> str:
 
 
 def _dmp_rows(report: TakeReport) -> list[tuple[str, str]]:
-    dmp = report.summary.dmp
+    dmp = report.summary.dmp if report.summary is not None else None
     if dmp is None:
         rows = [("DMP", "no model in the derived file (the [dmp] stage did not run, or IK solved fewer than 2 poses)")]
     else:
@@ -130,7 +134,8 @@ def _dmp_rows(report: TakeReport) -> list[tuple[str, str]]:
         rows.append(
             (
                 "DMP plans",
-                f"{ok} of {len(with_status)} ok; " + "; ".join(f"{p.name} {plan_text(p.status)}" for p in with_status),
+                f"{ok} of {len(with_status)} ok; "
+                + "; ".join(f"{p.name} {plan_text(st)}" for p in with_status if (st := p.status) is not None),
             )
         )
     other = [p for p in report.plans if p.status is None]

@@ -81,6 +81,8 @@ def take_report(
     """The report of a take with its derived file (``view.derived`` must not be None);
     ``experiments``: its experiments report, or why there is none."""
     d = view.derived
+    if d is None:
+        raise ValueError(f"{view.take.path}: a take report needs the take's derived file")
     made_with = derived_config(d)
     summary = summarize(view.take, d, made_with)
     tracks = plan_tracks(view) if tracks is None else tracks

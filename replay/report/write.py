@@ -81,6 +81,7 @@ def read_section(
     shown = figures_overview if overview else (lambda f: f)
     if read_error is not None:
         return Section(failed_report(take, derived, error or read_error), [shown(raw_coordinates(view, max_points))])
+    assert view.derived is not None  # without one, read_error was set
     tracks = plan_tracks(view)
     if view.derived.dmp_model is None:
         experiments = None

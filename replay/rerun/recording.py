@@ -26,7 +26,7 @@ Entity paths (docs/commands/view.md, "What the recording shows"):
 from __future__ import annotations
 
 import uuid
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
 import numpy as np
@@ -86,7 +86,7 @@ def _send(
     rec: rr.RecordingStream,
     path: str,
     time_s: np.ndarray,
-    columns: Callable[[slice], list],
+    columns: Callable[[slice], Iterable[rr.ComponentColumn]],
     *,
     frames: np.ndarray | None = None,
     block: int | None = None,
@@ -108,7 +108,7 @@ def _series(
     time_s: np.ndarray,
     values: np.ndarray,
     name: str,
-    color,
+    color: tuple[int, ...],
     *,
     block: int | None = None,
     frames: np.ndarray | None = None,
@@ -149,7 +149,7 @@ def _log_robot(rec: rr.RecordingStream, assets: robot.RobotAssets) -> list:
 def _log_arm(
     rec: rr.RecordingStream, joints: list, prefix: str, time_s: np.ndarray, q_rad: np.ndarray, block: int
 ) -> None:
-    def cols_of(i: int):
+    def cols_of(i: int) -> Callable[[slice], Iterable[rr.ComponentColumn]]:
         return lambda sl: robot.joint_columns([joints[i]], q_rad[sl, i : i + 1])[0]
 
     for i, joint in enumerate(joints):
@@ -264,7 +264,7 @@ def _log_wrist_series(rec: rr.RecordingStream, view: TakeView, opt: ViewOptions)
     kept = view.verdict == KEPT
     has_gt = gt is not None and len(gt) > 0
     # synthetic truth is stamped like the frames: then it goes on `frame` too
-    gt_frames = frames if has_gt and np.array_equal(gt.stamp_ns, take.skeleton.stamp_ns) else None
+    gt_frames = frames if gt is not None and has_gt and np.array_equal(gt.stamp_ns, take.skeleton.stamp_ns) else None
     has_pose = d is not None and len(d.pose) > 0
     for a, axis in enumerate(AXES):
         _series(
@@ -289,7 +289,7 @@ def _log_wrist_series(rec: rr.RecordingStream, view: TakeView, opt: ViewOptions)
             block=block,
             width=1.0,
         )
-        if has_pose:
+        if d is not None and has_pose:
             _series(
                 rec,
                 f"/series/wrist/{axis}/clean",
@@ -299,7 +299,7 @@ def _log_wrist_series(rec: rr.RecordingStream, view: TakeView, opt: ViewOptions)
                 (255, 140, 0),
                 width=2.5,
             )
-        if has_gt:
+        if gt is not None and has_gt:
             _series(
                 rec,
                 f"/series/wrist/{axis}/truth",
@@ -312,7 +312,7 @@ def _log_wrist_series(rec: rr.RecordingStream, view: TakeView, opt: ViewOptions)
             )
     quat_rgb = [tuple(int(v) for v in c[:3]) for c in AXIS_RGBA] + [(200, 200, 200)]
     for c, comp in enumerate("xyzw"):
-        if has_pose:
+        if d is not None and has_pose:
             _series(
                 rec,
                 f"/series/quat/{comp}/clean",
@@ -322,7 +322,7 @@ def _log_wrist_series(rec: rr.RecordingStream, view: TakeView, opt: ViewOptions)
                 quat_rgb[c],
                 width=2.5,
             )
-        if has_gt:
+        if gt is not None and has_gt:
             _series(
                 rec,
                 f"/series/quat/{comp}/truth",
@@ -336,6 +336,7 @@ def _log_wrist_series(rec: rr.RecordingStream, view: TakeView, opt: ViewOptions)
 
 
 def _log_window_series(rec: rr.RecordingStream, view: TakeView) -> None:
+    assert view.derived is not None  # logged only with a derived file (build_recording)
     ws = view.derived.windows
     t = view.seconds(ws.stamp_ns)
     _series(
@@ -371,6 +372,7 @@ def _log_window_series(rec: rr.RecordingStream, view: TakeView) -> None:
 
 def _log_ik(rec: rr.RecordingStream, view: TakeView, joints: list, opt: ViewOptions) -> None:
     d = view.derived
+    assert d is not None  # logged only with a derived file (build_recording)
     if d.ik_joint_states is not None and len(d.ik_joint_states):
         js = d.ik_joint_states
         q = arm_order(js.name, js.position, d.path, "/ik/joint_states")
@@ -410,7 +412,7 @@ def _log_ik(rec: rr.RecordingStream, view: TakeView, joints: list, opt: ViewOpti
 
 def _plan_tip(view: TakeView) -> str:
     d = view.derived
-    if d.ik_status is not None and d.ik_status.tip in baxter.TIP_LINKS:
+    if d is not None and d.ik_status is not None and d.ik_status.tip in baxter.TIP_LINKS:
         return d.ik_status.tip
     from demoreel.pipeline.config import IkConfig
 
@@ -421,6 +423,7 @@ def _log_plans(rec: rr.RecordingStream, view: TakeView, opt: ViewOptions, assets
     from demoreel.pipeline.robot import kinematics
 
     d = view.derived
+    assert d is not None  # logged only with a derived file (build_recording)
     plans = d.dmp_plans or {}
     chain = None
     for n_plan, (name, plan) in enumerate(sorted(plans.items())):
@@ -453,7 +456,11 @@ def _log_plans(rec: rr.RecordingStream, view: TakeView, opt: ViewOptions, assets
             rr.Points3D.from_fields(colors=[rgb], radii=0.025),
             static=True,
         )
-        _send(rec, f"/plan/{name}/tip", pt, lambda sl, xyz=xyz: rr.Points3D.columns(positions=xyz[sl]))
+
+        def tip_columns(sl: slice, xyz: np.ndarray = xyz) -> rr.ComponentColumnList:
+            return rr.Points3D.columns(positions=xyz[sl])
+
+        _send(rec, f"/plan/{name}/tip", pt, tip_columns)
         if opt.plan == name:
             ghost = rr.urdf.UrdfTree.from_file_path(
                 assets.ghost_urdf,
@@ -474,6 +481,7 @@ def _log_poses(rec: rr.RecordingStream, view: TakeView, opt: ViewOptions) -> Non
     from scipy.spatial.transform import Rotation
 
     d = view.derived
+    assert d is not None  # logged only with a derived file (build_recording)
     pose = d.pose
     if not len(pose):
         return

@@ -20,10 +20,14 @@ import shutil
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from demoreel.pipeline.robot import baxter
+
+if TYPE_CHECKING:
+    import rerun as rr
 
 GHOST_PREFIX = "ghost/"
 GHOST_RGBA = (255, 140, 0, 110)
@@ -67,6 +71,7 @@ def _mesh_to_glb(src: Path, dst: Path, rgba: tuple[int, int, int, int] | None) -
     import trimesh
 
     scene = trimesh.load(src, force="scene")
+    assert isinstance(scene, trimesh.Scene)  # force="scene"; trimesh annotates load as any geometry
     if rgba is not None:
         for geom in scene.geometry.values():
             geom.visual = trimesh.visual.ColorVisuals(geom, face_colors=np.array(rgba, np.uint8))
@@ -100,7 +105,8 @@ def _rewrite(root: ET.Element, *, ghost: bool) -> set[str]:
     if ghost:
         links = {link.get("name") for link in root.findall("link")}
         for joint in list(root.findall("joint")):
-            if joint.find("parent").get("link") not in links or joint.find("child").get("link") not in links:
+            parent, child = joint.find("parent"), joint.find("child")
+            if parent is None or child is None or parent.get("link") not in links or child.get("link") not in links:
                 root.remove(joint)
     return used
 
@@ -155,7 +161,7 @@ def robot_assets(cache: Path | None = None) -> RobotAssets:
     return assets
 
 
-def arm_joints(tree, names: tuple[str, ...] = baxter.RIGHT_ARM_JOINTS) -> list:
+def arm_joints(tree: rr.urdf.UrdfTree, names: tuple[str, ...] = baxter.RIGHT_ARM_JOINTS) -> list[rr.urdf.UrdfJoint]:
     """The ``rr.urdf.UrdfJoint`` of each name, in order; ``KeyError`` names a missing one."""
     joints = []
     for name in names:
@@ -166,7 +172,7 @@ def arm_joints(tree, names: tuple[str, ...] = baxter.RIGHT_ARM_JOINTS) -> list:
     return joints
 
 
-def joint_columns(joints: list, q_rad: np.ndarray) -> list:
+def joint_columns(joints: list[rr.urdf.UrdfJoint], q_rad: np.ndarray) -> list[rr.ComponentColumnList]:
     """``Transform3D`` columns of each joint for ``send_columns``.
 
     Parameters

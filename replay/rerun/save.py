@@ -6,6 +6,7 @@ from __future__ import annotations
 import os
 import sys
 from pathlib import Path
+from typing import Any
 
 import rerun as rr
 import rerun.blueprint as rrb
@@ -16,7 +17,7 @@ from demoreel.schemas.atomic import written_atomically
 from demoreel.schemas.outputs import RRD, check_output
 
 
-def save_rrd(view: TakeView, out: str | Path, options: ViewOptions = ViewOptions(), **kw) -> Path:
+def save_rrd(view: TakeView, out: str | Path, options: ViewOptions = ViewOptions(), **kw: Any) -> Path:
     """Write the take's recording to ``out`` with its blueprint embedded as the default
     (temporary name, then rename). ``out`` may replace an older recording, nothing else.
 
@@ -30,7 +31,9 @@ def save_rrd(view: TakeView, out: str | Path, options: ViewOptions = ViewOptions
     streams: list[rr.BinaryStream] = []
 
     def to_memory(rec: rr.RecordingStream, bp: rrb.Blueprint) -> None:
-        streams.append(rec.binary_stream())
+        streams.append(
+            rr.binary_stream(rec)
+        )  # = rec.binary_stream(): rerun types that alias of this function as no method
         rec.send_blueprint(bp, make_active=False, make_default=True)
 
     try:

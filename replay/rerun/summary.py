@@ -3,9 +3,11 @@ the plans went, formatted from the take's :class:`~demoreel.pipeline.summary.Tak
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+
 from demoreel.pipeline.clean.windows import COSINE, KEPT
 from demoreel.pipeline.contents import AXES
-from demoreel.pipeline.summary import TakeSummary, summarize
+from demoreel.pipeline.summary import Distribution, TakeSummary, summarize
 from demoreel.replay.take_view import TakeView, derived_config
 
 
@@ -47,9 +49,9 @@ def summary_markdown(view: TakeView) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _largest(dists) -> float:
+def _largest(dists: Mapping[str, Distribution]) -> float:
     """The largest maximum of per-axis distributions (0 when none has a value)."""
-    return max((dists[a].max for a in AXES if dists[a].max is not None), default=0.0)
+    return max((m for m in (dists[a].max for a in AXES) if m is not None), default=0.0)
 
 
 def _cleaning(s: TakeSummary, window_s: float) -> list[str]:
@@ -98,7 +100,7 @@ def _ik(s: TakeSummary) -> list[str]:
         f"max {ik.max_position_residual_mm:.2f} mm, "
         f"max {ik.max_orientation_residual_deg:.2f} deg; largest joint step {ik.max_joint_step_rad:.2f} rad",
     ]
-    if ik.steps_over_velocity_limit is not None and ik.worst_joint is not None:
+    if ik.steps_over_velocity_limit is not None and ik.worst_joint is not None and ik.max_speed_ratio is not None:
         out.append(
             f"- joint speeds: {ik.steps_over_velocity_limit} of {ik.poses - 1} steps over the URDF "
             f"velocity limits; fastest {ik.worst_joint} {ik.worst_joint_speed_rad_s:.2f} rad/s "
@@ -109,6 +111,7 @@ def _ik(s: TakeSummary) -> list[str]:
 
 def _plans(view: TakeView) -> list[str]:
     d = view.derived
+    assert d is not None  # summary_markdown has returned without one
     status, plans = d.dmp_plan_status or {}, d.dmp_plans or {}
     if not plans and not status:
         return []

@@ -4,6 +4,8 @@ hand orientation and its records' spread."""
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from demoreel.pipeline.clean.windows import COSINE, KEPT, TRACKING_STATE, UNDEFINED
@@ -83,11 +85,12 @@ def raw_coordinates(view: TakeView, max_points: int) -> Figure:
     )
 
 
-def clean_pose(view: TakeView, max_points: int, truth=parts.NOT_GIVEN) -> Figure:
+def clean_pose(view: TakeView, max_points: int, truth: Any = parts.NOT_GIVEN) -> Figure:
     """Figure 5.5: the cleaned pose per window, position (with the offsets) and quaternion,
     against the ground truth (plus the offsets) where the take has it; gaps where a window
     has no pose."""
     d = view.derived
+    assert d is not None  # the report draws it only with a derived file
     t = parts.window_grid(view)
     pos = parts.on_windows(view, d.pose.stamp_ns, d.pose.position)
     quat = parts.on_windows(view, d.pose.stamp_ns, d.pose.quat_xyzw)
@@ -136,7 +139,7 @@ def discarded_histogram(view: TakeView) -> Figure | None:
 def spread_histograms(view: TakeView, kind: str) -> Figure | None:
     """Figures 5.3 (``range``) and 5.4 (``std``): windows by the max - min range or the std of
     their kept records, per axis, wrist, hand and thumb side by side (``/clean/histograms``)."""
-    hs = view.derived.histograms
+    hs = view.derived.histograms if view.derived is not None else {}
     if not all(f"{kind}/{p}/{a}" in hs for p in POINTS for a in AXES):
         return None
     data = [
@@ -159,7 +162,7 @@ def _angle_deg(q1: np.ndarray, q2: np.ndarray) -> np.ndarray:
 
 
 def hand_orientation(
-    view: TakeView, max_points: int, spread_limit_deg: float | None = None, truth=parts.NOT_GIVEN
+    view: TakeView, max_points: int, spread_limit_deg: float | None = None, truth: Any = parts.NOT_GIVEN
 ) -> Figure | None:
     """The hand orientation over time, which the thesis could not show: its angle from the
     take's first pose with the outlier windows marked (the cleaning flagged them and filled
@@ -167,7 +170,7 @@ def hand_orientation(
     here), the error against the ground truth where the take has it, and the angular spread of
     each window's kept records (``/clean/windows``) against ``spread_limit_deg`` (dashed)."""
     d = view.derived
-    if not len(d.pose):
+    if d is None or not len(d.pose):
         return None
     ws = d.windows
     t = parts.window_grid(view)

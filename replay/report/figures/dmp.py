@@ -20,7 +20,7 @@ from demoreel.replay.report.figures.parts import PLAN_COLOURS, Figure, decimate,
 
 def _plan_label(view: TakeView, name: str) -> str:
     """``plan NAME`` and, when the file records its status, its mode and status."""
-    st = (view.derived.dmp_plan_status or {}).get(name)
+    st = (view.derived.dmp_plan_status or {}).get(name) if view.derived is not None else None
     return f"plan {name}" if st is None else f"plan {name} ({st.mode}, {st.status})"
 
 
@@ -30,7 +30,7 @@ def plans_vs_source(view: TakeView, tracks: Mapping[str, PlanTrack], max_points:
     plan leaves a URDF limit (``limits-violated``), a mark on that joint at that time; plans
     without a trajectory (``ik-failed``) are named on the figure."""
     d = view.derived
-    if not tracks:
+    if d is None or not tracks:
         return None
     data: list[dict] = []
     notes = []
@@ -96,7 +96,7 @@ def endpoint_paths(view: TakeView, tracks: Mapping[str, PlanTrack], max_points: 
     (its stored path, else forward kinematics), seen from the front (y left, z up) and from
     above (y left, x forward); circles mark the starts, squares the goals."""
     d = view.derived
-    if not tracks:
+    if d is None or not tracks:
         return None
     paths = []
     if len(d.pose):

@@ -15,6 +15,8 @@ def ik_joints(view: TakeView, max_points: int) -> Figure | None:
     """IK joint trajectories of Baxter's right arm against the URDF limits (dashed), failed
     poses marked."""
     d = view.derived
+    if d is None:
+        return None
     js, st = d.ik_joint_states, d.ik_status
     if js is None or not len(js):
         return None
@@ -53,7 +55,7 @@ def ik_residuals(view: TakeView, max_points: int) -> Figure | None:
     """IK residuals per pose, position (mm) and orientation (deg), log scale, against the
     success tolerances of the config that made the file (dashed)."""
     d = view.derived
-    st = d.ik_status
+    st = None if d is None else d.ik_status
     if st is None or not len(st):
         return None
     t = view.seconds(st.stamp_ns)
@@ -100,7 +102,7 @@ def ik_residuals(view: TakeView, max_points: int) -> Figure | None:
 def ik_speed(view: TakeView, max_points: int) -> Figure | None:
     """The velocity check of ``/ik/status``: per step between consecutive poses, the fastest
     joint's speed over its URDF velocity limit, against 1 (dashed); steps over it marked."""
-    st = view.derived.ik_status
+    st = None if view.derived is None else view.derived.ik_status
     if st is None or len(st) < 2:
         return None
     t = view.seconds(st.stamp_ns)[1:]

@@ -5,11 +5,14 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 from demoreel.pipeline.clean.accuracy import truth_at
 from demoreel.pipeline.clean.windows import COSINE, TRACKING_STATE, UNDEFINED
+from demoreel.pipeline.contents import Histogram
 from demoreel.replay.take_view import TakeView
 
 AXIS_COLOURS = ("#d62728", "#2ca02c", "#1f77b4")  # x, y, z as in the viewer: red, green, blue
@@ -54,7 +57,7 @@ class Rounded(list):
     array: np.ndarray
 
 
-def values(a, decimals: int) -> Rounded:
+def values(a: npt.ArrayLike, decimals: int) -> Rounded:
     """A 1-D array as a JSON-ready list rounded to ``decimals``; None where not finite."""
     a = np.round(np.asarray(a, np.float64), decimals)
     out = Rounded(a.tolist())
@@ -100,8 +103,8 @@ def decimate(t: np.ndarray, y: np.ndarray, max_points: int) -> tuple[np.ndarray,
 def axes(rows: int, titles: Sequence[str], *, gap: float = 0.04, heights: Sequence[float] | None = None) -> dict:
     """Layout axes for ``rows`` plots stacked on one shared time axis ``x`` (traces on ``y``,
     ``y2``, ...), top to bottom."""
-    heights = np.asarray(heights if heights is not None else [1.0] * rows, np.float64)
-    span = (1.0 - gap * (rows - 1)) * heights / heights.sum()
+    share = np.asarray(heights if heights is not None else [1.0] * rows, np.float64)
+    span = (1.0 - gap * (rows - 1)) * share / share.sum()
     layout: dict = {
         "xaxis": {"anchor": f"y{rows if rows > 1 else ''}", "title": {"text": "time (s)"}, "zeroline": False}
     }
@@ -158,7 +161,7 @@ def legend_rows(data: Sequence[dict], width_px: float = 1150.0) -> int:
     return rows
 
 
-def layout(axes: dict, height: int, notes: Sequence[str] = (), legend: Sequence[dict] = (), **extra) -> dict:
+def layout(axes: dict, height: int, notes: Sequence[str] = (), legend: Sequence[dict] = (), **extra: Any) -> dict:
     """A figure's layout: its axes, a legend on top (the top margin grows with the rows the
     entries of ``legend``, the figure's traces, will take), and each note (e.g. downsampling)
     written on the figure, top left, above the legend."""
@@ -182,7 +185,16 @@ def layout(axes: dict, height: int, notes: Sequence[str] = (), legend: Sequence[
 
 
 def line(
-    x, y, name: str, colour: str, row: int, *, decimals: int = 3, dash: str | None = None, width: float = 1.4, **kw
+    x: Sequence[float | None],
+    y: npt.ArrayLike,
+    name: str,
+    colour: str,
+    row: int,
+    *,
+    decimals: int = 3,
+    dash: str | None = None,
+    width: float = 1.4,
+    **kw: Any,
 ) -> dict:
     trace = {
         "type": "scatter",
@@ -211,7 +223,7 @@ def hline(y: float, row: int, colour: str = "#444", dash: str = "dash") -> dict:
     }
 
 
-def marks(x, y, name: str, row: int, *, show: bool, size: int = 7, **kw) -> dict:
+def marks(x: npt.ArrayLike, y: npt.ArrayLike, name: str, row: int, *, show: bool, size: int = 7, **kw: Any) -> dict:
     """Red crosses at (x, y) on ``row``: failed poses."""
     return {
         "type": "scatter",
@@ -230,12 +242,14 @@ def marks(x, y, name: str, row: int, *, show: bool, size: int = 7, **kw) -> dict
 
 def window_grid(view: TakeView) -> np.ndarray:
     """(K,) the windows' centres, seconds since the take's first frame."""
+    assert view.derived is not None  # the report draws it only with a derived file
     return view.seconds(view.derived.windows.stamp_ns)
 
 
 def on_windows(view: TakeView, stamp_ns: np.ndarray, y: np.ndarray) -> np.ndarray:
     """Rows of ``y`` stamped ``stamp_ns`` (a window's centre) spread onto every window, NaN
     where a window has none, so lines break where there is no pose."""
+    assert view.derived is not None  # the report draws it only with a derived file
     ws = view.derived.windows
     out = np.full((len(ws), *y.shape[1:]), np.nan)
     at = np.searchsorted(ws.stamp_ns, stamp_ns)
@@ -248,7 +262,7 @@ def truth_on_windows(view: TakeView) -> tuple[np.ndarray, np.ndarray] | None:
     """The ground truth at the window centres, positions (K, 3) plus the config's offsets
     (as ``/clean/pose`` has them) and ``quat_xyzw`` (K, 4); None for a take without truth."""
     gt = view.take.ground_truth
-    if gt is None or len(gt) < 2:
+    if gt is None or len(gt) < 2 or view.derived is None:
         return None
     p, r = truth_at(gt, view.derived.windows.stamp_ns)
     return p + np.asarray(view.clean.offsets), r.as_quat()
@@ -257,7 +271,7 @@ def truth_on_windows(view: TakeView) -> tuple[np.ndarray, np.ndarray] | None:
 NOT_GIVEN = object()
 
 
-def bars(h, name: str, colour: str, col: int, scale: float = 1.0) -> dict:
+def bars(h: Histogram, name: str, colour: str, col: int, scale: float = 1.0) -> dict:
     edges = np.asarray(h.bin_edges) * scale
     sfx = "" if col == 0 else str(col + 1)
     return {
@@ -276,7 +290,7 @@ def bars(h, name: str, colour: str, col: int, scale: float = 1.0) -> dict:
 
 def histogram(view: TakeView, name: str, key: str, colour: str, x_title: str, title: str) -> Figure | None:
     """One ``/clean/histograms`` histogram as bars as wide as their bins (None without it)."""
-    h = view.derived.histograms.get(name)
+    h = None if view.derived is None else view.derived.histograms.get(name)
     if h is None:
         return None
     trace = bars(h, "windows", colour, 0)

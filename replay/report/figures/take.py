@@ -32,7 +32,7 @@ PAGE_WIDTH_PX = 1150.0  # a figure's width on the page (its max-width less the m
 PX_FRACTION = 1.0
 
 
-def _numbers(vals) -> np.ndarray:
+def _numbers(vals: object) -> np.ndarray:
     """A JSON-ready list of numbers (None for missing) as floats (NaN for None); empty for
     anything else (text)."""
     if isinstance(vals, Rounded):
@@ -80,16 +80,16 @@ def overview(fig: Figure, width_px: float = PAGE_WIDTH_PX) -> Figure:
     data = []
     for trace in spec["data"]:
         if id(trace) in lines:
-            a = {c: arrays[id(trace), c] for c in "xy"}
+            xy = {c: arrays[id(trace), c] for c in "xy"}
             trace = dict(trace)
             for c in "xy":
                 d, vals = decimals.get(trace.get(f"{c}axis", c)), trace.get(c)
-                if d is None or not isinstance(vals, list) or not a[c].size:
+                if d is None or not isinstance(vals, list) or not xy[c].size:
                     continue
                 if isinstance(vals, Rounded) and vals.decimals <= d:
                     continue  # as coarse already
                 if not all(type(v) is int for v in vals):
-                    trace[c] = values(a[c], d)
+                    trace[c] = values(xy[c], d)
         data.append(trace)
     return Figure(fig.key, fig.title, {"data": data, "layout": layout}, fig.height_px)
 
