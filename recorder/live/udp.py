@@ -76,7 +76,7 @@ def send_frames(
     *,
     speed: float = 1.0,
     hello: dict | None = None,
-    on_sent: Callable[[int, int], None] | None = None,
+    on_sent: Callable[[int, int], object] | None = None,
     should_stop: Callable[[], bool] = lambda: False,
 ) -> int:
     """Send frames in real time (device time / ``speed``) to ``host:port``; returns frames sent.
