@@ -82,15 +82,18 @@ def summarise_takes(out: Path, summary: dict, echo: Echo) -> None:
 def process_takes(out: Path, summary: dict, echo: Echo) -> None:
     """Clean each take with its demonstration's preset into ``NAME.derived.mcap`` (skipped when
     up to date) and report cleaning statistics and accuracy against the ground truth."""
+    from demoreel.cli.text import _cm
     from demoreel.pipeline.config import load_config
     from demoreel.pipeline.runner import process_take
 
     for entry in summary["takes"]:
         res = process_take(entry["path"], load_config(preset=entry["demo"]))
         s, acc = res.summary, res.summary.accuracy
+        # the demo's own synthetic takes: ground truth, and windows with records
+        assert acc is not None and s.discarded_fraction.mean is not None
         entry["result"] = res
         entry["derived"] = {"path": str(res.derived), "skipped": res.skipped, **s.to_json()}
-        wstd = " ".join(f"{100 * s.std_m['wrist'][a].median:.2f}" for a in "xyz")
+        wstd = " ".join(_cm(s.std_m["wrist"][a].median) for a in "xyz")
         echo(
             f"{'up to date' if res.skipped else 'cleaned'} {res.derived}: {s.windows} windows, "
             f"{s.windows_without_pose} without a pose, {s.records_discarded} of {s.records_in} "

@@ -29,7 +29,16 @@ from demoreel.cli.options import Bounded, meta_options
     help="NTU: which body, numbered from 0 in order of appearance",
 )
 @meta_options
-def import_(file: Path, out: Path, fmt: str | None, body: int, subject, label, take_no, notes) -> None:
+def import_(
+    file: Path,
+    out: Path,
+    fmt: str | None,
+    body: int,
+    subject: str | None,
+    label: str | None,
+    take_no: int | None,
+    notes: str | None,
+) -> None:
     """Import a Kinect CSV or NTU RGB+D .skeleton FILE as a take."""
     from demoreel.recorder.importers.formats import import_take
 

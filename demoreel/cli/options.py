@@ -5,19 +5,27 @@ the take-metadata and config options, and the progress bar."""
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import click
+
+if TYPE_CHECKING:
+    from rich.console import Console
+    from rich.progress import Progress, ProgressColumn
+
+_F = TypeVar("_F", bound=Callable[..., Any])  # a command function
 
 
 class Bounded(click.ParamType):
     """A finite number in ``[lo, hi]`` (``lo_open``: excluding ``lo``); ``kind`` float or int."""
 
-    def __init__(self, lo: float, hi: float, *, kind: type = float, lo_open: bool = False) -> None:
+    def __init__(self, lo: float, hi: float, *, kind: type[float] | type[int] = float, lo_open: bool = False) -> None:
         self.lo, self.hi, self.kind, self.lo_open = lo, hi, kind, lo_open
         self.name = "integer" if kind is int else "number"
 
-    def convert(self, value, param, ctx):
+    def convert(self, value: object, param: click.Parameter | None, ctx: click.Context | None) -> float:
         if isinstance(value, self.kind) and not isinstance(value, bool):
             x = value
         else:
@@ -41,7 +49,7 @@ class Address(click.ParamType):
     def __init__(self, *, any_port: bool = False) -> None:
         self.any_port = any_port
 
-    def convert(self, value, param, ctx):
+    def convert(self, value: object, param: click.Parameter | None, ctx: click.Context | None) -> tuple[str, int]:
         if isinstance(value, tuple):
             return value
         host, sep, port = str(value).rpartition(":")
@@ -55,7 +63,7 @@ class Address(click.ParamType):
 MAX_BATCH = 1000
 
 
-def config_options(command):
+def config_options(command: _F) -> _F:
     """The ``--config`` and ``--preset`` options of every command that runs the stages."""
     command = click.option("--preset", help="Start from a named preset (pipeline/presets/NAME.toml).")(command)
     return click.option(
@@ -66,7 +74,7 @@ def config_options(command):
     )(command)
 
 
-def progress_bar(name: str, console, *columns):
+def progress_bar(name: str, console: Console, *columns: ProgressColumn) -> Progress:
     """One bar over all takes on ``console``: NAME, the bar, done/total, elapsed, ``columns``;
     none when ``console`` is not a terminal (a log or a pipe would get only a blank line, which
     then stood before an error's one line)."""
@@ -92,7 +100,7 @@ META_OPTIONS = (
 )
 
 
-def meta_options(fn):
+def meta_options(fn: _F) -> _F:
     """The take-metadata options of every command that writes a take."""
     for opt in reversed(META_OPTIONS):
         fn = opt(fn)

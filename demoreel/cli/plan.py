@@ -84,6 +84,7 @@ def plan(
         )
     (new,) = add_plans([(d, [(query, SOURCE_COMMAND)])], config)
     write_derived(derived, new)
+    assert new.dmp_plan_status is not None  # add_plans recorded the plan's status
     st = new.dmp_plan_status[name]
     if as_json:
         json.dump(status_json(st), sys.stdout, indent=2)

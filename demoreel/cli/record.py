@@ -34,7 +34,15 @@ from demoreel.cli.options import Address, Bounded, meta_options
     help="drop a frame stamped more than this many seconds after the previous one",
 )
 @meta_options
-def record(address: tuple[str, int], out: Path, max_jump_s: float, subject, label, take_no, notes) -> None:
+def record(
+    address: tuple[str, int],
+    out: Path,
+    max_jump_s: float,
+    subject: str | None,
+    label: str | None,
+    take_no: int | None,
+    notes: str | None,
+) -> None:
     """Record frames sent over UDP (one JSON object per datagram) until Ctrl-C or SIGTERM."""
     import signal
 

@@ -81,7 +81,9 @@ def report(paths: tuple[Path, ...], out: Path, config_path: Path | None, derived
     reports = write_report(out, takes, config)
     failed = [r for r in reports if r.error]
     for r in failed:
-        click.echo(f"demoreel: {r.error}" if str(r.take) in r.error else f"demoreel: {r.take}: {r.error}", err=True)
+        click.echo(
+            f"demoreel: {r.error}" if str(r.take) in (r.error or "") else f"demoreel: {r.take}: {r.error}", err=True
+        )
     flagged = sum(1 for r in reports if r.flags and not r.error)
     click.echo(
         f"wrote {out}: {len(reports)} take{'s' if len(reports) != 1 else ''}, {flagged} flagged, "

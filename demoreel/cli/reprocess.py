@@ -7,12 +7,14 @@ from __future__ import annotations
 import json
 import math
 import sys
+from collections.abc import Sequence
 from pathlib import Path
 
 import click
 
 from demoreel.cli.options import MAX_BATCH, Bounded, config_options, progress_bar
 from demoreel.pipeline.archive import DEFAULT_BATCH, ERROR, FAILED, ArchiveRun, TakeRow, reprocess
+from demoreel.pipeline.archive.table import Value
 from demoreel.pipeline.config import load_config
 from demoreel.replay.report import ArchiveReport, archive_report
 
@@ -20,7 +22,7 @@ from demoreel.replay.report import ArchiveReport, archive_report
 MAX_WORKERS = 256
 
 
-def _jsonable(v):
+def _jsonable(v: Value) -> Value:
     return None if isinstance(v, float) and not math.isfinite(v) else v
 
 
@@ -95,7 +97,7 @@ def reprocess_cmd(
     with progress_bar("reprocess", err, *columns) as bar:
         task = bar.add_task("takes", total=None)
 
-        def progress(rows: list[TakeRow], total: int) -> None:
+        def progress(rows: Sequence[TakeRow], total: int) -> None:
             bar.update(task, total=total, advance=len(rows))
 
         try:

@@ -5,12 +5,18 @@ from __future__ import annotations
 
 import io
 import math
+from typing import TYPE_CHECKING
 
 from demoreel.pipeline.clean.accuracy import Accuracy
 from demoreel.pipeline.contents import PlanStatus
 from demoreel.pipeline.ik.summary import IkSummary
 from demoreel.pipeline.runner import ProcessResult
 from demoreel.pipeline.summary import DmpSummary
+
+if TYPE_CHECKING:
+    from rich.table import Table
+
+    from demoreel.pipeline.dmp.experiments import ExperimentsReport
 
 
 def _cm(x: float | None) -> str:
@@ -24,7 +30,7 @@ def _step(acc: Accuracy | None) -> str:
     return f"{acc.max_orientation_step_deg:.1f} ({acc.truth_max_orientation_step_deg:.1f})"
 
 
-def cleaning_table(results: list[ProcessResult]):
+def cleaning_table(results: list[ProcessResult]) -> Table:
     from rich.table import Table
 
     table = Table(title="cleaning", title_justify="left")
@@ -87,7 +93,7 @@ def ik_line(name: str, ik: IkSummary) -> str:
             f", max residual {ik.max_position_residual_mm:.2f} mm {ik.max_orientation_residual_deg:.2f} deg,"
             f" max joint step {ik.max_joint_step_rad:.2f} rad"
         )
-    if ik.steps_over_velocity_limit is not None and ik.poses > 1:
+    if ik.steps_over_velocity_limit is not None and ik.max_speed_ratio is not None and ik.poses > 1:
         line += (
             f"; {ik.steps_over_velocity_limit} of {ik.poses - 1} steps over the velocity limit, fastest"
             f" {ik.worst_joint} {ik.worst_joint_speed_rad_s:.2f} rad/s ({100 * ik.max_speed_ratio:.0f}% of"
@@ -128,7 +134,7 @@ def plan_cell(st: PlanStatus) -> str:
     )
 
 
-def experiments_lines(report) -> list[str]:
+def experiments_lines(report: ExperimentsReport) -> list[str]:
     """The experiments report as text lines: the queries' table, the boundary and the goals."""
     from rich.console import Console
     from rich.table import Table

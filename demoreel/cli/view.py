@@ -7,12 +7,18 @@ import socket
 import sys
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 from urllib.parse import quote, urlparse
 
 import click
 
 from demoreel.cli.options import Bounded
 from demoreel.schemas.errors import InputError
+
+if TYPE_CHECKING:
+    import rerun.blueprint as rrb
+
+    from demoreel.replay.rerun import ViewOptions
 
 
 def take_paths(paths: tuple[Path, ...]) -> list[Path]:
@@ -87,7 +93,7 @@ def view(
         raise click.UsageError("--derived names the derived file of one take; give one take")
     if sum(bool(x) for x in (save, web, no_spawn)) > 1:
         raise click.UsageError("--save, --web and --no-spawn exclude each other")
-    options = ViewOptions(person_offset_m=tuple(person_offset), plan=plan)
+    options = ViewOptions(person_offset_m=person_offset, plan=plan)
     if save is not None:
         _save(paths, derived, save, options)
         return
@@ -106,7 +112,7 @@ def view(
         os.environ["PATH"] = bindir + os.pathsep + os.environ.get("PATH", "")
     server: dict[str, str] = {}
 
-    def sink(rec, bp) -> None:
+    def sink(rec: rr.RecordingStream, bp: rrb.Blueprint) -> None:
         if web:
             if "url" not in server:
                 server["url"] = rec.serve_grpc(default_blueprint=bp)
@@ -139,7 +145,7 @@ def view(
     click.echo(f"sent {len(recs)} recording(s) to the viewer")
 
 
-def _save(paths: list[Path], derived: Path | None, save: Path, options) -> None:
+def _save(paths: list[Path], derived: Path | None, save: Path, options: ViewOptions) -> None:
     """``view --save``: one ``.rrd`` per take, at ``save`` or (several takes, or an existing
     folder) as NAME.rrd inside the folder ``save``; a folder made here goes again on failure."""
     from demoreel.replay.rerun.save import save_rrd, viewer_command
