@@ -241,8 +241,7 @@ def _on_dask_worker(fn: Callable[[Any], Any], task: Any) -> Any:
 def _refused(address: str) -> None:
     """``InputError`` at once when nothing listens at a TCP address (a wrong port); the client
     would retry until its timeout."""
-    from distributed.comm import parse_address
-    from distributed.comm.addressing import parse_host_port
+    from distributed.comm.addressing import parse_address, parse_host_port
 
     try:
         scheme, location = parse_address(address)
