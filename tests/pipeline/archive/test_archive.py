@@ -23,6 +23,7 @@ import pyarrow.parquet as pq
 import pytest
 from helpers.cli import ROOT
 from helpers.takes import rosbags_messages
+from helpers.wait import wait_for
 
 from demoreel.pipeline import archive
 from demoreel.pipeline.archive.table import (
@@ -139,13 +140,6 @@ def spawn_cli(*args) -> subprocess.Popen:
         stderr=subprocess.PIPE,
         text=True,
     )
-
-
-def wait_for(pred, timeout: float = 120.0, what: str = "condition") -> None:
-    deadline = time.monotonic() + timeout
-    while not pred():
-        assert time.monotonic() < deadline, f"timed out waiting for {what}"
-        time.sleep(0.05)
 
 
 def rows_by_name(rows, root: Path) -> dict[str, dict]:

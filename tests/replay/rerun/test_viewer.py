@@ -11,12 +11,12 @@ import io
 import os
 import socket
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 from helpers.derived import make_take
+from helpers.wait import retried, wait_for
 
 VENV_BIN = str(Path(sys.executable).parent)
 ICD_DIRS = ("/usr/share/vulkan/icd.d", "/etc/vulkan/icd.d", "/usr/local/share/vulkan/icd.d")
@@ -41,6 +41,14 @@ def _image(png: bytes) -> np.ndarray:
     from PIL import Image
 
     return np.asarray(Image.open(io.BytesIO(png)).convert("RGB"), np.int16)
+
+
+def _png(img: np.ndarray) -> bytes:
+    from PIL import Image
+
+    out = io.BytesIO()
+    Image.fromarray(img.astype(np.uint8)).save(out, format="PNG")
+    return out.getvalue()
 
 
 def _baxter_red(img: np.ndarray) -> int:
@@ -77,15 +85,7 @@ def viewer(monkeypatch):
     monkeypatch.setenv("PATH", VENV_BIN + os.pathsep + os.environ.get("PATH", ""))
     client = ViewerClient.spawn(headless=True, port=_free_port(), hide_welcome_screen=True, memory_limit="1GiB")
     try:
-        deadline = time.monotonic() + 60
-        while True:
-            try:
-                client.get_state()
-                break
-            except Exception:
-                if time.monotonic() > deadline:
-                    raise
-                time.sleep(0.25)
+        retried(client.get_state, what="the viewer's first answer")
         yield client
     finally:
         client.quit()
@@ -94,13 +94,13 @@ def viewer(monkeypatch):
 @pytest.mark.slow
 def test_headless_viewer_shows_the_arm_move(rrd, viewer, artifacts):
     viewer.open(str(rrd))
-    deadline = time.monotonic() + 60
-    while True:
+
+    def loaded() -> bool:
         state = viewer.get_state()
-        if not state.loading and state.recordings and state.recordings[0].timelines:
-            break
-        assert time.monotonic() < deadline, "the recording did not finish loading"
-        time.sleep(0.25)
+        return not state.loading and bool(state.recordings) and bool(state.recordings[0].timelines)
+
+    wait_for(loaded, timeout=300, what="the recording to finish loading", poll_s=0.25)
+    state = viewer.get_state()
     assert {t.name for t in state.recordings[0].timelines} == {"time", "frame"}
     (view3d,) = [v for v in state.views if v.view_class == "3D"]
     assert {v.view_class for v in state.views} >= {"3D", "TimeSeries", "TextDocument"}  # the embedded blueprint
@@ -108,17 +108,29 @@ def test_headless_viewer_shows_the_arm_move(rrd, viewer, artifacts):
     shots = {}
     for t_s in (1.0, 7.0):  # the IK arm's shoulder swings from -0.8 rad to +0.5 rad between them
         viewer.set_time("time", duration=t_s, play_state="paused")
-        time.sleep(0.5)
-        png = viewer.take_screenshot(view3d.view_id)
-        (artifacts / f"viewer_3d_t{t_s:g}s.png").write_bytes(png)
-        shots[t_s] = _image(png)
-    (artifacts / "viewer_full_t7s.png").write_bytes(viewer.take_screenshot())
+        t_ns = round(t_s * 1e9)
+        wait_for(
+            lambda: viewer.get_state().recordings[0].current_time == t_ns,  # noqa: B023 (called at once)
+            timeout=300,
+            what=f"the time cursor at {t_s:g} s",
+            poll_s=0.1,
+        )
+
+        # The viewer paints on the CPU and decodes the meshes in the background: on a loaded
+        # machine a frame can outlast the screenshot's own 15 s deadline, and the first frames
+        # after loading can lack the arm. Wait for a frame that shows the arm and the skeleton.
+        def drawn(t_s=t_s):
+            img = _image(viewer.take_screenshot(view3d.view_id))
+            assert _baxter_red(img) > 2000, "the robot's meshes did not render"
+            assert _skeleton_green(img) > 50, "the skeleton did not render"
+            return img
+
+        shots[t_s] = retried(drawn, timeout=300, what=f"a 3D view showing the arm at {t_s:g} s")
+        (artifacts / f"viewer_3d_t{t_s:g}s.png").write_bytes(_png(shots[t_s]))
+    (artifacts / "viewer_full_t7s.png").write_bytes(retried(viewer.take_screenshot, what="the viewer's screenshot"))
 
     a, b = shots[1.0], shots[7.0]
     assert a.shape == b.shape and a.shape[0] > 200 and a.shape[1] > 300
-    for img in (a, b):
-        assert _baxter_red(img) > 2000, "the robot's meshes did not render"
-        assert _skeleton_green(img) > 50, "the skeleton did not render"
     moved = (np.abs(a - b).max(axis=2) > 40).mean()
     assert moved > 0.005, f"only {moved:.4%} of the 3D view changed: the arm did not move"
 
@@ -142,12 +154,12 @@ def test_view_sends_each_take_as_its_own_recording(tmp_path, viewer, cli):
         env={**os.environ, "PATH": VENV_BIN + os.pathsep + os.environ.get("PATH", "")},
     )
     assert proc.returncode == 0, proc.stderr
-    deadline = time.monotonic() + 60
-    while True:
+
+    def both_arrived() -> bool:
         recs = viewer.get_state().recordings
-        if len(recs) == 2 and all(r.timelines for r in recs):
-            break
-        assert time.monotonic() < deadline, recs
-        time.sleep(0.25)
+        return len(recs) == 2 and all(r.timelines for r in recs)
+
+    wait_for(both_arrived, timeout=300, what="both recordings", poll_s=0.25)
+    recs = viewer.get_state().recordings
     assert len({r.store_id for r in recs}) == 2
     assert all({t.name for t in r.timelines} == {"time", "frame"} for r in recs)
