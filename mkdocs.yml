@@ -72,6 +72,7 @@ nav:
   - Home: index.md
   - Install: install.md
   - Tutorial: tutorial.md
+  - Examples: examples.md
   - Guides:
       - Choosing offsets: offsets.md
       - Archives and Dask: archives.md
