@@ -5,15 +5,15 @@
 - :mod:`~demoreel.replay.rerun.recording` :func:`build_recording`: skeleton, cleaned poses, the
   arm, DMP plans and series, logged column-wise
 - :mod:`~demoreel.replay.rerun.blueprint` the default layout and the timelines
-- :mod:`~demoreel.replay.rerun.summary` the text panel, from the take's summary
+- :mod:`~demoreel.replay.rerun.panel` the `/summary` text panel, formatted from the take's summary
 - :mod:`~demoreel.replay.rerun.save` :func:`save_rrd` and the viewer's command
 """
 
 from demoreel.replay.rerun.blueprint import FRAME, TIME, blueprint
+from demoreel.replay.rerun.panel import summary_markdown
 from demoreel.replay.rerun.recording import APPLICATION_ID, ViewOptions, build_recording, recording_id_of
 from demoreel.replay.rerun.robot import RobotAssets, robot_assets
 from demoreel.replay.rerun.save import save_rrd, viewer_command
-from demoreel.replay.rerun.summary import summary_markdown
 
 __all__ = [
     "APPLICATION_ID",

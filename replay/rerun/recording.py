@@ -38,7 +38,7 @@ from demoreel.pipeline.contents import AXES, POINTS
 from demoreel.pipeline.robot import baxter
 from demoreel.replay.rerun import robot
 from demoreel.replay.rerun.blueprint import FRAME, TIME, blueprint
-from demoreel.replay.rerun.summary import summary_markdown
+from demoreel.replay.rerun.panel import summary_markdown
 from demoreel.replay.take_view import TakeView, arm_order
 from demoreel.schemas.errors import InputError
 from demoreel.schemas.layouts import KINECT_V2_BONES, RIGHT_ARM_JOINTS

@@ -209,7 +209,7 @@ def test_a_model_whose_arrays_do_not_fit_together_is_an_input_error(clean, tmp_p
 
 
 def test_the_recording_summary_lists_every_plan_with_its_status(clean):
-    from demoreel.replay.rerun.summary import summary_markdown
+    from demoreel.replay.rerun.panel import summary_markdown
     from demoreel.replay.take_view import load_view
 
     text = summary_markdown(load_view(clean["pour"].with_name("pour.mcap")))

@@ -170,7 +170,7 @@ def test_plan_path_from_the_file_or_forward_kinematics(saved):
 
 def test_summary_reports_take_accuracy_and_ik(saved):
     from demoreel.pipeline.clean.accuracy import accuracy
-    from demoreel.replay.rerun.summary import summary_markdown
+    from demoreel.replay.rerun.panel import summary_markdown
 
     view = saved[0]
     text = summary_markdown(view)
