@@ -62,8 +62,8 @@ def raw_coordinates(view: TakeView, max_points: int) -> Figure:
                 "type": "scatter",
                 "mode": "markers",
                 "x": values(tm, 2),
-                "y0": row,
-                "dy": 0,
+                # every mark on its rule's row: plotly.js reads dy 0 as unset (1), so y is given
+                "y": [row] * len(tm),
                 "name": f"discarded: {VERDICT_LABELS[code]} ({int((view.verdict == code).sum())})",
                 "marker": {"symbol": "line-ns-open", "size": 10, "color": VERDICT_COLOURS[code]},
                 "xaxis": "x",

@@ -15,7 +15,7 @@ from demoreel.replay.take_view import TakeView, arm_order
 if TYPE_CHECKING:
     from demoreel.pipeline.dmp.experiments import ExperimentsReport
 from demoreel.replay.report.figures import parts
-from demoreel.replay.report.figures.parts import PLAN_COLOURS, Figure, decimate, downsample, values
+from demoreel.replay.report.figures.parts import Figure, decimate, downsample, values
 
 
 def _plan_label(view: TakeView, name: str) -> str:
@@ -50,11 +50,10 @@ def plans_vs_source(view: TakeView, tracks: Mapping[str, PlanTrack], max_points:
         ts, qs, note = decimate(track.time_s, track.q_rad, max(max_points // 2, 2))
         cut += [note.removeprefix("shown: ")] if note else []
         x = values(ts, 2)
-        colour = PLAN_COLOURS[n % len(PLAN_COLOURS)]
+        colour, dash = parts.plan_style(n)
         label = _plan_label(view, name)
         data += [
-            parts.line(x, qs[:, i], label, colour, i, dash="dash", legendgroup=name, showlegend=i == 0)
-            for i in range(7)
+            parts.line(x, qs[:, i], label, colour, i, dash=dash, legendgroup=name, showlegend=i == 0) for i in range(7)
         ]
         st = statuses.get(name)
         if st is not None and st.violated_joint in baxter.RIGHT_ARM_JOINTS and np.isfinite(st.violated_time_s):
@@ -82,9 +81,9 @@ def plans_vs_source(view: TakeView, tracks: Mapping[str, PlanTrack], max_points:
         notes.append("no trajectory: " + ", ".join(missing))
     axes = parts.axes(7, [j.removeprefix("right_") + " (rad)" for j in baxter.RIGHT_ARM_JOINTS], gap=0.02)
     height = 7 * 110 + 110 + 20 * (parts.legend_rows(data) - 1)
-    shapes = [parts.hline(v, i, "#d62728") for i, lim in enumerate(baxter.RIGHT_ARM_LIMITS_RAD) for v in lim]
+    shapes = [parts.limit_line(v, i) for i, lim in enumerate(baxter.RIGHT_ARM_LIMITS_RAD) for v in lim]
     title = (
-        "Source against planned joint trajectories, per joint (Figures 5.6–5.8, 5.14–5.17); dashed red: the joint "
+        "Source against planned joint trajectories, per joint (Figures 5.6–5.8, 5.14–5.17); dotted grey: the joint "
         "limits, a cross where a plan leaves one"
     )
     layout = parts.layout(axes, height, notes, legend=data, shapes=shapes)
@@ -100,16 +99,16 @@ def endpoint_paths(view: TakeView, tracks: Mapping[str, PlanTrack], max_points: 
         return None
     paths = []
     if len(d.pose):
-        paths.append(("demonstration", "#222", d.pose.position, "solid"))
+        paths.append(("demonstration", "#222", "solid", d.pose.position))
     paths += [
-        (_plan_label(view, name), PLAN_COLOURS[n % len(PLAN_COLOURS)], t.endpoint_m, "dash")
+        (_plan_label(view, name), *parts.plan_style(n), t.endpoint_m)
         for n, (name, t) in enumerate(tracks.items())
         if len(t.endpoint_m)
     ]
     data = []
     notes = []
     cut = 0
-    for name, colour, xyz, dash in paths:
+    for name, colour, dash, xyz in paths:
         _, xyz_s, note = decimate(np.arange(len(xyz), dtype=np.float64), xyz, max(max_points // 2, 2))
         cut += bool(note)
         for c, (h, v) in enumerate(((1, 2), (1, 0))):

@@ -12,7 +12,7 @@ from demoreel.replay.take_view import TakeView, arm_order, derived_config
 
 
 def ik_joints(view: TakeView, max_points: int) -> Figure | None:
-    """IK joint trajectories of Baxter's right arm against the URDF limits (dashed), failed
+    """IK joint trajectories of Baxter's right arm against the URDF limits (dotted), failed
     poses marked."""
     d = view.derived
     js, st = d.ik_joint_states, d.ik_status
@@ -36,14 +36,14 @@ def ik_joints(view: TakeView, max_points: int) -> Figure | None:
             )
         )
         lo, hi = baxter.RIGHT_ARM_LIMITS_RAD[i]
-        shapes += [parts.hline(lo, i, "#d62728"), parts.hline(hi, i, "#d62728")]
+        shapes += [parts.limit_line(lo, i), parts.limit_line(hi, i)]
     if st is not None and len(st) == len(js) and (~st.success).any():
         bad = ~st.success
         for i in range(len(baxter.RIGHT_ARM_JOINTS)):
             data.append(parts.marks(t[bad], q[bad, i], f"failed pose ({int(bad.sum())})", i, show=i == 0))
     axes = parts.axes(7, [j.removeprefix("right_") + " (rad)" for j in baxter.RIGHT_ARM_JOINTS], gap=0.02)
     height = 7 * 110 + 110
-    title = f"IK joint trajectories, Baxter right arm (tip {st.tip if st is not None else '?'}), against the joint limits (dashed red)"
+    title = f"IK joint trajectories, Baxter right arm (tip {st.tip if st is not None else '?'}), against the joint limits (dotted grey)"
     return Figure(
         "ik-joints", title, {"data": data, "layout": parts.layout(axes, height, [note], shapes=shapes)}, height
     )
@@ -99,7 +99,7 @@ def ik_residuals(view: TakeView, max_points: int) -> Figure | None:
 
 def ik_speed(view: TakeView, max_points: int) -> Figure | None:
     """The velocity check of ``/ik/status``: per step between consecutive poses, the fastest
-    joint's speed over its URDF velocity limit, against 1 (dashed); steps over it marked."""
+    joint's speed over its URDF velocity limit, against 1 (dotted); steps over it marked."""
     st = view.derived.ik_status
     if st is None or len(st) < 2:
         return None
@@ -137,9 +137,9 @@ def ik_speed(view: TakeView, max_points: int) -> Figure | None:
         )
     axes = parts.axes(1, ["speed / limit"])
     axes["yaxis"]["range"] = [0.0, 1.08 * max(1.0, float(np.nanmax(ratio, initial=0.0)))]  # the limit in view
-    layout = parts.layout(axes, ROW_PX + 140, [note], shapes=[parts.hline(1.0, 0, "#d62728")])
+    layout = parts.layout(axes, ROW_PX + 140, [note], shapes=[parts.limit_line(1.0, 0)])
     title = (
         "IK joint speeds: per step between poses, the fastest joint's speed over its URDF velocity limit "
-        "(dashed: the limit)"
+        "(dotted: the limit)"
     )
     return Figure("ik-speed", title, {"data": data, "layout": layout}, ROW_PX + 140)

@@ -21,7 +21,11 @@ QUAT_COLOURS = ("#d62728", "#2ca02c", "#1f77b4", "#7f7f7f")  # x, y, z, w
 POINT_COLOURS = ("#e6a700", "#0097b8", "#c4008f")  # wrist, hand, thumb (the viewer's yellow, cyan, magenta)
 
 
-PLAN_COLOURS = ("#ff7f0e", "#9467bd", "#17becf", "#bcbd22", "#e377c2", "#8c564b")
+# Plans: no red (the limits' marks, the x axis) and no grey or black (the limits, the source)
+PLAN_COLOURS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#9467bd", "#8c564b", "#e377c2", "#bcbd22", "#17becf")
+PLAN_DASHES = ("solid", "dash", "dashdot", "longdash", "longdashdot")  # never "dot": the limits'
+# A joint's limits (and every limit line): dotted grey, a style no plan uses.
+LIMIT_COLOUR, LIMIT_DASH = "#7f7f7f", "dot"
 
 
 VERDICT_COLOURS = {COSINE: "#d62728", UNDEFINED: "#7f7f7f", TRACKING_STATE: "#ff7f0e"}
@@ -196,6 +200,17 @@ def line(
     }
     trace.update(kw)
     return trace
+
+
+def plan_style(n: int) -> tuple[str, str]:
+    """The colour and dash of a figure's ``n``-th plan: one pair per plan for the first
+    ``len(PLAN_COLOURS) * len(PLAN_DASHES)`` (40) plans, colours first."""
+    return PLAN_COLOURS[n % len(PLAN_COLOURS)], PLAN_DASHES[n // len(PLAN_COLOURS) % len(PLAN_DASHES)]
+
+
+def limit_line(y: float, row: int) -> dict:
+    """A limit at ``y`` on ``row``: dotted grey (:data:`LIMIT_DASH`), as no plan is drawn."""
+    return hline(y, row, LIMIT_COLOUR, LIMIT_DASH)
 
 
 def hline(y: float, row: int, colour: str = "#444", dash: str = "dash") -> dict:

@@ -503,6 +503,25 @@ def _check_every_figure_drawn(driver, artifacts: Path, name: str) -> list[float]
 
 @pytest.mark.slow
 @needs_chromium
+def test_each_plan_has_its_own_style_and_the_limits_one_no_plan_uses(archive):
+    from demoreel.replay.report.figures.parts import LIMIT_COLOUR, LIMIT_DASH, plan_style
+
+    view = load_view(archive / "planned.mcap")
+    tracks = report.plan_tracks(view)
+    assert len(tracks) >= 2
+    for fig in (figures.plans_vs_source(view, tracks, 2000), figures.endpoint_paths(view, tracks, 2000)):
+        styles = {}
+        for t in fig.spec["data"]:
+            if t.get("mode") == "lines" and t["name"] not in ("source (IK)", "demonstration"):
+                styles.setdefault(t["legendgroup"], set()).add((t["line"]["color"], t["line"].get("dash", "solid")))
+        assert len(styles) == len(tracks) and all(len(v) == 1 for v in styles.values()), styles
+        pairs = [next(iter(v)) for v in styles.values()]
+        assert len(set(pairs)) == len(pairs) and (LIMIT_COLOUR, LIMIT_DASH) not in pairs, pairs
+    limits = figures.plans_vs_source(view, tracks, 2000).spec["layout"]["shapes"]
+    assert limits and all((sh["line"]["color"], sh["line"]["dash"]) == (LIMIT_COLOUR, LIMIT_DASH) for sh in limits)
+    assert len({plan_style(n) for n in range(40)}) == 40  # 40 plans before a style repeats
+
+
 def test_one_take_report_renders_every_figure_in_headless_chromium(archive, tmp_path, artifacts):
     out = artifacts / "report-planned.html"
     out.unlink(missing_ok=True)
@@ -519,6 +538,17 @@ def test_one_take_report_renders_every_figure_in_headless_chromium(archive, tmp_
                 "return document.getElementById(arguments[0]).data.map(t => [t.x, t.y])", f"fig-0-{key}"
             )
             assert drawn == [[t.get("x"), t.get("y")] for t in specs[key]["data"]], key
+        # the discarded records as plotly.js drew them: every mark on its rule's row (a trace
+        # given y0 and dy 0 had its marks climb off the axis, dy 0 being read as unset)
+        marks = driver.execute_script(
+            "return document.getElementById('fig-0-raw')._fullData"
+            ".filter(t => t.mode === 'markers').map(t => [t.name, t.y.length, t.x.length, Array.from(new Set(t.y))])"
+        )
+        rules = ("cosine rule", "undefined", "tracking state")  # top to bottom: rows 0, 1, 2
+        assert marks and sum(n for _, n, _, _ in marks) > 0, marks
+        for name, n, nx, ys in marks:
+            row = next(i for i, rule in enumerate(rules) if f"discarded: {rule}" in name)
+            assert n == nx and ys == [row], (name, n, nx, ys)
         assert page_problems(driver, out) == []
     assert min(fractions) > 0.02, fractions  # a blank element is ~0, the placeholder text and border ~0.01
     print(f"one take's report: first screen drawn {opened_ms:.0f} ms after navigation started")
