@@ -56,7 +56,7 @@ class CleanConfig:
     origin: Literal["frame", "median"] = "frame"
     offsets: tuple[_Offset, _Offset, _Offset] = (0.0, 0.0, 0.0)
     gaussian_sigma: Annotated[float, Range(0.0, 100.0)] = 1.0
-    # Beyond the thesis (DESIGN.md step 6b): the thesis's orientation is
+    # Beyond the thesis (docs/method.md, step 6b): the thesis's orientation is
     # orientation_source = "medians", orientation_sigma = 0, orientation_outlier_deg = 0.
     orientation_source: Literal["medians", "points", "rotations"] = "points"
     orientation_sigma: Annotated[float, Range(0.0, 20.0)] = 4.0
@@ -67,7 +67,7 @@ class CleanConfig:
     histogram_bins: Annotated[int, Range(1, 1000)] = 20
 
     def thesis_orientation(self) -> CleanConfig:
-        """This config with the thesis's orientation (DESIGN.md step 5): R of the window's
+        """This config with the thesis's orientation (docs/method.md, step 5): R of the window's
         medians, no outliers, no SO(3) filter; the position keys as they are."""
         return dataclasses.replace(
             self, orientation_source="medians", orientation_sigma=0.0, orientation_outlier_deg=0.0

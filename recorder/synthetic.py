@@ -5,7 +5,7 @@ along a smooth path. Everything else follows from that path: the right shoulder 
 rises a little towards the wrist, the elbow comes from two-link inverse kinematics (upper arm
 0.28 m, forearm 0.25 m, elbow swung down and out), hand = wrist + 0.085 m along the approach
 direction ``a``, hand tip 0.05 m further, thumb = wrist + 0.065 m along a direction at a seeded
-angle to ``a`` (cos 0.55-0.70, so R = [n o a] of DESIGN.md step 5 is well defined), the torso
+angle to ``a`` (cos 0.55-0.70, so R = [n o a] of docs/method.md step 5 is well defined), the torso
 sways a centimetre or so (SpineBase moves), the left arm hangs with a slight swing, feet stay put.
 
 Motion script, robot-frame axes relative to SpineBase (x forward towards the camera, y left,
@@ -13,7 +13,7 @@ z up; metres, degrees, seconds at the default duration). Each channel has its ow
 moves between consecutive knots on a minimum-jerk profile (zero velocity at every knot), so the
 lateral sweep of pick-and-place never stops at the top of its V.
 
-``pick-place`` (10 s; DESIGN.md "experiments", demonstration 1): hand low, an inverted V up-left
+``pick-place`` (10 s; docs/method.md, "The thesis's experiments", demonstration 1): hand low, an inverted V up-left
 then down-left, orientation nearly constant.
 
 ====  ==================================  =====================================
@@ -57,7 +57,7 @@ plus ~1 dropout of 6-20 frames a minute.
 
 Ground truth, ``/ground_truth/pose`` in frame ``base``, one per written frame and stamped like
 it: the wrist relative to SpineBase, and R = [n o a] of the true W, H, T, both computed from
-the exact joints as stored (float32) and converted with DESIGN.md eq. 3.6 in float64.
+the exact joints as stored (float32) and converted with the frame change of docs/method.md (the thesis's eq. 3.6) in float64.
 The same seed gives the same bytes: no wall clock goes into a file.
 """
 
@@ -318,7 +318,7 @@ def true_joints(generator: dict, stamp_ns: np.ndarray) -> np.ndarray:
     return _true_joints_cam((st - st[0]) / 1e9, knots, body)
 
 
-# --- camera <-> robot frame (DESIGN.md step 1, eq. 3.6) ---------------------------------------
+# --- camera <-> robot frame (docs/method.md step 1, eq. 3.6) ---------------------------------------
 # Written apart from pipeline.frames and pipeline.orientation on purpose: the ground truth is
 # what those stages are tested against, so it must not share their code (or their bugs).
 
@@ -343,7 +343,7 @@ def ground_truth_poses(joints_cam: np.ndarray, stamp_ns: np.ndarray) -> PoseSeri
     """Wrist poses in frame ``base`` from joints ``(N, 25, 3)`` (camera frame, metres).
 
     Position: the wrist relative to SpineBase (eq. 3.6, no offsets). Orientation: R = [n o a]
-    of DESIGN.md step 5 from W, H, T, as ``quat_xyzw`` kept in one hemisphere.
+    of docs/method.md step 5 from W, H, T, as ``quat_xyzw`` kept in one hemisphere.
     """
     j = np.asarray(joints_cam, np.float64)
     t = j[:, J["SpineBase"]]

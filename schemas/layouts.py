@@ -6,7 +6,7 @@ KINECT_V2 = "kinect_v2"
 # The camera frame every Kinect v2 take names in its frames' header (``header.frame_id``).
 KINECT_V2_CAMERA_FRAME = "kinect_v2_camera"
 
-# Kinect v2 JointType order (DESIGN.md, "Kinect v2 facts").
+# Kinect v2 JointType order (docs/formats/ntu.md).
 KINECT_V2_JOINTS: tuple[str, ...] = (
     "SpineBase", "SpineMid", "Neck", "Head",
     "ShoulderLeft", "ElbowLeft", "WristLeft", "HandLeft",

@@ -17,7 +17,7 @@ PACKAGE = "demoreel_msgs"
 MSG_DIR = Path(__file__).parent / "msg"
 SEPARATOR = "=" * 80
 
-# Channel name -> message type: the file contract of DESIGN.md ("Files and channels").
+# Channel name -> message type: the file contract (docs/formats/take.md, docs/formats/derived.md).
 SKELETON = "demoreel_msgs/msg/SkeletonFrame"
 POSE_STAMPED = "geometry_msgs/msg/PoseStamped"
 JOINT_STATE = "sensor_msgs/msg/JointState"
@@ -68,3 +68,15 @@ def definition(typename: str) -> str:
         name = header.removeprefix("MSG: ").strip()
         out.append(f"{header}\n{own.get(name, body)}")
     return (SEPARATOR + "\n").join(s if s.endswith("\n") else s + "\n" for s in out)
+
+
+def same_definition(text: str, typename: str) -> bool:
+    """Whether a file's definition ``text`` of ``typename`` declares this version's fields:
+    the same text once comments, blank lines and spacing are left out (comments document the
+    file for its readers; only the declarations decide how its messages decode)."""
+    return _declarations(text) == _declarations(definition(typename))
+
+
+def _declarations(text: str) -> tuple[str, ...]:
+    lines = (line.split("#", 1)[0].split() for line in text.splitlines())
+    return tuple(" ".join(words) for words in lines if words)

@@ -2,7 +2,7 @@
 
 The robot frame (Baxter's ``base`` orientation: +x forward from the demonstrator, +y to the
 demonstrator's left, +z up) has its origin at the demonstrator's SpineBase. With t the
-SpineBase in camera coordinates (DESIGN.md, method step 1, thesis eq. 3.6)::
+SpineBase in camera coordinates (docs/method.md, step 1; the thesis's eq. 3.6)::
 
     x_robot = t_z - z_cam,   y_robot = t_x - x_cam,   z_robot = y_cam - t_y
 

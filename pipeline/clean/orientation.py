@@ -1,5 +1,5 @@
 """Stage 5: the hand's orientation from wrist W, hand H and thumb T (thesis eq. 3.11-3.15),
-and (beyond the thesis, DESIGN.md step 6b) its outliers and its smoothing on SO(3).
+and (beyond the thesis, docs/method.md step 6b) its outliers and its smoothing on SO(3).
 
     a = WH / |WH|,   n = (a x WT) / |a x WT|,   o = (a x n) / |a x n|,   R = [n o a]
 

@@ -1,7 +1,7 @@
 """Stages 2-4: windows, the cosine filter, and per-window medians and statistics.
 
 Records are grouped by device time into windows ``[t0 + k*w, t0 + (k+1)*w)``, t0 the first
-frame's stamp (DESIGN.md step 2). A record is discarded when cos(WT, WH) > ``cosine_max``,
+frame's stamp (docs/method.md, step 2). A record is discarded when cos(WT, WH) > ``cosine_max``,
 when W, H or T is non-finite, when WH or WT has zero length (step 3), or, with
 ``reject_not_tracked`` (``reject_inferred``), when a joint it uses (SpineBase, W, H, T) is
 NotTracked (NotTracked or Inferred). Per window and coordinate, the median,

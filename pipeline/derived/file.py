@@ -107,7 +107,7 @@ def _payloads(contents: McapContents, topic: str, typename: str) -> list[bytes] 
         return None
     if ch.typename != typename:
         raise InputError(contents.path, topic, f"has type {ch.typename}, expected {typename}")
-    if ch.definition != registry.definition(typename):
+    if not registry.same_definition(ch.definition, typename):
         # the messages are decoded with this version's definition; another one's fields differ
         raise InputError(
             contents.path,

@@ -1,6 +1,6 @@
 """Provenance of a derived file: which take bytes, config and code made it.
 
-The ``provenance`` metadata record (DESIGN.md, "Files and channels"): ``config`` (canonical
+The ``provenance`` metadata record (docs/formats/derived.md): ``config`` (canonical
 JSON), ``config_sha256``, ``code_version``, ``input``, ``input_sha256``, ``made_at``. A derived
 file is up to date when all three digests match.
 """

@@ -3,7 +3,7 @@
 The example (baxter_examples, ``joint_trajectory_file_playback.py``) reads a header ``time``
 followed by joint names, then one row per waypoint: the time from the start in seconds and
 each joint's position in rad; it sends the rows, timed, to the joint trajectory action
-server (DESIGN.md, "Baxter facts"). Every row is checked against the URDF's position limits,
+server (docs/stages/ik.md). Every row is checked against the URDF's position limits,
 and the motion to the next row against its velocity limits, before anything is written: a
 plan that breaks one is an error naming the row. The example also reads ``left_gripper`` and
 ``right_gripper`` columns, and fails without them: ``grippers`` adds both at a fixed position

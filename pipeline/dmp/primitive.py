@@ -1,4 +1,4 @@
-"""Dynamic Movement Primitives in the Pastor et al. 2009 form (DESIGN.md step 8, thesis eq. 3.20-3.25).
+"""Dynamic Movement Primitives in the Pastor et al. 2009 form (docs/method.md step 8, thesis eq. 3.20-3.25).
 
 One DMP per dimension (a joint, or a Cartesian coordinate), all driven by one phase:
 

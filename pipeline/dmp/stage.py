@@ -1,4 +1,4 @@
-"""The ``[dmp]`` stage (DESIGN.md steps 8-9): learn a take's DMPs, plan its queries, add them.
+"""The ``[dmp]`` stage (docs/method.md, steps 8-9): learn a take's DMPs, plan its queries, add them.
 
 :func:`learn_take` learns the joint DMP from ``/ik/joint_states`` (and the endpoint DMP of the
 ``cartesian`` mode from ``/clean/pose``); :func:`add_plans` plans queries for any number of

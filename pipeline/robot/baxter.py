@@ -1,4 +1,4 @@
-"""Facts about Baxter's right arm (DESIGN.md, "Baxter facts") and where its URDF lives."""
+"""Facts about Baxter's right arm (docs/stages/ik.md) and where its URDF lives."""
 
 from __future__ import annotations
 

@@ -1,6 +1,6 @@
 """Import NTU RGB+D ``.skeleton`` text files (Kinect v2, 25 joints, 30 Hz, no time stamps).
 
-Layout of a file (DESIGN.md, "Kinect v2 facts"): the frame count; per frame a body count; per
+Layout of a file (docs/formats/ntu.md): the frame count; per frame a body count; per
 body a line ``bodyID clippedEdges handLeftConfidence handLeftState handRightConfidence
 handRightState isRestricted leanX leanY trackingState``, the joint count (25) and one line per
 joint ``x y z depthX depthY colorX colorY orientW orientX orientY orientZ trackingState``.

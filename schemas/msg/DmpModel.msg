@@ -1,4 +1,4 @@
-# A learned Dynamic Movement Primitive per dimension (Pastor et al. 2009 form, DESIGN.md step 8):
+# A learned Dynamic Movement Primitive per dimension (Pastor et al. 2009 form, docs/method.md step 8):
 #   tau v' = K (g - x) - D v - K (g - x0) s + K f(s),   tau x' = v,   tau s' = -alpha s
 #   f(s) = sum_i w_i psi_i(s) s / sum_i psi_i(s),      psi_i(s) = exp(-h_i (s - c_i)^2)
 # Everything needed to plan again without the take: gains, phase constant, basis, weights,

@@ -1,4 +1,4 @@
-# Cleaning statistics of one window of records (DESIGN.md, method steps 2-4).
+# Cleaning statistics of one window of records (docs/method.md, steps 2-4).
 # Positions are in the robot frame (metres) after the camera-to-robot change of frame.
 std_msgs/Header header                # stamp: the window's centre, in the take's time base
 uint32 index                          # window k covers [t0 + k*window_s, t0 + (k+1)*window_s)

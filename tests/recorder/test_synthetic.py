@@ -17,7 +17,7 @@ ARM_BAD = [J["HandRight"], J["HandTipRight"], J["ThumbRight"]]
 
 
 def _robot(p_cam, t_cam):
-    """DESIGN.md eq. 3.6, written out independently of the generator."""
+    """the frame change of docs/method.md (the thesis's eq. 3.6), written out independently of the generator."""
     return np.stack(
         [t_cam[..., 2] - p_cam[..., 2], t_cam[..., 0] - p_cam[..., 0], p_cam[..., 1] - t_cam[..., 1]], axis=-1
     )

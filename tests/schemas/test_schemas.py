@@ -203,3 +203,18 @@ def test_ik_statuses_decode_in_bulk_as_rosbags_does(tip):
     assert _ik_status_in_bulk([*payloads[:-1], payloads[-1][:-3]]) is None
     assert _ik_status_in_bulk([*payloads[:-1], payloads[-1] + b"\0" * 8]) is None
     assert decode_ik_status([]).tip == ""
+
+
+def test_a_definition_differing_only_in_comments_is_the_same_definition():
+    """A file written by a demoreel whose .msg files had other comments decodes alike: only the
+    declarations decide how its messages decode."""
+    text = registry.definition(registry.WINDOW_STATS)
+    recommented = "\n".join(
+        f"  {line.split('#')[0].strip()}   # another comment" if line.split("#")[0].strip() else "# other words"
+        for line in text.splitlines()
+    )
+    assert recommented != text and registry.same_definition(recommented, registry.WINDOW_STATS)
+    fewer = "\n".join(x for x in text.splitlines() if not x.startswith("float64 orientation_spread_deg"))
+    assert not registry.same_definition(fewer, registry.WINDOW_STATS)
+    retyped = text.replace("float64 orientation_spread_deg", "float32 orientation_spread_deg")
+    assert retyped != text and not registry.same_definition(retyped, registry.WINDOW_STATS)

@@ -1,4 +1,4 @@
-"""Stage 1: camera frame -> robot frame (DESIGN.md step 1, thesis eq. 3.6)."""
+"""Stage 1: camera frame -> robot frame (docs/method.md step 1, thesis eq. 3.6)."""
 
 import dataclasses
 

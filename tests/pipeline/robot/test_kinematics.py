@@ -21,7 +21,7 @@ def test_chain_has_the_seven_right_arm_joints_and_urdf_limits():
 
 def test_velocity_limits_come_from_the_urdf():
     chain = kinematics.baxter_right_arm("right_wrist")
-    # DESIGN.md: 1.5 rad/s for s0-e1, 4.0 rad/s for w0-w2, as the URDF's <limit velocity> says
+    # 1.5 rad/s for s0-e1, 4.0 rad/s for w0-w2, as the URDF's <limit velocity> says
     assert chain.velocity_limits_rad_s.tolist() == [1.5, 1.5, 1.5, 1.5, 4.0, 4.0, 4.0]
     assert not hasattr(baxter, "RIGHT_ARM_VELOCITY_LIMITS_RAD_S")  # read, not hard-coded
     urdf = """<robot name="r">
