@@ -249,7 +249,7 @@ def test_a_recorded_query_a_file_gets_wrong_is_not_planned_again(clean, tmp_path
 
 
 def test_the_recording_summary_lists_every_plan_with_its_status(clean):
-    from demoreel.replay.rerun.summary import summary_markdown
+    from demoreel.replay.rerun.panel import summary_markdown
     from demoreel.replay.take_view import load_view
 
     text = summary_markdown(load_view(clean["pour"].with_name("pour.mcap")))
