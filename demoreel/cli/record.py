@@ -1,12 +1,18 @@
-"""``demoreel record``: frames sent over UDP into a take, written as they arrive."""
+"""``demoreel record``: frames sent over UDP into a take, written as they arrive; optionally
+watched live in Rerun, and optionally as a session of episodes, one take each."""
 
 from __future__ import annotations
 
+import contextlib
+import sys
 from pathlib import Path
 
 import click
 
-from demoreel.cli.options import Address, Bounded, meta_options
+from demoreel.cli.options import Address, Bounded, config_options, meta_options
+
+# Seconds a take's live view may take to show its last data once the take is safe on disk.
+CLOSE_S = 5.0
 
 
 @click.command("record")
@@ -21,9 +27,9 @@ from demoreel.cli.options import Address, Bounded, meta_options
 @click.option(
     "-o",
     "--out",
-    type=click.Path(dir_okay=False, path_type=Path),
+    type=click.Path(path_type=Path),
     required=True,
-    help="the take to write; TAKE.mcap.part until a clean stop",
+    help="the take to write (TAKE.mcap.part until a clean stop); with --episodes, the folder of the takes",
 )
 @click.option(
     "--max-jump",
@@ -33,33 +39,232 @@ from demoreel.cli.options import Address, Bounded, meta_options
     show_default=True,
     help="drop a frame stamped more than this many seconds after the previous one",
 )
+@click.option("--view", is_flag=True, help="watch live: spawn a Rerun viewer (or use the one on --viewer-port)")
+@click.option(
+    "--connect",
+    "connect_url",
+    metavar="URL",
+    help="watch live in the Rerun viewer at URL (rerun+http://HOST:PORT/proxy)",
+)
+@click.option("--web", is_flag=True, help="watch live in a browser: serve the Rerun web viewer from this machine")
+@click.option(
+    "--viewer-port",
+    type=Bounded(1, 65535, kind=int),
+    default=9876,
+    show_default=True,
+    help="gRPC port of the spawned viewer (--view) or of the served data (--web)",
+)
+@click.option(
+    "--web-port", type=Bounded(1, 65535, kind=int), default=9090, show_default=True, help="HTTP port of --web"
+)
+@click.option(
+    "--episodes", type=Bounded(1, 9999, kind=int), default=None, help="record this many takes, LABEL-001.mcap, ..."
+)
+@click.option(
+    "--episode-s",
+    type=Bounded(0, 86400, lo_open=True),
+    default=60.0,
+    show_default=True,
+    help="an episode's length, seconds (a key ends it sooner)",
+)
+@click.option(
+    "--reset-s",
+    type=Bounded(0, 3600),
+    default=10.0,
+    show_default=True,
+    help="seconds between episodes, not recorded (the demonstrator goes back to the start)",
+)
+@click.option(
+    "--first", type=Bounded(1, 9999, kind=int), default=1, show_default=True, help="number of the first episode"
+)
+@config_options
 @meta_options
-def record(address: tuple[str, int], out: Path, max_jump_s: float, subject, label, take_no, notes) -> None:
-    """Record frames sent over UDP (one JSON object per datagram) until Ctrl-C or SIGTERM."""
+def record(
+    address: tuple[str, int],
+    out: Path,
+    max_jump_s: float,
+    view: bool,
+    connect_url: str | None,
+    web: bool,
+    viewer_port: int,
+    web_port: int,
+    episodes: int | None,
+    episode_s: float,
+    reset_s: float,
+    first: int,
+    config_path: Path | None,
+    preset: str | None,
+    subject,
+    label,
+    take_no,
+    notes,
+) -> None:
+    """Record frames sent over UDP (one JSON object per datagram) until Ctrl-C or SIGTERM.
+
+    With --view, --connect or --web, the skeleton, the cleaning of each closed 0.5 s window
+    and Baxter's arm on its IK are shown live in Rerun (what `demoreel view` shows later).
+    With --episodes, one take per episode; keys on the terminal: n (or Enter, right) ends
+    the episode, r (or left) records the last one again, q (or Esc) stops.
+    """
     import signal
 
-    from demoreel.recorder.live import record_udp
     from demoreel.schemas.outputs import TAKE, check_output
 
-    host, port = address
-    part = out.with_name(out.name + ".part")
-    check_output(out, TAKE)
-    # a .part is what a killed recording left: its frames are only safe once recovered
-    check_output(part, TAKE, hint=f"run `demoreel recover {part}` on it first")
-    stop = []
+    modes = [m for m, on in (("--view", view), ("--connect", connect_url is not None), ("--web", web)) if on]
+    if len(modes) > 1:
+        raise click.UsageError(f"{' and '.join(modes)}: choose one way to watch")
+    meta = dict(subject=subject, label=label, take=take_no, notes=notes)
+    if episodes is not None:
+        if not label:
+            raise click.UsageError("--episodes needs --label: the takes are named LABEL-001.mcap, ...")
+        if take_no is not None:
+            raise click.UsageError("--episodes numbers the takes itself (--first); drop --take")
+        if out.exists() and not out.is_dir():
+            raise click.UsageError(f"-o {out}: with --episodes, -o is a folder")
+    else:
+        part = out.with_name(out.name + ".part")
+        check_output(out, TAKE)
+        # a .part is what a killed recording left: its frames are only safe once recovered
+        check_output(part, TAKE, hint=f"run `demoreel recover {part}` on it first")
+    stop: list[int] = []
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda signum, frame: stop.append(signum))
 
+    watch = _watcher(modes[0] if modes else None, connect_url, viewer_port, web_port, config_path, preset)
+    try:
+        if episodes is None:
+            _one_take(address, out, meta, max_jump_s, watch, stop)
+        else:
+            out.mkdir(parents=True, exist_ok=True)
+            _episodes(address, out, meta, max_jump_s, watch, stop, episodes, episode_s, reset_s, first)
+    finally:
+        if watch is not None:
+            watch.close()
+
+
+def _say(text: str) -> None:
+    click.echo(f"demoreel record: {text}", err=True)
+
+
+class _Watch:
+    """The live view of each take of a session, all in one viewer."""
+
+    def __init__(self, mode: str, url: str | None, viewer_port: int, web_port: int, config) -> None:
+        from demoreel.replay.rerun.live import Viewer, ViewerTarget
+
+        kind = {"--view": "spawn", "--connect": "connect", "--web": "web"}[mode]
+        port = viewer_port
+        self.viewer = Viewer(ViewerTarget(kind, url=url, port=port, web_port=web_port))  # type: ignore[arg-type]
+        self.config = config
+        self.view = None
+        self._announced = False
+
+    def start(self, path: Path):
+        """A live view of the take ``path``: its ``on_frame`` hook."""
+        from demoreel.replay.live import LiveView
+        from demoreel.replay.rerun.live import LiveRecording
+
+        sink = LiveRecording(self.viewer, path.name.removesuffix(".mcap"))
+        self.view = LiveView(sink, self.config)
+        if not self._announced:
+            self._announced = True
+            if self.viewer.web_url:
+                _say(f"view: open {self.viewer.web_url} in a browser (data served at {self.viewer.url})")
+            else:
+                _say(f"view: streaming to {self.viewer.url}")
+        return self.view.on_frame
+
+    def end(self) -> None:
+        if self.view is not None:
+            _say(self.view.close(CLOSE_S).summary())
+            self.view = None
+
+    def close(self) -> None:
+        self.end()
+        self.viewer.close()
+
+
+def _watcher(mode, url, viewer_port, web_port, config_path, preset) -> _Watch | None:
+    if mode is None:
+        if config_path is not None or preset is not None:
+            raise click.UsageError(
+                "--config and --preset set the live view's cleaning and IK: add --view, --connect or --web"
+            )
+        return None
+    from demoreel.pipeline.config import load_config
+
+    if mode == "--connect" and not (
+        url.startswith(("rerun://", "rerun+http://", "rerun+https://")) and url.rstrip("/").endswith("/proxy")
+    ):
+        raise click.UsageError(f"--connect {url!r}: expected rerun+http://HOST:PORT/proxy")
+    return _Watch(mode, url, viewer_port, web_port, load_config(config_path, preset))
+
+
+def _one_take(address, out: Path, meta: dict, max_jump_s: float, watch: _Watch | None, stop: list) -> None:
+    from demoreel.recorder.live import record_udp
+
+    host, port = address
+    part = out.with_name(out.name + ".part")
+    on_frame = watch.start(out) if watch is not None else None
+
     def listening(bound: tuple[str, int]) -> None:
-        click.echo(f"demoreel record: listening on {bound[0]}:{bound[1]}, writing {part}", err=True)
+        _say(f"listening on {bound[0]}:{bound[1]}, writing {part}")
 
     stats = record_udp(
         host,
         port,
         out,
-        dict(subject=subject, label=label, take=take_no, notes=notes),
+        meta,
         should_stop=lambda: bool(stop),
         on_listening=listening,
         max_jump_s=max_jump_s,
+        on_frame=on_frame,
     )
-    click.echo(f"demoreel record: {stats.summary()}", err=True)
+    _say(stats.summary())
+
+
+def _episodes(
+    address, out: Path, meta: dict, max_jump_s, watch: _Watch | None, stop: list, count, episode_s, reset_s, first
+) -> None:
+    from demoreel.recorder.live import EpisodeEvent, TerminalKeys, record_episodes
+
+    host, port = address
+    keys = TerminalKeys(sys.stdin) if sys.stdin is not None and sys.stdin.isatty() else None
+
+    def event(e: EpisodeEvent) -> None:
+        if e.kind == "listening":
+            assert e.address is not None
+            how = "keys: n end the episode, r record the last one again, q stop" if keys else "no terminal: no keys"
+            _say(f"listening on {e.address[0]}:{e.address[1]}, {count} episodes of {episode_s:g} s into {out} ({how})")
+        elif e.kind == "start":
+            _say(f"episode {e.number}: recording {e.path}")
+        elif e.kind == "end":
+            if watch is not None:
+                watch.end()
+            assert e.stats is not None
+            _say(f"episode {e.number}: {e.stats.summary()}")
+        elif e.kind == "rejected":
+            _say(f"episode {e.number}: moved to {e.path}; recording it again")
+        elif e.kind == "reset":
+            _say(f"reset: {reset_s:g} s before episode {e.number} (n: start it now)")
+
+    with keys if keys is not None else contextlib.nullcontext():
+        stats = record_episodes(
+            host,
+            port,
+            out,
+            meta["label"],
+            count,
+            {k: v for k, v in meta.items() if k not in ("label", "take")},
+            episode_s=episode_s,
+            reset_s=reset_s,
+            command=keys.command if keys is not None else lambda: None,
+            should_stop=lambda: bool(stop),
+            on_event=event,
+            observer=(lambda path, n: watch.start(path)) if watch is not None else (lambda path, n: None),
+            max_jump_s=max_jump_s,
+            first=first,
+        )
+    dropped = f"; {stats.between_episodes} frames between episodes not recorded" if stats.between_episodes else ""
+    rejected = f", {len(stats.rejected)} moved to {out / '.rejected'}" if stats.rejected else ""
+    _say(f"done: {len(stats.takes)} takes in {out}{rejected}{dropped}")

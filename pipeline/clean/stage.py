@@ -33,7 +33,7 @@ class CleanTakeStats:
 
 
 def clean_take(
-    skeleton: SkeletonFrames, joint_names: tuple[str, ...], config: CleanConfig
+    skeleton: SkeletonFrames, joint_names: tuple[str, ...], config: CleanConfig, *, t0_ns: int | None = None
 ) -> tuple[CleanOutput, CleanTakeStats]:
     """Stages 1-6 on arrays: robot frame, windows, cosine filter, medians, orientation,
     offsets and smoothing.
@@ -43,6 +43,8 @@ def clean_take(
     skeleton : the take's frames
     joint_names : the layout's joint names
     config : the ``[clean]`` section
+    t0_ns : where window 0 starts, for frames that are a stretch of a longer take (the live
+        view's recent windows); None: the first frame's stamp
 
     Returns
     -------
@@ -50,7 +52,7 @@ def clean_take(
     stages cannot use.
     """
     arm, s_frames = frames.arm_in_robot_frame(skeleton, joint_names, config.origin)
-    win, s_clean = clean.clean_windows(arm, config)
+    win, s_clean = clean.clean_windows(arm, config, t0_ns=t0_ns)
     kept = win.kept
     points = clean.window_means(kept, win) if config.orientation_source == "points" else win.median_m
     orient, s_orient = orientation.window_orientation(

@@ -109,23 +109,28 @@ def window_index(stamp_ns: np.ndarray, window_s: float) -> np.ndarray:
     return (st - st[0]) // window_ns_of(window_s)
 
 
-def assign_windows(stamp_ns: np.ndarray, window_s: float) -> Windows:
+def assign_windows(stamp_ns: np.ndarray, window_s: float, t0_ns: int | None = None) -> Windows:
     """Window index of every record; ``TakeError`` if the take is shorter than one window or
-    a stamp precedes the first frame's."""
+    a stamp precedes the first frame's.
+
+    ``t0_ns``: where window 0 starts, for records that are a stretch of a longer take (the
+    live view's recent windows: ``t0 + j * window`` of the take's own t0, so that the windows
+    fall where the whole take's do); None is the first stamp, and only then is the span checked.
+    """
     st = np.asarray(stamp_ns, np.int64)
     window_ns = window_ns_of(window_s)
-    t0 = int(st[0])
+    t0 = int(st[0]) if t0_ns is None else int(t0_ns)
     rel = st - t0
     if (rel < 0).any():
         bad = int(np.flatnonzero(rel < 0)[0])
         raise TakeError(f"frame {bad}", "device time precedes the first frame's")
     # The span of N frames is N frame periods: 15 frames at 30 Hz fill one 0.5 s window
     # (half a period of slack for stamps rounded to the ns).
-    period = (int(st[-1]) - t0) // (len(st) - 1) if len(st) > 1 else 0  # mean frame period
+    period = (int(st[-1]) - int(st[0])) // (len(st) - 1) if len(st) > 1 else 0  # mean frame period
     span = int(rel.max()) + period
-    if span < window_ns - period // 2:
+    if t0_ns is None and span < window_ns - period // 2:
         raise TakeError("/skeleton", f"the take spans {span / 1e9:.3f} s, shorter than one window ({window_s} s)")
-    index = window_index(st, window_s)
+    index = rel // window_ns
     return Windows(index, t0, window_ns, int(index.max()) + 1)
 
 
@@ -228,10 +233,10 @@ def grouped_stats(group: np.ndarray, values: np.ndarray, n_groups: int) -> tuple
     return median.T, rng.T, std.T, count
 
 
-def clean_windows(arm: ArmRecords, config: CleanConfig) -> tuple[WindowedArm, CleanStats]:
+def clean_windows(arm: ArmRecords, config: CleanConfig, *, t0_ns: int | None = None) -> tuple[WindowedArm, CleanStats]:
     """Stages 2-4 on one take's arm records: windows, :func:`record_verdicts`, and per window
-    the median, range and std of the kept records."""
-    win = assign_windows(arm.stamp_ns, config.window_s)
+    the median, range and std of the kept records (``t0_ns``: see :func:`assign_windows`)."""
+    win = assign_windows(arm.stamp_ns, config.window_s, t0_ns)
     verdict, _ = record_verdicts(arm, config)
     keep = verdict == KEPT
     rows = np.flatnonzero(keep)  # np.take of row numbers: far cheaper than a boolean mask

@@ -6,6 +6,11 @@ previous frame's, should the clock step back), header stamp = device time. The f
 ``FLUSH_INTERVAL_S`` (also while no frame arrives), so a killed recorder loses at most that
 much and ``demoreel recover`` restores the rest. A malformed datagram or a frame whose device
 time does not increase is counted and dropped, never fatal.
+
+Whoever wants to watch (the live view, a test) passes ``on_frame``: it is called with each
+frame once it is written (:class:`Received`), and knows nothing of how the take is stored; it
+must return at once (the live view puts the frame on a bounded queue). An observer that raises
+is counted and detached: the recording goes on, written exactly as without one.
 """
 
 from __future__ import annotations
@@ -13,13 +18,14 @@ from __future__ import annotations
 import dataclasses
 import json
 from collections import Counter
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
 
 import numpy as np
 
-from demoreel.recorder.live.wire import Hello, Malformed, parse_datagram
+from demoreel.recorder.live.wire import Frame, Hello, Malformed, parse_datagram
 from demoreel.schemas import codec, registry
 from demoreel.schemas.arrays import NS, SkeletonFrames
 from demoreel.schemas.errors import InputError
@@ -33,6 +39,16 @@ MAX_JUMP_S = 60.0
 _META_KEYS = {f.name for f in dataclasses.fields(TakeMeta)} - {"source", "recorded_at"}
 
 
+@dataclass(frozen=True)
+class Received:
+    """A frame as the take recorded it: ``frame``, its receive wall-clock ``recv_ns`` (the
+    log time written) and ``index``, its position among the take's frames."""
+
+    frame: Frame
+    recv_ns: int
+    index: int
+
+
 @dataclass
 class RecordStats:
     """What a recording took in."""
@@ -43,6 +59,7 @@ class RecordStats:
     out_of_order: int = 0
     time_jump: int = 0
     late_hello: int = 0
+    observer_errors: int = 0
     reasons: Counter = field(default_factory=Counter)
     first_stamp_ns: int | None = None
     last_stamp_ns: int | None = None
@@ -57,6 +74,8 @@ class RecordStats:
             dropped.append(f"{self.time_jump} frames whose device time jumped implausibly far ahead")
         if self.late_hello:
             dropped.append(f"{self.late_hello} hello after the first frame")
+        if self.observer_errors:
+            text += f"; the frame observer failed and was detached ({self.reasons.get('observer', '')})"
         if dropped:
             why = "; ".join(f"{n}x {r}" for r, n in self.reasons.most_common(3))
             text += "; dropped " + ", ".join(dropped) + (f" ({why})" if why else "")
@@ -71,10 +90,20 @@ class LiveTake:
     path : the final take; bytes go to ``path + ".part"`` until :meth:`close`
     meta : take metadata that wins over a sender's hello (None values are left to it)
     source : what the frames come from, for the ``take`` record
+    max_jump_s : a frame stamped more than this after the previous one is dropped
+    on_frame : called with each frame written (:class:`Received`); must return at once
+    hello : a sender's hello already received (the episodes of a session share the first)
     """
 
     def __init__(
-        self, path: str | Path, meta: dict | None = None, *, source: str = "udp", max_jump_s: float = MAX_JUMP_S
+        self,
+        path: str | Path,
+        meta: dict | None = None,
+        *,
+        source: str = "udp",
+        max_jump_s: float = MAX_JUMP_S,
+        on_frame: Callable[[Received], None] | None = None,
+        hello: dict | None = None,
     ) -> None:
         self.path = Path(path)
         self.part_path = self.path.with_name(self.path.name + ".part")
@@ -82,12 +111,13 @@ class LiveTake:
         if bad:  # checked now: a value the file cannot hold would stop the recording at its first frame
             raise InputError("command line", f"--{bad[0]}", f"must be {TakeMeta.expected(bad[0])}")
         self._writer = McapWriter(self.path, temp_path=self.part_path, flush_interval_s=FLUSH_INTERVAL_S)
-        self._meta_hello: dict = {}
+        self.hello: dict = dict(hello or {})  # what the sender's hello said, coerced
         self._source = source
         self._layout: str | None = None
         self._last_log_ns = 0
         self.max_jump_ns = round(max_jump_s * NS)
         self.stats = RecordStats(self.path)
+        self.on_frame = on_frame
 
     def _start(self, layout: str) -> None:
         """Write the take and layout records and the channel: before the first frame."""
@@ -96,7 +126,7 @@ class LiveTake:
             "device": "kinect_v2",
             "frame_rate": 30.0,
             "recorded_at": datetime.now(UTC).isoformat(timespec="milliseconds"),
-            **self._meta_hello,
+            **self.hello,
             **self._meta_cli,
         }
         meta = TakeMeta(**{k: v for k, v in fields.items() if k in _META_KEYS | {"source", "recorded_at"}})
@@ -118,7 +148,7 @@ class LiveTake:
             return
         if isinstance(item, Hello):
             if self._layout is None:
-                self._meta_hello.update(TakeMeta.coerce(item.meta)[0])  # a wrong value is dropped, not fatal
+                self.hello.update(TakeMeta.coerce(item.meta)[0])  # a wrong value is dropped, not fatal
             else:
                 self._drop("late_hello", "hello after the first frame")
             return
@@ -150,6 +180,13 @@ class LiveTake:
         self.stats.last_stamp_ns = item.stamp_ns
         if self.stats.first_stamp_ns is None:
             self.stats.first_stamp_ns = item.stamp_ns
+        if self.on_frame is not None:
+            try:
+                self.on_frame(Received(item, self._last_log_ns, self.stats.frames - 1))
+            except Exception as err:  # a watcher's failure must never cost the take a frame
+                self.stats.observer_errors += 1
+                self.stats.reasons["observer"] = f"{err.__class__.__name__}: {err}"
+                self.on_frame = None
 
     def tick(self) -> None:
         """Flush the open chunk if it is due; call it when no datagram arrived."""

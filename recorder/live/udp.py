@@ -10,13 +10,27 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-from demoreel.recorder.live.take import MAX_JUMP_S, LiveTake, RecordStats
+from demoreel.recorder.live.take import MAX_JUMP_S, LiveTake, Received, RecordStats
 from demoreel.recorder.live.wire import frame_datagrams
 from demoreel.schemas.arrays import NS, SkeletonFrames
 from demoreel.schemas.errors import InputError
 
 POLL_S = 0.2  # socket timeout: the flush timer fires even when no datagram arrives
 MAX_DATAGRAM = 65_507
+
+
+def bind_udp(host: str, port: int) -> tuple[socket.socket, tuple[str, int]]:
+    """A UDP socket bound to ``host:port`` (port 0: any free one) with a large receive buffer
+    and the poll timeout, and the address it got; ``InputError`` when it cannot listen there."""
+    sock = socket.socket(socket.AF_INET6 if ":" in host else socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 21)
+        sock.bind((host, port))
+    except OSError as err:
+        sock.close()
+        raise InputError(f"{host}:{port}", "", f"cannot listen: {err.strerror or err}") from None
+    sock.settimeout(POLL_S)
+    return sock, sock.getsockname()[:2]
 
 
 def record_udp(
@@ -28,23 +42,18 @@ def record_udp(
     should_stop: Callable[[], bool] = lambda: False,
     on_listening: Callable[[tuple[str, int]], None] | None = None,
     max_jump_s: float = MAX_JUMP_S,
+    on_frame: Callable[[Received], None] | None = None,
 ) -> RecordStats:
     """Receive frames on ``host:port`` into the take ``path`` until ``should_stop()``.
 
     ``on_listening`` gets the bound address (port 0 asks the OS for one); a frame stamped more
-    than ``max_jump_s`` after the previous one is dropped. Returns the stats once the take is
+    than ``max_jump_s`` after the previous one is dropped; ``on_frame`` sees each frame written
+    (:class:`~demoreel.recorder.live.take.LiveTake`). Returns the stats once the take is
     closed and renamed.
     """
-    sock = socket.socket(socket.AF_INET6 if ":" in host else socket.AF_INET, socket.SOCK_DGRAM)
+    sock, bound = bind_udp(host, port)
     try:
-        sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 21)
-        try:
-            sock.bind((host, port))
-        except OSError as err:
-            raise InputError(f"{host}:{port}", "", f"cannot listen: {err.strerror or err}") from None
-        sock.settimeout(POLL_S)
-        bound = sock.getsockname()[:2]
-        take = LiveTake(path, meta, source=f"udp {bound[0]}:{bound[1]}", max_jump_s=max_jump_s)
+        take = LiveTake(path, meta, source=f"udp {bound[0]}:{bound[1]}", max_jump_s=max_jump_s, on_frame=on_frame)
         try:
             if on_listening is not None:
                 on_listening(bound)

@@ -1,12 +1,16 @@
 """The Rerun recording of a take: skeleton, cleaned poses, the Baxter arm, DMP plans, series.
 
 Every entity is on the ``time`` timeline (seconds since the take's first frame); the 30 Hz
-skeleton is also on ``frame``. Everything drawn in 3D hangs off the robot's ``base`` frame:
+skeleton (and the wrist's raw records) is also on ``frame``, and what is computed per 0.5 s
+window (cleaned poses, window statistics, the IK arm) on ``window``, the window's index. Everything drawn in 3D hangs off the robot's ``base`` frame:
 the skeleton lives in the named frame ``person`` (robot-frame axes, origin at the
 demonstrator's SpineBase, eq. 3.6), placed beside the robot by one static transform.
 
 Data goes out column-wise (``send_columns``) in blocks of ``block_s`` seconds, so an hour of
-skeleton frames is a few dozen chunks rather than 108,000 log calls.
+skeleton frames is a few dozen chunks rather than 108,000 log calls. Each per-frame and
+per-window entity has a ``log_*_style`` function (static, once) and a ``send_*`` function (its
+rows): :func:`build_recording` sends a whole take through them, the live view
+(:mod:`demoreel.replay.live`) one frame or one window at a time, so both show the same.
 
 Entity paths (docs/commands/view.md, "What the recording shows"):
 
@@ -34,12 +38,13 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from demoreel.pipeline.clean.windows import KEPT
-from demoreel.pipeline.contents import AXES, POINTS
+from demoreel.pipeline.contents import AXES, POINTS, WindowStats
 from demoreel.pipeline.robot import baxter
 from demoreel.replay.rerun import robot
-from demoreel.replay.rerun.blueprint import FRAME, TIME, blueprint
+from demoreel.replay.rerun.blueprint import FRAME, TIME, WINDOW, blueprint
 from demoreel.replay.rerun.summary import summary_markdown
 from demoreel.replay.take_view import TakeView, arm_order
+from demoreel.schemas.arrays import PoseSeries
 from demoreel.schemas.errors import InputError
 from demoreel.schemas.layouts import KINECT_V2_BONES, RIGHT_ARM_JOINTS
 
@@ -89,9 +94,11 @@ def _send(
     columns: Callable[[slice], list],
     *,
     frames: np.ndarray | None = None,
+    windows: np.ndarray | None = None,
     block: int | None = None,
 ) -> None:
-    """Send rows ``time_s`` of ``columns(slice)`` in blocks of ``block`` rows."""
+    """Send rows ``time_s`` of ``columns(slice)`` in blocks of ``block`` rows; ``frames`` and
+    ``windows`` put the rows on the ``frame`` and ``window`` timelines too."""
     n = len(time_s)
     block = block or max(n, 1)
     for start in range(0, n, block):
@@ -99,7 +106,40 @@ def _send(
         idx = [rr.TimeColumn(TIME, duration=time_s[sl])]
         if frames is not None:
             idx.append(rr.TimeColumn(FRAME, sequence=frames[sl]))
+        if windows is not None:
+            idx.append(rr.TimeColumn(WINDOW, sequence=windows[sl]))
         rec.send_columns(path, indexes=idx, columns=columns(sl))
+
+
+def _series_style(rec: rr.RecordingStream, path: str, name: str, color, width: float = 1.5) -> None:
+    rec.log(path, rr.SeriesLines(names=name, colors=color, widths=width), static=True)
+
+
+def _series_values(
+    rec: rr.RecordingStream,
+    path: str,
+    time_s: np.ndarray,
+    values: np.ndarray,
+    *,
+    block: int | None = None,
+    frames: np.ndarray | None = None,
+    windows: np.ndarray | None = None,
+) -> None:
+    """Rows of one scalar series; NaN values become gaps."""
+    v = np.asarray(values, np.float64)
+    ok = np.isfinite(v)
+    t, v = np.asarray(time_s)[ok], v[ok]
+    f = None if frames is None else frames[ok]
+    w = None if windows is None else windows[ok]
+    _send(
+        rec,
+        path,
+        t,
+        lambda sl: rr.Scalars.columns(scalars=v[sl]),
+        frames=f,
+        windows=w,
+        block=block or _rows(t, ViewOptions.block_s),
+    )
 
 
 def _series(
@@ -114,19 +154,9 @@ def _series(
     frames: np.ndarray | None = None,
     width: float = 1.5,
 ) -> None:
-    """One scalar series; NaN values become gaps."""
-    ok = np.isfinite(values)
-    rec.log(path, rr.SeriesLines(names=name, colors=color, widths=width), static=True)
-    t, v = time_s[ok], np.asarray(values, np.float64)[ok]
-    f = None if frames is None else frames[ok]
-    _send(
-        rec,
-        path,
-        t,
-        lambda sl: rr.Scalars.columns(scalars=v[sl]),
-        frames=f,
-        block=block or _rows(t, ViewOptions.block_s),
-    )
+    """One scalar series, its style and its rows; NaN values become gaps."""
+    _series_style(rec, path, name, color, width)
+    _series_values(rec, path, time_s, values, block=block, frames=frames)
 
 
 def _rows(time_s: np.ndarray, block_s: float) -> int:
@@ -147,69 +177,47 @@ def _log_robot(rec: rr.RecordingStream, assets: robot.RobotAssets) -> list:
 
 
 def _log_arm(
-    rec: rr.RecordingStream, joints: list, prefix: str, time_s: np.ndarray, q_rad: np.ndarray, block: int
+    rec: rr.RecordingStream,
+    joints: list,
+    prefix: str,
+    time_s: np.ndarray,
+    q_rad: np.ndarray,
+    block: int,
+    *,
+    windows: np.ndarray | None = None,
 ) -> None:
     def cols_of(i: int):
         return lambda sl: robot.joint_columns([joints[i]], q_rad[sl, i : i + 1])[0]
 
     for i, joint in enumerate(joints):
-        _send(rec, f"{prefix}/{joint.name}", time_s, cols_of(i), block=block)
+        _send(rec, f"{prefix}/{joint.name}", time_s, cols_of(i), windows=windows, block=block)
 
 
 # -------------------------------------------------------------------------------- skeleton
+# Every per-frame and per-window entity has a style (static, logged once) and rows (sent in
+# blocks here, one frame or one window at a time by the live view, demoreel.replay.live).
 
 
-def _log_skeleton(rec: rr.RecordingStream, view: TakeView, opt: ViewOptions) -> None:
-    take = view.take
-    n, j = view.skeleton_robot_m.shape[:2]
-    t, frames = view.time_s, np.arange(n)
-    block = _rows(t, opt.block_s)
+def log_skeleton_style(rec: rr.RecordingStream, joint_names: tuple[str, ...], opt: ViewOptions) -> None:
+    """The ``person`` frame beside the robot and the skeleton entities' static styles."""
     rec.log(
         "/tf/person",
         rr.Transform3D(translation=opt.person_offset_m, parent_frame="base", child_frame=PERSON_FRAME),
         static=True,
     )
-    pts = view.skeleton_robot_m.astype(np.float32)
-    state = np.clip(take.skeleton.tracking_state, 0, 2)
-    colors = STATE_RGBA[state].reshape(n * j, 4)
-    flat = pts.reshape(n * j, 3)
     rec.log("/skeleton/joints", rr.CoordinateFrame(PERSON_FRAME), rr.Points3D.from_fields(radii=0.02), static=True)
-    _send(
-        rec,
-        "/skeleton/joints",
-        t,
-        lambda sl: rr.Points3D.columns(
-            positions=flat[sl.start * j : sl.stop * j], colors=colors[sl.start * j : sl.stop * j]
-        ).partition(np.full(sl.stop - sl.start, j)),
-        frames=frames,
-        block=block,
-    )
-
-    names = take.joint_names
-    bones = [(names.index(a), names.index(b)) for a, b in KINECT_V2_BONES if a in names and b in names]
-    ends = np.array(bones)
-    strips = pts[:, ends]  # (N, B, 2, 3)
-    b = len(bones)
+    bones = skeleton_bones(joint_names)
     arm = set(RIGHT_ARM_JOINTS)
-    bone_rgba = [(255, 160, 40, 255) if names[a] in arm and names[c] in arm else (200, 200, 200, 255) for a, c in bones]
+    bone_rgba = [
+        (255, 160, 40, 255) if joint_names[a] in arm and joint_names[c] in arm else (200, 200, 200, 255)
+        for a, c in bones
+    ]
     rec.log(
         "/skeleton/bones",
         rr.CoordinateFrame(PERSON_FRAME),
         rr.LineStrips3D.from_fields(colors=bone_rgba, radii=0.008),
         static=True,
     )
-    _send(
-        rec,
-        "/skeleton/bones",
-        t,
-        lambda sl: rr.LineStrips3D.columns(strips=strips[sl].reshape(-1, 2, 3)).partition(
-            np.full(sl.stop - sl.start, b)
-        ),
-        frames=frames,
-        block=block,
-    )
-
-    hand = pts[:, [names.index(h) for h in HAND_JOINTS]]
     rec.log(
         "/skeleton/right_hand",
         rr.CoordinateFrame(PERSON_FRAME),
@@ -218,39 +226,155 @@ def _log_skeleton(rec: rr.RecordingStream, view: TakeView, opt: ViewOptions) -> 
         ),
         static=True,
     )
-    hand_flat = hand.reshape(-1, 3)
-    _send(
-        rec,
-        "/skeleton/right_hand",
-        t,
-        lambda sl: rr.Points3D.columns(positions=hand_flat[sl.start * 3 : sl.stop * 3]).partition(
-            np.full(sl.stop - sl.start, 3)
-        ),
-        frames=frames,
-        block=block,
-    )
-
-    # A ring at the hand wherever the record was discarded; an empty batch clears it.
-    dropped = view.verdict != KEPT
-    ring = hand[:, 1]
     rec.log(
         "/skeleton/discarded",
         rr.CoordinateFrame(PERSON_FRAME),
         rr.Points3D.from_fields(colors=[(255, 30, 30, 90)], radii=0.07),
         static=True,
     )
+
+
+def skeleton_bones(joint_names: tuple[str, ...]) -> list[tuple[int, int]]:
+    """The layout's bones as pairs of joint indices."""
+    return [
+        (joint_names.index(a), joint_names.index(b))
+        for a, b in KINECT_V2_BONES
+        if a in joint_names and b in joint_names
+    ]
+
+
+def send_skeleton(
+    rec: rr.RecordingStream,
+    time_s: np.ndarray,
+    frames: np.ndarray,
+    points_robot_m: np.ndarray,
+    tracking_state: np.ndarray,
+    verdict: np.ndarray,
+    joint_names: tuple[str, ...],
+    *,
+    block: int | None = None,
+) -> None:
+    """Skeleton rows of N frames: joints coloured by tracking state, bones, the right hand,
+    and a ring at the hand where the cleaning discarded the record.
+
+    Parameters
+    ----------
+    time_s, frames : (N,) seconds since the take's first frame, and frame indices
+    points_robot_m : (N, J, 3) every joint in the ``person`` frame (robot axes, origin SpineBase)
+    tracking_state : (N, J) 0 NotTracked, 1 Inferred, 2 Tracked
+    verdict : (N,) the cleaning's verdict per record (``KEPT`` or why not)
+    """
+    n, j = points_robot_m.shape[:2]
+    pts = np.asarray(points_robot_m, np.float32)
+    colors = STATE_RGBA[np.clip(tracking_state, 0, 2)].reshape(n * j, 4)
+    flat = pts.reshape(n * j, 3)
+    _send(
+        rec,
+        "/skeleton/joints",
+        time_s,
+        lambda sl: rr.Points3D.columns(
+            positions=flat[sl.start * j : sl.stop * j], colors=colors[sl.start * j : sl.stop * j]
+        ).partition(np.full(sl.stop - sl.start, j)),
+        frames=frames,
+        block=block,
+    )
+    bones = skeleton_bones(joint_names)
+    strips = pts[:, np.array(bones)]  # (N, B, 2, 3)
+    b = len(bones)
+    _send(
+        rec,
+        "/skeleton/bones",
+        time_s,
+        lambda sl: rr.LineStrips3D.columns(strips=strips[sl].reshape(-1, 2, 3)).partition(
+            np.full(sl.stop - sl.start, b)
+        ),
+        frames=frames,
+        block=block,
+    )
+    hand = pts[:, [joint_names.index(h) for h in HAND_JOINTS]]
+    hand_flat = hand.reshape(-1, 3)
+    _send(
+        rec,
+        "/skeleton/right_hand",
+        time_s,
+        lambda sl: rr.Points3D.columns(positions=hand_flat[sl.start * 3 : sl.stop * 3]).partition(
+            np.full(sl.stop - sl.start, 3)
+        ),
+        frames=frames,
+        block=block,
+    )
+    # A ring at the hand wherever the record was discarded; an empty batch clears it.
+    dropped = np.asarray(verdict) != KEPT
+    ring = hand[:, 1]
     lengths = dropped.astype(np.int64)
     _send(
         rec,
         "/skeleton/discarded",
-        t,
+        time_s,
         lambda sl: rr.Points3D.columns(positions=ring[sl][dropped[sl]]).partition(lengths[sl]),
         frames=frames,
         block=block,
     )
 
 
+def _log_skeleton(rec: rr.RecordingStream, view: TakeView, opt: ViewOptions) -> None:
+    log_skeleton_style(rec, view.take.joint_names, opt)
+    n = len(view.time_s)
+    send_skeleton(
+        rec,
+        view.time_s,
+        np.arange(n),
+        view.skeleton_robot_m,
+        view.take.skeleton.tracking_state,
+        view.verdict,
+        view.take.joint_names,
+        block=_rows(view.time_s, opt.block_s),
+    )
+
+
 # ---------------------------------------------------------------------------------- series
+
+_QUAT_RGB = [tuple(int(v) for v in c[:3]) for c in AXIS_RGBA] + [(200, 200, 200)]
+_POINT_RGB = {"wrist": (255, 210, 0), "hand": (0, 200, 255), "thumb": (255, 0, 200)}
+
+
+def log_wrist_style(rec: rr.RecordingStream, *, clean: bool = True) -> None:
+    """Styles of the wrist's raw and kept records and (``clean``) the cleaned poses' series."""
+    for axis in AXES:
+        _series_style(rec, f"/series/wrist/{axis}/raw", f"raw {axis}", (150, 150, 150), 1.0)
+        _series_style(rec, f"/series/wrist/{axis}/kept", f"kept {axis}", (90, 160, 255), 1.0)
+        if clean:
+            _series_style(rec, f"/series/wrist/{axis}/clean", f"clean {axis}", (255, 140, 0), 2.5)
+    if clean:
+        for c, comp in enumerate("xyzw"):
+            _series_style(rec, f"/series/quat/{comp}/clean", f"clean {comp}", _QUAT_RGB[c], 2.5)
+
+
+def send_wrist_records(
+    rec: rr.RecordingStream,
+    time_s: np.ndarray,
+    frames: np.ndarray,
+    wrist_m: np.ndarray,
+    kept: np.ndarray,
+    *,
+    block: int | None = None,
+) -> None:
+    """Rows of the wrist's raw and kept series: ``wrist_m`` (N, 3) robot frame with the
+    per-demonstration offsets, ``kept`` (N,) bool the cleaning kept the record."""
+    for a, axis in enumerate(AXES):
+        _series_values(rec, f"/series/wrist/{axis}/raw", time_s, wrist_m[:, a], frames=frames, block=block)
+        _series_values(
+            rec, f"/series/wrist/{axis}/kept", time_s, np.where(kept, wrist_m[:, a], np.nan), frames=frames, block=block
+        )
+
+
+def send_clean_series(rec: rr.RecordingStream, time_s: np.ndarray, windows: np.ndarray, pose: PoseSeries) -> None:
+    """Rows of the cleaned poses' wrist and quaternion series (poses stamped ``time_s``, of
+    windows ``windows``)."""
+    for a, axis in enumerate(AXES):
+        _series_values(rec, f"/series/wrist/{axis}/clean", time_s, pose.position[:, a], windows=windows)
+    for c, comp in enumerate("xyzw"):
+        _series_values(rec, f"/series/quat/{comp}/clean", time_s, pose.quat_xyzw[:, c], windows=windows)
 
 
 def _log_wrist_series(rec: rr.RecordingStream, view: TakeView, opt: ViewOptions) -> None:
@@ -259,47 +383,18 @@ def _log_wrist_series(rec: rr.RecordingStream, view: TakeView, opt: ViewOptions)
     offsets = np.asarray(view.clean.offsets)
     # raw records and truth with the same per-demonstration offset the cleaned poses carry
     raw = view.skeleton_robot_m[:, wi] + offsets
-    block = _rows(view.time_s, opt.block_s)
     frames = np.arange(len(raw))
-    kept = view.verdict == KEPT
     has_gt = gt is not None and len(gt) > 0
     # synthetic truth is stamped like the frames: then it goes on `frame` too
     gt_frames = frames if has_gt and np.array_equal(gt.stamp_ns, take.skeleton.stamp_ns) else None
     has_pose = d is not None and len(d.pose) > 0
-    for a, axis in enumerate(AXES):
-        _series(
-            rec,
-            f"/series/wrist/{axis}/raw",
-            view.time_s,
-            raw[:, a],
-            f"raw {axis}",
-            (150, 150, 150),
-            frames=frames,
-            block=block,
-            width=1.0,
-        )
-        _series(
-            rec,
-            f"/series/wrist/{axis}/kept",
-            view.time_s,
-            np.where(kept, raw[:, a], np.nan),
-            f"kept {axis}",
-            (90, 160, 255),
-            frames=frames,
-            block=block,
-            width=1.0,
-        )
-        if has_pose:
-            _series(
-                rec,
-                f"/series/wrist/{axis}/clean",
-                view.seconds(d.pose.stamp_ns),
-                d.pose.position[:, a],
-                f"clean {axis}",
-                (255, 140, 0),
-                width=2.5,
-            )
-        if has_gt:
+    log_wrist_style(rec, clean=has_pose)
+    send_wrist_records(rec, view.time_s, frames, raw, view.verdict == KEPT, block=_rows(view.time_s, opt.block_s))
+    if has_pose:
+        assert d is not None
+        send_clean_series(rec, view.seconds(d.pose.stamp_ns), pose_windows(d.windows), d.pose)
+    if has_gt:
+        for a, axis in enumerate(AXES):
             _series(
                 rec,
                 f"/series/wrist/{axis}/truth",
@@ -310,101 +405,123 @@ def _log_wrist_series(rec: rr.RecordingStream, view: TakeView, opt: ViewOptions)
                 frames=gt_frames,
                 width=1.5,
             )
-    quat_rgb = [tuple(int(v) for v in c[:3]) for c in AXIS_RGBA] + [(200, 200, 200)]
-    for c, comp in enumerate("xyzw"):
-        if has_pose:
-            _series(
-                rec,
-                f"/series/quat/{comp}/clean",
-                view.seconds(d.pose.stamp_ns),
-                d.pose.quat_xyzw[:, c],
-                f"clean {comp}",
-                quat_rgb[c],
-                width=2.5,
-            )
-        if has_gt:
+        for c, comp in enumerate("xyzw"):
             _series(
                 rec,
                 f"/series/quat/{comp}/truth",
                 view.seconds(gt.stamp_ns),
                 gt.quat_xyzw[:, c],
                 f"truth {comp}",
-                quat_rgb[c],
+                _QUAT_RGB[c],
                 frames=gt_frames,
                 width=1.0,
             )
 
 
-def _log_window_series(rec: rr.RecordingStream, view: TakeView) -> None:
-    ws = view.derived.windows
-    t = view.seconds(ws.stamp_ns)
-    _series(
-        rec,
-        "/series/windows/discarded_fraction",
-        t,
-        ws.discarded_fraction.astype(np.float64),
-        "discarded fraction",
-        (230, 60, 60),
+def pose_windows(ws: WindowStats) -> np.ndarray:
+    """(M,) the window index of each pose: the windows that have one, in order."""
+    return ws.index[ws.has_pose]
+
+
+def log_window_style(rec: rr.RecordingStream) -> None:
+    """Styles of the per-window statistics' series."""
+    _series_style(rec, "/series/windows/discarded_fraction", "discarded fraction", (230, 60, 60))
+    for stat in ("range_cm", "std_cm"):
+        for point in POINTS:
+            for axis in AXES:
+                _series_style(
+                    rec,
+                    f"/series/windows/{stat}/{point}/{axis}",
+                    f"{stat.split('_')[0]} {point} {axis}",
+                    _POINT_RGB[point],
+                    1.0,
+                )
+    _series_style(rec, "/series/windows/orientation_spread_deg", "records' orientation spread (deg)", (120, 120, 255))
+
+
+def send_window_series(rec: rr.RecordingStream, time_s: np.ndarray, ws: WindowStats) -> None:
+    """Rows of the per-window statistics of K windows stamped ``time_s`` (their centres)."""
+    w = ws.index
+    _series_values(
+        rec, "/series/windows/discarded_fraction", time_s, ws.discarded_fraction.astype(np.float64), windows=w
     )
-    colors = {"wrist": (255, 210, 0), "hand": (0, 200, 255), "thumb": (255, 0, 200)}
     for stat, arr in (("range_cm", ws.range_m), ("std_cm", ws.std_m)):
         for p, point in enumerate(POINTS):
             for a, axis in enumerate(AXES):
-                _series(
-                    rec,
-                    f"/series/windows/{stat}/{point}/{axis}",
-                    t,
-                    100 * arr[:, p, a],
-                    f"{stat.split('_')[0]} {point} {axis}",
-                    colors[point],
-                    width=1.0,
-                )
-    _series(
-        rec,
-        "/series/windows/orientation_spread_deg",
-        t,
-        ws.orientation_spread_deg,
-        "records' orientation spread (deg)",
-        (120, 120, 255),
-    )
+                _series_values(rec, f"/series/windows/{stat}/{point}/{axis}", time_s, 100 * arr[:, p, a], windows=w)
+    _series_values(rec, "/series/windows/orientation_spread_deg", time_s, ws.orientation_spread_deg, windows=w)
+
+
+def _log_window_series(rec: rr.RecordingStream, view: TakeView) -> None:
+    ws = view.derived.windows
+    log_window_style(rec)
+    send_window_series(rec, view.seconds(ws.stamp_ns), ws)
+
+
+def log_ik_style(rec: rr.RecordingStream) -> None:
+    """Styles of the IK's joint and status series."""
+    for i, name in enumerate(baxter.RIGHT_ARM_JOINTS):
+        _series_style(rec, f"/series/joints/{name}/ik", f"{name} ik", JOINT_RGB[i], 2.0)
+    _series_style(rec, "/series/ik/position_residual_mm", "position residual (mm)", (255, 140, 0))
+    _series_style(rec, "/series/ik/orientation_residual_deg", "orientation residual (deg)", (0, 160, 255))
+    _series_style(rec, "/series/ik/failed", "failed (1)", (230, 40, 40))
+    _series_style(rec, "/series/ik/max_speed_ratio", "joint speed / velocity limit, fastest joint (1)", (250, 150, 0))
+
+
+def send_ik(
+    rec: rr.RecordingStream,
+    joints: list,
+    time_s: np.ndarray,
+    windows: np.ndarray,
+    q_rad: np.ndarray,
+    *,
+    block: int | None = None,
+) -> None:
+    """The arm on M IK solutions ``q_rad`` (M, 7), ``baxter.RIGHT_ARM_JOINTS`` order, and
+    their joint series."""
+    _log_arm(rec, joints, "/robot/joints", time_s, q_rad, block or _rows(time_s, ViewOptions.block_s), windows=windows)
+    for i, name in enumerate(baxter.RIGHT_ARM_JOINTS):
+        _series_values(rec, f"/series/joints/{name}/ik", time_s, q_rad[:, i], windows=windows)
+
+
+def send_ik_status(
+    rec: rr.RecordingStream,
+    time_s: np.ndarray,
+    windows: np.ndarray,
+    position_residual_m: np.ndarray,
+    orientation_residual_deg: np.ndarray,
+    success: np.ndarray,
+    max_speed_ratio: np.ndarray,
+) -> None:
+    """Rows of the IK status series of M poses."""
+    _series_values(rec, "/series/ik/position_residual_mm", time_s, 1000 * position_residual_m, windows=windows)
+    _series_values(rec, "/series/ik/orientation_residual_deg", time_s, orientation_residual_deg, windows=windows)
+    _series_values(rec, "/series/ik/failed", time_s, (~np.asarray(success, bool)).astype(np.float64), windows=windows)
+    _series_values(rec, "/series/ik/max_speed_ratio", time_s, max_speed_ratio, windows=windows)
 
 
 def _log_ik(rec: rr.RecordingStream, view: TakeView, joints: list, opt: ViewOptions) -> None:
     d = view.derived
-    if d.ik_joint_states is not None and len(d.ik_joint_states):
+    has_js = d.ik_joint_states is not None and len(d.ik_joint_states) > 0
+    has_st = d.ik_status is not None and len(d.ik_status) > 0
+    if has_js or has_st:
+        log_ik_style(rec)
+    if has_js:
         js = d.ik_joint_states
         q = arm_order(js.name, js.position, d.path, "/ik/joint_states")
         t = view.seconds(js.stamp_ns)
-        _log_arm(rec, joints, "/robot/joints", t, q, _rows(t, opt.block_s))
-        for i, name in enumerate(baxter.RIGHT_ARM_JOINTS):
-            _series(rec, f"/series/joints/{name}/ik", t, q[:, i], f"{name} ik", JOINT_RGB[i], width=2.0)
-    if d.ik_status is not None and len(d.ik_status):
+        windows = pose_windows(d.windows) if len(d.windows) and len(js) == int(d.windows.has_pose.sum()) else None
+        send_ik(rec, joints, t, windows if windows is not None else np.arange(len(t)), q, block=_rows(t, opt.block_s))
+    if has_st:
         st = d.ik_status
-        t = view.seconds(st.stamp_ns)
-        _series(
+        send_ik_status(
             rec,
-            "/series/ik/position_residual_mm",
-            t,
-            1000 * st.position_residual_m,
-            "position residual (mm)",
-            (255, 140, 0),
-        )
-        _series(
-            rec,
-            "/series/ik/orientation_residual_deg",
-            t,
+            view.seconds(st.stamp_ns),
+            st.index,
+            st.position_residual_m,
             st.orientation_residual_deg,
-            "orientation residual (deg)",
-            (0, 160, 255),
-        )
-        _series(rec, "/series/ik/failed", t, (~st.success).astype(np.float64), "failed (1)", (230, 40, 40))
-        _series(
-            rec,
-            "/series/ik/max_speed_ratio",
-            t,
+            st.success,
             st.max_speed_ratio,
-            "joint speed / velocity limit, fastest joint (1)",
-            (250, 150, 0),
         )
 
 
@@ -470,43 +587,83 @@ def _log_plans(rec: rr.RecordingStream, view: TakeView, opt: ViewOptions, assets
             _log_arm(rec, robot.arm_joints(ghost), "/plan_arm/joints", t, q, len(t))
 
 
-def _log_poses(rec: rr.RecordingStream, view: TakeView, opt: ViewOptions) -> None:
-    from scipy.spatial.transform import Rotation
-
-    d = view.derived
-    pose = d.pose
-    if not len(pose):
-        return
-    t = view.seconds(pose.stamp_ns)
-    k = len(pose)
-    rot = Rotation.from_quat(pose.quat_xyzw).as_matrix()  # (K, 3, 3), columns n o a
-    origins = np.repeat(pose.position, 3, axis=0)
-    vectors = 0.12 * np.swapaxes(rot, 1, 2).reshape(k * 3, 3)
+def log_pose_style(rec: rr.RecordingStream) -> None:
+    """Styles of the cleaned pose (axes) and its trail."""
     rec.log(
         "/clean/pose", rr.CoordinateFrame("base"), rr.Arrows3D.from_fields(colors=AXIS_RGBA, radii=0.006), static=True
     )
-    _send(
-        rec,
-        "/clean/pose",
-        t,
-        lambda sl: rr.Arrows3D.columns(
-            origins=origins[sl.start * 3 : sl.stop * 3], vectors=vectors[sl.start * 3 : sl.stop * 3]
-        ).partition(np.full(sl.stop - sl.start, 3)),
-        block=_rows(t, opt.block_s),
-    )
-    # the last `trail_s` of poses, padded at the start by repeating the first
-    period = float(np.median(np.diff(t))) if k > 1 else 1.0
-    m = max(int(round(opt.trail_s / period)) + 1, 2)
-    idx = np.clip(np.arange(k)[:, None] - np.arange(m - 1, -1, -1)[None, :], 0, None)
-    trail = pose.position[idx]
     rec.log(
         "/clean/pose/trail",
         rr.CoordinateFrame("base"),
         rr.LineStrips3D.from_fields(colors=[(255, 140, 0)], radii=0.004),
         static=True,
     )
+
+
+def pose_trails(position_m: np.ndarray, time_s: np.ndarray, trail_s: float) -> np.ndarray:
+    """(K, m, 3) for each of K poses the positions of the last ``trail_s`` seconds of poses
+    up to it (m of them at the poses' median period), padded at the start with the first."""
+    k = len(position_m)
+    period = float(np.median(np.diff(time_s))) if k > 1 else 1.0
+    m = max(int(round(trail_s / period)) + 1, 2) if period > 0 else 2
+    idx = np.clip(np.arange(k)[:, None] - np.arange(m - 1, -1, -1)[None, :], 0, None)
+    return np.asarray(position_m)[idx]
+
+
+def send_poses(
+    rec: rr.RecordingStream,
+    time_s: np.ndarray,
+    windows: np.ndarray,
+    pose: PoseSeries,
+    trail_m: np.ndarray,
+    *,
+    block: int | None = None,
+) -> None:
+    """Rows of K cleaned poses (axes n, o, a at the wrist, frame ``base``) and their trails
+    ``trail_m`` (K, m, 3) (:func:`pose_trails`)."""
+    from scipy.spatial.transform import Rotation
+
+    k = len(pose)
+    if not k:
+        return
+    rot = Rotation.from_quat(pose.quat_xyzw).as_matrix()  # (K, 3, 3), columns n o a
+    origins = np.repeat(pose.position, 3, axis=0)
+    vectors = 0.12 * np.swapaxes(rot, 1, 2).reshape(k * 3, 3)
     _send(
-        rec, "/clean/pose/trail", t, lambda sl: rr.LineStrips3D.columns(strips=trail[sl]), block=_rows(t, opt.block_s)
+        rec,
+        "/clean/pose",
+        time_s,
+        lambda sl: rr.Arrows3D.columns(
+            origins=origins[sl.start * 3 : sl.stop * 3], vectors=vectors[sl.start * 3 : sl.stop * 3]
+        ).partition(np.full(sl.stop - sl.start, 3)),
+        windows=windows,
+        block=block,
+    )
+    _send(
+        rec,
+        "/clean/pose/trail",
+        time_s,
+        lambda sl: rr.LineStrips3D.columns(strips=trail_m[sl]),
+        windows=windows,
+        block=block,
+    )
+
+
+def _log_poses(rec: rr.RecordingStream, view: TakeView, opt: ViewOptions) -> None:
+    d = view.derived
+    pose = d.pose
+    if not len(pose):
+        return
+    t = view.seconds(pose.stamp_ns)
+    log_pose_style(rec)
+    windows = pose_windows(d.windows) if len(d.windows) and len(pose) == int(d.windows.has_pose.sum()) else None
+    send_poses(
+        rec,
+        t,
+        windows if windows is not None else np.arange(len(t)),
+        pose,
+        pose_trails(pose.position, t, opt.trail_s),
+        block=_rows(t, opt.block_s),
     )
 
 

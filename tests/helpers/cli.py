@@ -37,9 +37,15 @@ def start_recorder(out: Path, *args: str) -> tuple[subprocess.Popen, int]:
         stderr=subprocess.PIPE,
         text=True,
     )
-    ready, _, _ = select.select([proc.stderr], [], [], 60)
-    assert ready, "recorder did not start"
-    line = proc.stderr.readline()
-    assert "listening on 127.0.0.1:" in line, line
+    seen = []
+    while True:  # the live view says where it streams first; Rerun may log its own lines
+        ready, _, _ = select.select([proc.stderr], [], [], 120)
+        assert ready, f"recorder did not start: {seen}"
+        line = proc.stderr.readline()
+        assert line, f"recorder exited: {seen}"
+        seen.append(line)
+        if "listening on 127.0.0.1:" in line:
+            break
     port = int(line.split("listening on 127.0.0.1:")[1].split(",")[0])
+    proc.startup_lines = seen  # type: ignore[attr-defined]
     return proc, port

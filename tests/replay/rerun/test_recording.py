@@ -53,11 +53,13 @@ def test_entities_and_rows_per_timeline(saved):
         assert rows[f"/series/wrist/{axis}/raw"]["frame"] == n
         assert rows[f"/series/wrist/{axis}/kept"]["time"] == int((view.verdict == 0).sum())
         assert rows[f"/series/wrist/{axis}/clean"]["time"] == len(d.pose)
-        assert "frame" not in rows[f"/series/wrist/{axis}/clean"]  # 2 Hz data is on `time` only
+        assert "frame" not in rows[f"/series/wrist/{axis}/clean"]  # 2 Hz data is on `time` and `window`
+        assert rows[f"/series/wrist/{axis}/clean"]["window"] == len(d.pose)
         assert rows[f"/series/wrist/{axis}/truth"]["frame"] == n  # synthetic truth: one per frame
     assert rows["/clean/pose"]["time"] == len(d.pose) == rows["/clean/pose/trail"]["time"]
+    assert rows["/clean/pose"]["window"] == len(d.pose)
     for j in baxter.RIGHT_ARM_JOINTS:
-        assert rows[f"/robot/joints/{j}"]["time"] == len(d.ik_joint_states)
+        assert rows[f"/robot/joints/{j}"]["time"] == len(d.ik_joint_states) == rows[f"/robot/joints/{j}"]["window"]
         assert rows[f"/series/joints/{j}/ik"]["time"] == len(d.ik_joint_states)
         for plan in (PLAN, PATH_PLAN):
             assert rows[f"/series/joints/{j}/plan/{plan}"]["time"] == 61
@@ -65,13 +67,14 @@ def test_entities_and_rows_per_timeline(saved):
     assert rows[f"/plan/{PLAN}/path"]["static"] == 1 and rows[f"/plan/{PLAN}/tip"]["time"] == 61
     assert rows["/series/windows/discarded_fraction"]["time"] == len(d.windows)
     assert rows["/series/windows/range_cm/thumb/z"]["time"] == len(d.windows)
+    assert rows["/series/windows/discarded_fraction"]["window"] == len(d.windows)
     assert rows["/series/ik/position_residual_mm"]["time"] == len(d.ik_status)
     assert rows["/summary"]["static"] == 1
     arm = [e for e in rows if e.startswith("/robot/baxter/visual_geometries/right_")]
     assert any("right_upper_shoulder" in e for e in arm) and any("right_wrist" in e for e in arm)
     assert not any("collision_geometries" in e for e in rows)  # dropped from the converted URDF
-    # the log-time timeline is off: `time` and `frame` are the only timelines
-    assert {tl for r in rows.values() for tl in r} == {"static", "time", "frame"}
+    # the log-time timeline is off: `time`, `frame` and `window` are the only timelines
+    assert {tl for r in rows.values() for tl in r} == {"static", "time", "frame", "window"}
 
 
 def _column(chunks, name: str) -> np.ndarray:
