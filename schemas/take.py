@@ -138,10 +138,12 @@ def write_take(
     log_time_ns: np.ndarray | None = None,
     ground_truth: PoseSeries | None = None,
     generator: dict | None = None,
+    records: Mapping[str, Mapping[str, str]] | None = None,
 ) -> Path:
     """Write a complete take atomically (temporary name, then rename).
 
-    ``log_time_ns`` defaults to the device stamps.
+    ``log_time_ns`` defaults to the device stamps; ``records`` are further metadata records
+    (an importer's ``import``: the source file's sha256 and how it was read).
     """
     log_time = frames.stamp_ns if log_time_ns is None else np.asarray(log_time_ns, np.int64)
     with McapWriter(path) as w:
@@ -149,6 +151,8 @@ def write_take(
         w.add_metadata(f"layout.{frames.layout}", {"joints": json.dumps(list(joint_names))})
         if generator is not None:
             w.add_metadata("generator", {"params": json.dumps(generator, sort_keys=True)})
+        for name, record in (records or {}).items():
+            w.add_metadata(name, dict(record))
         w.add_channel(SKELETON_TOPIC, registry.SKELETON)
         streams = [(SKELETON_TOPIC, codec.encode_skeleton_frames(frames), log_time)]
         if ground_truth is not None:

@@ -1,4 +1,4 @@
-"""``demoreel import``: a Kinect CSV or NTU RGB+D file as a take."""
+"""``demoreel import``: a Kinect CSV, NTU RGB+D or BVH motion capture file as a take."""
 
 from __future__ import annotations
 
@@ -17,7 +17,7 @@ from demoreel.cli.options import Bounded, meta_options
 @click.option(
     "--format",
     "fmt",
-    type=click.Choice(["kinect-csv", "ntu"]),
+    type=click.Choice(["kinect-csv", "ntu", "bvh"]),
     default=None,
     help="input format; guessed from the content when not given",
 )
@@ -28,12 +28,47 @@ from demoreel.cli.options import Bounded, meta_options
     show_default=True,
     help="NTU: which body, numbered from 0 in order of appearance",
 )
+@click.option(
+    "--map",
+    "map_name",
+    metavar="NAME|FILE.toml",
+    default=None,
+    help="BVH: the joint naming, cmu, lafan1, mixamo, biovision or a TOML map; guessed when not given",
+)
+@click.option(
+    "--scale",
+    type=Bounded(0, 100, lo_open=True),
+    default=None,
+    help="BVH: metres per file unit (0.01 for centimetres); from the map or guessed when not given",
+)
 @meta_options
-def import_(file: Path, out: Path, fmt: str | None, body: int, subject, label, take_no, notes) -> None:
-    """Import a Kinect CSV or NTU RGB+D .skeleton FILE as a take."""
+def import_(
+    file: Path, out: Path, fmt: str | None, body: int, map_name: str | None, scale, subject, label, take_no, notes
+) -> None:
+    """Import a Kinect CSV, NTU RGB+D .skeleton or BVH FILE as a take."""
+    from demoreel.recorder.importers import bvh
     from demoreel.recorder.importers.formats import import_take
 
-    path, frames = import_take(file, out, fmt, body=body, subject=subject, label=label, take=take_no, notes=notes)
+    bvh_map = None
+    if map_name is not None:
+        if map_name in bvh.MAPS:
+            bvh_map = bvh.MAPS[map_name]
+        elif map_name.endswith(".toml"):
+            bvh_map = bvh.load_map(map_name)
+        else:
+            raise click.UsageError(f"--map {map_name!r}: one of {', '.join(bvh.MAPS)} or a FILE.toml")
+    path, frames = import_take(
+        file,
+        out,
+        fmt,
+        body=body,
+        bvh_map=bvh_map,
+        scale=scale,
+        subject=subject,
+        label=label,
+        take=take_no,
+        notes=notes,
+    )
     span = (frames.stamp_ns[-1] - frames.stamp_ns[0]) / 1e9
     tracked = int((frames.tracking_state != 0).any(axis=0).sum())
     click.echo(f"{path}: {len(frames)} frames, {span:.2f} s, {tracked} joints with data")

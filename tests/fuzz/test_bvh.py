@@ -1,0 +1,72 @@
+"""Fuzzing the BVH reader with real files broken: tokens replaced, numbers made huge or not
+numbers, lines dropped or repeated, cuts, and random text. Every case is read or refused with
+one ``InputError``; the work stays bounded by the file's size."""
+
+from __future__ import annotations
+
+import tempfile
+from pathlib import Path
+
+import numpy as np
+from helpers.fuzz import fuzz_settings
+from hypothesis import given
+from hypothesis import strategies as hs
+
+from demoreel.recorder.importers import bvh
+from demoreel.schemas.arrays import MAX_POSITION_M
+from demoreel.schemas.errors import InputError
+
+DATA = Path(__file__).resolve().parents[1] / "data" / "bvh"
+# a real file cut to its first frames: small cases, every part of the format in them
+_TEXT = (DATA / "test_mocapbank.bvh").read_bytes().decode()
+_HEAD, _MOTION = _TEXT.split("MOTION", 1)
+_ROWS = _MOTION.splitlines()[3:23]
+SEED = _HEAD + "MOTION\r\nFrames: 20\r\nFrame Time: 0.033333\r\n" + "\r\n".join(_ROWS) + "\r\n"
+WEIRD = ["1e309", "-1e308", "nan", "inf", "0", "-0", "1e6", "999999999", "x", "{", "}", "ROOT", "JOINT", "End", "Site",
+         "OFFSET", "CHANNELS", "7", "-1", "Xrotation", "Xposition", "MOTION", "Frames:", "", "1.5.2", "\x00"]  # fmt: skip
+
+
+@hs.composite
+def broken(draw) -> str:
+    words = SEED.split(" ")
+    if draw(hs.integers(0, 9)) == 0:
+        return draw(hs.text(max_size=400))
+    for _ in range(draw(hs.integers(1, 4))):
+        kind = draw(hs.sampled_from(["word", "line-drop", "line-dup", "cut"]))
+        if kind == "word":
+            words[draw(hs.integers(0, len(words) - 1))] = draw(hs.sampled_from(WEIRD))
+        else:
+            text = " ".join(words)
+            lines = text.split("\r\n")
+            at = draw(hs.integers(0, len(lines) - 1))
+            if kind == "line-drop":
+                del lines[at]
+            elif kind == "line-dup":
+                lines.insert(at, lines[at])
+            else:
+                lines = lines[:at]
+            words = "\r\n".join(lines).split(" ")
+    return " ".join(words)
+
+
+def test_the_seed_is_a_good_file():
+    with tempfile.TemporaryDirectory() as d:
+        p = Path(d, "s.bvh")
+        p.write_text(SEED)
+        assert len(bvh.read_bvh_take(p).frames) == 20
+
+
+@fuzz_settings(150)
+@given(text=broken())
+def test_broken_bvh_is_read_or_refused_in_one_line(text):
+    with tempfile.TemporaryDirectory() as d:
+        p = Path(d, "b.bvh")
+        p.write_bytes(text.encode("utf-8", errors="surrogatepass"))
+        try:
+            got = bvh.read_bvh_take(p)
+        except InputError as err:
+            assert "\n" not in str(err)
+            return
+        pos = got.frames.positions
+        assert np.isfinite(pos[got.frames.tracking_state > 0]).all()
+        assert (np.abs(pos[np.isfinite(pos)]) <= MAX_POSITION_M).all()
