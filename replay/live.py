@@ -22,8 +22,6 @@ neither rerun nor torch.
 
 from __future__ import annotations
 
-import contextlib
-import math
 import queue
 import threading
 import time
@@ -157,7 +155,6 @@ class LiveView:
         self._names: tuple[str, ...] = ()
         self._t0_ns: int | None = None
         self._failed = False
-        self._deadline = math.inf  # when close() stops waiting
         if self._ik is not None:
             self._ik.warm_up()  # torch and the solver before the first frame, not during the take
         self._worker = threading.Thread(target=self._run, name="demoreel-live-view", daemon=True)
@@ -173,16 +170,25 @@ class LiveView:
             self.stats.frames_dropped += 1
 
     def close(self, timeout_s: float = 10.0) -> LiveViewStats:
-        """Show what is queued and the last window, then close the sink, waiting at most
-        ``timeout_s`` in all. A worker still busy then is left behind (a daemon thread):
-        closing never waits on a viewer for longer."""
+        """Show what is queued and the last window, then close the sink: its data sent within
+        ``timeout_s`` or dropped (the take is already safe). The sink is closed on this
+        thread, once the worker is done: nothing of the viewer's runs when the caller goes on."""
         deadline = time.monotonic() + timeout_s
-        self._deadline = deadline
-        with contextlib.suppress(queue.Full):
+        try:
             self._queue.put(_STOP, timeout=max(deadline - time.monotonic(), 0.0))
+            queued = True
+        except queue.Full:
+            queued = False
         self._worker.join(max(deadline - time.monotonic(), 0.0))
-        if self._worker.is_alive():
-            self.stats.errors.append(f"the viewer did not take the last data within {timeout_s:g} s")
+        if self._worker.is_alive():  # still busy with its last frames: it skips the rest
+            self._failed = True
+            if not queued:
+                self._queue.put(_STOP)  # room comes at once: a failed worker only drains
+            self._worker.join()
+        try:
+            self.sink.close(max(deadline - time.monotonic(), 0.0))
+        except Exception as err:  # a viewer gone at the end is no failure of the take
+            self.stats.errors.append(f"the viewer did not take the last data within {timeout_s:g} s ({err})")
         return self.stats
 
     # -- the worker ------------------------------------------------------------------------
@@ -267,7 +273,3 @@ class LiveView:
             if closed is not None:
                 self._windows(closed)
         self.sink.status(self.stats)
-        try:
-            self.sink.close(max(self._deadline - time.monotonic(), 0.0))
-        except Exception as err:  # a viewer gone at the end is no failure of the take
-            self.stats.errors.append(f"{err.__class__.__name__}: {err}")

@@ -243,6 +243,10 @@ def _episodes(
                 watch.end()
             assert e.stats is not None
             _say(f"episode {e.number}: {e.stats.summary()}")
+        elif e.kind == "empty":
+            if watch is not None:
+                watch.end()
+            _say(f"episode {e.number}: no frame came; nothing written, the number is recorded again")
         elif e.kind == "rejected":
             _say(f"episode {e.number}: moved to {e.path}; recording it again")
         elif e.kind == "reset":

@@ -15,6 +15,8 @@ between datagrams (the CLI maps keys of a terminal to them):
   finished, is finished as usual and moved to ``DIR/.rejected/`` (never deleted: a take is
   never thrown away by a keystroke; the hidden folder keeps it out of ``demoreel reprocess``);
 - STOP: finish the episode in progress and stop the session.
+
+An episode in which no frame arrived leaves no file, and its number is recorded again.
 """
 
 from __future__ import annotations
@@ -40,9 +42,10 @@ def episode_path(out_dir: Path, label: str, number: int) -> Path:
 
 @dataclass(frozen=True)
 class EpisodeEvent:
-    """Something the session did: ``kind`` is ``listening``, ``start``, ``end``,
-    ``rejected``, ``reset`` or ``stop``; ``number`` the episode; ``path`` its take (for
-    ``rejected``, where it went); ``stats`` the take's (``end``)."""
+    """Something the session did: ``kind`` is ``listening``, ``start``, ``end``, ``empty``
+    (stopped or sent back before its first frame: no file), ``rejected``, ``reset`` or
+    ``stop``; ``number`` the episode; ``path`` its take (for ``rejected``, where it went);
+    ``stats`` the take's (``end``)."""
 
     kind: str
     number: int = 0
@@ -108,6 +111,18 @@ def record_episodes(
     stopped = False
     hello: dict = {}
 
+    def drain(into: LiveTake) -> None:
+        """The datagrams already waiting on the socket, into the take."""
+        sock.setblocking(False)
+        try:
+            while True:
+                try:
+                    into.receive(sock.recv(MAX_DATAGRAM), time.time_ns())
+                except (BlockingIOError, InterruptedError):
+                    return
+        finally:
+            sock.settimeout(POLL_S)
+
     def receive(until: float, into: LiveTake | None) -> str | None:
         """Datagrams into ``into`` (or dropped) until ``until`` or a command."""
         nonlocal stopped
@@ -117,6 +132,8 @@ def record_episodes(
                 stopped = True
                 return STOP
             if cmd is not None:
+                if into is not None:  # what arrived before the key belongs to the episode
+                    drain(into)
                 return cmd
             left = until - time.monotonic()
             if left <= 0:
@@ -155,6 +172,14 @@ def record_episodes(
                 take.flush()  # keep the .part for `demoreel recover`
                 raise
             hello = take.hello
+            if not take.stats.frames:
+                # no frame came (or it was ended first): no take; the number is recorded again
+                take.discard()
+                on_event(EpisodeEvent("empty", n, path))
+                if cmd == STOP:
+                    stopped = True
+                    break
+                continue
             result = take.close()
             on_event(EpisodeEvent("end", n, path, result))
             if cmd == RERECORD:

@@ -196,6 +196,14 @@ class LiveTake:
         """Write out the open chunk now (before giving up on a failed recording)."""
         self._writer.flush()
 
+    def discard(self) -> RecordStats:
+        """Drop a take that received no frame (an episode stopped before it began): nothing is
+        left under either name. A take with frames is never discarded: ``ValueError``."""
+        if self.stats.frames:
+            raise ValueError(f"{self.path} has {self.stats.frames} frames: close it, never discard it")
+        self._writer.abort()
+        return self.stats
+
     def close(self) -> RecordStats:
         """Finish the file and rename ``.part`` to the take's name."""
         if self._layout is None:

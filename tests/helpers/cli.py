@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import select
 import subprocess
 import sys
@@ -28,6 +29,21 @@ def run_cli(*args: str, check: bool = False, timeout: float = 300, **kw) -> subp
     return proc
 
 
+def read_line(fd: int, timeout: float) -> str:
+    """One line from a pipe's descriptor, byte by byte: nothing after it is taken from the
+    pipe (a later ``communicate`` gets it), and select() is never fooled by a Python buffer.
+    "" at the end of the stream."""
+    out = bytearray()
+    while not out.endswith(b"\n"):
+        ready, _, _ = select.select([fd], [], [], timeout)
+        assert ready, f"no line within {timeout} s: {out.decode(errors='replace')!r}"
+        byte = os.read(fd, 1)
+        if not byte:
+            break
+        out += byte
+    return out.decode(errors="replace")
+
+
 def start_recorder(out: Path, *args: str) -> tuple[subprocess.Popen, int]:
     """``demoreel record`` on a free loopback port; returns the process and its port."""
     proc = subprocess.Popen(
@@ -39,9 +55,7 @@ def start_recorder(out: Path, *args: str) -> tuple[subprocess.Popen, int]:
     )
     seen = []
     while True:  # the live view says where it streams first; Rerun may log its own lines
-        ready, _, _ = select.select([proc.stderr], [], [], 120)
-        assert ready, f"recorder did not start: {seen}"
-        line = proc.stderr.readline()
+        line = read_line(proc.stderr.fileno(), 120)
         assert line, f"recorder exited: {seen}"
         seen.append(line)
         if "listening on 127.0.0.1:" in line:
