@@ -31,7 +31,7 @@ from typing import Protocol
 import numpy as np
 
 from demoreel.pipeline.clean import frames as clean_frames
-from demoreel.pipeline.clean.incremental import ClosedWindows, IncrementalClean
+from demoreel.pipeline.clean.incremental import ClosedWindows, IncrementalClean, merge_closed
 from demoreel.pipeline.clean.windows import record_verdicts
 from demoreel.pipeline.config import PipelineConfig
 from demoreel.pipeline.ik.incremental import IncrementalIk, PoseSolution
@@ -41,30 +41,36 @@ from demoreel.schemas.layouts import KINECT_V2_CAMERA_FRAME, LAYOUTS
 
 # Frames the queue holds for the worker: 34 s at 30 Hz, 8 s at four times that.
 QUEUE_FRAMES = 1024
+# The most frames the worker shows in one block: one log call per entity for all of them,
+# so a worker that fell behind (a slow machine, a burst) catches up instead of lagging on.
+BLOCK_FRAMES = 64
 
 
 @dataclass(frozen=True)
-class LiveFrame:
-    """One frame as the view shows it.
+class LiveFrames:
+    """N consecutive frames as the view shows them (one, or a block when the worker catches up).
 
     Attributes
     ----------
-    time_s : seconds since the take's first frame (device time)
-    index : the frame's index in the take
-    points_robot_m : (J, 3) every joint in the robot frame, origin the frame's SpineBase
-    tracking_state : (J,) 0 NotTracked, 1 Inferred, 2 Tracked
-    verdict : the cleaning's verdict on the record (``KEPT`` or why it was discarded)
-    wrist_m : (3,) the wrist in the robot frame with the per-demonstration offsets
-    recv_ns : when the recorder received it (wall clock)
+    time_s : (N,) seconds since the take's first frame (device time)
+    index : (N,) the frames' indices in the take
+    points_robot_m : (N, J, 3) every joint in the robot frame, origin each frame's SpineBase
+    tracking_state : (N, J) 0 NotTracked, 1 Inferred, 2 Tracked
+    verdict : (N,) the cleaning's verdict on each record (``KEPT`` or why it was discarded)
+    wrist_m : (N, 3) the wrist in the robot frame with the per-demonstration offsets
+    recv_ns : (N,) when the recorder received each (wall clock)
     """
 
-    time_s: float
-    index: int
+    time_s: np.ndarray
+    index: np.ndarray
     points_robot_m: np.ndarray
     tracking_state: np.ndarray
-    verdict: int
+    verdict: np.ndarray
     wrist_m: np.ndarray
-    recv_ns: int
+    recv_ns: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.time_s)
 
 
 @dataclass(frozen=True)
@@ -88,7 +94,7 @@ class Sink(Protocol):
 
     def start(self, joint_names: tuple[str, ...]) -> None: ...
 
-    def frame(self, frame: LiveFrame) -> None: ...
+    def frames(self, frames: LiveFrames) -> None: ...
 
     def windows(self, windows: LiveWindows) -> None: ...
 
@@ -195,62 +201,69 @@ class LiveView:
 
     def _run(self) -> None:
         while True:
-            item = self._queue.get()
+            block = [self._queue.get()]
+            while block[-1] is not _STOP and len(block) < BLOCK_FRAMES:
+                try:
+                    block.append(self._queue.get_nowait())
+                except queue.Empty:
+                    break
+            stop = block[-1] is _STOP
+            frames = block[:-1] if stop else block
             if self._failed:
-                if item is _STOP:
+                if stop:
                     return
                 continue  # drain: the recorder's puts never block
             start = time.perf_counter()
             try:
-                if item is _STOP:
+                if frames:
+                    self._show(frames)
+                if stop:
                     self._finish()
-                    return
-                self._show(item)
             except Exception as err:  # the view is lost; the recording is not
                 self._failed = True
                 self.stats.errors.append(f"{err.__class__.__name__}: {err}")
-                if item is _STOP:
-                    return
             finally:
                 self.stats.worker_s += time.perf_counter() - start
+            if stop:
+                return
 
-    def _show(self, received: Received) -> None:
-        f = received.frame
+    def _show(self, block: list[Received]) -> None:
+        first = block[0].frame
         if self._clean is None:
-            self._names = LAYOUTS[f.layout]
-            self._t0_ns = f.stamp_ns
+            self._names = LAYOUTS[first.layout]
+            self._t0_ns = first.stamp_ns
             self._clean = IncrementalClean(
-                self._names, self.config.clean, layout=f.layout, frame_id=KINECT_V2_CAMERA_FRAME
+                self._names, self.config.clean, layout=first.layout, frame_id=KINECT_V2_CAMERA_FRAME
             )
             self.sink.start(self._names)
         assert self._t0_ns is not None
-        one = SkeletonFrames(
-            stamp_ns=np.array([f.stamp_ns], np.int64),
-            body_id=np.zeros(1, np.uint64),
-            positions=f.positions[None],
-            tracking_state=f.states[None],
-            layout=f.layout,
+        sk = SkeletonFrames(
+            stamp_ns=np.array([r.frame.stamp_ns for r in block], np.int64),
+            body_id=np.zeros(len(block), np.uint64),
+            positions=np.stack([r.frame.positions for r in block]),
+            tracking_state=np.stack([r.frame.states for r in block]),
+            layout=first.layout,
             frame_id=KINECT_V2_CAMERA_FRAME,
         )
-        arm, _ = clean_frames.arm_in_robot_frame(one, self._names, "frame")
+        arm, _ = clean_frames.arm_in_robot_frame(sk, self._names, "frame")
         verdict, _ = record_verdicts(arm, self.config.clean)  # the batch stage's rule
         sb = self._names.index("SpineBase")
-        points = clean_frames.camera_to_robot(f.positions, f.positions[sb])
-        self.sink.frame(
-            LiveFrame(
-                time_s=(f.stamp_ns - self._t0_ns) / NS,
-                index=received.index,
-                points_robot_m=points,
-                tracking_state=f.states,
-                verdict=int(verdict[0]),
-                wrist_m=arm.points_robot_m[0, 0] + np.asarray(self.config.clean.offsets),
-                recv_ns=received.recv_ns,
+        self.sink.frames(
+            LiveFrames(
+                time_s=(sk.stamp_ns - self._t0_ns) / NS,
+                index=np.array([r.index for r in block], np.int64),
+                points_robot_m=clean_frames.camera_to_robot(sk.positions, sk.positions[:, sb : sb + 1]),
+                tracking_state=sk.tracking_state,
+                verdict=verdict,
+                wrist_m=arm.points_robot_m[:, 0] + np.asarray(self.config.clean.offsets),
+                recv_ns=np.array([r.recv_ns for r in block], np.int64),
             )
         )
-        self.stats.frames_shown += 1
-        closed = self._clean.add(f.stamp_ns, f.positions, f.states)
-        if closed is not None:
-            self._windows(closed)
+        self.stats.frames_shown += len(block)
+        closed = [self._clean.add(r.frame.stamp_ns, r.frame.positions, r.frame.states) for r in block]
+        done = [c for c in closed if c is not None]
+        if done:  # the windows a block closed go out together: one log call per entity
+            self._windows(merge_closed(done))
 
     def _windows(self, closed: ClosedWindows) -> None:
         solutions = []

@@ -60,6 +60,22 @@ class ClosedWindows:
     pose: PoseSeries
 
 
+def merge_closed(parts: list[ClosedWindows]) -> ClosedWindows:
+    """Closed windows of several calls, in order, as one (a block of frames may close several)."""
+    if len(parts) == 1:
+        return parts[0]
+    ws = WindowStats(
+        **{name: np.concatenate([getattr(p.windows, name) for p in parts]) for name in WindowStats.__dataclass_fields__}
+    )
+    pose = PoseSeries(
+        np.concatenate([p.pose.stamp_ns for p in parts]),
+        np.concatenate([p.pose.position for p in parts]),
+        np.concatenate([p.pose.quat_xyzw for p in parts]),
+        parts[0].pose.frame_id,
+    )
+    return ClosedWindows(ws, pose)
+
+
 def _rows(ws: WindowStats, keep: np.ndarray, shift: int) -> WindowStats:
     """Rows ``keep`` of ``ws``, window indices shifted by ``shift``."""
     fields = {name: getattr(ws, name)[keep] for name in WindowStats.__dataclass_fields__}

@@ -27,7 +27,7 @@ import numpy as np
 import rerun as rr
 
 from demoreel.pipeline.clean.windows import KEPT
-from demoreel.replay.live import LiveFrame, LiveViewStats, LiveWindows
+from demoreel.replay.live import LiveFrames, LiveViewStats, LiveWindows
 from demoreel.replay.rerun import recording as R
 from demoreel.replay.rerun import robot
 from demoreel.replay.rerun.blueprint import layout
@@ -150,19 +150,19 @@ class LiveRecording:
         self._names = joint_names
         R.log_skeleton_style(self.rec, joint_names, self.options)
 
-    def frame(self, frame: LiveFrame) -> None:
-        t, i = np.array([frame.time_s]), np.array([frame.index])
+    def frames(self, frames: LiveFrames) -> None:
+        n = len(frames)
         R.send_skeleton(
             self.rec,
-            t,
-            i,
-            frame.points_robot_m[None],
-            frame.tracking_state[None],
-            np.array([frame.verdict]),
+            frames.time_s,
+            frames.index,
+            frames.points_robot_m,
+            frames.tracking_state,
+            frames.verdict,
             self._names,
-            block=1,
+            block=n,
         )
-        R.send_wrist_records(self.rec, t, i, frame.wrist_m[None], np.array([frame.verdict == KEPT]), block=1)
+        R.send_wrist_records(self.rec, frames.time_s, frames.index, frames.wrist_m, frames.verdict == KEPT, block=n)
 
     def windows(self, windows: LiveWindows) -> None:
         ws, pose = windows.closed.windows, windows.closed.pose

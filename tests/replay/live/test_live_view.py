@@ -19,7 +19,7 @@ from demoreel.pipeline.config import PipelineConfig, load_config
 from demoreel.pipeline.contents import WindowStats
 from demoreel.recorder import live
 from demoreel.recorder.synthetic import synthesize
-from demoreel.replay.live import LiveView
+from demoreel.replay.live import BLOCK_FRAMES, LiveView
 from demoreel.schemas.reader import read_mcap
 
 # fields whose live value is final the moment the window closes (the outlier flag looks ahead)
@@ -30,15 +30,15 @@ class Capture:
     """A sink that keeps what it is given (and can be made to stall)."""
 
     def __init__(self, gate: threading.Event | None = None) -> None:
-        self.frames, self.closed_windows, self.gate, self.closed = [], [], gate, False
+        self.shown, self.closed_windows, self.gate, self.closed = [], [], gate, False
 
     def start(self, joint_names):
         self.names = joint_names
 
-    def frame(self, frame):
+    def frames(self, frames):
         if self.gate is not None:
             self.gate.wait()
-        self.frames.append(frame)
+        self.shown.extend(frames.index.tolist())
 
     def windows(self, windows):
         self.closed_windows.append(windows)
@@ -140,18 +140,20 @@ def test_a_stalled_viewer_never_stalls_the_recording(tmp_path):
     recording_s = time.perf_counter() - start
     plain = _record(tmp_path, "p.mcap", None, grams)
     assert watched.channels["/skeleton"].payloads == plain.channels["/skeleton"].payloads
-    # the queue held 16 (and the worker one): the rest were dropped and counted, not waited for
-    assert view.stats.frames_dropped == len(grams) - 17
+    # the queue held 16 (and the worker a block of at most BLOCK_FRAMES): the rest were
+    # dropped and counted, not waited for
+    dropped = view.stats.frames_dropped
+    assert len(grams) - 16 - BLOCK_FRAMES <= dropped <= len(grams) - 17
     gate.set()
     stats = view.close(60)
-    assert stats.frames_shown == 17 and stats.frames_dropped == len(grams) - 17
+    assert stats.frames_dropped == dropped and stats.frames_shown + dropped == len(grams)
     assert "not shown" in stats.summary()
     assert recording_s < 30  # a generous bound on a loaded machine: the gate never opened meanwhile
 
 
 def test_a_failing_viewer_is_detached_and_the_take_goes_on(tmp_path):
     class Broken(Capture):
-        def frame(self, frame):
+        def frames(self, frames):
             raise ConnectionError("viewer gone")
 
     st = synthesize("pick-place", seed=7)
