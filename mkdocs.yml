@@ -100,6 +100,7 @@ nav:
           - Derived file: formats/derived.md
           - Kinect CSV: formats/kinect-csv.md
           - NTU .skeleton: formats/ntu.md
+          - BVH motion capture: formats/bvh.md
           - UDP wire format: formats/wire.md
           - Baxter CSV: formats/baxter-csv.md
       - Errors and exit codes: errors.md

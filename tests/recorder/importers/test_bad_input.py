@@ -46,14 +46,14 @@ def _replace_line(text: str, number: int, new: str) -> str:
 CSV_CASES = {
     "empty": ("", "line 1", "empty file"),
     "blank": ("\n\n  \n", "line 1", "empty file"),
-    "binary": ("\x89PNG\r\n\x1a\n", "line 1", "neither a Kinect CSV"),
+    "binary": ("\x89PNG\r\n\x1a\n", "line 1", "not a Kinect CSV"),
     "header only": (_csv(), "line 2", "no frames"),
     "missing required joints": (
         _csv("0.0,1,2,3", header="timestamp,SpineBase_x,SpineBase_y,SpineBase_z"),
         "line 1",
         "missing required joints: WristRight, HandRight, ThumbRight",
     ),
-    "no time column": (_csv(*GOOD_ROWS, header=HEADER.replace("timestamp", "frame")), "line 1", "neither a Kinect CSV"),
+    "no time column": (_csv(*GOOD_ROWS, header=HEADER.replace("timestamp", "frame")), "line 1", "not a Kinect CSV"),
     "unknown joint": (
         _csv(*[r + ",1,2,3" for r in GOOD_ROWS], header=HEADER + ",Tail_x,Tail_y,Tail_z"),
         "line 1",
