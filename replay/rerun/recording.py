@@ -42,7 +42,7 @@ from demoreel.pipeline.contents import AXES, POINTS, WindowStats
 from demoreel.pipeline.robot import baxter
 from demoreel.replay.rerun import robot
 from demoreel.replay.rerun.blueprint import FRAME, TIME, WINDOW, blueprint
-from demoreel.replay.rerun.summary import summary_markdown
+from demoreel.replay.rerun.panel import summary_markdown
 from demoreel.replay.take_view import TakeView, arm_order
 from demoreel.schemas.arrays import PoseSeries
 from demoreel.schemas.errors import InputError
