@@ -12,6 +12,8 @@ The modules, in the order the stage runs them:
 - :mod:`~demoreel.pipeline.clean.smooth` stage 6: the per-demonstration offsets and the
   Gaussian filter on the wrist position
 - :mod:`~demoreel.pipeline.clean.stage` :func:`clean_take`, stages 1-6 composed
+- :mod:`~demoreel.pipeline.clean.incremental` the same stages fed a frame at a time (the
+  live view): each window's statistics when it closes, a provisional pose
 - :mod:`~demoreel.pipeline.clean.accuracy` cleaned poses against a synthetic take's truth
 """
 

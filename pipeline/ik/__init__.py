@@ -31,6 +31,7 @@ The modules, along the solver's seams:
 - :mod:`~demoreel.pipeline.ik.speed` joint speeds against the velocity limits (no torch)
 - :mod:`~demoreel.pipeline.ik.summary` :func:`ik_summary`, the one IK summary of a take
 - :mod:`~demoreel.pipeline.ik.solve` :func:`solve_ik`, :func:`solve_ik_batch` and the stats
+- :mod:`~demoreel.pipeline.ik.incremental` one pose at a time, seeded by the last (the live view)
 
 torch and pytorch-kinematics are imported when solving starts, never with this package.
 """

@@ -5,6 +5,8 @@
 - :mod:`~demoreel.recorder.importers.kinect_csv` the CSV the thesis's modified BodyBasics
   recorder saved
 - :mod:`~demoreel.recorder.importers.ntu` NTU RGB+D ``.skeleton`` text files
+- :mod:`~demoreel.recorder.importers.bvh` BVH motion capture: hierarchy, forward kinematics,
+  the joint maps
 """
 
 from demoreel.recorder.importers.formats import FORMATS, guess_format, import_take, read_frames

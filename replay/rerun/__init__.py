@@ -7,6 +7,7 @@
 - :mod:`~demoreel.replay.rerun.blueprint` the default layout and the timelines
 - :mod:`~demoreel.replay.rerun.panel` the `/summary` text panel, formatted from the take's summary
 - :mod:`~demoreel.replay.rerun.save` :func:`save_rrd` and the viewer's command
+- :mod:`~demoreel.replay.rerun.live` the live view's recording and the viewer it streams to
 """
 
 from demoreel.replay.rerun.blueprint import FRAME, TIME, blueprint
