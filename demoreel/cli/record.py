@@ -6,10 +6,14 @@ from __future__ import annotations
 import contextlib
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import click
 
 from demoreel.cli.options import Address, Bounded, config_options, meta_options
+
+if TYPE_CHECKING:
+    from demoreel.replay.live import LiveView
 
 # Seconds a take's live view may take to show its last data once the take is safe on disk.
 CLOSE_S = 5.0
@@ -156,7 +160,7 @@ class _Watch:
         port = viewer_port
         self.viewer = Viewer(ViewerTarget(kind, url=url, port=port, web_port=web_port))  # type: ignore[arg-type]
         self.config = config
-        self.view = None
+        self.view: LiveView | None = None
         self._announced = False
 
     def start(self, path: Path):
@@ -165,14 +169,14 @@ class _Watch:
         from demoreel.replay.rerun.live import LiveRecording
 
         sink = LiveRecording(self.viewer, path.name.removesuffix(".mcap"))
-        self.view = LiveView(sink, self.config)
+        view = self.view = LiveView(sink, self.config)
         if not self._announced:
             self._announced = True
             if self.viewer.web_url:
                 _say(f"view: open {self.viewer.web_url} in a browser (data served at {self.viewer.url})")
             else:
                 _say(f"view: streaming to {self.viewer.url}")
-        return self.view.on_frame
+        return view.on_frame
 
     def end(self) -> None:
         if self.view is not None:

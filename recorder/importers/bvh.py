@@ -546,7 +546,7 @@ def read_bvh_take(path: str | Path, bvh_map: BvhMap | None = None, *, scale: flo
         src = m.file_joint(kinect)
         if src in names:
             out[:, k] = position[:, names[src]] * unit[1]
-            used[kinect] = src  # type: ignore[assignment]
+            used[kinect] = src
     wi = names[m.file_joint("WristRight") or ""]
     if "HandRight" not in used or "ThumbRight" not in used:
         wrist = bvh.joints[wi]

@@ -60,6 +60,7 @@ class RecordStats:
     time_jump: int = 0
     late_hello: int = 0
     observer_errors: int = 0
+    observer_error: str = ""
     reasons: Counter = field(default_factory=Counter)
     first_stamp_ns: int | None = None
     last_stamp_ns: int | None = None
@@ -75,7 +76,7 @@ class RecordStats:
         if self.late_hello:
             dropped.append(f"{self.late_hello} hello after the first frame")
         if self.observer_errors:
-            text += f"; the frame observer failed and was detached ({self.reasons.get('observer', '')})"
+            text += f"; the frame observer failed and was detached ({self.observer_error})"
         if dropped:
             why = "; ".join(f"{n}x {r}" for r, n in self.reasons.most_common(3))
             text += "; dropped " + ", ".join(dropped) + (f" ({why})" if why else "")
@@ -185,7 +186,7 @@ class LiveTake:
                 self.on_frame(Received(item, self._last_log_ns, self.stats.frames - 1))
             except Exception as err:  # a watcher's failure must never cost the take a frame
                 self.stats.observer_errors += 1
-                self.stats.reasons["observer"] = f"{err.__class__.__name__}: {err}"
+                self.stats.observer_error = f"{err.__class__.__name__}: {err}"
                 self.on_frame = None
 
     def tick(self) -> None:

@@ -32,6 +32,7 @@ from __future__ import annotations
 import uuid
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import rerun as rr
@@ -91,7 +92,7 @@ def _send(
     rec: rr.RecordingStream,
     path: str,
     time_s: np.ndarray,
-    columns: Callable[[slice], list],
+    columns: Callable[[slice], Any],
     *,
     frames: np.ndarray | None = None,
     windows: np.ndarray | None = None,
@@ -394,6 +395,7 @@ def _log_wrist_series(rec: rr.RecordingStream, view: TakeView, opt: ViewOptions)
         assert d is not None
         send_clean_series(rec, view.seconds(d.pose.stamp_ns), pose_windows(d.windows), d.pose)
     if has_gt:
+        assert gt is not None
         for a, axis in enumerate(AXES):
             _series(
                 rec,
@@ -453,6 +455,7 @@ def send_window_series(rec: rr.RecordingStream, time_s: np.ndarray, ws: WindowSt
 
 
 def _log_window_series(rec: rr.RecordingStream, view: TakeView) -> None:
+    assert view.derived is not None
     ws = view.derived.windows
     log_window_style(rec)
     send_window_series(rec, view.seconds(ws.stamp_ns), ws)
@@ -502,18 +505,16 @@ def send_ik_status(
 
 def _log_ik(rec: rr.RecordingStream, view: TakeView, joints: list, opt: ViewOptions) -> None:
     d = view.derived
-    has_js = d.ik_joint_states is not None and len(d.ik_joint_states) > 0
-    has_st = d.ik_status is not None and len(d.ik_status) > 0
-    if has_js or has_st:
+    assert d is not None
+    js, st = d.ik_joint_states, d.ik_status
+    if (js is not None and len(js)) or (st is not None and len(st)):
         log_ik_style(rec)
-    if has_js:
-        js = d.ik_joint_states
+    if js is not None and len(js):
         q = arm_order(js.name, js.position, d.path, "/ik/joint_states")
         t = view.seconds(js.stamp_ns)
         windows = pose_windows(d.windows) if len(d.windows) and len(js) == int(d.windows.has_pose.sum()) else None
         send_ik(rec, joints, t, windows if windows is not None else np.arange(len(t)), q, block=_rows(t, opt.block_s))
-    if has_st:
-        st = d.ik_status
+    if st is not None and len(st):
         send_ik_status(
             rec,
             view.seconds(st.stamp_ns),
@@ -651,6 +652,7 @@ def send_poses(
 
 def _log_poses(rec: rr.RecordingStream, view: TakeView, opt: ViewOptions) -> None:
     d = view.derived
+    assert d is not None
     pose = d.pose
     if not len(pose):
         return
