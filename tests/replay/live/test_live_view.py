@@ -105,6 +105,7 @@ def _record(tmp_path, name, on_frame, grams):
     return read_mcap(tmp_path / name)
 
 
+@pytest.mark.slow  # the IK's torch start and a take's solves: seconds
 def test_the_take_is_written_exactly_as_without_a_view(tmp_path):
     st = synthesize("pour", seed=5)
     grams = live.frame_datagrams(st.frames)
