@@ -129,9 +129,10 @@ class LiveViewStats:
     worker_s: float = 0.0
 
     def summary(self) -> str:
-        text = f"view: {self.frames_shown} frames shown, {self.windows} windows, {self.poses} poses solved"
-        if self.ik_failed or self.too_fast:
-            text += f" ({self.ik_failed} not solved, {self.too_fast} too fast)"
+        text = f"view: {self.frames_shown} frames shown, {self.windows} windows, "
+        text += f"{self.poses - self.ik_failed} of {self.poses} poses solved by IK"
+        if self.too_fast:
+            text += f" ({self.too_fast} {'step' if self.too_fast == 1 else 'steps'} too fast for the arm)"
         if self.frames_dropped:
             text += f"; {self.frames_dropped} frames not shown (the viewer fell behind)"
         if self.errors:
