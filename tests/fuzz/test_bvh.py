@@ -1,6 +1,7 @@
 """Fuzzing the BVH reader with real files broken: tokens replaced, numbers made huge or not
 numbers, lines dropped or repeated, cuts, and random text. Every case is read or refused with
-one ``InputError``; the work stays bounded by the file's size."""
+one ``InputError``; the work stays bounded by the file's size. Also a user's TOML map of
+random keys and values, and random keys typed at ``record --episodes``."""
 
 from __future__ import annotations
 
@@ -70,3 +71,49 @@ def test_broken_bvh_is_read_or_refused_in_one_line(text):
         pos = got.frames.positions
         assert np.isfinite(pos[got.frames.tracking_state > 0]).all()
         assert (np.abs(pos[np.isfinite(pos)]) <= MAX_POSITION_M).all()
+
+
+_MAP_KEYS = hs.sampled_from(["name", "prefix", "unit_m", "up", "joints", "other"])
+_VALUES = hs.none() | hs.booleans() | hs.integers(-(2**70), 2**70) | hs.floats() | hs.text(max_size=8)
+
+
+def _toml_value(v) -> str:
+    import json
+    import math
+
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, float) and not math.isfinite(v):
+        return "nan" if math.isnan(v) else ("inf" if v > 0 else "-inf")
+    return json.dumps(v) if v is not None else '""'
+
+
+@fuzz_settings(100)
+@given(
+    top=hs.dictionaries(_MAP_KEYS.filter(lambda k: k != "joints"), _VALUES, max_size=4),
+    joints=hs.none() | hs.dictionaries(hs.sampled_from(["SpineBase", "WristRight", "Wrist", "x"]), _VALUES, max_size=4),
+)
+def test_a_users_map_is_read_or_refused_in_one_line(top, joints):
+    lines = [f"{k} = {_toml_value(v)}" for k, v in top.items()]
+    if joints is not None:
+        lines.append("[joints]")
+        lines += [f"{k} = {_toml_value(v)}" for k, v in joints.items()]
+    with tempfile.TemporaryDirectory() as d:
+        p = Path(d, "m.toml")
+        p.write_text("\n".join(lines) + "\n")
+        try:
+            m = bvh.load_map(p)
+        except InputError as err:
+            assert "\n" not in str(err)
+            return
+        assert set(m.joints) <= {"SpineBase", "WristRight"} and m.up in ("y", "z")
+        assert m.unit_m is None or 0 < m.unit_m <= 100
+
+
+@fuzz_settings(200)
+@given(typed=hs.text(max_size=20))
+def test_any_keys_typed_give_a_command_or_none(typed):
+    from demoreel.recorder.live.keys import key_command
+
+    cmd, rest = key_command(typed)
+    assert cmd in (None, "end", "rerecord", "stop") and len(rest) <= len(typed)
