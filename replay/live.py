@@ -22,6 +22,7 @@ neither rerun nor torch.
 
 from __future__ import annotations
 
+import contextlib
 import queue
 import threading
 import time
@@ -44,6 +45,8 @@ QUEUE_FRAMES = 1024
 # The most frames the worker shows in one block: one log call per entity for all of them,
 # so a worker that fell behind (a slow machine, a burst) catches up instead of lagging on.
 BLOCK_FRAMES = 64
+# After the sink is closed, how long a worker that was stuck in it may take to finish.
+CLOSE_GRACE_S = 10.0
 
 
 @dataclass(frozen=True)
@@ -110,7 +113,8 @@ class LiveViewStats:
     Attributes
     ----------
     frames_shown : frames the worker logged
-    frames_dropped : frames not shown because the queue was full (a slow viewer or worker)
+    frames_dropped : frames not shown: the queue was full (a slow viewer or worker), or the
+        view had stopped
     windows : windows closed and shown
     poses : poses solved
     ik_failed : poses the IK did not solve
@@ -178,8 +182,13 @@ class LiveView:
 
     def close(self, timeout_s: float = 10.0) -> LiveViewStats:
         """Show what is queued and the last window, then close the sink: its data sent within
-        ``timeout_s`` or dropped (the take is already safe). The sink is closed on this
-        thread, once the worker is done: nothing of the viewer's runs when the caller goes on."""
+        about ``timeout_s`` or dropped (the take is already safe).
+
+        A worker still busy then — a viewer that stopped taking data makes Rerun's log calls
+        wait once its buffer is full — skips what is left, and the sink is closed from this
+        thread, which lets such a call return (Rerun drops what it could not send). Nothing of
+        the view runs when this returns, so the process can exit cleanly.
+        """
         deadline = time.monotonic() + timeout_s
         try:
             self._queue.put(_STOP, timeout=max(deadline - time.monotonic(), 0.0))
@@ -187,15 +196,20 @@ class LiveView:
         except queue.Full:
             queued = False
         self._worker.join(max(deadline - time.monotonic(), 0.0))
-        if self._worker.is_alive():  # still busy with its last frames: it skips the rest
-            self._failed = True
-            if not queued:
-                self._queue.put(_STOP)  # room comes at once: a failed worker only drains
-            self._worker.join()
+        stuck = self._worker.is_alive()
+        if stuck:
+            self._failed = True  # it skips the rest
+            self.stats.errors.append(f"the viewer did not take the last data within {timeout_s:g} s")
         try:
             self.sink.close(max(deadline - time.monotonic(), 0.0))
         except Exception as err:  # a viewer gone at the end is no failure of the take
-            self.stats.errors.append(f"the viewer did not take the last data within {timeout_s:g} s ({err})")
+            if not stuck:
+                self.stats.errors.append(f"the viewer did not take the last data within {timeout_s:g} s ({err})")
+        if stuck:
+            if not queued:  # room comes as the failed worker drains
+                with contextlib.suppress(queue.Full):
+                    self._queue.put(_STOP, timeout=CLOSE_GRACE_S)
+            self._worker.join(CLOSE_GRACE_S)
         return self.stats
 
     # -- the worker ------------------------------------------------------------------------
@@ -211,6 +225,7 @@ class LiveView:
             stop = block[-1] is _STOP
             frames = block[:-1] if stop else block
             if self._failed:
+                self.stats.frames_dropped += len(frames)  # not shown either
                 if stop:
                     return
                 continue  # drain: the recorder's puts never block

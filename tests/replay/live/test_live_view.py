@@ -208,3 +208,28 @@ def test_the_live_recording_has_the_entities_and_timelines_of_view(tmp_path, pro
     # the windows' numbers are the derived file's: the same rows land on the same window indices
     assert live_rows["/series/windows/range_cm/thumb/z"] == batch_rows["/series/windows/range_cm/thumb/z"]
     assert len(bps) == 0  # no viewer: no blueprint sent (a viewer gets the live layout)
+
+
+def test_closing_frees_a_worker_stuck_in_the_viewer(tmp_path):
+    """Rerun's log calls wait once a viewer stops taking data; closing the stream lets them
+    return. The view's close does that from the caller's thread, and comes back."""
+
+    class Stuck(Capture):
+        def __init__(self):
+            super().__init__(threading.Event())
+
+        def close(self, timeout_s):
+            self.gate.set()  # what rec.disconnect() does to a waiting log call
+            self.closed = True
+
+    st = synthesize("pick-place", seed=8)
+    grams = live.frame_datagrams(st.frames)
+    cfg = dataclasses.replace(PipelineConfig(), ik=dataclasses.replace(PipelineConfig().ik, enabled=False))
+    sink = Stuck()
+    view = LiveView(sink, cfg, queue_frames=8)
+    watched = _record(tmp_path, "w.mcap", view.on_frame, grams)
+    assert len(watched.channels["/skeleton"].payloads) == len(grams)
+    stats = view.close(0.5)
+    assert sink.closed and not view._worker.is_alive()
+    assert stats.errors and "did not take the last data" in stats.errors[0]
+    assert stats.frames_dropped > 0 and stats.frames_shown + stats.frames_dropped == len(grams)
