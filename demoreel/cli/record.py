@@ -168,7 +168,7 @@ class _Watch:
         from demoreel.replay.live import LiveView
         from demoreel.replay.rerun.live import LiveRecording
 
-        sink = LiveRecording(self.viewer, path.name.removesuffix(".mcap"))
+        sink = LiveRecording(self.viewer, path.name.removesuffix(".mcap"), window_s=self.config.clean.window_s)
         view = self.view = LiveView(sink, self.config)
         if not self._announced:
             self._announced = True

@@ -111,6 +111,8 @@ class LiveRecording:
     assets : the converted robot model (default: :func:`robot.robot_assets`)
     recording_id : default: a new one per take
     rec : a stream made by the caller (tests: one buffered in memory); default a new one
+    window_s : the cleaning's window (``[clean] window_s``): a trail of ``options.trail_s``
+        holds that many seconds of poses
     """
 
     def __init__(
@@ -122,6 +124,7 @@ class LiveRecording:
         assets: robot.RobotAssets | None = None,
         recording_id: str | None = None,
         rec: rr.RecordingStream | None = None,
+        window_s: float = 0.5,
     ) -> None:
         self.viewer, self.options, self.name = viewer, options, name
         self.rec = rec or rr.RecordingStream(
@@ -140,11 +143,8 @@ class LiveRecording:
         R.log_pose_style(self.rec)
         R.log_ik_style(self.rec)
         self._names: tuple[str, ...] = ()
-        # the trail: the recent poses' times and positions
-        period_windows = 0.5
-        self._trail: deque[tuple[float, np.ndarray]] = deque(
-            maxlen=max(int(round(options.trail_s / period_windows)) + 1, 2)
-        )
+        # the trail: the recent poses' times and positions (one pose a window at most)
+        self._trail: deque[tuple[float, np.ndarray]] = deque(maxlen=max(int(round(options.trail_s / window_s)) + 1, 2))
 
     def start(self, joint_names: tuple[str, ...]) -> None:
         self._names = joint_names
