@@ -16,7 +16,26 @@ only by the runner (:mod:`~demoreel.pipeline.runner`) and the archive.
 - :mod:`~demoreel.pipeline.steps` the stages in order, as the runner's steps
 - :mod:`~demoreel.pipeline.runner` the I/O edge: read takes, run the steps, write derived files
 - :mod:`~demoreel.pipeline.summary` one take's summary, what every table and report formats
-- :mod:`~demoreel.pipeline.archive` archives: reprocessing on a pool or a Dask cluster
+- :mod:`~demoreel.pipeline.task` a task learned from many takes of one label: a ProMP over their
+  joint trajectories, outlier takes, plans conditioned on new starts and goals, the held-out
+  evaluation
+- :mod:`~demoreel.pipeline.taskfile` the task file: its arrays, codec, reader and writer
+- :mod:`~demoreel.pipeline.archive` archives: reprocessing on a pool or a Dask cluster, and
+  learning a task from one
 """
 
-__all__ = ["archive", "clean", "config", "contents", "derived", "dmp", "ik", "robot", "runner", "steps", "summary"]
+__all__ = [
+    "archive",
+    "clean",
+    "config",
+    "contents",
+    "derived",
+    "dmp",
+    "ik",
+    "robot",
+    "runner",
+    "steps",
+    "summary",
+    "task",
+    "taskfile",
+]

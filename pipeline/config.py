@@ -207,8 +207,35 @@ class ReportConfig:
     archive_max_points: Annotated[int, Range(50, 100_000)] = 300
 
 
+@dataclass(frozen=True)
+class TaskConfig:
+    """``demoreel learn``: a probabilistic primitive over many takes of one task. Not a stage
+    of a take: its keys stay out of a derived file's provenance (a task file records them)."""
+
+    # 0: chosen from the data (cross-validation, as the DMP stage does).
+    basis_functions: Annotated[int, Range(0, 60)] = 0
+    # Neighbouring basis functions overlap by this much (movement_primitives' ProMP: 0.7).
+    basis_overlap: Annotated[float, Range(0.01, 0.99)] = 0.7
+    # "time": each take's time over its duration; "dtw": then warped onto the takes' mean.
+    alignment: Literal["time", "dtw"] = "time"
+    # Ridge lambda of each take's weights' least-squares fit.
+    ridge: Annotated[float, Range(0.0, 1000.0)] = 1e-6
+    # Added to the weights' covariance diagonal, as a fraction of its mean diagonal.
+    covariance_ridge: Annotated[float, Range(0.0, 10.0)] = 0.01
+    # Standard deviation of the joints a plan is conditioned on (its start, goal, via-points), rad.
+    condition_std_rad: Annotated[float, Range(1e-6, 1.0)] = 1e-3
+    # A take is an outlier when its leave-one-out score is below minus this (robust z).
+    outlier_z: Annotated[float, Range(0.5, 100.0)] = 3.5
+    # Learn the model without the outliers (they stay listed in the task file).
+    exclude_outliers: bool = True
+    # A take whose IK solved fewer of its poses than this fraction is one whose IK failed.
+    min_solved_fraction: _Fraction = 0.9
+    # A plan's band: the conditioned mean -/+ this many standard deviations.
+    band_sigmas: Annotated[float, Range(0.5, 5.0)] = 2.0
+
+
 # Sections that are not stages: left out of the provenance (and its sha256).
-NOT_STAGES = ("report",)
+NOT_STAGES = ("report", "task")
 
 
 @dataclass(frozen=True)
@@ -220,6 +247,7 @@ class PipelineConfig:
     ik: IkConfig = field(default_factory=IkConfig)
     dmp: DmpConfig = field(default_factory=DmpConfig)
     report: ReportConfig = field(default_factory=ReportConfig)
+    task: TaskConfig = field(default_factory=TaskConfig)
 
     def to_json(self) -> str:
         """Canonical JSON (sorted keys) of the stages' sections: the text whose sha256

@@ -155,6 +155,9 @@ class KinectNoise:
     drop_fraction: float = 0.025  # single dropped frames
     dropout_rate_per_min: float = 1.0  # runs of dropped frames
     dropout_frames: tuple[int, int] = (6, 20)
+    # One more burst over [start, end) seconds of the take, however long: a take made bad on
+    # purpose (its random bursts are drawn as without it, so the rest of the take is the same).
+    burst_at_s: tuple[float, float] | None = None
 
     def to_json(self) -> dict:
         return _jsonable(dataclasses.asdict(self))
@@ -197,7 +200,14 @@ class SyntheticTake:
         )
 
 
-def synthesize(demo: str, *, seed: int = 0, noise: str = "kinect", duration_s: float | None = None) -> SyntheticTake:
+def synthesize(
+    demo: str,
+    *,
+    seed: int = 0,
+    noise: str = "kinect",
+    duration_s: float | None = None,
+    noise_model: KinectNoise = KINECT_NOISE,
+) -> SyntheticTake:
     """Generate one take of ``demo`` (one of ``DEMONSTRATIONS``).
 
     Parameters
@@ -206,6 +216,7 @@ def synthesize(demo: str, *, seed: int = 0, noise: str = "kinect", duration_s: f
     seed : picks the body placement, the script's perturbation and the noise; same seed, same take
     noise : ``"kinect"`` (see module docstring) or ``"none"`` (exact joints)
     duration_s : rescale the script to this length (default: the script's own, 9-13 s)
+    noise_model : the ``kinect`` model's parameters (e.g. ``KinectNoise(burst_at_s=(6, 11))``)
     """
     if demo not in DEMONSTRATIONS:
         raise ValueError(f"unknown demonstration {demo!r}; choose from {', '.join(DEMONSTRATIONS)}")
@@ -227,13 +238,13 @@ def synthesize(demo: str, *, seed: int = 0, noise: str = "kinect", duration_s: f
     keep = np.ones(n_nominal, bool)
     if noise == "kinect":
         jit = np.clip(
-            noise_rng.normal(0, KINECT_NOISE.stamp_jitter_s, n_nominal),
-            -KINECT_NOISE.stamp_jitter_clip_s,
-            KINECT_NOISE.stamp_jitter_clip_s,
+            noise_rng.normal(0, noise_model.stamp_jitter_s, n_nominal),
+            -noise_model.stamp_jitter_clip_s,
+            noise_model.stamp_jitter_clip_s,
         )
         jit[0] = 0.0
         t_s = t_s + jit
-        keep, events = _kept_frames(n_nominal, noise_rng, KINECT_NOISE)
+        keep, events = _kept_frames(n_nominal, noise_rng, noise_model)
     # The device clock counts 100 ns ticks since the sensor started (Kinect RelativeTime).
     start_ticks = int(clock_rng.integers(10, 3600)) * 10_000_000
     ticks = start_ticks + np.round(t_s * 1e7).astype(np.int64)
@@ -244,7 +255,7 @@ def synthesize(demo: str, *, seed: int = 0, noise: str = "kinect", duration_s: f
     pos32 = truth32.copy()
     state = np.full(truth32.shape[:2], TRACKED, np.uint8)
     if noise == "kinect":
-        pos32, state, frame_events = _kinect_noise(truth32.astype(np.float64), t_s, demo, noise_rng, keep, KINECT_NOISE)
+        pos32, state, frame_events = _kinect_noise(truth32.astype(np.float64), t_s, demo, noise_rng, keep, noise_model)
         events = {**events, **frame_events}
 
     stamp_ns = ticks * 100
@@ -282,7 +293,7 @@ def synthesize(demo: str, *, seed: int = 0, noise: str = "kinect", duration_s: f
             "hand_tip": HAND_TIP_M,
             "thumb": THUMB_M,
         },
-        "noise_model": KINECT_NOISE.to_json() if noise == "kinect" else None,
+        "noise_model": noise_model.to_json() if noise == "kinect" else None,
         "events": events,
     }
     meta = TakeMeta(
@@ -299,10 +310,16 @@ def synthesize(demo: str, *, seed: int = 0, noise: str = "kinect", duration_s: f
 
 
 def write_synthetic(
-    path: str | Path, demo: str, *, seed: int = 0, noise: str = "kinect", duration_s: float | None = None
+    path: str | Path,
+    demo: str,
+    *,
+    seed: int = 0,
+    noise: str = "kinect",
+    duration_s: float | None = None,
+    noise_model: KinectNoise = KINECT_NOISE,
 ) -> Path:
     """Generate a take with :func:`synthesize` and write it to ``path`` (atomically)."""
-    st = synthesize(demo, seed=seed, noise=noise, duration_s=duration_s)
+    st = synthesize(demo, seed=seed, noise=noise, duration_s=duration_s, noise_model=noise_model)
     return st.write(path)
 
 
@@ -555,6 +572,9 @@ def _kinect_noise(
     free = max(n - int(lengths.sum()) - k * sep, 0)
     starts = np.sort(rng.integers(0, free + 1, k)) + np.concatenate([[0], np.cumsum(lengths)[:-1]]) + np.arange(k) * sep
     burst = _intervals_mask(n, starts, starts + lengths)
+    if nz.burst_at_s is not None:
+        placed = (t_s - t_s[0] >= nz.burst_at_s[0]) & (t_s - t_s[0] < nz.burst_at_s[1])
+        burst |= placed
     forearm = _unit(pos[:, w] - pos[:, J["ElbowRight"]])
     nb = int(burst.sum())
     wb, fb = pos[burst, w], forearm[burst]
@@ -575,7 +595,8 @@ def _kinect_noise(
         "bursts_s": [
             [round(float(t_s[s]), 3), round(float(t_s[min(s + length, n - 1)]), 3)]
             for s, length in zip(starts.tolist(), lengths.tolist(), strict=True)
-        ],
+        ]
+        + ([[float(nz.burst_at_s[0]), float(nz.burst_at_s[1])]] if nz.burst_at_s is not None else []),
         "burst_frames": int((burst & keep).sum()),
         "not_tracked_frames": int((lost & keep).sum()),
     }

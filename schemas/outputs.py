@@ -20,7 +20,9 @@ from pathlib import Path
 from demoreel.schemas.errors import InputError
 from demoreel.schemas.reader import MAGIC, read_mcap
 
-TAKE, DERIVED, RRD, REPORT, SUMMARY = "take", "derived", "rrd", "report", "summary"
+TAKE, DERIVED, TASK, RRD, REPORT, SUMMARY = "take", "derived", "task", "rrd", "report", "summary"
+# The channel that makes an MCAP file a task file (``demoreel learn``).
+TASK_MODEL_TOPIC = "/task/model"
 # How an archive summary (``demoreel reprocess``) is told from its content: the key its Parquet
 # footer's metadata carries, and the start of its CSV header.
 SUMMARY_PARQUET_KEY = b"demoreel.summary"
@@ -106,8 +108,8 @@ def same_file(a: str | Path, b: str | Path) -> bool:
 
 
 def file_kind(path: str | Path) -> str | None:
-    """What an existing file is: ``"take"`` (an MCAP file with ``/skeleton``), ``"derived"``
-    (an MCAP file with a ``provenance`` record), ``"mcap"`` (another or unreadable MCAP file),
+    """What an existing file is: ``"take"`` (an MCAP file with ``/skeleton``), ``"task"`` (one
+    with ``/task/model``), ``"derived"`` (another with a ``provenance`` record), ``"mcap"`` (another or unreadable MCAP file),
     ``"rrd"`` (a Rerun recording), ``"report"`` (an HTML file with :data:`REPORT_MARK` in its
     first kilobyte), ``"summary"`` (an archive summary, Parquet or CSV), ``"other"`` (anything
     else); None when nothing is there."""
@@ -131,6 +133,8 @@ def file_kind(path: str | Path) -> str | None:
         return "mcap"
     if "/skeleton" in contents.channels:
         return TAKE
+    if TASK_MODEL_TOPIC in contents.channels:
+        return TASK
     if "provenance" in contents.metadata:
         return DERIVED
     return "mcap"

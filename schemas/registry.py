@@ -28,6 +28,9 @@ IK_STATUS = "demoreel_msgs/msg/IkStatus"
 DMP_MODEL = "demoreel_msgs/msg/DmpModel"
 DMP_PLAN_STATUS = "demoreel_msgs/msg/DmpPlanStatus"
 PATH = "nav_msgs/msg/Path"
+PROMP = "demoreel_msgs/msg/ProMP"
+TASK_TAKE = "demoreel_msgs/msg/TaskTake"
+TASK_PLAN_BAND = "demoreel_msgs/msg/TaskPlanBand"
 
 
 def own_msg_texts() -> dict[str, str]:

@@ -9,7 +9,8 @@ command, so ``--help`` and light commands (``info``, ``inspect``) never pay for 
   :mod:`~demoreel.cli.stream_synth`, :mod:`~demoreel.cli.recover`, :mod:`~demoreel.cli.info`:
   takes
 - :mod:`~demoreel.cli.process`, :mod:`~demoreel.cli.plan`, :mod:`~demoreel.cli.experiments`,
-  :mod:`~demoreel.cli.export`, :mod:`~demoreel.cli.reprocess`: derived files and archives
+  :mod:`~demoreel.cli.export`, :mod:`~demoreel.cli.reprocess`, :mod:`~demoreel.cli.learn`: derived
+  files, archives and tasks
 - :mod:`~demoreel.cli.view`, :mod:`~demoreel.cli.inspect`, :mod:`~demoreel.cli.report`: replay
 - :mod:`~demoreel.cli.options` what several subcommands share: option types, the config and
   metadata options, the progress bar
@@ -40,6 +41,7 @@ COMMANDS = {
     "experiments": "demoreel.cli.experiments:experiments",
     "export": "demoreel.cli.export:export",
     "reprocess": "demoreel.cli.reprocess:reprocess_cmd",
+    "learn": "demoreel.cli.learn:learn",
     "view": "demoreel.cli.view:view",
     "inspect": "demoreel.cli.inspect:inspect",
     "report": "demoreel.cli.report:report",

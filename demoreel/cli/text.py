@@ -168,3 +168,23 @@ def experiments_lines(report) -> list[str]:
             f"velocity jumps <= 5% of the peak {g.continuity}/{g.queries}"
         )
     return out
+
+
+def task_lines(task, stats=None) -> list[str]:
+    """A task's lines: what it was learned from, the model, and each outlier with its reason."""
+    m = task.model
+    p = m.promp
+    takes = task.takes
+    used = sum(t.used for t in takes)
+    flagged = [t for t in takes if t.outlier]
+    noise = " ".join(f"{1000 * math.sqrt(v):.0f}" for v in p.noise_var)
+    lines = [
+        f"task {m.label}: {len(takes)} takes, {len(flagged)} outlier{'s' if len(flagged) != 1 else ''}, learned from "
+        f"{used}; {p.basis_functions} basis functions per joint ({m.alignment} alignment), {p.duration_s:.2f} s, "
+        f"observation noise {noise} mrad",
+    ]
+    if stats is not None:
+        lines.append(f"  basis: {stats.basis.reason}")
+    for t in flagged:
+        lines.append(f"  outlier {t.name}: score {t.score:.1f} (< -{m.outlier_z:g}): {t.reason}")
+    return lines

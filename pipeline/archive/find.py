@@ -26,7 +26,10 @@ class ArchiveTake:
 
 
 def _is_take_name(path: Path) -> bool:
-    return path.name.endswith(".mcap") and not path.name.endswith(".derived.mcap") and not path.name.startswith(".")
+    """A take's name: ``*.mcap`` but not a derived file's (``*.derived.mcap``), a task file's
+    (``*.task.mcap``) or a hidden file's."""
+    name = path.name
+    return name.endswith(".mcap") and not name.endswith((".derived.mcap", ".task.mcap")) and not name.startswith(".")
 
 
 def _walk(folder: Path) -> Iterable[Path]:
@@ -57,17 +60,17 @@ def _expand(arg: str) -> list[Path]:
             q = Path(m)
             found.extend(_walk(q) if q.is_dir() else [q] if _is_take_name(q) else [])
         if not found:
-            raise InputError(arg, "", "matches no take (*.mcap that is not *.derived.mcap)")
+            raise InputError(arg, "", "matches no take (*.mcap that is not *.derived.mcap or *.task.mcap)")
         return found
     if p.is_dir():
         found = list(_walk(p))
         if not found:
-            raise InputError(p, "", "holds no take (*.mcap that is not *.derived.mcap)")
+            raise InputError(p, "", "holds no take (*.mcap that is not *.derived.mcap or *.task.mcap)")
         return found
     if not p.exists():
         raise InputError(p, "", "no such file or folder")
     if not _is_take_name(p):
-        raise InputError(p, "", "not a take file name (*.mcap that is not *.derived.mcap)")
+        raise InputError(p, "", "not a take file name (*.mcap that is not *.derived.mcap or *.task.mcap)")
     return [p]
 
 
@@ -104,3 +107,22 @@ def summary_folder(inputs: Sequence[str | Path], out_dir: str | Path | None) -> 
         return Path(out_dir).resolve()
     roots = [_root(str(a)).resolve() for a in inputs]
     return Path(os.path.commonpath(roots))
+
+
+def find_tasks(inputs: Sequence[str | Path]) -> list[Path]:
+    """The task files (``*.task.mcap``) under the folders given (recursively) and among the
+    files and glob matches, each once, sorted: the verdicts an archive's summary shows."""
+    found: set[Path] = set()
+    for arg in inputs:
+        p = Path(arg)
+        candidates = [Path(m) for m in glob.glob(str(arg), recursive=True)] if _GLOB.search(str(arg)) else [p]
+        for c in candidates:
+            if c.is_dir():
+                for parent, dirs, files in os.walk(c):
+                    dirs[:] = [d for d in dirs if not d.startswith(".")]
+                    found.update(
+                        Path(parent, f).resolve() for f in files if f.endswith(".task.mcap") and not f.startswith(".")
+                    )
+            elif c.name.endswith(".task.mcap") and c.is_file():
+                found.add(c.resolve())
+    return sorted(found)

@@ -202,6 +202,39 @@ def _run_batches(
     pool.run(process_batch, batches, done, lost)
 
 
+def derive(
+    takes: Sequence[ArchiveTake],
+    config: PipelineConfig,
+    *,
+    previous: dict[str, TakeRow] | None = None,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    force: bool = False,
+    batch: int = DEFAULT_BATCH,
+    on_rows: Callable[[Sequence[TakeRow], int], None] | None = None,
+) -> tuple[dict[str, TakeRow], int]:
+    """Steps 2 and 3 of :func:`reprocess` for takes already found: each take's row by its path
+    (carried over from ``previous``, the last summary's rows, when nothing changed; summarised
+    when its derived file is up to date; else processed on the pool) and the workers used (0
+    when nothing ran). ``demoreel learn`` runs or reuses its takes' derived files with it."""
+    emit = on_rows or (lambda rows, total: None)
+    rows, to_process, to_summarise = _classify(list(takes), previous or {}, config, force)
+    emit(list(rows.values()), len(takes))
+    workers_used = 0
+    if to_process or to_summarise:
+        from demoreel.pipeline.archive.pool import DaskPool, LocalPool
+
+        with DaskPool(scheduler) if scheduler else LocalPool(workers or default_workers()) as pool:
+            workers_used = pool.workers
+
+            def ended(batch_rows: tuple[TakeRow, ...]) -> None:
+                rows.update((r.take, r) for r in batch_rows)
+                emit(batch_rows, len(takes))
+
+            _run_batches(pool, to_process, to_summarise, config, force, batch, ended)
+    return rows, workers_used
+
+
 def reprocess(
     inputs: Sequence[str | Path],
     config: PipelineConfig,
@@ -248,22 +281,16 @@ def reprocess(
         check_output(report, REPORT, inputs=take_paths, replace=True, hint="remove it or choose another --out")
         previous = {} if force else _previous(parquet)
         remove_stale_temps(*(t.derived for t in takes), parquet, csv_path, report)
-        emit = on_rows or (lambda rows, total: None)
-
-        rows, to_process, to_summarise = _classify(takes, previous, config, force)
-        emit(list(rows.values()), len(takes))
-        workers_used = 0
-        if to_process or to_summarise:
-            from demoreel.pipeline.archive.pool import DaskPool, LocalPool
-
-            with DaskPool(scheduler) if scheduler else LocalPool(workers or default_workers()) as pool:
-                workers_used = pool.workers
-
-                def ended(batch_rows: tuple[TakeRow, ...]) -> None:
-                    rows.update((r.take, r) for r in batch_rows)
-                    emit(batch_rows, len(takes))
-
-                _run_batches(pool, to_process, to_summarise, config, force, batch, ended)
+        rows, workers_used = derive(
+            takes,
+            config,
+            previous=previous,
+            workers=workers,
+            scheduler=scheduler,
+            force=force,
+            batch=batch,
+            on_rows=on_rows,
+        )
         ordered = tuple(rows[str(t.take)] for t in takes)
         metadata = {"config": config.to_json(), "code_version": code_version()}
         write_summary(ordered, parquet, csv_path, metadata)

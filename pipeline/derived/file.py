@@ -101,7 +101,7 @@ def write_derived(path: str | Path, derived: Derived) -> Path:
     return Path(path)
 
 
-def _payloads(contents: McapContents, topic: str, typename: str) -> list[bytes] | None:
+def channel_payloads(contents: McapContents, topic: str, typename: str) -> list[bytes] | None:
     ch = contents.channels.get(topic)
     if ch is None:
         return None
@@ -163,22 +163,22 @@ def decoding(path: str | Path) -> Iterator[None]:
 
 def _derived_of(contents: McapContents) -> Derived:
     path = contents.path
-    windows = _payloads(contents, WINDOWS_TOPIC, registry.WINDOW_STATS)
-    poses = _payloads(contents, POSE_TOPIC, registry.POSE_STAMPED)
-    hists = _payloads(contents, HISTOGRAMS_TOPIC, registry.HISTOGRAM_SET)
+    windows = channel_payloads(contents, WINDOWS_TOPIC, registry.WINDOW_STATS)
+    poses = channel_payloads(contents, POSE_TOPIC, registry.POSE_STAMPED)
+    hists = channel_payloads(contents, HISTOGRAMS_TOPIC, registry.HISTOGRAM_SET)
     if windows is None or poses is None or hists is None:
         raise InputError(path, "", f"not a derived file: needs {WINDOWS_TOPIC}, {POSE_TOPIC} and {HISTOGRAMS_TOPIC}")
     pose = codec.decode_pose_series(poses)
     if not poses:
         pose = PoseSeries(pose.stamp_ns, pose.position, pose.quat_xyzw, ROBOT_FRAME)
-    js = _payloads(contents, JOINT_STATES_TOPIC, registry.JOINT_STATE)
-    st = _payloads(contents, IK_STATUS_TOPIC, registry.IK_STATUS)
+    js = channel_payloads(contents, JOINT_STATES_TOPIC, registry.JOINT_STATE)
+    st = channel_payloads(contents, IK_STATUS_TOPIC, registry.IK_STATUS)
     plans = _per_plan(contents, "", registry.JOINT_TRAJECTORY, decode_plan)
     paths = _per_plan(contents, PATH_SUFFIX, registry.PATH, decode_path)
     status = _per_plan(contents, STATUS_SUFFIX, registry.DMP_PLAN_STATUS, decode_plan_status)
     models = {}
     for topic in (MODEL_TOPIC, CARTESIAN_MODEL_TOPIC):
-        payloads = _payloads(contents, topic, registry.DMP_MODEL)
+        payloads = channel_payloads(contents, topic, registry.DMP_MODEL)
         models[topic] = decode_model(payloads[0], path, topic) if payloads else None
     derived = Derived(
         windows=decode_windows(windows),

@@ -99,15 +99,25 @@ class Planner:
 
     def targets(self, query: PlanQuery) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(start position, start hand rotation, goal position, goal hand rotation) of a query."""
-        turn = np.zeros(3)
-        turn[AXES[query.goal_rotate_axis]] = np.radians(query.goal_rotate_deg)
-        goal_rotation = self.goal_rotation @ Rotation.from_rotvec(turn).as_matrix()
-        return (
-            self.start_position_m + np.asarray(query.start_offset_m),
-            self.start_rotation,
-            self.goal_position_m + np.asarray(query.goal_offset_m),
-            goal_rotation,
+        return moved_endpoints(
+            self.start_position_m, self.start_rotation, self.goal_position_m, self.goal_rotation, query
         )
+
+
+def moved_endpoints(
+    start_m: np.ndarray, start_rotation: np.ndarray, goal_m: np.ndarray, goal_rotation: np.ndarray, query: PlanQuery
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """A query's start and goal poses: positions (3,) moved by its offsets, the goal's hand
+    rotation (3, 3) turned about its own axis; (start position, start rotation, goal position,
+    goal rotation)."""
+    turn = np.zeros(3)
+    turn[AXES[query.goal_rotate_axis]] = np.radians(query.goal_rotate_deg)
+    return (
+        start_m + np.asarray(query.start_offset_m),
+        start_rotation,
+        goal_m + np.asarray(query.goal_offset_m),
+        goal_rotation @ Rotation.from_rotvec(turn).as_matrix(),
+    )
 
 
 @dataclass(frozen=True)

@@ -364,10 +364,17 @@ def choose_basis_count(t_s: np.ndarray, x: np.ndarray, setup: FitSetup) -> Basis
             if test.any():
                 errs.append(fit_weights(t_s, x, setup, count, ~test, design).mse)
         scores.append((count, float(np.mean(errs)) if errs else 0.0))
+    return smallest_within(scores)
+
+
+def smallest_within(scores: list[tuple[int, float]], folds: int = _CV_FOLDS) -> BasisChoice:
+    """The rule every basis count chosen from the data follows: of the cross-validated
+    ``(count, error)`` pairs, in increasing count, the smallest count whose error is within 10%
+    of the best's (the DMP stage's and the task's ProMP)."""
     best_count, best = min(scores, key=lambda cs: cs[1])
     count, err = next((c, e) for c, e in scores if e <= best * (1 + _CV_TOLERANCE))
     reason = (
-        f"{count} basis functions: the smallest whose left-out error ({err:.2e}, {_CV_FOLDS}-fold) is within "
-        f"{100 * _CV_TOLERANCE:.0f}% of the best ({best:.2e} at {best_count}); tried 2-{top}"
+        f"{count} basis functions: the smallest whose left-out error ({err:.2e}, {folds}-fold) is within "
+        f"{100 * _CV_TOLERANCE:.0f}% of the best ({best:.2e} at {best_count}); tried {scores[0][0]}-{scores[-1][0]}"
     )
     return BasisChoice(count, "data", reason, tuple(scores))
