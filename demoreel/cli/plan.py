@@ -1,4 +1,5 @@
-"""``demoreel plan``: a new start and goal planned from a derived file's DMP and added to it."""
+"""``demoreel plan``: a new start and goal planned from a derived file's DMP, or from a task
+file's ProMP (conditioned on them and on via-points), and added to the file."""
 
 from __future__ import annotations
 
@@ -54,6 +55,23 @@ def parse_query(name: str, start_offset: str, goal_offset: str, goal_rotate: str
         raise click.BadParameter(err.what, param_hint=option) from None
 
 
+def parse_via(text: str):
+    """A ``--via T:DX,DY,DZ``: seconds from the start, and an offset in metres."""
+    from demoreel.pipeline.task.plan import Via
+
+    at, sep, offset = text.partition(":")
+    try:
+        time_s = float(at)
+    except ValueError:
+        time_s = math.nan
+    if not sep or not math.isfinite(time_s):
+        raise click.BadParameter(f"must be T:DX,DY,DZ (seconds, metres), not {text!r}", param_hint="--via")
+    values = _vector(offset, "--via")
+    if not all(abs(v) <= 5.0 for v in values):
+        raise click.BadParameter(f"offsets must be within 5 m, not {text!r}", param_hint="--via")
+    return Via(time_s, (values[0], values[1], values[2]))
+
+
 @click.command()
 @click.argument("derived", type=click.Path(path_type=Path))
 @click.option("--name", required=True, help="The plan's name: /dmp/plan/NAME (letters, digits, _ - .).")
@@ -61,19 +79,45 @@ def parse_query(name: str, start_offset: str, goal_offset: str, goal_rotate: str
 @click.option("--goal-offset", default="0,0,0", show_default=True, help="DX,DY,DZ metres, base.")
 @click.option("--goal-rotate", default=None, help="AXIS:DEG, the goal turned about hand axis n, o or a.")
 @click.option("--mode", type=click.Choice(PLAN_MODES), default="joint", show_default=True, help="Planning mode.")
+@click.option(
+    "--via",
+    "vias",
+    multiple=True,
+    metavar="T:DX,DY,DZ",
+    help="Task files: pass DX,DY,DZ metres (base) from the mean path's endpoint T seconds in (repeatable).",
+)
 @click.option("--json", "as_json", is_flag=True, help="Print the plan's status as JSON.")
 def plan(
-    derived: Path, name: str, start_offset: str, goal_offset: str, goal_rotate: str | None, mode: str, as_json: bool
+    derived: Path,
+    name: str,
+    start_offset: str,
+    goal_offset: str,
+    goal_rotate: str | None,
+    mode: str,
+    vias: tuple[str, ...],
+    as_json: bool,
 ) -> None:
     """Plan a new start and goal from DERIVED's DMP and add it to DERIVED (rewritten atomically):
     /dmp/plan/NAME, its endpoint path and status. The query is recorded: a later `process`
-    of the take plans it again."""
+    of the take plans it again.
+
+    DERIVED may be a task file (`demoreel learn`): the task's distribution is conditioned on
+    the new start and goal joints (and the --via points) and the conditioned mean, its band,
+    path and status go into the task file as /task/plan/NAME."""
     from demoreel.pipeline.derived.file import read_derived, write_derived
     from demoreel.pipeline.dmp.experiments import status_json
     from demoreel.pipeline.dmp.stage import add_plans, derived_config, require_models
     from demoreel.schemas.outputs import DERIVED, check_output
 
     query = parse_query(name, start_offset, goal_offset, goal_rotate, mode)
+    via = tuple(parse_via(v) for v in vias)
+    from demoreel.schemas.outputs import TASK, file_kind
+
+    if file_kind(derived) == TASK:
+        _plan_task(derived, query, via, as_json)
+        return
+    if via:
+        raise click.BadParameter("via-points are for task files (demoreel learn)", param_hint="--via")
     check_output(derived, DERIVED, replace=True, hint="give a derived file")
     d = read_derived(derived)
     require_models(d)
@@ -91,3 +135,31 @@ def plan(
     else:
         click.echo(status_line(st))
         click.echo(f"wrote {derived}")
+
+
+def _plan_task(path: Path, query: PlanQuery, vias: tuple, as_json: bool) -> None:
+    """``plan`` on a task file: conditioned, recorded in the file (rewritten atomically)."""
+    from demoreel.pipeline.config import config_from_dict
+    from demoreel.pipeline.dmp.experiments import status_json
+    from demoreel.pipeline.task.plan import plan_task, with_plans
+    from demoreel.pipeline.taskfile.file import read_task, write_task
+    from demoreel.schemas.errors import untrusted_json
+    from demoreel.schemas.outputs import TASK, check_output
+
+    check_output(path, TASK, replace=True, hint="give a task file")
+    task = read_task(path)
+    try:
+        config = config_from_dict(
+            {**untrusted_json(task.provenance.get("config", "{}")), "task": untrusted_json(task.provenance.get("task_config", "{}"))},
+            f"{path}:provenance",
+        )
+    except ValueError as err:
+        raise InputError(path, "provenance", f"config is not JSON ({err})") from None
+    (planned,) = plan_task(task, [(query, vias, SOURCE_COMMAND)], config.ik, config.dmp, config.task)
+    write_task(path, with_plans(task, [planned]))
+    if as_json:
+        json.dump(status_json(planned.status), sys.stdout, indent=2)
+        sys.stdout.write("\n")
+    else:
+        click.echo(status_line(planned.status))
+        click.echo(f"wrote {path}")

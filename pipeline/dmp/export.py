@@ -1,5 +1,8 @@
 """``demoreel export baxter-csv``: a plan as the CSV Baxter's ``joint_trajectory_file_playback`` plays.
 
+The plan comes from a derived file (a DMP plan, ``/dmp/plan/NAME``) or a task file (a
+conditioned ProMP plan, ``/task/plan/NAME``), told apart by their content.
+
 The example (baxter_examples, ``joint_trajectory_file_playback.py``) reads a header ``time``
 followed by joint names, then one row per waypoint: the time from the start in seconds and
 each joint's position in rad; it sends the rows, timed, to the joint trajectory action
@@ -21,9 +24,11 @@ from demoreel.pipeline.contents import JointPlan
 from demoreel.pipeline.derived.file import read_derived
 from demoreel.pipeline.derived.topics import PLAN_PREFIX
 from demoreel.pipeline.robot import kinematics
+from demoreel.pipeline.taskfile.file import read_task
+from demoreel.pipeline.taskfile.topics import PLAN_PREFIX as TASK_PLAN_PREFIX
 from demoreel.schemas.atomic import written_atomically
 from demoreel.schemas.errors import InputError
-from demoreel.schemas.outputs import check_output
+from demoreel.schemas.outputs import TASK, check_output, file_kind
 
 
 def row_violation(plan: JointPlan, chain: kinematics.SerialChain) -> tuple[int, str] | None:
@@ -65,17 +70,28 @@ def baxter_csv(plan: JointPlan, grippers: float | None = None) -> str:
     return buf.getvalue()
 
 
+def plans_of(path: Path) -> tuple[dict, dict, str, str]:
+    """(plans, statuses, IK tip, channel prefix) of a derived file or a task file (told by its
+    content): the one place export reads either."""
+    if file_kind(path) == TASK:
+        task = read_task(path)
+        return task.plans, task.plan_status, task.model.tip, TASK_PLAN_PREFIX
+    derived = read_derived(path)
+    tip = derived.ik_status.tip if derived.ik_status is not None and derived.ik_status.tip else "right_gripper"
+    return derived.dmp_plans or {}, derived.dmp_plan_status or {}, tip, PLAN_PREFIX
+
+
 def export_baxter_csv(derived_path: str | Path, plan_name: str, out: str | Path, grippers: float | None = None) -> Path:
-    """Write plan ``plan_name`` of a derived file to ``out`` (temporary name, then rename)."""
+    """Write plan ``plan_name`` of a derived file or a task file to ``out`` (temporary name,
+    then rename)."""
     derived_path, out = Path(derived_path), Path(out)
     if out.is_dir():
         raise InputError(out, "", "is a directory, not a CSV file")
     check_output(out, "other", inputs=[derived_path])  # "other": any file that is not MCAP
-    derived = read_derived(derived_path)
-    plans = derived.dmp_plans or {}
-    topic = PLAN_PREFIX + plan_name
+    plans, statuses, tip, prefix = plans_of(derived_path)
+    topic = prefix + plan_name
     if plan_name not in plans:
-        status = (derived.dmp_plan_status or {}).get(plan_name)
+        status = statuses.get(plan_name)
         why = (
             f"no trajectory ({status.status}: {status.detail})"
             if status
@@ -85,7 +101,6 @@ def export_baxter_csv(derived_path: str | Path, plan_name: str, out: str | Path,
     plan = plans[plan_name]
     if len(plan.time_from_start_s) == 0 or np.any(np.diff(plan.time_from_start_s) <= 0):
         raise InputError(derived_path, topic, "the plan's waypoint times do not increase")
-    tip = derived.ik_status.tip if derived.ik_status is not None and derived.ik_status.tip else "right_gripper"
     chain = kinematics.baxter_right_arm(tip)
     unknown = [n for n in plan.joint_names if n not in chain.joint_names]
     if unknown:
