@@ -16,7 +16,9 @@ def export() -> None:
 
 @export.command("baxter-csv")
 @click.argument("derived", type=click.Path(path_type=Path))
-@click.option("--plan", "plan_name", required=True, help="The plan: /dmp/plan/NAME of DERIVED (/task/plan/NAME of a task file).")
+@click.option(
+    "--plan", "plan_name", required=True, help="The plan: /dmp/plan/NAME of DERIVED (/task/plan/NAME of a task file)."
+)
 @click.option("-o", "--out", type=click.Path(path_type=Path), required=True, help="The CSV to write (never replaced).")
 @click.option(
     "--grippers",

@@ -150,7 +150,10 @@ def _plan_task(path: Path, query: PlanQuery, vias: tuple, as_json: bool) -> None
     task = read_task(path)
     try:
         config = config_from_dict(
-            {**untrusted_json(task.provenance.get("config", "{}")), "task": untrusted_json(task.provenance.get("task_config", "{}"))},
+            {
+                **untrusted_json(task.provenance.get("config", "{}")),
+                "task": untrusted_json(task.provenance.get("task_config", "{}")),
+            },
             f"{path}:provenance",
         )
     except ValueError as err:

@@ -177,11 +177,18 @@ def check_task(task: Task, path: str | Path) -> None:
     names = task.model.promp.names
     for name, plan in task.plans.items():
         t = plan.time_from_start_s
-        fine = tuple(plan.joint_names) == tuple(names) and len(t) > 0 and np.isfinite(plan.positions).all() and np.all(np.diff(t) > 0)
+        fine = (
+            tuple(plan.joint_names) == tuple(names)
+            and len(t) > 0
+            and np.isfinite(plan.positions).all()
+            and np.all(np.diff(t) > 0)
+        )
         fine = fine and (plan.velocities is None or np.isfinite(plan.velocities).all())
         band = task.plan_bands.get(name)
         if band is not None:
-            fine = fine and band.lower.shape == plan.positions.shape and np.allclose(band.time_from_start_s, t, atol=1e-6)
+            fine = (
+                fine and band.lower.shape == plan.positions.shape and np.allclose(band.time_from_start_s, t, atol=1e-6)
+            )
         if not fine:
             raise InputError(
                 path, PLAN_PREFIX + name, "a plan that is not the task's joints, not finite, or not in time order"

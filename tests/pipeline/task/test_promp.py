@@ -15,7 +15,15 @@ from demoreel.pipeline.taskfile.contents import ProMP
 def random_promp(b: int = 6, j: int = 3, seed: int = 0) -> ProMP:
     rng = np.random.default_rng(seed)
     a = rng.normal(0, 0.3, (j * b, j * b))
-    return ProMP(tuple(RIGHT_ARM_JOINTS[:j]), b, 0.7, rng.normal(0, 1, j * b), a @ a.T + 1e-3 * np.eye(j * b), np.full(j, 1e-4), 10.0)
+    return ProMP(
+        tuple(RIGHT_ARM_JOINTS[:j]),
+        b,
+        0.7,
+        rng.normal(0, 1, j * b),
+        a @ a.T + 1e-3 * np.eye(j * b),
+        np.full(j, 1e-4),
+        10.0,
+    )
 
 
 def test_features_are_normalised_and_their_rates_are_their_derivatives():
