@@ -54,7 +54,7 @@ def learned(archive, tmp_path_factory):
 
 @pytest.mark.slow
 def test_learn_writes_a_task_file_other_readers_read(learned):
-    out, report = learned
+    out, _ = learned
     assert file_kind(out) == TASK
     task = read_task(out)
     assert len(task.takes) == len(SEEDS) and task.model.label == "pour"

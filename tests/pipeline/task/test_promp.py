@@ -94,7 +94,10 @@ def test_learning_recovers_the_weights_distribution_and_the_noise():
     rng = np.random.default_rng(10)
     w = rng.multivariate_normal(truth.mean, truth.cov, 4000)
     phases = [np.sort(np.concatenate([[0.0, 1.0], rng.uniform(0, 1, 28)])) for _ in w]
-    values = [pm.trajectories(truth, wi[None], z)[0] + rng.normal(0, 0.01, (len(z), 2)) for wi, z in zip(w, phases)]
+    values = [
+        pm.trajectories(truth, wi[None], z)[0] + rng.normal(0, 0.01, (len(z), 2))
+        for wi, z in zip(w, phases, strict=True)
+    ]
     got = pm.learn(phases, values, truth.names, 5, overlap=0.7, ridge=1e-9, covariance_ridge=0.0, duration_s=1.0)
     assert np.abs(got.mean - truth.mean).max() < 0.05
     assert np.abs(got.cov - truth.cov).max() < 0.1 * np.abs(truth.cov).max()
