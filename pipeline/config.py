@@ -225,7 +225,7 @@ class TaskConfig:
     # Standard deviation of the joints a plan is conditioned on (its start, goal, via-points), rad.
     condition_std_rad: Annotated[float, Range(1e-6, 1.0)] = 1e-3
     # A take is an outlier when its leave-one-out score is below minus this (robust z).
-    outlier_z: Annotated[float, Range(0.5, 100.0)] = 3.5
+    outlier_z: Annotated[float, Range(0.5, 100.0)] = 6.0
     # Learn the model without the outliers (they stay listed in the task file).
     exclude_outliers: bool = True
     # A take whose IK solved fewer of its poses than this fraction is one whose IK failed.

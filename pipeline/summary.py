@@ -20,6 +20,7 @@ from demoreel.pipeline.contents import AXES, PLAN_OK, POINTS, Derived, Histogram
 from demoreel.pipeline.dmp.learn import joint_demonstration
 from demoreel.pipeline.ik.summary import IkSummary, ik_summary
 from demoreel.pipeline.robot import kinematics
+from demoreel.pipeline.taskfile.contents import TASK_COLUMNS, TaskVerdict
 from demoreel.schemas.take import GAP_S, Take, frame_gaps, tracking_fractions
 
 # The tracked points of POINTS as Kinect v2 joints.
@@ -192,6 +193,7 @@ class TakeSummary:
     accuracy : against ``/ground_truth/pose`` (synthetic takes), else None
     ik : the IK summary when the stage ran, else None
     dmp : the DMP summary when the stage ran, else None
+    task : the take's verdict in a task that lists it (``demoreel learn``), else None
     """
 
     facts: TakeFacts
@@ -208,6 +210,7 @@ class TakeSummary:
     accuracy: Accuracy | None
     ik: IkSummary | None
     dmp: DmpSummary | None = None
+    task: TaskVerdict | None = None
 
     def to_json(self) -> dict:
         """The nested form ``process --json`` prints per take."""
@@ -232,6 +235,8 @@ class TakeSummary:
             out["ik"] = self.ik.to_json()
         if self.dmp is not None:
             out["dmp"] = self.dmp.to_json()
+        if self.task is not None:
+            out["task"] = self.task.columns()
         return out
 
     def row(self) -> dict[str, str | int | float | bool | None]:
@@ -289,6 +294,7 @@ class TakeSummary:
         row["dmp_plans"] = None if dmp is None else len(dmp.plans)
         row["dmp_plans_ok"] = None if dmp is None else dmp.plans_ok
         row["dmp_plan_statuses"] = None if dmp is None else ",".join(f"{n}:{p.status}" for n, p in dmp.plans.items())
+        row.update(task_columns(self.task))
         return {c: row[c] for c in COLUMNS}
 
 
@@ -342,6 +348,7 @@ def _columns() -> tuple[str, ...]:
         "dmp_plans",
         "dmp_plans_ok",
         "dmp_plan_statuses",
+        *TASK_COLUMNS,
     )
 
 
@@ -350,8 +357,14 @@ def _columns() -> tuple[str, ...]:
 COLUMNS: tuple[str, ...] = _columns()
 
 
-def summarize(take: Take, derived: Derived, config: PipelineConfig) -> TakeSummary:
-    """The :class:`TakeSummary` of a take and its derived arrays (made with ``config``)."""
+def task_columns(verdict: TaskVerdict | None) -> dict[str, str | float | bool | None]:
+    """The task columns of a row: a take's verdict in a task, or empty."""
+    return verdict.columns() if verdict is not None else dict.fromkeys(TASK_COLUMNS)
+
+
+def summarize(take: Take, derived: Derived, config: PipelineConfig, task: TaskVerdict | None = None) -> TakeSummary:
+    """The :class:`TakeSummary` of a take and its derived arrays (made with ``config``);
+    ``task``: its verdict in a task that lists it."""
     ws = derived.windows
     tables = {}
     for kind, arr in (("range", ws.range_m), ("std", ws.std_m)):
@@ -380,4 +393,5 @@ def summarize(take: Take, derived: Derived, config: PipelineConfig) -> TakeSumma
         dmp=dmp_summary(derived, kinematics.baxter_right_arm(st.tip if st is not None else "right_gripper").limits_rad)
         if derived.dmp_model is not None
         else None,
+        task=task,
     )

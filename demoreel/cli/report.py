@@ -18,6 +18,16 @@ def _has_glob(p: Path) -> bool:
     return any(c in str(p) for c in "*?[")
 
 
+def split_tasks(paths: tuple[Path, ...]) -> tuple[tuple[Path, ...], list[Path]]:
+    """PATHS less the task files named (``*.task.mcap``), and the task files: those named and
+    those in the folders named."""
+    tasks = [p for p in paths if p.name.endswith(".task.mcap") and p.is_file()]
+    for p in paths:
+        if p.is_dir():
+            tasks += sorted(p.glob("*.task.mcap"))
+    return tuple(p for p in paths if p not in tasks), tasks
+
+
 def report_inputs(paths: tuple[Path, ...], derived_dir: Path | None = None) -> list[tuple[Path, Path | None]]:
     """The takes a report covers, in order, each once, with its derived file (None: the one
     beside it). PATHS are takes, derived files (standing for the take beside them), folders
@@ -62,10 +72,12 @@ def report_inputs(paths: tuple[Path, ...], derived_dir: Path | None = None) -> l
     help="Where the derived files are (process -o DIR). Default: beside each take.",
 )
 def report(paths: tuple[Path, ...], out: Path, config_path: Path | None, derived_dir: Path | None) -> None:
-    """Write one self-contained HTML quality report of PATHS: takes, derived files, folders or
-    quoted globs. One take: its section; several: an archive (flagged takes worst first,
-    distributions, a sortable table, a section per take). Exit status 1 when a take could not
-    be read (its row says why), 2 for bad arguments."""
+    """Write one self-contained HTML quality report of PATHS: takes, derived files, task files,
+    folders or quoted globs. One take: its section; several: an archive (flagged takes worst
+    first, distributions, a sortable table, a section per take). A task file (`demoreel
+    learn`) gets its section first (the takes on its phase, the band, the outliers, the plans),
+    and the takes it lists show their verdict. Exit status 1 when a take could not be read (its
+    row says why), 2 for bad arguments."""
     from demoreel.pipeline.config import load_config
     from demoreel.replay.report.write import write_report
     from demoreel.schemas.outputs import REPORT, check_output
@@ -73,18 +85,22 @@ def report(paths: tuple[Path, ...], out: Path, config_path: Path | None, derived
     config = load_config(config_path).report
     if derived_dir is not None and not derived_dir.is_dir():
         raise InputError(derived_dir, "", "no such folder (--derived-dir)")
-    takes = report_inputs(paths, derived_dir)
-    inputs = [t for t, _ in takes] + [d for _, d in takes if d is not None]
+    paths, tasks = split_tasks(paths)
+    takes = report_inputs(paths, derived_dir) if paths else []
+    if not takes and not tasks:
+        raise InputError(out, "", "nothing to report: no take and no task file")
+    inputs = [t for t, _ in takes] + [d for _, d in takes if d is not None] + tasks
     inputs += [derived_path_for(t) for t, d in takes if d is None] + ([config_path] if config_path else [])
     check_output(out, REPORT, inputs=inputs, replace=True, hint="choose another -o")
     out.parent.mkdir(parents=True, exist_ok=True)
-    reports = write_report(out, takes, config)
+    reports = write_report(out, takes, config, tasks=tasks)
     failed = [r for r in reports if r.error]
     for r in failed:
         click.echo(f"demoreel: {r.error}" if str(r.take) in r.error else f"demoreel: {r.take}: {r.error}", err=True)
     flagged = sum(1 for r in reports if r.flags and not r.error)
+    with_tasks = f", {len(tasks)} task{'s' if len(tasks) != 1 else ''}" if tasks else ""
     click.echo(
-        f"wrote {out}: {len(reports)} take{'s' if len(reports) != 1 else ''}, {flagged} flagged, "
+        f"wrote {out}: {len(reports)} take{'s' if len(reports) != 1 else ''}{with_tasks}, {flagged} flagged, "
         f"{len(failed)} could not be read  (open it in a browser: file://{out.resolve()})"
     )
     if failed:

@@ -16,12 +16,12 @@ from demoreel.schemas.errors import InputError
 
 
 def take_paths(paths: tuple[Path, ...]) -> list[Path]:
-    """The takes named: files as given, folders as their ``*.mcap`` takes (not derived files),
-    sorted by name."""
+    """The takes named: files as given, folders as their ``*.mcap`` takes (not derived files,
+    not task files), sorted by name."""
     out: list[Path] = []
     for p in paths:
         if p.is_dir():
-            found = sorted(f for f in p.glob("*.mcap") if not f.name.endswith(".derived.mcap"))
+            found = sorted(f for f in p.glob("*.mcap") if not f.name.endswith((".derived.mcap", ".task.mcap")))
             if not found:
                 raise InputError(p, "", "folder holds no take (*.mcap)")
             out += found

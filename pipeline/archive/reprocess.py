@@ -15,7 +15,9 @@ batches on a local process pool or a Dask cluster, and tabulate every take.
    (:func:`~demoreel.pipeline.archive.batch.plan_batches`), each one task,
    :func:`~demoreel.pipeline.archive.batch.process_batch`, which runs
    :func:`~demoreel.pipeline.runner.process_takes` on it: the IK of a batch is one solve;
-4. ``summary.parquet`` and ``summary.csv`` (:mod:`demoreel.pipeline.archive.table`).
+4. ``summary.parquet`` and ``summary.csv`` (:mod:`demoreel.pipeline.archive.table`), each take's
+   task columns filled from the task files (``*.task.mcap``) among the inputs
+   (:func:`task_verdicts`).
 
 The archive's quality report (``report.html`` beside the summary) is the replay layer's:
 ``demoreel reprocess`` writes it after the run with
@@ -37,7 +39,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from demoreel.pipeline.archive.batch import Batch, BatchTake, failed_row, plan_batches, process_batch
-from demoreel.pipeline.archive.find import ArchiveTake, find_takes, summary_folder
+from demoreel.pipeline.archive.find import ArchiveTake, find_takes, find_tasks, summary_folder
 from demoreel.pipeline.archive.table import (
     ERROR,
     FAILED,
@@ -50,6 +52,9 @@ from demoreel.pipeline.archive.table import (
 )
 from demoreel.pipeline.config import PipelineConfig
 from demoreel.pipeline.derived import code_version, is_up_to_date
+from demoreel.pipeline.summary import task_columns
+from demoreel.pipeline.taskfile.contents import TaskVerdict
+from demoreel.pipeline.taskfile.file import read_task_verdicts
 from demoreel.schemas.atomic import remove_stale_temps
 from demoreel.schemas.errors import InputError
 from demoreel.schemas.outputs import DERIVED, REPORT, SUMMARY, check_output, made_output_folder
@@ -74,6 +79,7 @@ class ArchiveRun:
     wall_s : the whole run, seconds
     workers : worker processes (local) or worker threads of the cluster; 0 when nothing ran
     scheduler : the Dask scheduler's address, None for the local pool
+    tasks : the task files found among the inputs, whose verdicts the rows show
     """
 
     rows: tuple[TakeRow, ...]
@@ -82,6 +88,7 @@ class ArchiveRun:
     wall_s: float
     workers: int
     scheduler: str | None
+    tasks: tuple[Path, ...] = ()
 
     def counts(self) -> dict[str, int]:
         """Takes per status, every status listed."""
@@ -291,7 +298,32 @@ def reprocess(
             batch=batch,
             on_rows=on_rows,
         )
-        ordered = tuple(rows[str(t.take)] for t in takes)
+        tasks = tuple(find_tasks(inputs))
+        ordered = with_verdicts(tuple(rows[str(t.take)] for t in takes), task_verdicts(tasks))
         metadata = {"config": config.to_json(), "code_version": code_version()}
         write_summary(ordered, parquet, csv_path, metadata)
-        return ArchiveRun(ordered, parquet, csv_path, time.perf_counter() - t0, workers_used, scheduler)
+        return ArchiveRun(ordered, parquet, csv_path, time.perf_counter() - t0, workers_used, scheduler, tasks)
+
+
+def task_verdicts(tasks: Sequence[Path]) -> dict[str, TaskVerdict]:
+    """Every take's verdict in the task files ``tasks``, by the take's sha256 (a take in
+    several: the last file's); a task file that cannot be read adds nothing."""
+    out: dict[str, TaskVerdict] = {}
+    for path in tasks:
+        try:
+            out.update(read_task_verdicts(path))
+        except InputError:
+            continue
+    return out
+
+
+def with_verdicts(rows: tuple[TakeRow, ...], verdicts: dict[str, TaskVerdict]) -> tuple[TakeRow, ...]:
+    """``rows`` with their task columns set from ``verdicts`` (cleared where a take has none)."""
+    out = []
+    for r in rows:
+        if r.stats is None:
+            out.append(r)
+            continue
+        v = verdicts.get(r.provenance.get("input_sha256") or "")
+        out.append(dataclasses.replace(r, stats={**r.stats, **task_columns(v)}))
+    return tuple(out)

@@ -34,8 +34,9 @@ def archive_report(
     run: ArchiveRun, config: ReportConfig, on_take: Callable[[TakeReport], None] | None = None
 ) -> ArchiveReport:
     """Write the quality report of every take of ``run`` (each row's take and derived file; a
-    failed or lost take's row error shows in its section) to ``run.report_path`` with the
-    ``[report]`` thresholds of ``config``.
+    failed or lost take's row error shows in its section; the task files among the run's
+    inputs, ``run.tasks``, their sections and their takes' verdicts) to ``run.report_path``
+    with the ``[report]`` thresholds of ``config``.
 
     A report there that was made from exactly these files, errors, thresholds and code (its
     head records their digest, :func:`~demoreel.replay.report.write.report_is_current`) is left
@@ -46,7 +47,7 @@ def archive_report(
     out = run.report_path
     takes = [(Path(r.take), Path(r.derived)) for r in run.rows]
     errors = {Path(r.take): r.error for r in run.rows if r.error}
-    current = report_is_current(out, takes, config, errors)
+    current = report_is_current(out, takes, config, errors, run.tasks)
     if not current:
-        write_report(out, takes, config, errors=errors, on_take=on_take)
+        write_report(out, takes, config, errors=errors, on_take=on_take, tasks=run.tasks)
     return ArchiveReport(out, current, time.perf_counter() - t0)

@@ -27,6 +27,9 @@ class Rule:
     value: Callable[[TakeSummary], float | None]
     kind: Literal["max", "min"] = "max"
     unit: str = ""
+    # A threshold the summary itself carries (a task's, set when it was learned), in place of
+    # the [report] key's.
+    limit: Callable[[TakeSummary], float | None] | None = None
 
 
 def _wrist_std_p95(s: TakeSummary) -> float | None:
@@ -95,6 +98,14 @@ RULES: tuple[Rule, ...] = (
     ),
     Rule("DMP reproduction MSE", "max_reproduction_mse_rad2", _of("dmp", "reproduction_mse_rad2"), unit="rad²"),
     Rule("DMP plans not ok", "max_plans_not_ok", _plans_not_ok, unit="count"),
+    Rule(
+        "task outlier: leave-one-out score",
+        "[task] outlier_z",
+        lambda s: None if s.task is None else s.task.score,
+        "min",
+        unit="sd",
+        limit=lambda s: None if s.task is None else -s.task.threshold,
+    ),
 )
 
 
@@ -121,6 +132,8 @@ class Check:
         num, den = (self.value, self.threshold) if self.kind == "max" else (self.threshold, self.value)
         if not self.flagged:
             return 0.0
+        if self.unit == "sd":  # a score below a negative threshold: how many times past it
+            return abs(self.value / self.threshold) if self.threshold else float("inf")
         return num / den if den > 0 else float("inf")
 
     def text(self) -> str:
@@ -131,11 +144,15 @@ class Check:
 
 def checks(summary: TakeSummary, config: ReportConfig) -> tuple[Check, ...]:
     """Every :data:`RULES` entry applied to ``summary``."""
-    return tuple(
-        Check(r.label, r.key, r.value(summary), getattr(config, r.key), r.kind, r.unit)
-        for r in RULES
-        if r.key in config.__dataclass_fields__
-    )
+    out = []
+    for r in RULES:
+        if r.limit is not None:
+            limit = r.limit(summary)
+            if limit is not None:
+                out.append(Check(r.label, r.key, r.value(summary), limit, r.kind, r.unit))
+        elif r.key in config.__dataclass_fields__:
+            out.append(Check(r.label, r.key, r.value(summary), getattr(config, r.key), r.kind, r.unit))
+    return tuple(out)
 
 
 def fmt(value: float | None, unit: str = "", digits: int = 3) -> str:

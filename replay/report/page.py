@@ -20,6 +20,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 from demoreel.pipeline.contents import PLAN_OK, PlanStatus
+from demoreel.pipeline.taskfile.contents import Task
 from demoreel.replay.report.assets import css, page_script, plotly_js, plotly_js_version
 from demoreel.replay.report.checks import fmt
 from demoreel.replay.report.figures import Figure
@@ -286,6 +287,79 @@ def take_section(i: int, section: Section, notes: bool = True) -> tuple[str, str
     return "".join(parts), script
 
 
+TASK_NOTE = (
+    "A take's score is its log-likelihood under the model learned without it, given its own start and goal, in "
+    "robust standard deviations from the takes' median; below minus <code>[task] outlier_z</code> it is an outlier "
+    "and the model is learned without it. The reason names the joints furthest from the model and the part of the "
+    "movement."
+)
+
+
+def task_section(i: int, task: Task, figures: Sequence[Figure]) -> tuple[str, str]:
+    """The HTML of a task's section (``demoreel report TASK.task.mcap``) and its payload script:
+    the model, the outliers with their reasons, every take's verdict, the plans, the figures."""
+    m, p = task.model, task.model.promp
+    pid = f"data-task-{i}"
+    flagged = [t for t in task.takes if t.outlier]
+    noise = " ".join(f"{1000 * math.sqrt(v):.0f}" for v in p.noise_var)
+    summary = [
+        ("label · IK tip", f"{m.label} · {m.tip}"),
+        ("takes", f"{len(task.takes)}, {len(flagged)} outliers, learned from {sum(t.used for t in task.takes)}"),
+        ("model", f"{p.basis_functions} basis functions per joint, full covariance over the {len(p.names)} joints; "
+                  f"{m.alignment} alignment; {p.duration_s:.2f} s"),
+        ("basis count", m.basis_reason),
+        ("observation noise", f"{noise} mrad ({', '.join(n.removeprefix('right_') for n in p.names)})"),
+        ("made", f"{task.provenance.get('made_at', '—')} by demoreel {task.provenance.get('code_version', '—')}"),
+    ]  # fmt: skip
+    parts = [
+        f'<section class="task" id="task-{i}"><h2>Task {_e(m.label)} <small>{_e(task.path.name if task.path else "")}'
+        "</small></h2>",
+        _table(["", ""], [[_e(k), _e(v)] for k, v in summary], "summary"),
+        "<h3>Outliers</h3>",
+        '<ol class="flagged">'
+        + "".join(f"<li>{_e(t.name)}: score {t.score:.1f}: {_e(t.reason)}</li>" for t in flagged)
+        + "</ol>"
+        if flagged
+        else f'<p class="ok">None: every take scores above -{m.outlier_z:g}.</p>',
+        f"<p>{TASK_NOTE}</p>",
+    ]
+    rows = [
+        [_e(t.name), f"{t.score:.1f}", f"{t.log_likelihood:.3f}", '<span class="error">yes</span>' if t.outlier else "no",
+         "yes" if t.used else "no", f"{t.duration_s:.2f} s", str(int((~t.measured).sum())), _e(t.reason or "—")]
+        for t in sorted(task.takes, key=lambda t: t.score)
+    ]  # fmt: skip
+    head = ["take", "score", "log-likelihood per value", "outlier", "learned from", "duration", "filled in", "reason"]
+    parts.append(
+        "<h3>Every take, least likely first</h3>" + '<div class="scroll">' + _table(head, rows, "takes") + "</div>"
+    )
+    if task.plan_status:
+        plan_rows = []
+        for name, st in sorted(task.plan_status.items()):
+            band = task.plan_bands.get(name)
+            vias = "none" if band is None or not len(band.via_time_s) else "; ".join(
+                f"{t:.2f} s: {_cm(v)} cm" for t, v in zip(band.via_time_s, band.via_offset_m, strict=True))  # fmt: skip
+            measured = math.isfinite(st.final_position_error_m)
+            plan_rows.append([
+                _e(name), _status_cell(st), _query(st), _e(vias),
+                f"{_n(1000 * st.final_position_error_m, '.1f', ' mm')}, {_n(st.final_orientation_error_deg, '.2f', '°')}"
+                if measured else "—",
+                _n(st.max_joint_speed_rad_s, ".2f", " rad/s") if measured else "—",
+                _n(st.rho, ".2f") if measured else "—",
+            ])  # fmt: skip
+        parts.append(
+            "<h3>Plans conditioned on new starts and goals</h3>"
+            + _table(
+                ["plan", "status", "query (offsets cm x y z)", "via-points", "final error", "max joint speed", "ρ"],
+                plan_rows,
+                "plans",
+            )
+        )
+    parts += [_figure_html(f, pid, f"fig-task-{i}-{f.key}") for f in figures]
+    parts.append("</section>")
+    script = f'<script type="application/gzip+base64" id="{pid}">{payload(figures)}</script>'
+    return "".join(parts), script
+
+
 def _cell(value, unit: str) -> str:
     if value is None:
         return '<td data-v="">—</td>'
@@ -375,15 +449,28 @@ def page(title: str, meta: str, body: str, scripts: Sequence[str], inputs: str =
     )
 
 
-def render(sections: Sequence[Section], distributions: Figure | None, made_at: str, inputs: str = "") -> str:
-    """The page of one take (its section alone) or of several (the archive part first);
-    ``inputs`` is the digest of what it was made from (:func:`inputs_digest`)."""
+def render(
+    sections: Sequence[Section],
+    distributions: Figure | None,
+    made_at: str,
+    inputs: str = "",
+    tasks: Sequence[tuple[Task, Sequence[Figure]]] = (),
+) -> str:
+    """The page of one take (its section alone) or of several (the archive part first), after
+    the sections of ``tasks`` (each with its figures); ``inputs`` is the digest of what it was
+    made from (:func:`inputs_digest`)."""
     meta = (
         f"demoreel {_e(__version__)} · plotly.js {_e(plotly_js_version())} · made {_e(made_at)} · "
         "long series are shown as the min and max of bins (each figure says so)"
     )
     bodies, scripts = [], []
-    if len(sections) == 1:
+    for i, (task, figures) in enumerate(tasks):
+        body, script = task_section(i, task, figures)
+        bodies.append(body)
+        scripts.append(script)
+    if not sections:
+        title = "demoreel report: " + ", ".join(f"task {t.model.label}" for t, _ in tasks)
+    elif len(sections) == 1:
         title = f"demoreel report: {sections[0].report.name}"
     else:
         title = f"demoreel report: {len(sections)} takes"

@@ -42,6 +42,8 @@ TABLE_COLUMNS: tuple[tuple[str, str, str], ...] = (
     ("ρ demo", "dmp_rho_demo", "num"),
     ("plans", "plans", "count"),
     ("plans ok", "dmp_plans_ok", "count"),
+    ("task score", "task_score", "num"),
+    ("task outlier", "task_outlier", "count"),
     ("flags", "flags", "count"),
 )
 
@@ -194,6 +196,10 @@ def summary_rows(report: TakeReport) -> list[tuple[str, str]]:
     ]
     rows += _ik_rows(s.ik) if s.ik is not None else [("IK", "did not run")]
     rows += _dmp_rows(report)
+    if s.task is not None:
+        t = s.task
+        verdict = f"an outlier: {t.reason}" if t.outlier else "not an outlier"
+        rows.append(("task", f"{t.task}: score {t.score:.1f} (outlier below -{t.threshold:g}); {verdict}"))
     acc = s.accuracy
     if acc is not None and acc.poses:
         text = (

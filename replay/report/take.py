@@ -21,6 +21,7 @@ from pathlib import Path
 from demoreel.pipeline.config import ReportConfig
 from demoreel.pipeline.dmp.experiments import ExperimentsReport, run_experiments
 from demoreel.pipeline.summary import TakeSummary, summarize
+from demoreel.pipeline.taskfile.contents import TaskVerdict
 from demoreel.replay.report.checks import Check, checks
 from demoreel.replay.report.plans import PlanInfo, PlanTrack, plan_infos, plan_tracks
 from demoreel.replay.report.windows import BadRun, bad_runs, window_problems
@@ -77,12 +78,14 @@ def take_report(
     config: ReportConfig,
     tracks: Mapping[str, PlanTrack] | None = None,
     experiments: ExperimentsReport | str | None = None,
+    task: TaskVerdict | None = None,
 ) -> TakeReport:
     """The report of a take with its derived file (``view.derived`` must not be None);
-    ``experiments``: its experiments report, or why there is none."""
+    ``experiments``: its experiments report, or why there is none; ``task``: its verdict in a
+    task that lists it."""
     d = view.derived
     made_with = derived_config(d)
-    summary = summarize(view.take, d, made_with)
+    summary = summarize(view.take, d, made_with, task)
     tracks = plan_tracks(view) if tracks is None else tracks
     return TakeReport(
         name=view.name,

@@ -18,14 +18,18 @@ from demoreel.pipeline.clean.frames import TakeError
 from demoreel.pipeline.config import ReportConfig
 from demoreel.pipeline.derived.file import derived_path_for
 from demoreel.pipeline.derived.provenance import code_version
+from demoreel.pipeline.taskfile.contents import TaskVerdict
+from demoreel.pipeline.taskfile.file import read_task
 from demoreel.replay.report.figures import archive_distributions, raw_coordinates, take_figures
 from demoreel.replay.report.figures import overview as figures_overview
+from demoreel.replay.report.figures.task import task_figures
 from demoreel.replay.report.plans import plan_tracks
 from demoreel.replay.report.take import TakeReport, failed_report, take_experiments, take_report
 from demoreel.replay.take_view import load_view
 from demoreel.schemas.atomic import written_atomically
 from demoreel.schemas.errors import InputError
 from demoreel.schemas.outputs import REPORT_MARK, same_file
+from demoreel.schemas.take import sha256_file
 
 if TYPE_CHECKING:
     from demoreel.pipeline.dmp.experiments import ExperimentsReport
@@ -51,6 +55,7 @@ def read_section(
     run_experiments: bool = False,
     error: str | None = None,
     overview: bool = False,
+    task: TaskVerdict | None = None,
 ) -> Section:
     """One take's :class:`Section`, from its files. A take that cannot be read, a derived file
     that is missing, unreadable or made from another take: a report with its error (and,
@@ -61,6 +66,7 @@ def read_section(
     the caller already knows went wrong with the take (an archive run's failed row): the
     section says so, with whatever its files still show. ``overview``: the figures of an
     archive's page, rounded to what they show (:func:`~demoreel.replay.report.figures.overview`).
+    ``task``: the take's verdict in a task that lists it.
     """
     derived = derived_path_for(take) if derived is None else derived
     view, read_error = None, None
@@ -86,7 +92,7 @@ def read_section(
         experiments = None
     elif experiments is None:
         experiments = take_experiments(view) if run_experiments else "not asked for"
-    rep = take_report(view, config, tracks, experiments)
+    rep = take_report(view, config, tracks, experiments, task)
     if error is not None:
         rep = dataclasses.replace(rep, error=error)
     return Section(rep, [shown(f) for f in take_figures(view, tracks, max_points, config, rep.experiments)])
@@ -113,7 +119,10 @@ def _stat(path: Path) -> str:
 
 
 def inputs_digest(
-    takes: Sequence[tuple[Path, Path | None]], config: ReportConfig, errors: Mapping[Path, str] | None = None
+    takes: Sequence[tuple[Path, Path | None]],
+    config: ReportConfig,
+    errors: Mapping[Path, str] | None = None,
+    tasks: Sequence[Path] = (),
 ) -> str:
     """The sha256 of everything a report of ``takes`` is made from: each take's and derived
     file's path, size and modification time (a take never changes; ``process`` and ``plan``
@@ -127,11 +136,17 @@ def inputs_digest(
         derived = derived_path_for(take) if derived is None else Path(derived)
         line = f"{take.resolve()}\0{_stat(take)}\0{derived.resolve()}\0{_stat(derived)}\0{errors.get(take, '')}\n"
         h.update(line.encode())
+    for task in tasks:  # `plan` rewrites a task file, `learn` replaces it
+        h.update(f"task\0{Path(task).resolve()}\0{_stat(Path(task))}\n".encode())
     return h.hexdigest()
 
 
 def report_is_current(
-    out: Path, takes: Sequence[tuple[Path, Path | None]], config: ReportConfig, errors: Mapping[Path, str] | None = None
+    out: Path,
+    takes: Sequence[tuple[Path, Path | None]],
+    config: ReportConfig,
+    errors: Mapping[Path, str] | None = None,
+    tasks: Sequence[Path] = (),
 ) -> bool:
     """Whether ``out`` is a report made from exactly these inputs (:func:`inputs_digest`): its
     first kilobyte says so, so nothing else of it is read."""
@@ -142,7 +157,7 @@ def report_is_current(
         return False
     if REPORT_MARK not in head:
         return False
-    return f'<meta name="{INPUTS_META}" content="{inputs_digest(takes, config, errors)}">' in head
+    return f'<meta name="{INPUTS_META}" content="{inputs_digest(takes, config, errors, tasks)}">' in head
 
 
 def write_report(
@@ -153,6 +168,7 @@ def write_report(
     on_take: Callable[[TakeReport], None] | None = None,
     experiments: Mapping[Path, ExperimentsReport] | None = None,
     errors: Mapping[Path, str] | None = None,
+    tasks: Sequence[Path] = (),
 ) -> list[TakeReport]:
     """Write the report of ``takes`` (take, derived file or None for the one beside it) to
     ``out``: one take's page, or an archive's (worst takes first) for several. Returns the
@@ -161,6 +177,8 @@ def write_report(
     ``experiments``: experiments reports the caller has, by take path (``demoreel demo`` ran
     them already); the other takes' are run when the report has at most ``[report]
     experiments_max_takes`` takes. ``errors``: by take path, why an archive run failed it.
+    ``tasks``: task files (``demoreel learn``): each gets its section before the takes', and
+    every take a task lists shows its verdict (and is flagged when it is an outlier).
     """
     max_points = config.max_points if len(takes) == 1 else config.archive_max_points
     run = len(takes) <= config.experiments_max_takes
@@ -169,9 +187,12 @@ def write_report(
         f"the report has {len(takes)} take{'s' if len(takes) != 1 else ''}, more than [report] "
         f"experiments_max_takes = {config.experiments_max_takes}"
     )
+    read_tasks = [read_task(t) for t in tasks]
+    verdicts = {sha: v for task in read_tasks for sha, v in task.verdicts().items()}
     sections = []
     for take, derived in takes:
         take = Path(take)
+        verdict = verdicts.get(_sha256_or_none(take)) if verdicts else None
         s = read_section(
             take,
             None if derived is None else Path(derived),
@@ -181,6 +202,7 @@ def write_report(
             run_experiments=run,
             error=errors.get(take),
             overview=len(takes) > 1,
+            task=verdict,
         )
         sections.append(s)
         if on_take:
@@ -189,6 +211,14 @@ def write_report(
         sections.sort(key=lambda s: s.report.rank())
     distributions = archive_distributions([s.report for s in sections]) if len(sections) > 1 else None
     made_at = dt.datetime.now(dt.UTC).isoformat(timespec="seconds")
-    inputs = inputs_digest(takes, config, errors)
-    write_text_atomic(Path(out), render(sections, distributions, made_at, inputs))
+    inputs = inputs_digest(takes, config, errors, tasks)
+    task_parts = [(task, task_figures(task, config.max_points)) for task in read_tasks]
+    write_text_atomic(Path(out), render(sections, distributions, made_at, inputs, task_parts))
     return [s.report for s in sections]
+
+
+def _sha256_or_none(take: Path) -> str | None:
+    try:
+        return sha256_file(take)
+    except OSError:
+        return None

@@ -25,6 +25,7 @@ The modules:
 - :mod:`~demoreel.replay.report.figures.dmp` the DMP stage's figures
 - :mod:`~demoreel.replay.report.figures.take` a take's figures in order, and its overview
 - :mod:`~demoreel.replay.report.figures.archive` the distributions across an archive's takes
+- :mod:`~demoreel.replay.report.figures.task` a task's takes on its phase, scores and plans
 """
 
 from demoreel.replay.report.figures.archive import archive_distributions
@@ -40,6 +41,7 @@ from demoreel.replay.report.figures.dmp import early_turn, endpoint_paths, plans
 from demoreel.replay.report.figures.ik import ik_joints, ik_residuals, ik_speed
 from demoreel.replay.report.figures.parts import Figure, Rounded, decimate, downsample, truth_on_windows, values
 from demoreel.replay.report.figures.take import overview, take_figures
+from demoreel.replay.report.figures.task import task_figures, task_plans, task_scores, task_takes
 
 __all__ = [
     "Figure",
@@ -61,6 +63,10 @@ __all__ = [
     "spread_histogram",
     "spread_histograms",
     "take_figures",
+    "task_figures",
+    "task_plans",
+    "task_scores",
+    "task_takes",
     "truth_on_windows",
     "values",
 ]
