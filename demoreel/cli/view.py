@@ -77,27 +77,34 @@ def view(
 ) -> None:
     """Show takes in Rerun: skeleton, cleaned poses, the Baxter arm, DMP plans and series.
 
-    Each take is its own recording in the same viewer. TAKES are take files or folders of them.
+    Each take is its own recording in the same viewer. TAKES are take files or folders of them,
+    or task files (`demoreel learn`): the takes on the task's phase, its mean and band, its plans
+    on the arm.
     """
     from demoreel.replay.rerun.recording import ViewOptions, build_recording
     from demoreel.replay.take_view import load_view
 
     paths = take_paths(takes)
-    if derived is not None and len(paths) > 1:
+    tasks = [p for p in paths if p.name.endswith(".task.mcap")]
+    paths = [p for p in paths if p not in tasks]
+    if derived is not None and len(paths) + len(tasks) > 1:
         raise click.UsageError("--derived names the derived file of one take; give one take")
     if sum(bool(x) for x in (save, web, no_spawn)) > 1:
         raise click.UsageError("--save, --web and --no-spawn exclude each other")
     options = ViewOptions(person_offset_m=tuple(person_offset), plan=plan)
     if save is not None:
-        _save(paths, derived, save, options)
+        _save(paths, derived, save, options, tasks)
         return
     if not (web or no_spawn):
         _need_a_display()
     elif no_spawn:
         _need_a_viewer(url)
     views = [load_view(p, derived) for p in paths]
+    read_tasks = [_read_task(p) for p in tasks]
 
     import rerun as rr
+
+    from demoreel.replay.rerun.task import build_task_recording
 
     # `rec.spawn` runs the `rerun` found on PATH: the one installed beside this interpreter
     # (.venv/bin) goes first, so `.venv/bin/demoreel view` works without activating the venv.
@@ -121,6 +128,7 @@ def view(
             _need_a_viewer(SPAWNED_VIEWER, wait_s=20.0, what="the spawned Rerun viewer did not start")
 
     recs = [build_recording(v, options, sink=sink) for v in views]
+    recs += [build_task_recording(t, sink=sink) for t in read_tasks]
     for rec in recs:
         rec.flush()
     if web:
@@ -139,21 +147,33 @@ def view(
     click.echo(f"sent {len(recs)} recording(s) to the viewer")
 
 
-def _save(paths: list[Path], derived: Path | None, save: Path, options) -> None:
-    """``view --save``: one ``.rrd`` per take, at ``save`` or (several takes, or an existing
+def _read_task(path: Path):
+    from demoreel.pipeline.taskfile.file import read_task
+
+    return read_task(path)
+
+
+def _save(paths: list[Path], derived: Path | None, save: Path, options, tasks: list[Path] = ()) -> None:
+    """``view --save``: one ``.rrd`` per take or task, at ``save`` or (several, or an existing
     folder) as NAME.rrd inside the folder ``save``; a folder made here goes again on failure."""
-    from demoreel.replay.rerun.save import save_rrd, viewer_command
+    from demoreel.replay.rerun.save import save_recording, save_rrd, viewer_command
+    from demoreel.replay.rerun.task import build_task_recording
     from demoreel.replay.take_view import load_view
     from demoreel.schemas.outputs import RRD, check_distinct, check_output, made_output_folder
 
-    with made_output_folder(save if len(paths) > 1 or save.is_dir() else None) as folder:
-        outs = [folder / f"{p.name.removesuffix('.mcap')}.rrd" for p in paths] if folder else [save]
+    items = [*paths, *tasks]
+    with made_output_folder(save if len(items) > 1 or save.is_dir() else None) as folder:
+        outs = [folder / f"{p.name.removesuffix('.mcap')}.rrd" for p in items] if folder else [save]
         check_distinct(outs)
         for out in outs:
-            check_output(out, RRD, inputs=paths, replace=True, hint="choose another --save")
+            check_output(out, RRD, inputs=items, replace=True, hint="choose another --save")
         views = [load_view(p, derived) for p in paths]
-        for v, out in zip(views, outs, strict=True):
+        for v, out in zip(views, outs, strict=False):
             save_rrd(v, out, options)
+            click.echo(f"wrote {out}  (open it: {viewer_command()} {out})")
+        for p, out in zip(tasks, outs[len(paths) :], strict=True):
+            task = _read_task(p)
+            save_recording(lambda sink, task=task: build_task_recording(task, sink=sink), out, [p])
             click.echo(f"wrote {out}  (open it: {viewer_command()} {out})")
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import os
 import sys
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import rerun as rr
@@ -24,8 +25,18 @@ def save_rrd(view: TakeView, out: str | Path, options: ViewOptions = ViewOptions
     sink: when a disk fills, that sink's writer thread dies and rerun can wait for it forever;
     here a full disk is an ``OSError`` naming ``out``, with nothing left behind.
     """
-    out = Path(out)
     inputs = [view.take.path] + ([view.derived.path] if view.derived is not None and view.derived.path else [])
+    return save_recording(lambda sink: build_recording(view, options, sink=sink, **kw), out, inputs)
+
+
+def save_recording(
+    build: Callable[[Callable[[rr.RecordingStream, rrb.Blueprint], None]], rr.RecordingStream],
+    out: str | Path,
+    inputs: Sequence[Path],
+) -> Path:
+    """Write the recording ``build(sink)`` makes to ``out`` (see :func:`save_rrd`): a take's or a
+    task's (:func:`demoreel.replay.rerun.task.build_task_recording`)."""
+    out = Path(out)
     check_output(out, RRD, inputs=inputs, replace=True, hint="choose another --save")
     streams: list[rr.BinaryStream] = []
 
@@ -34,7 +45,7 @@ def save_rrd(view: TakeView, out: str | Path, options: ViewOptions = ViewOptions
         rec.send_blueprint(bp, make_active=False, make_default=True)
 
     try:
-        rec = build_recording(view, options, sink=to_memory, **kw)
+        rec = build(to_memory)
         rec.flush()
     finally:  # drained on failure too: rerun warns about a stream dropped with data in it
         data = (streams[0].read(flush=True) if streams else None) or b""
