@@ -89,6 +89,7 @@ nav:
       - experiments: commands/experiments.md
       - export: commands/export.md
       - reprocess: commands/reprocess.md
+      - learn: commands/learn.md
       - view: commands/view.md
       - inspect: commands/inspect.md
       - report: commands/report.md
@@ -98,6 +99,7 @@ nav:
           - formats/index.md
           - Take: formats/take.md
           - Derived file: formats/derived.md
+          - Task file: formats/task.md
           - Kinect CSV: formats/kinect-csv.md
           - NTU .skeleton: formats/ntu.md
           - UDP wire format: formats/wire.md
@@ -114,5 +116,6 @@ nav:
       - "Stage: cleaning": stages/clean.md
       - "Stage: inverse kinematics": stages/ik.md
       - "Stage: DMPs and plans": stages/dmp.md
+      - "Tasks: one primitive from many takes": stages/task.md
   - Performance: performance.md
   - Development: development.md

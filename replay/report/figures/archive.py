@@ -17,7 +17,10 @@ def archive_distributions(reports: Sequence[TakeReport]) -> Figure | None:
     read = [r for r in reports if r.summary is not None and r.checks]
     if not read:
         return None
-    first = read[0].checks
+    # a check by its label, from the first take that has it (a task's applies to its takes only)
+    first = list({c.label: c for rep in reversed(read) for c in rep.checks}.values())
+    order = {c.label: i for rep in read for i, c in enumerate(rep.checks)}
+    first.sort(key=lambda c: order[c.label])
     cols, n_rows = 3, -(-len(first) // 3)
     gap_x, gap_y = 0.07, 0.5 / n_rows
     w, h = (1 - gap_x * (cols - 1)) / cols, (1 - gap_y * (n_rows - 1)) / n_rows
@@ -37,7 +40,8 @@ def archive_distributions(reports: Sequence[TakeReport]) -> Figure | None:
         layout["annotations"].append(
             parts.label(check.label + (f" ({unit})" if unit else ""), left + w / 2, top, "center")
         )
-        v = np.array([rep.checks[i].value for rep in read if rep.checks[i].value is not None], np.float64) * scale
+        found = [next((x.value for x in rep.checks if x.label == check.label), None) for rep in read]
+        v = np.array([x for x in found if x is not None], np.float64) * scale
         data.append(
             {
                 "type": "histogram",

@@ -174,3 +174,25 @@ def test_a_take_whose_ik_failed_is_named(processed):
         take_samples(take, "0" * 64, "kinect_v2", dataclasses.replace(d, ik_status=failed), 0.9)
     assert Path(err.value.path) == take
     assert take_samples(take, "0" * 64, "kinect_v2", d, 0.9).demo.names[0] == "right_s0"
+
+
+@pytest.mark.slow
+def test_reprocess_shows_the_verdicts_in_the_summary_table_and_the_report(archive, learned, tmp_path, cli):
+    import csv
+
+    out, _ = learned
+    where = tmp_path / "archive"
+    where.mkdir()
+    for p in archive.glob("*.mcap"):
+        (where / p.name).write_bytes(p.read_bytes())
+    (where / out.name).write_bytes(out.read_bytes())  # the task file beside its takes
+    proc = cli("reprocess", where, "--preset", "pour", "--workers", "1")
+    assert proc.returncode == 0, proc.stderr
+    rows = {Path(r["take"]).name: r for r in csv.DictReader((where / "summary.csv").open())}
+    assert len(rows) == len(SEEDS) + 1  # the task file is not taken for a take
+    assert {n for n, r in rows.items() if r["task_outlier"] == "true"} == set(BAD.values())
+    assert rows["pour-01.mcap"]["task"] == out.name and rows["pour-01.mcap"]["task_outlier"] == "false"
+    assert "off by up to" in rows[BAD[17]]["task_outlier_reason"]
+    assert rows["pick-01.mcap"]["task"] == ""  # a take no task lists
+    html = (where / "report.html").read_text()
+    assert "Task pour" in html and "task outlier: leave-one-out score" in html
