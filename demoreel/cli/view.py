@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import functools
 import os
 import socket
 import sys
 import time
+from collections.abc import Sequence
 from pathlib import Path
 from urllib.parse import quote, urlparse
 
@@ -147,17 +149,22 @@ def view(
     click.echo(f"sent {len(recs)} recording(s) to the viewer")
 
 
+def _task_recording(task, sink):
+    from demoreel.replay.rerun.task import build_task_recording
+
+    return build_task_recording(task, sink=sink)
+
+
 def _read_task(path: Path):
     from demoreel.pipeline.taskfile.file import read_task
 
     return read_task(path)
 
 
-def _save(paths: list[Path], derived: Path | None, save: Path, options, tasks: list[Path] = ()) -> None:
+def _save(paths: list[Path], derived: Path | None, save: Path, options, tasks: Sequence[Path] = ()) -> None:
     """``view --save``: one ``.rrd`` per take or task, at ``save`` or (several, or an existing
     folder) as NAME.rrd inside the folder ``save``; a folder made here goes again on failure."""
     from demoreel.replay.rerun.save import save_recording, save_rrd, viewer_command
-    from demoreel.replay.rerun.task import build_task_recording
     from demoreel.replay.take_view import load_view
     from demoreel.schemas.outputs import RRD, check_distinct, check_output, made_output_folder
 
@@ -173,7 +180,7 @@ def _save(paths: list[Path], derived: Path | None, save: Path, options, tasks: l
             click.echo(f"wrote {out}  (open it: {viewer_command()} {out})")
         for p, out in zip(tasks, outs[len(paths) :], strict=True):
             task = _read_task(p)
-            save_recording(lambda sink, task=task: build_task_recording(task, sink=sink), out, [p])
+            save_recording(functools.partial(_task_recording, task), out, [p])
             click.echo(f"wrote {out}  (open it: {viewer_command()} {out})")
 
 

@@ -75,6 +75,11 @@ def _rmse(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.sqrt(np.mean((a - b) ** 2)))
 
 
+def _mean_rmse(predictions: Sequence[np.ndarray], target: np.ndarray, rows: np.ndarray) -> float:
+    """The mean over ``predictions`` of each one's RMSE against ``target`` at ``rows``; NaN for none."""
+    return float(np.mean([_rmse(p[rows], target[rows]) for p in predictions])) if predictions else math.nan
+
+
 def dmp_prediction(model: DmpModel, start: np.ndarray, goal: np.ndarray, phase: np.ndarray) -> np.ndarray:
     """(N, J) a DMP planned from ``start`` to ``goal`` (J,) at phases (N,) of its own duration."""
     r = dmp.rollout(model, start, goal)
@@ -105,16 +110,17 @@ def leave_one_out(
         pred = pm.trajectories(model, given.mean, z)[0]
         # the DMP's own time normalised: the left-out take's samples at their time over its length
         z_time = t.time_s / t.time_s[-1]
-        dmp_preds = [dmp_prediction(dmps[k], y[0], y[-1], z_time) for k in others if dmps[k] is not None]
+        dmp_preds = [dmp_prediction(m, y[0], y[-1], z_time) for m in (dmps[k] for k in others) if m is not None]
         meas = t.measured
-        row = dict(
-            take=t.name,
-            promp_rmse_rad=_rmse(pred[meas], y[meas]),
-            dmp_rmse_rad=float(np.mean([_rmse(p[meas], y[meas]) for p in dmp_preds])) if dmp_preds else math.nan,
-        )
         gt = None if truth is None else truth[i]
-        if gt is not None:
-            row["promp_truth_rmse_rad"] = _rmse(pred, gt)
-            row["dmp_truth_rmse_rad"] = float(np.mean([_rmse(p, gt) for p in dmp_preds])) if dmp_preds else math.nan
-        rows.append(HeldOut(**row))
+        everywhere = np.ones(len(y), bool)
+        rows.append(
+            HeldOut(
+                take=t.name,
+                promp_rmse_rad=_rmse(pred[meas], y[meas]),
+                dmp_rmse_rad=_mean_rmse(dmp_preds, y, meas),
+                promp_truth_rmse_rad=math.nan if gt is None else _rmse(pred, gt),
+                dmp_truth_rmse_rad=math.nan if gt is None else _mean_rmse(dmp_preds, gt, everywhere),
+            )
+        )
     return Evaluation(tuple(rows))

@@ -78,7 +78,7 @@ def plan_task(
 
     model = task.model
     promp = model.promp
-    ik = plan_ik_config(dataclasses.replace(ik, tip=model.tip), "tracks")
+    ik = plan_ik_config(dataclasses.replace(ik, tip=model.tip), "tracks")  # type: ignore[arg-type]
     chain = kinematics.baxter_right_arm(model.tip)
     tool = tool_target_rotation(np.array([0.0, 0.0, 0.0, 1.0]), ik)[0]
     typical = task.takes[_typical(task)]
@@ -192,8 +192,8 @@ def with_plans(task: Task, planned: Sequence[TaskPlan]) -> Task:
     for p in planned:
         name = p.status.name
         status[name] = p.status
-        for table, value in ((plans, p.plan), (paths, p.path), (bands, p.band)):
+        for table in (plans, paths, bands):
             table.pop(name, None)
-            if value is not None:
-                table[name] = value
+        if p.plan is not None and p.path is not None and p.band is not None:
+            plans[name], paths[name], bands[name] = p.plan, p.path, p.band
     return dataclasses.replace(task, plans=plans, plan_paths=paths, plan_bands=bands, plan_status=status)

@@ -149,8 +149,11 @@ def choose_basis_count(phases: list[np.ndarray], values: list[np.ndarray], overl
         for k in range(_CV_FOLDS):
             tr_z, tr_y, te = [], [], []
             for z, y in zip(phases, values, strict=True):
-                test = (np.arange(len(z)) % _CV_FOLDS == k) & (np.arange(len(z)) > 0) & (np.arange(len(z)) < len(z) - 1)
-                tr_z.append(z[~test]), tr_y.append(y[~test]), te.append((z[test], y[test]))
+                i = np.arange(len(z))
+                test = (i % _CV_FOLDS == k) & (i > 0) & (i < len(z) - 1)
+                tr_z.append(z[~test])
+                tr_y.append(y[~test])
+                te.append((z[test], y[test]))
             fits = fit_takes(tr_z, tr_y, count, overlap, ridge)
             for w, (z, y) in zip(fits.weights, te, strict=True):
                 if len(z):

@@ -136,8 +136,8 @@ def decode_take(payload: bytes, joints: int, path: str | Path = "") -> TaskTake:
     t, z = np.array(m.time_s, np.float64), np.array(m.phase, np.float64)
     q = np.array(m.positions, np.float64)
     ok = n >= 2 and len(z) == n and len(m.measured) == n and len(q) == n * joints
-    ok = ok and np.isfinite(t).all() and np.isfinite(z).all() and np.isfinite(q).all()
-    ok = ok and bool(np.all(np.diff(t) > 0)) and bool(np.all(np.diff(z) >= 0)) and z[0] >= 0 and z[-1] <= 1
+    ok = ok and bool(np.isfinite(t).all() and np.isfinite(z).all() and np.isfinite(q).all())
+    ok = ok and bool(np.all(np.diff(t) > 0) and np.all(np.diff(z) >= 0) and z[0] >= 0 and z[-1] <= 1)
     if not ok:
         raise InputError(path, TAKES_TOPIC, f"take {m.name!r}: samples that are not finite, in order and one per time")
     return TaskTake(

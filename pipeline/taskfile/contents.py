@@ -170,7 +170,7 @@ class TaskVerdict:
     outlier: bool
     reason: str
 
-    def columns(self) -> dict[str, str | float | bool]:
+    def columns(self) -> dict[str, str | float | bool | None]:
         """The summary table's task columns."""
         return {
             "task": self.task,

@@ -132,7 +132,7 @@ class Check:
         num, den = (self.value, self.threshold) if self.kind == "max" else (self.threshold, self.value)
         if not self.flagged:
             return 0.0
-        if self.unit == "sd":  # a score below a negative threshold: how many times past it
+        if self.unit == "sd" and self.value is not None:  # a score below a negative threshold: times past it
             return abs(self.value / self.threshold) if self.threshold else float("inf")
         return num / den if den > 0 else float("inf")
 

@@ -192,7 +192,7 @@ def write_report(
     sections = []
     for take, derived in takes:
         take = Path(take)
-        verdict = verdicts.get(_sha256_or_none(take)) if verdicts else None
+        verdict = verdicts.get(_sha256_or_none(take) or "") if verdicts else None
         s = read_section(
             take,
             None if derived is None else Path(derived),

@@ -18,6 +18,7 @@ The robot and the arm are logged with the take recording's own functions
 
 from __future__ import annotations
 
+import functools
 import uuid
 from collections.abc import Callable
 
@@ -79,6 +80,11 @@ def _on_phase(rec, path: str, t: np.ndarray, values: np.ndarray, name: str, rgb,
     rec.send_columns(path, indexes=[rr.TimeColumn(TIME, duration=tt)], columns=rr.Scalars.columns(scalars=v))
 
 
+def _points(xyz: np.ndarray, sl: slice) -> list:
+    """The rows ``sl`` of positions (N, 3) as a points column."""
+    return list(rr.Points3D.columns(positions=xyz[sl]))
+
+
 def _summary(task: Task) -> str:
     m = task.model
     lines = [f"# Task {m.label}", "", f"{len(task.takes)} takes, learned from {sum(t.used for t in task.takes)}; "
@@ -111,16 +117,16 @@ def build_task_recording(
     z = np.linspace(0.0, 1.0, _PHASES)
     mean, sd = pm.mean_trajectory(p, z), pm.std_trajectory(p, z)
     for j, joint in enumerate(p.names):
-        for t in task.takes:
-            rgb = _OUTLIER_RGB if t.outlier else _TAKE_RGB
+        for take in task.takes:
+            rgb = _OUTLIER_RGB if take.outlier else _TAKE_RGB
             _on_phase(
                 rec,
-                f"/series/{joint}/takes/{t.name}",
-                t.phase * tau,
-                t.positions[:, j],
-                t.name,
+                f"/series/{joint}/takes/{take.name}",
+                take.phase * tau,
+                take.positions[:, j],
+                take.name,
                 rgb,
-                2.0 if t.outlier else 1.0,
+                2.0 if take.outlier else 1.0,
             )
         _on_phase(rec, f"/series/{joint}/mean", z * tau, mean[:, j], "model mean", _MEAN_RGB, 2.5)
         _on_phase(rec, f"/series/{joint}/band/lower", z * tau, mean[:, j] - 2 * sd[:, j], "model -2σ", _BAND_RGB)
@@ -155,7 +161,7 @@ def build_task_recording(
             rr.Points3D.from_fields(colors=[rgb], radii=0.025),
             static=True,
         )
-        _send(rec, f"/plan/{name}/tip", t, lambda sl, xyz=xyz: rr.Points3D.columns(positions=xyz[sl]))
+        _send(rec, f"/plan/{name}/tip", t, functools.partial(_points, xyz))
     arm_t, arm_q = (plans[0][1].time_from_start_s, plans[0][1].positions) if plans else (z * tau, mean)
     _log_arm(rec, joints, "/robot/joints", arm_t, arm_q, _rows(arm_t, 180.0))
     rec.log("/summary", rr.TextDocument(_summary(task), media_type=rr.MediaType.MARKDOWN), static=True)
