@@ -270,26 +270,44 @@ def _finish(job: _Job) -> PlanOutcome:
         t, position, velocity = _grid(_joint_rollout(job))
         reference = p.joint_reference
     plan = JointPlan(p.model.stamp_ns, p.model.names, t, np.ascontiguousarray(position), np.ascontiguousarray(velocity))
-    tip_p, tip_R = kinematics.forward_kinematics(p.chain, plan.positions)
-    path = PoseSeries(p.model.stamp_ns + np.round(t * 1e9).astype(np.int64), tip_p, _quat(tip_R), ROBOT_FRAME)
     _, _, goal_p, goal_R = p.targets(q)
-    pos_err, ang_err = kinematics.pose_residuals(tip_p[-1:], tip_R[-1:], goal_p[None], (goal_R @ p.tool)[None])
+    path, status, fields = measured(plan, p.chain, goal_p, goal_R @ p.tool, reference, joint_mse(plan, p.demo))
+    return PlanOutcome(plan, path, _status(job, status, **fields))
+
+
+def measured(
+    plan: JointPlan,
+    chain: kinematics.SerialChain,
+    goal_m: np.ndarray,
+    goal_tip_rotation: np.ndarray,
+    reference: np.ndarray,
+    joint_mse_rad2: float,
+) -> tuple[PoseSeries, str, dict]:
+    """A planned trajectory's endpoint path (stamped from ``plan.stamp_ns``), its status (``ok``
+    or ``limits-violated``) and the :class:`PlanStatus` fields that measure it: the final error
+    against the goal (position (3,), tip rotation (3, 3)), the largest joint speed, the
+    early-turn measure against ``reference`` (M, 3, 3) tip rotations, the velocity jumps and
+    the first limit violation; ``joint_mse_rad2`` as the caller measured it. A DMP plan's and
+    a task plan's alike."""
+    t = plan.time_from_start_s
+    velocity = np.zeros_like(plan.positions) if plan.velocities is None else plan.velocities
+    tip_p, tip_R = kinematics.forward_kinematics(chain, plan.positions)
+    path = PoseSeries(plan.stamp_ns + np.round(t * 1e9).astype(np.int64), tip_p, _quat(tip_R), ROBOT_FRAME)
+    pos_err, ang_err = kinematics.pose_residuals(tip_p[-1:], tip_R[-1:], goal_m[None], goal_tip_rotation[None])
     turn = early_turn(t, tip_p, tip_R, reference)
-    speed = np.abs(plan.velocities)
-    metrics = dict(
-        joint_mse_rad2=joint_mse(plan, p.demo),
+    speed = np.abs(velocity)
+    fields = dict(
+        joint_mse_rad2=joint_mse_rad2,
         final_position_error_m=float(pos_err[0]),
         final_orientation_error_deg=float(ang_err[0]),
         max_joint_speed_rad_s=float(speed.max()),
         translation_done_s=turn.translation_done_s,
         rho=turn.rho,
         rho_relative=turn.rho_relative,
-        max_velocity_jump_fraction=velocity_jump(plan.velocities) / max(float(speed.max()), 1e-12),
+        max_velocity_jump_fraction=velocity_jump(velocity) / max(float(speed.max()), 1e-12),
     )
-    v = first_violation(plan, p.chain)
-    if v is None:
-        return PlanOutcome(plan, path, _status(job, PLAN_OK, **metrics))
-    return PlanOutcome(plan, path, _status(job, PLAN_LIMITS_VIOLATED, **v, **metrics))
+    v = first_violation(plan, chain)
+    return path, (PLAN_OK if v is None else PLAN_LIMITS_VIOLATED), {**fields, **(v or {})}
 
 
 def velocity_jump(velocity: np.ndarray) -> float:

@@ -24,9 +24,8 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from demoreel.pipeline.config import DmpConfig, IkConfig, PlanQuery, TaskConfig
-from demoreel.pipeline.contents import PLAN_IK_FAILED, PLAN_LIMITS_VIOLATED, PLAN_OK, ROBOT_FRAME, JointPlan, PlanStatus
-from demoreel.pipeline.dmp.early_turn import early_turn
-from demoreel.pipeline.dmp.plan import first_violation, moved_endpoints, plan_ik_config, velocity_jump
+from demoreel.pipeline.contents import PLAN_IK_FAILED, JointPlan, PlanStatus
+from demoreel.pipeline.dmp.plan import measured, moved_endpoints, plan_ik_config
 from demoreel.pipeline.ik.targets import tool_target_rotation
 from demoreel.pipeline.robot import kinematics
 from demoreel.pipeline.task import promp as pm
@@ -163,27 +162,10 @@ def _finish(task, query, vias, source, mine, t, z, prior_q, prior_R, chain, tool
         observed_phase=phases,
         observed_joints=joints,
     )
-    tip_p, tip_R = kinematics.forward_kinematics(chain, q)
-    path = PoseSeries(np.round(t * 1e9).astype(np.int64), tip_p, Rotation.from_matrix(tip_R).as_quat(), ROBOT_FRAME)
     goal_target = mine[1][2][0]
     goal_R = Rotation.from_quat(goal_target[1][0]).as_matrix() @ tool
-    pos_err, ang_err = kinematics.pose_residuals(tip_p[-1:], tip_R[-1:], goal_target[0], goal_R[None])
-    turn = early_turn(t, tip_p, tip_R, prior_R)
-    speed = np.abs(qd)
-    metrics = dict(
-        joint_mse_rad2=float(np.mean((q - prior_q) ** 2)),
-        final_position_error_m=float(pos_err[0]),
-        final_orientation_error_deg=float(ang_err[0]),
-        max_joint_speed_rad_s=float(speed.max()),
-        translation_done_s=turn.translation_done_s,
-        rho=turn.rho,
-        rho_relative=turn.rho_relative,
-        max_velocity_jump_fraction=velocity_jump(qd) / max(float(speed.max()), 1e-12),
-    )
-    v = first_violation(plan, chain)
-    if v is None:
-        return TaskPlan(plan, path, band, _status(query, source, PLAN_OK, **metrics))
-    return TaskPlan(plan, path, band, _status(query, source, PLAN_LIMITS_VIOLATED, **v, **metrics))
+    path, status, fields = measured(plan, chain, goal_target[0][0], goal_R, prior_R, float(np.mean((q - prior_q) ** 2)))
+    return TaskPlan(plan, path, band, _status(query, source, status, **fields))
 
 
 def with_plans(task: Task, planned: Sequence[TaskPlan]) -> Task:

@@ -417,6 +417,21 @@ def _plan_tip(view: TakeView) -> str:
     return IkConfig().tip
 
 
+def _log_plan_endpoint(rec: rr.RecordingStream, name: str, xyz: np.ndarray, time_s: np.ndarray, rgb) -> None:
+    """A plan's endpoint path ``xyz`` (N, 3) in ``base``, ``/plan/NAME/path``, and its tip moving
+    along it at ``time_s`` (N,), ``/plan/NAME/tip`` (a take's plans and a task's)."""
+    rec.log(
+        f"/plan/{name}/path",
+        rr.CoordinateFrame("base"),
+        rr.LineStrips3D([xyz], colors=[rgb], radii=0.006, labels=[name]),
+        static=True,
+    )
+    rec.log(
+        f"/plan/{name}/tip", rr.CoordinateFrame("base"), rr.Points3D.from_fields(colors=[rgb], radii=0.025), static=True
+    )
+    _send(rec, f"/plan/{name}/tip", time_s, lambda sl: rr.Points3D.columns(positions=xyz[sl]))
+
+
 def _log_plans(rec: rr.RecordingStream, view: TakeView, opt: ViewOptions, assets: robot.RobotAssets) -> None:
     from demoreel.pipeline.robot import kinematics
 
@@ -440,20 +455,7 @@ def _log_plans(rec: rr.RecordingStream, view: TakeView, opt: ViewOptions, assets
             chain = chain or kinematics.baxter_right_arm(_plan_tip(view))
             xyz, _ = kinematics.forward_kinematics(chain, q)
             pt = t
-        rgb = PLAN_RGB[n_plan % len(PLAN_RGB)]
-        rec.log(
-            f"/plan/{name}/path",
-            rr.CoordinateFrame("base"),
-            rr.LineStrips3D([xyz], colors=[rgb], radii=0.006, labels=[name]),
-            static=True,
-        )
-        rec.log(
-            f"/plan/{name}/tip",
-            rr.CoordinateFrame("base"),
-            rr.Points3D.from_fields(colors=[rgb], radii=0.025),
-            static=True,
-        )
-        _send(rec, f"/plan/{name}/tip", pt, lambda sl, xyz=xyz: rr.Points3D.columns(positions=xyz[sl]))
+        _log_plan_endpoint(rec, name, xyz, pt, PLAN_RGB[n_plan % len(PLAN_RGB)])
         if opt.plan == name:
             ghost = rr.urdf.UrdfTree.from_file_path(
                 assets.ghost_urdf,

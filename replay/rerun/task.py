@@ -18,7 +18,6 @@ The robot and the arm are logged with the take recording's own functions
 
 from __future__ import annotations
 
-import functools
 import uuid
 from collections.abc import Callable
 
@@ -36,9 +35,9 @@ from demoreel.replay.rerun.recording import (
     JOINT_RGB,
     PLAN_RGB,
     _log_arm,
+    _log_plan_endpoint,
     _log_robot,
     _rows,
-    _send,
     _series,
 )
 
@@ -78,11 +77,6 @@ def _on_phase(rec, path: str, t: np.ndarray, values: np.ndarray, name: str, rgb,
     ok = np.isfinite(values)
     v, tt = values[ok], t[ok]
     rec.send_columns(path, indexes=[rr.TimeColumn(TIME, duration=tt)], columns=rr.Scalars.columns(scalars=v))
-
-
-def _points(xyz: np.ndarray, sl: slice) -> list:
-    """The rows ``sl`` of positions (N, 3) as a points column."""
-    return list(rr.Points3D.columns(positions=xyz[sl]))
 
 
 def _summary(task: Task) -> str:
@@ -149,19 +143,7 @@ def build_task_recording(
                 )
         path = task.plan_paths.get(name)
         xyz = path.position if path is not None else kinematics.forward_kinematics(chain, plan.positions)[0]
-        rec.log(
-            f"/plan/{name}/path",
-            rr.CoordinateFrame("base"),
-            rr.LineStrips3D([xyz], colors=[rgb], radii=0.006, labels=[name]),
-            static=True,
-        )
-        rec.log(
-            f"/plan/{name}/tip",
-            rr.CoordinateFrame("base"),
-            rr.Points3D.from_fields(colors=[rgb], radii=0.025),
-            static=True,
-        )
-        _send(rec, f"/plan/{name}/tip", t, functools.partial(_points, xyz))
+        _log_plan_endpoint(rec, name, xyz, t, rgb)
     arm_t, arm_q = (plans[0][1].time_from_start_s, plans[0][1].positions) if plans else (z * tau, mean)
     _log_arm(rec, joints, "/robot/joints", arm_t, arm_q, _rows(arm_t, 180.0))
     rec.log("/summary", rr.TextDocument(_summary(task), media_type=rr.MediaType.MARKDOWN), static=True)
