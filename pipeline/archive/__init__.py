@@ -9,13 +9,17 @@ The modules, in the order a run uses them:
 - :mod:`~demoreel.pipeline.archive.pool` where tasks run: :class:`LocalPool` (worker
   processes) or :class:`DaskPool` (a Dask cluster)
 - :mod:`~demoreel.pipeline.archive.table` ``summary.parquet`` / ``summary.csv``, one row a take
-- :mod:`~demoreel.pipeline.archive.reprocess` :func:`reprocess`, the whole run
+- :mod:`~demoreel.pipeline.archive.reprocess` :func:`reprocess`, the whole run (and
+  :func:`derive`, its classify-and-run step)
+- :mod:`~demoreel.pipeline.archive.learn` :func:`learn_archive`: one task from the takes of a
+  label (``demoreel learn``), their derived files made or reused by :func:`derive`
 
 The archive's HTML report is the replay layer's (:func:`demoreel.replay.report.archive_report`).
 """
 
 from demoreel.pipeline.archive.batch import BATCH_BYTES, Batch, BatchTake, plan_batches, process_batch
-from demoreel.pipeline.archive.find import ArchiveTake, find_takes, summary_folder
+from demoreel.pipeline.archive.find import ArchiveTake, find_takes, find_tasks, summary_folder
+from demoreel.pipeline.archive.learn import LearnRun, learn_archive
 from demoreel.pipeline.archive.pool import DaskPool, LocalPool, plain_heap
 from demoreel.pipeline.archive.reprocess import (
     DEFAULT_BATCH,
@@ -23,6 +27,7 @@ from demoreel.pipeline.archive.reprocess import (
     SUMMARY_NAMES,
     ArchiveRun,
     default_workers,
+    derive,
     reprocess,
 )
 from demoreel.pipeline.archive.table import (
@@ -54,11 +59,15 @@ __all__ = [
     "Batch",
     "BatchTake",
     "DaskPool",
+    "LearnRun",
     "LocalPool",
     "TakeRow",
     "Timing",
     "default_workers",
+    "derive",
     "find_takes",
+    "find_tasks",
+    "learn_archive",
     "plain_heap",
     "plan_batches",
     "process_batch",
