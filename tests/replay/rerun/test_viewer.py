@@ -101,7 +101,7 @@ def test_headless_viewer_shows_the_arm_move(rrd, viewer, artifacts):
 
     wait_for(loaded, timeout=300, what="the recording to finish loading", poll_s=0.25)
     state = viewer.get_state()
-    assert {t.name for t in state.recordings[0].timelines} == {"time", "frame"}
+    assert {t.name for t in state.recordings[0].timelines} == {"time", "frame", "window"}
     (view3d,) = [v for v in state.views if v.view_class == "3D"]
     assert {v.view_class for v in state.views} >= {"3D", "TimeSeries", "TextDocument"}  # the embedded blueprint
 
@@ -162,4 +162,4 @@ def test_view_sends_each_take_as_its_own_recording(tmp_path, viewer, cli):
     wait_for(both_arrived, timeout=300, what="both recordings", poll_s=0.25)
     recs = viewer.get_state().recordings
     assert len({r.store_id for r in recs}) == 2
-    assert all({t.name for t in r.timelines} == {"time", "frame"} for r in recs)
+    assert all({t.name for t in r.timelines} == {"time", "frame", "window"} for r in recs)
