@@ -6,7 +6,7 @@ every pose is reachable and a continuous solution exists. Printed side by side:
 
 - success and the largest joint jump between consecutive poses, per mode, over the set; how
   many trajectories jump by more than 0.5 rad;
-- process CPU time of a 200-pose take in ``tracks`` mode (goal: at most 2 s), torch threads 1;
+- process CPU time of a 200-pose take in ``tracks`` mode (goal: at most 2 s);
 - poses per second solving takes one at a time against 20, 60 and 120 takes in one batch
   (``solve_ik_batch``; goal: at least 10x), with the solver iterations and CPU time per
   iteration that explain the ratio.
@@ -55,15 +55,12 @@ def main() -> None:
     ap.add_argument("--batch-takes", type=int, nargs="+", default=[20, 60, 120], help="takes of 200 poses per batch")
     args = ap.parse_args()
 
-    import torch
-
     from demoreel.pipeline.ik import solve_ik, solve_ik_batch
 
     cfg = IkConfig()
     t0 = time.process_time()
-    solve_ik(*poses_of(smooth_joint_paths(1, 10, 0.1, seed=99))[0], cfg)  # imports torch + pk, builds the chain
-    print(f"first call (imports torch and pytorch-kinematics, parses the URDF): {time.process_time() - t0:.2f} s CPU")
-    print(f"torch threads: {cfg.torch_threads} (torch default here: {torch.get_num_threads()})")
+    solve_ik(*poses_of(smooth_joint_paths(1, 10, 0.1, seed=99))[0], cfg)  # parses the URDF, warms numpy up
+    print(f"first call (parses the URDF, builds the kernel's constants): {time.process_time() - t0:.2f} s CPU")
 
     for amplitude in (args.amplitude, args.hard_amplitude):
         targets = poses_of(smooth_joint_paths(args.trajectories, (100, 200), amplitude, seed=1))

@@ -98,7 +98,6 @@ class IkConfig:
     # Fixed rotation (fixed-axis roll, pitch, yaw in degrees) from the hand frame R = [n o a]
     # of /clean/pose to the tip link's frame: tip target = hand rotation * this rotation.
     tool_rotation_rpy_deg: tuple[_Degrees, _Degrees, _Degrees] = (0.0, 0.0, 0.0)
-    torch_threads: Annotated[int, Range(1, 64)] = 1
     seed: Annotated[int, Range(0, 2**32 - 1)] = 0
 
 
@@ -210,6 +209,12 @@ class ReportConfig:
 # Sections that are not stages: left out of the provenance (and its sha256).
 NOT_STAGES = ("report",)
 
+# Keys an earlier version had, and why they went: a TOML that sets one is told so; the config
+# recorded in an older derived file's provenance is read without them.
+RETIRED_KEYS = {
+    ("ik", "torch_threads"): "the IK no longer uses torch: it solves in numpy, on one thread",
+}
+
 
 @dataclass(frozen=True)
 class PipelineConfig:
@@ -303,6 +308,8 @@ def section_from_dict(cls: type, data: Any, where: str, prefix: str) -> Any:
     hints = typing.get_type_hints(cls, include_extras=True)
     names = {f.name for f in dataclasses.fields(cls)}
     for key in data:
+        if (prefix, key) in RETIRED_KEYS:
+            raise InputError(where, f"{prefix}.{key}", f"no longer a key ({RETIRED_KEYS[prefix, key]}); remove it")
         if key not in names:
             raise InputError(
                 where, f"{prefix}.{key}" if prefix else key, f"unknown key (known: {', '.join(sorted(names))})"
@@ -350,6 +357,18 @@ def config_from_dict(data: dict, where: str = "<config>") -> PipelineConfig:
             raise InputError(where, "preset", f"unknown preset {preset!r} (known: {', '.join(preset_names())})")
         data = _merge(_read_toml(PRESET_DIR / f"{preset}.toml"), data)
     return section_from_dict(PipelineConfig, data, where, "")
+
+
+def config_of_provenance(data: dict, where: str) -> PipelineConfig:
+    """The config a derived file's provenance records (parsed JSON), read like a TOML but
+    without the :data:`RETIRED_KEYS` an earlier version wrote there."""
+    data = {
+        section: {k: v for k, v in table.items() if (section, k) not in RETIRED_KEYS}
+        if isinstance(table, dict)
+        else table
+        for section, table in data.items()
+    }
+    return config_from_dict(data, where)
 
 
 def load_config(path: str | Path | None = None, preset: str | None = None) -> PipelineConfig:

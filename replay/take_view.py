@@ -21,7 +21,7 @@ import numpy as np
 
 from demoreel.pipeline.clean import frames
 from demoreel.pipeline.clean import windows as clean
-from demoreel.pipeline.config import CleanConfig, PipelineConfig, config_from_dict
+from demoreel.pipeline.config import CleanConfig, PipelineConfig, config_from_dict, config_of_provenance
 from demoreel.pipeline.contents import Derived
 from demoreel.pipeline.derived.file import derived_path_for, read_derived
 from demoreel.pipeline.derived.provenance import provenance_config
@@ -99,7 +99,7 @@ def _config_of_json(text: str) -> PipelineConfig | None:
     if not isinstance(data, dict):
         return None
     try:
-        return config_from_dict(data, "provenance")
+        return config_of_provenance(data, "provenance")
     except (ValueError, InputError):
         # a config from another code version: keep the cleaning keys this version knows
         known = {f.name for f in dataclasses.fields(CleanConfig)}

@@ -17,6 +17,7 @@ Every other package imports from here; nothing here imports them.
 - :mod:`~demoreel.schemas.errors` :class:`~demoreel.schemas.errors.InputError`, the one error
   bad input raises
 - :mod:`~demoreel.schemas.version` the package's version
+- :mod:`~demoreel.schemas.threads` one thread for the numeric libraries' pools
 """
 
 __all__ = [
@@ -29,6 +30,7 @@ __all__ = [
     "reader",
     "registry",
     "take",
+    "threads",
     "version",
     "writer",
 ]

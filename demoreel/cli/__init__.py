@@ -25,6 +25,7 @@ import click
 
 from demoreel import __version__
 from demoreel.schemas.errors import InputError
+from demoreel.schemas.threads import one_thread_environ
 
 # name -> "module:attribute" of a click command.
 COMMANDS = {
@@ -71,6 +72,7 @@ def cli() -> None:
 def main(argv: list[str] | None = None) -> int:
     """Entry point: bad input, a bad option and a failed write (a full disk, a read-only
     folder) are each one ``demoreel:`` line on stderr and exit status 2, never a traceback."""
+    one_thread_environ()  # before a command imports numpy
     try:
         # without standalone mode click returns a command's `Exit(code)` instead of raising it
         status = cli.main(args=argv, prog_name="demoreel", standalone_mode=False)

@@ -32,12 +32,13 @@ from typing import Any
 
 from demoreel.pipeline.derived.provenance import code_version
 from demoreel.schemas.errors import InputError
+from demoreel.schemas.threads import ONE_THREAD
 
 MAX_TRIES = 3
-# One core per worker: numpy's OpenBLAS and torch would otherwise each start a thread per core
-# in every worker (4 threads fighting over 2 cores made 2 workers slower than 1). Dask's
-# nanny sets the same for its workers (distributed.nanny.pre-spawn-environ).
-WORKER_ENVIRON = {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
+# One core per worker: numpy's OpenBLAS would otherwise start a thread per core in every
+# worker (4 threads fighting over 2 cores made 2 workers slower than 1). Dask's nanny sets
+# the same for its workers (distributed.nanny.pre-spawn-environ).
+WORKER_ENVIRON = ONE_THREAD
 STOP_GRACE_S = 10.0  # how long stopping workers get to drop their temporary files before SIGKILL
 
 # Dask's nanny starts its workers with MALLOC_TRIM_THRESHOLD_=65536 (to hand freed memory back

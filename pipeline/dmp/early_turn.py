@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from demoreel.pipeline.robot.kinematics import rotation_angle_deg
+from demoreel.pipeline.robot.rotations import rotation_angle_deg
 
 # t_T's band: within this fraction of the start-to-goal distance of the final position.
 BAND_FRACTION = 0.05

@@ -14,8 +14,9 @@ Two modes (``IkConfig.mode``):
     the summed joint speeds (motion over the time between the poses' stamps, when given),
     penalised above the URDF's velocity limits and closer than ``limit_margin_rad`` to a limit.
 
-Solving is damped least squares in float32 on the geometric Jacobian of a fused kernel,
-every step projected onto the joint limits. Every solution is checked by the independent
+Solving is damped least squares in float32 on the geometric Jacobian of a fused numpy
+kernel (built from the URDF parse of :mod:`demoreel.pipeline.robot.kinematics`, nothing to
+build at start-up), every step projected onto the joint limits. Every solution is checked by the independent
 float64 forward kinematics of :mod:`demoreel.pipeline.robot.kinematics`: success means position and
 orientation residuals within tolerance and every joint within its limits. Failures are
 reported per pose with a reason (``unreachable``, ``joint_limits``, ``not_converged``), never
@@ -24,15 +25,13 @@ dropped.
 The modules, along the solver's seams:
 
 - :mod:`~demoreel.pipeline.ik.targets` targets, :class:`IkResult` and the float64 check
-- :mod:`~demoreel.pipeline.ik.kernel` the fused float32 FK and Jacobian
+- :mod:`~demoreel.pipeline.ik.kernel` the fused FK and Jacobian, vectorised over rows
 - :mod:`~demoreel.pipeline.ik.pool` the row pool: requests of all takes descending together
 - :mod:`~demoreel.pipeline.ik.tracks` one take's solver, a generator of requests
-- :mod:`~demoreel.pipeline.ik.path` the path choice over track states (no torch)
-- :mod:`~demoreel.pipeline.ik.speed` joint speeds against the velocity limits (no torch)
+- :mod:`~demoreel.pipeline.ik.path` the path choice over track states
+- :mod:`~demoreel.pipeline.ik.speed` joint speeds against the velocity limits
 - :mod:`~demoreel.pipeline.ik.summary` :func:`ik_summary`, the one IK summary of a take
 - :mod:`~demoreel.pipeline.ik.solve` :func:`solve_ik`, :func:`solve_ik_batch` and the stats
-
-torch and pytorch-kinematics are imported when solving starts, never with this package.
 """
 
 from demoreel.pipeline.ik.path import max_joint_jump_rad

@@ -1,4 +1,4 @@
-"""The path choice: which of a take's track states to use at each pose (no torch).
+"""The path choice: which of a take's track states to use at each pose .
 
 A take solved in ``tracks`` mode has K candidate joint states per pose (M, K, 7), each
 verified or not. :func:`choose_path` picks one per pose by dynamic programming (Viterbi):

@@ -3,7 +3,7 @@
 :func:`solve_ik_batch` makes one :func:`~demoreel.pipeline.ik.tracks.solve_take` generator per
 take and runs all their pending requests as rows of one :class:`~demoreel.pipeline.ik.pool.Pool`,
 one batched iteration at a time (:func:`drive`). A take solved alone or among others gets the
-same answer. torch is imported here, when solving starts.
+same answer.
 """
 
 from __future__ import annotations
@@ -25,12 +25,11 @@ from demoreel.pipeline.ik.tracks import TakeState, solve_take
 @dataclass(frozen=True)
 class IkRunStats:
     """One solve (all takes of a batch together): CPU and wall seconds, batched solver
-    iterations, torch threads used."""
+    iterations."""
 
     cpu_s: float
     wall_s: float
     solver_iterations: int
-    torch_threads: int
 
 
 @dataclass(frozen=True)
@@ -131,36 +130,28 @@ def solve_ik_batch(
     as alone (its own random stream with the config's seed), and gets its own :class:`IkStats`;
     their ``run`` is the whole batch's.
     """
-    import torch
-
     t_cpu, t_wall = time.process_time(), time.perf_counter()
-    threads = torch.get_num_threads()
-    torch.set_num_threads(config.torch_threads)
-    try:
-        descent = Descent(config)
-        limits = descent.limits_rad
-        k = config.tracks if config.mode == "tracks" else 1
-        takes, configs = [], []
-        for i, ((position_m, quat_xyzw), stamp_ns) in enumerate(
-            zip(targets, stamps_ns or [None] * len(targets), strict=True)
-        ):
-            p, R = tip_targets(position_m, quat_xyzw, config)
-            if stamp_ns is not None:
-                stamp_ns = np.asarray(stamp_ns, np.int64)
-                if stamp_ns.shape != (len(p),) or (np.diff(stamp_ns) <= 0).any():
-                    raise ValueError(f"stamps must be {len(p)} increasing integers (ns), one per pose")
-            take = TakeState(p, R, np.zeros((len(p), k, 7)), np.zeros((len(p), k), dtype=bool), stamp_ns=stamp_ns)
-            takes.append(take)
-            seed = None if seeds_rad is None else tuple(float(v) for v in np.clip(seeds_rad[i], *limits.T))
-            configs.append(config if seed is None else dataclasses.replace(config, first_seed=seed))
-        results = drive([solve_take(t, limits, c) for t, c in zip(takes, configs, strict=True)], descent)
-    finally:
-        torch.set_num_threads(threads)
+    descent = Descent(config)
+    limits = descent.limits_rad
+    k = config.tracks if config.mode == "tracks" else 1
+    takes, configs = [], []
+    for i, ((position_m, quat_xyzw), stamp_ns) in enumerate(
+        zip(targets, stamps_ns or [None] * len(targets), strict=True)
+    ):
+        p, R = tip_targets(position_m, quat_xyzw, config)
+        if stamp_ns is not None:
+            stamp_ns = np.asarray(stamp_ns, np.int64)
+            if stamp_ns.shape != (len(p),) or (np.diff(stamp_ns) <= 0).any():
+                raise ValueError(f"stamps must be {len(p)} increasing integers (ns), one per pose")
+        take = TakeState(p, R, np.zeros((len(p), k, 7)), np.zeros((len(p), k), dtype=bool), stamp_ns=stamp_ns)
+        takes.append(take)
+        seed = None if seeds_rad is None else tuple(float(v) for v in np.clip(seeds_rad[i], *limits.T))
+        configs.append(config if seed is None else dataclasses.replace(config, first_seed=seed))
+    results = drive([solve_take(t, limits, c) for t, c in zip(takes, configs, strict=True)], descent)
     run = IkRunStats(
         cpu_s=time.process_time() - t_cpu,
         wall_s=time.perf_counter() - t_wall,
         solver_iterations=descent.calls,
-        torch_threads=config.torch_threads,
     )
     return results, [_take_stats(r, t, c, run) for r, t, c in zip(results, takes, configs, strict=True)]
 

@@ -11,10 +11,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from demoreel.pipeline.config import IkConfig
 from demoreel.pipeline.robot import kinematics
+from demoreel.pipeline.robot.rotations import rotation_from_quat_xyzw, rotation_from_rpy
 
 REASON_OK = "ok"
 REASON_UNREACHABLE = "unreachable"
@@ -45,9 +45,8 @@ class IkResult:
 
 def tool_target_rotation(quat_xyzw: np.ndarray, config: IkConfig) -> np.ndarray:
     """(M, 3, 3) target tip rotations: the pose's rotation times the fixed hand-to-tool rotation."""
-    hand = Rotation.from_quat(np.asarray(quat_xyzw, dtype=np.float64).reshape(-1, 4))
-    tool = Rotation.from_euler("xyz", config.tool_rotation_rpy_deg, degrees=True)
-    return (hand * tool).as_matrix()
+    hand = rotation_from_quat_xyzw(np.asarray(quat_xyzw, dtype=np.float64).reshape(-1, 4))
+    return hand @ rotation_from_rpy(np.radians(config.tool_rotation_rpy_deg))
 
 
 def tip_targets(position_m: np.ndarray, quat_xyzw: np.ndarray, config: IkConfig) -> tuple[np.ndarray, np.ndarray]:

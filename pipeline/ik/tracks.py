@@ -189,16 +189,14 @@ def backward(
 
 
 def sequential(take: TakeState, config: IkConfig) -> Generator[Request, Solved, None]:
-    """The thesis's chain: pose i seeded with the last good solution (first_seed at first)."""
+    """The thesis's chain: pose i seeded with the last good solution (first_seed at first),
+    one chain request (the pool follows it pose by pose)."""
     seed = np.asarray(config.first_seed, dtype=np.float64)
-    for i in range(len(take.position_m)):
-        p, R = at(take, i, 1)
-        sol = yield Request(seed[None], p, R, config.max_iterations, True)
-        q, ok = sol.q, sol.ok
-        take.states[i, 0], take.ok[i, 0] = q[0], ok[0]
-        if ok[0]:
-            take.first_solved = i if take.first_solved < 0 else take.first_solved
-            seed = q[0]  # a failed answer is never a seed
+    sol = yield Request(seed[None], take.position_m, take.rotation, config.max_iterations, True, chain=True)
+    take.states[:, 0], take.ok[:, 0] = sol.q, sol.ok
+    solved = np.flatnonzero(sol.ok)
+    if len(solved) and take.first_solved < 0:
+        take.first_solved = int(solved[0])
 
 
 def classify(

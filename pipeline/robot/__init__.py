@@ -2,9 +2,10 @@
 
 - :mod:`~demoreel.pipeline.robot.baxter` joint names, limits, the neutral pose, the tip links
   and where the URDF lives
-- :mod:`~demoreel.pipeline.robot.kinematics` float64 forward kinematics of a serial URDF chain
-  (independent of pytorch-kinematics: every IK solution is checked with it), quaternion and
-  residual helpers
+- :mod:`~demoreel.pipeline.robot.kinematics` the URDF's serial chain and its float64 forward
+  kinematics (every IK solution is checked with it), pose residuals
+- :mod:`~demoreel.pipeline.robot.rotations` rotation matrices, quaternions, rotation vectors
+  and roll-pitch-yaw in numpy
 - :mod:`~demoreel.pipeline.robot.reachable` pose sequences the arm can follow by
   construction, to test and benchmark IK
 """
@@ -19,15 +20,21 @@ from demoreel.pipeline.robot.baxter import (
     urdf_text,
 )
 from demoreel.pipeline.robot.kinematics import (
+    ChainWalk,
     SerialChain,
     baxter_right_arm,
     forward_kinematics,
     parse_chain,
     pose_residuals,
+    within_limits,
+)
+from demoreel.pipeline.robot.rotations import (
     quat_xyzw_from_rotation,
     rotation_angle_deg,
     rotation_from_quat_xyzw,
-    within_limits,
+    rotation_from_rotvec,
+    rotation_from_rpy,
+    rotvec_from_rotation,
 )
 
 __all__ = [
@@ -36,6 +43,7 @@ __all__ = [
     "RIGHT_ARM_JOINTS",
     "RIGHT_ARM_LIMITS_RAD",
     "TIP_LINKS",
+    "ChainWalk",
     "SerialChain",
     "baxter_right_arm",
     "forward_kinematics",
@@ -44,6 +52,9 @@ __all__ = [
     "quat_xyzw_from_rotation",
     "rotation_angle_deg",
     "rotation_from_quat_xyzw",
+    "rotation_from_rotvec",
+    "rotation_from_rpy",
+    "rotvec_from_rotation",
     "urdf_path",
     "urdf_text",
     "within_limits",

@@ -1,12 +1,14 @@
-"""Float64 forward kinematics of a serial URDF chain, independent of pytorch-kinematics.
+"""Float64 forward kinematics of a serial URDF chain, parsed with the standard library.
 
-The IK solver works in float32 with pytorch-kinematics, whose parser keeps link origins in
-float32; this module re-parses the URDF with the standard library and composes the chain in
-float64 with numpy, so every reported IK solution is checked by code that shares nothing with
-the solver but the URDF text.
+The URDF is parsed once into fixed origins and joint axes (:class:`SerialChain`); the IK
+solver's fused float32 kernel (:mod:`demoreel.pipeline.ik.kernel`) is built from the same
+arrays, and every reported IK solution is checked by :func:`forward_kinematics` here, a
+different composition (a rotation and translation per joint) in float64. Rerun's own URDF
+parser composes the same poses (a test checks it).
 
 Frames: every pose is the tip link's frame expressed in the chain's root link (``base`` for
-Baxter). Positions in metres, angles in radians, quaternions in ROS order ``x, y, z, w``.
+Baxter). Positions in metres, angles in radians; rotations in
+:mod:`~demoreel.pipeline.robot.rotations`.
 """
 
 from __future__ import annotations
@@ -16,9 +18,9 @@ import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from demoreel.pipeline.robot import baxter
+from demoreel.pipeline.robot.rotations import rotation_angle_deg, rotation_from_rpy
 
 
 @dataclass(frozen=True)
@@ -45,6 +47,11 @@ class SerialChain:
     origins: np.ndarray
     axes: np.ndarray
 
+    @functools.cached_property
+    def walk(self) -> ChainWalk:
+        """The float64 :class:`ChainWalk` of this chain (made once)."""
+        return ChainWalk(self)
+
 
 def _floats(text: str | None, n: int = 3) -> np.ndarray:
     return np.zeros(n) if text is None else np.array([float(v) for v in text.split()], dtype=np.float64)
@@ -53,7 +60,7 @@ def _floats(text: str | None, n: int = 3) -> np.ndarray:
 def origin_matrix(xyz: np.ndarray, rpy: np.ndarray) -> np.ndarray:
     """(4, 4) transform of a URDF ``<origin>``: rpy are fixed-axis roll, pitch, yaw (Rz Ry Rx)."""
     T = np.eye(4)
-    T[:3, :3] = Rotation.from_euler("xyz", rpy).as_matrix()
+    T[:3, :3] = rotation_from_rpy(rpy)
     T[:3, 3] = xyz
     return T
 
@@ -137,8 +144,76 @@ def _axis_rotations(axis: np.ndarray, angle_rad: np.ndarray) -> np.ndarray:
     return np.eye(3) + s * K + (1.0 - c) * (K @ K)
 
 
+def matmul3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(3, K, M) products of M matrices (3, 3, M) with M matrices (3, K, M) or one (3, K).
+
+    Rows last (the M matrices' entries side by side), so each op is one long loop over the
+    rows: ``np.matmul`` over an (M, 3, 3) stack pays per small matrix, several times more. The
+    three products and two sums of every entry run in the same order whatever M is, so a
+    row's result never depends on the rows beside it.
+    """
+    b = b if b.ndim == 3 else b[:, :, None]
+    return a[:, 0, None] * b[0, None] + a[:, 1, None] * b[1, None] + a[:, 2, None] * b[2, None]
+
+
+def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b along axis 0 of (3, ...) arrays: six products, without ``np.cross``'s overhead."""
+    return np.stack([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
+class ChainWalk:
+    """A serial chain walked from root to tip for many configurations at once, rows last.
+
+    Every joint's rotation about its axis and the fixed origin after it are applied to all M
+    configurations together: R (3, 3, M), the frame's axes; p (3, M), its origin. A joint
+    about z (every Baxter joint) turns by mixing the two first rows of the next origin's
+    (3, 4) [rotation | translation]: ``R Rz(q) T = x (c T0 - s T1) + y (s T0 + c T1) + z T2``
+    with x, y, z the columns of R, about 20 array ops per joint whatever M is. Other axes go
+    through Rodrigues' formula. Runs in ``dtype`` (float64 for the FK, float32 for the IK's
+    descent); every row's result is the same whatever the rows beside it.
+    """
+
+    def __init__(self, chain: SerialChain, dtype: type = np.float64) -> None:
+        T = chain.origins[:, :3, :]  # (N + 1, 3, 4)
+        self.dtype = dtype
+        self.R0 = T[0, :, :3, None].astype(dtype)  # (3, 3, 1)
+        self.p0 = T[0, :, 3, None].astype(dtype)  # (3, 1)
+        self.rows = [tuple(T[i, k, :, None].astype(dtype) for k in range(3)) for i in range(1, len(T))]  # (4, 1)
+        self.next = [T[i].astype(dtype) for i in range(1, len(T))]
+        self.axes = chain.axes
+        self.about_z = (chain.axes[:, 0] == 0.0) & (chain.axes[:, 1] == 0.0)
+        self.sign = np.where(self.about_z, chain.axes[:, 2], 1.0)[:, None].astype(dtype)
+
+    def __call__(
+        self, q_rad: np.ndarray, frames: bool = False
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, np.ndarray | None]:
+        """Tip origin p (3, M) and axes R (3, 3, M) for joints q (N, M) rad, rows last; with
+        ``frames`` also each joint's axis z (3, N, M) and the step d (3, N, M) from its origin
+        to the next one's (the tip's after the last joint), in the root frame."""
+        q = np.asarray(q_rad, self.dtype)
+        m = q.shape[1]
+        C, S = np.cos(q * self.sign), np.sin(q * self.sign)
+        R = np.broadcast_to(self.R0, (3, 3, m))
+        p = self.p0
+        z = np.empty((3, len(q), m), self.dtype) if frames else None
+        d = np.empty((3, len(q), m), self.dtype) if frames else None
+        for i, (T0, T1, T2) in enumerate(self.rows):
+            if self.about_z[i]:
+                c, s = C[i], S[i]
+                out = R[:, 0, None] * (T0 * c - T1 * s) + R[:, 1, None] * (T0 * s + T1 * c) + R[:, 2, None] * T2
+            else:
+                turned = np.moveaxis(_axis_rotations(self.axes[i], q[i].astype(np.float64)), 0, -1).astype(self.dtype)
+                out = matmul3(matmul3(R, turned), self.next[i])
+            if frames:
+                z[:, i] = (R if self.about_z[i] else matmul3(R, turned))[:, 2]
+                d[:, i] = out[:, 3]
+            p = p + out[:, 3]
+            R = out[:, :3]
+        return p, R, z, d
+
+
 def forward_kinematics(chain: SerialChain, q_rad: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Tip poses for joint configurations.
+    """Tip poses for joint configurations (:class:`ChainWalk`, float64).
 
     Parameters
     ----------
@@ -153,43 +228,8 @@ def forward_kinematics(chain: SerialChain, q_rad: np.ndarray) -> tuple[np.ndarra
     q = np.atleast_2d(np.asarray(q_rad, dtype=np.float64))
     if q.shape[1] != len(chain.joint_names):
         raise ValueError(f"q_rad must have {len(chain.joint_names)} columns, not {q.shape[1]}")
-    T = np.broadcast_to(chain.origins[0], (len(q), 4, 4)).copy()
-    for i, axis in enumerate(chain.axes):
-        if axis[0] == 0.0 and axis[1] == 0.0:
-            # About z (every Baxter joint): R Rz(q) mixes only the first two columns.
-            c, s = np.cos(q[:, i] * axis[2])[:, None], np.sin(q[:, i] * axis[2])[:, None]
-            x, y = T[:, :3, 0].copy(), T[:, :3, 1]
-            T[:, :3, 0] = c * x + s * y
-            T[:, :3, 1] = c * y - s * x
-        else:
-            T[:, :3, :3] = T[:, :3, :3] @ _axis_rotations(axis, q[:, i])
-        T = T @ chain.origins[i + 1]
-    return T[:, :3, 3].copy(), T[:, :3, :3].copy()
-
-
-def quat_xyzw_from_rotation(rotation: np.ndarray) -> np.ndarray:
-    """(M, 4) unit quaternions ``x, y, z, w`` (w >= 0) of rotation matrices (M, 3, 3)."""
-    quat_xyzw = Rotation.from_matrix(rotation).as_quat()
-    return np.where(quat_xyzw[:, 3:4] < 0, -quat_xyzw, quat_xyzw)
-
-
-def rotation_from_quat_xyzw(quat_xyzw: np.ndarray) -> np.ndarray:
-    """(M, 3, 3) rotation matrices of quaternions ``x, y, z, w`` (M, 4), normalised first."""
-    return Rotation.from_quat(np.atleast_2d(quat_xyzw)).as_matrix()
-
-
-def rotation_angle_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Angle in degrees of the rotation between rotations ``a`` and ``b`` ((..., 3, 3), broadcast)."""
-    a, b = np.broadcast_arrays(np.asarray(a, np.float64), np.asarray(b, np.float64))
-    # The angle of a^T b from its trace; clipped because rounding can leave [-1, 1].
-    cos = np.clip((np.einsum("...ji,...ji->...", a, b) - 1.0) / 2.0, -1.0, 1.0)
-    # Near 0 the arccos of the trace loses precision (1e-8 rad -> 1e-4 rad); the skew part is exact there.
-    delta = np.swapaxes(a, -1, -2) @ b
-    skew = np.stack(
-        [delta[..., 2, 1] - delta[..., 1, 2], delta[..., 0, 2] - delta[..., 2, 0], delta[..., 1, 0] - delta[..., 0, 1]],
-        -1,
-    )
-    return np.degrees(np.arctan2(np.linalg.norm(skew, axis=-1) / 2.0, cos))
+    p, R, _, _ = chain.walk(q.T)
+    return np.ascontiguousarray(p.T), np.ascontiguousarray(R.transpose(2, 0, 1))
 
 
 def pose_residuals(

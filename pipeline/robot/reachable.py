@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from demoreel.pipeline.robot import kinematics
+from demoreel.pipeline.robot import kinematics, rotations
 
 
 def smooth_joint_paths(n: int, poses: int | tuple[int, int], amplitude: float, seed: int = 0) -> list[np.ndarray]:
@@ -43,5 +43,5 @@ def poses_of(paths: list[np.ndarray], tip: str = "right_gripper") -> list[tuple[
     out = []
     for q in paths:
         p, R = kinematics.forward_kinematics(chain, q)
-        out.append((p, kinematics.quat_xyzw_from_rotation(R)))
+        out.append((p, rotations.quat_xyzw_from_rotation(R)))
     return out

@@ -17,7 +17,7 @@ from demoreel.pipeline.derived.codec import (
     encode_windows,
 )
 from demoreel.pipeline.derived.file import derived_path_for
-from demoreel.pipeline.robot import baxter, kinematics
+from demoreel.pipeline.robot import baxter, kinematics, rotations
 from demoreel.recorder.synthetic import write_synthetic
 from demoreel.schemas import codec, registry
 from demoreel.schemas.arrays import PoseSeries
@@ -146,7 +146,7 @@ def make_derived(take_path: Path, *, path_plan: bool = True, config: str = "{}",
         if path_plan:
             chain = kinematics.baxter_right_arm("right_gripper")
             xyz, rot = kinematics.forward_kinematics(chain, qp)
-            q4 = kinematics.quat_xyzw_from_rotation(rot)
+            q4 = rotations.quat_xyzw_from_rotation(rot)
             pose_cls, ps = codec.msg_class("geometry_msgs/msg/Pose"), codec.msg_class("geometry_msgs/msg/PoseStamped")
             point, quat_cls = (
                 codec.msg_class("geometry_msgs/msg/Point"),

@@ -11,6 +11,7 @@ from demoreel.pipeline.config import (
     PipelineConfig,
     PlanQuery,
     config_from_dict,
+    config_of_provenance,
     key_ranges,
     load_config,
     preset_names,
@@ -156,7 +157,7 @@ def test_plan_queries_come_from_an_array_of_tables_and_are_checked(tmp_path):
         ("[clean]\nhistogram_bins = 100000000\n", "clean.histogram_bins", "must be in [1, 1000]"),
         ("[clean]\nwindow_s = inf\n", "clean.window_s", "finite"),
         ("[clean]\noffsets = [0, nan, 0]\n", "clean.offsets[1]", "finite"),
-        ("[ik]\ntorch_threads = 100000\n", "ik.torch_threads", "must be in [1, 64]"),
+        ("[ik]\nseed = 5000000000\n", "ik.seed", "must be in [0, 4294967295]"),
         ("[ik]\nseed = -1\n", "ik.seed", "must be in"),
     ],
 )
@@ -166,6 +167,18 @@ def test_numbers_out_of_their_range_or_not_finite_are_refused(tmp_path, text, ke
     with pytest.raises(InputError) as err:
         load_config(f)
     assert err.value.where == key and what in err.value.what
+
+
+def test_a_retired_key_is_refused_in_a_toml_and_dropped_from_a_provenance(tmp_path):
+    f = tmp_path / "old.toml"
+    f.write_text("[ik]\ntorch_threads = 2\n")
+    with pytest.raises(InputError) as err:
+        load_config(f)
+    assert err.value.where == "ik.torch_threads" and "no longer a key" in err.value.what and "numpy" in err.value.what
+    # a derived file made by an earlier version recorded it: its config still reads
+    old = json.loads(PipelineConfig().to_json())
+    old["ik"]["torch_threads"] = 1
+    assert config_of_provenance(old, "provenance") == PipelineConfig()
 
 
 def test_the_config_file_must_be_a_utf8_text_file(tmp_path):

@@ -11,9 +11,9 @@ from rosbags.highlevel import AnyReader
 
 from demoreel.pipeline import ik
 from demoreel.pipeline.config import IkConfig, PipelineConfig, config_from_dict, load_config
-from demoreel.pipeline.ik.kernel import ArmKernel, torch_chain
+from demoreel.pipeline.ik.kernel import ArmKernel
 from demoreel.pipeline.ik.pool import Pool
-from demoreel.pipeline.robot import baxter, kinematics
+from demoreel.pipeline.robot import baxter, kinematics, rotations
 from demoreel.pipeline.robot.reachable import poses_of, smooth_joint_paths
 from demoreel.pipeline.runner import process_take
 from demoreel.schemas.errors import InputError
@@ -23,13 +23,13 @@ CHAIN = kinematics.baxter_right_arm("right_gripper")
 
 def _pose(q_rad, tip="right_gripper"):
     p, R = kinematics.forward_kinematics(kinematics.baxter_right_arm(tip), np.atleast_2d(q_rad))
-    return p, kinematics.quat_xyzw_from_rotation(R)
+    return p, rotations.quat_xyzw_from_rotation(R)
 
 
 def _assert_verified(res, p, quat, config):
     """Independent check of what solve_ik reports: FK of q_rad against the targets."""
     pos, R = kinematics.forward_kinematics(kinematics.baxter_right_arm(config.tip), res.q_rad)
-    pr, ar = kinematics.pose_residuals(pos, R, p, kinematics.rotation_from_quat_xyzw(quat))
+    pr, ar = kinematics.pose_residuals(pos, R, p, rotations.rotation_from_quat_xyzw(quat))
     np.testing.assert_allclose(res.position_residual_m, pr, atol=1e-12)
     np.testing.assert_allclose(res.orientation_residual_deg, ar, atol=1e-9)
     assert kinematics.within_limits(CHAIN, res.q_rad).all()  # failures included: limits always hold
@@ -119,7 +119,7 @@ def test_tool_rotation_turns_the_target_frame():
     res, _ = ik.solve_ik(p, hand, config)
     assert res.success.all()
     np.testing.assert_allclose(
-        ik.tool_target_rotation(hand, config), kinematics.rotation_from_quat_xyzw(quat), atol=1e-9
+        ik.tool_target_rotation(hand, config), rotations.rotation_from_quat_xyzw(quat), atol=1e-9
     )
 
 
@@ -168,7 +168,7 @@ def test_process_writes_ik_channels_that_rosbags_reads(tmp_path, cli):
         p, R = kinematics.forward_kinematics(chain, np.asarray(js.position))
         target = np.array([pose.pose.position.x, pose.pose.position.y, pose.pose.position.z])
         quat = [pose.pose.orientation.x, pose.pose.orientation.y, pose.pose.orientation.z, pose.pose.orientation.w]
-        pr, ar = kinematics.pose_residuals(p, R, target[None], kinematics.rotation_from_quat_xyzw(quat))
+        pr, ar = kinematics.pose_residuals(p, R, target[None], rotations.rotation_from_quat_xyzw(quat))
         assert pr[0] == pytest.approx(st.position_residual_m, abs=1e-12) and pr[0] <= 1e-3 and ar[0] <= 1.0
     idx = [st.index for _, st in status]
     assert idx == sorted(idx) and len(set(idx)) == len(idx)
@@ -217,29 +217,30 @@ def test_process_says_when_the_first_pose_fails(tmp_path, cli):
 
 
 @pytest.mark.parametrize("tip", baxter.TIP_LINKS)
-def test_fused_kernel_matches_pytorch_kinematics_jacobian(tip):
-    import torch
-
-    chain = torch_chain(tip)
-    kernel = ArmKernel(chain)
-    limits = kinematics.baxter_right_arm(tip).limits_rad
-    # random configurations, some outside the limits (the free solve of _classify goes there)
-    q = torch.tensor(
-        np.random.default_rng(4).uniform(limits[:, 0] - 1, limits[:, 1] + 1, (300, 7)), dtype=torch.float32
-    )
-    J_ref, T_ref = chain.jacobian_tensor(q, ret_eef_pose=True)
-    J, p, R = kernel(q)
-    assert J.shape == (300, 6, 7) and J.dtype == torch.float32
-    np.testing.assert_allclose(J.numpy(), J_ref.numpy(), atol=1e-5)
-    np.testing.assert_allclose(p.numpy(), T_ref[:, :3, 3].numpy(), atol=1e-5)
-    np.testing.assert_allclose(R.numpy(), T_ref[:, :3, :3].numpy(), atol=1e-5)
-    # and the float64 FK of the independent URDF parse agrees with the float32 kernel
-    p64, R64 = kinematics.forward_kinematics(kinematics.baxter_right_arm(tip), q.double().numpy())
-    np.testing.assert_allclose(p.numpy(), p64, atol=1e-5)
-    np.testing.assert_allclose(R.numpy(), R64, atol=1e-5)
+def test_fused_kernel_matches_the_float64_fk_and_its_derivatives(tip):
+    chain = kinematics.baxter_right_arm(tip)
+    kernel = ArmKernel(chain, np.float32)
+    limits = chain.limits_rad
+    # random configurations, some outside the limits (the free solve of classify goes there)
+    q = np.random.default_rng(4).uniform(limits[:, 0] - 1, limits[:, 1] + 1, (300, 7))
+    J, p, R = kernel(q.T.astype(np.float32))
+    assert J.shape == (6, 7, 300) and J.dtype == p.dtype == R.dtype == np.float32
+    p64, R64 = kinematics.forward_kinematics(chain, q)
+    np.testing.assert_allclose(p.T, p64, atol=1e-5)
+    np.testing.assert_allclose(R.transpose(2, 0, 1), R64, atol=1e-5)
+    # the Jacobian is the derivative of the float64 FK: central differences, linear and angular
+    h = 1e-6
+    for j in range(7):
+        dq = np.zeros(7)
+        dq[j] = h
+        (pa, Ra), (pb, Rb) = kinematics.forward_kinematics(chain, q + dq), kinematics.forward_kinematics(chain, q - dq)
+        W = (Ra - Rb) / (2 * h) @ np.swapaxes(R64, 1, 2)  # the angular velocity's cross-product matrix
+        omega = np.stack([W[:, 2, 1], W[:, 0, 2], W[:, 1, 0]], axis=1)
+        np.testing.assert_allclose(J[:3, j].T, (pa - pb) / (2 * h), atol=2e-5)
+        np.testing.assert_allclose(J[3:, j].T, omega, atol=2e-5)
     # a row's result does not depend on the rows beside it (a take solves alike in any batch)
-    J1, p1, R1 = kernel(q[17:20])
-    assert torch.equal(J1, J[17:20]) and torch.equal(p1, p[17:20]) and torch.equal(R1, R[17:20])
+    J1, p1, R1 = kernel(q[17:20].T.astype(np.float32))
+    assert np.array_equal(J1, J[..., 17:20]) and np.array_equal(p1, p[:, 17:20]) and np.array_equal(R1, R[..., 17:20])
 
 
 def test_batch_result_buffers_compact_without_mixing_takes(monkeypatch):

@@ -1,13 +1,10 @@
-"""Float64 forward kinematics of Baxter's right arm against URDF numbers and pytorch-kinematics."""
-
-import contextlib
-import io
+"""Float64 forward kinematics of Baxter's right arm against URDF numbers, by hand and by Rodrigues."""
 
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from demoreel.pipeline.robot import baxter, kinematics
+from demoreel.pipeline.robot import baxter, kinematics, rotations
 
 SQRT_HALF = np.sqrt(0.5)
 
@@ -49,10 +46,9 @@ def test_zero_pose_by_hand_from_the_urdf_origins():
     np.testing.assert_allclose(R[0][:, 0], [0.0, 0.0, -1.0], atol=1e-9)
 
 
-def test_neutral_pose_matches_pytorch_kinematics_and_known_values():
-    import pytorch_kinematics as pk
-    import torch
-
+def test_neutral_pose_matches_known_values():
+    # the tip positions pytorch-kinematics 0.10 gave for this URDF (float32 origins: to 1e-6),
+    # when the IK still used it; tests/replay/rerun checks random poses against Rerun's parser
     for tip, expected in (
         ("right_gripper", [0.646258, -0.841260, 0.062618]),
         ("right_hand_link", [0.633928, -0.828931, 0.219351]),
@@ -60,25 +56,15 @@ def test_neutral_pose_matches_pytorch_kinematics_and_known_values():
     ):
         p, R = kinematics.forward_kinematics(kinematics.baxter_right_arm(tip), baxter.NEUTRAL_RAD)
         np.testing.assert_allclose(p[0], expected, atol=1e-6)
-        with contextlib.redirect_stderr(io.StringIO()):
-            chain = pk.build_serial_chain_from_urdf(baxter.urdf_text(), tip, "base").to(dtype=torch.float64)
-        T = chain.forward_kinematics(torch.tensor(baxter.NEUTRAL_RAD[None])).get_matrix()[0].numpy()
-        # pytorch-kinematics keeps the URDF origins in float32: agreement to ~1e-7, not 1e-15
-        np.testing.assert_allclose(T[:3, 3], p[0], atol=1e-6)
-        np.testing.assert_allclose(T[:3, :3], R[0], atol=1e-6)
+        np.testing.assert_allclose(R[0] @ R[0].T, np.eye(3), atol=1e-14)
 
 
-def test_random_configurations_match_pytorch_kinematics():
-    import pytorch_kinematics as pk
-    import torch
-
-    chain = kinematics.baxter_right_arm("right_gripper")
-    q = np.random.default_rng(0).uniform(chain.limits_rad[:, 0], chain.limits_rad[:, 1], (200, 7))
+def test_a_row_does_not_depend_on_the_rows_beside_it():
+    chain = kinematics.baxter_right_arm()
+    q = np.random.default_rng(2).uniform(chain.limits_rad[:, 0], chain.limits_rad[:, 1], (500, 7))
     p, R = kinematics.forward_kinematics(chain, q)
-    with contextlib.redirect_stderr(io.StringIO()):
-        ref = pk.build_serial_chain_from_urdf(baxter.urdf_text(), "right_gripper", "base").to(dtype=torch.float64)
-    T = ref.forward_kinematics(torch.tensor(q)).get_matrix().numpy()
-    assert np.abs(T[:, :3, 3] - p).max() < 1e-6 and np.abs(T[:, :3, :3] - R).max() < 1e-6
+    p1, R1 = kinematics.forward_kinematics(chain, q[123])
+    assert np.array_equal(p1[0], p[123]) and np.array_equal(R1[0], R[123])
 
 
 def test_hand_and_gripper_offsets_along_z():
@@ -103,9 +89,9 @@ def test_pose_residuals_and_quaternions():
         (Rotation.from_matrix(R0) * Rotation.from_rotvec([1e-7, 0, 0])).as_matrix(),
     )
     assert tiny[0] == pytest.approx(np.degrees(1e-7), rel=1e-3)  # no arccos noise near zero
-    quat = kinematics.quat_xyzw_from_rotation(R1)
+    quat = rotations.quat_xyzw_from_rotation(R1)
     assert quat[0, 3] >= 0
-    np.testing.assert_allclose(kinematics.rotation_from_quat_xyzw(quat), R1, atol=1e-12)
+    np.testing.assert_allclose(rotations.rotation_from_quat_xyzw(quat), R1, atol=1e-12)
 
 
 def test_within_limits_and_bad_chains():
