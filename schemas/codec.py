@@ -390,6 +390,124 @@ def decode_joint_trajectory_arrays(
         return None
 
 
+class _BodyWriter:
+    """The CDR body of one payload being written: zeros (CDR's padding) of ``size`` bytes, filled
+    in as little-endian u32, i32 and f64 at offsets from the body's start, scalars or a field of
+    many structs at once (offsets from :func:`_struct_offsets`)."""
+
+    def __init__(self, size: int):
+        self.size = size
+        self.raw = np.zeros(align(size, 8), np.uint8)
+        self.views = {kind: self.raw.view(fmt) for kind, fmt in (("u4", "<u4"), ("i4", "<i4"), ("f8", "<f8"))}
+
+    def put(self, offsets: np.ndarray, kind: str, values: np.ndarray) -> None:
+        """``values`` (len(offsets), n) of ``kind`` at each offset (n consecutive values)."""
+        if not len(offsets):
+            return
+        values = np.asarray(values).reshape(len(offsets), -1)
+        size = 8 if kind == "f8" else 4
+        self.views[kind][offsets[:, None] // size + np.arange(values.shape[1])] = values
+
+    def string(self, pos: int, text: bytes) -> int:
+        """``text`` and its NUL as a CDR string at ``pos`` (4-aligned first); where it ends."""
+        pos = align(pos, 4)
+        self.views["u4"][pos // 4] = len(text) + 1
+        self.raw[pos + 4 : pos + 4 + len(text)] = np.frombuffer(text, np.uint8)
+        return pos + 5 + len(text)
+
+    def header(self, stamp_ns: int, frame_id: bytes) -> int:
+        """A leading ``std_msgs/Header``; where it ends."""
+        sec, nanosec = divmod(int(stamp_ns), NS)
+        self.views["i4"][0], self.views["u4"][1] = sec, nanosec
+        return self.string(8, frame_id)
+
+    def count(self, pos: int, n: int) -> int:
+        pos = align(pos, 4)
+        self.views["u4"][pos // 4] = n
+        return pos + 4
+
+    def payload(self) -> bytes:
+        return CDR_LE + self.raw[: self.size].tobytes()
+
+
+def _header_size(frame_id: bytes) -> int:
+    return 12 + len(frame_id) + 1
+
+
+def _sec_nanosec(stamp_ns: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``builtin_interfaces/Time`` fields of integer stamps: floor division, as :func:`stamp_msg`."""
+    return np.divmod(np.asarray(stamp_ns, np.int64), NS)
+
+
+def encode_path_arrays(stamp_ns: int, frame_id: str, stamps_ns: np.ndarray, pose: np.ndarray) -> bytes:
+    """A ``nav_msgs/Path`` from arrays, the bytes rosbags' serialiser writes (the inverse of
+    :func:`decode_path_arrays`): header stamp and frame id, the poses' stamps (N,) ns and poses
+    (N, 7), position x y z and quaternion x y z w, every pose in ``frame_id``."""
+    fid = frame_id.encode()
+    n = len(stamps_ns)
+    spec = (("sec", "i4", 1), ("nanosec", "u4", 1), ("frame_id", "str", len(fid) + 1), ("pose", "f8", 7))
+    first = align(_header_size(fid), 4) + 4
+    at, end = _struct_offsets(first, n, spec)
+    body = _BodyWriter(end)
+    body.count(body.header(stamp_ns, fid), n)
+    sec, nanosec = _sec_nanosec(stamps_ns)
+    body.put(at["sec"], "i4", sec)
+    body.put(at["nanosec"], "u4", nanosec)
+    body.put(at["frame_id#"], "u4", np.full(n, len(fid) + 1))
+    if fid and n:
+        body.raw[at["frame_id"][:, None] + np.arange(len(fid))] = np.frombuffer(fid, np.uint8)
+    body.put(at["pose"], "f8", np.asarray(pose, np.float64).reshape(n, 7))
+    return body.payload()
+
+
+def encode_joint_trajectory_arrays(
+    stamp_ns: int,
+    frame_id: str,
+    names: Sequence[str],
+    time_from_start_s: np.ndarray,
+    positions: np.ndarray,
+    velocities: np.ndarray | None,
+) -> bytes:
+    """A ``trajectory_msgs/JointTrajectory`` from arrays, the bytes rosbags' serialiser writes
+    (the inverse of :func:`decode_joint_trajectory_arrays`): positions and velocities (M, J)
+    (velocities None: none), no accelerations or effort, each point's time from start (M,) s
+    rounded to the nanosecond."""
+    fid = frame_id.encode()
+    encoded = [name.encode() for name in names]
+    m, j = len(time_from_start_s), len(encoded)
+    # where the points start: after the joint names' count, the names and the points' count
+    pos = align(_header_size(fid), 4) + 4
+    for name in encoded:
+        pos = align(pos, 4) + 4 + len(name) + 1
+    first = align(pos, 4) + 4
+    nv = j if velocities is not None else 0
+    spec = (
+        ("positions", "f8seq", j),
+        ("velocities", "f8seq", nv),
+        ("accelerations", "f8seq", 0),
+        ("effort", "f8seq", 0),
+        ("sec", "i4", 1),
+        ("nanosec", "u4", 1),
+    )
+    at, end = _struct_offsets(first, m, spec)
+    body = _BodyWriter(end)
+    p = body.count(body.header(stamp_ns, fid), j)
+    for name in encoded:
+        p = body.string(p, name)
+    body.count(p, m)
+    for field, n, values in (("positions", j, positions), ("velocities", nv, velocities)):
+        body.put(at[field + "#"], "u4", np.full(m, n))
+        if n and m:
+            body.put(at[field], "f8", np.asarray(values, np.float64).reshape(m, n))
+    for field in ("accelerations", "effort"):
+        body.put(at[field + "#"], "u4", np.zeros(m))
+    # Python's round() of the float nanoseconds, as a builtin_interfaces/Duration (floor division)
+    sec, nanosec = _sec_nanosec(np.rint(np.asarray(time_from_start_s, np.float64) * 1e9))
+    body.put(at["sec"], "i4", sec)
+    body.put(at["nanosec"], "u4", nanosec)
+    return body.payload()
+
+
 _FORMATS = {"u1": "u1", "i4": "<i4", "u4": "<u4", "f4": "<f4"}
 
 

@@ -27,7 +27,7 @@ from demoreel.pipeline.contents import (
 )
 from demoreel.pipeline.derived.topics import MODEL_TOPIC
 from demoreel.schemas import codec, registry
-from demoreel.schemas.arrays import NS, PoseSeries
+from demoreel.schemas.arrays import PoseSeries
 from demoreel.schemas.errors import InputError
 
 
@@ -314,29 +314,11 @@ def decode_ik_status(payloads: list[bytes]) -> IkStatus:
     )
 
 
-def _duration(seconds: float):
-    sec, nanosec = divmod(int(round(seconds * 1e9)), NS)
-    return codec.msg_class("builtin_interfaces/msg/Duration")(sec=sec, nanosec=nanosec)
-
-
 def encode_plan(plan: JointPlan) -> bytes:
-    point = codec.msg_class("trajectory_msgs/msg/JointTrajectoryPoint")
-    empty = np.zeros(0, np.float64)
-    vel = plan.velocities
-    points = [
-        point(
-            positions=np.ascontiguousarray(plan.positions[i], np.float64),
-            velocities=empty if vel is None else np.ascontiguousarray(vel[i], np.float64),
-            accelerations=empty,
-            effort=empty,
-            time_from_start=_duration(plan.time_from_start_s[i]),
-        )
-        for i in range(len(plan.time_from_start_s))
-    ]
-    msg = codec.msg_class(registry.JOINT_TRAJECTORY)(
-        header=codec.header_msg(plan.stamp_ns, ROBOT_FRAME), joint_names=list(plan.joint_names), points=points
+    """A ``JointTrajectory`` of the plan, in frame ``base``, built in bulk (the bytes rosbags writes)."""
+    return codec.encode_joint_trajectory_arrays(
+        plan.stamp_ns, ROBOT_FRAME, plan.joint_names, plan.time_from_start_s, plan.positions, plan.velocities
     )
-    return codec.encode(registry.JOINT_TRAJECTORY, msg)
 
 
 def decode_plan(payload: bytes) -> JointPlan:
@@ -406,20 +388,11 @@ def decode_model(payload: bytes, path: str | Path = "", topic: str = MODEL_TOPIC
 
 
 def encode_path(path: PoseSeries, stamp_ns: int) -> bytes:
-    """A ``nav_msgs/Path`` of the poses (header stamp ``stamp_ns``, the poses' own stamps)."""
-    cls = {n: codec.msg_class(f"geometry_msgs/msg/{n}") for n in ("Pose", "PoseStamped", "Point", "Quaternion")}
-    poses = [
-        cls["PoseStamped"](
-            header=codec.header_msg(int(t), path.frame_id),
-            pose=cls["Pose"](
-                position=cls["Point"](x=float(p[0]), y=float(p[1]), z=float(p[2])),
-                orientation=cls["Quaternion"](x=float(q[0]), y=float(q[1]), z=float(q[2]), w=float(q[3])),
-            ),
-        )
-        for t, p, q in zip(path.stamp_ns, path.position, path.quat_xyzw, strict=True)
-    ]
-    msg = codec.msg_class(registry.PATH)(header=codec.header_msg(stamp_ns, path.frame_id), poses=poses)
-    return codec.encode(registry.PATH, msg)
+    """A ``nav_msgs/Path`` of the poses (header stamp ``stamp_ns``, the poses' own stamps),
+    built in bulk (the bytes rosbags writes)."""
+    return codec.encode_path_arrays(
+        stamp_ns, path.frame_id, path.stamp_ns, np.concatenate([path.position, path.quat_xyzw], axis=1)
+    )
 
 
 def decode_path(payload: bytes) -> PoseSeries:

@@ -108,6 +108,16 @@ def test_trajectories_decode_in_bulk_as_rosbags_does(names, counts):
     assert codec.decode_joint_trajectory_arrays(_trajectory(names, sizes, points=0))[3].shape == (0,)
 
 
+@pytest.mark.parametrize("names", [("a",), ("s0", "s1", "e0"), tuple(f"right_joint_{i}" for i in range(7)), ()])
+@pytest.mark.parametrize("velocities", [True, False])
+@pytest.mark.parametrize("points", [0, 1, 2, 5])
+def test_trajectories_encode_in_bulk_to_the_bytes_rosbags_writes(names, velocities, points):
+    j = len(names)
+    data = _trajectory(names, lambda i: (j, j if velocities else 0, 0, 0), points=points)
+    stamp, frame_id, got, t, q, v = codec.decode_joint_trajectory_arrays(data)
+    assert codec.encode_joint_trajectory_arrays(stamp, frame_id, got, t, q, v) == data
+
+
 def test_a_trajectory_whose_points_differ_is_left_to_rosbags():
     names = ("a", "b")
     ragged = _trajectory(names, lambda i: (2, 2 if i != 3 else 0, 0, 0))  # point 3 has no velocities
@@ -131,6 +141,14 @@ def test_paths_decode_in_bulk_as_rosbags_does(frame_id, pose_frame):
     ]
     np.testing.assert_array_equal(pose, np.array(want))
     assert codec.decode_path_arrays(_path(frame_id, []))[2].shape == (0,)
+
+
+@pytest.mark.parametrize("frame_id", ["", "b", "base", "odom_frame"])
+@pytest.mark.parametrize("points", [0, 1, 2, 6])
+def test_paths_encode_in_bulk_to_the_bytes_rosbags_writes(frame_id, points):
+    data = _path(frame_id, [frame_id] * points)  # the header's frame is the poses' (as demoreel writes them)
+    stamp, fid, stamps, pose = codec.decode_path_arrays(data)
+    assert fid == frame_id and codec.encode_path_arrays(stamp, fid, stamps, pose) == data
 
 
 def test_a_path_whose_poses_differ_is_left_to_rosbags():
