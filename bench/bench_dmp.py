@@ -49,7 +49,7 @@ def main() -> None:
     q = smooth_joint_paths(1, n, 0.15, seed=3)[0]
     t = np.linspace(0.0, TAU_S, n)
     demo = Demonstration((t * 1e9).astype(np.int64), t, q, np.ones(n, bool), RIGHT_ARM_JOINTS)
-    model, _ = learn(demo, DmpConfig(basis_functions=BASIS, dt_s=DT_S))
+    model, _, _ = learn(demo, DmpConfig(basis_functions=BASIS, dt_s=DT_S))
     rng = np.random.default_rng(0)
     goals = model.goal + rng.normal(0.0, 0.1, (args.goals, len(RIGHT_ARM_JOINTS)))
     starts = np.broadcast_to(model.start, goals.shape)

@@ -71,7 +71,7 @@ def clean_one(st, cfg: CleanConfig) -> TakeResult:
     pose = out.pose
     acc = accuracy(pose, st.ground_truth, cfg.offsets)
     gt_p, gt_r = truth_at(st.ground_truth, pose.stamp_ns)
-    step, truth_step = orientation_steps_deg(pose.quat_xyzw), orientation_steps_deg(gt_r.as_quat())
+    step, truth_step = orientation_steps_deg(pose.quat_xyzw), orientation_steps_deg(gt_r)
     return TakeResult(
         acc.orientation_rmse_deg,
         acc.position_rmse_cm,
@@ -80,7 +80,7 @@ def clean_one(st, cfg: CleanConfig) -> TakeResult:
         pose.stamp_ns,
         pose.position,
         pose.quat_xyzw,
-        gt_r.as_quat(),
+        gt_r,
         gt_p + np.asarray(cfg.offsets),
     )
 

@@ -15,10 +15,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from demoreel.pipeline.config import PipelineConfig
-from demoreel.pipeline.contents import Derived
+from demoreel.pipeline.config import PipelineConfig, PlanQuery
 from demoreel.pipeline.derived.file import derived_path_for, read_derived, read_plan_status, write_derived
 from demoreel.pipeline.derived.provenance import is_up_to_date, provenance
+from demoreel.pipeline.dmp.stage import recorded_queries
 from demoreel.pipeline.steps import run_steps
 from demoreel.pipeline.summary import TakeSummary, summarize
 from demoreel.schemas.errors import InputError
@@ -93,10 +93,10 @@ def process_takes(
             if not pending:
                 continue
             # Queries `demoreel plan` recorded in the derived files about to be replaced are planned
-            # again on the new models, so a config change does not lose them.
+            # again on the new models (with the config's, in one batch), so a config change does
+            # not lose them.
             recorded = [_recorded(out) for _, out, _, _ in pending]
-            ran = run_steps([t for _, _, t, _ in pending], config)
-            ran = _replan(ran, recorded, config)
+            ran = run_steps([t for _, _, t, _ in pending], config, recorded=recorded)
             for (take_path, out, take, digest), (derived, stats) in zip(pending, ran, strict=True):
                 derived = dataclasses.replace(derived, provenance=provenance(config, take_path, digest))
                 write_derived(out, derived)
@@ -127,33 +127,14 @@ def plan_outputs(
     return outs
 
 
-def _recorded(derived_path: Path) -> list:
+def _recorded(derived_path: Path) -> list[PlanQuery]:
     """The queries ``demoreel plan`` recorded in an existing derived file (none if unreadable)."""
-    from demoreel.pipeline.dmp.stage import recorded_queries
-
     if not derived_path.is_file():
         return []
     try:
         return recorded_queries(read_plan_status(derived_path))
     except InputError:
         return []
-
-
-def _replan(
-    ran: list[tuple[Derived, dict]], recorded: list[list], config: PipelineConfig
-) -> list[tuple[Derived, dict]]:
-    """``ran`` with each take's recorded queries planned on its new models (when it has them)."""
-    todo = [i for i, (d, _) in enumerate(ran) if recorded[i] and d.dmp_model is not None]
-    if not todo:
-        return ran
-    from demoreel.pipeline.contents import SOURCE_COMMAND
-    from demoreel.pipeline.dmp.stage import add_plans
-
-    planned = add_plans([(ran[i][0], [(q, SOURCE_COMMAND) for q in recorded[i]]) for i in todo], config)
-    out = list(ran)
-    for i, d in zip(todo, planned, strict=True):
-        out[i] = (d, ran[i][1])
-    return out
 
 
 def process_take(

@@ -1,8 +1,10 @@
 """The stages as the runner's steps: plain functions over arrays, in order, without I/O.
 
 :data:`STEPS` is the runner's list of :class:`Step`; each takes a batch of takes, the
-:class:`~demoreel.pipeline.contents.Derived` of each so far (None before the first step) and the
-config, and returns each take's extended ``Derived`` with its statistics. One code path serves
+:class:`~demoreel.pipeline.contents.Derived` of each so far (None before the first step), the
+config and each take's recorded plan queries (what ``demoreel plan`` added to the derived file
+being replaced, planned again by the DMP step), and returns each take's extended ``Derived``
+with its statistics. One code path serves
 one take and many: a step without a batched form maps its single-take function
 (:meth:`Step.each`); the IK step solves a whole batch at once with the same results as take
 by take. A later stage is one function and one entry in :data:`STEPS`.
@@ -16,15 +18,16 @@ from typing import Any
 
 from demoreel.pipeline.clean.frames import TakeError
 from demoreel.pipeline.clean.stage import CleanTakeStats, clean_take
-from demoreel.pipeline.config import PipelineConfig
+from demoreel.pipeline.config import PipelineConfig, PlanQuery
 from demoreel.pipeline.contents import Derived
 from demoreel.pipeline.dmp.stage import run_dmp
 from demoreel.pipeline.ik.stage import run_ik
 from demoreel.schemas.errors import InputError
 from demoreel.schemas.take import Take
 
-# A step's batched form: (takes, derived so far per take, config) -> (derived, stats) per take.
-StepRun = Callable[[list[Take], list[Derived | None], PipelineConfig], list[tuple[Derived, Any]]]
+# A step's batched form: (takes, derived so far per take, config, recorded plan queries per
+# take) -> (derived, stats) per take.
+StepRun = Callable[[list[Take], list[Derived | None], PipelineConfig, list[list[PlanQuery]]], list[tuple[Derived, Any]]]
 
 
 @dataclass(frozen=True)
@@ -45,7 +48,7 @@ class Step:
         """A step from its single-take form ``run_one(take, derived_so_far, config)``; a stage's
         ``TakeError`` becomes an ``InputError`` naming the take."""
 
-        def run(takes: list[Take], deriveds: list[Derived | None], config: PipelineConfig):
+        def run(takes: list[Take], deriveds: list[Derived | None], config: PipelineConfig, _: list):
             out = []
             for take, derived in zip(takes, deriveds, strict=True):
                 try:
@@ -62,12 +65,14 @@ def _clean_one(take: Take, _: Derived | None, config: PipelineConfig) -> tuple[D
     return Derived(windows=out.windows, pose=out.pose, histograms=out.histograms), stats
 
 
-def _ik_batch(takes: list[Take], deriveds: list[Derived], config: PipelineConfig) -> list[tuple[Derived, Any]]:
+def _ik_batch(takes: list[Take], deriveds: list[Derived], config: PipelineConfig, _: list) -> list[tuple[Derived, Any]]:
     return run_ik(deriveds, config.ik)
 
 
-def _dmp_batch(takes: list[Take], deriveds: list[Derived], config: PipelineConfig) -> list[tuple[Derived, Any]]:
-    return run_dmp([t.meta.label for t in takes], deriveds, config)
+def _dmp_batch(
+    takes: list[Take], deriveds: list[Derived], config: PipelineConfig, recorded: list[list[PlanQuery]]
+) -> list[tuple[Derived, Any]]:
+    return run_dmp([t.meta.label for t in takes], deriveds, config, recorded)
 
 
 STEPS: list[Step] = [
@@ -78,16 +83,20 @@ STEPS: list[Step] = [
 
 
 def run_steps(
-    takes: list[Take], config: PipelineConfig, steps: list[Step] | None = None
+    takes: list[Take],
+    config: PipelineConfig,
+    steps: list[Step] | None = None,
+    recorded: list[list[PlanQuery]] | None = None,
 ) -> list[tuple[Derived, dict[str, Any]]]:
     """Every enabled step on loaded takes (no I/O): each take's ``Derived`` and its statistics
-    by step name."""
+    by step name. ``recorded``: per take the plan queries to plan again (none by default)."""
     deriveds: list[Derived | None] = [None] * len(takes)
     stats: list[dict[str, Any]] = [{} for _ in takes]
+    recorded = recorded if recorded is not None else [[] for _ in takes]
     for step in STEPS if steps is None else steps:
         if not step.enabled(config):
             continue
-        for i, (derived, st) in enumerate(step.run(takes, deriveds, config)):
+        for i, (derived, st) in enumerate(step.run(takes, deriveds, config, recorded)):
             deriveds[i] = derived
             stats[i][step.name] = st
     assert all(d is not None for d in deriveds), "the first step makes the derived data"

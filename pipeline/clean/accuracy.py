@@ -6,8 +6,15 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
+from demoreel.pipeline.robot.rotations import (
+    normalized,
+    quat_angle_rad,
+    quat_inverse,
+    quat_multiply,
+    quat_xyzw_from_rotvec,
+    rotvec_from_quat_xyzw,
+)
 from demoreel.schemas.arrays import PoseSeries
 
 
@@ -47,33 +54,33 @@ class Accuracy:
 
 def orientation_steps_deg(quat_xyzw: np.ndarray) -> np.ndarray:
     """(M - 1,) rotation angle, degrees, between consecutive quaternions (M, 4)."""
-    r = Rotation.from_quat(np.asarray(quat_xyzw, np.float64).reshape(-1, 4))
-    return np.degrees((r[1:] * r[:-1].inv()).magnitude()) if len(r) > 1 else np.zeros(0)
+    q = normalized(np.asarray(quat_xyzw, np.float64).reshape(-1, 4))
+    return np.degrees(quat_angle_rad(quat_multiply(q[1:], quat_inverse(q[:-1])))) if len(q) > 1 else np.zeros(0)
 
 
-def truth_at(ground_truth: PoseSeries, stamp_ns: np.ndarray) -> tuple[np.ndarray, Rotation]:
+def truth_at(ground_truth: PoseSeries, stamp_ns: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The ground truth at ``stamp_ns`` (M,): positions (M, 3) by linear interpolation and
-    rotations by slerp; stamps outside its span take its end values."""
+    orientations ``quat_xyzw`` (M, 4) by slerp; stamps outside its span take its end values."""
     gt_t = (ground_truth.stamp_ns - ground_truth.stamp_ns[0]) / 1e9
     t = np.clip((np.asarray(stamp_ns) - ground_truth.stamp_ns[0]) / 1e9, gt_t[0], gt_t[-1])
     gt_p = np.column_stack([np.interp(t, gt_t, ground_truth.position[:, i]) for i in range(3)])
     return gt_p, slerp_at(gt_t, ground_truth.quat_xyzw, t)
 
 
-def slerp_at(t_known: np.ndarray, quat_xyzw: np.ndarray, t: np.ndarray) -> Rotation:
-    """Rotations (M,) at times ``t`` (M,) by slerp between the rotations ``quat_xyzw`` (N, 4)
-    known at increasing times ``t_known`` (N,), N >= 2; ``t`` within their span.
+def slerp_at(t_known: np.ndarray, quat_xyzw: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Orientations ``quat_xyzw`` (M, 4) at times ``t`` (M,) by slerp between the quaternions
+    ``quat_xyzw`` (N, 4) known at increasing times ``t_known`` (N,), N >= 2; ``t`` within their span.
 
-    What ``scipy.spatial.transform.Slerp`` gives, computed only for the intervals ``t`` falls
-    in: Slerp's constructor takes the relative rotation of every interval (about 2 ms for a
-    minute of 30 Hz ground truth, to be read at 120 windows).
+    What ``scipy.spatial.transform.Slerp`` gives (the shortest arc, in the hemisphere of the
+    interval's first quaternion), computed only for the intervals ``t`` falls in.
     """
     if not np.all(np.diff(t_known) > 0):
         raise ValueError("slerp needs strictly increasing times")
     i = np.clip(np.searchsorted(t_known, t, side="right") - 1, 0, len(t_known) - 2)
     frac = (t - t_known[i]) / (t_known[i + 1] - t_known[i])
-    r0, r1 = Rotation.from_quat(quat_xyzw[i]), Rotation.from_quat(quat_xyzw[i + 1])
-    return r0 * Rotation.from_rotvec((r0.inv() * r1).as_rotvec() * frac[:, None])
+    q0, q1 = normalized(quat_xyzw[i]), normalized(quat_xyzw[i + 1])
+    step = quat_xyzw_from_rotvec(rotvec_from_quat_xyzw(quat_multiply(quat_inverse(q0), q1)) * frac[:, None])
+    return quat_multiply(q0, step)
 
 
 def accuracy(pose: PoseSeries, ground_truth: PoseSeries, offsets_m) -> Accuracy:
@@ -84,10 +91,10 @@ def accuracy(pose: PoseSeries, ground_truth: PoseSeries, offsets_m) -> Accuracy:
     """
     if len(pose) == 0 or len(ground_truth) < 2:  # nothing to compare: no pose, or no truth to slerp
         return Accuracy(None, None, 0)
-    gt_p, gt_r = truth_at(ground_truth, pose.stamp_ns)
+    gt_p, gt_q = truth_at(ground_truth, pose.stamp_ns)
     err_p = pose.position - np.asarray(offsets_m, np.float64) - gt_p
-    angle = (Rotation.from_quat(pose.quat_xyzw) * gt_r.inv()).magnitude()
-    step, truth_step = orientation_steps_deg(pose.quat_xyzw), orientation_steps_deg(gt_r.as_quat())
+    angle = quat_angle_rad(quat_multiply(normalized(pose.quat_xyzw), quat_inverse(gt_q)))
+    step, truth_step = orientation_steps_deg(pose.quat_xyzw), orientation_steps_deg(gt_q)
     return Accuracy(
         position_rmse_cm=float(100 * np.sqrt((err_p**2).sum(axis=1).mean())),
         orientation_rmse_deg=float(np.degrees(np.sqrt((angle**2).mean()))),

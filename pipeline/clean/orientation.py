@@ -49,8 +49,17 @@ from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
-from scipy.ndimage import correlate1d
-from scipy.spatial.transform import Rotation
+
+from demoreel.pipeline.robot.rotations import rotation_from_quat_xyzw
+
+
+def _correlate1d(*args, **kwargs) -> np.ndarray:
+    """``scipy.ndimage.correlate1d``, imported when a take is cleaned rather than with the
+    package: commands that only read derived files (``plan``, ``reprocess``) never pay for it."""
+    from scipy.ndimage import correlate1d
+
+    return correlate1d(*args, **kwargs)
+
 
 # Half-width, in windows, of the neighbourhood an outlier is judged against (itself included,
 # up to 2 r + 1 windows): a median of 5 stays right with 2 bad windows among them.
@@ -341,7 +350,7 @@ def outlier_windows(quat_xyzw: np.ndarray, index: np.ndarray, threshold_deg: flo
         # only the windows near a new flag see a different neighbourhood next time
         flagged = np.zeros(int(index[-1] - index[0]) + 1)
         flagged[index[new] - index[0]] = 1.0
-        near = correlate1d(flagged, np.ones(2 * OUTLIER_RADIUS_WINDOWS + 1), mode="constant")[index - index[0]]
+        near = _correlate1d(flagged, np.ones(2 * OUTLIER_RADIUS_WINDOWS + 1), mode="constant")[index - index[0]]
         check = np.flatnonzero((near > 0) & ~bad)
     return bad
 
@@ -418,8 +427,8 @@ def _kernel_sums(
     # one correlation along the windows per column: w q (4), w with g, w with g^2
     cols = np.column_stack([dense * w[:, None], w, w])
     out = np.empty_like(cols)
-    correlate1d(cols[:, :5], g, axis=0, output=out[:, :5], mode="constant")
-    correlate1d(cols[:, 5], g * g, output=out[:, 5], mode="constant")
+    _correlate1d(cols[:, :5], g, axis=0, output=out[:, :5], mode="constant")
+    _correlate1d(cols[:, 5], g * g, output=out[:, 5], mode="constant")
     out = out[rows]
     return out[:, :4], out[:, 4], out[:, 5]
 
@@ -553,7 +562,7 @@ def window_orientation(
         own = mean_rotation(record_quat, record_window, k, anchor)
         valid = kept > 0
         R = np.full((k, 3, 3), np.nan)
-        R[valid] = Rotation.from_quat(own[valid]).as_matrix()
+        R[valid] = rotation_from_quat_xyzw(own[valid])
     spread = angular_spread_deg(record_R, record_window, np.where(valid[:, None, None], R, np.nan))
     index = np.flatnonzero(valid)
     q = own[valid]

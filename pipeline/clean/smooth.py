@@ -13,7 +13,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.ndimage import gaussian_filter1d
 
 
 @dataclass(frozen=True)
@@ -41,6 +40,8 @@ def offset_and_smooth(
     """
     p = np.asarray(wrist_robot_m, np.float64) + np.asarray(offsets_m, np.float64)
     if sigma_windows > 0 and len(p) > 1:
+        from scipy.ndimage import gaussian_filter1d  # here: only cleaning a take pays for scipy.ndimage
+
         out = gaussian_filter1d(p, sigma_windows, axis=0, mode="nearest")
     else:
         out = p.copy()

@@ -35,15 +35,18 @@ import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.interpolate import CubicSpline
-from scipy.spatial.transform import Rotation
 
 from demoreel.pipeline.config import DmpConfig
 from demoreel.pipeline.contents import DmpModel, WindowStats
 from demoreel.pipeline.dmp import primitive as dmp
 from demoreel.pipeline.dmp.early_turn import translation_done_index
 from demoreel.pipeline.dmp.learn import Demonstration, learn, on_window_grid
-from demoreel.pipeline.robot.kinematics import rotation_angle_deg
+from demoreel.pipeline.robot.rotations import (
+    rotation_angle_deg,
+    rotation_from_quat_xyzw,
+    rotation_from_rotvec,
+    rotvec_from_rotation,
+)
 from demoreel.schemas.arrays import PoseSeries
 
 CARTESIAN_NAMES = ("x", "y", "z", "rx", "ry", "rz")
@@ -61,21 +64,28 @@ def pose_demonstration(pose: PoseSeries, windows: WindowStats, first_ns: int, la
     """The endpoint demonstration over [``first_ns``, ``last_ns``]: positions and the rotation
     vector from the first pose (hand frame), on the window grid, gaps interpolated."""
     sel = (pose.stamp_ns >= first_ns) & (pose.stamp_ns <= last_ns)
-    R = Rotation.from_quat(pose.quat_xyzw[sel])
-    rv = (R[0].inv() * R).as_rotvec()
+    R = rotation_from_quat_xyzw(pose.quat_xyzw[sel])
+    rv = rotvec_from_rotation(R[0].T @ R)
     return on_window_grid(pose.stamp_ns[sel], np.hstack([pose.position[sel], rv]), windows, CARTESIAN_NAMES)
 
 
 def learn_cartesian(
-    pose: PoseSeries, windows: WindowStats, joint_model: DmpModel, config: DmpConfig, basis_functions: int
-) -> DmpModel:
+    pose: PoseSeries,
+    windows: WindowStats,
+    joint_model: DmpModel,
+    config: DmpConfig,
+    basis_functions: int,
+    basis: dmp.Responses | None = None,
+) -> tuple[DmpModel, dmp.Responses]:
     """The Cartesian DMP over the joint model's span, with its basis count (its rotation
     vectors are relative to the first pose's hand rotation, which the planner reads from the
-    pose itself)."""
+    pose itself), and its responses. ``basis``: the joint model's basis responses (the same
+    span and count: not propagated again)."""
     last = joint_model.stamp_ns + round(joint_model.tau_s * 1e9)
     demo = pose_demonstration(pose, windows, joint_model.stamp_ns, last)
-    model, _ = learn(demo, dataclasses.replace(config, basis_functions=basis_functions), label=joint_model.label)
-    return model
+    config = dataclasses.replace(config, basis_functions=basis_functions)
+    model, _, used = learn(demo, config, label=joint_model.label, basis=basis)
+    return model, dmp.weighted(used, model.weights)
 
 
 def minimum_jerk(u: np.ndarray) -> np.ndarray:
@@ -110,11 +120,14 @@ class Schedules:
     turn_source: str
 
 
-def reproduction(model: DmpModel, first_rotation: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(time (M,), position (M, 3), hand rotation (M, 3, 3)) of the Cartesian reproduction."""
-    r = dmp.rollout(model)
+def reproduction(
+    model: DmpModel, first_rotation: np.ndarray, resp: dmp.Responses | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(time (M,), position (M, 3), hand rotation (M, 3, 3)) of the Cartesian reproduction;
+    ``resp``: the model's responses, when at hand."""
+    r = dmp.rollout(model, resp=resp)
     x = r.position[0]
-    return r.time_s, x[:, :3], first_rotation @ Rotation.from_rotvec(x[:, 3:]).as_matrix()
+    return r.time_s, x[:, :3], first_rotation @ rotation_from_rotvec(x[:, 3:])
 
 
 def schedules(time_s: np.ndarray, position_m: np.ndarray, rotation: np.ndarray) -> Schedules:
@@ -162,7 +175,7 @@ def planned_poses(
     """
     P = sched.translation[None, :, None]
     pos = position_m[None] + (1.0 - P) * start_offset_m[:, None] + P * goal_offset_m[:, None]
-    turn = Rotation.from_rotvec((sched.turn[None, :, None] * goal_turn[:, None]).reshape(-1, 3)).as_matrix()
+    turn = rotation_from_rotvec((sched.turn[None, :, None] * goal_turn[:, None]).reshape(-1, 3))
     rot = rotation[None] @ turn.reshape(len(goal_turn), len(sched.time_s), 3, 3)
     return pos, rot
 
@@ -170,6 +183,8 @@ def planned_poses(
 def spline_joints(knot_s: np.ndarray, q_rad: np.ndarray, time_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Joints and velocities (M, J) on ``time_s`` through IK solutions ``q_rad`` (K, J) at
     ``knot_s`` (K,): a cubic spline clamped to rest at both ends, like the DMP's start."""
+    from scipy.interpolate import CubicSpline  # here: importing scipy costs a command more than a plan
+
     spline = CubicSpline(knot_s, q_rad, bc_type="clamped", axis=0)
     return spline(time_s), spline(time_s, 1)
 

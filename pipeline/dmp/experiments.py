@@ -27,12 +27,12 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from demoreel.pipeline.config import REPRODUCE, PipelineConfig, PlanQuery
 from demoreel.pipeline.contents import PLAN_OK, SOURCE_CONFIG, Derived, PlanStatus
 from demoreel.pipeline.dmp.learn import joint_demonstration
 from demoreel.pipeline.dmp.plan import AXES, Planner, plan_batch, planner_of
+from demoreel.pipeline.robot.rotations import rotvec_from_rotation
 
 # The thesis's position offsets, metres in base (+y the robot's left, +z up).
 PICK_END = (0.0, 0.17, 0.13)
@@ -172,8 +172,8 @@ def status_json(st: PlanStatus) -> dict:
 
 def demo_turn_deg(planner: Planner) -> float:
     """The demonstration's turn about the hand's ``a`` axis from its first pose to its last, degrees."""
-    rel = Rotation.from_matrix(planner.start_rotation.T @ planner.goal_rotation)
-    return float(np.degrees(rel.as_rotvec()[AXES["a"]]))
+    rel = rotvec_from_rotation(planner.start_rotation.T @ planner.goal_rotation)
+    return float(np.degrees(rel[AXES["a"]]))
 
 
 def end_turn_rotation(demo_turn: float, end_turn: float) -> float:

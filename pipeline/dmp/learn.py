@@ -107,9 +107,16 @@ def gains(config: DmpConfig) -> tuple[float, float, float]:
     return float(config.k_gain), d, dmp.phase_constant(config.phase_at_tau)
 
 
-def learn(demo: Demonstration, config: DmpConfig, *, label: str = "") -> tuple[DmpModel, dmp.BasisChoice]:
+def learn(
+    demo: Demonstration, config: DmpConfig, *, label: str = "", basis: dmp.Responses | None = None
+) -> tuple[DmpModel, dmp.BasisChoice, dmp.Responses]:
     """A DMP per dimension of ``demo`` with the config's gains and basis (chosen from the data
-    when ``basis_functions`` is 0), stamped at the first sample; ``label`` is the take's."""
+    when ``basis_functions`` is 0), stamped at the first sample; ``label`` is the take's.
+
+    Returns the model, how its basis count was chosen, and the basis functions' responses it
+    was fitted with (:func:`~demoreel.pipeline.dmp.primitive.basis_responses`): pass them as
+    ``basis`` to learn another demonstration of the same span and count without propagating
+    again, and to :func:`~demoreel.pipeline.dmp.primitive.weighted` for the model's own."""
     k, d, alpha = gains(config)
     tau = float(demo.time_s[-1])
     steps = max(1, round(tau / config.dt_s))
@@ -118,7 +125,8 @@ def learn(demo: Demonstration, config: DmpConfig, *, label: str = "") -> tuple[D
         choice = dmp.BasisChoice(config.basis_functions, "config", f"{config.basis_functions} from the config")
     else:
         choice = dmp.choose_basis_count(demo.time_s, demo.values, setup)
-    fit = dmp.fit_weights(demo.time_s, demo.values, setup, choice.count)
+    design = dmp.fit_design(demo.time_s, setup, choice.count, basis)
+    fit = dmp.fit_weights(demo.time_s, demo.values, setup, choice.count, design=design)
     centres, widths = dmp.basis(choice.count, alpha, config.basis_overlap)
     model = DmpModel(
         names=demo.names,
@@ -135,7 +143,7 @@ def learn(demo: Demonstration, config: DmpConfig, *, label: str = "") -> tuple[D
         goal=demo.values[-1].copy(),
         label=label,
     )
-    return model, choice
+    return model, choice, design[3]
 
 
 def measured_mse(time_s: np.ndarray, position: np.ndarray, velocity: np.ndarray, demo: Demonstration) -> float:
@@ -146,9 +154,12 @@ def measured_mse(time_s: np.ndarray, position: np.ndarray, velocity: np.ndarray,
     return float(np.mean((at - demo.values[demo.measured]) ** 2))
 
 
-def reproduction_error(model: DmpModel, demo: Demonstration, limits_rad: np.ndarray) -> tuple[float, float]:
-    """(MSE at the measured samples, rad^2; largest end error as a fraction of a joint's range)."""
-    r = dmp.rollout(model)
+def reproduction_error(
+    model: DmpModel, demo: Demonstration, limits_rad: np.ndarray, resp: dmp.Responses | None = None
+) -> tuple[float, float]:
+    """(MSE at the measured samples, rad^2; largest end error as a fraction of a joint's range);
+    ``resp``: the model's responses, when at hand."""
+    r = dmp.rollout(model, resp=resp)
     span = limits_rad[:, 1] - limits_rad[:, 0]
     mse = measured_mse(r.time_s, r.position[0], r.velocity[0], demo)
     return mse, float(np.max(np.abs(r.position[0, -1] - model.goal) / span))
@@ -161,11 +172,12 @@ def learn_joints(
     config: DmpConfig,
     limits_rad: np.ndarray,
     label: str = "",
-) -> tuple[DmpModel, Demonstration, DmpStats]:
-    """The stage's learning for one take: the joint demonstration, its model and statistics."""
+) -> tuple[DmpModel, Demonstration, DmpStats, dmp.Responses]:
+    """The stage's learning for one take: the joint demonstration, its model and statistics,
+    and the basis functions' responses it was fitted with (see :func:`learn`)."""
     demo = joint_demonstration(joints, status, windows)
-    model, choice = learn(demo, config, label=label)
-    mse, end = reproduction_error(model, demo, limits_rad)
+    model, choice, basis = learn(demo, config, label=label)
+    mse, end = reproduction_error(model, demo, limits_rad, dmp.weighted(basis, model.weights))
     stats = DmpStats(
         samples=len(demo),
         interpolated=int((~demo.measured).sum()),
@@ -176,4 +188,4 @@ def learn_joints(
         reproduction_mse_rad2=mse,
         goal_error_fraction=end,
     )
-    return model, demo, stats
+    return model, demo, stats, basis

@@ -23,7 +23,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from demoreel.pipeline.config import DmpConfig, IkConfig, PlanQuery
 from demoreel.pipeline.contents import (
@@ -39,8 +38,10 @@ from demoreel.pipeline.dmp import cartesian
 from demoreel.pipeline.dmp import primitive as dmp
 from demoreel.pipeline.dmp.early_turn import early_turn
 from demoreel.pipeline.dmp.learn import Demonstration, measured_mse
+from demoreel.pipeline.ik.solve import solve_ik_batch
 from demoreel.pipeline.ik.targets import tool_target_rotation
 from demoreel.pipeline.robot import kinematics
+from demoreel.pipeline.robot.rotations import quat_xyzw_from_rotation, rotation_from_quat_xyzw, rotation_from_rotvec
 from demoreel.schemas.arrays import PoseSeries
 
 AXES = {"n": 0, "o": 1, "a": 2}
@@ -60,6 +61,8 @@ class Planner:
     ik : the IK stage's config (tip, tool rotation, seeds)
     config : the ``[dmp]`` config (``ik_step_s`` of the cartesian mode)
     cartesian_model : the endpoint DMP (rotation vectors relative to ``start_rotation``), or None
+    model_responses, cartesian_responses : the models' responses when the caller has them
+        (the stage, which learned the models); None: made on first use
     """
 
     model: DmpModel
@@ -71,6 +74,8 @@ class Planner:
     ik: IkConfig
     config: DmpConfig
     cartesian_model: DmpModel | None = None
+    model_responses: dmp.Responses | None = dataclasses.field(default=None, repr=False, compare=False)
+    cartesian_responses: dmp.Responses | None = dataclasses.field(default=None, repr=False, compare=False)
 
     @functools.cached_property
     def chain(self) -> kinematics.SerialChain:
@@ -83,7 +88,7 @@ class Planner:
 
     @functools.cached_property
     def responses(self) -> dmp.Responses:
-        return dmp.responses(self.model)
+        return self.model_responses if self.model_responses is not None else dmp.responses(self.model)
 
     @functools.cached_property
     def joint_reference(self) -> np.ndarray:
@@ -94,14 +99,14 @@ class Planner:
     @functools.cached_property
     def cartesian_reproduction(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, cartesian.Schedules]:
         """(time, hand position (M, 3), hand rotation (M, 3, 3), schedules) of the endpoint DMP."""
-        t, p, R = cartesian.reproduction(self.cartesian_model, self.start_rotation)
+        t, p, R = cartesian.reproduction(self.cartesian_model, self.start_rotation, self.cartesian_responses)
         return t, p, R, cartesian.schedules(t, p, R)
 
     def targets(self, query: PlanQuery) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(start position, start hand rotation, goal position, goal hand rotation) of a query."""
         turn = np.zeros(3)
         turn[AXES[query.goal_rotate_axis]] = np.radians(query.goal_rotate_deg)
-        goal_rotation = self.goal_rotation @ Rotation.from_rotvec(turn).as_matrix()
+        goal_rotation = self.goal_rotation @ rotation_from_rotvec(turn)
         return (
             self.start_position_m + np.asarray(query.start_offset_m),
             self.start_rotation,
@@ -121,7 +126,7 @@ class PlanOutcome:
 
 
 def _quat(rotation: np.ndarray) -> np.ndarray:
-    return Rotation.from_matrix(np.reshape(rotation, (-1, 3, 3))).as_quat()
+    return quat_xyzw_from_rotation(np.reshape(rotation, (-1, 3, 3)), canonical=False)
 
 
 def plan_ik_config(ik: IkConfig, mode: str) -> IkConfig:
@@ -155,7 +160,6 @@ def _solve(requests: list[tuple[_Job, object, tuple[np.ndarray, np.ndarray], np.
     """Solve ``(job, key, (positions, hand rotations), seed)`` requests, one batch per IK config;
     each result lands in ``job.results[key]``. ``mode`` ``tracks``: the multi-start's solution
     nearest the seed; ``sequential``: a chain from the seed."""
-    from demoreel.pipeline.ik import solve_ik_batch  # torch only when something is solved
 
     groups: dict[IkConfig, list] = {}
     for job, key, (position_m, rotation), seed in requests:
@@ -336,7 +340,7 @@ def pose_at(pose: PoseSeries, stamp_ns: int) -> tuple[np.ndarray, np.ndarray] | 
     i = int(np.searchsorted(pose.stamp_ns, stamp_ns))
     if i >= len(pose) or pose.stamp_ns[i] != stamp_ns:
         return None
-    return pose.position[i].copy(), Rotation.from_quat(pose.quat_xyzw[i]).as_matrix()
+    return pose.position[i].copy(), rotation_from_quat_xyzw(pose.quat_xyzw[i])
 
 
 def planner_of(
@@ -346,11 +350,13 @@ def planner_of(
     pose: PoseSeries,
     ik: IkConfig,
     config: DmpConfig,
+    responses: tuple[dmp.Responses | None, dmp.Responses | None] = (None, None),
 ) -> Planner:
     """The :class:`Planner` of a take: its models, demonstration and the ``/clean/pose`` at the
-    demonstration's first and last sample (``ValueError`` when there is none)."""
+    demonstration's first and last sample (``ValueError`` when there is none); ``responses``:
+    the joint and Cartesian models', when at hand."""
     first = pose_at(pose, model.stamp_ns)
     last = pose_at(pose, model.stamp_ns + round(model.tau_s * 1e9))
     if first is None or last is None:
         raise ValueError("no /clean/pose at the DMP's first or last sample")
-    return Planner(model, demo, first[0], first[1], last[0], last[1], ik, config, cartesian_model)
+    return Planner(model, demo, first[0], first[1], last[0], last[1], ik, config, cartesian_model, *responses)

@@ -36,12 +36,12 @@ that unit per second (``xd``, not the DMP's internal v = tau xd).
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import expm
 
 from demoreel.pipeline.contents import DmpModel
 
@@ -103,6 +103,28 @@ def forcing_features(s: np.ndarray, centres: np.ndarray, widths: np.ndarray) -> 
     return psi * np.asarray(s, np.float64)[:, None]
 
 
+def expm2(M: np.ndarray) -> np.ndarray:
+    """e^M of a real (2, 2) matrix, in closed form (Cayley-Hamilton; no scipy on a plan's path).
+
+    With s = tr(M) / 2, N = M - s I and q^2 = -det(N): e^M = e^s (cosh q I + sinh(q) / q N),
+    cos and sin of |q| when q^2 < 0, and the series of both in q^2 near critical damping
+    (q = 0), where the spring's two modes meet.
+    """
+    s = (M[0, 0] + M[1, 1]) / 2.0
+    N = M - s * np.eye(2)
+    q2 = N[0, 0] * N[0, 0] + N[0, 1] * N[1, 0]  # -det(N), N being traceless
+    if abs(q2) < 1e-4:
+        even = 1.0 + q2 / 2 + q2**2 / 24 + q2**3 / 720 + q2**4 / 40320
+        odd = 1.0 + q2 / 6 + q2**2 / 120 + q2**3 / 5040 + q2**4 / 362880
+    elif q2 > 0:
+        q = math.sqrt(q2)
+        even, odd = math.cosh(q), math.sinh(q) / q
+    else:
+        w = math.sqrt(-q2)
+        even, odd = math.cos(w), math.sin(w) / w
+    return math.exp(s) * (even * np.eye(2) + odd * N)
+
+
 @functools.lru_cache(maxsize=64)
 def _step(
     k_gain: float, d_gain: float, tau_s: float, h: float
@@ -113,17 +135,57 @@ def _step(
     A = np.array([[0.0, 1.0 / tau_s], [-k_gain / tau_s, -d_gain / tau_s]])
     nodes, weights = np.polynomial.legendre.leggauss(_QUADRATURE_NODES)
     sigma, wq = (nodes + 1.0) * h / 2.0, weights * h / 2.0
-    P = np.stack([expm(A * (h - s))[:, 1] for s in sigma])
-    return expm(A * h), sigma, wq, P
+    P = np.stack([expm2(A * (h - s))[:, 1] for s in sigma])
+    return expm2(A * h), sigma, wq, P
+
+
+# Steps per block of the propagation (:func:`_propagate`).
+_BLOCK_STEPS = 32
+
+
+@functools.lru_cache(maxsize=16)
+def _block_operators(E_key: bytes, length: int) -> tuple[np.ndarray, np.ndarray]:
+    """For E (2, 2) given as bytes, over blocks of ``length`` steps: T (2L, 2L), the block
+    Toeplitz matrix whose row (j, r) gives state component r after j + 1 steps from rest of a
+    block's drives (i, c), and P (2L, 2), the powers E^(j + 1) stacked, the block's initial
+    state carried to each step."""
+    E = np.frombuffer(E_key).reshape(2, 2)
+    powers = np.empty((length + 1, 2, 2))
+    powers[0] = np.eye(2)
+    for j in range(1, length + 1):
+        powers[j] = powers[j - 1] @ E
+    lag = np.arange(length)[:, None] - np.arange(length)[None, :]
+    T = np.where((lag >= 0)[:, :, None, None], powers[np.clip(lag, 0, length)], 0.0)  # [j, i, r, c]
+    return T.transpose(0, 2, 1, 3).reshape(2 * length, 2 * length), powers[1:].reshape(2 * length, 2)
 
 
 def _propagate(E: np.ndarray, drive: np.ndarray, z0: np.ndarray) -> np.ndarray:
-    """States (M + 1, N, 2) of z_{k+1} = E z_k + drive_k for N systems, drive (M, N, 2), z0 (N, 2)."""
-    out = np.empty((len(drive) + 1, *z0.shape))
-    out[0] = z = z0
-    Et = E.T
-    for k in range(len(drive)):
-        z = out[k + 1] = z @ Et + drive[k]
+    """States (M + 1, N, 2) of z_{k+1} = E z_k + drive_k for N systems, drive (M, N, 2), z0 (N, 2).
+
+    In blocks of L steps, not a Python loop per step: within a block the states from rest are
+    one matrix product of the block's drives with the block Toeplitz matrix of E's powers (all
+    blocks and systems at once); a loop over the blocks carries each block's end state to the
+    next, and E's powers add each block's initial state to its steps. The same states as the
+    step-by-step recursion, to rounding (about 1e-14 relative).
+    """
+    m, n = drive.shape[:2]
+    length = max(1, min(_BLOCK_STEPS, m))
+    T, P = _block_operators(np.ascontiguousarray(E, np.float64).tobytes(), length)
+    blocks = -(-m // length)
+    D = np.zeros((blocks * length, n, 2))
+    D[:m] = drive
+    # rows (step i within the block, component c), columns (block, system)
+    D = D.reshape(blocks, length, n, 2).transpose(1, 3, 0, 2).reshape(2 * length, blocks * n)
+    X = (T @ D).reshape(length, 2, blocks, n)
+    start = np.empty((blocks, n, 2))
+    start[0] = z0
+    carry, ends = P[-2:].T, X[-1]  # E^L acting on row states, and each block's end from rest (2, B, N)
+    for b in range(1, blocks):
+        start[b] = start[b - 1] @ carry + ends[:, b - 1].T
+    states = X.reshape(2 * length, blocks * n) + P @ start.transpose(2, 0, 1).reshape(2, blocks * n)
+    out = np.empty((m + 1, n, 2))
+    out[0] = z0
+    out[1:] = states.reshape(length, 2, blocks, n).transpose(2, 0, 3, 1).reshape(blocks * length, n, 2)[:m]
     return out
 
 
@@ -188,10 +250,11 @@ def _responses(
     z0[0, 0] = 1.0  # x(0) = x0
     z0[2, 1] = tau_s  # v(0) = tau xd0
     z = _propagate(E, drive, z0)
-    x, xd = z[..., 0], z[..., 1] / tau_s
+    # (3 + N, M + 1) each, contiguous: a, b, c rows and F, Fd (M + 1, N) in Fortran order, which BLAS takes as it is
+    x, xd = np.ascontiguousarray(z[..., 0].T), np.ascontiguousarray(z[..., 1].T) / tau_s
     return Responses(
         time_s=np.linspace(0.0, tau_s, steps + 1),
-        a=x[:, 0], ad=xd[:, 0], b=x[:, 1], bd=xd[:, 1], c=x[:, 2], cd=xd[:, 2], F=x[:, 3:], Fd=xd[:, 3:],
+        a=x[0], ad=xd[0], b=x[1], bd=xd[1], c=x[2], cd=xd[2], F=x[3:].T, Fd=xd[3:].T,
     )  # fmt: skip
 
 
@@ -200,6 +263,13 @@ def responses(model: DmpModel) -> Responses:
     return _responses(
         model.k_gain, model.d_gain, model.alpha, model.tau_s, model.steps, model.centres, model.widths, model.weights
     )
+
+
+def weighted(basis: Responses, weights: np.ndarray) -> Responses:
+    """The responses of a model with ``weights`` (J, B) from its basis functions' own responses
+    (``basis``, :func:`basis_responses`: F (M + 1, B)). The system is linear in the forcing term,
+    so these are :func:`responses` of the model (to rounding) without propagating anything."""
+    return dataclasses.replace(basis, F=basis.F @ weights.T, Fd=basis.Fd @ weights.T)
 
 
 def rollout(
@@ -263,19 +333,6 @@ class Fit:
     mse: float
 
 
-def _design(
-    t_s: np.ndarray, k_gain: float, d_gain: float, alpha: float, tau_s: float, steps: int, count: int, overlap: float
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, Responses]:
-    """The fit's linear model at sample times (N,): x(t) = a x0 + b g + Phi w.
-
-    Returns a (N,), b (N,), Phi (N, B), and the unit-weight responses (for the end constraints).
-    """
-    centres, widths = basis(count, alpha, overlap)
-    r = _responses(k_gain, d_gain, alpha, tau_s, steps, centres, widths, np.eye(count))
-    at = lambda x, xd: hermite(r.time_s, x, xd, t_s)
-    return at(r.a, r.ad), at(r.b, r.bd), at(r.F, r.Fd), r
-
-
 @dataclass(frozen=True)
 class FitSetup:
     """What a fit needs besides the samples: the gains K and D, the phase constant, the
@@ -289,11 +346,27 @@ class FitSetup:
     at_rest: bool = False
 
 
-def fit_design(t_s: np.ndarray, setup: FitSetup, count: int) -> tuple:
+def basis_responses(setup: FitSetup, tau_s: float, count: int) -> Responses:
+    """The responses over ``tau_s`` to a unit start, goal and start velocity, and to each of
+    ``count`` basis functions alone (F (M + 1, B)): one propagation of 3 + B systems."""
+    centres, widths = basis(count, setup.alpha, setup.overlap)
+    return _responses(setup.k_gain, setup.d_gain, setup.alpha, tau_s, setup.steps, centres, widths, np.eye(count))
+
+
+def fits(basis: Responses, tau_s: float, setup: FitSetup, count: int) -> bool:
+    """Whether ``basis`` are the :func:`basis_responses` of ``setup`` over ``tau_s`` with ``count`` functions."""
+    return len(basis.time_s) == setup.steps + 1 and basis.time_s[-1] == tau_s and basis.F.shape[1] == count
+
+
+def fit_design(t_s: np.ndarray, setup: FitSetup, count: int, basis: Responses | None = None) -> tuple:
     """What a fit of ``count`` basis functions at samples ``t_s`` (N,) solves with, whatever
-    the samples' values and the training rows: the reproduction's responses to start, goal and
-    each basis function (one propagation of 3 + B systems over tau)."""
-    return _design(t_s, setup.k_gain, setup.d_gain, setup.alpha, float(t_s[-1]), setup.steps, count, setup.overlap)
+    the samples' values and the training rows: the linear model x(t) = a x0 + b g + Phi w at
+    the samples, a (N,), b (N,), Phi (N, B), and the :func:`basis_responses` it was read from
+    (given as ``basis`` when they are at hand and fit, else made)."""
+    tau_s = float(t_s[-1])
+    r = basis if basis is not None and fits(basis, tau_s, setup, count) else basis_responses(setup, tau_s, count)
+    at = lambda x, xd: hermite(r.time_s, x, xd, t_s)
+    return at(r.a, r.ad), at(r.b, r.bd), at(r.F, r.Fd), r
 
 
 def fit_weights(

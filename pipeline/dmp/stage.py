@@ -14,9 +14,10 @@ import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from demoreel.pipeline.config import REPRODUCE, PipelineConfig, PlanQuery, config_from_dict
+from demoreel.pipeline.config import REPRODUCE, PipelineConfig, PlanQuery, config_of_provenance
 from demoreel.pipeline.contents import SOURCE_BUILTIN, SOURCE_COMMAND, SOURCE_CONFIG, Derived, PlanStatus
 from demoreel.pipeline.derived.provenance import provenance_config
+from demoreel.pipeline.dmp import primitive as dmp
 from demoreel.pipeline.dmp.cartesian import learn_cartesian
 from demoreel.pipeline.dmp.learn import DemonstrationError, DmpStats, joint_demonstration, learn_joints
 from demoreel.pipeline.dmp.plan import PlanOutcome, plan_batch, planner_of
@@ -39,26 +40,45 @@ def reproduce_query() -> PlanQuery:
     return PlanQuery(REPRODUCE)
 
 
-def learn_take(derived: Derived, config: PipelineConfig, label: str) -> tuple[Derived, DmpStats]:
-    """``derived`` with its joint and endpoint DMPs; ``DemonstrationError`` without two solved poses."""
+Models = tuple[dmp.Responses | None, dmp.Responses | None]
+
+
+def learn_take(derived: Derived, config: PipelineConfig, label: str) -> tuple[Derived, DmpStats, Models]:
+    """``derived`` with its joint and endpoint DMPs, and both models' responses (for planning);
+    ``DemonstrationError`` without two solved poses. The two models share their span and basis
+    count, so the basis functions' responses are propagated once for both."""
     chain = kinematics.baxter_right_arm(config.ik.tip)
-    model, _, stats = learn_joints(
+    model, _, stats, basis = learn_joints(
         derived.ik_joint_states, derived.ik_status, derived.windows, config.dmp, chain.limits_rad, label
     )
     model = dataclasses.replace(model, basis_reason=stats.basis_reason)
-    cart = learn_cartesian(derived.pose, derived.windows, model, config.dmp, stats.basis_functions)
-    return dataclasses.replace(derived, dmp_model=model, dmp_cartesian=cart), stats
+    cart, cart_responses = learn_cartesian(
+        derived.pose, derived.windows, model, config.dmp, stats.basis_functions, basis
+    )
+    learned = dataclasses.replace(derived, dmp_model=model, dmp_cartesian=cart)
+    return learned, stats, (dmp.weighted(basis, model.weights), cart_responses)
 
 
 def add_plans(
-    items: Sequence[tuple[Derived, Sequence[tuple[PlanQuery, str]]]], config: PipelineConfig
+    items: Sequence[tuple[Derived, Sequence[tuple[PlanQuery, str]]]],
+    config: PipelineConfig,
+    responses: Sequence[Models] | None = None,
 ) -> list[Derived]:
     """Each ``(derived, [(query, source), ...])`` with the queries planned and added (a plan of
-    the same name is replaced), all IK in one batch. ``derived`` must have its DMP models."""
+    the same name is replaced), all IK in one batch. ``derived`` must have its DMP models;
+    ``responses``: per item the models' responses, when the caller has them (else made)."""
     jobs = []
-    for derived, queries in items:
+    for i, (derived, queries) in enumerate(items):
         demo = joint_demonstration(derived.ik_joint_states, derived.ik_status, derived.windows)
-        planner = planner_of(derived.dmp_model, derived.dmp_cartesian, demo, derived.pose, config.ik, config.dmp)
+        planner = planner_of(
+            derived.dmp_model,
+            derived.dmp_cartesian,
+            demo,
+            derived.pose,
+            config.ik,
+            config.dmp,
+            (None, None) if responses is None else responses[i],
+        )
         jobs += [(planner, q, source) for q, source in queries]
     outcomes = iter(plan_batch(jobs))
     return [_with(derived, [next(outcomes) for _ in queries]) for derived, queries in items]
@@ -86,20 +106,35 @@ def stage_queries(config: PipelineConfig) -> list[tuple[PlanQuery, str]]:
 
 
 def run_dmp(
-    labels: Sequence[str], deriveds: Sequence[Derived], config: PipelineConfig
+    labels: Sequence[str],
+    deriveds: Sequence[Derived],
+    config: PipelineConfig,
+    recorded: Sequence[Sequence[PlanQuery]] | None = None,
 ) -> list[tuple[Derived, DmpStageStats]]:
     """The stage over a batch of takes: learn each, plan the stage's queries for all at once.
 
-    A take whose IK solved fewer than two poses gets no model; its statistics say so.
+    ``recorded``: per take the queries ``demoreel plan`` recorded in the derived file it
+    replaces (:func:`recorded_queries`), planned on the new models in the same batch, after
+    the stage's. A take whose IK solved fewer than two poses gets no model; its statistics say
+    so (and its recorded queries are dropped with its plans).
     """
     learned: list[tuple[Derived, DmpStats | None, str | None]] = []
+    models: list[Models] = []
     for d, label in zip(deriveds, labels, strict=True):
         try:
-            learned.append((*learn_take(d, config, label), None))
+            derived, stats, responses = learn_take(d, config, label)
+            learned.append((derived, stats, None))
+            models.append(responses)
         except DemonstrationError as err:
             learned.append((d, None, f"no DMP learned: {err}"))
+            models.append((None, None))
     ready = [i for i, (_, stats, _) in enumerate(learned) if stats is not None]
-    planned = add_plans([(learned[i][0], stage_queries(config)) for i in ready], config)
+    again = recorded or [()] * len(learned)
+    planned = add_plans(
+        [(learned[i][0], stage_queries(config) + [(q, SOURCE_COMMAND) for q in again[i]]) for i in ready],
+        config,
+        [models[i] for i in ready],
+    )
     out = [d for d, _, _ in learned]
     for i, d in zip(ready, planned, strict=True):
         out[i] = d
@@ -122,7 +157,7 @@ def recorded_queries(status: dict[str, PlanStatus] | None) -> list[PlanQuery]:
 
 def derived_config(derived: Derived) -> PipelineConfig:
     """The config a derived file was made with (its provenance), ``InputError`` if unreadable."""
-    return config_from_dict(provenance_config(derived), f"{derived.path}:provenance")
+    return config_of_provenance(provenance_config(derived), f"{derived.path}:provenance")
 
 
 def require_models(derived: Derived) -> None:

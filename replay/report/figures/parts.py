@@ -251,7 +251,7 @@ def truth_on_windows(view: TakeView) -> tuple[np.ndarray, np.ndarray] | None:
     if gt is None or len(gt) < 2:
         return None
     p, r = truth_at(gt, view.derived.windows.stamp_ns)
-    return p + np.asarray(view.clean.offsets), r.as_quat()
+    return p + np.asarray(view.clean.offsets), r
 
 
 NOT_GIVEN = object()

@@ -300,7 +300,7 @@ def test_orientation_goals_on_synthetic_takes(demo):
         old_rmse.append(b.orientation_rmse_deg)
         assert a.position_rmse_cm == b.position_rmse_cm
         _, truth = truth_at(st.ground_truth, new.pose.stamp_ns)
-        steps, truth_steps = orientation_steps_deg(new.pose.quat_xyzw), orientation_steps_deg(truth.as_quat())
+        steps, truth_steps = orientation_steps_deg(new.pose.quat_xyzw), orientation_steps_deg(truth)
         assert (steps <= np.maximum(30.0, truth_steps)).all()
         assert a.max_orientation_step_deg == pytest.approx(steps.max())
         assert a.max_orientation_step_excess_deg == pytest.approx((steps - truth_steps).max())
@@ -348,14 +348,14 @@ def test_a_run_of_outliers_is_eaten_from_its_edges(seed):
     one = _hampel_pass(q, index, 45.0, np.arange(len(q)))
     bad = outlier_windows(q, index, 45.0)
     _, truth = truth_at(st.ground_truth, raw.pose.stamp_ns)
-    err = angle_deg(q, truth.as_quat())
+    err = angle_deg(q, truth)
     later = bad & ~one
     assert (bad >= one).all() and later.any() and (err[later] > 100).any()
     assert (err[~bad] < 45).all()  # every window more than 45 deg off is caught
     # the stage flags the same windows in /clean/windows, and fills them from their neighbours
     filled, stats = clean_take(st.frames, st.joint_names, cfg)
     assert filled.windows.orientation_outlier[index].tolist() == bad.tolist() and stats.orientation.outlier_windows
-    assert angle_deg(filled.pose.quat_xyzw, truth.as_quat())[bad].max() < 45
+    assert angle_deg(filled.pose.quat_xyzw, truth)[bad].max() < 45
 
 
 def test_slerp_at_is_scipys_slerp():
@@ -367,7 +367,7 @@ def test_slerp_at_is_scipys_slerp():
     t = np.concatenate([t_known[[0, 5, -1]], rng.uniform(t_known[0], t_known[-1], 200)])
     got = slerp_at(t_known, q, t)
     want = Slerp(t_known, Rotation.from_quat(q))(t)
-    assert np.degrees((got * want.inv()).magnitude()).max() < 1e-9
-    np.testing.assert_allclose(got.as_quat(), want.as_quat(), atol=1e-12)  # the same hemisphere too: figures plot them
+    assert np.degrees((Rotation.from_quat(got) * want.inv()).magnitude()).max() < 1e-9
+    np.testing.assert_allclose(got, want.as_quat(), atol=1e-12)  # the same hemisphere too: figures plot them
     with pytest.raises(ValueError, match="increasing"):
         slerp_at(np.array([0.0, 1.0, 1.0]), q[:3], np.array([0.5]))

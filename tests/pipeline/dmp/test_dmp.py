@@ -62,6 +62,39 @@ def test_a_batch_of_goals_gets_what_each_goal_gets_alone():
     assert np.abs(batch.position[17] - ref).max() <= 1e-6
 
 
+@pytest.mark.parametrize("steps", [1, 31, 32, 33, 100, 6001])
+def test_propagating_in_blocks_is_the_step_by_step_recursion(steps):
+    m = _model(tau=steps * 0.01)
+    E = dmp._step(m.k_gain, m.d_gain, m.tau_s, m.tau_s / steps)[0]
+    rng = np.random.default_rng(steps)
+    drive, z0 = rng.normal(size=(steps, 5, 2)), rng.normal(size=(5, 2))
+    want = np.empty((steps + 1, 5, 2))
+    want[0] = z = z0
+    for k in range(steps):
+        want[k + 1] = z = z @ E.T + drive[k]
+    got = dmp._propagate(E, drive, z0)
+    assert np.abs(got - want).max() <= 1e-13 * np.abs(want).max()
+
+
+@pytest.mark.parametrize("d_gain", [20.0, 10.0, 35.0, 0.0])
+def test_the_closed_form_exponential_is_scipys(d_gain):
+    from scipy.linalg import expm
+
+    for h in (1e-3, 0.01, 0.5, 3.0):
+        A = np.array([[0.0, 1.0 / 7.3], [-100.0 / 7.3, -d_gain / 7.3]]) * h
+        np.testing.assert_allclose(dmp.expm2(A), expm(A), rtol=1e-13, atol=1e-15)
+
+
+def test_a_models_responses_are_its_basis_functions_responses_weighted():
+    m = _model(j=7, b=13, tau=12.0)
+    setup = dmp.FitSetup(m.k_gain, m.d_gain, m.alpha, m.steps, 0.5)
+    basis = dmp.basis_responses(setup, m.tau_s, 13)
+    direct, weighted = dmp.responses(m), dmp.weighted(basis, m.weights)
+    for field in ("a", "b", "c", "F", "Fd"):
+        want = getattr(direct, field)
+        np.testing.assert_allclose(getattr(weighted, field), want, atol=1e-12 * max(np.abs(want).max(), 1.0))
+
+
 def test_a_given_start_velocity_is_honoured():
     m = _model()
     v0 = np.array([0.5, -1.0, 0.25])
@@ -79,7 +112,7 @@ def test_a_joint_whose_goal_equals_its_start_does_not_blow_up_when_the_goal_move
     t = np.linspace(0, 6, 13)
     q = np.stack([np.linspace(0, 1, 13), 0.4 * np.sin(np.pi * t / 6), np.zeros(13)], axis=1)
     demo = Demonstration((t * 1e9).astype(np.int64), t, q, np.ones(13, bool), ("a", "b", "c"))
-    model, _ = learn(demo, DmpConfig(basis_functions=7))
+    model, _, _ = learn(demo, DmpConfig(basis_functions=7))
     assert model.goal[1] == pytest.approx(model.start[1], abs=1e-12)
     moved = dmp.rollout(model, goal=model.goal + [0.0, 0.3, 0.3]).position[0]
     assert np.isfinite(moved).all()
@@ -93,14 +126,14 @@ def test_learning_reproduces_a_smooth_demonstration_and_ends_on_the_goal_at_rest
     t = np.linspace(0, 12, 25)
     demo = Demonstration((t * 1e9).astype(np.int64), t, q, np.ones(25, bool), RIGHT_ARM_JOINTS)
     for count in (7, 13):
-        model, choice = learn(demo, DmpConfig(basis_functions=count))
+        model, choice, _ = learn(demo, DmpConfig(basis_functions=count))
         assert len(model.centres) == count and choice.source == "config"
         r = dmp.rollout(model)
         at = dmp.hermite(r.time_s, r.position[0], r.velocity[0], t)
         assert np.mean((at - q) ** 2) < (0.002 if count == 7 else 2e-4)
         np.testing.assert_allclose(r.position[0, -1], q[-1], atol=1e-9)
         np.testing.assert_allclose(r.velocity[0, -1], 0.0, atol=1e-9)
-    free, _ = learn(demo, DmpConfig(basis_functions=7, end_at_rest=False))
+    free, _, _ = learn(demo, DmpConfig(basis_functions=7, end_at_rest=False))
     assert np.abs(dmp.rollout(free).velocity[0, -1]).max() > 1e-3  # the rest constraint did something
 
 
@@ -111,7 +144,7 @@ def test_the_basis_count_is_chosen_from_the_data_when_the_config_leaves_it_at_0(
     demo = Demonstration(
         (t * 1e9).astype(np.int64), t, smooth + rng.normal(0, 0.02, smooth.shape), np.ones(41, bool), ("a", "b", "c")
     )
-    model, choice = learn(demo, DmpConfig())
+    model, choice, _ = learn(demo, DmpConfig())
     counts = [c for c, _ in choice.cv_mse]
     assert choice.source == "data" and counts[0] == 2 and counts[-1] <= len(t) // 2
     assert 4 <= choice.count < len(t) // 2 and len(model.centres) == choice.count

@@ -123,6 +123,32 @@ def test_plan_adds_a_plan_rewrites_the_file_atomically_and_records_the_query(cle
     assert d.dmp_plans["left10"].positions.tolist() != decode_plan(after["/dmp/plan/left10"][0]).positions.tolist()
 
 
+def test_recorded_queries_are_planned_with_the_stages_in_one_ik_batch(tmp_path, monkeypatch):
+    from demoreel.pipeline.config import PlanQuery
+    from demoreel.pipeline.contents import SOURCE_COMMAND
+    from demoreel.pipeline.dmp import plan as planning
+    from demoreel.pipeline.dmp.stage import add_plans
+    from demoreel.pipeline.steps import run_steps
+    from demoreel.schemas.take import read_take
+
+    take = read_take(write_synthetic(tmp_path / "pick.mcap", "pick-place", seed=3, noise="none", duration_s=8))
+    cfg, query = load_config(preset="pick-place"), PlanQuery("left10", goal_offset_m=(0.0, 0.1, 0.0))
+    batches = []
+    solve = planning.solve_ik_batch
+    monkeypatch.setattr(planning, "solve_ik_batch", lambda t, *a, **kw: (batches.append(len(t)), solve(t, *a, **kw))[1])
+    ((d, stats),) = run_steps([take], cfg, recorded=[[query]])
+    # one IK batch for the plans' endpoints: the two thesis queries' goals and start, the recorded goal
+    assert batches == [4]
+    assert list(d.dmp_plan_status) == ["reproduce", "end-left-up", "start-left-up", "left10"]
+    assert d.dmp_plan_status["left10"].source == SOURCE_COMMAND and d.dmp_plan_status["left10"].status == "ok"
+    assert [name for name, _ in stats["dmp"].plans] == list(d.dmp_plan_status)
+    # the plan the recorded query gets planned afterwards on the same models
+    monkeypatch.undo()
+    ((plain, _),) = run_steps([take], cfg)
+    (later,) = add_plans([(plain, [(query, SOURCE_COMMAND)])], cfg)
+    np.testing.assert_allclose(d.dmp_plans["left10"].positions, later.dmp_plans["left10"].positions, atol=1e-9)
+
+
 @pytest.mark.slow
 def test_a_goal_out_of_reach_is_an_ik_failed_status_not_a_plan(clean, tmp_path, cli):
     derived = tmp_path / "pour.derived.mcap"

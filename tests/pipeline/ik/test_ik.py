@@ -349,7 +349,7 @@ def test_joint_speed_goals_on_synthetic_takes(demo):
         out, _ = clean_take(st.frames, st.joint_names, cfg.clean)
         gt_p, gt_r = truth_at(st.ground_truth, out.pose.stamp_ns)
         ours.append((out.pose.position, out.pose.quat_xyzw))
-        truth.append((gt_p + np.asarray(cfg.clean.offsets), gt_r.as_quat()))
+        truth.append((gt_p + np.asarray(cfg.clean.offsets), gt_r))
         stamps.append(out.pose.stamp_ns)
     a, _ = ik.solve_ik_batch(ours, cfg.ik, stamps)
     b, _ = ik.solve_ik_batch(truth, cfg.ik, stamps)
