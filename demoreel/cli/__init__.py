@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import importlib
 import importlib.util
+from dataclasses import dataclass
 
 import click
 
@@ -27,40 +28,107 @@ from demoreel import __version__
 from demoreel.schemas.errors import InputError
 from demoreel.schemas.threads import one_thread_environ
 
-# name -> "module:attribute" of a click command.
+
+@dataclass(frozen=True)
+class Entry:
+    """A subcommand: its click command as ``module:attribute``, and its one-line help as the
+    command's docstring starts (a test checks they agree), so ``demoreel --help`` lists every
+    command without importing one."""
+
+    target: str
+    help: str
+
+
 COMMANDS = {
-    "demo": "demoreel.cli.demo:demo",
-    "synth": "demoreel.cli.synth:synth",
-    "import": "demoreel.cli.import_:import_",
-    "record": "demoreel.cli.record:record",
-    "stream-synth": "demoreel.cli.stream_synth:stream_synth",
-    "recover": "demoreel.cli.recover:recover",
-    "info": "demoreel.cli.info:info",
-    "process": "demoreel.cli.process:process",
-    "plan": "demoreel.cli.plan:plan",
-    "experiments": "demoreel.cli.experiments:experiments",
-    "export": "demoreel.cli.export:export",
-    "reprocess": "demoreel.cli.reprocess:reprocess_cmd",
-    "view": "demoreel.cli.view:view",
-    "inspect": "demoreel.cli.inspect:inspect",
-    "report": "demoreel.cli.report:report",
+    "demo": Entry(
+        "demoreel.cli.demo:demo",
+        "Make the thesis's two demonstrations (synthetic Kinect takes), process them (cleaning, IK, DMPs and the "
+        "thesis's plans), run the thesis's experiments and save a recording of each.",
+    ),
+    "synth": Entry(
+        "demoreel.cli.synth:synth", "Write a synthetic Kinect v2 take of DEMO (pick-place or pour) with ground truth."
+    ),
+    "import": Entry("demoreel.cli.import_:import_", "Import a Kinect CSV or NTU RGB+D .skeleton FILE as a take."),
+    "record": Entry(
+        "demoreel.cli.record:record",
+        "Record frames sent over UDP (one JSON object per datagram) until Ctrl-C or SIGTERM.",
+    ),
+    "stream-synth": Entry(
+        "demoreel.cli.stream_synth:stream_synth",
+        "Send a synthetic take to HOST:PORT in real time, in `record`'s wire format.",
+    ),
+    "recover": Entry(
+        "demoreel.cli.recover:recover",
+        "Rewrite what a killed recorder left (TAKE.mcap or TAKE.mcap.part) as a complete take.",
+    ),
+    "info": Entry(
+        "demoreel.cli.info:info", "Channels, duration, layout, metadata, right-arm tracking and frame gaps of FILE."
+    ),
+    "process": Entry(
+        "demoreel.cli.process:process",
+        "Clean TAKES into NAME.derived.mcap: /clean/windows, /clean/pose, /clean/histograms, then solve Baxter "
+        "right-arm IK for every pose: /ik/joint_states, /ik/status ([ik] in the config), then learn DMPs and plan: "
+        "/dmp/model, /dmp/plan/NAME ([dmp]).",
+    ),
+    "plan": Entry(
+        "demoreel.cli.plan:plan",
+        "Plan a new start and goal from DERIVED's DMP and add it to DERIVED (rewritten atomically): "
+        "/dmp/plan/NAME, its endpoint path and status.",
+    ),
+    "experiments": Entry(
+        "demoreel.cli.experiments:experiments",
+        "The thesis's generalisation queries for DERIVED's demonstration (its label), planned in joint and "
+        "cartesian mode side by side, the early-turn measure, and the reachability boundary.",
+    ),
+    "export": Entry("demoreel.cli.export:export", "Export a plan for a robot."),
+    "reprocess": Entry(
+        "demoreel.cli.reprocess:reprocess_cmd",
+        "Process every take (*.mcap, not *.derived.mcap) under the folders and globs given, skipping those whose "
+        "derived file is up to date, and write summary.parquet, summary.csv and the quality report of every take, "
+        "report.html.",
+    ),
+    "view": Entry(
+        "demoreel.cli.view:view", "Show takes in Rerun: skeleton, cleaned poses, the Baxter arm, DMP plans and series."
+    ),
+    "inspect": Entry(
+        "demoreel.cli.inspect:inspect",
+        "One frame of a take: joints and states, its window, the cosine filter's verdict and why, the window's "
+        "pose, IK solution and residual.",
+    ),
+    "report": Entry(
+        "demoreel.cli.report:report",
+        "Write one self-contained HTML quality report of PATHS: takes, derived files, folders or quoted globs.",
+    ),
 }
 
 
 class LazyGroup(click.Group):
+    """Subcommands imported when one is run, never to list them."""
+
     def list_commands(self, ctx: click.Context) -> list[str]:
         return [name for name in COMMANDS if self._available(name)]
 
     @staticmethod
     def _available(name: str) -> bool:
-        module = COMMANDS[name].partition(":")[0]
+        module = COMMANDS[name].target.partition(":")[0]
         return importlib.util.find_spec(module) is not None
 
     def get_command(self, ctx: click.Context, name: str) -> click.Command | None:
         if name not in COMMANDS or not self._available(name):
             return None
-        module, _, attr = COMMANDS[name].partition(":")
+        module, _, attr = COMMANDS[name].target.partition(":")
         return getattr(importlib.import_module(module), attr)
+
+    def format_commands(self, ctx: click.Context, formatter: click.HelpFormatter) -> None:
+        """The commands and their one-line help from :data:`COMMANDS`, laid out as click does."""
+        names = self.list_commands(ctx)
+        if not names:
+            return
+        limit = formatter.width - 6 - max(len(name) for name in names)
+        # shortened as click shortens a command's own help
+        rows = [(name, click.Command(name, help=COMMANDS[name].help).get_short_help_str(limit)) for name in names]
+        with formatter.section("Commands"):
+            formatter.write_dl(rows)
 
 
 @click.group(cls=LazyGroup, context_settings={"help_option_names": ["-h", "--help"]})

@@ -11,7 +11,6 @@ import click
 
 from demoreel.cli.text import status_line
 from demoreel.pipeline.config import PLAN_MODES, REPRODUCE, PlanQuery, section_from_dict
-from demoreel.pipeline.contents import SOURCE_COMMAND
 from demoreel.schemas.errors import InputError
 
 
@@ -68,6 +67,7 @@ def plan(
     """Plan a new start and goal from DERIVED's DMP and add it to DERIVED (rewritten atomically):
     /dmp/plan/NAME, its endpoint path and status. The query is recorded: a later `process`
     of the take plans it again."""
+    from demoreel.pipeline.contents import SOURCE_COMMAND
     from demoreel.pipeline.derived.file import read_derived, write_derived
     from demoreel.pipeline.dmp.experiments import status_json
     from demoreel.pipeline.dmp.stage import add_plans, derived_config, require_models

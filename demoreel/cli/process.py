@@ -5,13 +5,15 @@ from __future__ import annotations
 import json
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import click
 
 from demoreel.cli.options import MAX_BATCH, Bounded, config_options, progress_bar
 from demoreel.cli.text import cleaning_table, dmp_line, ik_line
-from demoreel.pipeline.config import load_config
-from demoreel.pipeline.runner import ProcessResult, process_takes
+
+if TYPE_CHECKING:
+    from demoreel.pipeline.runner import ProcessResult
 
 
 @click.command()
@@ -47,6 +49,9 @@ def process(
     then learn DMPs and plan: /dmp/model, /dmp/plan/NAME ([dmp])."""
     from rich.console import Console
     from rich.progress import TextColumn
+
+    from demoreel.pipeline.config import load_config
+    from demoreel.pipeline.runner import process_takes
 
     config = load_config(config_path, preset)
     with progress_bar("process", Console(stderr=True), TextColumn("{task.description}")) as bar:

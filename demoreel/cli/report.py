@@ -9,9 +9,7 @@ from pathlib import Path
 import click
 
 from demoreel.cli.view import take_paths
-from demoreel.pipeline.derived.file import derived_path_for
 from demoreel.schemas.errors import InputError
-from demoreel.schemas.outputs import file_identity
 
 
 def _has_glob(p: Path) -> bool:
@@ -22,6 +20,9 @@ def report_inputs(paths: tuple[Path, ...], derived_dir: Path | None = None) -> l
     """The takes a report covers, in order, each once, with its derived file (None: the one
     beside it). PATHS are takes, derived files (standing for the take beside them), folders
     (their takes) or glob patterns (``'archive/*.mcap'``, quoted so the shell leaves them)."""
+    from demoreel.pipeline.derived.file import derived_path_for
+    from demoreel.schemas.outputs import file_identity
+
     takes: list[Path] = []
     for p in paths:
         if not p.exists() and _has_glob(p):
@@ -67,6 +68,7 @@ def report(paths: tuple[Path, ...], out: Path, config_path: Path | None, derived
     distributions, a sortable table, a section per take). Exit status 1 when a take could not
     be read (its row says why), 2 for bad arguments."""
     from demoreel.pipeline.config import load_config
+    from demoreel.pipeline.derived.file import derived_path_for
     from demoreel.replay.report.write import write_report
     from demoreel.schemas.outputs import REPORT, check_output
 

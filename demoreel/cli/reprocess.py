@@ -8,16 +8,21 @@ import json
 import math
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import click
 
 from demoreel.cli.options import MAX_BATCH, Bounded, config_options, progress_bar
-from demoreel.pipeline.archive import DEFAULT_BATCH, ERROR, FAILED, ArchiveRun, TakeRow, reprocess
-from demoreel.pipeline.config import load_config
-from demoreel.replay.report import ArchiveReport, archive_report
 
-# Local worker processes at most: each is a Python process with torch (~300 MB).
+if TYPE_CHECKING:
+    from demoreel.pipeline.archive import ArchiveRun, TakeRow
+    from demoreel.replay.report import ArchiveReport
+
+# Local worker processes at most: each is a Python process of about 150 MB.
 MAX_WORKERS = 256
+# What --batch's help says the archive's default is (pipeline.archive.DEFAULT_BATCH, which a
+# test compares it with): importing the archive to read it would cost --help a second.
+BATCH_HELP_DEFAULT = 50
 
 
 def _jsonable(v):
@@ -62,10 +67,8 @@ def run_json(run: ArchiveRun, report: ArchiveReport) -> dict:
 @click.option("--json", "as_json", is_flag=True, help="Print the summary (every take's row) as JSON.")
 @click.option(
     "--batch",
-    default=DEFAULT_BATCH,
-    show_default=True,
     type=Bounded(1, MAX_BATCH, kind=int),
-    help="At most this many takes per task: their IK is one batched solve.",
+    help=f"At most this many takes per task: their IK is one batched solve.  [default: {BATCH_HELP_DEFAULT}]",
 )
 def reprocess_cmd(
     inputs: tuple[str, ...],
@@ -76,7 +79,7 @@ def reprocess_cmd(
     out_dir: Path | None,
     force: bool,
     as_json: bool,
-    batch: int,
+    batch: int | None,
 ) -> None:
     """Process every take (*.mcap, not *.derived.mcap) under the folders and globs given, skipping
     those whose derived file is up to date, and write summary.parquet, summary.csv and the
@@ -85,6 +88,10 @@ def reprocess_cmd(
     Exit status 0 when every take is processed or up to date, 1 when any failed (or errored)."""
     from rich.console import Console
     from rich.progress import TextColumn, TimeRemainingColumn
+
+    from demoreel.pipeline.archive import DEFAULT_BATCH, reprocess
+    from demoreel.pipeline.config import load_config
+    from demoreel.replay.report import archive_report
 
     if workers is not None and scheduler is not None:
         raise click.UsageError("--workers is for the local pool; a cluster's workers are its own")
@@ -106,7 +113,7 @@ def reprocess_cmd(
                 workers=workers,
                 scheduler=scheduler,
                 force=force,
-                batch=batch,
+                batch=DEFAULT_BATCH if batch is None else batch,
                 on_rows=progress,
             )
         except KeyboardInterrupt:
@@ -128,6 +135,8 @@ def reprocess_cmd(
 
 def report_lines(run: ArchiveRun, report: ArchiveReport) -> list[str]:
     """The text form: the counts, one line per failed take, where the summary and the report are."""
+    from demoreel.pipeline.archive import ERROR, FAILED
+
     counts = run.counts()
     n = len(run.rows)
     if not run.workers:

@@ -5,12 +5,14 @@ from __future__ import annotations
 
 import io
 import math
+from typing import TYPE_CHECKING
 
-from demoreel.pipeline.clean.accuracy import Accuracy
-from demoreel.pipeline.contents import PlanStatus
-from demoreel.pipeline.ik.summary import IkSummary
-from demoreel.pipeline.runner import ProcessResult
-from demoreel.pipeline.summary import DmpSummary
+if TYPE_CHECKING:  # only annotations: a command imports the library when it runs, not with this module
+    from demoreel.pipeline.clean.accuracy import Accuracy
+    from demoreel.pipeline.contents import PlanStatus
+    from demoreel.pipeline.ik.summary import IkSummary
+    from demoreel.pipeline.runner import ProcessResult
+    from demoreel.pipeline.summary import DmpSummary
 
 
 def _cm(x: float | None) -> str:

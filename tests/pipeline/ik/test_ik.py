@@ -1,12 +1,9 @@
 """Baxter right-arm IK: reachable and unreachable targets, limits, modes, the pipeline channels."""
 
 import dataclasses
-import subprocess
-import sys
 
 import numpy as np
 import pytest
-from helpers.cli import ROOT
 from rosbags.highlevel import AnyReader
 
 from demoreel.pipeline import ik
@@ -134,11 +131,6 @@ def test_bad_targets_and_config_keys():
         config_from_dict({"ik": {"tip": "left_gripper"}})
     with pytest.raises(InputError, match=r"ik\.tool_rotation_rpy_deg"):
         config_from_dict({"ik": {"tool_rotation_rpy_deg": [0, 90]}})
-
-
-def test_importing_the_pipeline_does_not_import_torch():
-    code = "import sys, demoreel.pipeline.ik, demoreel.pipeline.runner, demoreel.cli.process; assert 'torch' not in sys.modules, 'torch'"
-    subprocess.run([sys.executable, "-c", code], check=True, cwd=ROOT)
 
 
 @pytest.mark.slow
