@@ -1,8 +1,10 @@
 """Reading MCAP files, every one of them untrusted: CRCs checked, sizes bounded.
 
-:func:`read_mcap` reads a complete file (what every command reads); :func:`stream_records`
-reads what a killed or damaged file still holds (``demoreel recover``). Every way a file can
-be broken is one ``InputError`` naming the file and the byte.
+:func:`read_mcap` reads a complete file (what every command reads); :func:`read_metadata`
+one metadata record through the summary's index, without the data section (a derived file's
+provenance, when only its up-to-dateness is asked); :func:`stream_records` reads what a
+killed or damaged file still holds (``demoreel recover``). Every way a file can be broken is
+one ``InputError`` naming the file and the byte.
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
 from mcap.opcode import Opcode
 from mcap.reader import make_reader
-from mcap.records import Channel, Chunk, DataEnd, Message, Metadata, Schema
+from mcap.records import Channel, Chunk, DataEnd, Message, Metadata, MetadataIndex, Schema
 from mcap.stream_reader import StreamReader, breakup_chunk
 
 from demoreel.schemas.errors import InputError, untrusted_json
@@ -269,6 +271,78 @@ def read_mcap(path: str | Path, topics: Iterable[str] | None = None) -> McapCont
             t, cd.payloads = t[order], [cd.payloads[i] for i in order]
         cd.log_time_ns = t
     return McapContents(path, channels, metadata)
+
+
+def read_metadata(path: str | Path, name: str) -> dict[str, str] | None:
+    """The metadata record ``name`` of a complete MCAP file (None when it has none), read
+    through the summary's metadata index: the footer, the summary section (its CRC checked)
+    and that one record, not the data section. A derived file's provenance costs a few
+    kilobytes of reading instead of the whole file.
+
+    What is read is checked as :func:`read_mcap` checks it (framing, the summary CRC, every
+    offset and length within the file); the data section's CRC is left to a full read. A
+    file whose summary has no metadata index (other writers may leave it out) is read whole.
+    """
+    path = Path(path)
+    check_magic(path)
+    where = 0
+    try:
+        with open(path, "rb") as f:
+            size = f.seek(0, io.SEEK_END)
+            if size < 2 * len(MAGIC) + _FOOTER_SIZE + _DATA_END_SIZE:
+                raise _corrupt(path, size, "it ends without a footer (its writer did not finish)")
+            footer = where = size - len(MAGIC) - _FOOTER_SIZE
+            f.seek(footer)
+            tail = f.read(_FOOTER_SIZE + len(MAGIC))
+            if tail[-len(MAGIC) :] != MAGIC:
+                raise _corrupt(path, size, "it ends without a footer (its writer did not finish)")
+            if tail[0] != Opcode.FOOTER:
+                raise _corrupt(path, footer, "no footer record before the closing magic")
+            summary_start, _, summary_crc = struct.unpack_from("<QQI", tail, 9)
+            if not summary_start:
+                return read_mcap(path, topics=[]).metadata.get(name)
+            if not len(MAGIC) + _DATA_END_SIZE <= summary_start <= footer:
+                raise _corrupt(path, footer, f"the footer's summary offset {summary_start} lies outside the file")
+            f.seek(summary_start)
+            summary = f.read(footer - summary_start)
+            if summary_crc and zlib.crc32(summary + tail[: 1 + 8 + 8 + 8]) != summary_crc:
+                raise _corrupt(path, summary_start, "the summary section fails its CRC")
+            index, indexed, pos = None, False, 0
+            while pos < len(summary):
+                where = summary_start + pos
+                if pos + 9 > len(summary):
+                    raise _corrupt(path, where, "a summary record runs past the summary section")
+                opcode, (length,) = summary[pos], struct.unpack_from("<Q", summary, pos + 1)
+                if pos + 9 + length > len(summary):
+                    raise _corrupt(path, where, "a summary record runs past the summary section")
+                if opcode == Opcode.METADATA_INDEX:
+                    indexed = True
+                    entry = MetadataIndex.read(ReadDataStream(io.BytesIO(summary[pos + 9 : pos + 9 + length])))
+                    index = entry if entry.name == name else index
+                pos += 9 + length
+            if not indexed:
+                return read_mcap(path, topics=[]).metadata.get(name)
+            if index is None:
+                return None
+            where = index.offset
+            data_end = summary_start - _DATA_END_SIZE
+            if not (len(MAGIC) <= index.offset and index.length >= 9 and index.offset + index.length <= data_end):
+                raise _corrupt(path, footer, "the metadata index points outside the data section")
+            f.seek(index.offset)
+            record = f.read(index.length)
+            if record[0] != Opcode.METADATA or struct.unpack_from("<Q", record, 1)[0] != index.length - 9:
+                raise _corrupt(path, index.offset, "the metadata index points at no metadata record")
+            meta = Metadata.read(ReadDataStream(io.BytesIO(record[9:])))
+            if meta.name != name:
+                raise _corrupt(path, index.offset, "the metadata index names another record")
+            return dict(meta.metadata)
+    except InputError:
+        raise
+    except OSError as err:
+        raise InputError(path, "", f"cannot be read ({err.strerror or err})") from None
+    except Exception as err:  # mcap's record readers raise many types for broken bytes
+        what = str(err) if isinstance(err, McapError) else err.__class__.__name__
+        raise _corrupt(path, where, what) from None
 
 
 @dataclass

@@ -48,7 +48,7 @@ from demoreel.pipeline.derived.topics import (
 from demoreel.schemas import codec, registry
 from demoreel.schemas.arrays import PoseSeries
 from demoreel.schemas.errors import InputError
-from demoreel.schemas.reader import McapContents, read_mcap
+from demoreel.schemas.reader import McapContents, read_mcap, read_metadata
 from demoreel.schemas.writer import McapWriter
 
 
@@ -133,9 +133,10 @@ def read_plan_status(path: str | Path) -> dict[str, PlanStatus]:
 
 
 def read_provenance(path: str | Path) -> dict[str, str]:
-    """Only the ``provenance`` record (cheap: no messages decoded)."""
-    contents = read_mcap(path, topics=[])
-    return dict(contents.metadata.get(PROVENANCE, {}))
+    """Only the ``provenance`` record, through the file's metadata index: a few kilobytes read,
+    not the whole file (:func:`~demoreel.schemas.reader.read_metadata`; the full read that
+    uses the file checks the rest)."""
+    return read_metadata(path, PROVENANCE) or {}
 
 
 def read_derived(path: str | Path) -> Derived:

@@ -113,6 +113,36 @@ def test_bit_flips_are_refused_with_every_input_unchanged(pair, which, where, bi
         _recovered_frames_are_the_takes(bytes(buf), take)
 
 
+@fuzz_settings(40)
+@given(where=hs.floats(0, 1, exclude_max=True), bit=hs.integers(0, 7))
+def test_the_metadata_alone_is_the_full_reads_or_refused(pair, where, bit):
+    """read_metadata reads the footer, the summary and one record: a flip there is refused (or
+    read as the record it now is); a flip anywhere else leaves what it reads as it was."""
+    from demoreel.schemas.reader import read_metadata
+
+    _, derived = pair
+    good = derived.read_bytes()
+    want = read_mcap(derived, topics=[]).metadata["provenance"]
+    assert read_metadata(derived, "provenance") == want and read_metadata(derived, "nope") is None
+    starts, _ = record_offsets(derived)
+    meta = next(o for o in starts if good[o] == 0x0C)  # the metadata record
+    meta_end = meta + 9 + int.from_bytes(good[meta + 1 : meta + 9], "little")
+    summary = int.from_bytes(good[-8 - 29 + 9 : -8 - 29 + 17], "little")
+    at = int(where * len(good))
+    buf = bytearray(good)
+    buf[at] ^= 1 << bit
+    with tempfile.TemporaryDirectory() as d:
+        broken = Path(d, "t.derived.mcap")
+        broken.write_bytes(bytes(buf))
+        try:
+            got = read_metadata(broken, "provenance")
+        except InputError as err:
+            assert "\n" not in str(err) and str(broken) in str(err)
+            return
+    if not (meta <= at < meta_end or at >= summary):
+        assert got == want
+
+
 # --- truncations ----------------------------------------------------------------------------
 
 

@@ -126,7 +126,7 @@ def untrusted_readers(
     from demoreel.replay.report.write import write_report
     from demoreel.replay.take_view import load_view
     from demoreel.schemas.outputs import file_kind
-    from demoreel.schemas.reader import read_mcap, stream_records
+    from demoreel.schemas.reader import read_mcap, read_metadata, stream_records
 
     config = load_config(preset="pick-place")
     n = iter(range(10**9))  # a new output name for each call
@@ -154,6 +154,7 @@ def untrusted_readers(
     readers = {
         "read_mcap": (t, lambda: read_mcap(take)),
         "read_mcap metadata": (d, lambda: read_mcap(derived, topics=[])),
+        "read_metadata": (both, lambda: (read_metadata(take, "take"), read_metadata(derived, "provenance"))),
         "read_take": (t, lambda: read_take(take)),
         "info take": (t, lambda: format_info(take_info(take))),
         "info derived": (d, lambda: format_info(take_info(derived))),
