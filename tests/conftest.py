@@ -22,6 +22,13 @@ if FUZZ_PROFILE not in ("ci", "long"):
 settings.load_profile(FUZZ_PROFILE)
 
 
+@pytest.fixture(scope="session", autouse=True)
+def own_cache(tmp_path_factory):
+    """Every test, and every command a test runs, keeps what demoreel caches (the experiments
+    of derived files) in a folder of the session's, not in the user's ``~/.cache``."""
+    os.environ["DEMOREEL_CACHE"] = str(tmp_path_factory.mktemp("cache"))
+
+
 @pytest.fixture
 def cli():
     return run_cli

@@ -129,14 +129,14 @@ def run_experiments(out: Path, summary: dict, echo: Echo) -> None:
     cartesian mode, the early-turn study and the reachability boundary, as tables."""
     from demoreel.cli.text import experiments_lines
     from demoreel.pipeline.derived.file import read_derived
-    from demoreel.pipeline.dmp.experiments import run_experiments as experiments
     from demoreel.pipeline.dmp.stage import derived_config
+    from demoreel.replay.report.cache import experiments_of
 
     for entry in summary["takes"]:
         derived = read_derived(entry["derived"]["path"])
         if derived.dmp_model is None:
             continue
-        report = experiments(derived, derived_config(derived))
+        report = experiments_of(derived, derived_config(derived))  # a later report of the take reuses it
         entry["experiments"] = report.to_json()
         entry["experiments_report"] = report  # the quality report shows it too
         for line in experiments_lines(report):

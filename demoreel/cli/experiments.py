@@ -19,12 +19,12 @@ def experiments(derived: Path, as_json: bool) -> None:
     joint and cartesian mode side by side, the early-turn measure, and the reachability
     boundary. Reads DERIVED only."""
     from demoreel.pipeline.derived.file import read_derived
-    from demoreel.pipeline.dmp.experiments import run_experiments
     from demoreel.pipeline.dmp.stage import derived_config, require_models
+    from demoreel.replay.report.cache import experiments_of
 
     d = read_derived(derived)
     require_models(d)
-    report = run_experiments(d, derived_config(d))
+    report = experiments_of(d, derived_config(d))
     if as_json:
         json.dump(report.to_json(), sys.stdout, indent=2)
         sys.stdout.write("\n")

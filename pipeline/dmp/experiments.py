@@ -23,6 +23,7 @@ take (orientation noise) and ``rho_relative`` <= 0.10 is used instead, and the r
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -80,6 +81,19 @@ class Experiment:
             "cartesian": status_json(self.cartesian),
         }
 
+    @classmethod
+    def from_json(cls, doc: dict) -> Experiment:
+        return cls(
+            group=str(doc["group"]),
+            description=str(doc["description"]),
+            start_offset_m=_vector(doc["start_offset_m"]),
+            goal_offset_m=_vector(doc["goal_offset_m"]),
+            goal_rotate_deg=float(doc["goal_rotate_deg"]),
+            end_turn_deg=None if doc["end_turn_deg"] is None else float(doc["end_turn_deg"]),
+            joint=status_of_json(doc["joint"]),
+            cartesian=status_of_json(doc["cartesian"]),
+        )
+
 
 @dataclass(frozen=True)
 class Boundary:
@@ -101,6 +115,16 @@ class Boundary:
             "first_failure": None if f is None else status_json(f),
         }
 
+    @classmethod
+    def from_json(cls, doc: dict) -> Boundary:
+        f = doc["first_failure"]
+        return cls(
+            str(doc["direction"]),
+            float(doc["last_ok_m"]),
+            float(doc["searched_m"]),
+            None if f is None else status_of_json(f),
+        )
+
 
 @dataclass(frozen=True)
 class Goals:
@@ -116,6 +140,14 @@ class Goals:
 
     def to_json(self) -> dict:
         return dict(self.__dict__)
+
+    @classmethod
+    def from_json(cls, doc: dict) -> Goals:
+        return cls(
+            int(doc["queries"]),
+            str(doc["measure"]),
+            *(int(doc[k]) for k in ("rho", "final_error", "limits", "continuity")),
+        )
 
 
 @dataclass(frozen=True)
@@ -157,6 +189,23 @@ class ExperimentsReport:
             "goals": None if self.goals is None else self.goals.to_json(),
         }
 
+    @classmethod
+    def from_json(cls, doc: dict) -> ExperimentsReport:
+        """The report of :meth:`to_json`'s output (``KeyError``, ``TypeError`` or ``ValueError``
+        for anything else)."""
+        rep = doc["reproduce"]
+        return cls(
+            label=str(doc["label"]),
+            demo_turn_deg=float(doc["demo_turn_deg"]),
+            rho_demo=_float(doc["rho_demo"]),
+            rho_demo_cartesian=_float(doc["rho_demo_cartesian"]),
+            measure_valid=bool(doc["measure_valid"]),
+            reproduce=(status_of_json(rep["joint"]), status_of_json(rep["cartesian"])),
+            experiments=tuple(Experiment.from_json(e) for e in doc["experiments"]),
+            boundary=tuple(Boundary.from_json(b) for b in doc["boundary"]),
+            goals=None if doc["goals"] is None else Goals.from_json(doc["goals"]),
+        )
+
 
 def _num(x: float) -> float | None:
     return None if x is None or not math.isfinite(x) else float(x)
@@ -168,6 +217,34 @@ def status_json(st: PlanStatus) -> dict:
     for k, v in st.__dict__.items():
         out[k] = list(v) if isinstance(v, tuple) else _num(v) if isinstance(v, float) else v
     return out
+
+
+def _float(v) -> float:
+    return float("nan") if v is None else float(v)
+
+
+def _vector(v) -> tuple[float, float, float]:
+    x, y, z = (float(c) for c in v)
+    return (x, y, z)
+
+
+def status_of_json(doc: dict) -> PlanStatus:
+    """The plan status of :func:`status_json`'s output (null as NaN); ``KeyError``,
+    ``TypeError`` or ``ValueError`` for an object that is not one."""
+    kw = {}
+    for f in dataclasses.fields(PlanStatus):
+        v = doc[f.name]
+        if f.name in ("start_offset_m", "goal_offset_m"):
+            kw[f.name] = _vector(v)
+        elif f.name == "stamp_ns":
+            kw[f.name] = int(v)
+        elif isinstance(f.default, float) or f.name == "goal_rotate_deg":
+            kw[f.name] = _float(v)
+        elif isinstance(v, str):
+            kw[f.name] = v
+        else:
+            raise TypeError(f"{f.name} is not text")
+    return PlanStatus(**kw)
 
 
 def demo_turn_deg(planner: Planner) -> float:

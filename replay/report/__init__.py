@@ -5,6 +5,7 @@ The modules, from the numbers to the file:
 - :mod:`~demoreel.replay.report.checks` the ``[report]`` thresholds, one :class:`Rule` each
 - :mod:`~demoreel.replay.report.windows` bad windows and their runs, worst first
 - :mod:`~demoreel.replay.report.plans` the DMP plans as the report shows them
+- :mod:`~demoreel.replay.report.cache` a derived file's experiments, kept between reports
 - :mod:`~demoreel.replay.report.take` :func:`take_report`: a take's :class:`TakeReport`
 - :mod:`~demoreel.replay.report.rows` the report as table rows
 - :mod:`~demoreel.replay.report.figures` the figures as plotly figure specs

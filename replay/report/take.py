@@ -19,8 +19,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from demoreel.pipeline.config import ReportConfig
-from demoreel.pipeline.dmp.experiments import ExperimentsReport, run_experiments
+from demoreel.pipeline.dmp.experiments import ExperimentsReport
 from demoreel.pipeline.summary import TakeSummary, summarize
+from demoreel.replay.report.cache import experiments_of
 from demoreel.replay.report.checks import Check, checks
 from demoreel.replay.report.plans import PlanInfo, PlanTrack, plan_infos, plan_tracks
 from demoreel.replay.report.windows import BadRun, bad_runs, window_problems
@@ -101,14 +102,15 @@ def take_report(
 
 def take_experiments(view: TakeView) -> ExperimentsReport | str:
     """``demoreel experiments`` on the take's derived file (every query planned, one batched
-    IK solve: 1-6 s of CPU), or why it cannot run."""
+    IK solve: 1-3 s of CPU the first time, then from the cache: :mod:`~demoreel.replay.report.cache`),
+    or why it cannot run."""
     d = view.derived
     if d is None or d.dmp_model is None or d.ik_joint_states is None:
         return "no DMP model in the derived file"
     if d.dmp_cartesian is None:
         return "no endpoint DMP (/dmp/model/cartesian) in the derived file"
     try:
-        return run_experiments(d, derived_config(d))
+        return experiments_of(d, derived_config(d))
     except ValueError as err:  # e.g. no /clean/pose at the DMP's first or last sample
         return f"could not be planned: {err}"
 
