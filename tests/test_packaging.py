@@ -38,3 +38,8 @@ def test_wheel_holds_only_the_demoreel_namespace_with_msg_files_and_presets(tmp_
     assert msgs == {p.name for p in (ROOT / "schemas" / "msg").glob("*.msg")} and "SkeletonFrame.msg" in msgs
     presets = {n.rsplit("/", 1)[1] for n in names if n.startswith("demoreel/pipeline/presets/")}
     assert presets == {"pick-place.toml", "pour.toml"}
+    # Baxter's description ships with its licence: the URDF and the meshes it names, as GLB
+    baxter = "demoreel/pipeline/robot/baxter_description/"
+    assert {baxter + "LICENSE", baxter + "urdf/baxter.urdf"} <= set(names)
+    shipped = {n.removeprefix(baxter) for n in names if n.startswith(baxter) and n.endswith(".glb")}
+    assert {"meshes/upper_shoulder/S0.glb", "ghost/meshes/wrist/W2.glb"} <= shipped

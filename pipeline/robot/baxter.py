@@ -1,9 +1,14 @@
-"""Facts about Baxter's right arm (DESIGN.md, "Baxter facts") and where its URDF lives."""
+"""Facts about Baxter's right arm and where its URDF lives.
+
+demoreel ships what it uses of Rethink Robotics' ``baxter_description`` (BSD 3-clause, its
+``LICENSE`` beside it): the URDF as example-robot-data 6.0.0 packages it, byte for byte, and
+its visual meshes as decimated GLB (``tools/baxter_description.py`` makes them), instead of
+depending on a 440 MB package for one robot.
+"""
 
 from __future__ import annotations
 
 import functools
-import sysconfig
 from pathlib import Path
 
 import numpy as np
@@ -30,19 +35,11 @@ BASE_LINK = "base"
 TIP_LINKS = ("right_gripper", "right_hand_link", "right_wrist")
 
 
-@functools.cache
-def cmeel_prefix() -> Path:
-    """``cmeel.prefix`` of the installed ``example-robot-data`` package."""
-    for key in ("purelib", "platlib"):
-        prefix = Path(sysconfig.get_paths()[key]) / "cmeel.prefix"
-        if (prefix / "share" / "example-robot-data").is_dir():
-            return prefix
-    raise FileNotFoundError("example-robot-data is not installed (no cmeel.prefix/share/example-robot-data)")
-
-
 def description_dir() -> Path:
-    """The ``baxter_description`` folder (URDF and COLLADA meshes)."""
-    return cmeel_prefix() / "share" / "example-robot-data" / "robots" / "baxter_description"
+    """The shipped ``baxter_description`` folder: ``urdf/baxter.urdf``, ``meshes/**.glb`` (the
+    URDF's visual meshes), ``ghost/meshes/**.glb`` (the right arm's, translucent orange) and
+    ``LICENSE``."""
+    return Path(__file__).resolve().parent / "baxter_description"
 
 
 def urdf_path() -> Path:

@@ -1,13 +1,16 @@
 """Baxter for Rerun: a URDF whose meshes render, and the right arm's joint transforms.
 
-Rerun 0.41 draws few of Baxter's stock COLLADA meshes (Blender ``<polylist>``), so the visual
-meshes are converted once to GLB with trimesh and a rewritten URDF pointing at them is kept
-in a cache outside the repository (``~/.cache/demoreel/baxter_glb/`` unless
-``DEMOREEL_CACHE`` or ``XDG_CACHE_HOME`` say otherwise). Collision geometry is dropped: the
-replay shows what the robot looks like, not what it collides with.
+Rerun 0.41 draws few of Baxter's stock COLLADA meshes (Blender ``<polylist>``), and every
+``.rrd`` embeds the meshes its URDF names, so demoreel ships them as decimated GLB beside the
+URDF (:func:`~demoreel.pipeline.robot.baxter.description_dir`, made by
+``tools/baxter_description.py``: 1.1 MB instead of 22 MB). A rewritten URDF pointing at them,
+with the meshes beside it, is kept in a cache outside the repository
+(``~/.cache/demoreel/baxter_glb/`` unless ``DEMOREEL_CACHE`` or ``XDG_CACHE_HOME`` say
+otherwise). Collision geometry is dropped: the replay shows what the robot looks like, not
+what it collides with.
 
-A second "ghost" URDF holds only the right arm, every mesh one translucent colour, every frame
-prefixed ``ghost/``: it shows a DMP plan's arm next to the IK arm.
+A second "ghost" URDF holds only the right arm, its meshes (shipped too) one translucent
+colour, every frame prefixed ``ghost/``: it shows a DMP plan's arm next to the IK arm.
 """
 
 from __future__ import annotations
@@ -26,11 +29,10 @@ import numpy as np
 from demoreel.pipeline.robot import baxter
 
 GHOST_PREFIX = "ghost/"
-GHOST_RGBA = (255, 140, 0, 110)
 # Links of the right arm from its mount to the hand, the ghost's whole body.
 _GHOST_LINK = re.compile(r"^(base|torso|right_.*)$")
 _PACKAGE_URI = "package://example-robot-data/robots/baxter_description/"
-_CACHE_VERSION = "1"  # bump when the conversion below changes
+_CACHE_VERSION = "2"  # bump when the rewriting below changes
 
 
 def cache_root() -> Path:
@@ -56,22 +58,11 @@ class RobotAssets:
 
 
 def _cache_key() -> str:
-    import trimesh
-
+    """The URDF, the shipped meshes' sizes and the rewriting's version."""
     h = hashlib.sha256(baxter.urdf_text().encode())
-    h.update(f"{_CACHE_VERSION} trimesh {trimesh.__version__}".encode())
+    meshes = sorted(baxter.description_dir().rglob("*.glb"))
+    h.update(f"{_CACHE_VERSION} {[(p.name, p.stat().st_size) for p in meshes]}".encode())
     return h.hexdigest()[:16]
-
-
-def _mesh_to_glb(src: Path, dst: Path, rgba: tuple[int, int, int, int] | None) -> None:
-    import trimesh
-
-    scene = trimesh.load(src, force="scene")
-    if rgba is not None:
-        for geom in scene.geometry.values():
-            geom.visual = trimesh.visual.ColorVisuals(geom, face_colors=np.array(rgba, np.uint8))
-    dst.parent.mkdir(parents=True, exist_ok=True)
-    scene.export(dst, file_type="glb")
 
 
 def _rewrite(root: ET.Element, *, ghost: bool) -> set[str]:
@@ -111,13 +102,17 @@ def _build(out_dir: Path) -> None:
         root = ET.fromstring(baxter.urdf_text())
         used = _rewrite(root, ghost=ghost)
         mesh_dir = out_dir / ("ghost" if ghost else "")
+        shipped = src_dir / ("ghost" if ghost else "")
         for rel in sorted(used):
-            _mesh_to_glb(src_dir / rel, (mesh_dir / rel).with_suffix(".glb"), GHOST_RGBA if ghost else None)
+            glb = Path(rel).with_suffix(".glb")
+            (mesh_dir / glb).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copyfile(shipped / glb, mesh_dir / glb)
         ET.ElementTree(root).write(mesh_dir / name, encoding="unicode", xml_declaration=True)
 
 
 def robot_assets(cache: Path | None = None) -> RobotAssets:
-    """The GLB robot model, converting the meshes on first use (about 2 s).
+    """The robot model for Rerun, its URDFs rewritten and the shipped meshes copied beside
+    them on first use (a few milliseconds).
 
     Parallel callers are safe: each builds in its own temporary folder; a current build found
     after building wins over one's own.

@@ -5,6 +5,7 @@ Every .rrd made here passes ``rerun rrd verify`` and is read back with rerun's o
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -181,10 +182,17 @@ def test_summary_reports_take_accuracy_and_ik(saved):
     assert f"{n_ok}/{len(view.derived.ik_status)} poses solved" in text and "unreachable" in text
 
 
+def glb_vertices(path) -> int:
+    """The vertices a GLB's meshes hold, from its JSON chunk (glTF 2.0's binary container)."""
+    data = path.read_bytes()
+    assert data[:4] == b"glTF" and int.from_bytes(data[8:12], "little") == len(data), path
+    doc = json.loads(data[20 : 20 + int.from_bytes(data[12:16], "little")])
+    accessors = doc["accessors"]
+    return sum(accessors[p["attributes"]["POSITION"]]["count"] for m in doc["meshes"] for p in m["primitives"])
+
+
 def test_robot_assets_are_glb_cached_outside_the_repo(tmp_path, monkeypatch):
     import xml.etree.ElementTree as ET
-
-    import trimesh
 
     from demoreel.replay.rerun import robot
 
@@ -196,8 +204,9 @@ def test_robot_assets_are_glb_cached_outside_the_repo(tmp_path, monkeypatch):
     assert meshes and all(f.endswith(".glb") for f in meshes)
     assert not list(root.iter("collision"))
     for f in set(meshes):
-        glb = trimesh.load(assets.urdf.parent / f, force="scene")
-        assert sum(len(g.vertices) for g in glb.geometry.values()) > 100, f
+        assert glb_vertices(assets.urdf.parent / f) > 100, f
+    # decimated for display: the robot's meshes a recording embeds, well under the stock 22 MB
+    assert sum(p.stat().st_size for p in assets.urdf.parent.rglob("*.glb")) < 2.5e6
     ghost = ET.parse(assets.ghost_urdf).getroot()
     links = {link.get("name") for link in ghost.iter("link")}
     assert set(baxter.RIGHT_ARM_JOINTS) <= {j.get("name") for j in ghost.iter("joint")}
