@@ -233,7 +233,13 @@ class PipelineConfig:
         return json.dumps(stages, sort_keys=True, separators=(",", ":"))
 
     def sha256(self) -> str:
-        return hashlib.sha256(self.to_json().encode()).hexdigest()
+        """The sha256 of :meth:`to_json`, computed once per config (it is frozen, and an
+        archive's rerun asks for it twice a take: 0.4 s of 200 takes' JSON)."""
+        digest = self.__dict__.get("_sha256")
+        if digest is None:
+            digest = hashlib.sha256(self.to_json().encode()).hexdigest()
+            object.__setattr__(self, "_sha256", digest)  # not a field: equality, replace() and asdict() ignore it
+        return digest
 
 
 def _coerce(value: Any, tp: Any, where: str, key: str) -> Any:

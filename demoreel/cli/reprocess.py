@@ -34,7 +34,7 @@ def run_json(run: ArchiveRun, report: ArchiveReport) -> dict:
     return {
         "takes": [{k: _jsonable(v) for k, v in r.flat().items()} for r in run.rows],
         "counts": run.counts(),
-        "summary": {"parquet": str(run.summary_parquet), "csv": str(run.summary_csv)},
+        "summary": {"parquet": str(run.summary_parquet), "csv": str(run.summary_csv), "written": run.summary_written},
         "report": str(report.path),
         "report_up_to_date": report.up_to_date,
         "report_wall_s": report.wall_s,
@@ -152,7 +152,10 @@ def report_lines(run: ArchiveRun, report: ArchiveReport) -> list[str]:
         f" ({where}{rate})"
     ]
     lines += [f"{r.status}: {r.error}" for r in run.rows if r.status in (FAILED, ERROR)]
-    lines.append(f"wrote {run.summary_parquet} and {run.summary_csv}")
+    if run.summary_written:
+        lines.append(f"wrote {run.summary_parquet} and {run.summary_csv}")
+    else:
+        lines.append(f"{run.summary_parquet} and {run.summary_csv} are up to date (these rows)")
     if report.up_to_date:
         lines.append(f"{report.path} is up to date (made from these files)")
     else:

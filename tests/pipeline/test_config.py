@@ -191,3 +191,17 @@ def test_the_config_file_must_be_a_utf8_text_file(tmp_path):
     binary.write_bytes(b"\x89MCAP0\r\n\x01\x00")
     with pytest.raises(InputError, match="not UTF-8"):
         load_config(binary)
+
+
+def test_a_configs_digest_is_kept_and_follows_its_fields():
+    import hashlib
+    import pickle
+
+    config = load_config(preset="pick-place")
+    digest = config.sha256()
+    assert digest == config.sha256() == hashlib.sha256(config.to_json().encode()).hexdigest()
+    other = dataclasses.replace(config, ik=dataclasses.replace(config.ik, tracks=config.ik.tracks - 1))
+    assert other.sha256() != digest and other != config
+    assert pickle.loads(pickle.dumps(config)) == config and dataclasses.asdict(config) == dataclasses.asdict(other) | {
+        "ik": dataclasses.asdict(config.ik)
+    }

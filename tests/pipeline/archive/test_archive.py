@@ -263,13 +263,16 @@ def test_a_rerun_with_nothing_changed_processes_nothing_and_carries_the_rows_ove
 
 def test_text_output_lists_the_failures(local_run):
     root, _, _ = local_run
+    reprocess_cli(root, "--preset", PRESET)  # a rerun: its rows are now the summary's
+    summary = {p: p.stat().st_mtime_ns for p in (root / "summary.parquet", root / "summary.csv")}
     proc = reprocess_cli(root, "--preset", PRESET)
     assert proc.returncode == 1
     lines = proc.stdout.splitlines()
     assert lines[0].startswith(f"reprocess: {len(GOOD) + len(BROKEN)} takes: 0 processed, 4 up-to-date, 7 failed")
     assert sum(line.startswith(f"failed: {root}") for line in lines) == len(BROKEN)
-    assert lines[-2] == f"wrote {root / 'summary.parquet'} and {root / 'summary.csv'}"
+    assert lines[-2] == f"{root / 'summary.parquet'} and {root / 'summary.csv'} are up to date (these rows)"
     assert lines[-1] == f"{root / 'report.html'} is up to date (made from these files)"
+    assert {p: p.stat().st_mtime_ns for p in summary} == summary  # nothing rewritten
 
 
 def _reprocessed(root, cfg, **kw):
