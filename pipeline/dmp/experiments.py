@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
@@ -219,11 +220,11 @@ def status_json(st: PlanStatus) -> dict:
     return out
 
 
-def _float(v) -> float:
+def _float(v: float | None) -> float:
     return float("nan") if v is None else float(v)
 
 
-def _vector(v) -> tuple[float, float, float]:
+def _vector(v: Iterable[float]) -> tuple[float, float, float]:
     x, y, z = (float(c) for c in v)
     return (x, y, z)
 
@@ -231,7 +232,7 @@ def _vector(v) -> tuple[float, float, float]:
 def status_of_json(doc: dict) -> PlanStatus:
     """The plan status of :func:`status_json`'s output (null as NaN); ``KeyError``,
     ``TypeError`` or ``ValueError`` for an object that is not one."""
-    kw = {}
+    kw: dict[str, object] = {}
     for f in dataclasses.fields(PlanStatus):
         v = doc[f.name]
         if f.name in ("start_offset_m", "goal_offset_m"):
@@ -244,7 +245,7 @@ def status_of_json(doc: dict) -> PlanStatus:
             kw[f.name] = v
         else:
             raise TypeError(f"{f.name} is not text")
-    return PlanStatus(**kw)
+    return PlanStatus(**kw)  # type: ignore[arg-type]  # each field converted above
 
 
 def demo_turn_deg(planner: Planner) -> float:
