@@ -72,6 +72,7 @@ nav:
   - Home: index.md
   - Install: install.md
   - Tutorial: tutorial.md
+  - Examples: examples.md
   - Guides:
       - Choosing offsets: offsets.md
       - Archives and Dask: archives.md
@@ -89,6 +90,7 @@ nav:
       - experiments: commands/experiments.md
       - export: commands/export.md
       - reprocess: commands/reprocess.md
+      - learn: commands/learn.md
       - view: commands/view.md
       - inspect: commands/inspect.md
       - report: commands/report.md
@@ -98,8 +100,10 @@ nav:
           - formats/index.md
           - Take: formats/take.md
           - Derived file: formats/derived.md
+          - Task file: formats/task.md
           - Kinect CSV: formats/kinect-csv.md
           - NTU .skeleton: formats/ntu.md
+          - BVH motion capture: formats/bvh.md
           - UDP wire format: formats/wire.md
           - Baxter CSV: formats/baxter-csv.md
       - Errors and exit codes: errors.md
@@ -114,5 +118,6 @@ nav:
       - "Stage: cleaning": stages/clean.md
       - "Stage: inverse kinematics": stages/ik.md
       - "Stage: DMPs and plans": stages/dmp.md
+      - "Tasks: one primitive from many takes": stages/task.md
   - Performance: performance.md
   - Development: development.md

@@ -106,7 +106,7 @@ def process_takes(
 
 
 def plan_outputs(
-    paths: list[Path], out_dir: str | Path | None, derived_paths: list[str | Path] | None = None
+    paths: list[Path], out_dir: str | Path | None, derived_paths: Sequence[str | Path] | None = None
 ) -> list[Path]:
     """Each take's derived file (``derived_paths`` when given, else beside it or in
     ``out_dir``), checked before any work (the output policy of :mod:`demoreel.schemas.outputs`):
@@ -128,11 +128,12 @@ def plan_outputs(
 
 
 def _recorded(derived_path: Path) -> list[PlanQuery]:
-    """The queries ``demoreel plan`` recorded in an existing derived file (none if unreadable)."""
+    """The queries ``demoreel plan`` recorded in an existing derived file (none if unreadable,
+    or if one is not a query)."""
     if not derived_path.is_file():
         return []
     try:
-        return recorded_queries(read_plan_status(derived_path))
+        return recorded_queries(read_plan_status(derived_path), str(derived_path))
     except InputError:
         return []
 

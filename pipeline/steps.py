@@ -48,7 +48,9 @@ class Step:
         """A step from its single-take form ``run_one(take, derived_so_far, config)``; a stage's
         ``TakeError`` becomes an ``InputError`` naming the take."""
 
-        def run(takes: list[Take], deriveds: list[Derived | None], config: PipelineConfig, _: list):
+        def run(
+            takes: list[Take], deriveds: list[Derived | None], config: PipelineConfig, _: list[list[PlanQuery]]
+        ) -> list[tuple[Derived, Any]]:
             out = []
             for take, derived in zip(takes, deriveds, strict=True):
                 try:
@@ -65,14 +67,23 @@ def _clean_one(take: Take, _: Derived | None, config: PipelineConfig) -> tuple[D
     return Derived(windows=out.windows, pose=out.pose, histograms=out.histograms), stats
 
 
-def _ik_batch(takes: list[Take], deriveds: list[Derived], config: PipelineConfig, _: list) -> list[tuple[Derived, Any]]:
-    return run_ik(deriveds, config.ik)
+def _made(deriveds: list[Derived | None]) -> list[Derived]:
+    """``deriveds`` once made: every step after the first extends what the first made."""
+    made = [d for d in deriveds if d is not None]
+    assert len(made) == len(deriveds), "the first step makes the derived data"
+    return made
+
+
+def _ik_batch(
+    takes: list[Take], deriveds: list[Derived | None], config: PipelineConfig, _: list[list[PlanQuery]]
+) -> list[tuple[Derived, Any]]:
+    return run_ik(_made(deriveds), config.ik)
 
 
 def _dmp_batch(
-    takes: list[Take], deriveds: list[Derived], config: PipelineConfig, recorded: list[list[PlanQuery]]
+    takes: list[Take], deriveds: list[Derived | None], config: PipelineConfig, recorded: list[list[PlanQuery]]
 ) -> list[tuple[Derived, Any]]:
-    return run_dmp([t.meta.label for t in takes], deriveds, config, recorded)
+    return run_dmp([t.meta.label for t in takes], _made(deriveds), config, recorded)
 
 
 STEPS: list[Step] = [
@@ -99,5 +110,4 @@ def run_steps(
         for i, (derived, st) in enumerate(step.run(takes, deriveds, config, recorded)):
             deriveds[i] = derived
             stats[i][step.name] = st
-    assert all(d is not None for d in deriveds), "the first step makes the derived data"
-    return list(zip(deriveds, stats, strict=True))  # type: ignore[arg-type]
+    return list(zip(_made(deriveds), stats, strict=True))

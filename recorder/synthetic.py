@@ -5,7 +5,7 @@ along a smooth path. Everything else follows from that path: the right shoulder 
 rises a little towards the wrist, the elbow comes from two-link inverse kinematics (upper arm
 0.28 m, forearm 0.25 m, elbow swung down and out), hand = wrist + 0.085 m along the approach
 direction ``a``, hand tip 0.05 m further, thumb = wrist + 0.065 m along a direction at a seeded
-angle to ``a`` (cos 0.55-0.70, so R = [n o a] of DESIGN.md step 5 is well defined), the torso
+angle to ``a`` (cos 0.55-0.70, so R = [n o a] of docs/method.md step 5 is well defined), the torso
 sways a centimetre or so (SpineBase moves), the left arm hangs with a slight swing, feet stay put.
 
 Motion script, robot-frame axes relative to SpineBase (x forward towards the camera, y left,
@@ -13,7 +13,7 @@ z up; metres, degrees, seconds at the default duration). Each channel has its ow
 moves between consecutive knots on a minimum-jerk profile (zero velocity at every knot), so the
 lateral sweep of pick-and-place never stops at the top of its V.
 
-``pick-place`` (10 s; DESIGN.md "experiments", demonstration 1): hand low, an inverted V up-left
+``pick-place`` (10 s; docs/method.md, "The thesis's experiments", demonstration 1): hand low, an inverted V up-left
 then down-left, orientation nearly constant.
 
 ====  ==================================  =====================================
@@ -57,16 +57,18 @@ plus ~1 dropout of 6-20 frames a minute.
 
 Ground truth, ``/ground_truth/pose`` in frame ``base``, one per written frame and stamped like
 it: the wrist relative to SpineBase, and R = [n o a] of the true W, H, T, both computed from
-the exact joints as stored (float32) and converted with DESIGN.md eq. 3.6 in float64.
+the exact joints as stored (float32) and converted with the frame change of docs/method.md (the thesis's eq. 3.6) in float64.
 The same seed gives the same bytes: no wall clock goes into a file.
 """
 
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from datetime import UTC, datetime, timedelta
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from scipy.signal import lfilter
@@ -155,6 +157,9 @@ class KinectNoise:
     drop_fraction: float = 0.025  # single dropped frames
     dropout_rate_per_min: float = 1.0  # runs of dropped frames
     dropout_frames: tuple[int, int] = (6, 20)
+    # One more burst over [start, end) seconds of the take, however long: a take made bad on
+    # purpose (its random bursts are drawn as without it, so the rest of the take is the same).
+    burst_at_s: tuple[float, float] | None = None
 
     def to_json(self) -> dict:
         return _jsonable(dataclasses.asdict(self))
@@ -197,7 +202,14 @@ class SyntheticTake:
         )
 
 
-def synthesize(demo: str, *, seed: int = 0, noise: str = "kinect", duration_s: float | None = None) -> SyntheticTake:
+def synthesize(
+    demo: str,
+    *,
+    seed: int = 0,
+    noise: str = "kinect",
+    duration_s: float | None = None,
+    noise_model: KinectNoise = KINECT_NOISE,
+) -> SyntheticTake:
     """Generate one take of ``demo`` (one of ``DEMONSTRATIONS``).
 
     Parameters
@@ -206,6 +218,7 @@ def synthesize(demo: str, *, seed: int = 0, noise: str = "kinect", duration_s: f
     seed : picks the body placement, the script's perturbation and the noise; same seed, same take
     noise : ``"kinect"`` (see module docstring) or ``"none"`` (exact joints)
     duration_s : rescale the script to this length (default: the script's own, 9-13 s)
+    noise_model : the ``kinect`` model's parameters (e.g. ``KinectNoise(burst_at_s=(6, 11))``)
     """
     if demo not in DEMONSTRATIONS:
         raise ValueError(f"unknown demonstration {demo!r}; choose from {', '.join(DEMONSTRATIONS)}")
@@ -227,13 +240,13 @@ def synthesize(demo: str, *, seed: int = 0, noise: str = "kinect", duration_s: f
     keep = np.ones(n_nominal, bool)
     if noise == "kinect":
         jit = np.clip(
-            noise_rng.normal(0, KINECT_NOISE.stamp_jitter_s, n_nominal),
-            -KINECT_NOISE.stamp_jitter_clip_s,
-            KINECT_NOISE.stamp_jitter_clip_s,
+            noise_rng.normal(0, noise_model.stamp_jitter_s, n_nominal),
+            -noise_model.stamp_jitter_clip_s,
+            noise_model.stamp_jitter_clip_s,
         )
         jit[0] = 0.0
         t_s = t_s + jit
-        keep, events = _kept_frames(n_nominal, noise_rng, KINECT_NOISE)
+        keep, events = _kept_frames(n_nominal, noise_rng, noise_model)
     # The device clock counts 100 ns ticks since the sensor started (Kinect RelativeTime).
     start_ticks = int(clock_rng.integers(10, 3600)) * 10_000_000
     ticks = start_ticks + np.round(t_s * 1e7).astype(np.int64)
@@ -244,7 +257,7 @@ def synthesize(demo: str, *, seed: int = 0, noise: str = "kinect", duration_s: f
     pos32 = truth32.copy()
     state = np.full(truth32.shape[:2], TRACKED, np.uint8)
     if noise == "kinect":
-        pos32, state, frame_events = _kinect_noise(truth32.astype(np.float64), t_s, demo, noise_rng, keep, KINECT_NOISE)
+        pos32, state, frame_events = _kinect_noise(truth32.astype(np.float64), t_s, demo, noise_rng, keep, noise_model)
         events = {**events, **frame_events}
 
     stamp_ns = ticks * 100
@@ -282,7 +295,7 @@ def synthesize(demo: str, *, seed: int = 0, noise: str = "kinect", duration_s: f
             "hand_tip": HAND_TIP_M,
             "thumb": THUMB_M,
         },
-        "noise_model": KINECT_NOISE.to_json() if noise == "kinect" else None,
+        "noise_model": noise_model.to_json() if noise == "kinect" else None,
         "events": events,
     }
     meta = TakeMeta(
@@ -299,10 +312,16 @@ def synthesize(demo: str, *, seed: int = 0, noise: str = "kinect", duration_s: f
 
 
 def write_synthetic(
-    path: str | Path, demo: str, *, seed: int = 0, noise: str = "kinect", duration_s: float | None = None
+    path: str | Path,
+    demo: str,
+    *,
+    seed: int = 0,
+    noise: str = "kinect",
+    duration_s: float | None = None,
+    noise_model: KinectNoise = KINECT_NOISE,
 ) -> Path:
     """Generate a take with :func:`synthesize` and write it to ``path`` (atomically)."""
-    st = synthesize(demo, seed=seed, noise=noise, duration_s=duration_s)
+    st = synthesize(demo, seed=seed, noise=noise, duration_s=duration_s, noise_model=noise_model)
     return st.write(path)
 
 
@@ -318,7 +337,7 @@ def true_joints(generator: dict, stamp_ns: np.ndarray) -> np.ndarray:
     return _true_joints_cam((st - st[0]) / 1e9, knots, body)
 
 
-# --- camera <-> robot frame (DESIGN.md step 1, eq. 3.6) ---------------------------------------
+# --- camera <-> robot frame (docs/method.md step 1, eq. 3.6) ---------------------------------------
 # Written apart from pipeline.frames and pipeline.orientation on purpose: the ground truth is
 # what those stages are tested against, so it must not share their code (or their bugs).
 
@@ -343,7 +362,7 @@ def ground_truth_poses(joints_cam: np.ndarray, stamp_ns: np.ndarray) -> PoseSeri
     """Wrist poses in frame ``base`` from joints ``(N, 25, 3)`` (camera frame, metres).
 
     Position: the wrist relative to SpineBase (eq. 3.6, no offsets). Orientation: R = [n o a]
-    of DESIGN.md step 5 from W, H, T, as ``quat_xyzw`` kept in one hemisphere.
+    of docs/method.md step 5 from W, H, T, as ``quat_xyzw`` kept in one hemisphere.
     """
     j = np.asarray(joints_cam, np.float64)
     t = j[:, J["SpineBase"]]
@@ -374,10 +393,12 @@ def _unit(v: np.ndarray) -> np.ndarray:
 # --- the motion -------------------------------------------------------------------------------
 
 
-def _perturbed_script(script, rng, duration_s):
+def _perturbed_script(
+    script: dict[str, tuple[tuple[float, float], ...]], rng: np.random.Generator, duration_s: float | None
+) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """Seeded knots: (times, values) per channel, times rescaled to ``duration_s`` if given."""
     scale = rng.uniform(0.9, 1.1)
-    out = {}
+    out: dict[str, list[np.ndarray]] = {}
     for name in ("x", "y", "z", "tilt", "yaw", "roll"):
         t, v = (np.array(c, np.float64) for c in zip(*script[name], strict=True))
         sd = 2.0 if name in ("tilt", "yaw", "roll") else 0.01
@@ -402,7 +423,7 @@ def _min_jerk(t: np.ndarray, knot_t: np.ndarray, knot_v: np.ndarray) -> np.ndarr
     return knot_v[i] + (knot_v[i + 1] - knot_v[i]) * s
 
 
-def _body_params(rng) -> dict:
+def _body_params(rng: np.random.Generator) -> dict:
     return {
         "spine_base_cam_m": np.array([rng.uniform(-0.15, 0.15), rng.uniform(-0.35, -0.15), rng.uniform(2.0, 2.5)]),
         "sway_amplitude_m": np.array([0.008, 0.010, 0.003]) * rng.uniform(0.7, 1.3, 3),
@@ -419,7 +440,9 @@ def _rotate_about(v: np.ndarray, axis: np.ndarray, angle: np.ndarray) -> np.ndar
     return v * c + np.cross(axis, v) * s + axis * np.einsum("ij,ij->i", axis, v)[:, None] * (1 - c)
 
 
-def _right_arm(t_s, knots, thumb_cos):
+def _right_arm(
+    t_s: np.ndarray, knots: Mapping[str, tuple[np.ndarray, ...]], thumb_cos: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Wrist, approach a, thumb direction: (N, 3) each, robot axes relative to SpineBase."""
     f = {k: _min_jerk(t_s, *knots[k]) for k in knots}
     wrist = np.stack([f["x"], f["y"], f["z"]], axis=-1)
@@ -432,7 +455,7 @@ def _right_arm(t_s, knots, thumb_cos):
     return wrist, a, thumb_dir
 
 
-def _elbow(shoulder, wrist):
+def _elbow(shoulder: np.ndarray, wrist: np.ndarray) -> np.ndarray:
     """Two-link IK: the elbow on its circle, swung towards back-right-down (natural posture)."""
     d_vec = wrist - shoulder
     d = np.linalg.norm(d_vec, axis=-1, keepdims=True)
@@ -444,7 +467,7 @@ def _elbow(shoulder, wrist):
     return shoulder + along * u + radius * v
 
 
-def _true_joints_cam(t_s: np.ndarray, knots, body) -> np.ndarray:
+def _true_joints_cam(t_s: np.ndarray, knots: Mapping[str, tuple[np.ndarray, ...]], body: dict) -> np.ndarray:
     """All 25 joints, (N, 25, 3) camera frame, metres."""
     n = len(t_s)
     rel = np.zeros((n, len(KINECT_V2_JOINTS), 3))
@@ -487,12 +510,12 @@ def _intervals_mask(n: int, starts: np.ndarray, stops: np.ndarray) -> np.ndarray
     return np.cumsum(marks[:-1]) > 0
 
 
-def _poisson_starts(n: int, rate_per_frame: float, rng) -> np.ndarray:
+def _poisson_starts(n: int, rate_per_frame: float, rng: np.random.Generator) -> np.ndarray:
     k = rng.poisson(rate_per_frame * n)
     return np.sort(rng.integers(0, n, k))
 
 
-def _kept_frames(n: int, rng, nz: KinectNoise) -> tuple[np.ndarray, dict]:
+def _kept_frames(n: int, rng: np.random.Generator, nz: KinectNoise) -> tuple[np.ndarray, dict]:
     """(n,) bool, the frames not dropped, and the drop events."""
     keep = rng.random(n) >= nz.drop_fraction
     starts = _poisson_starts(n, nz.dropout_rate_per_min / (60 * FRAME_RATE), rng)
@@ -511,7 +534,7 @@ def _kept_frames(n: int, rng, nz: KinectNoise) -> tuple[np.ndarray, dict]:
 
 
 def _kinect_noise(
-    truth: np.ndarray, t_s: np.ndarray, demo: str, rng, keep: np.ndarray, nz: KinectNoise
+    truth: np.ndarray, t_s: np.ndarray, demo: str, rng: np.random.Generator, keep: np.ndarray, nz: KinectNoise
 ) -> tuple[np.ndarray, np.ndarray, dict]:
     """Measured joints (N, 25, 3) float32 and states (N, 25) uint8 from exact ``truth``.
 
@@ -555,6 +578,9 @@ def _kinect_noise(
     free = max(n - int(lengths.sum()) - k * sep, 0)
     starts = np.sort(rng.integers(0, free + 1, k)) + np.concatenate([[0], np.cumsum(lengths)[:-1]]) + np.arange(k) * sep
     burst = _intervals_mask(n, starts, starts + lengths)
+    if nz.burst_at_s is not None:
+        placed = (t_s - t_s[0] >= nz.burst_at_s[0]) & (t_s - t_s[0] < nz.burst_at_s[1])
+        burst |= placed
     forearm = _unit(pos[:, w] - pos[:, J["ElbowRight"]])
     nb = int(burst.sum())
     wb, fb = pos[burst, w], forearm[burst]
@@ -575,14 +601,15 @@ def _kinect_noise(
         "bursts_s": [
             [round(float(t_s[s]), 3), round(float(t_s[min(s + length, n - 1)]), 3)]
             for s, length in zip(starts.tolist(), lengths.tolist(), strict=True)
-        ],
+        ]
+        + ([[float(nz.burst_at_s[0]), float(nz.burst_at_s[1])]] if nz.burst_at_s is not None else []),
         "burst_frames": int((burst & keep).sum()),
         "not_tracked_frames": int((lost & keep).sum()),
     }
     return pos.astype(np.float32), state, events
 
 
-def _jsonable(obj):
+def _jsonable(obj: Any) -> Any:
     if isinstance(obj, dict):
         return {k: _jsonable(v) for k, v in obj.items()}
     if isinstance(obj, (tuple, list)):

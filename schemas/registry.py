@@ -17,7 +17,7 @@ PACKAGE = "demoreel_msgs"
 MSG_DIR = Path(__file__).parent / "msg"
 SEPARATOR = "=" * 80
 
-# Channel name -> message type: the file contract of DESIGN.md ("Files and channels").
+# Channel name -> message type: the file contract (docs/formats/take.md, docs/formats/derived.md).
 SKELETON = "demoreel_msgs/msg/SkeletonFrame"
 POSE_STAMPED = "geometry_msgs/msg/PoseStamped"
 JOINT_STATE = "sensor_msgs/msg/JointState"
@@ -28,6 +28,9 @@ IK_STATUS = "demoreel_msgs/msg/IkStatus"
 DMP_MODEL = "demoreel_msgs/msg/DmpModel"
 DMP_PLAN_STATUS = "demoreel_msgs/msg/DmpPlanStatus"
 PATH = "nav_msgs/msg/Path"
+PROMP = "demoreel_msgs/msg/ProMP"
+TASK_TAKE = "demoreel_msgs/msg/TaskTake"
+TASK_PLAN_BAND = "demoreel_msgs/msg/TaskPlanBand"
 
 
 def own_msg_texts() -> dict[str, str]:
@@ -68,3 +71,15 @@ def definition(typename: str) -> str:
         name = header.removeprefix("MSG: ").strip()
         out.append(f"{header}\n{own.get(name, body)}")
     return (SEPARATOR + "\n").join(s if s.endswith("\n") else s + "\n" for s in out)
+
+
+def same_definition(text: str, typename: str) -> bool:
+    """Whether a file's definition ``text`` of ``typename`` declares this version's fields:
+    the same text once comments, blank lines and spacing are left out (comments document the
+    file for its readers; only the declarations decide how its messages decode)."""
+    return _declarations(text) == _declarations(definition(typename))
+
+
+def _declarations(text: str) -> tuple[str, ...]:
+    lines = (line.split("#", 1)[0].split() for line in text.splitlines())
+    return tuple(" ".join(words) for words in lines if words)

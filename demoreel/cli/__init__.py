@@ -9,7 +9,8 @@ command, so ``--help`` and light commands (``info``, ``inspect``) never pay for 
   :mod:`~demoreel.cli.stream_synth`, :mod:`~demoreel.cli.recover`, :mod:`~demoreel.cli.info`:
   takes
 - :mod:`~demoreel.cli.process`, :mod:`~demoreel.cli.plan`, :mod:`~demoreel.cli.experiments`,
-  :mod:`~demoreel.cli.export`, :mod:`~demoreel.cli.reprocess`: derived files and archives
+  :mod:`~demoreel.cli.export`, :mod:`~demoreel.cli.reprocess`, :mod:`~demoreel.cli.learn`: derived
+  files, archives and tasks
 - :mod:`~demoreel.cli.view`, :mod:`~demoreel.cli.inspect`, :mod:`~demoreel.cli.report`: replay
 - :mod:`~demoreel.cli.options` what several subcommands share: option types, the config and
   metadata options, the progress bar
@@ -48,7 +49,7 @@ COMMANDS = {
     "synth": Entry(
         "demoreel.cli.synth:synth", "Write a synthetic Kinect v2 take of DEMO (pick-place or pour) with ground truth."
     ),
-    "import": Entry("demoreel.cli.import_:import_", "Import a Kinect CSV or NTU RGB+D .skeleton FILE as a take."),
+    "import": Entry("demoreel.cli.import_:import_", "Import a Kinect CSV, NTU RGB+D .skeleton or BVH FILE as a take."),
     "record": Entry(
         "demoreel.cli.record:record",
         "Record frames sent over UDP (one JSON object per datagram) until Ctrl-C or SIGTERM.",
@@ -87,6 +88,12 @@ COMMANDS = {
         "derived file is up to date, and write summary.parquet, summary.csv and the quality report of every take, "
         "report.html.",
     ),
+    "learn": Entry(
+        "demoreel.cli.learn:learn",
+        "Learn one task from the takes labelled LABEL under ARCHIVE (folders, globs, takes): their derived files are "
+        "run or reused as `reprocess` does, their IK joints time-normalised and learned as a ProMP (mean and full "
+        "covariance over the joints), each take scored against the others and the outliers listed with why.",
+    ),
     "view": Entry(
         "demoreel.cli.view:view", "Show takes in Rerun: skeleton, cleaned poses, the Baxter arm, DMP plans and series."
     ),
@@ -97,7 +104,7 @@ COMMANDS = {
     ),
     "report": Entry(
         "demoreel.cli.report:report",
-        "Write one self-contained HTML quality report of PATHS: takes, derived files, folders or quoted globs.",
+        "Write one self-contained HTML quality report of PATHS: takes, derived files, task files, folders or quoted globs.",
     ),
 }
 

@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import math
 import sys
+from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -16,6 +17,7 @@ from demoreel.cli.options import MAX_BATCH, Bounded, config_options, progress_ba
 
 if TYPE_CHECKING:
     from demoreel.pipeline.archive import ArchiveRun, TakeRow
+    from demoreel.pipeline.archive.table import Value
     from demoreel.replay.report import ArchiveReport
 
 # Local worker processes at most: each is a Python process of about 150 MB.
@@ -25,7 +27,7 @@ MAX_WORKERS = 256
 BATCH_HELP_DEFAULT = 50
 
 
-def _jsonable(v):
+def _jsonable(v: Value) -> Value:
     return None if isinstance(v, float) and not math.isfinite(v) else v
 
 
@@ -102,7 +104,7 @@ def reprocess_cmd(
     with progress_bar("reprocess", err, *columns) as bar:
         task = bar.add_task("takes", total=None)
 
-        def progress(rows: list[TakeRow], total: int) -> None:
+        def progress(rows: Sequence[TakeRow], total: int) -> None:
             bar.update(task, total=total, advance=len(rows))
 
         try:

@@ -26,8 +26,10 @@ import signal
 import socket
 import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from multiprocessing import connection
+from multiprocessing.context import SpawnContext
+from types import FrameType
 from typing import Any
 
 from demoreel.pipeline.derived.provenance import code_version
@@ -58,7 +60,7 @@ class _Stop(BaseException):
     """Raised in a worker by SIGTERM: unwinds (temporary files are removed) and ends it."""
 
 
-def _raise_stop(signum, frame) -> None:
+def _raise_stop(signum: int, frame: FrameType | None) -> None:
     raise _Stop
 
 
@@ -72,7 +74,7 @@ def _die_with_parent(parent_pid: int) -> None:
         raise _Stop
 
 
-def _worker_main(conn, parent_pid: int) -> None:
+def _worker_main(conn: connection.Connection, parent_pid: int) -> None:
     """A worker process: run each ``(fn, task)`` received, send back ``("ok", result)`` or
     ``("raised", why)``; ``None`` or a closed pipe ends it."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -94,7 +96,7 @@ def _worker_main(conn, parent_pid: int) -> None:
 
 
 @contextlib.contextmanager
-def _environ(values: dict[str, str]):
+def _environ(values: dict[str, str]) -> Iterator[None]:
     """``os.environ`` with ``values`` while a child is started (it copies the environment)."""
     saved = {k: os.environ.get(k) for k in values}
     os.environ.update(values)
@@ -109,7 +111,7 @@ def _environ(values: dict[str, str]):
 
 
 class _Worker:
-    def __init__(self, ctx) -> None:
+    def __init__(self, ctx: SpawnContext) -> None:
         self.conn, child = ctx.Pipe()
         self.process = ctx.Process(target=_worker_main, args=(child, os.getpid()), daemon=True)
         with _environ(WORKER_ENVIRON):
@@ -148,7 +150,7 @@ class LocalPool:
     def __enter__(self) -> LocalPool:
         return self
 
-    def __exit__(self, *exc) -> None:
+    def __exit__(self, *exc: object) -> None:
         pass
 
     def run(self, fn: Callable[[Any], Any], tasks: Sequence[Any], on_done: OnDone, on_lost: OnLost) -> None:
@@ -168,7 +170,8 @@ class LocalPool:
                         queue.appendleft(i)
                         w.close()
                         idle.append(_Worker(self._ctx))
-                by_handle = {h: w for w in busy for h in (w.conn, w.process.sentinel)}
+                # connection.wait hands back the pipe ends and sentinels, typed as any it waits on
+                by_handle: dict[Any, _Worker] = {h: w for w in busy for h in (w.conn, w.process.sentinel)}
                 ready = {by_handle[h] for h in connection.wait(list(by_handle))}
                 for w in ready:
                     i = busy.pop(w)
@@ -239,8 +242,7 @@ def _on_dask_worker(fn: Callable[[Any], Any], task: Any) -> Any:
 def _refused(address: str) -> None:
     """``InputError`` at once when nothing listens at a TCP address (a wrong port); the client
     would retry until its timeout."""
-    from distributed.comm import parse_address
-    from distributed.comm.addressing import parse_host_port
+    from distributed.comm.addressing import parse_address, parse_host_port
 
     try:
         scheme, location = parse_address(address)
@@ -292,7 +294,7 @@ class DaskPool:
     def __enter__(self) -> DaskPool:
         return self
 
-    def __exit__(self, *exc) -> None:
+    def __exit__(self, *exc: object) -> None:
         self.client.close()
 
     def run(self, fn: Callable[[Any], Any], tasks: Sequence[Any], on_done: OnDone, on_lost: OnLost) -> None:

@@ -30,5 +30,6 @@ class ArmKernel:
     def __call__(self, q_rad: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Jacobian (6, N, B), tip position (3, B) and rotation (3, 3, B) for q (N, B) rad."""
         p, R, z, d = self.walk(q_rad, frames=True)
+        assert z is not None and d is not None  # frames=True
         to_tip = d[:, ::-1].cumsum(axis=1)[:, ::-1]  # p_tip - p_i
         return np.concatenate([cross3(z, to_tip), z]), p, R

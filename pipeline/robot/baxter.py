@@ -1,4 +1,4 @@
-"""Facts about Baxter's right arm and where its URDF lives.
+"""Facts about Baxter's right arm (docs/stages/ik.md) and where its URDF lives.
 
 demoreel ships what it uses of Rethink Robotics' ``baxter_description`` (BSD 3-clause, its
 ``LICENSE`` beside it): the URDF as example-robot-data 6.0.0 packages it, byte for byte, and

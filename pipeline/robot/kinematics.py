@@ -57,6 +57,14 @@ def _floats(text: str | None, n: int = 3) -> np.ndarray:
     return np.zeros(n) if text is None else np.array([float(v) for v in text.split()], dtype=np.float64)
 
 
+def _attribute(element: ET.Element | None, key: str, what: str) -> str:
+    """Attribute ``key`` of ``element`` (``what``, for the message); ``ValueError`` when either is missing."""
+    value = None if element is None else element.get(key)
+    if value is None:
+        raise ValueError(f"URDF {what} has no {key}")
+    return value
+
+
 def origin_matrix(xyz: np.ndarray, rpy: np.ndarray) -> np.ndarray:
     """(4, 4) transform of a URDF ``<origin>``: rpy are fixed-axis roll, pitch, yaw (Rz Ry Rx)."""
     T = np.eye(4)
@@ -70,11 +78,12 @@ def parse_chain(urdf: str, base: str, tip: str) -> SerialChain:
 
     Raises
     ------
-    ValueError : a link is missing, the tip is not below the base, or a joint type other than
-        fixed/revolute lies on the way
+    ValueError : a link is missing, the tip is not below the base, a joint type other than
+        fixed/revolute lies on the way, or a joint on it lacks its name, parent or child link
     """
     root = ET.fromstring(urdf)
-    by_child = {j.find("child").get("link"): j for j in root.findall("joint")}  # transmissions nest <joint> too
+    joints = root.findall("joint")  # transmissions nest <joint> too
+    by_child = {_attribute(j.find("child"), "link", f"joint {j.get('name')!r} <child>"): j for j in joints}
     links = {link.get("name") for link in root.findall("link")}
     for name in (base, tip):
         if name not in links:
@@ -86,7 +95,7 @@ def parse_chain(urdf: str, base: str, tip: str) -> SerialChain:
             raise ValueError(f"link {tip!r} is not below {base!r}")
         joint = by_child[link]
         path.append(joint)
-        link = joint.find("parent").get("link")
+        link = _attribute(joint.find("parent"), "link", f"joint {joint.get('name')!r} <parent>")
     path.reverse()
 
     origins, axes, names, limits, speeds = [], [], [], [], []
@@ -111,7 +120,7 @@ def parse_chain(urdf: str, base: str, tip: str) -> SerialChain:
         speed = float(limit.get("velocity", "inf")) if limit is not None else np.inf
         origins.append(pending)
         axes.append(axis / np.linalg.norm(axis))
-        names.append(joint.get("name"))
+        names.append(_attribute(joint, "name", "moving joint"))
         limits.append((lo, hi))
         speeds.append(speed if speed > 0 else np.inf)
         pending = np.eye(4)
@@ -176,13 +185,15 @@ class ChainWalk:
     def __init__(self, chain: SerialChain, dtype: type = np.float64) -> None:
         T = chain.origins[:, :3, :]  # (N + 1, 3, 4)
         self.dtype = dtype
-        self.R0 = T[0, :, :3, None].astype(dtype)  # (3, 3, 1)
-        self.p0 = T[0, :, 3, None].astype(dtype)  # (3, 1)
-        self.rows = [tuple(T[i, k, :, None].astype(dtype) for k in range(3)) for i in range(1, len(T))]  # (4, 1)
+        self.R0: np.ndarray = T[0, :, :3, None].astype(dtype)  # (3, 3, 1)
+        self.p0: np.ndarray = T[0, :, 3, None].astype(dtype)  # (3, 1)
+        self.rows: list[tuple[np.ndarray, ...]] = [
+            tuple(T[i, k, :, None].astype(dtype) for k in range(3)) for i in range(1, len(T))
+        ]  # (4, 1) each
         self.next = [T[i].astype(dtype) for i in range(1, len(T))]
         self.axes = chain.axes
         self.about_z = (chain.axes[:, 0] == 0.0) & (chain.axes[:, 1] == 0.0)
-        self.sign = np.where(self.about_z, chain.axes[:, 2], 1.0)[:, None].astype(dtype)
+        self.sign: np.ndarray = np.where(self.about_z, chain.axes[:, 2], 1.0)[:, None].astype(dtype)
 
     def __call__(
         self, q_rad: np.ndarray, frames: bool = False
@@ -190,26 +201,29 @@ class ChainWalk:
         """Tip origin p (3, M) and axes R (3, 3, M) for joints q (N, M) rad, rows last; with
         ``frames`` also each joint's axis z (3, N, M) and the step d (3, N, M) from its origin
         to the next one's (the tip's after the last joint), in the root frame."""
-        q = np.asarray(q_rad, self.dtype)
+        q: np.ndarray = np.asarray(q_rad, self.dtype)
         m = q.shape[1]
         C, S = np.cos(q * self.sign), np.sin(q * self.sign)
         R = np.broadcast_to(self.R0, (3, 3, m))
         p = self.p0
-        z = np.empty((3, len(q), m), self.dtype) if frames else None
-        d = np.empty((3, len(q), m), self.dtype) if frames else None
+        n = len(q) if frames else 0  # the frames are filled only when asked for
+        z: np.ndarray = np.empty((3, n, m), self.dtype)
+        d: np.ndarray = np.empty((3, n, m), self.dtype)
         for i, (T0, T1, T2) in enumerate(self.rows):
             if self.about_z[i]:
                 c, s = C[i], S[i]
                 out = R[:, 0, None] * (T0 * c - T1 * s) + R[:, 1, None] * (T0 * s + T1 * c) + R[:, 2, None] * T2
             else:
-                turned = np.moveaxis(_axis_rotations(self.axes[i], q[i].astype(np.float64)), 0, -1).astype(self.dtype)
+                turned: np.ndarray = np.moveaxis(_axis_rotations(self.axes[i], q[i].astype(np.float64)), 0, -1).astype(
+                    self.dtype
+                )
                 out = matmul3(matmul3(R, turned), self.next[i])
             if frames:
                 z[:, i] = (R if self.about_z[i] else matmul3(R, turned))[:, 2]
                 d[:, i] = out[:, 3]
             p = p + out[:, 3]
             R = out[:, :3]
-        return p, R, z, d
+        return p, R, (z if frames else None), (d if frames else None)
 
 
 def forward_kinematics(chain: SerialChain, q_rad: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
