@@ -167,7 +167,7 @@ class LiveView:
         self._t0_ns: int | None = None
         self._failed = False
         if self._ik is not None:
-            self._ik.warm_up()  # torch and the solver before the first frame, not during the take
+            self._ik.warm_up()  # the solver before the first frame, not during the take
         self._worker = threading.Thread(target=self._run, name="demoreel-live-view", daemon=True)
         self._worker.start()
 

@@ -13,7 +13,6 @@ import click
 
 from demoreel.cli.text import status_line
 from demoreel.pipeline.config import PLAN_MODES, REPRODUCE, PlanQuery, section_from_dict
-from demoreel.pipeline.contents import SOURCE_COMMAND
 from demoreel.schemas.errors import InputError
 
 if TYPE_CHECKING:
@@ -108,6 +107,7 @@ def plan(
     DERIVED may be a task file (`demoreel learn`): the task's distribution is conditioned on
     the new start and goal joints (and the --via points) and the conditioned mean, its band,
     path and status go into the task file as /task/plan/NAME."""
+    from demoreel.pipeline.contents import SOURCE_COMMAND
     from demoreel.pipeline.derived.file import read_derived, write_derived
     from demoreel.pipeline.dmp.experiments import status_json
     from demoreel.pipeline.dmp.stage import add_plans, derived_config, require_models
@@ -145,6 +145,7 @@ def plan(
 def _plan_task(path: Path, query: PlanQuery, vias: tuple, as_json: bool) -> None:
     """``plan`` on a task file: conditioned, recorded in the file (rewritten atomically)."""
     from demoreel.pipeline.config import config_from_dict
+    from demoreel.pipeline.contents import SOURCE_COMMAND
     from demoreel.pipeline.dmp.experiments import status_json
     from demoreel.pipeline.task.plan import plan_task, with_plans
     from demoreel.pipeline.taskfile.file import read_task, write_task

@@ -27,6 +27,7 @@ from demoreel.pipeline.archive.table import ERROR, FAILED, TakeRow
 from demoreel.pipeline.clean.accuracy import truth_at
 from demoreel.pipeline.config import PipelineConfig
 from demoreel.pipeline.derived.file import read_derived
+from demoreel.pipeline.ik import solve_ik_batch
 from demoreel.pipeline.task.evaluate import Evaluation, leave_one_out
 from demoreel.pipeline.task.learn import TakeSamples, TaskStats, learn_task, learner_of, take_samples
 from demoreel.pipeline.taskfile.contents import Task
@@ -72,16 +73,13 @@ def truth_joints(samples: Sequence[TakeSamples], config: PipelineConfig) -> list
     the arm's inverse kinematics), all in one batch; None for a take without ground truth."""
     import dataclasses
 
-    from demoreel.pipeline.ik import solve_ik_batch  # torch only when something is solved
-
     targets, seeds, owner = [], [], []
     for i, s in enumerate(samples):
         gt = read_take(s.path).ground_truth
         if gt is None or len(gt) < 2:
             continue
-        p, rot = truth_at(gt, s.demo.stamp_ns)
+        p, q = truth_at(gt, s.demo.stamp_ns)  # positions and quat_xyzw
         p = p + np.asarray(config.clean.offsets)
-        q = rot.as_quat()
         for k in range(len(p)):
             targets.append((p[k : k + 1], q[k : k + 1]))
             seeds.append(s.demo.values[k])

@@ -23,16 +23,18 @@ take (orientation noise) and ``rho_relative`` <= 0.10 is used instead, and the r
 
 from __future__ import annotations
 
+import dataclasses
 import math
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from demoreel.pipeline.config import REPRODUCE, PipelineConfig, PlanQuery
 from demoreel.pipeline.contents import PLAN_OK, SOURCE_CONFIG, Derived, PlanStatus
 from demoreel.pipeline.dmp.learn import joint_demonstration
 from demoreel.pipeline.dmp.plan import AXES, Planner, plan_batch, planner_of
+from demoreel.pipeline.robot.rotations import rotvec_from_rotation
 
 # The thesis's position offsets, metres in base (+y the robot's left, +z up).
 PICK_END = (0.0, 0.17, 0.13)
@@ -80,6 +82,19 @@ class Experiment:
             "cartesian": status_json(self.cartesian),
         }
 
+    @classmethod
+    def from_json(cls, doc: dict) -> Experiment:
+        return cls(
+            group=str(doc["group"]),
+            description=str(doc["description"]),
+            start_offset_m=_vector(doc["start_offset_m"]),
+            goal_offset_m=_vector(doc["goal_offset_m"]),
+            goal_rotate_deg=float(doc["goal_rotate_deg"]),
+            end_turn_deg=None if doc["end_turn_deg"] is None else float(doc["end_turn_deg"]),
+            joint=status_of_json(doc["joint"]),
+            cartesian=status_of_json(doc["cartesian"]),
+        )
+
 
 @dataclass(frozen=True)
 class Boundary:
@@ -101,6 +116,16 @@ class Boundary:
             "first_failure": None if f is None else status_json(f),
         }
 
+    @classmethod
+    def from_json(cls, doc: dict) -> Boundary:
+        f = doc["first_failure"]
+        return cls(
+            str(doc["direction"]),
+            float(doc["last_ok_m"]),
+            float(doc["searched_m"]),
+            None if f is None else status_of_json(f),
+        )
+
 
 @dataclass(frozen=True)
 class Goals:
@@ -116,6 +141,14 @@ class Goals:
 
     def to_json(self) -> dict:
         return dict(self.__dict__)
+
+    @classmethod
+    def from_json(cls, doc: dict) -> Goals:
+        return cls(
+            int(doc["queries"]),
+            str(doc["measure"]),
+            *(int(doc[k]) for k in ("rho", "final_error", "limits", "continuity")),
+        )
 
 
 @dataclass(frozen=True)
@@ -157,6 +190,23 @@ class ExperimentsReport:
             "goals": None if self.goals is None else self.goals.to_json(),
         }
 
+    @classmethod
+    def from_json(cls, doc: dict) -> ExperimentsReport:
+        """The report of :meth:`to_json`'s output (``KeyError``, ``TypeError`` or ``ValueError``
+        for anything else)."""
+        rep = doc["reproduce"]
+        return cls(
+            label=str(doc["label"]),
+            demo_turn_deg=float(doc["demo_turn_deg"]),
+            rho_demo=_float(doc["rho_demo"]),
+            rho_demo_cartesian=_float(doc["rho_demo_cartesian"]),
+            measure_valid=bool(doc["measure_valid"]),
+            reproduce=(status_of_json(rep["joint"]), status_of_json(rep["cartesian"])),
+            experiments=tuple(Experiment.from_json(e) for e in doc["experiments"]),
+            boundary=tuple(Boundary.from_json(b) for b in doc["boundary"]),
+            goals=None if doc["goals"] is None else Goals.from_json(doc["goals"]),
+        )
+
 
 def _num(x: float) -> float | None:
     return None if x is None or not math.isfinite(x) else float(x)
@@ -170,10 +220,38 @@ def status_json(st: PlanStatus) -> dict:
     return out
 
 
+def _float(v: float | None) -> float:
+    return float("nan") if v is None else float(v)
+
+
+def _vector(v: Iterable[float]) -> tuple[float, float, float]:
+    x, y, z = (float(c) for c in v)
+    return (x, y, z)
+
+
+def status_of_json(doc: dict) -> PlanStatus:
+    """The plan status of :func:`status_json`'s output (null as NaN); ``KeyError``,
+    ``TypeError`` or ``ValueError`` for an object that is not one."""
+    kw: dict[str, object] = {}
+    for f in dataclasses.fields(PlanStatus):
+        v = doc[f.name]
+        if f.name in ("start_offset_m", "goal_offset_m"):
+            kw[f.name] = _vector(v)
+        elif f.name == "stamp_ns":
+            kw[f.name] = int(v)
+        elif isinstance(f.default, float) or f.name == "goal_rotate_deg":
+            kw[f.name] = _float(v)
+        elif isinstance(v, str):
+            kw[f.name] = v
+        else:
+            raise TypeError(f"{f.name} is not text")
+    return PlanStatus(**kw)  # type: ignore[arg-type]  # each field converted above
+
+
 def demo_turn_deg(planner: Planner) -> float:
     """The demonstration's turn about the hand's ``a`` axis from its first pose to its last, degrees."""
-    rel = Rotation.from_matrix(planner.start_rotation.T @ planner.goal_rotation)
-    return float(np.degrees(rel.as_rotvec()[AXES["a"]]))
+    rel = rotvec_from_rotation(planner.start_rotation.T @ planner.goal_rotation)
+    return float(np.degrees(rel[AXES["a"]]))
 
 
 def end_turn_rotation(demo_turn: float, end_turn: float) -> float:

@@ -20,6 +20,7 @@ from demoreel.pipeline.config import IkConfig
 from demoreel.pipeline.ik.solve import solve_ik_batch
 from demoreel.pipeline.ik.speed import speed_check
 from demoreel.pipeline.robot import kinematics
+from demoreel.pipeline.robot.rotations import quat_xyzw_from_rotation
 
 
 @dataclass(frozen=True)
@@ -60,12 +61,10 @@ class IncrementalIk:
         self._last: tuple[int, np.ndarray] | None = None  # the last solved pose's stamp and joints
 
     def warm_up(self) -> None:
-        """Import torch and build the solver now (seconds), not at the first pose: a solve of
-        the pose ``first_seed`` reaches, whose answer is thrown away."""
+        """Build the solver now, not at the first pose: a solve of the pose ``first_seed``
+        reaches, whose answer is thrown away."""
         position, rotation = kinematics.forward_kinematics(self._chain, np.asarray(self.config.first_seed)[None])
-        from scipy.spatial.transform import Rotation
-
-        solve_ik_batch([(position, Rotation.from_matrix(rotation).as_quat())], self._fresh)
+        solve_ik_batch([(position, quat_xyzw_from_rotation(rotation))], self._fresh)
 
     def solve(self, position_m: np.ndarray, quat_xyzw: np.ndarray, stamp_ns: int) -> PoseSolution:
         """IK of one pose: ``position_m`` (3,) and ``quat_xyzw`` (4,) of the hand in ``base``."""

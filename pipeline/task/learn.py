@@ -17,7 +17,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from demoreel.pipeline.config import TaskConfig
 from demoreel.pipeline.contents import Derived
@@ -132,6 +131,10 @@ def phases_of(takes: Sequence[TakeSamples], alignment: str) -> list[np.ndarray]:
 
 
 def _mean_pose(poses: list[Pose]) -> Pose:
+    # scipy.spatial when a task is learned, not with the package: `reprocess` imports the
+    # archive, and a rerun that changes nothing should not pay for it
+    from scipy.spatial.transform import Rotation
+
     rot = Rotation.from_quat(np.array([p.quat_xyzw for p in poses])).mean()
     return Pose(np.mean([p.position_m for p in poses], axis=0), rot.as_quat())
 

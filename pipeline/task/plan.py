@@ -22,13 +22,14 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from demoreel.pipeline.config import DmpConfig, IkConfig, PlanQuery, TaskConfig
 from demoreel.pipeline.contents import PLAN_IK_FAILED, JointPlan, PlanStatus
 from demoreel.pipeline.dmp.plan import measured, moved_endpoints, plan_ik_config
+from demoreel.pipeline.ik import solve_ik_batch
 from demoreel.pipeline.ik.targets import tool_target_rotation
 from demoreel.pipeline.robot import kinematics
+from demoreel.pipeline.robot.rotations import quat_xyzw_from_rotation, rotation_from_quat_xyzw
 from demoreel.pipeline.task import promp as pm
 from demoreel.pipeline.taskfile.contents import PlanBand, Task
 from demoreel.schemas.arrays import PoseSeries
@@ -59,7 +60,7 @@ class TaskPlan:
 
 
 def _rotation(quat_xyzw: np.ndarray) -> np.ndarray:
-    return Rotation.from_quat(quat_xyzw).as_matrix()
+    return rotation_from_quat_xyzw(quat_xyzw)
 
 
 def _typical(task: Task) -> int:
@@ -77,8 +78,6 @@ def plan_task(
 ) -> list[TaskPlan]:
     """Plan every ``(query, vias, source)`` of ``task`` (see the module docstring), the IK of
     all their poses in one batch."""
-    from demoreel.pipeline.ik import solve_ik_batch  # torch only when something is solved
-
     model = task.model
     promp = model.promp
     ik = plan_ik_config(dataclasses.replace(ik, tip=model.tip), "tracks")  # type: ignore[arg-type]
@@ -109,7 +108,7 @@ def plan_task(
             poses.append((v.time_s / promp.duration_s, prior_p[i] + np.asarray(v.offset_m), hand))
         for phase, p, R in poses:
             seed = np.array([np.interp(phase, typical.phase, typical.positions[:, j]) for j in range(len(promp.names))])
-            requests.append(((p[None], Rotation.from_matrix(R).as_quat()[None]), seed))
+            requests.append(((p[None], quat_xyzw_from_rotation(R, canonical=False)[None]), seed))
             owners.append((k, phase))
     results, _ = solve_ik_batch([r[0] for r in requests], ik, seeds_rad=[r[1] for r in requests])
     out = []
@@ -180,7 +179,7 @@ def _finish(
         observed_joints=joints,
     )
     goal_target = mine[1][2][0]
-    goal_R = Rotation.from_quat(goal_target[1][0]).as_matrix() @ tool
+    goal_R = rotation_from_quat_xyzw(goal_target[1][0]) @ tool
     path, status, fields = measured(plan, chain, goal_target[0][0], goal_R, prior_R, float(np.mean((q - prior_q) ** 2)))
     return TaskPlan(plan, path, band, _status(query, source, status, **fields))
 
