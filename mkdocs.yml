@@ -86,6 +86,7 @@ nav:
       - stream-synth: commands/stream-synth.md
       - recover: commands/recover.md
       - process: commands/process.md
+      - config: commands/config.md
       - plan: commands/plan.md
       - experiments: commands/experiments.md
       - export: commands/export.md

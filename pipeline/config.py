@@ -11,9 +11,11 @@ import dataclasses
 import hashlib
 import json
 import math
+import re
 import tomllib
 import types
 import typing
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Annotated, Any, Literal
@@ -322,15 +324,62 @@ def section_from_dict(cls: type, data: Any, where: str, prefix: str) -> Any:
     return obj
 
 
-def _merge(base: dict, over: dict) -> dict:
+# Where a plan's table sits in a config: the one array of tables that merges by name.
+_PLANS = ("dmp", "plan")
+
+
+def _plan_name(table: Any) -> Any:
+    return table.get("name") if isinstance(table, dict) else None
+
+
+def _merge(base: dict, over: dict, at: tuple[str, ...] = ()) -> dict:
+    """``over`` on top of ``base``: tables merge key by key; ``[[dmp.plan]]`` tables add to
+    ``base``'s plans (one of the same name replaces it, in its place); any other value, an
+    array included, replaces ``base``'s."""
     out = dict(base)
     for k, v in over.items():
-        out[k] = _merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
+        old = out.get(k)
+        if at + (k,) == _PLANS and isinstance(v, list) and isinstance(old, list):
+            names, plans = [_plan_name(t) for t in old], list(old)
+            for table in v:  # a name repeated within ``over`` stays repeated: the check names it
+                name = _plan_name(table)
+                if name is not None and name in names:
+                    plans[names.index(name)] = table
+                else:
+                    plans.append(table)
+            out[k] = plans
+        elif isinstance(v, dict) and isinstance(old, dict):
+            out[k] = _merge(old, v, at + (k,))
+        else:
+            out[k] = v
+    return out
+
+
+def _keys(table: dict, prefix: str = "") -> list[str]:
+    """The keys a TOML table sets, as ``section.key``; a plan as ``dmp.plan.NAME``."""
+    out = []
+    for k, v in table.items():
+        key = prefix + k
+        if isinstance(v, dict):
+            out += _keys(v, key + ".")
+        elif key == ".".join(_PLANS) and isinstance(v, list):
+            out += [f"{key}.{_plan_name(p)}" for p in v]
+        else:
+            out.append(key)
     return out
 
 
 def preset_names() -> list[str]:
     return sorted(p.stem for p in PRESET_DIR.glob("*.toml"))
+
+
+def preset_descriptions() -> dict[str, str]:
+    """Each preset's one-line description: the first comment line of its file."""
+    out = {}
+    for name in preset_names():
+        lines = (PRESET_DIR / f"{name}.toml").read_text(encoding="utf-8").splitlines()
+        out[name] = next((ln.lstrip("#").strip() for ln in lines if ln.startswith("#")), "")
+    return out
 
 
 def _read_toml(path: Path) -> dict:
@@ -341,23 +390,217 @@ def _read_toml(path: Path) -> dict:
         raise InputError(path, "", f"invalid TOML: {err}") from None
 
 
+def _preset(name: Any, where: str) -> dict:
+    if name not in preset_names():
+        raise InputError(where, "preset", f"unknown preset {name!r} (known: {', '.join(preset_names())})")
+    return _read_toml(PRESET_DIR / f"{name}.toml")
+
+
 def config_from_dict(data: dict, where: str = "<config>") -> PipelineConfig:
     """A :class:`PipelineConfig` from parsed TOML, honouring a top-level ``preset`` key."""
     data = dict(data)
     preset = data.pop("preset", None)
     if preset is not None:
-        if preset not in preset_names():
-            raise InputError(where, "preset", f"unknown preset {preset!r} (known: {', '.join(preset_names())})")
-        data = _merge(_read_toml(PRESET_DIR / f"{preset}.toml"), data)
+        data = _merge(_preset(preset, where), data)
     return section_from_dict(PipelineConfig, data, where, "")
 
 
 def load_config(path: str | Path | None = None, preset: str | None = None) -> PipelineConfig:
     """Load the TOML at ``path`` (defaults if None), optionally on top of a named preset."""
-    data = {} if path is None else _read_toml(Path(path))
-    if preset is not None and "preset" not in data:
-        data["preset"] = preset
-    return config_from_dict(data, str(path) if path else "<defaults>")
+    return ConfigRequest.of(path, preset).base_config()
+
+
+# ----------------------------------------------------------------- the config a take gets
+
+DEFAULT = "default"
+SET = "--set"
+# What a take's config came from (ResolvedConfig.kind), in the order they are tried.
+COMMAND_LINE, RECORDED, LABEL, DEFAULTS = "command line", "recorded", "label", "defaults"
+
+Layer = tuple[str, dict]  # (where its values come from, in words; a TOML table)
+
+
+def parse_override(text: str) -> dict:
+    """One ``--set SECTION.KEY=VALUE`` as a TOML table, ``{"clean": {"offsets": [...]}}``.
+    VALUE is a TOML value (``0.3``, ``[0.3,-0.45,0]``, ``"median"``, ``true``); a bare word
+    is taken as a string. ``InputError`` (place ``--set``) when it is neither."""
+    key, sep, value = text.partition("=")
+    parts = key.strip().split(".")
+    if not sep or len(parts) < 2 or not all(parts):
+        raise InputError(SET, text, "must be SECTION.KEY=VALUE, e.g. clean.offsets=[0.35,-0.10,-0.25]")
+    value = value.strip()
+    try:
+        parsed: Any = tomllib.loads(f"v = {value}")["v"]
+    except tomllib.TOMLDecodeError:
+        if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_.+-]*", value):
+            raise InputError(
+                SET, key.strip(), f'{value!r} is not a TOML value (a number, [an, array], "text", true)'
+            ) from None
+        parsed = value
+    table: dict = {parts[-1]: parsed}
+    for part in reversed(parts[:-1]):
+        table = {part: table}
+    return table
+
+
+@dataclass(frozen=True)
+class ConfigRequest:
+    """What a command line asks for: a config (``--preset``, ``--config``: :attr:`layers`,
+    empty when neither is given) and ``--set`` overrides, applied on top of whichever config
+    a take gets (:func:`resolve_config`). :meth:`of` reads and checks it all at once, so a
+    bad file or value fails before any work."""
+
+    layers: tuple[Layer, ...] = ()
+    where: str = "<defaults>"
+    overrides: tuple[Layer, ...] = ()
+
+    @classmethod
+    def of(
+        cls, path: str | Path | None = None, preset: str | None = None, overrides: Sequence[str] = ()
+    ) -> ConfigRequest:
+        """The request of ``--config PATH``, ``--preset NAME`` (a file's own ``preset`` key
+        wins) and ``--set`` texts; ``InputError`` naming the file, key or override at fault."""
+        where = str(path) if path else "<defaults>"
+        data = {} if path is None else _read_toml(Path(path))
+        name = data.pop("preset", preset)
+        layers: list[Layer] = [] if name is None else [(f"preset {name}", _preset(name, where))]
+        if path is not None:
+            layers.append((f"file {path}", data))
+        sets = tuple((SET, parse_override(text)) for text in overrides)
+        request = cls(tuple(layers), where, sets)
+        request.base_config()  # checked now: a bad value fails before any take is read
+        if sets:
+            section_from_dict(PipelineConfig, _layered(request.layers + sets)[0], SET, "")
+        return request
+
+    @property
+    def given(self) -> bool:
+        """Whether the command line names a config (a preset or a file)."""
+        return bool(self.layers)
+
+    def base_config(self) -> PipelineConfig:
+        """The named config (the defaults when none), without the overrides."""
+        return section_from_dict(PipelineConfig, _layered(self.layers)[0], self.where, "")
+
+
+def _layered(layers: Sequence[Layer]) -> tuple[dict, dict[str, str]]:
+    """The layers merged in order, and for each key the layer that set it last."""
+    data: dict = {}
+    sources: dict[str, str] = {}
+    for name, table in layers:
+        data = _merge(data, table)
+        sources.update(dict.fromkeys(_keys(table), name))
+    return data, sources
+
+
+@dataclass(frozen=True)
+class ResolvedConfig:
+    """The config one take gets, and where it came from.
+
+    Attributes
+    ----------
+    config : the config
+    kind : :data:`COMMAND_LINE`, :data:`RECORDED`, :data:`LABEL` or :data:`DEFAULTS`
+    origin : where it came from, in words (one line)
+    sources : each key a layer set (``clean.offsets``; a plan ``dmp.plan.NAME``) and that
+        layer (``preset pour``, ``file my.toml``, ``recorded in t.derived.mcap``, ``--set``);
+        a key not listed is at its default (:meth:`source`)
+    """
+
+    config: PipelineConfig
+    kind: str
+    origin: str
+    sources: Mapping[str, str] = field(default_factory=dict)
+
+    def source(self, key: str) -> str:
+        return self.sources.get(key, DEFAULT)
+
+    def every_source(self) -> dict[str, str]:
+        """Every key of the config (a plan as ``dmp.plan.NAME``) and its source."""
+        out = {}
+        for section in dataclasses.fields(PipelineConfig):
+            values = dataclasses.asdict(getattr(self.config, section.name))
+            for key, value in values.items():
+                if key == "plan":
+                    out.update({f"{section.name}.plan.{p['name']}": "" for p in value})
+                else:
+                    out[f"{section.name}.{key}"] = ""
+        return {k: self.source(k) for k in out}
+
+
+def resolve_config(
+    request: ConfigRequest,
+    *,
+    recorded: Mapping[str, Any] | None = None,
+    recorded_in: str = "",
+    label: str = "",
+) -> ResolvedConfig:
+    """Decide one take's config: what the command line gives (``request.layers``); else the
+    config ``recorded`` in the derived file it would replace (``recorded_in``: that file);
+    else the preset named like the take's ``label``; else the defaults. ``request``'s
+    overrides apply on top of any of them. A recorded config that no longer loads (another
+    version of demoreel) is passed over, and the origin says so.
+    """
+    note = ""
+    layers: tuple[Layer, ...]
+    if request.given:
+        kind, layers, where = COMMAND_LINE, request.layers, request.where
+        origin = "the command line (" + ", ".join(name for name, _ in request.layers) + ")"
+    else:
+        kind, layers, where, origin = DEFAULTS, (), "<defaults>", "the defaults"
+        if recorded is not None:
+            try:
+                section_from_dict(PipelineConfig, dict(recorded), f"{recorded_in}:provenance", "")
+                kind, layers, where = (
+                    RECORDED,
+                    ((f"recorded in {recorded_in}", dict(recorded)),),
+                    f"{recorded_in}:provenance",
+                )
+                origin = f"recorded in {recorded_in}"
+            except InputError as err:
+                note = f" (the config recorded in {recorded_in} does not load: {err.what})"
+        if kind == DEFAULTS and label in preset_names():
+            kind, layers, where = LABEL, ((f"preset {label}", _preset(label, "<defaults>")),), f"preset {label}"
+            origin = f"preset {label} (the take's label)"
+    if request.overrides:
+        layers += request.overrides
+        where = SET
+        origin += ", with --set " + ", ".join(k for _, t in request.overrides for k in _keys(t))
+    data, sources = _layered(layers)
+    return ResolvedConfig(section_from_dict(PipelineConfig, data, where, ""), kind, origin + note, sources)
+
+
+def _toml_value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, float)):
+        return repr(v)  # the shortest text that reads back as the same number; never inf or nan
+    if isinstance(v, str):
+        return json.dumps(v)  # a TOML basic string: the same escapes
+    return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+
+
+def config_toml(resolved: ResolvedConfig, title: str = "") -> str:
+    """The config as TOML that ``--config`` reads back to the same config, every key written,
+    each with its source as a trailing comment (``# default``, ``# preset pour``, ...)."""
+    lines = [f"# {title or 'the config'}: {resolved.origin}", "# each value's source follows it", ""]
+
+    def table(header: str, values: dict, prefix: str, source: str | None = None) -> None:
+        rows = [(f"{k} = {_toml_value(v)}", source or resolved.source(prefix + k)) for k, v in values.items()]
+        width = max([len(r) for r, _ in rows] + [len(header)])
+        lines.append(header if source is None else f"{header:{width}}  # {source}")
+        lines.extend(f"{r:{width}}  # {src}" for r, src in rows)
+        lines.append("")
+
+    for section in dataclasses.fields(PipelineConfig):
+        values = dataclasses.asdict(getattr(resolved.config, section.name))
+        plans = values.pop("plan", None)
+        table(f"[{section.name}]", values, f"{section.name}.")
+        for plan in plans or ():
+            table(f"[[{section.name}.plan]]", plan, "", resolved.source(f"{section.name}.plan.{plan['name']}"))
+        if plans == []:
+            lines[-1:] = ["# no [[dmp.plan]] tables: `process` plans only reproduce", ""]
+    return "\n".join(lines)
 
 
 def key_ranges(cls: type) -> dict[str, str]:

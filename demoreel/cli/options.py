@@ -1,10 +1,12 @@
 """What several ``demoreel`` subcommands share: option types (numbers that are finite and in
 range, network addresses; a bad value is click's usage error, one ``demoreel:`` line, exit 2),
-the take-metadata and config options, and the progress bar."""
+the take-metadata and config options, the progress bars and JSON on stdout."""
 
 from __future__ import annotations
 
+import json
 import math
+import sys
 from pathlib import Path
 
 import click
@@ -56,20 +58,36 @@ MAX_BATCH = 1000
 
 
 def config_options(command):
-    """The ``--config`` and ``--preset`` options of every command that runs the stages."""
-    command = click.option("--preset", help="Start from a named preset (pipeline/presets/NAME.toml).")(command)
+    """The ``--config``, ``--preset`` and ``--set`` options of every command that runs the
+    stages: together a :class:`~demoreel.pipeline.config.ConfigRequest`
+    (``ConfigRequest.of(config_path, preset, overrides)``)."""
+    from demoreel.pipeline.config import preset_names  # the presets' file names: --help stays cheap
+
+    command = click.option(
+        "--set",
+        "overrides",
+        multiple=True,
+        metavar="SECTION.KEY=VALUE",
+        help="Set one key, a TOML value (--set clean.offsets=[0.3,-0.45,0]), checked like the file's; repeatable. "
+        "It applies to whichever config a take gets.",
+    )(command)
+    command = click.option(
+        "--preset",
+        help=f"Start from a named preset: {', '.join(preset_names())} (`demoreel config presets` says what each is).",
+    )(command)
     return click.option(
         "--config",
         "config_path",
         type=click.Path(path_type=Path),
-        help="Stage config (TOML); keys and defaults in docs/configuration.md.",
+        help="Stage config (TOML); keys and defaults in docs/configuration.md. Without --config or --preset "
+        "a take gets the config its derived file records, else the preset of its label, else the defaults.",
     )(command)
 
 
 def progress_bar(name: str, console, *columns):
     """One bar over all takes on ``console``: NAME, the bar, done/total, elapsed, ``columns``;
     none when ``console`` is not a terminal (a log or a pipe would get only a blank line, which
-    then stood before an error's one line)."""
+    then stood before an error's one line): there the command's own final lines are all."""
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
     return Progress(
@@ -82,6 +100,46 @@ def progress_bar(name: str, console, *columns):
         transient=True,
         disable=not console.is_terminal,
     )
+
+
+def note(console, line: str) -> None:
+    """One line on a progress bar's ``console``, above the bar: as it is (no markup, so
+    ``[clean]`` stays, no highlighting) and never wrapped (a log gets the whole line)."""
+    console.print(line, markup=False, highlight=False, soft_wrap=True)
+
+
+def status_spinner(name: str, console):
+    """One line of work without a count on ``console``: a spinner, NAME, what it is doing now
+    (the task's description) and the time so far; none when ``console`` is not a terminal, as
+    :func:`progress_bar`."""
+    from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
+
+    return Progress(
+        SpinnerColumn(),
+        TextColumn(f"[bold]{name}"),
+        TextColumn("{task.description}", markup=False),
+        TimeElapsedColumn(),
+        console=console,
+        transient=True,
+        disable=not console.is_terminal,
+    )
+
+
+def finite(doc):
+    """``doc`` with every NaN and infinity as None: JSON has no such numbers (``null``)."""
+    if isinstance(doc, float):
+        return doc if math.isfinite(doc) else None
+    if isinstance(doc, dict):
+        return {k: finite(v) for k, v in doc.items()}
+    if isinstance(doc, (list, tuple)):
+        return [finite(v) for v in doc]
+    return doc
+
+
+def echo_json(doc) -> None:
+    """What ``--json`` prints on stdout: ``doc`` indented, NaN and infinities as ``null``."""
+    json.dump(finite(doc), sys.stdout, indent=2, allow_nan=False)
+    sys.stdout.write("\n")
 
 
 META_OPTIONS = (

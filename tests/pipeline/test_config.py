@@ -7,13 +7,20 @@ import pytest
 from helpers.cli import ROOT
 
 from demoreel.pipeline.config import (
+    COMMAND_LINE,
+    DEFAULTS,
+    LABEL,
+    RECORDED,
     CleanConfig,
+    ConfigRequest,
     PipelineConfig,
     PlanQuery,
     config_from_dict,
+    config_toml,
     key_ranges,
     load_config,
     preset_names,
+    resolve_config,
 )
 from demoreel.schemas.errors import InputError
 
@@ -178,3 +185,92 @@ def test_the_config_file_must_be_a_utf8_text_file(tmp_path):
     binary.write_bytes(b"\x89MCAP0\r\n\x01\x00")
     with pytest.raises(InputError, match="not UTF-8"):
         load_config(binary)
+
+
+# ------------------------------------------------------------------ the config a take gets
+
+
+def test_a_files_plans_add_to_the_presets_and_one_of_the_same_name_replaces_it(tmp_path):
+    preset = [q.name for q in load_config(preset="pour").dmp.plan]
+    f = tmp_path / "c.toml"
+    f.write_text(
+        'preset = "pour"\n[[dmp.plan]]\nname = "goal-left"\ngoal_offset_m = [0, 0.2, 0]\n'
+        '[[dmp.plan]]\nname = "end-left-down"\ngoal_offset_m = [0, 0.1, -0.1]\nmode = "cartesian"\n'
+    )
+    plans = load_config(f).dmp.plan
+    assert [q.name for q in plans] == [*preset, "goal-left"]  # in the preset's order, the new one last
+    replaced = plans[preset.index("end-left-down")]
+    assert replaced.goal_offset_m == (0.0, 0.1, -0.1) and replaced.mode == "cartesian"
+    sources = resolve_config(ConfigRequest.of(f)).sources
+    assert sources["dmp.plan.end-left-down"] == sources["dmp.plan.goal-left"] == f"file {f}"
+    assert sources["dmp.plan.end-turn-45"] == "preset pour"
+    f.write_text('preset = "pour"\n[[dmp.plan]]\nname = "a"\n[[dmp.plan]]\nname = "a"\n')
+    with pytest.raises(InputError, match="listed twice"):  # a name twice in one file is still an error
+        load_config(f)
+
+
+def test_set_overrides_are_toml_values_checked_by_the_same_bounds():
+    c = ConfigRequest.of(preset="pour", overrides=["clean.offsets=[0.3,-0.45,0]", "clean.origin=median"])
+    r = resolve_config(c)
+    assert r.config.clean.offsets == (0.3, -0.45, 0.0) and r.config.clean.origin == "median"
+    assert r.config.clean.reject_inferred is True and r.source("clean.offsets") == "--set"
+    assert r.source("clean.reject_inferred") == "preset pour" and r.source("ik.tip") == "default"
+    plans = ConfigRequest.of(overrides=['dmp.plan=[{name="up", goal_offset_m=[0, 0, 0.1]}]'])
+    assert [q.name for q in plans.base_config().dmp.plan] == [] and resolve_config(plans).config.dmp.plan[
+        0
+    ].name == "up"
+    for text, key, what in (
+        ("clean.window_s=1e-9", "clean.window_s", "must be in [0.05, 60]"),
+        ("clean.offsets=[0, 9, 0]", "clean.offsets[1]", "must be in [-5, 5]"),
+        ("clean.window=0.5", "clean.window", "unknown key"),
+        ("ik.tip=[1,", "ik.tip", "not a TOML value"),
+        ("offsets", "offsets", "must be SECTION.KEY=VALUE"),
+        ("clean=1", "clean=1", "must be SECTION.KEY=VALUE"),
+    ):
+        with pytest.raises(InputError) as err:
+            ConfigRequest.of(overrides=[text])
+        assert err.value.path == "--set" and err.value.where == key and what in err.value.what, (text, err.value)
+
+
+def test_a_takes_config_is_the_command_lines_else_recorded_else_its_labels_preset_else_the_defaults():
+    recorded = json.loads(load_config(preset="pick-place").to_json())
+    nothing, given = ConfigRequest.of(), ConfigRequest.of(preset="pour")
+    r = resolve_config(given, recorded=recorded, recorded_in="t.derived.mcap", label="pick-place")
+    assert r.kind == COMMAND_LINE and r.config == load_config(preset="pour") and "preset pour" in r.origin
+    r = resolve_config(nothing, recorded=recorded, recorded_in="t.derived.mcap", label="pour")
+    assert r.kind == RECORDED and r.config.clean == load_config(preset="pick-place").clean
+    assert r.origin == "recorded in t.derived.mcap" and r.source("clean.offsets") == "recorded in t.derived.mcap"
+    r = resolve_config(nothing, label="pour")
+    assert r.kind == LABEL and r.config == load_config(preset="pour") and r.origin == "preset pour (the take's label)"
+    r = resolve_config(nothing, label="juggling")
+    assert r.kind == DEFAULTS and r.config == PipelineConfig()
+    # the overrides go on top of whichever it is
+    r = resolve_config(ConfigRequest.of(overrides=["clean.window_s=0.6"]), recorded=recorded, recorded_in="t.d")
+    assert r.kind == RECORDED and r.config.clean.window_s == 0.6 and r.config.clean.offsets == (0.35, -0.1, -0.25)
+    assert r.origin == "recorded in t.d, with --set clean.window_s"
+    # a recorded config another version wrote (an unknown key) is passed over, and said so
+    old = {**recorded, "clean": {**recorded["clean"], "windowing": 1}}
+    r = resolve_config(nothing, recorded=old, recorded_in="t.d", label="pick-place")
+    assert r.kind == LABEL and "the config recorded in t.d does not load" in r.origin
+
+
+def test_the_config_as_toml_reads_back_as_the_same_config_each_value_with_its_source(tmp_path):
+    request = ConfigRequest.of(preset="pour", overrides=["clean.offsets=[0.3,-0.45,0]", "dmp.d_gain=10"])
+    r = resolve_config(request)
+    text = config_toml(r, "the config")
+    f = tmp_path / "shown.toml"
+    f.write_text(text)
+    assert load_config(f) == r.config  # a user can start a file of their own from it
+    lines = {line.split("=")[0].strip(): line for line in text.splitlines() if "=" in line and "#" in line}
+    assert lines["offsets"].endswith("# --set") and lines["reject_inferred"].endswith("# preset pour")
+    assert lines["tip"].endswith("# default") and lines["d_gain"].startswith("d_gain = 10.0")
+    assert text.count("[[dmp.plan]]") == len(load_config(preset="pour").dmp.plan)
+    assert set(r.every_source()) >= {"clean.offsets", "report.max_points", "dmp.plan.end-turn-45"}
+
+
+def test_presets_have_a_one_line_description():
+    from demoreel.pipeline.config import preset_descriptions
+
+    described = preset_descriptions()
+    assert set(described) == set(preset_names()) and all(d and "\n" not in d for d in described.values())
+    assert "pick and place" in described["pick-place"] and "pour" in described["pour"]
