@@ -1,35 +1,59 @@
-"""The runner, the I/O edge of the pipeline: read takes, run the steps, write derived files.
+"""The runner, the I/O edge of the pipeline: read takes, decide each one's config, run the
+steps, write derived files.
 
-:func:`process_takes` reads each take, skips it when its derived file is up to date
+:func:`process_takes` reads each take, decides its config (:func:`take_config`: the command
+line's, else the one recorded in the derived file it would replace, else the preset of its
+label, else the defaults), skips it when its derived file is up to date
 (:func:`~demoreel.pipeline.derived.provenance.is_up_to_date`), runs the others through
 :data:`~demoreel.pipeline.steps.STEPS` a batch at a time, and writes ``NAME.derived.mcap``
-with its provenance (temporary name, then rename). The stages, the registry, the provenance
-and the summary live in their own modules; this one only moves bytes.
+with its provenance (temporary name, then rename), unless the new results are worse than the
+file's (:func:`~demoreel.pipeline.summary.regressions`): then the file is kept. The stages,
+the registry, the provenance and the summary live in their own modules; this one only moves
+bytes.
 """
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from demoreel.pipeline.config import PipelineConfig
-from demoreel.pipeline.contents import Derived
-from demoreel.pipeline.derived.file import derived_path_for, read_derived, read_plan_status, write_derived
+from demoreel.pipeline.config import (
+    COMMAND_LINE,
+    ConfigRequest,
+    PipelineConfig,
+    ResolvedConfig,
+    resolve_config,
+)
+from demoreel.pipeline.contents import SOURCE_COMMAND, Derived
+from demoreel.pipeline.derived.file import derived_path_for, read_derived, read_provenance, write_derived
 from demoreel.pipeline.derived.provenance import is_up_to_date, provenance
-from demoreel.pipeline.steps import run_steps
-from demoreel.pipeline.summary import TakeSummary, summarize
-from demoreel.schemas.errors import InputError
+from demoreel.pipeline.dmp.stage import add_plans, derived_config, recorded_queries
+from demoreel.pipeline.steps import enabled_steps, run_steps
+from demoreel.pipeline.summary import TakeSummary, regressions, summarize
+from demoreel.schemas.errors import InputError, untrusted_json
 from demoreel.schemas.outputs import (
     DERIVED,
+    REPORT,
+    RRD,
+    SUMMARY,
     check_distinct,
     check_output,
     check_writable,
+    file_kind,
     made_output_folder,
 )
-from demoreel.schemas.take import Take, read_take, sha256_file
+from demoreel.schemas.reader import read_mcap
+from demoreel.schemas.take import Take, TakeMeta, read_take, sha256_file
+
+# What demoreel writes: among a command's arguments (a shell glob over a session folder),
+# files of these kinds are passed over, not read as takes.
+OUTPUT_KINDS = (DERIVED, REPORT, SUMMARY, RRD)
+# A take's progress steps besides the stages': its derived file written (or kept, or up to date).
+WRITTEN = "written"
 
 
 @dataclass(frozen=True)
@@ -41,7 +65,11 @@ class ProcessResult:
     take, derived : the take read and its derived file
     skipped : the derived file was up to date and left alone
     summary : its :class:`~demoreel.pipeline.summary.TakeSummary`, read from the files' arrays
+        (the derived file on disk: the old one when it was kept)
     stats : each step's statistics by step name (``clean``, ``ik``, ...); empty when skipped
+    config : the config the take got, and where it came from
+    kept : why the new results were not written (worse than the derived file's, by
+        :func:`~demoreel.pipeline.summary.regressions`); empty when they were
     """
 
     take: Path
@@ -49,60 +77,180 @@ class ProcessResult:
     skipped: bool
     summary: TakeSummary
     stats: dict[str, Any]
+    config: ResolvedConfig | None = None
+    kept: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
+class TakeProgress:
+    """News of one take for a progress bar: ``step`` (a stage's name, or :data:`WRITTEN`) is
+    finished, and ``done`` of the take's work (0 to 1; every step counts the same)."""
+
+    take: Path
+    step: str
+    done: float
+
+
+def split_takes(paths: Iterable[str | Path]) -> tuple[list[Path], dict[str, int]]:
+    """The arguments that may be takes, and how many of each of :data:`OUTPUT_KINDS` were
+    passed over (told by their content, as the output policy tells them: a shell glob such
+    as ``s01/*`` names the derived files, reports and summaries beside the takes). A missing
+    file, or one that is not a take, stays: reading it says what is wrong."""
+    takes, skipped = [], dict.fromkeys(OUTPUT_KINDS, 0)
+    for p in map(Path, paths):
+        kind = file_kind(p) if p.is_file() else None
+        if kind in OUTPUT_KINDS:
+            skipped[kind] += 1
+        else:
+            takes.append(p)
+    return takes, {k: n for k, n in skipped.items() if n}
+
+
+def _take_label(path: Path) -> str:
+    """The ``take`` record's label (metadata only, no frame decoded); empty when unreadable."""
+    try:
+        return TakeMeta.from_record(read_mcap(path, topics=[]).metadata.get("take", {})).label
+    except (InputError, ValueError):
+        return ""
+
+
+def _recorded_config(derived: Path) -> dict | None:
+    """The config recorded in the derived file at ``derived``; None when there is none (no
+    file, not a derived file, or a record that is not a JSON object)."""
+    if file_kind(derived) != DERIVED:
+        return None
+    try:
+        data = untrusted_json(read_provenance(derived).get("config", ""))
+    except (InputError, ValueError):
+        return None
+    return data if isinstance(data, dict) else None
+
+
+def take_config(
+    config: PipelineConfig | ConfigRequest, take: str | Path, derived: str | Path, label: str | None = None
+) -> ResolvedConfig:
+    """The config a take gets (:func:`~demoreel.pipeline.config.resolve_config`): a
+    :class:`PipelineConfig` as it is; for a :class:`ConfigRequest`, the command line's, else
+    the config recorded in ``derived`` (the file a run would replace), else the preset of the
+    take's ``label`` (read from the take when not given), else the defaults."""
+    if isinstance(config, PipelineConfig):
+        return ResolvedConfig(config, COMMAND_LINE, "given by the caller")
+    recorded = None if config.given else _recorded_config(Path(derived))
+    if not config.given and recorded is None and label is None:
+        label = _take_label(Path(take))
+    return resolve_config(config, recorded=recorded, recorded_in=str(derived), label=label or "")
+
+
+@dataclass
+class _Pending:
+    path: Path
+    out: Path
+    take: Take
+    digest: str
+    config: ResolvedConfig
+
+
+def _old(out: Path, take: Take, digest: str, config: PipelineConfig) -> tuple[TakeSummary | None, list]:
+    """The summary of the derived file a run would replace (None when there is none, or it was
+    made from other take bytes, or cannot be read) and the queries ``demoreel plan`` recorded
+    in it (planned again on the new models, so a config change does not lose them)."""
+    if not out.is_file():
+        return None, []
+    try:
+        old = read_derived(out)
+    except InputError:
+        return None, []
+    queries = recorded_queries(old.dmp_plan_status)
+    if old.provenance.get("input_sha256") != digest:
+        return None, queries
+    with contextlib.suppress(InputError):  # its accuracy is measured with its own offsets
+        config = derived_config(old)
+    return summarize(take, old, config), queries
 
 
 def process_takes(
-    take_paths: list[str | Path],
-    config: PipelineConfig,
+    take_paths: Sequence[str | Path],
+    config: PipelineConfig | ConfigRequest,
     *,
     out_dir: str | Path | None = None,
     derived_paths: Sequence[str | Path] | None = None,
     force: bool = False,
     batch: int = 32,
     on_result: Callable[[ProcessResult], None] | None = None,
+    on_progress: Callable[[TakeProgress], None] | None = None,
 ) -> list[ProcessResult]:
     """Process takes into their derived files (beside each, or in ``out_dir``, or at
     ``derived_paths``, one per take), in input order.
 
-    Takes go through the steps ``batch`` at a time, so the IK of a whole group is one solve
-    (many more poses per second than take by take, the same solutions). An up-to-date derived
-    file (same take bytes, config and code) is left alone unless ``force``. The takes are only
-    read; each derived file is written under a temporary name, then renamed. ``on_result`` is
-    called as each take's result is ready (a progress bar).
+    ``config``: the one every take gets, or a :class:`ConfigRequest` decided per take
+    (:func:`take_config`). Takes go through the steps ``batch`` at a time, those of one config
+    together, so the IK of a group is one solve (many more poses per second than take by
+    take, the same solutions). An up-to-date derived file (same take bytes, config and code)
+    is left alone unless ``force``; so is one whose results the new ones would make worse
+    (:attr:`ProcessResult.kept` says how). The takes are only read; each derived file is
+    written under a temporary name, then renamed. ``on_result`` is called as each take's
+    result is ready, ``on_progress`` as each take finishes a step (progress bars).
     """
     paths = [Path(p) for p in take_paths]
+    news = on_progress or (lambda progress: None)
     with made_output_folder(out_dir if derived_paths is None else None):
         results: list[ProcessResult] = []
         outs = plan_outputs(paths, out_dir, derived_paths)
 
         def done(result: ProcessResult) -> None:
             results.append(result)
+            news(TakeProgress(result.take, WRITTEN, 1.0))
             if on_result:
                 on_result(result)
 
         size = max(batch, 1)
         for start in range(0, len(paths), size):
-            pending: list[tuple[Path, Path, Take, str]] = []
+            pending: list[_Pending] = []
             for take_path, out in zip(paths[start : start + size], outs[start : start + size], strict=True):
                 take = read_take(take_path)
                 digest = sha256_file(take_path)  # once: for the up-to-date check and the provenance
-                if not force and is_up_to_date(take_path, out, config, digest):
-                    done(ProcessResult(take_path, out, True, summarize(take, read_derived(out), config), {}))
+                chosen = take_config(config, take_path, out, take.meta.label)
+                if not force and is_up_to_date(take_path, out, chosen.config, digest):
+                    summary = summarize(take, read_derived(out), chosen.config)
+                    done(ProcessResult(take_path, out, True, summary, {}, chosen))
                 else:
-                    pending.append((take_path, out, take, digest))
-            if not pending:
-                continue
-            # Queries `demoreel plan` recorded in the derived files about to be replaced are planned
-            # again on the new models, so a config change does not lose them.
-            recorded = [_recorded(out) for _, out, _, _ in pending]
-            ran = run_steps([t for _, _, t, _ in pending], config)
-            ran = _replan(ran, recorded, config)
-            for (take_path, out, take, digest), (derived, stats) in zip(pending, ran, strict=True):
-                derived = dataclasses.replace(derived, provenance=provenance(config, take_path, digest))
-                write_derived(out, derived)
-                done(ProcessResult(take_path, out, False, summarize(take, derived, config), stats))
+                    pending.append(_Pending(take_path, out, take, digest, chosen))
+            groups: dict[str, list[_Pending]] = {}
+            for p in pending:  # the takes of one config run together
+                groups.setdefault(p.config.config.sha256(), []).append(p)
+            for group in groups.values():
+                for p, result in zip(group, _run_group(group, news), strict=True):
+                    done(_write(p, *result, force))
         order = {p: i for i, p in enumerate(paths)}
         return sorted(results, key=lambda r: order[r.take])
+
+
+def _run_group(
+    group: list[_Pending], news: Callable[[TakeProgress], None]
+) -> list[tuple[Derived, dict, TakeSummary | None]]:
+    """The steps over takes of one config, each take's old summary and recorded queries read
+    first; each take's news as it finishes a step."""
+    config = group[0].config.config
+    order = {s.name: i for i, s in enumerate(enabled_steps(config))}
+
+    def step_done(i: int, name: str) -> None:
+        news(TakeProgress(group[i].path, name, (order[name] + 1) / (len(order) + 1)))  # writing is the last
+
+    old = [_old(p.out, p.take, p.digest, config) for p in group]
+    ran = run_steps([p.take for p in group], config, on_done=step_done)
+    ran = _replan(ran, [queries for _, queries in old], config)
+    return [(derived, stats, summary) for (derived, stats), (summary, _) in zip(ran, old, strict=True)]
+
+
+def _write(p: _Pending, derived: Derived, stats: dict, old: TakeSummary | None, force: bool) -> ProcessResult:
+    """Write a take's new derived file, or keep the old one when the new results are worse."""
+    config = p.config.config
+    derived = dataclasses.replace(derived, provenance=provenance(config, p.path, p.digest))
+    summary = summarize(p.take, derived, config)
+    if old is not None and not force and (worse := regressions(old, summary)):
+        return ProcessResult(p.path, p.out, False, old, stats, p.config, worse)
+    write_derived(p.out, derived)
+    return ProcessResult(p.path, p.out, False, summary, stats, p.config)
 
 
 def plan_outputs(
@@ -127,18 +275,6 @@ def plan_outputs(
     return outs
 
 
-def _recorded(derived_path: Path) -> list:
-    """The queries ``demoreel plan`` recorded in an existing derived file (none if unreadable)."""
-    from demoreel.pipeline.dmp.stage import recorded_queries
-
-    if not derived_path.is_file():
-        return []
-    try:
-        return recorded_queries(read_plan_status(derived_path))
-    except InputError:
-        return []
-
-
 def _replan(
     ran: list[tuple[Derived, dict]], recorded: list[list], config: PipelineConfig
 ) -> list[tuple[Derived, dict]]:
@@ -146,9 +282,6 @@ def _replan(
     todo = [i for i, (d, _) in enumerate(ran) if recorded[i] and d.dmp_model is not None]
     if not todo:
         return ran
-    from demoreel.pipeline.contents import SOURCE_COMMAND
-    from demoreel.pipeline.dmp.stage import add_plans
-
     planned = add_plans([(ran[i][0], [(q, SOURCE_COMMAND) for q in recorded[i]]) for i in todo], config)
     out = list(ran)
     for i, d in zip(todo, planned, strict=True):
@@ -157,7 +290,11 @@ def _replan(
 
 
 def process_take(
-    take_path: str | Path, config: PipelineConfig, *, out_dir: str | Path | None = None, force: bool = False
+    take_path: str | Path,
+    config: PipelineConfig | ConfigRequest,
+    *,
+    out_dir: str | Path | None = None,
+    force: bool = False,
 ) -> ProcessResult:
     """Process one take into its derived file (beside it, or in ``out_dir``); see
     :func:`process_takes`."""

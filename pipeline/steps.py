@@ -2,10 +2,12 @@
 
 :data:`STEPS` is the runner's list of :class:`Step`; each takes a batch of takes, the
 :class:`~demoreel.pipeline.contents.Derived` of each so far (None before the first step) and the
-config, and returns each take's extended ``Derived`` with its statistics. One code path serves
-one take and many: a step without a batched form maps its single-take function
-(:meth:`Step.each`); the IK step solves a whole batch at once with the same results as take
-by take. A later stage is one function and one entry in :data:`STEPS`.
+config, and returns each take's extended ``Derived`` with its statistics; it calls ``done(i)``
+as take ``i``'s part is finished (a progress bar; a step that cannot tell calls it for each
+take at its end). One code path serves one take and many: a step without a batched form maps
+its single-take function (:meth:`Step.each`); the IK step solves a whole batch at once with
+the same results as take by take, each take done as its own solve ends. A later stage is one
+function and one entry in :data:`STEPS`.
 """
 
 from __future__ import annotations
@@ -23,8 +25,10 @@ from demoreel.pipeline.ik.stage import run_ik
 from demoreel.schemas.errors import InputError
 from demoreel.schemas.take import Take
 
-# A step's batched form: (takes, derived so far per take, config) -> (derived, stats) per take.
-StepRun = Callable[[list[Take], list[Derived | None], PipelineConfig], list[tuple[Derived, Any]]]
+# A step's batched form: (takes, derived so far per take, config, done) -> (derived, stats) per
+# take, calling done(i) as take i's part is finished.
+Done = Callable[[int], None]
+StepRun = Callable[[list[Take], list[Derived | None], PipelineConfig, Done], list[tuple[Derived, Any]]]
 
 
 @dataclass(frozen=True)
@@ -45,13 +49,14 @@ class Step:
         """A step from its single-take form ``run_one(take, derived_so_far, config)``; a stage's
         ``TakeError`` becomes an ``InputError`` naming the take."""
 
-        def run(takes: list[Take], deriveds: list[Derived | None], config: PipelineConfig):
+        def run(takes: list[Take], deriveds: list[Derived | None], config: PipelineConfig, done: Done):
             out = []
-            for take, derived in zip(takes, deriveds, strict=True):
+            for i, (take, derived) in enumerate(zip(takes, deriveds, strict=True)):
                 try:
                     out.append(run_one(take, derived, config))
                 except TakeError as err:
                     raise InputError(take.path, err.where, err.what) from None
+                done(i)
             return out
 
         return cls(name, run, enabled)
@@ -62,12 +67,19 @@ def _clean_one(take: Take, _: Derived | None, config: PipelineConfig) -> tuple[D
     return Derived(windows=out.windows, pose=out.pose, histograms=out.histograms), stats
 
 
-def _ik_batch(takes: list[Take], deriveds: list[Derived], config: PipelineConfig) -> list[tuple[Derived, Any]]:
-    return run_ik(deriveds, config.ik)
+def _ik_batch(
+    takes: list[Take], deriveds: list[Derived], config: PipelineConfig, done: Done
+) -> list[tuple[Derived, Any]]:
+    return run_ik(deriveds, config.ik, on_solved=done)
 
 
-def _dmp_batch(takes: list[Take], deriveds: list[Derived], config: PipelineConfig) -> list[tuple[Derived, Any]]:
-    return run_dmp([t.meta.label for t in takes], deriveds, config)
+def _dmp_batch(
+    takes: list[Take], deriveds: list[Derived], config: PipelineConfig, done: Done
+) -> list[tuple[Derived, Any]]:
+    out = run_dmp([t.meta.label for t in takes], deriveds, config)
+    for i in range(len(takes)):  # the plans of the whole batch are one IK solve
+        done(i)
+    return out
 
 
 STEPS: list[Step] = [
@@ -77,17 +89,28 @@ STEPS: list[Step] = [
 ]
 
 
+def enabled_steps(config: PipelineConfig, steps: list[Step] | None = None) -> list[Step]:
+    """The steps ``config`` runs, in order."""
+    return [s for s in (STEPS if steps is None else steps) if s.enabled(config)]
+
+
 def run_steps(
-    takes: list[Take], config: PipelineConfig, steps: list[Step] | None = None
+    takes: list[Take],
+    config: PipelineConfig,
+    steps: list[Step] | None = None,
+    on_done: Callable[[int, str], None] | None = None,
 ) -> list[tuple[Derived, dict[str, Any]]]:
     """Every enabled step on loaded takes (no I/O): each take's ``Derived`` and its statistics
-    by step name."""
+    by step name. ``on_done(i, step)`` is called as take ``i`` finishes a step."""
     deriveds: list[Derived | None] = [None] * len(takes)
     stats: list[dict[str, Any]] = [{} for _ in takes]
-    for step in STEPS if steps is None else steps:
-        if not step.enabled(config):
-            continue
-        for i, (derived, st) in enumerate(step.run(takes, deriveds, config)):
+    for step in enabled_steps(config, steps):
+
+        def done(i: int, name: str = step.name) -> None:
+            if on_done is not None:
+                on_done(i, name)
+
+        for i, (derived, st) in enumerate(step.run(takes, deriveds, config, done)):
             deriveds[i] = derived
             stats[i][step.name] = st
     assert all(d is not None for d in deriveds), "the first step makes the derived data"

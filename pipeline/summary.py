@@ -381,3 +381,30 @@ def summarize(take: Take, derived: Derived, config: PipelineConfig) -> TakeSumma
         if derived.dmp_model is not None
         else None,
     )
+
+
+def _solved(s: TakeSummary) -> tuple[int, int]:
+    return (0, 0) if s.ik is None else (s.ik.solved, s.ik.poses)
+
+
+def regressions(old: TakeSummary, new: TakeSummary) -> tuple[str, ...]:
+    """How ``new`` is worse than ``old`` by the summary's own measures, one phrase each: IK
+    solved a smaller share of the poses, the DMP model is lost, plans that were ``ok`` no longer
+    are. Empty when it is no worse (other numbers change with any config and are not judged)."""
+    out = []
+    (a, n), (b, m) = _solved(old), _solved(new)
+    if new.ik is None and a:
+        out.append(f"no IK (the [ik] stage is off), the old file solved {a} of {n} poses")
+    elif b * max(n, 1) < a * max(m, 1):  # b/m < a/n, without dividing by 0
+        out.append(f"IK solved {b} of {m} poses, the old file {a} of {n}")
+    if old.dmp is not None and new.dmp is None:
+        out.append("no DMP model, the old file has one")
+    elif old.dmp is not None and new.dmp is not None:
+        lost = [
+            f"{name} {new.dmp.plans[name].status}"
+            for name, plan in old.dmp.plans.items()
+            if plan.status == PLAN_OK and name in new.dmp.plans and new.dmp.plans[name].status != PLAN_OK
+        ]
+        if lost:
+            out.append("plans no longer ok: " + ", ".join(lost))
+    return tuple(out)

@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-import json
-import sys
 from pathlib import Path
 
 import click
 
+from demoreel.cli.options import echo_json, status_spinner
 from demoreel.cli.text import experiments_lines
 
 
@@ -18,16 +17,20 @@ def experiments(derived: Path, as_json: bool) -> None:
     """The thesis's generalisation queries for DERIVED's demonstration (its label), planned in
     joint and cartesian mode side by side, the early-turn measure, and the reachability
     boundary. Reads DERIVED only."""
+    from rich.console import Console
+
     from demoreel.pipeline.derived.file import read_derived
     from demoreel.pipeline.dmp.experiments import run_experiments
     from demoreel.pipeline.dmp.stage import derived_config, require_models
 
-    d = read_derived(derived)
-    require_models(d)
-    report = run_experiments(d, derived_config(d))
+    with status_spinner("experiments", Console(stderr=True)) as spinner:
+        task = spinner.add_task(f"reading {derived}")
+        d = read_derived(derived)
+        require_models(d)
+        spinner.update(task, description="planning every query in both modes, then the reachability boundary")
+        report = run_experiments(d, derived_config(d))
     if as_json:
-        json.dump(report.to_json(), sys.stdout, indent=2)
-        sys.stdout.write("\n")
+        echo_json(report.to_json())
         return
     for line in experiments_lines(report):
         click.echo(line)

@@ -1,10 +1,16 @@
 """Results as terminal text: the lines and tables ``process``, ``plan``, ``experiments`` and the
-demo print, each formatting a library result (a summary, a status, a report) it is given."""
+demo print, each formatting a library result (a summary, a status, a report) it is given.
+
+Tables fit the terminal: its width on a terminal, :data:`WIDTH` columns elsewhere (a log, a
+pipe); ``wide`` tables show every column and take the width they need."""
 
 from __future__ import annotations
 
+import collections
 import io
 import math
+import re
+import sys
 
 from demoreel.pipeline.clean.accuracy import Accuracy
 from demoreel.pipeline.contents import PlanStatus
@@ -24,47 +30,93 @@ def _step(acc: Accuracy | None) -> str:
     return f"{acc.max_orientation_step_deg:.1f} ({acc.truth_max_orientation_step_deg:.1f})"
 
 
-def cleaning_table(results: list[ProcessResult]):
+# Terminal columns of a table printed where there is no terminal to measure.
+WIDTH = 80
+# The cleaning table's columns; those marked True are shown by default (they fit WIDTH).
+_CLEANING = {
+    "take": True,
+    "windows": True,
+    "no pose": True,
+    "records": False,
+    "discarded": False,
+    "disc/win mean max": True,
+    "wrist std cm x y z": False,
+    "thumb range cm x y z": False,
+    "RMSE cm": True,
+    "RMSE deg": True,
+    "max step deg (truth)": False,
+    "outliers": True,
+}
+
+
+def console(wide: bool = False, file=None):
+    """A rich console for stdout's tables: the terminal's width, else :data:`WIDTH`; a ``wide``
+    table off a terminal gets what it needs."""
+    from rich.console import Console
+
+    tty = (file or sys.stdout).isatty()
+    return Console(file=file, width=None if tty else (1000 if wide else WIDTH))
+
+
+def cleaning_table(results: list[ProcessResult], wide: bool = False):
+    """The cleaning statistics, one row a take: the default columns fit 80 terminal columns,
+    ``wide`` shows them all (records in and discarded, wrist std and thumb range per axis, the
+    largest orientation step against the truth's)."""
     from rich.table import Table
 
-    table = Table(title="cleaning", title_justify="left")
+    table = Table(title="cleaning" + ("" if wide else " (--wide: every column)"), title_justify="left")
+    shown = [c for c, default in _CLEANING.items() if wide or default]
     # medians over windows; RMSE against ground truth where the take has it
-    for col in (
-        "take",
-        "windows",
-        "no pose",
-        "records",
-        "discarded",
-        "disc/win mean max",
-        "wrist std cm x y z",
-        "thumb range cm x y z",
-        "RMSE cm",
-        "RMSE deg",
-        "max step deg (truth)",
-        "outliers",
-    ):
-        table.add_column(col, justify="left" if col == "take" else "right")
+    for col in shown:
+        if col == "take":
+            table.add_column(col, overflow="fold")  # a long name wraps, never cut to "tak…"
+        else:
+            table.add_column(col, justify="right")
     for r in results:
         s = r.summary
         frac, acc = s.discarded_fraction, s.accuracy
-        wstd = " ".join(_cm(s.std_m["wrist"][a].median) for a in "xyz")
-        trng = " ".join(_cm(s.range_m["thumb"][a].median) for a in "xyz")
         pos, ori = (None, None) if acc is None else (acc.position_rmse_cm, acc.orientation_rmse_deg)
-        table.add_row(
-            r.take.name + (" (up to date)" if r.skipped else ""),
-            str(s.windows),
-            str(s.windows_without_pose),
-            str(s.records_in),
-            str(s.records_discarded),
-            "-" if frac.mean is None else f"{frac.mean:.2f} {frac.max:.2f}",
-            wstd,
-            trng,
-            "-" if pos is None else f"{pos:.2f}",
-            "-" if ori is None else f"{ori:.1f}",
-            _step(acc),
-            str(s.orientation_outlier_windows),
-        )
+        cells = {
+            "take": r.take.name + (" (up to date)" if r.skipped else " (kept)" if r.kept else ""),
+            "windows": str(s.windows),
+            "no pose": str(s.windows_without_pose),
+            "records": str(s.records_in),
+            "discarded": str(s.records_discarded),
+            "disc/win mean max": "-" if frac.mean is None else f"{frac.mean:.2f} {frac.max:.2f}",
+            "wrist std cm x y z": " ".join(_cm(s.std_m["wrist"][a].median) for a in "xyz"),
+            "thumb range cm x y z": " ".join(_cm(s.range_m["thumb"][a].median) for a in "xyz"),
+            "RMSE cm": "-" if pos is None else f"{pos:.2f}",
+            "RMSE deg": "-" if ori is None else f"{ori:.1f}",
+            "max step deg (truth)": _step(acc),
+            "outliers": str(s.orientation_outlier_windows),
+        }
+        table.add_row(*(cells[c] for c in shown))
     return table
+
+
+def config_line(r: ProcessResult) -> str:
+    """Which config a take got, one line: ``config pp.mcap: recorded in pp.derived.mcap``."""
+    return f"config {r.take.name}: {r.config.origin if r.config else 'given by the caller'}"
+
+
+def kept_line(r: ProcessResult) -> str:
+    """Why a derived file was kept: the new results were worse by the summary's measures."""
+    return f"kept {r.derived}: the new results are worse ({'; '.join(r.kept)}); --force replaces it"
+
+
+# Each kind of output in words: one, several.
+_KIND_NAMES = {
+    "derived": ("derived file", "derived files"),
+    "report": ("report", "reports"),
+    "summary": ("summary", "summaries"),
+    "rrd": ("Rerun recording", "Rerun recordings"),
+}
+
+
+def skipped_line(skipped: dict[str, int]) -> str:
+    """How many arguments were passed over as demoreel's own outputs, one line."""
+    parts = [f"{n} {_KIND_NAMES.get(k, (k, k))[n != 1]}" for k, n in skipped.items()]
+    return f"skipped {', '.join(parts)} among the arguments (not takes)"
 
 
 def dmp_line(name: str, dmp: DmpSummary) -> str:
@@ -168,3 +220,19 @@ def experiments_lines(report) -> list[str]:
             f"velocity jumps <= 5% of the peak {g.continuity}/{g.queries}"
         )
     return out
+
+
+def config_origins_line(rows) -> str:
+    """Which config an archive's takes got, one line: how many takes from each origin (a
+    derived file's own path left out, so the takes that kept theirs count together); each
+    take's own is its row's ``config_origin``."""
+    origins = collections.Counter(
+        re.sub(
+            r"^recorded in .*?(, with --set|$)",
+            r"recorded in the take's derived file\1",
+            r.config_origin or "not decided",
+        )
+        for r in rows
+    )
+    parts = [f"{n} take{'s' if n != 1 else ''} {origin}" for origin, n in origins.most_common()]
+    return "config: " + ("; ".join(parts) if parts else "no takes")

@@ -49,6 +49,7 @@ from demoreel.schemas import codec, registry
 from demoreel.schemas.arrays import PoseSeries
 from demoreel.schemas.errors import InputError
 from demoreel.schemas.reader import McapContents, read_mcap
+from demoreel.schemas.take import SKELETON_TOPIC
 from demoreel.schemas.writer import McapWriter
 
 
@@ -167,6 +168,11 @@ def _derived_of(contents: McapContents) -> Derived:
     poses = _payloads(contents, POSE_TOPIC, registry.POSE_STAMPED)
     hists = _payloads(contents, HISTOGRAMS_TOPIC, registry.HISTOGRAM_SET)
     if windows is None or poses is None or hists is None:
+        if SKELETON_TOPIC in contents.channels:  # the take itself, given where its derived file goes
+            made = derived_path_for(path)
+            raise InputError(
+                path, "", f"is a take, not a derived file: give {made} (`demoreel process {path}` makes it)"
+            )
         raise InputError(path, "", f"not a derived file: needs {WINDOWS_TOPIC}, {POSE_TOPIC} and {HISTOGRAMS_TOPIC}")
     pose = codec.decode_pose_series(poses)
     if not poses:

@@ -55,7 +55,7 @@ def joint_demonstration(joints: JointStates, status: IkStatus | None, windows: W
     """
     ok = np.ones(len(joints), bool) if status is None else np.asarray(status.success, bool)
     if ok.sum() < 2:
-        raise DemonstrationError(f"{int(ok.sum())} solved IK pose(s): a DMP needs at least two")
+        raise DemonstrationError(f"IK solved {int(ok.sum())} of {len(ok)} poses, and a DMP needs at least two")
     return on_window_grid(joints.stamp_ns[ok], joints.position[ok], windows, joints.name)
 
 

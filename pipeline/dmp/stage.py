@@ -14,6 +14,8 @@ import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+import numpy as np
+
 from demoreel.pipeline.config import REPRODUCE, PipelineConfig, PlanQuery, config_from_dict
 from demoreel.pipeline.contents import SOURCE_BUILTIN, SOURCE_COMMAND, SOURCE_CONFIG, Derived, PlanStatus
 from demoreel.pipeline.derived.provenance import provenance_config
@@ -126,6 +128,21 @@ def derived_config(derived: Derived) -> PipelineConfig:
 
 
 def require_models(derived: Derived) -> None:
-    """``InputError`` unless the derived file has the DMP stage's output."""
-    if derived.dmp_model is None or derived.ik_joint_states is None:
-        raise InputError(derived.path or "", "/dmp/model", "no DMP model: process the take with the [dmp] stage on")
+    """``InputError`` unless the derived file has the DMP stage's output, saying what happened
+    when it was made: its IK did not run, solved too few poses (how many), or the stage was off."""
+    if derived.dmp_model is not None and derived.ik_joint_states is not None:
+        return
+    path, st = derived.path or "", derived.ik_status
+    solved = 0 if st is None else int(np.count_nonzero(st.success))
+    if st is None:
+        why = "its [ik] stage did not run, and a DMP learns from the IK joints"
+    elif solved < 2:
+        why = (
+            f"its IK solved {solved} of {len(st.success)} poses, and a DMP needs at least two "
+            f"(are the [clean] offsets right for this take? `demoreel config show {path}`)"
+        )
+    elif (dmp := provenance_config(derived).get("dmp")) and isinstance(dmp, dict) and dmp.get("enabled") is False:
+        why = "its [dmp] stage was off ([dmp] enabled = false)"
+    else:
+        why = "process the take again"
+    raise InputError(path, "/dmp/model", f"no DMP model: {why}")

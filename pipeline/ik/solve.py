@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from collections.abc import Generator, Sequence
+from collections.abc import Callable, Generator, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -62,8 +62,13 @@ class IkStats:
     run: IkRunStats
 
 
-def drive(solvers: list[Generator[Request, Solved, IkResult]], descent: Descent) -> list[IkResult]:
-    """Run every take's solver to its end, all their pending requests in one row pool."""
+def drive(
+    solvers: list[Generator[Request, Solved, IkResult]],
+    descent: Descent,
+    on_solved: Callable[[int], None] | None = None,
+) -> list[IkResult]:
+    """Run every take's solver to its end, all their pending requests in one row pool;
+    ``on_solved(j)`` as take ``j``'s solver ends (takes end at different iterations)."""
     pool = descent.new_pool()
     results: list[IkResult | None] = [None] * len(solvers)
 
@@ -72,6 +77,8 @@ def drive(solvers: list[Generator[Request, Solved, IkResult]], descent: Descent)
             request = solvers[j].send(value)
         except StopIteration as stop:
             results[j] = stop.value
+            if on_solved is not None:
+                on_solved(j)
             return
         pool.add(j, request)
 
@@ -122,6 +129,7 @@ def solve_ik_batch(
     stamps_ns: Sequence[np.ndarray | None] | None = None,
     *,
     seeds_rad: Sequence[np.ndarray] | None = None,
+    on_solved: Callable[[int], None] | None = None,
 ) -> tuple[list[IkResult], list[IkStats]]:
     """:func:`solve_ik` for several takes at once, in one row pool.
 
@@ -129,7 +137,7 @@ def solve_ik_batch(
     one (7,) seed per take in place of ``config.first_seed`` (the DMP planner seeds a plan's
     start and goal with the demonstration's first and last joints). Each take is solved exactly
     as alone (its own random stream with the config's seed), and gets its own :class:`IkStats`;
-    their ``run`` is the whole batch's.
+    their ``run`` is the whole batch's. ``on_solved(i)`` is called as take ``i``'s solve ends.
     """
     import torch
 
@@ -153,7 +161,7 @@ def solve_ik_batch(
             takes.append(take)
             seed = None if seeds_rad is None else tuple(float(v) for v in np.clip(seeds_rad[i], *limits.T))
             configs.append(config if seed is None else dataclasses.replace(config, first_seed=seed))
-        results = drive([solve_take(t, limits, c) for t, c in zip(takes, configs, strict=True)], descent)
+        results = drive([solve_take(t, limits, c) for t, c in zip(takes, configs, strict=True)], descent, on_solved)
     finally:
         torch.set_num_threads(threads)
     run = IkRunStats(

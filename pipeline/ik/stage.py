@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 
 from demoreel.pipeline.config import IkConfig
 from demoreel.pipeline.contents import Derived, IkStatus, JointStates
@@ -13,11 +14,16 @@ from demoreel.pipeline.robot import kinematics
 from demoreel.pipeline.robot.baxter import RIGHT_ARM_JOINTS
 
 
-def run_ik(deriveds: list[Derived], config: IkConfig) -> list[tuple[Derived, IkStats]]:
+def run_ik(
+    deriveds: list[Derived], config: IkConfig, on_solved: Callable[[int], None] | None = None
+) -> list[tuple[Derived, IkStats]]:
     """Each take's ``Derived`` with its IK channels, and its IK statistics (one batched solve
-    for all: the same solutions as take by take)."""
+    for all: the same solutions as take by take); ``on_solved(i)`` as take ``i``'s solve ends."""
     results, stats = solve_ik_batch(
-        [(d.pose.position, d.pose.quat_xyzw) for d in deriveds], config, [d.pose.stamp_ns for d in deriveds]
+        [(d.pose.position, d.pose.quat_xyzw) for d in deriveds],
+        config,
+        [d.pose.stamp_ns for d in deriveds],
+        on_solved=on_solved,
     )
     chain = kinematics.baxter_right_arm(config.tip)
     out = []

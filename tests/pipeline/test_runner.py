@@ -1,6 +1,8 @@
 """The runner, ``demoreel process`` and the derived file read back by us and by rosbags."""
 
+import dataclasses
 import json
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -9,13 +11,25 @@ from rosbags.highlevel import AnyReader
 
 from demoreel.pipeline import contents
 from demoreel.pipeline import derived as dv
-from demoreel.pipeline.config import PipelineConfig, config_from_dict, load_config
+from demoreel.pipeline.config import (
+    COMMAND_LINE,
+    LABEL,
+    RECORDED,
+    ConfigRequest,
+    PipelineConfig,
+    config_from_dict,
+    load_config,
+)
 from demoreel.pipeline.derived.provenance import code_version, is_up_to_date
+from demoreel.pipeline.dmp.stage import require_models
 from demoreel.pipeline.robot import baxter
-from demoreel.pipeline.runner import process_take, process_takes
+from demoreel.pipeline.runner import process_take, process_takes, split_takes, take_config
 from demoreel.pipeline.steps import STEPS, Step, run_steps
+from demoreel.pipeline.summary import regressions, summarize
 from demoreel.recorder.synthetic import write_synthetic
 from demoreel.schemas.arrays import PoseSeries, SkeletonFrames
+from demoreel.schemas.errors import InputError
+from demoreel.schemas.outputs import REPORT_MARK, SUMMARY_CSV_HEADER
 from demoreel.schemas.reader import read_mcap
 from demoreel.schemas.take import TakeMeta, read_take, sha256_file, write_take
 
@@ -212,7 +226,7 @@ def test_cli_json_and_table_for_several_takes(takes, tmp_path, cli):
         assert (ik["steps_over_velocity_limit"] > 0) == (ik["max_speed_ratio"] > 1)  # default config: no goal
         assert ik["worst_joint"] in baxter.RIGHT_ARM_JOINTS and ik["worst_joint_limit_rad_s"] in (1.5, 4.0)
         assert ik["worst_joint_speed_rad_s"] == pytest.approx(ik["max_speed_ratio"] * ik["worst_joint_limit_rad_s"])
-    table = cli("process", takes["pick-place"], "-o", tmp_path, "--force", check=True)
+    table = cli("process", takes["pick-place"], "-o", tmp_path, "--force", "--wide", check=True)
     assert "pick-place.mcap" in table.stdout and "RMSE" in table.stdout and "wrote" in table.stdout
     assert "max step deg" in table.stdout and "steps over the velocity limit" in table.stdout
 
@@ -304,3 +318,87 @@ def test_a_derived_file_of_another_definition_is_one_line_not_a_traceback(takes,
         f"demoreel: {old}:/clean/windows: {registry.WINDOW_STATS} was written with another definition "
         "(an older demoreel?); reprocess the take with demoreel process --force"
     )
+
+
+# --------------------------------------------- the config a take gets; results never made worse
+
+
+def test_a_take_without_a_derived_file_gets_the_preset_of_its_label(takes, tmp_path):
+    r = take_config(ConfigRequest.of(), takes["pour"], tmp_path / "pour.derived.mcap")
+    assert r.kind == LABEL and r.config == load_config(preset="pour") and "the take's label" in r.origin
+    r = take_config(ConfigRequest.of(preset="pick-place"), takes["pour"], tmp_path / "pour.derived.mcap")
+    assert r.kind == COMMAND_LINE and r.config == load_config(preset="pick-place")
+
+
+@pytest.mark.slow
+def test_a_run_without_a_config_keeps_the_recorded_one_and_never_makes_results_worse(takes, tmp_path):
+    take = tmp_path / "pp.mcap"
+    shutil.copy(takes["pick-place"], take)
+    first = process_take(take, ConfigRequest.of(preset="pick-place"))
+    assert first.config.kind == COMMAND_LINE and first.summary.dmp is not None and not first.kept
+    made = sha256_file(first.derived)
+    # the first day: `process pp.mcap` again, no preset: the recorded config, so up to date
+    again = process_take(take, ConfigRequest.of())
+    assert again.skipped and again.config.kind == RECORDED and sha256_file(first.derived) == made
+    # offsets that put the hand 3 m out of Baxter's reach: worse results, the file is kept
+    worse = ConfigRequest.of(overrides=["clean.offsets=[2,2,2]"])
+    kept = process_take(take, worse)
+    n = first.summary.ik.poses
+    assert kept.config.kind == RECORDED and kept.config.config.clean.offsets == (2.0, 2.0, 2.0)
+    assert kept.kept == (f"IK solved 0 of {n} poses, the old file {n} of {n}", "no DMP model, the old file has one")
+    assert sha256_file(first.derived) == made and kept.summary.dmp is not None  # what is on disk
+    assert kept.stats["dmp"].message == f"no DMP learned: IK solved 0 of {n} poses, and a DMP needs at least two"
+    forced = process_takes([take], worse, force=True)[0]
+    assert not forced.kept and sha256_file(first.derived) != made and forced.summary.dmp is None
+    with pytest.raises(InputError, match=rf"no DMP model: its IK solved 0 of {n} poses, and a DMP needs at least two"):
+        require_models(dv.read_derived(first.derived))
+
+
+def test_worse_results_are_told_by_the_summarys_own_measures(processed):
+    take, derived = processed
+    cfg = load_config(preset="pick-place")
+    old = summarize(read_take(take), dv.read_derived(derived), cfg)
+    assert old.ik.solved == old.ik.poses and old.dmp.plans_ok == len(old.dmp.plans) > 1
+    assert regressions(old, old) == ()
+    fewer = dataclasses.replace(old, ik=dataclasses.replace(old.ik, solved=old.ik.solved - 2))
+    assert regressions(old, fewer) == (
+        f"IK solved {old.ik.solved - 2} of {old.ik.poses} poses, the old file {old.ik.solved} of {old.ik.poses}",
+    )
+    shorter = dataclasses.replace(old, ik=dataclasses.replace(old.ik, poses=5, solved=5))
+    assert regressions(old, shorter) == ()  # fewer poses (a longer window), all solved: no worse
+    assert regressions(old, dataclasses.replace(old, dmp=None)) == ("no DMP model, the old file has one",)
+    assert regressions(old, dataclasses.replace(old, ik=None, dmp=None))[0].startswith("no IK (the [ik] stage is off)")
+    name = next(iter(n for n in old.dmp.plans if n != "reproduce"))
+    plans = {**old.dmp.plans, name: dataclasses.replace(old.dmp.plans[name], status="ik-failed")}
+    lost = dataclasses.replace(old, dmp=dataclasses.replace(old.dmp, plans=plans))
+    assert regressions(old, lost) == (f"plans no longer ok: {name} ik-failed",)
+    assert regressions(lost, old) == ()  # better is never worse
+
+
+def test_demoreels_own_outputs_among_the_arguments_are_told_by_their_content(processed, tmp_path):
+    take, derived = processed
+    renamed = shutil.copy(derived, tmp_path / "looks-like-a-take.mcap")  # a derived file, by its content
+    report = tmp_path / "r.html"
+    report.write_text(f"<!DOCTYPE html><html><head>{REPORT_MARK}</head></html>")
+    summary = tmp_path / "summary.csv"
+    summary.write_text(SUMMARY_CSV_HEADER + "x\n")
+    notes = tmp_path / "notes.txt"
+    notes.write_text("a bad take is an error when it is read, not passed over")
+    missing = tmp_path / "missing.mcap"
+    kept, skipped = split_takes([take, derived, renamed, report, summary, notes, missing])
+    assert kept == [take, notes, missing] and skipped == {"derived": 2, "report": 1, "summary": 1}
+
+
+@pytest.mark.slow
+def test_progress_moves_per_take_as_each_finishes_a_step(takes, tmp_path):
+    news = []
+    results = process_takes(
+        [takes["pick-place"], takes["pour"]], ConfigRequest.of(), out_dir=tmp_path, batch=2, on_progress=news.append
+    )
+    assert all(r.config.kind == LABEL for r in results)  # their labels' presets: two configs, two groups
+    for r in results:
+        mine = [(p.step, p.done) for p in news if p.take == r.take]
+        assert mine == [("clean", 0.25), ("ik", 0.5), ("dmp", 0.75), ("written", 1.0)]
+    # the first take is written before the second is cleaned (one group per config)
+    order = [(p.take.name, p.step) for p in news]
+    assert order.index(("pick-place.mcap", "written")) < order.index(("pour.mcap", "clean"))
