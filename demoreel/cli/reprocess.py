@@ -4,31 +4,28 @@ report; a thin layer over :func:`demoreel.pipeline.archive.reprocess` and
 
 from __future__ import annotations
 
-import json
-import math
-import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import click
 
-from demoreel.cli.options import MAX_BATCH, Bounded, config_options, progress_bar
-from demoreel.pipeline.archive import DEFAULT_BATCH, ERROR, FAILED, ArchiveRun, TakeRow, reprocess
-from demoreel.pipeline.config import load_config
-from demoreel.replay.report import ArchiveReport, archive_report
+from demoreel.cli.options import MAX_BATCH, Bounded, config_options, echo_json, note, progress_bar
+from demoreel.pipeline.archive import DEFAULT_BATCH
+
+if TYPE_CHECKING:
+    from demoreel.pipeline.archive import ArchiveRun
+    from demoreel.replay.report import ArchiveReport
 
 # Local worker processes at most: each is a Python process with torch (~300 MB).
 MAX_WORKERS = 256
 
 
-def _jsonable(v):
-    return None if isinstance(v, float) and not math.isfinite(v) else v
-
-
 def run_json(run: ArchiveRun, report: ArchiveReport) -> dict:
     """What ``--json`` prints: the summary's rows, the run's totals and the report."""
     return {
-        "takes": [{k: _jsonable(v) for k, v in r.flat().items()} for r in run.rows],
+        "takes": [r.flat() for r in run.rows],
         "counts": run.counts(),
+        "skipped": dict(run.skipped),
         "summary": {"parquet": str(run.summary_parquet), "csv": str(run.summary_csv)},
         "report": str(report.path),
         "report_up_to_date": report.up_to_date,
@@ -58,7 +55,12 @@ def run_json(run: ArchiveRun, report: ArchiveReport) -> dict:
     type=click.Path(file_okay=False, path_type=Path),
     help="Write derived files (in the takes' sub-folders) and the summary here (default: beside the takes).",
 )
-@click.option("--force", is_flag=True, help="Process every take, even those whose derived file is up to date.")
+@click.option(
+    "--force",
+    is_flag=True,
+    help="Process every take, even those whose derived file is up to date, and replace derived files even with "
+    "worse results.",
+)
 @click.option("--json", "as_json", is_flag=True, help="Print the summary (every take's row) as JSON.")
 @click.option(
     "--batch",
@@ -71,6 +73,7 @@ def reprocess_cmd(
     inputs: tuple[str, ...],
     config_path: Path | None,
     preset: str | None,
+    overrides: tuple[str, ...],
     workers: int | None,
     scheduler: str | None,
     out_dir: Path | None,
@@ -80,45 +83,65 @@ def reprocess_cmd(
 ) -> None:
     """Process every take (*.mcap, not *.derived.mcap) under the folders and globs given, skipping
     those whose derived file is up to date, and write summary.parquet, summary.csv and the
-    quality report of every take, report.html.
+    quality report of every take, report.html. Derived files, reports and summaries named among
+    the arguments (a shell glob over a folder) are skipped. Each take gets the config the command
+    line gives, else the one its derived file records, else the preset of its label, else the
+    defaults.
 
-    Exit status 0 when every take is processed or up to date, 1 when any failed (or errored)."""
+    Exit status 0 when every take is processed or up to date, 1 when any failed (or errored) or
+    kept its derived file because the new results were worse."""
     from rich.console import Console
     from rich.progress import TextColumn, TimeRemainingColumn
 
+    from demoreel.cli.text import config_origins_line, skipped_line
+    from demoreel.pipeline.archive import PROCESSING, ArchiveProgress, reprocess
+    from demoreel.pipeline.config import ConfigRequest
+    from demoreel.replay.report import archive_report
+
     if workers is not None and scheduler is not None:
         raise click.UsageError("--workers is for the local pool; a cluster's workers are its own")
-    config = load_config(config_path, preset)
+    request = ConfigRequest.of(config_path, preset, overrides)
     err = Console(stderr=True)
     # a log file gets the lines printed at the end, not bar frames
-    columns = (TextColumn("{task.description}"), TextColumn("ETA"), TimeRemainingColumn())
+    columns = (TextColumn("{task.description}", markup=False), TextColumn("ETA"), TimeRemainingColumn())
     with progress_bar("reprocess", err, *columns) as bar:
-        task = bar.add_task("takes", total=None)
+        task = bar.add_task("finding takes", total=None)
+        phase = [""]
 
-        def progress(rows: list[TakeRow], total: int) -> None:
-            bar.update(task, total=total, advance=len(rows))
+        def progress(p: ArchiveProgress) -> None:
+            if p.phase != phase[0]:  # a new phase: its own count and its own rate for the ETA
+                phase[0] = p.phase
+                bar.reset(task, total=p.total)
+            what = f"{p.step} {Path(p.take).name}" if p.phase == PROCESSING else f"{p.phase} {Path(p.take).name}"
+            bar.update(task, completed=p.done, description=what)
 
         try:
             run = reprocess(
                 inputs,
-                config,
+                request,
                 out_dir=out_dir,
                 workers=workers,
                 scheduler=scheduler,
                 force=force,
                 batch=batch,
-                on_rows=progress,
+                on_progress=progress,
             )
         except KeyboardInterrupt:
             bar.stop()
             done = int(bar.tasks[0].completed)
             click.echo(f"demoreel reprocess: interrupted after {done} takes; run it again to go on", err=True)
             raise
-        bar.update(task, description="report", total=len(run.rows), completed=0)  # the same bar, again
-        report = archive_report(run, config.report, lambda _: bar.update(task, advance=1))
+        if run.skipped:
+            note(bar.console, skipped_line(dict(run.skipped)))
+        note(bar.console, config_origins_line(run.rows))
+        bar.reset(task, total=len(run.rows), description="report")
+        report = archive_report(
+            run,
+            request.base_config().report,
+            lambda r: bar.update(task, advance=1, description=f"report {Path(r.take).name}"),
+        )
     if as_json:
-        json.dump(run_json(run, report), sys.stdout, indent=2, allow_nan=False)
-        sys.stdout.write("\n")
+        echo_json(run_json(run, report))
     else:
         for line in report_lines(run, report):
             click.echo(line)
@@ -127,7 +150,10 @@ def reprocess_cmd(
 
 
 def report_lines(run: ArchiveRun, report: ArchiveReport) -> list[str]:
-    """The text form: the counts, one line per failed take, where the summary and the report are."""
+    """The text form: the counts, one line per failed or kept take, where the summary and the
+    report are."""
+    from demoreel.pipeline.archive import ERROR, FAILED, KEPT
+
     counts = run.counts()
     n = len(run.rows)
     if not run.workers:
@@ -142,7 +168,7 @@ def report_lines(run: ArchiveRun, report: ArchiveReport) -> list[str]:
         f"reprocess: {n} takes: " + ", ".join(f"{c} {s}" for s, c in counts.items()) + f" in {wall_s:.1f} s"
         f" ({where}{rate})"
     ]
-    lines += [f"{r.status}: {r.error}" for r in run.rows if r.status in (FAILED, ERROR)]
+    lines += [f"{r.status}: {r.error}" for r in run.rows if r.status in (FAILED, ERROR, KEPT)]
     lines.append(f"wrote {run.summary_parquet} and {run.summary_csv}")
     if report.up_to_date:
         lines.append(f"{report.path} is up to date (made from these files)")

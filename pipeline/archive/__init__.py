@@ -3,7 +3,7 @@
 The modules, in the order a run uses them:
 
 - :mod:`~demoreel.pipeline.archive.find` the takes folders, globs and files name, with their
-  derived files
+  derived files (demoreel's own outputs among the files passed over)
 - :mod:`~demoreel.pipeline.archive.batch` one task: a batch of takes processed together, and
   how takes are cut into batches
 - :mod:`~demoreel.pipeline.archive.pool` where tasks run: :class:`LocalPool` (worker
@@ -15,12 +15,15 @@ The archive's HTML report is the replay layer's (:func:`demoreel.replay.report.a
 """
 
 from demoreel.pipeline.archive.batch import BATCH_BYTES, Batch, BatchTake, plan_batches, process_batch
-from demoreel.pipeline.archive.find import ArchiveTake, find_takes, summary_folder
+from demoreel.pipeline.archive.find import ArchiveInputs, ArchiveTake, find_archive, find_takes, summary_folder
 from demoreel.pipeline.archive.pool import DaskPool, LocalPool, plain_heap
 from demoreel.pipeline.archive.reprocess import (
+    CHECKING,
     DEFAULT_BATCH,
+    PROCESSING,
     REPORT_NAME,
     SUMMARY_NAMES,
+    ArchiveProgress,
     ArchiveRun,
     default_workers,
     reprocess,
@@ -28,6 +31,7 @@ from demoreel.pipeline.archive.reprocess import (
 from demoreel.pipeline.archive.table import (
     ERROR,
     FAILED,
+    KEPT,
     PROCESSED,
     ROW_COLUMNS,
     STATUSES,
@@ -40,15 +44,20 @@ from demoreel.pipeline.archive.table import (
 
 __all__ = [
     "BATCH_BYTES",
+    "CHECKING",
     "DEFAULT_BATCH",
     "ERROR",
     "FAILED",
+    "KEPT",
     "PROCESSED",
+    "PROCESSING",
     "REPORT_NAME",
     "ROW_COLUMNS",
     "STATUSES",
     "SUMMARY_NAMES",
     "UP_TO_DATE",
+    "ArchiveInputs",
+    "ArchiveProgress",
     "ArchiveRun",
     "ArchiveTake",
     "Batch",
@@ -58,6 +67,7 @@ __all__ = [
     "TakeRow",
     "Timing",
     "default_workers",
+    "find_archive",
     "find_takes",
     "plain_heap",
     "plan_batches",

@@ -14,12 +14,12 @@ import math
 import os
 import socket
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from demoreel.pipeline.archive.table import ERROR, FAILED, PROCESSED, UP_TO_DATE, TakeRow, Timing
-from demoreel.pipeline.config import PipelineConfig
+from demoreel.pipeline.archive.table import ERROR, FAILED, KEPT, PROCESSED, UP_TO_DATE, TakeRow, Timing
+from demoreel.pipeline.config import ConfigRequest, PipelineConfig
 from demoreel.pipeline.derived import code_version, read_provenance
 from demoreel.pipeline.runner import ProcessResult, process_takes
 from demoreel.pipeline.summary import TakeSummary
@@ -30,21 +30,30 @@ BATCH_BYTES = 256 << 20  # at most this much take file per task, so long takes f
 
 @dataclass(frozen=True)
 class BatchTake:
-    """One take of a task: paths as strings (workers elsewhere see the same shared paths)."""
+    """One take of a task: paths as strings (workers elsewhere see the same shared paths), the
+    take's digest, and the digest and origin of the config it gets (decided by the parent; the
+    worker decides it again from the same files, :func:`~demoreel.pipeline.runner.take_config`)."""
 
     take: str
     derived: str
     sha256: str
+    config_sha256: str = ""
+    config_origin: str = ""
 
 
 @dataclass(frozen=True)
 class Batch:
-    """One task: takes processed together (one IK solve), the config, and ``force``."""
+    """One task: takes processed together (those of one config in one IK solve), the config
+    (one for all, or the command line's request, decided per take) and ``force``."""
 
     index: int
     takes: tuple[BatchTake, ...]
-    config: PipelineConfig
+    config: PipelineConfig | ConfigRequest
     force: bool
+
+
+# A worker's news of one take: [take path, step, fraction of its work done] (msgpack-able for Dask).
+Report = Callable[[list], None]
 
 
 def _rejection(result: ProcessResult) -> str | None:
@@ -62,24 +71,33 @@ def _rejection(result: ProcessResult) -> str | None:
 
 def _row(result: ProcessResult, sha256: str) -> TakeRow:
     error = _rejection(result)
-    status = FAILED if error else UP_TO_DATE if result.skipped else PROCESSED
+    if result.kept and not error:
+        status, error = KEPT, f"{result.derived}: kept: the new results are worse ({'; '.join(result.kept)})"
+    else:
+        status = FAILED if error else UP_TO_DATE if result.skipped else PROCESSED
     prov = read_provenance(result.derived)
     provenance = {k: prov.get(k) for k in ("input_sha256", "config_sha256", "code_version", "made_at")}
     provenance["input_sha256"] = provenance["input_sha256"] or sha256
-    return TakeRow(str(result.take), str(result.derived), status, error, result.summary.row(), provenance)
+    origin = result.config.origin if result.config else None
+    return TakeRow(str(result.take), str(result.derived), status, error, result.summary.row(), provenance, None, origin)
 
 
-def failed_row(t: BatchTake, status: str, error: str, config: PipelineConfig) -> TakeRow:
-    prov = {"input_sha256": t.sha256, "config_sha256": config.sha256(), "code_version": code_version()}
-    return TakeRow(t.take, t.derived, status, " ".join(error.split()), None, prov)
+def failed_row(t: BatchTake, status: str, error: str, config: PipelineConfig | ConfigRequest) -> TakeRow:
+    """The row of a take that has no summary: ``status`` and the error as one line."""
+    config_sha = t.config_sha256 or (config if isinstance(config, PipelineConfig) else config.base_config()).sha256()
+    prov = {"input_sha256": t.sha256, "config_sha256": config_sha, "code_version": code_version()}
+    return TakeRow(t.take, t.derived, status, " ".join(error.split()), None, prov, None, t.config_origin or None)
 
 
-def _process_isolated(takes: list[BatchTake], config: PipelineConfig, force: bool) -> dict[str, TakeRow]:
+def _process_isolated(
+    takes: list[BatchTake], config: PipelineConfig | ConfigRequest, force: bool, report: Report | None = None
+) -> dict[str, TakeRow]:
     """Rows of ``takes`` processed together; a take whose error stops the batch is taken out
     (a ``failed`` row) and the rest run again. An unexpected exception (no take named) splits
     the batch into single takes, so only the take that raises it gets an ``error`` row."""
     rows: dict[str, TakeRow] = {}
     todo = list(takes)
+    news = None if report is None else lambda p: report([str(p.take), p.step, p.done])
     while todo:
         try:
             results = process_takes(
@@ -88,6 +106,7 @@ def _process_isolated(takes: list[BatchTake], config: PipelineConfig, force: boo
                 derived_paths=[t.derived for t in todo],
                 force=force,
                 batch=len(todo),
+                on_progress=news,
             )
         except InputError as err:
             culprit = next((t for t in todo if Path(err.path) == Path(t.take)), None)
@@ -106,16 +125,18 @@ def _process_isolated(takes: list[BatchTake], config: PipelineConfig, force: boo
             rows.update({str(r.take): _row(r, t.sha256) for r, t in zip(results, todo, strict=True)})
             break
         for t in todo:  # an error naming no take of several: find it take by take
-            rows.update(_process_isolated([t], config, force))
+            rows.update(_process_isolated([t], config, force, report))
         break
     return rows
 
 
-def process_batch(batch: Batch) -> tuple[TakeRow, ...]:
+def process_batch(batch: Batch, report: Report | None = None) -> tuple[TakeRow, ...]:
     """The task a worker runs (local or Dask, so it lives in a package module): process
-    ``batch`` and return one row per take, in its order, with the task's timing."""
+    ``batch`` and return one row per take, in its order, with the task's timing. ``report``
+    gets each take's news as it finishes a step: ``[take, step, done]``
+    (:class:`~demoreel.pipeline.runner.TakeProgress`)."""
     t0, c0 = time.perf_counter(), time.process_time()
-    rows = _process_isolated(list(batch.takes), batch.config, batch.force)
+    rows = _process_isolated(list(batch.takes), batch.config, batch.force, report)
     timing = Timing(
         worker=f"{socket.gethostname()}:{os.getpid()}",
         batch=batch.index,

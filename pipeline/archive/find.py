@@ -1,5 +1,7 @@
 """Finding an archive's takes: folders (recursively), glob patterns and take files, each take
-with its derived file (beside it, or under ``out_dir`` in the same sub-folders)."""
+with its derived file (beside it, or under ``out_dir`` in the same sub-folders). Among files
+named one by one (a shell glob over a session folder), demoreel's own outputs are passed over
+and counted (:func:`~demoreel.pipeline.runner.split_takes`)."""
 
 from __future__ import annotations
 
@@ -11,8 +13,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from demoreel.pipeline.derived import derived_path_for
+from demoreel.pipeline.runner import split_takes
 from demoreel.schemas.errors import InputError
-from demoreel.schemas.outputs import check_distinct
+from demoreel.schemas.outputs import TAKE, check_distinct, file_kind
 
 _GLOB = re.compile(r"[*?[]")
 
@@ -23,6 +26,16 @@ class ArchiveTake:
 
     take: Path
     derived: Path
+
+
+@dataclass(frozen=True)
+class ArchiveInputs:
+    """What :func:`find_archive` found: the takes, and how many of demoreel's outputs (by
+    kind: ``derived``, ``report``, ``summary``, ``rrd``) were named and passed over."""
+
+    takes: list[ArchiveTake]
+    skipped: dict[str, int]
+    named: list[str | Path]  # the arguments that were not passed over
 
 
 def _is_take_name(path: Path) -> bool:
@@ -66,20 +79,33 @@ def _expand(arg: str) -> list[Path]:
         return found
     if not p.exists():
         raise InputError(p, "", "no such file or folder")
-    if not _is_take_name(p):
-        raise InputError(p, "", "not a take file name (*.mcap that is not *.derived.mcap)")
+    if not _is_take_name(p) and file_kind(p) != TAKE:
+        raise InputError(p, "", "not a take (an MCAP file with /skeleton, named *.mcap)")
     return [p]
 
 
 def find_takes(inputs: Sequence[str | Path], out_dir: str | Path | None = None) -> list[ArchiveTake]:
+    """The takes of :func:`find_archive`."""
+    return find_archive(inputs, out_dir).takes
+
+
+def find_archive(inputs: Sequence[str | Path], out_dir: str | Path | None = None) -> ArchiveInputs:
     """The takes named by folders (searched recursively), glob patterns (``**`` recursive) and
-    files, each once, sorted by path, with their derived files.
+    files, each once, sorted by path, with their derived files; files named one by one that
+    are demoreel's outputs (derived files, reports, summaries, recordings: told by their
+    content) are passed over and counted.
 
     A derived file is ``NAME.derived.mcap`` beside its take, or with ``out_dir`` in the same
     sub-folder of ``out_dir`` as the take is of the folder it was found under (a glob's folder
     is the part before its first wildcard; a file's, the one it is in). An argument naming no
     take, and two takes whose derived files would share a path, are an ``InputError``.
     """
+    files = [a for a in inputs if not _GLOB.search(str(a)) and Path(a).is_file()]
+    kept, skipped = split_takes(files)
+    passed_over = {str(f) for f in files} - {str(f) for f in kept}
+    inputs = [a for a in inputs if str(a) not in passed_over]
+    if not inputs:
+        raise InputError(files[0] if files else "", "", "no take among the arguments, only demoreel's own outputs")
     found: dict[Path, Path] = {}
     for arg in inputs:
         root = _root(str(arg)).resolve()
@@ -94,7 +120,7 @@ def find_takes(inputs: Sequence[str | Path], out_dir: str | Path | None = None) 
                 found[take] = derived_path_for(take, Path(out_dir).resolve() / sub)
     takes = [ArchiveTake(t, d) for t, d in sorted(found.items())]
     check_distinct(t.derived for t in takes)
-    return takes
+    return ArchiveInputs(takes, skipped, list(inputs))
 
 
 def summary_folder(inputs: Sequence[str | Path], out_dir: str | Path | None) -> Path:

@@ -1,7 +1,11 @@
 """Where an archive's tasks run: a local pool of worker processes, or a Dask cluster.
 
 Both run ``fn(task)`` for a list of tasks and report each task's end, in completion order, to
-``on_done(i, result)`` or, when the task is lost, to ``on_lost(i, why)``. A task is lost when
+``on_done(i, result)`` or, when the task is lost, to ``on_lost(i, why)``. With ``on_progress``
+they run ``fn(task, report)`` instead: what the task passes to ``report(news)`` while it runs
+reaches ``on_progress(i, news)`` in the parent at once (a progress bar that moves per take,
+not per batch): over the worker's pipe on the local pool, as Dask events
+(``Worker.log_event`` to a topic of this run the client subscribes to) on a cluster. A task is lost when
 it raised (the archive's task never does: it turns every take's failure into a row) or when
 its worker died :data:`MAX_TRIES` times while running it; a task whose worker died fewer times
 is run again on another worker (a Dask scheduler does this itself, up to its
@@ -26,6 +30,7 @@ import signal
 import socket
 import sys
 import time
+import uuid
 from collections.abc import Callable, Sequence
 from multiprocessing import connection
 from typing import Any
@@ -51,6 +56,8 @@ _heap_set = False
 
 OnDone = Callable[[int, Any], None]
 OnLost = Callable[[int, str], None]
+OnProgress = Callable[[int, Any], None]
+PROGRESS = "progress"  # a worker's message that is news of its task, not its end
 
 
 class _Stop(BaseException):
@@ -72,7 +79,8 @@ def _die_with_parent(parent_pid: int) -> None:
 
 
 def _worker_main(conn, parent_pid: int) -> None:
-    """A worker process: run each ``(fn, task)`` received, send back ``("ok", result)`` or
+    """A worker process: run each ``(fn, task, news)`` received (``news``: ``fn`` gets a
+    ``report`` that sends ``("progress", news)`` back), send back ``("ok", result)`` or
     ``("raised", why)``; ``None`` or a closed pipe ends it."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, _raise_stop)
@@ -82,9 +90,9 @@ def _worker_main(conn, parent_pid: int) -> None:
             msg = conn.recv()
             if msg is None:
                 return
-            fn, task = msg
+            fn, task, news = msg
             try:
-                reply = ("ok", fn(task))
+                reply = ("ok", fn(task, lambda item: conn.send((PROGRESS, item))) if news else fn(task))
             except Exception as err:
                 reply = ("raised", f"{err.__class__.__name__}: {err}")
             conn.send(reply)
@@ -150,7 +158,14 @@ class LocalPool:
     def __exit__(self, *exc) -> None:
         pass
 
-    def run(self, fn: Callable[[Any], Any], tasks: Sequence[Any], on_done: OnDone, on_lost: OnLost) -> None:
+    def run(
+        self,
+        fn: Callable[..., Any],
+        tasks: Sequence[Any],
+        on_done: OnDone,
+        on_lost: OnLost,
+        on_progress: OnProgress | None = None,
+    ) -> None:
         """Run ``fn`` over ``tasks`` in order of the list, as workers come free."""
         queue = collections.deque(range(len(tasks)))
         tries: collections.Counter[int] = collections.Counter()
@@ -161,21 +176,30 @@ class LocalPool:
                 while idle and queue:
                     w, i = idle.pop(), queue.popleft()
                     try:
-                        w.conn.send((fn, tasks[i]))
+                        w.conn.send((fn, tasks[i], on_progress is not None))
                         busy[w] = i
                     except OSError:  # it died idle: replace it, the task was never started
                         queue.appendleft(i)
                         w.close()
                         idle.append(_Worker(self._ctx))
                 by_handle = {h: w for w in busy for h in (w.conn, w.process.sentinel)}
-                ready = {by_handle[h] for h in connection.wait(list(by_handle))}
+                handles = connection.wait(list(by_handle))
+                ready = {by_handle[h] for h in handles}
                 for w in ready:
-                    i = busy.pop(w)
+                    i = busy[w]
                     reply = w.reply()
+                    while reply is not None and reply[0] == PROGRESS:
+                        if on_progress is not None:
+                            on_progress(i, reply[1])
+                        reply = w.reply()
                     if reply is not None:
+                        del busy[w]
                         (on_done if reply[0] == "ok" else on_lost)(i, reply[1])
                         idle.append(w)
                         continue
+                    if w.process.sentinel not in handles and w.process.is_alive():
+                        continue  # only news so far: it is still at work
+                    del busy[w]
                     tries[i] += 1
                     why = w.why_dead()
                     w.close()
@@ -230,9 +254,16 @@ def plain_heap() -> None:
         libc.mallopt(_M_TRIM_THRESHOLD, 64 << 20)
 
 
-def _on_dask_worker(fn: Callable[[Any], Any], task: Any) -> Any:
+def _on_dask_worker(fn: Callable[..., Any], task: Any, topic: str | None = None, i: int = 0) -> Any:
+    """A task on a Dask worker: ``fn(task)``, or with a ``topic`` ``fn(task, report)`` whose
+    news goes out as events of that topic, ``[i, news]``."""
     plain_heap()
-    return fn(task)
+    if topic is None:
+        return fn(task)
+    from distributed import get_worker
+
+    worker = get_worker()
+    return fn(task, lambda news: worker.log_event(topic, [i, news]))
 
 
 def _refused(address: str) -> None:
@@ -294,14 +325,26 @@ class DaskPool:
     def __exit__(self, *exc) -> None:
         self.client.close()
 
-    def run(self, fn: Callable[[Any], Any], tasks: Sequence[Any], on_done: OnDone, on_lost: OnLost) -> None:
+    def run(
+        self,
+        fn: Callable[..., Any],
+        tasks: Sequence[Any],
+        on_done: OnDone,
+        on_lost: OnLost,
+        on_progress: OnProgress | None = None,
+    ) -> None:
         """Submit every task (not cached: each run does its work) and collect them as they end;
         on an interrupt the tasks not started are cancelled (running ones finish on their
-        workers: their derived files are written whole or not at all)."""
+        workers: their derived files are written whole or not at all). News reaches
+        ``on_progress`` on the client's own thread, as the events arrive."""
         from distributed import as_completed
         from distributed.scheduler import KilledWorker
 
-        futures = {self.client.submit(_on_dask_worker, fn, t, pure=False): i for i, t in enumerate(tasks)}
+        topic = None
+        if on_progress is not None:
+            topic = f"demoreel-progress-{uuid.uuid4().hex}"
+            self.client.subscribe_topic(topic, lambda event: on_progress(*event[1]))
+        futures = {self.client.submit(_on_dask_worker, fn, t, topic, i, pure=False): i for i, t in enumerate(tasks)}
         try:
             for fut in as_completed(futures, loop=self.client.loop):  # our client, not a default one
                 i = futures[fut]
@@ -316,3 +359,6 @@ class DaskPool:
         except BaseException:
             self.client.cancel(list(futures))
             raise
+        finally:
+            if topic is not None:
+                self.client.unsubscribe_topic(topic)

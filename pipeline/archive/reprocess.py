@@ -3,18 +3,22 @@ batches on a local process pool or a Dask cluster, and tabulate every take.
 
 :func:`reprocess` is the whole job, in this order:
 
-1. :func:`~demoreel.pipeline.archive.find.find_takes`: every ``*.mcap`` that is not
-   ``*.derived.mcap`` under the folders (recursively), glob patterns and files given, each
-   with its derived file (beside it, or under ``out_dir`` in the same sub-folders as under the
-   argument it was found by);
-2. per take, from the take's sha256 and the last summary in the same place: carried over (its
+1. :func:`~demoreel.pipeline.archive.find.find_archive`: every ``*.mcap`` that is not
+   ``*.derived.mcap`` under the folders (recursively), glob patterns and files given (files
+   that are demoreel's outputs passed over and counted), each with its derived file (beside
+   it, or under ``out_dir`` in the same sub-folders as under the argument it was found by);
+2. per take, its config (:func:`~demoreel.pipeline.runner.take_config`: the command line's,
+   else the one its derived file records, else the preset of its label, else the defaults)
+   and, from the take's sha256 and the last summary in the same place: carried over (its
    derived file is up to date and the last summary has its row, or it failed last time with
    the same bytes, config and code), to summarise (its derived file is up to date but the last
    summary lacks its row) or to process;
 3. the takes to process and to summarise, cut into batches
    (:func:`~demoreel.pipeline.archive.batch.plan_batches`), each one task,
    :func:`~demoreel.pipeline.archive.batch.process_batch`, which runs
-   :func:`~demoreel.pipeline.runner.process_takes` on it: the IK of a batch is one solve;
+   :func:`~demoreel.pipeline.runner.process_takes` on it: the IK of a batch is one solve (of
+   the takes of one config); each take's news (a step finished) reaches the parent as it
+   happens, so progress moves per take, not per batch;
 4. ``summary.parquet`` and ``summary.csv`` (:mod:`demoreel.pipeline.archive.table`).
 
 The archive's quality report (``report.html`` beside the summary) is the replay layer's:
@@ -30,14 +34,15 @@ from __future__ import annotations
 
 import dataclasses
 import os
+import threading
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 from demoreel.pipeline.archive.batch import Batch, BatchTake, failed_row, plan_batches, process_batch
-from demoreel.pipeline.archive.find import ArchiveTake, find_takes, summary_folder
+from demoreel.pipeline.archive.find import ArchiveTake, find_archive, summary_folder
 from demoreel.pipeline.archive.table import (
     ERROR,
     FAILED,
@@ -48,8 +53,9 @@ from demoreel.pipeline.archive.table import (
     read_summary,
     write_summary,
 )
-from demoreel.pipeline.config import PipelineConfig
+from demoreel.pipeline.config import ConfigRequest, PipelineConfig
 from demoreel.pipeline.derived import code_version, is_up_to_date
+from demoreel.pipeline.runner import take_config
 from demoreel.schemas.atomic import remove_stale_temps
 from demoreel.schemas.errors import InputError
 from demoreel.schemas.outputs import DERIVED, REPORT, SUMMARY, check_output, made_output_folder
@@ -74,6 +80,7 @@ class ArchiveRun:
     wall_s : the whole run, seconds
     workers : worker processes (local) or worker threads of the cluster; 0 when nothing ran
     scheduler : the Dask scheduler's address, None for the local pool
+    skipped : demoreel's outputs named among the arguments and passed over, by kind
     """
 
     rows: tuple[TakeRow, ...]
@@ -82,6 +89,7 @@ class ArchiveRun:
     wall_s: float
     workers: int
     scheduler: str | None
+    skipped: Mapping[str, int] = dataclasses.field(default_factory=dict)
 
     def counts(self) -> dict[str, int]:
         """Takes per status, every status listed."""
@@ -89,7 +97,7 @@ class ArchiveRun:
 
     @property
     def ok(self) -> bool:
-        """No take failed and none was lost."""
+        """No take failed, none was lost and none kept its old derived file."""
         return all(r.status in (PROCESSED, UP_TO_DATE) for r in self.rows)
 
     @property
@@ -97,6 +105,45 @@ class ArchiveRun:
         """Where the archive's report goes: ``report.html`` beside its summary (checked for
         writing before the run, as the summary is)."""
         return self.summary_parquet.with_name(REPORT_NAME)
+
+
+@dataclass(frozen=True)
+class ArchiveProgress:
+    """Where a run is, for a progress bar: ``phase`` (:data:`CHECKING` the takes' digests and
+    derived files, :data:`PROCESSING` them on the pool), ``done`` of ``total`` takes in the
+    phase (fractions while processing: a take counts in equal parts as it finishes each step
+    and is written), and the ``take`` and ``step`` the news is about."""
+
+    phase: str
+    done: float
+    total: int
+    take: str = ""
+    step: str = ""
+
+
+CHECKING, PROCESSING = "checking", "processing"
+OnProgress = Callable[[ArchiveProgress], None]
+
+
+class _Tally:
+    """Each running take's share of its work done, summed: news from the workers (on the
+    client's thread for Dask, hence the lock) moves it, a take counts once."""
+
+    def __init__(self, total: int, emit: OnProgress) -> None:
+        self.total, self.emit = total, emit
+        self.shares: dict[str, float] = {}
+        self.done = 0.0
+        self.lock = threading.Lock()
+
+    def news(self, take: str, step: str, share: float) -> None:
+        with self.lock:
+            before = self.shares.get(take, 0.0)
+            if share <= before:
+                return
+            self.shares[take] = share
+            self.done += share - before
+            progress = ArchiveProgress(PROCESSING, self.done, self.total, take, step)
+        self.emit(progress)
 
 
 def _previous(parquet: Path) -> dict[str, TakeRow]:
@@ -140,21 +187,27 @@ Pending = list[tuple[BatchTake, int]]  # takes to run, with their file sizes
 
 
 def _classify(
-    takes: list[ArchiveTake], previous: dict[str, TakeRow], config: PipelineConfig, force: bool
+    takes: list[ArchiveTake],
+    previous: dict[str, TakeRow],
+    config: PipelineConfig | ConfigRequest,
+    force: bool,
+    emit: OnProgress,
 ) -> tuple[dict[str, TakeRow], Pending, Pending]:
     """Rows decided without running anything (carried over, or an output or read error), the
-    takes to process and the up-to-date takes to summarise."""
+    takes to process and the up-to-date takes to summarise; each take's config decided."""
     rows: dict[str, TakeRow] = {}
     to_process: Pending = []
     to_summarise: Pending = []
-    for t in takes:
+    for n, t in enumerate(takes):
+        emit(ArchiveProgress(CHECKING, n, len(takes), str(t.take)))
         bt = BatchTake(str(t.take), str(t.derived), "")
         try:
             sha = sha256_file(t.take)
-            bt = dataclasses.replace(bt, sha256=sha)
-            row = _carried(previous.get(bt.take), t, sha, config)
+            chosen = take_config(config, t.take, t.derived)
+            bt = dataclasses.replace(bt, sha256=sha, config_sha256=chosen.config.sha256(), config_origin=chosen.origin)
+            row = _carried(previous.get(bt.take), t, sha, chosen.config)
             if row is None:
-                if not force and is_up_to_date(t.take, t.derived, config, sha):
+                if not force and is_up_to_date(t.take, t.derived, chosen.config, sha):
                     to_summarise.append((bt, t.take.stat().st_size))
                     continue
                 # its own take; any other take there is refused as a take (a look per take, not per pair)
@@ -165,7 +218,7 @@ def _classify(
             row = failed_row(bt, ERROR, str(err), config)
         except OSError as err:
             row = failed_row(bt, FAILED, str(InputError(t.take, "", f"cannot be read ({err.strerror})")), config)
-        rows[row.take] = row
+        rows[row.take] = dataclasses.replace(row, config_origin=bt.config_origin or row.config_origin)
     return rows, to_process, to_summarise
 
 
@@ -177,12 +230,14 @@ def _run_batches(
     pool: LocalPool | DaskPool,
     to_process: Pending,
     to_summarise: Pending,
-    config: PipelineConfig,
+    config: PipelineConfig | ConfigRequest,
     force: bool,
     batch: int,
     on_rows: Callable[[tuple[TakeRow, ...]], None],
+    tally: _Tally,
 ) -> None:
-    """Run the takes on ``pool`` in batches; ``on_rows`` gets each batch's rows as it ends."""
+    """Run the takes on ``pool`` in batches; ``on_rows`` gets each batch's rows as it ends,
+    ``tally`` each take's news as it comes."""
     process, summarise = (_cut(pending, pool.workers, batch) for pending in (to_process, to_summarise))
     batches = [Batch(i, ts, config, force) for i, ts in enumerate(process)]
     batches += [Batch(len(process) + i, ts, config, False) for i, ts in enumerate(summarise)]
@@ -194,17 +249,22 @@ def _run_batches(
             )
         else:  # summarised only: no work was done on these takes
             batch_rows = tuple(dataclasses.replace(r, timing=None) for r in batch_rows)
+        for r in batch_rows:
+            tally.news(r.take, "done", 1.0)
         on_rows(batch_rows)
 
     def lost(i: int, why: str) -> None:
-        on_rows(tuple(failed_row(bt, ERROR, f"not processed: {why}", config) for bt in batches[i].takes))
+        batch_rows = tuple(failed_row(bt, ERROR, f"not processed: {why}", config) for bt in batches[i].takes)
+        for r in batch_rows:
+            tally.news(r.take, "lost", 1.0)
+        on_rows(batch_rows)
 
-    pool.run(process_batch, batches, done, lost)
+    pool.run(process_batch, batches, done, lost, on_progress=lambda i, news: tally.news(*news))
 
 
 def reprocess(
     inputs: Sequence[str | Path],
-    config: PipelineConfig,
+    config: PipelineConfig | ConfigRequest,
     *,
     out_dir: str | Path | None = None,
     workers: int | None = None,
@@ -212,21 +272,26 @@ def reprocess(
     force: bool = False,
     batch: int = DEFAULT_BATCH,
     on_rows: Callable[[Sequence[TakeRow], int], None] | None = None,
+    on_progress: OnProgress | None = None,
 ) -> ArchiveRun:
     """Reprocess an archive of takes (see the module docstring for the steps).
 
     Parameters
     ----------
     inputs : folders, glob patterns and take files
-    config : the stage config every take is processed with
+    config : the stage config every take is processed with, or the command line's
+        :class:`~demoreel.pipeline.config.ConfigRequest`, decided per take
     out_dir : where derived files (in the takes' sub-folders) and the summary go; default:
         derived files beside the takes, the summary in :func:`summary_folder`
     workers : local worker processes (default :func:`default_workers`); ignored with
         ``scheduler``
     scheduler : address of a Dask distributed scheduler whose workers see the same files
-    force : process every take, up to date or not
+    force : process every take, up to date or not, and replace derived files even with worse
+        results
     batch : at most this many takes per task
-    on_rows : called with rows as they are decided, and the number of takes (a progress bar)
+    on_rows : called with rows as they are decided, and the number of takes
+    on_progress : called with an :class:`ArchiveProgress` as each take is checked and as each
+        running take finishes a step (a progress bar)
 
     Returns
     -------
@@ -236,10 +301,11 @@ def reprocess(
     """
     t0 = time.perf_counter()
     with made_output_folder(out_dir):  # made when missing; its own parent must exist
-        takes = find_takes(inputs, out_dir)
+        found = find_archive(inputs, out_dir)
+        takes = found.takes
         for folder in {t.derived.parent for t in takes} - {t.take.parent for t in takes}:
             folder.mkdir(parents=True, exist_ok=True)  # the takes' sub-folders, mirrored under --out
-        folder = summary_folder(inputs, out_dir)
+        folder = summary_folder(found.named, out_dir)
         parquet, csv_path = (folder / name for name in SUMMARY_NAMES)
         report = folder / REPORT_NAME
         take_paths = [t.take for t in takes]
@@ -249,9 +315,11 @@ def reprocess(
         previous = {} if force else _previous(parquet)
         remove_stale_temps(*(t.derived for t in takes), parquet, csv_path, report)
         emit = on_rows or (lambda rows, total: None)
+        news = on_progress or (lambda progress: None)
 
-        rows, to_process, to_summarise = _classify(takes, previous, config, force)
+        rows, to_process, to_summarise = _classify(takes, previous, config, force, news)
         emit(list(rows.values()), len(takes))
+        tally = _Tally(len(to_process) + len(to_summarise), news)
         workers_used = 0
         if to_process or to_summarise:
             from demoreel.pipeline.archive.pool import DaskPool, LocalPool
@@ -263,8 +331,10 @@ def reprocess(
                     rows.update((r.take, r) for r in batch_rows)
                     emit(batch_rows, len(takes))
 
-                _run_batches(pool, to_process, to_summarise, config, force, batch, ended)
+                _run_batches(pool, to_process, to_summarise, config, force, batch, ended, tally)
         ordered = tuple(rows[str(t.take)] for t in takes)
-        metadata = {"config": config.to_json(), "code_version": code_version()}
+        given = config if isinstance(config, PipelineConfig) else config.base_config() if config.given else None
+        metadata = {"config": "" if given is None else given.to_json(), "code_version": code_version()}
         write_summary(ordered, parquet, csv_path, metadata)
-        return ArchiveRun(ordered, parquet, csv_path, time.perf_counter() - t0, workers_used, scheduler)
+        wall_s = time.perf_counter() - t0
+        return ArchiveRun(ordered, parquet, csv_path, wall_s, workers_used, scheduler, found.skipped)

@@ -9,6 +9,8 @@ Columns, in order (:data:`ROW_COLUMNS`):
   that adds columns there adds them here;
 - the derived file's provenance: ``input_sha256``, ``config_sha256``, ``code_version``,
   ``made_at`` (the take's digest alone for a take that has no derived file);
+- ``config_origin``: where the take's config came from (the command line, recorded in its
+  derived file, the preset of its label, the defaults), in words;
 - this run's work on the take, empty when it was up to date or carried over from the last
   summary: ``worker`` (``HOST:PID``), ``batch`` (its task's number), ``batch_takes``,
   ``batch_wall_s`` and ``batch_cpu_s`` (the whole task's wall-clock and CPU seconds: the IK of a
@@ -39,12 +41,14 @@ PROCESSED = "processed"  # its derived file was written by this run
 UP_TO_DATE = "up-to-date"  # its derived file was already made from these take bytes, config and code
 FAILED = "failed"  # the take is at fault (unreadable, not a take, rejected by a stage): same bytes, same failure
 ERROR = "error"  # the run failed it (a worker died, the output is blocked, a bug): retried by the next run
-STATUSES = (PROCESSED, UP_TO_DATE, FAILED, ERROR)
+KEPT = "kept"  # its derived file was kept: this run's results were worse (the error says how; --force replaces it)
+STATUSES = (PROCESSED, UP_TO_DATE, FAILED, ERROR, KEPT)
 
 HEAD_COLUMNS = ("take", "derived", "status", "error")
 PROVENANCE_COLUMNS = ("input_sha256", "config_sha256", "code_version", "made_at")
+CONFIG_COLUMNS = ("config_origin",)
 TIMING_COLUMNS = ("worker", "batch", "batch_takes", "batch_wall_s", "batch_cpu_s")
-ROW_COLUMNS: tuple[str, ...] = HEAD_COLUMNS + COLUMNS + PROVENANCE_COLUMNS + TIMING_COLUMNS
+ROW_COLUMNS: tuple[str, ...] = HEAD_COLUMNS + COLUMNS + PROVENANCE_COLUMNS + CONFIG_COLUMNS + TIMING_COLUMNS
 assert ",".join(HEAD_COLUMNS) + "," == SUMMARY_CSV_HEADER
 assert len(set(ROW_COLUMNS)) == len(ROW_COLUMNS), "a statistics column shadows an archive column"
 
@@ -74,6 +78,7 @@ class TakeRow:
     provenance : ``input_sha256``, ``config_sha256``, ``code_version``, ``made_at`` (values
         may be None)
     timing : this run's task, None when the run did no work on the take
+    config_origin : where the take's config came from, in words (None when not decided)
     """
 
     take: str
@@ -83,6 +88,7 @@ class TakeRow:
     stats: Mapping[str, Value] | None = None
     provenance: Mapping[str, str | None] = dataclasses.field(default_factory=dict)
     timing: Timing | None = None
+    config_origin: str | None = None
 
     def flat(self) -> dict[str, Value]:
         """The row in :data:`ROW_COLUMNS` order."""
@@ -91,6 +97,7 @@ class TakeRow:
         out: dict[str, Value] = {"take": self.take, "derived": self.derived, "status": self.status, "error": self.error}
         out.update({c: stats.get(c) for c in COLUMNS})
         out.update({c: self.provenance.get(c) for c in PROVENANCE_COLUMNS})
+        out["config_origin"] = self.config_origin
         out.update({c: timing.get(c) for c in TIMING_COLUMNS})
         return out
 
@@ -109,6 +116,7 @@ class TakeRow:
             stats={c: row.get(c) for c in COLUMNS} if has_stats else None,
             provenance={c: row.get(c) for c in PROVENANCE_COLUMNS},  # type: ignore[misc]
             timing=timing,
+            config_origin=None if row.get("config_origin") is None else str(row["config_origin"]),
         )
 
 
@@ -116,7 +124,7 @@ def _arrow_table(rows: Sequence[TakeRow], metadata: Mapping[str, str]):
     import pyarrow as pa
 
     flat = [r.flat() for r in rows]
-    known = {c: pa.string() for c in HEAD_COLUMNS + PROVENANCE_COLUMNS + ("worker",)}
+    known = {c: pa.string() for c in HEAD_COLUMNS + PROVENANCE_COLUMNS + CONFIG_COLUMNS + ("worker",)}
     known.update(batch=pa.int64(), batch_takes=pa.int64(), batch_wall_s=pa.float64(), batch_cpu_s=pa.float64())
     # statistics columns take the type of their values (int, float, bool, text); all-empty is null
     arrays = [pa.array([r[c] for r in flat], type=known.get(c)) for c in ROW_COLUMNS]

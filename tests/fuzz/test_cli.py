@@ -105,7 +105,8 @@ def _args(name: str, folder: Path, out: Path) -> list[str]:
 
 def _check_status(name: str, status: int, err: str) -> None:
     assert "Traceback" not in err, err
-    lines = [line for line in err.strip().splitlines() if not line.startswith("reprocess:")]
+    # reprocess's progress and which config its takes got are not errors
+    lines = [line for line in err.strip().splitlines() if not line.startswith(("reprocess:", "config:"))]
     if status == 2:
         assert len(lines) == 1 and lines[0].startswith("demoreel: "), (name, err)
     elif status == 1:  # report: a line per take; reprocess: its rows say why (on stdout)

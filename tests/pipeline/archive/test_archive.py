@@ -29,6 +29,7 @@ from demoreel.pipeline import archive
 from demoreel.pipeline.archive.table import (
     ERROR,
     FAILED,
+    KEPT,
     PROCESSED,
     ROW_COLUMNS,
     UP_TO_DATE,
@@ -37,7 +38,8 @@ from demoreel.pipeline.archive.table import (
     read_summary,
     write_summary,
 )
-from demoreel.pipeline.config import load_config
+from demoreel.pipeline.config import ConfigRequest, load_config
+from demoreel.pipeline.derived import read_provenance
 from demoreel.pipeline.runner import process_take
 from demoreel.pipeline.summary import COLUMNS
 from demoreel.recorder.synthetic import synthesize
@@ -338,7 +340,8 @@ def test_finding_takes(tmp_path):
     for bad, what in (
         (tmp_path / "nope", "no such file or folder"),
         (f"{tmp_path}/*.csv", "matches no take"),
-        (tmp_path / "a/b/2.derived.mcap", "not a take file name"),
+        (tmp_path / "a/b/2.derived.mcap", "not a take"),  # named like a derived file, empty: not demoreel's
+        (tmp_path / "c/6.txt", "not a take"),
         (tmp_path / "empty", "holds no take"),
     ):
         with pytest.raises(InputError, match=what):
@@ -454,6 +457,86 @@ def test_a_take_failing_inside_a_batch_leaves_the_others_their_batch(tmp_path):
     assert [r.status for r in rows] == [PROCESSED, FAILED, PROCESSED]
     assert [r.timing.batch_takes for r in rows] == [3, 3, 3]
     assert rows[1].error.startswith(f"{root / 'b.mcap'}:byte") and rows[1].stats is None
+
+
+# --------------------------------------- a session folder: each take's config, globs, worse results
+
+
+@pytest.mark.slow
+def test_a_session_of_two_demonstrations_gets_each_take_its_config_and_never_worse_results(tmp_path):
+    root = write_archive(tmp_path / "s01", good=("a.mcap", "b.mcap"), broken=False, seconds=3)  # pick-place, pour
+    run = archive.reprocess([root], ConfigRequest.of(), workers=1)
+    assert [r.status for r in run.rows] == [PROCESSED, PROCESSED], [r.error for r in run.rows]
+    for r, preset in zip(run.rows, ("pick-place", "pour"), strict=True):
+        assert r.config_origin == f"preset {preset} (the take's label)"
+        made = json.loads(read_provenance(Path(r.derived))["config"])
+        assert made["clean"]["offsets"] == list(load_config(preset=preset).clean.offsets)
+    made = {Path(r.derived): sha256(Path(r.derived)) for r in run.rows}
+    again = archive.reprocess([root], ConfigRequest.of(), workers=1)  # nothing on the command line: as recorded
+    assert [r.status for r in again.rows] == [UP_TO_DATE] * 2 and again.workers == 0
+    assert all(r.config_origin == f"recorded in {r.derived}" for r in again.rows)
+    worse = archive.reprocess([root], ConfigRequest.of(overrides=["clean.offsets=[2,2,2]"]), workers=1)
+    assert [r.status for r in worse.rows] == [KEPT, KEPT] and not worse.ok
+    for r in worse.rows:
+        assert r.error.startswith(f"{r.derived}: kept: the new results are worse (IK solved 0 of ")
+        assert r.stats["ik_solved"] == r.stats["ik_poses"]  # the row is the file that was kept
+    assert {p: sha256(p) for p in made} == made
+    # a shell glob over the folder: the derived files and the summaries are passed over
+    args = sorted(root.iterdir())
+    proc = reprocess_cli(*args, "--json")
+    assert proc.returncode == 0, proc.stderr
+    doc = json.loads(proc.stdout)
+    assert doc["counts"]["up-to-date"] == 2 and doc["skipped"] == {"derived": 2, "summary": 2}
+    assert "skipped 2 derived files, 2 summaries among the arguments (not takes)" in proc.stderr
+    assert "config: 2 takes recorded in the take's derived file" in proc.stderr
+    proc = reprocess_cli(*[a for a in args if a.name.startswith(("summary", "a.derived"))])
+    assert proc.returncode == 2 and "no take among the arguments" in proc.stderr
+
+
+def test_demoreels_outputs_named_among_the_arguments_are_passed_over(processed, tmp_path):
+    take, derived = processed
+    found = archive.find_archive([take, derived])
+    assert [t.take for t in found.takes] == [take.resolve()] and found.skipped == {"derived": 1}
+    assert found.named == [take]
+    with pytest.raises(InputError, match="no take among the arguments, only demoreel's own outputs"):
+        archive.find_archive([derived])
+
+
+def _progress_of_one_batch(root: Path, **where) -> list:
+    """What a run of three takes (one batch per worker) tells, in order: ("progress", phase,
+    take, step, done) and ("rows", {take: status})."""
+    events: list = []
+    archive.reprocess(
+        [root],
+        load_config(preset=PRESET),
+        batch=3,
+        on_progress=lambda p: events.append(("progress", p.phase, Path(p.take).name, p.step, p.done)),
+        on_rows=lambda rows, total: events.append(("rows", {Path(r.take).name: r.status for r in rows})),
+        **where,
+    )
+    return events
+
+
+def _check_progress_per_take(events: list, steps: tuple[str, ...] = ("clean", "ik", "dmp", "written")) -> None:
+    """Every take was checked, and its ``steps`` were told while its batch ran, not at its end;
+    the count only grows."""
+    takes = ("a.mcap", "b.mcap", "c.mcap")
+    checking = [e for e in events if e[:2] == ("progress", archive.CHECKING)]
+    assert [e[2] for e in checking] == list(takes)
+    rows = {name: (i, status) for i, e in enumerate(events) if e[0] == "rows" for name, status in e[1].items()}
+    assert {name: status for name, (_, status) in rows.items()} == dict.fromkeys(takes, PROCESSED)
+    for take in takes:
+        end = rows[take][0]
+        told = {e[3] for e in events[:end] if e[:3] == ("progress", archive.PROCESSING, take)}
+        assert told >= set(steps), (take, told)
+    done = [e[4] for e in events if e[:2] == ("progress", archive.PROCESSING)]
+    assert done == sorted(done) and done[0] == 0.25 and done[-1] == 3.0
+
+
+@pytest.mark.slow
+def test_progress_moves_per_take_on_the_local_pool(tmp_path):
+    root = write_archive(tmp_path / "arch", good=("a.mcap", "b.mcap", "c.mcap"), broken=False, seconds=2)
+    _check_progress_per_take(_progress_of_one_batch(root, workers=1))
 
 
 # ------------------------------------------------------------------- interrupted and killed runs
@@ -613,6 +696,16 @@ def test_a_killed_dask_worker_has_its_tasks_retried_and_the_outputs_are_the_same
     for r in run.rows:
         assert messages(Path(r.derived)) == messages(reference / Path(r.derived).name)
     np.testing.assert_equal(len(list(root.glob(".*.tmp-*"))), 0)
+
+
+@pytest.mark.slow
+def test_progress_moves_per_take_on_a_dask_cluster(cluster, tmp_path):
+    c, _ = cluster
+    root = write_archive(tmp_path / "arch", good=("a.mcap", "b.mcap", "c.mcap"), broken=False, seconds=2)
+    events = _progress_of_one_batch(root, scheduler=c.scheduler_address)
+    # events come over the scheduler, apart from the result: wait for the last of them
+    wait_for(lambda: sum(e[3] == "written" for e in events if e[0] == "progress") == 3, what="every take's news")
+    _check_progress_per_take(events, ("clean", "ik"))  # seconds before its end; the last writes may come after
 
 
 _FAULTS = """
