@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from demoreel.cli.options import Address, Bounded, meta_options
+from demoreel.cli.options import Address, Bounded, echo_json, meta_options, note, status_spinner
 
 
 @click.command("record")
@@ -34,32 +34,64 @@ from demoreel.cli.options import Address, Bounded, meta_options
     help="drop a frame stamped more than this many seconds after the previous one",
 )
 @meta_options
-def record(address: tuple[str, int], out: Path, max_jump_s: float, subject, label, take_no, notes) -> None:
-    """Record frames sent over UDP (one JSON object per datagram) until Ctrl-C or SIGTERM."""
+@click.option("--json", "as_json", is_flag=True, help="print what was recorded as JSON (stdout) at the end")
+def record(
+    address: tuple[str, int], out: Path, max_jump_s: float, subject, label, take_no, notes, as_json: bool
+) -> None:
+    """Record frames sent over UDP (one JSON object per datagram) until Ctrl-C or SIGTERM.
+
+    On a terminal a status line shows the frames received, the frame rate, the share with the
+    right hand tracked and the drops, updated twice a second; elsewhere (a log) only the
+    start and end lines are written."""
     import signal
 
-    from demoreel.recorder.live import record_udp
+    from rich.console import Console
+
+    from demoreel.recorder.live import LiveStatus, record_udp
     from demoreel.schemas.outputs import TAKE, check_output
 
     host, port = address
     part = out.with_name(out.name + ".part")
     check_output(out, TAKE)
     # a .part is what a killed recording left: its frames are only safe once recovered
-    check_output(part, TAKE, hint=f"run `demoreel recover {part}` on it first")
+    check_output(part, TAKE, hint=f"make it a take first: `demoreel recover {part} -o {out}`")
     stop = []
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda signum, frame: stop.append(signum))
 
-    def listening(bound: tuple[str, int]) -> None:
-        click.echo(f"demoreel record: listening on {bound[0]}:{bound[1]}, writing {part}", err=True)
+    with status_spinner("recording", Console(stderr=True)) as spinner:
+        task = spinner.add_task("waiting for the first frame")
 
-    stats = record_udp(
-        host,
-        port,
-        out,
-        dict(subject=subject, label=label, take=take_no, notes=notes),
-        should_stop=lambda: bool(stop),
-        on_listening=listening,
-        max_jump_s=max_jump_s,
-    )
+        def listening(bound: tuple[str, int]) -> None:
+            note(spinner.console, f"demoreel record: listening on {bound[0]}:{bound[1]}, writing {part}")
+
+        def status(now: LiveStatus) -> None:
+            spinner.update(task, description=now.line())
+
+        stats = record_udp(
+            host,
+            port,
+            out,
+            dict(subject=subject, label=label, take=take_no, notes=notes),
+            should_stop=lambda: bool(stop),
+            on_listening=listening,
+            max_jump_s=max_jump_s,
+            on_status=status,
+        )
     click.echo(f"demoreel record: {stats.summary()}", err=True)
+    if as_json:
+        echo_json(
+            {
+                "take": str(stats.path),
+                "frames": stats.frames,
+                "duration_s": stats.span_s,
+                "tracked_fraction": stats.tracked_fraction,
+                "dropped": {
+                    "malformed": stats.malformed,
+                    "out_of_order": stats.out_of_order,
+                    "time_jump": stats.time_jump,
+                    "late_hello": stats.late_hello,
+                },
+                "reasons": dict(stats.reasons),
+            }
+        )

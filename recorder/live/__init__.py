@@ -6,7 +6,7 @@
 """
 
 from demoreel.recorder.live.take import FLUSH_INTERVAL_S, MAX_JUMP_S, LiveTake, RecordStats
-from demoreel.recorder.live.udp import record_udp, send_frames
+from demoreel.recorder.live.udp import LiveStatus, record_udp, send_frames
 from demoreel.recorder.live.wire import Frame, Hello, Malformed, frame_datagrams, parse_datagram
 
 __all__ = [
@@ -14,6 +14,7 @@ __all__ = [
     "MAX_JUMP_S",
     "Frame",
     "Hello",
+    "LiveStatus",
     "LiveTake",
     "Malformed",
     "RecordStats",

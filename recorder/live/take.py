@@ -23,7 +23,7 @@ from demoreel.recorder.live.wire import Hello, Malformed, parse_datagram
 from demoreel.schemas import codec, registry
 from demoreel.schemas.arrays import NS, SkeletonFrames
 from demoreel.schemas.errors import InputError
-from demoreel.schemas.layouts import KINECT_V2, KINECT_V2_CAMERA_FRAME, LAYOUTS
+from demoreel.schemas.layouts import KINECT_V2, KINECT_V2_CAMERA_FRAME, LAYOUTS, TRACKED
 from demoreel.schemas.take import SKELETON_TOPIC, TakeMeta
 from demoreel.schemas.writer import McapWriter
 
@@ -31,6 +31,8 @@ FLUSH_INTERVAL_S = 0.5  # half the 1 s budget, so a kill -9 never costs a frame 
 # A frame stamped further than this after the previous one is a sender's error, not a pause.
 MAX_JUMP_S = 60.0
 _META_KEYS = {f.name for f in dataclasses.fields(TakeMeta)} - {"source", "recorded_at"}
+# A frame's right hand is tracked when these joints all are (the joints the cleaning reads).
+HAND_JOINTS = ("WristRight", "HandRight", "ThumbRight")
 
 
 @dataclass
@@ -46,10 +48,27 @@ class RecordStats:
     reasons: Counter = field(default_factory=Counter)
     first_stamp_ns: int | None = None
     last_stamp_ns: int | None = None
+    tracked: int = 0  # frames whose right hand (HAND_JOINTS) is Tracked
+
+    @property
+    def dropped(self) -> int:
+        """Datagrams and frames dropped, for every reason."""
+        return self.malformed + self.out_of_order + self.time_jump + self.late_hello
+
+    @property
+    def tracked_fraction(self) -> float | None:
+        """The share of frames whose right hand is Tracked (None before the first frame)."""
+        return self.tracked / self.frames if self.frames else None
+
+    @property
+    def span_s(self) -> float:
+        """Device time from the first frame to the last, seconds."""
+        return 0.0 if self.first_stamp_ns is None else (self.last_stamp_ns - self.first_stamp_ns) / 1e9
 
     def summary(self) -> str:
-        span = 0.0 if self.first_stamp_ns is None else (self.last_stamp_ns - self.first_stamp_ns) / 1e9
-        text = f"{self.path}: {self.frames} frames, {span:.2f} s"
+        text = f"{self.path}: {self.frames} frames, {self.span_s:.2f} s"
+        if self.frames:
+            text += f", the right hand tracked in {100 * self.tracked / self.frames:.0f}% of them"
         dropped = [f"{self.malformed} malformed datagrams"] if self.malformed else []
         if self.out_of_order:
             dropped.append(f"{self.out_of_order} frames whose device time did not increase")
@@ -85,6 +104,7 @@ class LiveTake:
         self._meta_hello: dict = {}
         self._source = source
         self._layout: str | None = None
+        self._hand: list[int] = []
         self._last_log_ns = 0
         self.max_jump_ns = round(max_jump_s * NS)
         self.stats = RecordStats(self.path)
@@ -104,6 +124,7 @@ class LiveTake:
         self._writer.add_metadata(f"layout.{layout}", {"joints": json.dumps(list(LAYOUTS[layout]))})
         self._writer.add_channel(SKELETON_TOPIC, registry.SKELETON)
         self._layout = layout
+        self._hand = [i for i, name in enumerate(LAYOUTS[layout]) if name in HAND_JOINTS]
 
     def _drop(self, kind: str, reason: str) -> None:
         setattr(self.stats, kind, getattr(self.stats, kind) + 1)
@@ -147,6 +168,7 @@ class LiveTake:
         self._last_log_ns = max(int(recv_ns), self._last_log_ns)
         self._writer.write(SKELETON_TOPIC, codec.encode_skeleton_frames(frames)[0], self._last_log_ns)
         self.stats.frames += 1
+        self.stats.tracked += bool(self._hand) and bool((item.states[self._hand] == TRACKED).all())
         self.stats.last_stamp_ns = item.stamp_ns
         if self.stats.first_stamp_ns is None:
             self.stats.first_stamp_ns = item.stamp_ns

@@ -3,11 +3,13 @@ and a sender that plays frames in real time."""
 
 from __future__ import annotations
 
+import collections
 import contextlib
 import json
 import socket
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 
 from demoreel.recorder.live.take import MAX_JUMP_S, LiveTake, RecordStats
@@ -17,6 +19,50 @@ from demoreel.schemas.errors import InputError
 
 POLL_S = 0.2  # socket timeout: the flush timer fires even when no datagram arrives
 MAX_DATAGRAM = 65_507
+STATUS_S = 0.5  # how often a recording's live status is given, seconds (also while nothing arrives)
+RATE_WINDOW_S = 2.0  # the frame rate is measured over about this much of the last wall time
+
+
+@dataclass(frozen=True)
+class LiveStatus:
+    """A recording so far, for a live display: frames received, the frame rate over the last
+    :data:`RATE_WINDOW_S` (Hz, by receive time), the share of frames whose right hand is
+    Tracked (None before the first frame), datagrams and frames dropped, and the seconds
+    since it started listening."""
+
+    frames: int
+    frame_rate_hz: float
+    tracked_fraction: float | None
+    dropped: int
+    elapsed_s: float
+
+    def line(self) -> str:
+        tracked = "-" if self.tracked_fraction is None else f"{100 * self.tracked_fraction:.0f}%"
+        return (
+            f"{self.frames} frames, {self.frame_rate_hz:.1f} frames/s, right hand tracked {tracked}, "
+            f"{self.dropped} dropped"
+        )
+
+
+class _Status:
+    """:class:`LiveStatus` every :data:`STATUS_S` from the stats a take keeps."""
+
+    def __init__(self, stats: RecordStats, on_status: Callable[[LiveStatus], None]) -> None:
+        self.stats, self.on_status = stats, on_status
+        self.start = self.last = time.monotonic()
+        self.samples: collections.deque[tuple[float, int]] = collections.deque([(self.start, 0)])
+
+    def tick(self) -> None:
+        now = time.monotonic()
+        if now - self.last < STATUS_S:
+            return
+        self.last = now
+        self.samples.append((now, self.stats.frames))
+        while len(self.samples) > 2 and now - self.samples[1][0] >= RATE_WINDOW_S:
+            self.samples.popleft()
+        (t0, n0), s = self.samples[0], self.stats
+        rate = (s.frames - n0) / (now - t0) if now > t0 else 0.0
+        self.on_status(LiveStatus(s.frames, rate, s.tracked_fraction, s.dropped, now - self.start))
 
 
 def record_udp(
@@ -28,12 +74,14 @@ def record_udp(
     should_stop: Callable[[], bool] = lambda: False,
     on_listening: Callable[[tuple[str, int]], None] | None = None,
     max_jump_s: float = MAX_JUMP_S,
+    on_status: Callable[[LiveStatus], None] | None = None,
 ) -> RecordStats:
     """Receive frames on ``host:port`` into the take ``path`` until ``should_stop()``.
 
-    ``on_listening`` gets the bound address (port 0 asks the OS for one); a frame stamped more
-    than ``max_jump_s`` after the previous one is dropped. Returns the stats once the take is
-    closed and renamed.
+    ``on_listening`` gets the bound address (port 0 asks the OS for one); ``on_status`` a
+    :class:`LiveStatus` every :data:`STATUS_S`, whether frames arrive or not (a live display);
+    a frame stamped more than ``max_jump_s`` after the previous one is dropped. Returns the
+    stats once the take is closed and renamed.
     """
     sock = socket.socket(socket.AF_INET6 if ":" in host else socket.AF_INET, socket.SOCK_DGRAM)
     try:
@@ -45,10 +93,13 @@ def record_udp(
         sock.settimeout(POLL_S)
         bound = sock.getsockname()[:2]
         take = LiveTake(path, meta, source=f"udp {bound[0]}:{bound[1]}", max_jump_s=max_jump_s)
+        status = _Status(take.stats, on_status) if on_status is not None else None
         try:
             if on_listening is not None:
                 on_listening(bound)
             while not should_stop():
+                if status is not None:
+                    status.tick()
                 try:
                     data = sock.recv(MAX_DATAGRAM)
                 except TimeoutError:

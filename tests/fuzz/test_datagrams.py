@@ -78,7 +78,10 @@ def test_no_datagram_ends_a_recording_and_the_take_holds_every_frame_counted(dat
             t += 0.033
         stats = lt.close()
         assert path.exists() and not (Path(d) / "t.mcap.part").exists()
-        assert stats.frames >= n and stats.frames + stats.malformed + stats.out_of_order <= 2 * n + 3
+        # a random frame stamped ahead is taken, and the real frames after it are dropped as
+        # out of order (or as a jump, after one stamped far behind): counted, never lost
+        assert stats.frames + stats.out_of_order + stats.time_jump >= n
+        assert stats.frames + stats.malformed + stats.out_of_order <= 2 * n + 3
         assert "\n" not in stats.summary()
         try:
             take = read_take(path)

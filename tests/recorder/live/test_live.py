@@ -3,18 +3,26 @@
 from __future__ import annotations
 
 import json
+import os
+import pty
+import re
+import select
 import signal
 import socket
+import subprocess
+import sys
 import threading
 from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers.cli import start_recorder
+from helpers.cli import ROOT, start_recorder
 from helpers.takes import make_frames, rosbags_messages
+from helpers.wait import wait_for
 
 from demoreel.recorder import live
 from demoreel.recorder.synthetic import synthesize
+from demoreel.schemas.layouts import KINECT_V2_JOINTS
 from demoreel.schemas.take import read_take
 
 # --- wire format ---------------------------------------------------------------------------
@@ -146,3 +154,75 @@ def test_record_refuses_to_overwrite_and_bad_address(tmp_path, cli):
     assert (tmp_path / "x.mcap.part").read_bytes() == b"left by a crash"
     proc = cli("record", "--listen", "nonsense", "-o", tmp_path / "y.mcap")
     assert proc.returncode == 2 and "HOST:PORT" in proc.stderr and not (tmp_path / "y.mcap.part").exists()
+
+
+# --- what a recording shows while it runs ---------------------------------------------------
+
+
+def test_the_live_status_counts_frames_rate_tracking_and_drops(tmp_path):
+    frames = make_frames(40)
+    hand = [i for i, n in enumerate(KINECT_V2_JOINTS) if n in live.take.HAND_JOINTS]
+    frames.tracking_state[:10, hand[0]] = 1  # the first 10 frames: the wrist only Inferred
+    statuses: list[live.LiveStatus] = []
+    bound: list = []
+    stop = threading.Event()
+    stats: dict = {}
+
+    def run() -> None:
+        stats["done"] = live.record_udp(
+            "127.0.0.1", 0, tmp_path / "t.mcap", on_listening=bound.append, should_stop=stop.is_set,
+            on_status=statuses.append,
+        )  # fmt: skip
+
+    thread = threading.Thread(target=run)
+    thread.start()
+    wait_for(lambda: len(statuses) >= 2, what="the status, while no frame arrives")
+    assert (
+        statuses[0].frames == 0 and statuses[0].tracked_fraction is None and statuses[0].line().startswith("0 frames")
+    )
+    live.send_frames(frames, "127.0.0.1", bound[0][1], speed=1.0)  # 40 frames at 30 Hz: 1.3 s
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.sendto(b"\x00garbage", bound[0])
+    wait_for(lambda: statuses and statuses[-1].frames == 40 and statuses[-1].dropped == 1, what="the last status")
+    stop.set()
+    thread.join(30)
+    moving = [s for s in statuses if 0 < s.frames < 40]
+    assert moving and all(0 < s.frame_rate_hz < 60 for s in moving)  # sent at 30 frames/s
+    assert statuses[-1].tracked_fraction == 30 / 40 == stats["done"].tracked_fraction
+    assert "the right hand tracked in 75% of them" in stats["done"].summary()
+
+
+@pytest.mark.slow
+def test_record_shows_its_status_on_a_terminal_and_only_its_lines_elsewhere(tmp_path):
+    leader, follower = pty.openpty()
+    out = tmp_path / "tty.mcap"
+    cmd = [sys.executable, "-m", "demoreel.cli", "record", "--listen", "127.0.0.1:0", "-o", str(out), "--json"]
+    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=follower, text=True)
+    os.close(follower)
+    seen = ""
+
+    def read_until(pattern: str) -> None:
+        nonlocal seen
+        while not re.search(pattern, seen):
+            ready, _, _ = select.select([leader], [], [], 60)
+            assert ready, seen
+            seen += os.read(leader, 4096).decode(errors="replace")
+
+    read_until(r"listening on 127\.0\.0\.1:\d+")
+    port = int(re.search(r"listening on 127\.0\.0\.1:(\d+)", seen)[1])
+    sender = threading.Thread(target=live.send_frames, args=(make_frames(60), "127.0.0.1", port))
+    sender.start()
+    read_until(r"\d+ frames, [\d.]+ frames/s, right hand tracked \d+%, 0 dropped")  # live, while it records
+    sender.join()
+    proc.send_signal(signal.SIGTERM)
+    stdout, _ = proc.communicate(timeout=30)
+    os.close(leader)
+    doc = json.loads(stdout)
+    assert proc.returncode == 0 and doc["frames"] == 60 and doc["tracked_fraction"] == 1.0 and doc["take"] == str(out)
+    # not a terminal: the start and end lines, nothing between
+    proc, port = start_recorder(tmp_path / "log.mcap")
+    live.send_frames(make_frames(30), "127.0.0.1", port, speed=4.0)
+    threading.Event().wait(0.5)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode == 0 and len(err.splitlines()) == 1 and "30 frames" in err  # the first was read
