@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-import json
 import math
-import sys
 from pathlib import Path
 
 import click
 
+from demoreel.cli.options import echo_json, status_spinner
 from demoreel.cli.text import status_line
 from demoreel.pipeline.config import PLAN_MODES, REPRODUCE, PlanQuery, section_from_dict
 from demoreel.pipeline.contents import SOURCE_COMMAND
@@ -68,26 +67,31 @@ def plan(
     """Plan a new start and goal from DERIVED's DMP and add it to DERIVED (rewritten atomically):
     /dmp/plan/NAME, its endpoint path and status. The query is recorded: a later `process`
     of the take plans it again."""
+    from rich.console import Console
+
     from demoreel.pipeline.derived.file import read_derived, write_derived
     from demoreel.pipeline.dmp.experiments import status_json
     from demoreel.pipeline.dmp.stage import add_plans, derived_config, require_models
     from demoreel.schemas.outputs import DERIVED, check_output
 
     query = parse_query(name, start_offset, goal_offset, goal_rotate, mode)
-    check_output(derived, DERIVED, replace=True, hint="give a derived file")
-    d = read_derived(derived)
-    require_models(d)
-    config = derived_config(d)
-    if name == REPRODUCE or name in {q.name for q in config.dmp.plan}:
-        raise click.BadParameter(
-            f"plan {name!r} comes from the config ([[dmp.plan]] or always planned)", param_hint="--name"
-        )
-    (new,) = add_plans([(d, [(query, SOURCE_COMMAND)])], config)
-    write_derived(derived, new)
+    with status_spinner("plan", Console(stderr=True)) as spinner:
+        task = spinner.add_task(f"reading {derived}")
+        d = read_derived(derived)  # first: a take given here is told to give its derived file
+        check_output(derived, DERIVED, replace=True, hint="give a derived file")
+        require_models(d)
+        config = derived_config(d)
+        if name == REPRODUCE or name in {q.name for q in config.dmp.plan}:
+            raise click.BadParameter(
+                f"plan {name!r} comes from the config ([[dmp.plan]] or always planned)", param_hint="--name"
+            )
+        spinner.update(task, description=f"{name}: planning ({mode} mode), the IK of its poses")
+        (new,) = add_plans([(d, [(query, SOURCE_COMMAND)])], config)
+        spinner.update(task, description=f"writing {derived}")
+        write_derived(derived, new)
     st = new.dmp_plan_status[name]
     if as_json:
-        json.dump(status_json(st), sys.stdout, indent=2)
-        sys.stdout.write("\n")
+        echo_json(status_json(st))
     else:
         click.echo(status_line(st))
         click.echo(f"wrote {derived}")

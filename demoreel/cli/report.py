@@ -8,6 +8,7 @@ from pathlib import Path
 
 import click
 
+from demoreel.cli.options import echo_json, progress_bar
 from demoreel.cli.view import take_paths
 from demoreel.pipeline.derived.file import derived_path_for
 from demoreel.schemas.errors import InputError
@@ -61,11 +62,17 @@ def report_inputs(paths: tuple[Path, ...], derived_dir: Path | None = None) -> l
     type=click.Path(file_okay=False, path_type=Path),
     help="Where the derived files are (process -o DIR). Default: beside each take.",
 )
-def report(paths: tuple[Path, ...], out: Path, config_path: Path | None, derived_dir: Path | None) -> None:
+@click.option("--json", "as_json", is_flag=True, help="Print what the report found, take by take, as JSON.")
+def report(
+    paths: tuple[Path, ...], out: Path, config_path: Path | None, derived_dir: Path | None, as_json: bool
+) -> None:
     """Write one self-contained HTML quality report of PATHS: takes, derived files, folders or
     quoted globs. One take: its section; several: an archive (flagged takes worst first,
     distributions, a sortable table, a section per take). Exit status 1 when a take could not
     be read (its row says why), 2 for bad arguments."""
+    from rich.console import Console
+    from rich.progress import TextColumn
+
     from demoreel.pipeline.config import load_config
     from demoreel.replay.report.write import write_report
     from demoreel.schemas.outputs import REPORT, check_output
@@ -78,14 +85,41 @@ def report(paths: tuple[Path, ...], out: Path, config_path: Path | None, derived
     inputs += [derived_path_for(t) for t, d in takes if d is None] + ([config_path] if config_path else [])
     check_output(out, REPORT, inputs=inputs, replace=True, hint="choose another -o")
     out.parent.mkdir(parents=True, exist_ok=True)
-    reports = write_report(out, takes, config)
+    with progress_bar("report", Console(stderr=True), TextColumn("{task.description}", markup=False)) as bar:
+        task = bar.add_task("", total=len(takes))
+
+        def step(take: Path | None, name: str) -> None:
+            bar.update(task, description=f"{name} {take.name}" if take else f"{name} {out.name}")
+
+        reports = write_report(out, takes, config, on_take=lambda _: bar.advance(task), on_step=step)
     failed = [r for r in reports if r.error]
     for r in failed:
         click.echo(f"demoreel: {r.error}" if str(r.take) in r.error else f"demoreel: {r.take}: {r.error}", err=True)
     flagged = sum(1 for r in reports if r.flags and not r.error)
-    click.echo(
-        f"wrote {out}: {len(reports)} take{'s' if len(reports) != 1 else ''}, {flagged} flagged, "
-        f"{len(failed)} could not be read  (open it in a browser: file://{out.resolve()})"
-    )
+    if as_json:
+        echo_json(
+            {
+                "report": str(out),
+                "takes": [
+                    {
+                        "take": str(r.take),
+                        "derived": None if r.derived is None else str(r.derived),
+                        "flags": [
+                            {"key": c.key, "value": c.value, "threshold": c.threshold, "text": c.text()}
+                            for c in r.flags
+                        ],
+                        "error": r.error,
+                    }
+                    for r in reports
+                ],
+                "flagged": flagged,
+                "unreadable": len(failed),
+            }
+        )
+    else:
+        click.echo(
+            f"wrote {out}: {len(reports)} take{'s' if len(reports) != 1 else ''}, {flagged} flagged, "
+            f"{len(failed)} could not be read  (open it in a browser: file://{out.resolve()})"
+        )
     if failed:
         raise click.exceptions.Exit(1)

@@ -51,6 +51,7 @@ def read_section(
     run_experiments: bool = False,
     error: str | None = None,
     overview: bool = False,
+    on_step: Callable[[str], None] | None = None,
 ) -> Section:
     """One take's :class:`Section`, from its files. A take that cannot be read, a derived file
     that is missing, unreadable or made from another take: a report with its error (and,
@@ -61,7 +62,10 @@ def read_section(
     the caller already knows went wrong with the take (an archive run's failed row): the
     section says so, with whatever its files still show. ``overview``: the figures of an
     archive's page, rounded to what they show (:func:`~demoreel.replay.report.figures.overview`).
+    ``on_step`` is told each step as it starts: ``reading``, ``experiments``, ``figures``.
     """
+    step = on_step or (lambda name: None)
+    step("reading")
     derived = derived_path_for(take) if derived is None else derived
     view, read_error = None, None
     try:
@@ -85,10 +89,13 @@ def read_section(
     if view.derived.dmp_model is None:
         experiments = None
     elif experiments is None:
+        if run_experiments:
+            step("experiments")
         experiments = take_experiments(view) if run_experiments else "not asked for"
     rep = take_report(view, config, tracks, experiments)
     if error is not None:
         rep = dataclasses.replace(rep, error=error)
+    step("figures")
     return Section(rep, [shown(f) for f in take_figures(view, tracks, max_points, config, rep.experiments)])
 
 
@@ -153,6 +160,7 @@ def write_report(
     on_take: Callable[[TakeReport], None] | None = None,
     experiments: Mapping[Path, ExperimentsReport] | None = None,
     errors: Mapping[Path, str] | None = None,
+    on_step: Callable[[Path | None, str], None] | None = None,
 ) -> list[TakeReport]:
     """Write the report of ``takes`` (take, derived file or None for the one beside it) to
     ``out``: one take's page, or an archive's (worst takes first) for several. Returns the
@@ -161,6 +169,8 @@ def write_report(
     ``experiments``: experiments reports the caller has, by take path (``demoreel demo`` ran
     them already); the other takes' are run when the report has at most ``[report]
     experiments_max_takes`` takes. ``errors``: by take path, why an archive run failed it.
+    ``on_take`` gets each take's report as it is read, ``on_step(take, step)`` each step as it
+    starts (:func:`read_section`'s, then ``(None, "writing")``): progress bars.
     """
     max_points = config.max_points if len(takes) == 1 else config.archive_max_points
     run = len(takes) <= config.experiments_max_takes
@@ -181,6 +191,7 @@ def write_report(
             run_experiments=run,
             error=errors.get(take),
             overview=len(takes) > 1,
+            on_step=None if on_step is None else functools.partial(on_step, take),
         )
         sections.append(s)
         if on_take:
@@ -189,6 +200,8 @@ def write_report(
         sections.sort(key=lambda s: s.report.rank())
     distributions = archive_distributions([s.report for s in sections]) if len(sections) > 1 else None
     made_at = dt.datetime.now(dt.UTC).isoformat(timespec="seconds")
+    if on_step:
+        on_step(None, "writing")
     inputs = inputs_digest(takes, config, errors)
     write_text_atomic(Path(out), render(sections, distributions, made_at, inputs))
     return [s.report for s in sections]

@@ -29,7 +29,7 @@ from demoreel.replay.report import figures
 from demoreel.replay.report.assets import PLOTLY_BUNDLE, plotly_js, plotly_js_version
 from demoreel.replay.report.packing import pack_numbers, payload_specs, unpack_numbers
 from demoreel.replay.report.page import PLANS_NOTE, RUNS_NOTE, render, take_section
-from demoreel.replay.report.write import read_section
+from demoreel.replay.report.write import read_section, write_report
 from demoreel.replay.take_view import derived_config, load_view
 from demoreel.schemas.outputs import file_kind
 
@@ -608,3 +608,23 @@ def test_the_browser_checks_catch_a_request_a_console_error_and_a_blank_figure(t
         problems = page_problems(driver, bad)
     assert drawn_fraction(png) < 0.001
     assert any("boom" in p for p in problems) and any("request to http://127.0.0.1:9/x.png" in p for p in problems)
+
+
+@pytest.mark.slow
+def test_a_report_tells_each_step_as_it_starts(processed, tmp_path):
+    take, _ = processed
+    steps: list = []
+    reports = []
+    write_report(
+        tmp_path / "r.html",
+        [(take, None)],
+        ReportConfig(),
+        on_take=reports.append,
+        on_step=lambda t, step: steps.append((t.name if t else None, step, len(reports))),
+    )
+    assert steps == [
+        ("pick.mcap", "reading", 0),
+        ("pick.mcap", "experiments", 0),  # one take: they run, the slow part
+        ("pick.mcap", "figures", 0),
+        (None, "writing", 1),
+    ]
