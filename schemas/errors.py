@@ -64,3 +64,14 @@ def untrusted_json(text: str) -> Any:
         return json.loads(text)
     except RecursionError:
         raise ValueError("JSON nested too deeply") from None
+
+
+def distinct(a: float, b: float, digits: int = 3) -> tuple[str, str]:
+    """``a`` and ``b`` as text with ``digits`` decimals, or as many more as it takes to tell
+    them apart (a value just past its limit: "1.0473 rad beyond its limit 1.0472 rad", never
+    "1.047 beyond 1.047"); equal numbers print alike."""
+    for d in range(digits, 17):
+        x, y = f"{a:.{d}f}", f"{b:.{d}f}"
+        if x != y or a == b:
+            return x, y
+    return repr(float(a)), repr(float(b))

@@ -72,7 +72,17 @@ def check_magic(path: Path) -> None:
         raise InputError(path, "byte 0", "not an MCAP file (bad magic)")
 
 
-_RECOVER = "try `demoreel recover`"
+def recover_hint(path: str | Path) -> str:
+    """The command that makes a complete take of a cut file, as a hint a user can run:
+    ``TAKE.mcap.part`` back to ``TAKE.mcap``, anything else to ``NAME.recovered.mcap``."""
+    path = Path(path)
+    if path.name.endswith(".mcap.part"):
+        out = path.with_name(path.name.removesuffix(".part"))
+    else:
+        out = path.with_name(path.name.removesuffix(".mcap") + ".recovered.mcap")
+    return f"try `demoreel recover {path} -o {out}`"
+
+
 _FOOTER_SIZE = 1 + 8 + 8 + 8 + 4  # opcode, length, summary start, summary offset start, crc
 _DATA_END_SIZE = 1 + 8 + 4  # opcode, length, data section crc
 # A chunk inflates at most this much: a larger claimed size is a corrupt header, and trusting it
@@ -82,7 +92,7 @@ _MAX_CHUNK_BYTES = 1 << 30
 
 
 def _corrupt(path: Path, offset: int, what: str) -> InputError:
-    return InputError(path, f"byte {offset}", f"truncated or corrupt MCAP: {what}; {_RECOVER}")
+    return InputError(path, f"byte {offset}", f"truncated or corrupt MCAP: {what}; {recover_hint(path)}")
 
 
 def _check_crcs(path: Path, buf: bytes) -> int:

@@ -8,8 +8,9 @@ command, so ``--help`` and light commands (``info``, ``inspect``) never pay for 
 - :mod:`~demoreel.cli.synth`, :mod:`~demoreel.cli.import_`, :mod:`~demoreel.cli.record`,
   :mod:`~demoreel.cli.stream_synth`, :mod:`~demoreel.cli.recover`, :mod:`~demoreel.cli.info`:
   takes
-- :mod:`~demoreel.cli.process`, :mod:`~demoreel.cli.plan`, :mod:`~demoreel.cli.experiments`,
-  :mod:`~demoreel.cli.export`, :mod:`~demoreel.cli.reprocess`: derived files and archives
+- :mod:`~demoreel.cli.process`, :mod:`~demoreel.cli.config`, :mod:`~demoreel.cli.plan`,
+  :mod:`~demoreel.cli.experiments`, :mod:`~demoreel.cli.export`, :mod:`~demoreel.cli.reprocess`:
+  derived files and archives
 - :mod:`~demoreel.cli.view`, :mod:`~demoreel.cli.inspect`, :mod:`~demoreel.cli.report`: replay
 - :mod:`~demoreel.cli.options` what several subcommands share: option types, the config and
   metadata options, the progress bar
@@ -18,8 +19,12 @@ command, so ``--help`` and light commands (``info``, ``inspect``) never pay for 
 
 from __future__ import annotations
 
+import contextlib
 import importlib
 import importlib.util
+import logging
+import os
+import warnings
 
 import click
 
@@ -36,6 +41,7 @@ COMMANDS = {
     "recover": "demoreel.cli.recover:recover",
     "info": "demoreel.cli.info:info",
     "process": "demoreel.cli.process:process",
+    "config": "demoreel.cli.config:config",
     "plan": "demoreel.cli.plan:plan",
     "experiments": "demoreel.cli.experiments:experiments",
     "export": "demoreel.cli.export:export",
@@ -68,9 +74,39 @@ def cli() -> None:
     """Record, clean, retarget (Baxter IK), learn (DMP) and replay arm demonstrations."""
 
 
+# The logger a library warning goes to; DEMOREEL_DEBUG=1 prints its lines on stderr.
+LOG = logging.getLogger("demoreel")
+
+
+@contextlib.contextmanager
+def warnings_as_debug_lines():
+    """Inside the block a warning a library raises (numpy, pandas, ...) is a debug line of
+    :data:`LOG`, not text printed beside the command's own output or its one error line; the
+    causes the commands know of are checked before they arise (a value float32 cannot hold)."""
+
+    def log(message, category, filename, lineno, file=None, line=None) -> None:
+        LOG.debug("%s:%s: %s: %s", filename, lineno, category.__name__, message)
+
+    if os.environ.get("DEMOREEL_DEBUG") and not LOG.handlers:
+        handler = logging.StreamHandler()
+        handler.setFormatter(logging.Formatter("demoreel debug: %(message)s"))
+        LOG.addHandler(handler)
+        LOG.setLevel(logging.DEBUG)
+    with warnings.catch_warnings():
+        warnings.simplefilter("default")  # each warning once per place, as Python shows them
+        warnings.showwarning = log
+        yield
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point: bad input, a bad option and a failed write (a full disk, a read-only
-    folder) are each one ``demoreel:`` line on stderr and exit status 2, never a traceback."""
+    folder) are each one ``demoreel:`` line on stderr and exit status 2, never a traceback;
+    a library's warning is a debug line (:func:`warnings_as_debug_lines`), never printed."""
+    with warnings_as_debug_lines():
+        return _main(argv)
+
+
+def _main(argv: list[str] | None) -> int:
     try:
         # without standalone mode click returns a command's `Exit(code)` instead of raising it
         status = cli.main(args=argv, prog_name="demoreel", standalone_mode=False)

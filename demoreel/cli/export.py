@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from demoreel.cli.options import Bounded
+from demoreel.cli.options import Bounded, echo_json
 
 
 @click.group()
@@ -24,10 +24,16 @@ def export() -> None:
     default=None,
     help="Add left_gripper and right_gripper columns at this position (0 closed, 100 open).",
 )
-def baxter_csv(derived: Path, plan_name: str, out: Path, grippers: float | None) -> None:
+@click.option("--json", "as_json", is_flag=True, help="Print what was written as JSON.")
+def baxter_csv(derived: Path, plan_name: str, out: Path, grippers: float | None, as_json: bool) -> None:
     """Write plan NAME as the CSV Baxter's joint_trajectory_file_playback plays: `time` and the
     joint names, one row per waypoint, every row within the URDF's limits."""
     from demoreel.pipeline.dmp.export import export_baxter_csv
 
     path = export_baxter_csv(derived, plan_name, out, grippers)
-    click.echo(f"wrote {path}")
+    if as_json:
+        header, *rows = path.read_text(encoding="utf-8").splitlines()  # what was written, read back
+        doc = {"csv": str(path), "derived": str(derived), "plan": plan_name, "columns": header.split(",")}
+        echo_json({**doc, "rows": len(rows), "duration_s": float(rows[-1].split(",", 1)[0]) if rows else None})
+    else:
+        click.echo(f"wrote {path}")

@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import click
 
-from demoreel.cli.options import Bounded
+from demoreel.cli.options import Bounded, echo_json
 
 
 @click.command("info")
@@ -26,4 +25,7 @@ def info(file: Path, as_json: bool, gap_s: float) -> None:
     from demoreel.recorder.info import format_info, take_info
 
     summary = take_info(file, gap_s=gap_s)
-    click.echo(json.dumps(summary, indent=2) if as_json else format_info(summary))
+    if as_json:
+        echo_json(summary)
+    else:
+        click.echo(format_info(summary))

@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import click
 
-from demoreel.cli.options import Bounded
+from demoreel.cli.options import Bounded, echo_json
 
 
 @click.command()
@@ -27,4 +26,7 @@ def inspect(take: Path, at_s: float, derived: Path | None, as_json: bool) -> Non
     from demoreel.replay.take_view import load_view
 
     report = frame_report(load_view(take, derived), at_s)
-    click.echo(json.dumps(report, indent=2) if as_json else format_report(report))
+    if as_json:
+        echo_json(report)
+    else:
+        click.echo(format_report(report))

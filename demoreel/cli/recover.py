@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import click
+
+from demoreel.cli.options import echo_json
 
 
 @click.command("recover")
@@ -12,9 +15,14 @@ import click
 @click.option(
     "-o", "--out", type=click.Path(dir_okay=False, path_type=Path), required=True, help="the recovered take to write"
 )
-def recover(take: Path, out: Path) -> None:
+@click.option("--json", "as_json", is_flag=True, help="print what was recovered as JSON")
+def recover(take: Path, out: Path, as_json: bool) -> None:
     """Rewrite what a killed recorder left (TAKE.mcap or TAKE.mcap.part) as a complete take."""
     from demoreel.recorder.recover import recover as run_recovery
 
     result = run_recovery(take, out)
-    click.echo(result.summary())
+    if as_json:
+        doc = {k: str(v) if isinstance(v, Path) else v for k, v in dataclasses.asdict(result).items()}
+        echo_json({**doc, "complete": result.complete})
+    else:
+        click.echo(result.summary())

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from demoreel.cli.options import Bounded
+from demoreel.cli.options import Bounded, echo_json
 
 
 @click.command("synth")
@@ -35,7 +35,8 @@ from demoreel.cli.options import Bounded
     default=None,
     help="rescale the demonstration to this many seconds, at most 2 hours (default: its own, ~10-13 s)",
 )
-def synth(demo: str, out: Path, seed: int, noise: str, duration_s: float | None) -> None:
+@click.option("--json", "as_json", is_flag=True, help="print what was written as JSON")
+def synth(demo: str, out: Path, seed: int, noise: str, duration_s: float | None, as_json: bool) -> None:
     """Write a synthetic Kinect v2 take of DEMO (pick-place or pour) with ground truth."""
     from demoreel.recorder.synthetic import synthesize
     from demoreel.schemas.outputs import TAKE, check_output
@@ -45,6 +46,16 @@ def synth(demo: str, out: Path, seed: int, noise: str, duration_s: float | None)
     path = st.write(out)
     span = (st.frames.stamp_ns[-1] - st.frames.stamp_ns[0]) / 1e9
     ev = st.generator["events"]
+    if as_json:
+        events = {
+            "spikes": len(ev["spikes_s"]),
+            "bad_hand_bursts": len(ev["bursts_s"]),
+            "thumb_collapse_frames": ev["thumb_collapse_frames"],
+            "dropped_frames": ev["dropped_frames"],
+        }
+        doc = {"take": str(path), "demo": demo, "frames": len(st.frames), "duration_s": span, "seed": seed}
+        echo_json({**doc, "noise": noise, "noise_events": events if noise == "kinect" else None})
+        return
     extra = ""
     if noise == "kinect":
         extra = (

@@ -22,7 +22,7 @@ from demoreel.pipeline.derived.file import read_derived
 from demoreel.pipeline.derived.topics import PLAN_PREFIX
 from demoreel.pipeline.robot import kinematics
 from demoreel.schemas.atomic import written_atomically
-from demoreel.schemas.errors import InputError
+from demoreel.schemas.errors import InputError, distinct
 from demoreel.schemas.outputs import check_output
 
 
@@ -47,9 +47,12 @@ def row_violation(plan: JointPlan, chain: kinematics.SerialChain) -> tuple[int, 
     k = int(rows[0])
     if bad_pos[k].any():
         j = int(np.flatnonzero(bad_pos[k])[0])
-        return k, f"{names[j]} at {q[k, j]:.4f} rad is outside its limits [{lo[j]:.4f}, {hi[j]:.4f}]"
+        value, limit = distinct(q[k, j], lo[j] if q[k, j] < lo[j] else hi[j], 4)
+        side = "below its lower" if q[k, j] < lo[j] else "above its upper"
+        return k, f"{names[j]} at {value} rad is {side} limit {limit} rad"
     j = int(np.flatnonzero(bad_vel[k])[0])
-    return k, f"{names[j]} moves at {speed[k, j]:.3f} rad/s, above its limit {vmax[j]:.3f} rad/s"
+    value, limit = distinct(speed[k, j], vmax[j])
+    return k, f"{names[j]} moves at {value} rad/s, above its limit {limit} rad/s"
 
 
 def baxter_csv(plan: JointPlan, grippers: float | None = None) -> str:

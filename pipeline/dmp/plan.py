@@ -42,6 +42,7 @@ from demoreel.pipeline.dmp.learn import Demonstration, measured_mse
 from demoreel.pipeline.ik.targets import tool_target_rotation
 from demoreel.pipeline.robot import kinematics
 from demoreel.schemas.arrays import PoseSeries
+from demoreel.schemas.errors import distinct
 
 AXES = {"n": 0, "o": 1, "a": 2}
 
@@ -309,7 +310,7 @@ def first_violation(plan: JointPlan, chain: kinematics.SerialChain, tolerance: f
         ("position", q > hi + tolerance, hi, q),
         ("velocity", np.abs(qd) > vmax + tolerance, np.copysign(vmax, qd), qd),
     )
-    first = None
+    first: tuple[str, int, int, float, float] | None = None
     for kind, bad, limit, value in checks:
         rows = np.flatnonzero(bad.any(axis=1))
         if len(rows) and (first is None or rows[0] < first[1]):
@@ -318,16 +319,17 @@ def first_violation(plan: JointPlan, chain: kinematics.SerialChain, tolerance: f
             first = (kind, k, j, float(value[k, j]), float(np.broadcast_to(limit, q.shape)[k, j]))
     if first is None:
         return None
-    kind, k, j, value, limit = first
+    kind, k, j, found, bound = first
     name = chain.joint_names[j]
     unit = "rad" if kind == "position" else "rad/s"
+    shown, limit_shown = distinct(found, bound)
     return dict(
         violated_joint=name,
         violated_time_s=float(t[k]),
         violated_kind=kind,
-        violated_value=value,
-        violated_limit=limit,
-        detail=f"{name} {kind} {value:.3f} {unit} at {t[k]:.2f} s beyond its limit {limit:.3f} {unit}",
+        violated_value=found,
+        violated_limit=bound,
+        detail=f"{name} {kind} {shown} {unit} at {t[k]:.2f} s beyond its limit {limit_shown} {unit}",
     )
 
 

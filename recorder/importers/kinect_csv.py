@@ -192,10 +192,18 @@ def _stamps(table: pd.DataFrame, cols: CsvColumns, problems: _Problems) -> np.nd
         stamp_ns = np.round(t_ok * 1e9).astype(np.int64)
     step = np.diff(stamp_ns)
     unit = "ticks" if cols.time_is_ticks else "s"
-    problems.add(np.r_[False, step == 0], c, lambda r: f"duplicate time stamp {t[r]:g} {unit} (also on line {r + 1})")
-    problems.add(
-        np.r_[False, step < 0], c, lambda r: f"time stamp {t[r]:g} {unit} goes back (line {r + 1} has {t[r - 1]:g})"
-    )
+    raw = table[c].to_numpy()  # the cells as written: ticks beyond 2**53 lose digits as floats
+
+    def not_after(r: int) -> str:
+        """Row ``r``'s stamp is not after row ``r - 1``'s: it repeats it, or goes back from it."""
+        this, before = str(raw[r]).strip(), str(raw[r - 1]).strip()
+        if this == before or t[r] == t[r - 1]:
+            return f"time stamp {this} {unit} repeats the one on line {r + 1} (stamps must increase)"
+        if step[r - 1] == 0:
+            return f"time stamp {this} {unit} is the same nanosecond as line {r + 1}'s {before} {unit}"
+        return f"time stamp {this} {unit} goes back (line {r + 1} has {before})"
+
+    problems.add(np.r_[False, step <= 0], c, not_after)
     return stamp_ns
 
 
@@ -234,7 +242,8 @@ def _joints(table: pd.DataFrame, cols: CsvColumns, problems: _Problems) -> tuple
                 c,
                 lambda r, v=v, c=c, j=j: bad_position(r, v, c, j),
             )
-            positions[:, j, axis] = v
+            # checked above; NaN in place of a number float32 cannot hold, so the cast never overflows
+            positions[:, j, axis] = np.where(within_position_bound(v), v, np.nan)
     return positions, states
 
 

@@ -123,7 +123,7 @@ def test_a_bit_flip_in_a_chunk_is_refused_with_its_byte_and_recover(take, tmp_pa
     bad.write_bytes(bytes(buf))
     with pytest.raises(InputError) as err:
         read_take(bad)
-    assert err.value.where.startswith("byte ") and "try `demoreel recover`" in err.value.what
+    assert err.value.where.startswith("byte ") and f"try `demoreel recover {bad} -o " in err.value.what
     offset = int(err.value.where.split()[1])
     assert offset <= at  # the chunk that holds the flip starts at or before it
     _one_line(run_cli("info", bad), "corrupt", "recover")

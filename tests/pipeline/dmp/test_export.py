@@ -78,7 +78,9 @@ def test_a_plan_outside_the_limits_is_refused_naming_the_row(derived, tmp_path, 
     )
     path = dv.write_derived(tmp_path / "high.derived.mcap", bad)
     proc = cli("export", "baxter-csv", path, "--plan", "high", "-o", out)
-    assert proc.returncode == 2 and "row 31 (t = 0.30 s): right_e1 at 2.7000 rad is outside its limits" in proc.stderr
+    assert (
+        proc.returncode == 2 and "row 31 (t = 0.30 s): right_e1 at 2.7000 rad is above its upper limit" in proc.stderr
+    )
 
 
 @pytest.mark.slow

@@ -18,6 +18,7 @@ from demoreel.pipeline.dmp.plan import first_violation, velocity_jump
 from demoreel.pipeline.robot import kinematics
 from demoreel.pipeline.runner import process_take
 from demoreel.recorder.synthetic import write_synthetic
+from demoreel.schemas.errors import distinct
 from demoreel.schemas.reader import read_mcap
 from demoreel.schemas.take import sha256_file
 
@@ -215,3 +216,21 @@ def test_the_recording_summary_lists_every_plan_with_its_status(clean):
     text = summary_markdown(load_view(clean["pour"].with_name("pour.mcap")))
     assert "## DMP plans" in text and "- `reproduce`: " in text and "joint, **ok**" in text
     assert "- `end-turn-45-cartesian`: " in text and "cartesian, **ok**" in text
+
+
+def test_a_limit_just_crossed_is_printed_with_the_digits_that_show_it():
+    t = np.linspace(0, 1, 11)
+    q = np.zeros((11, 7))
+    hi = ARM.limits_rad[1, 1]  # right_s1's upper limit, 1.047 rad
+    q[5, 1] = hi + 2e-5
+    v = first_violation(JointPlan(0, ARM.joint_names, t, q, np.zeros_like(q)), ARM)
+    value, limit = v["detail"].split(" rad")[0].split()[-1], v["detail"].split("beyond its limit ")[1].split()[0]
+    assert float(value) > float(limit) and value != limit, v["detail"]  # never "1.047 beyond its limit 1.047"
+    assert v["detail"] == f"right_s1 position {hi + 2e-5:.5f} rad at 0.50 s beyond its limit {hi:.5f} rad"
+
+
+def test_distinct_numbers_take_the_digits_they_need():
+    assert distinct(1.0472, 1.0471976) == ("1.047200", "1.047198")  # rounding keeps the order
+    assert distinct(1.5, 1.25) == ("1.500", "1.250") and distinct(2.0, 2.0) == ("2.000", "2.000")
+    a, b = distinct(1.0 + 1e-12, 1.0)
+    assert a != b and float(a) > float(b)

@@ -70,7 +70,7 @@ CSV_CASES = {
         "repeats column",
     ),
     "non-monotonic": (_csv(*GOOD_ROWS[:4], _row("0.05"), *GOOD_ROWS[5:]), "line 6", "goes back"),
-    "duplicate stamp": (_csv(*GOOD_ROWS[:3], GOOD_ROWS[2], *GOOD_ROWS[4:]), "line 5", "duplicate time stamp"),
+    "duplicate stamp": (_csv(*GOOD_ROWS[:3], GOOD_ROWS[2], *GOOD_ROWS[4:]), "line 5", "repeats the one on line 4"),
     "text in time": (
         _csv(*GOOD_ROWS[:2], _row("soon"), *GOOD_ROWS[3:]),
         "line 4",
