@@ -10,6 +10,7 @@ import collections
 import io
 import math
 import re
+import shutil
 import sys
 
 from demoreel.pipeline.clean.accuracy import Accuracy
@@ -49,6 +50,11 @@ _CLEANING = {
 }
 
 
+def stdout_width() -> int:
+    """The columns a table printed on stdout may take: the terminal's, else :data:`WIDTH`."""
+    return shutil.get_terminal_size((WIDTH, 24)).columns if sys.stdout.isatty() else WIDTH
+
+
 def console(wide: bool = False, file=None):
     """A rich console for stdout's tables: the terminal's width, else :data:`WIDTH`; a ``wide``
     table off a terminal gets what it needs."""
@@ -56,6 +62,33 @@ def console(wide: bool = False, file=None):
 
     tty = (file or sys.stdout).isatty()
     return Console(file=file, width=None if tty else (1000 if wide else WIDTH))
+
+
+def _cleaning_cells(r: ProcessResult) -> dict[str, str]:
+    """One take's row of the cleaning table, by column (medians over windows; RMSE against
+    ground truth where the take has it)."""
+    s = r.summary
+    frac, acc = s.discarded_fraction, s.accuracy
+    pos, ori = (None, None) if acc is None else (acc.position_rmse_cm, acc.orientation_rmse_deg)
+    return {
+        "take": r.take.name + (" (up to date)" if r.skipped else " (kept)" if r.kept else ""),
+        "windows": str(s.windows),
+        "no pose": str(s.windows_without_pose),
+        "records": str(s.records_in),
+        "discarded": str(s.records_discarded),
+        "disc/win mean max": "-" if frac.mean is None else f"{frac.mean:.2f} {frac.max:.2f}",
+        "wrist std cm x y z": " ".join(_cm(s.std_m["wrist"][a].median) for a in "xyz"),
+        "thumb range cm x y z": " ".join(_cm(s.range_m["thumb"][a].median) for a in "xyz"),
+        "RMSE cm": "-" if pos is None else f"{pos:.2f}",
+        "RMSE deg": "-" if ori is None else f"{ori:.1f}",
+        "max step deg (truth)": _step(acc),
+        "outliers": str(s.orientation_outlier_windows),
+    }
+
+
+# The take column is at least this wide in the default table (more folds the name), so the
+# numbers' columns wrap their headers instead of the name wrapping after a few letters.
+_TAKE_MIN = 20
 
 
 def cleaning_table(results: list[ProcessResult], wide: bool = False):
@@ -66,31 +99,17 @@ def cleaning_table(results: list[ProcessResult], wide: bool = False):
 
     table = Table(title="cleaning" + ("" if wide else " (--wide: every column)"), title_justify="left")
     shown = [c for c, default in _CLEANING.items() if wide or default]
-    # medians over windows; RMSE against ground truth where the take has it
+    rows = [_cleaning_cells(r) for r in results]
     for col in shown:
-        if col == "take":
-            table.add_column(col, overflow="fold")  # a long name wraps, never cut to "tak…"
-        else:
-            table.add_column(col, justify="right")
-    for r in results:
-        s = r.summary
-        frac, acc = s.discarded_fraction, s.accuracy
-        pos, ori = (None, None) if acc is None else (acc.position_rmse_cm, acc.orientation_rmse_deg)
-        cells = {
-            "take": r.take.name + (" (up to date)" if r.skipped else " (kept)" if r.kept else ""),
-            "windows": str(s.windows),
-            "no pose": str(s.windows_without_pose),
-            "records": str(s.records_in),
-            "discarded": str(s.records_discarded),
-            "disc/win mean max": "-" if frac.mean is None else f"{frac.mean:.2f} {frac.max:.2f}",
-            "wrist std cm x y z": " ".join(_cm(s.std_m["wrist"][a].median) for a in "xyz"),
-            "thumb range cm x y z": " ".join(_cm(s.range_m["thumb"][a].median) for a in "xyz"),
-            "RMSE cm": "-" if pos is None else f"{pos:.2f}",
-            "RMSE deg": "-" if ori is None else f"{ori:.1f}",
-            "max step deg (truth)": _step(acc),
-            "outliers": str(s.orientation_outlier_windows),
-        }
-        table.add_row(*(cells[c] for c in shown))
+        cells = [row[col] for row in rows]
+        if col == "take":  # a long name folds, never cut to "tak…"
+            longest = max(map(len, cells), default=len(col))
+            table.add_column(col, overflow="fold", min_width=None if wide else min(longest, _TAKE_MIN))
+        else:  # as narrow as its longest word or value: the header wraps ("RMSE" over "cm")
+            narrow = max(map(len, col.split() + cells))
+            table.add_column(col, justify="right", max_width=None if wide else narrow)
+    for row in rows:
+        table.add_row(*(row[c] for c in shown))
     return table
 
 
@@ -208,7 +227,8 @@ def experiments_lines(report) -> list[str]:
         f = b.first_failure
         first = "none" if f is None else f"{f.status}: {f.detail}"
         bounds.add_row(b.direction, f"{100 * b.last_ok_m:.0f} cm", first)
-    console = Console(width=200, record=True, file=io.StringIO())  # rendered to text, printed by the caller
+    # rendered to text, printed by the caller: as wide as the terminal (a long failure wraps)
+    console = Console(width=stdout_width(), record=True, file=io.StringIO())
     console.print(table)
     console.print(bounds)
     out += console.export_text().rstrip("\n").split("\n")

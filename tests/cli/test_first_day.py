@@ -96,7 +96,7 @@ def test_tables_fit_80_columns_and_wide_shows_every_column(session):
     narrow = run_cli("process", session / "pp.mcap", check=True).stdout.splitlines()
     table = [line for line in narrow if line[:1] in "┏┃┡│└"]
     assert table and max(len(line) for line in table) <= 80
-    assert any("pp.mcap" in line for line in table) and "…" not in "".join(table)
+    assert any("pp.mcap (up to date)" in line for line in table) and "…" not in "".join(table)  # not folded
     wide = run_cli("process", session / "pp.mcap", "--wide", check=True).stdout
     assert "thumb range" in wide and "max step deg" in wide and max(map(len, wide.splitlines())) > 80
 

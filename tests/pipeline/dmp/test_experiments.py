@@ -65,6 +65,8 @@ def test_on_the_demo_pour_the_measure_is_flagged_and_the_relative_one_is_met(pou
         assert f is None or (f["status"] in ("ik-failed", "limits-violated") and f["detail"])
     text = cli("experiments", pours["noisy"], check=True).stdout
     assert "rho_demo >= 0.3" in text and "reachability boundary" in text and "early-turn goals" in text
+    tables = [line for line in text.splitlines() if line[:1] in "┏┃┡│└"]
+    assert tables and max(map(len, tables)) <= 80  # the tables fit an 80-column terminal (issue 19)
 
 
 def test_queries_per_label():
