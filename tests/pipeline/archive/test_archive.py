@@ -179,7 +179,7 @@ def test_a_folder_with_broken_takes_processes_the_good_ones_and_lists_the_broken
     assert rows["s2/giant.mcap"]["ik_solved"] == 0  # rejected with its statistics: the derived file says why
     assert (root / "s2/giant.derived.mcap").is_file()
     assert not [p for p in root.rglob("*.derived.mcap") if p.name.split(".")[0] in ("empty", "foreign", "short")]
-    assert doc["counts"] == {PROCESSED: 4, UP_TO_DATE: 0, FAILED: 7, ERROR: 0} and doc["workers"] == 2
+    assert doc["counts"] == {PROCESSED: 4, UP_TO_DATE: 0, FAILED: 7, ERROR: 0, KEPT: 0} and doc["workers"] == 2
     assert {p: sha256(p) for p in hashes} == hashes  # takes are never modified
     assert not list(root.rglob(".*.tmp-*"))  # the killed run's temporary file was removed
 

@@ -163,7 +163,8 @@ def test_plan_refuses_a_take_and_a_derived_file_without_a_model(tmp_path, cli):
     take = write_synthetic(tmp_path / "t.mcap", "pour", seed=5, noise="none", duration_s=6)
     before = sha256_file(take)
     proc = cli("plan", take, "--name", "x")
-    assert proc.returncode == 2 and "take is never overwritten" in proc.stderr and sha256_file(take) == before
+    assert proc.returncode == 2 and sha256_file(take) == before  # a take is never overwritten
+    assert f"is a take, not a derived file: give {dv.derived_path_for(take)}" in proc.stderr
     toml = tmp_path / "c.toml"
     toml.write_text("[dmp]\nenabled = false\n")
     cli("process", take, "--config", toml, check=True)
