@@ -40,6 +40,7 @@ from demoreel.schemas.outputs import (
     REPORT,
     RRD,
     SUMMARY,
+    TASK,
     check_distinct,
     check_output,
     check_writable,
@@ -51,7 +52,7 @@ from demoreel.schemas.take import Take, TakeMeta, read_take, sha256_file
 
 # What demoreel writes: among a command's arguments (a shell glob over a session folder),
 # files of these kinds are passed over, not read as takes.
-OUTPUT_KINDS = (DERIVED, REPORT, SUMMARY, RRD)
+OUTPUT_KINDS = (DERIVED, TASK, REPORT, SUMMARY, RRD)
 # A take's progress steps besides the stages': its derived file written (or kept, or up to date).
 WRITTEN = "written"
 
@@ -160,7 +161,10 @@ def _old(out: Path, take: Take, digest: str, config: PipelineConfig) -> tuple[Ta
         old = read_derived(out)
     except InputError:
         return None, []
-    queries = recorded_queries(old.dmp_plan_status)
+    try:
+        queries = recorded_queries(old.dmp_plan_status, str(out))
+    except InputError:  # one is not a query (a file written by others): none is planned again
+        queries = []
     if old.provenance.get("input_sha256") != digest:
         return None, queries
     with contextlib.suppress(InputError):  # its accuracy is measured with its own offsets
@@ -254,7 +258,7 @@ def _write(p: _Pending, derived: Derived, stats: dict, old: TakeSummary | None, 
 
 
 def plan_outputs(
-    paths: list[Path], out_dir: str | Path | None, derived_paths: list[str | Path] | None = None
+    paths: list[Path], out_dir: str | Path | None, derived_paths: Sequence[str | Path] | None = None
 ) -> list[Path]:
     """Each take's derived file (``derived_paths`` when given, else beside it or in
     ``out_dir``), checked before any work (the output policy of :mod:`demoreel.schemas.outputs`):

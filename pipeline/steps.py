@@ -49,7 +49,9 @@ class Step:
         """A step from its single-take form ``run_one(take, derived_so_far, config)``; a stage's
         ``TakeError`` becomes an ``InputError`` naming the take."""
 
-        def run(takes: list[Take], deriveds: list[Derived | None], config: PipelineConfig, done: Done):
+        def run(
+            takes: list[Take], deriveds: list[Derived | None], config: PipelineConfig, done: Done
+        ) -> list[tuple[Derived, Any]]:
             out = []
             for i, (take, derived) in enumerate(zip(takes, deriveds, strict=True)):
                 try:
@@ -67,16 +69,23 @@ def _clean_one(take: Take, _: Derived | None, config: PipelineConfig) -> tuple[D
     return Derived(windows=out.windows, pose=out.pose, histograms=out.histograms), stats
 
 
+def _made(deriveds: list[Derived | None]) -> list[Derived]:
+    """``deriveds`` once made: every step after the first extends what the first made."""
+    made = [d for d in deriveds if d is not None]
+    assert len(made) == len(deriveds), "the first step makes the derived data"
+    return made
+
+
 def _ik_batch(
-    takes: list[Take], deriveds: list[Derived], config: PipelineConfig, done: Done
+    takes: list[Take], deriveds: list[Derived | None], config: PipelineConfig, done: Done
 ) -> list[tuple[Derived, Any]]:
-    return run_ik(deriveds, config.ik, on_solved=done)
+    return run_ik(_made(deriveds), config.ik, on_solved=done)
 
 
 def _dmp_batch(
-    takes: list[Take], deriveds: list[Derived], config: PipelineConfig, done: Done
+    takes: list[Take], deriveds: list[Derived | None], config: PipelineConfig, done: Done
 ) -> list[tuple[Derived, Any]]:
-    out = run_dmp([t.meta.label for t in takes], deriveds, config)
+    out = run_dmp([t.meta.label for t in takes], _made(deriveds), config)
     for i in range(len(takes)):  # the plans of the whole batch are one IK solve
         done(i)
     return out
@@ -113,5 +122,4 @@ def run_steps(
         for i, (derived, st) in enumerate(step.run(takes, deriveds, config, done)):
             deriveds[i] = derived
             stats[i][step.name] = st
-    assert all(d is not None for d in deriveds), "the first step makes the derived data"
-    return list(zip(deriveds, stats, strict=True))  # type: ignore[arg-type]
+    return list(zip(_made(deriveds), stats, strict=True))

@@ -9,8 +9,8 @@ command, so ``--help`` and light commands (``info``, ``inspect``) never pay for 
   :mod:`~demoreel.cli.stream_synth`, :mod:`~demoreel.cli.recover`, :mod:`~demoreel.cli.info`:
   takes
 - :mod:`~demoreel.cli.process`, :mod:`~demoreel.cli.config`, :mod:`~demoreel.cli.plan`,
-  :mod:`~demoreel.cli.experiments`, :mod:`~demoreel.cli.export`, :mod:`~demoreel.cli.reprocess`:
-  derived files and archives
+  :mod:`~demoreel.cli.experiments`, :mod:`~demoreel.cli.export`, :mod:`~demoreel.cli.reprocess`,
+  :mod:`~demoreel.cli.learn`: derived files, archives and tasks
 - :mod:`~demoreel.cli.view`, :mod:`~demoreel.cli.inspect`, :mod:`~demoreel.cli.report`: replay
 - :mod:`~demoreel.cli.options` what several subcommands share: option types, the config and
   metadata options, the progress bar
@@ -25,6 +25,8 @@ import importlib.util
 import logging
 import os
 import warnings
+from collections.abc import Iterator
+from typing import TextIO
 
 import click
 
@@ -46,6 +48,7 @@ COMMANDS = {
     "experiments": "demoreel.cli.experiments:experiments",
     "export": "demoreel.cli.export:export",
     "reprocess": "demoreel.cli.reprocess:reprocess_cmd",
+    "learn": "demoreel.cli.learn:learn",
     "view": "demoreel.cli.view:view",
     "inspect": "demoreel.cli.inspect:inspect",
     "report": "demoreel.cli.report:report",
@@ -79,12 +82,19 @@ LOG = logging.getLogger("demoreel")
 
 
 @contextlib.contextmanager
-def warnings_as_debug_lines():
+def warnings_as_debug_lines() -> Iterator[None]:
     """Inside the block a warning a library raises (numpy, pandas, ...) is a debug line of
     :data:`LOG`, not text printed beside the command's own output or its one error line; the
     causes the commands know of are checked before they arise (a value float32 cannot hold)."""
 
-    def log(message, category, filename, lineno, file=None, line=None) -> None:
+    def log(
+        message: Warning | str,
+        category: type[Warning],
+        filename: str,
+        lineno: int,
+        file: TextIO | None = None,
+        line: str | None = None,
+    ) -> None:
         LOG.debug("%s:%s: %s: %s", filename, lineno, category.__name__, message)
 
     if os.environ.get("DEMOREEL_DEBUG") and not LOG.handlers:

@@ -26,7 +26,7 @@ def experiments(derived: Path, as_json: bool) -> None:
     with status_spinner("experiments", Console(stderr=True)) as spinner:
         task = spinner.add_task(f"reading {derived}")
         d = read_derived(derived)
-        require_models(d)
+        require_models(d, cartesian=True)  # every query is planned in both modes
         spinner.update(task, description="planning every query in both modes, then the reachability boundary")
         report = run_experiments(d, derived_config(d))
     if as_json:

@@ -7,19 +7,27 @@ from __future__ import annotations
 import json
 import math
 import sys
+from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import click
+
+if TYPE_CHECKING:
+    from rich.console import Console
+    from rich.progress import Progress, ProgressColumn
+
+_F = TypeVar("_F", bound=Callable[..., Any])  # a command function
 
 
 class Bounded(click.ParamType):
     """A finite number in ``[lo, hi]`` (``lo_open``: excluding ``lo``); ``kind`` float or int."""
 
-    def __init__(self, lo: float, hi: float, *, kind: type = float, lo_open: bool = False) -> None:
+    def __init__(self, lo: float, hi: float, *, kind: type[float] | type[int] = float, lo_open: bool = False) -> None:
         self.lo, self.hi, self.kind, self.lo_open = lo, hi, kind, lo_open
         self.name = "integer" if kind is int else "number"
 
-    def convert(self, value, param, ctx):
+    def convert(self, value: object, param: click.Parameter | None, ctx: click.Context | None) -> float:
         if isinstance(value, self.kind) and not isinstance(value, bool):
             x = value
         else:
@@ -43,7 +51,7 @@ class Address(click.ParamType):
     def __init__(self, *, any_port: bool = False) -> None:
         self.any_port = any_port
 
-    def convert(self, value, param, ctx):
+    def convert(self, value: object, param: click.Parameter | None, ctx: click.Context | None) -> tuple[str, int]:
         if isinstance(value, tuple):
             return value
         host, sep, port = str(value).rpartition(":")
@@ -57,7 +65,7 @@ class Address(click.ParamType):
 MAX_BATCH = 1000
 
 
-def config_options(command):
+def config_options(command: _F) -> _F:
     """The ``--config``, ``--preset`` and ``--set`` options of every command that runs the
     stages: together a :class:`~demoreel.pipeline.config.ConfigRequest`
     (``ConfigRequest.of(config_path, preset, overrides)``)."""
@@ -84,7 +92,7 @@ def config_options(command):
     )(command)
 
 
-def progress_bar(name: str, console, *columns):
+def progress_bar(name: str, console: Console, *columns: ProgressColumn) -> Progress:
     """One bar over all takes on ``console``: NAME, the bar, done/total, elapsed, ``columns``;
     none when ``console`` is not a terminal (a log or a pipe would get only a blank line, which
     then stood before an error's one line): there the command's own final lines are all."""
@@ -102,13 +110,13 @@ def progress_bar(name: str, console, *columns):
     )
 
 
-def note(console, line: str) -> None:
+def note(console: Console, line: str) -> None:
     """One line on a progress bar's ``console``, above the bar: as it is (no markup, so
     ``[clean]`` stays, no highlighting) and never wrapped (a log gets the whole line)."""
     console.print(line, markup=False, highlight=False, soft_wrap=True)
 
 
-def status_spinner(name: str, console):
+def status_spinner(name: str, console: Console) -> Progress:
     """One line of work without a count on ``console``: a spinner, NAME, what it is doing now
     (the task's description) and the time so far; none when ``console`` is not a terminal, as
     :func:`progress_bar`."""
@@ -125,7 +133,7 @@ def status_spinner(name: str, console):
     )
 
 
-def finite(doc):
+def finite(doc: Any) -> Any:
     """``doc`` with every NaN and infinity as None: JSON has no such numbers (``null``)."""
     if isinstance(doc, float):
         return doc if math.isfinite(doc) else None
@@ -136,7 +144,7 @@ def finite(doc):
     return doc
 
 
-def echo_json(doc) -> None:
+def echo_json(doc: Any) -> None:
     """What ``--json`` prints on stdout: ``doc`` indented, NaN and infinities as ``null``."""
     json.dump(finite(doc), sys.stdout, indent=2, allow_nan=False)
     sys.stdout.write("\n")
@@ -150,7 +158,7 @@ META_OPTIONS = (
 )
 
 
-def meta_options(fn):
+def meta_options(fn: _F) -> _F:
     """The take-metadata options of every command that writes a take."""
     for opt in reversed(META_OPTIONS):
         fn = opt(fn)

@@ -12,12 +12,23 @@ import math
 import re
 import shutil
 import sys
+from collections.abc import Sequence
+from typing import IO, TYPE_CHECKING
 
 from demoreel.pipeline.clean.accuracy import Accuracy
 from demoreel.pipeline.contents import PlanStatus
 from demoreel.pipeline.ik.summary import IkSummary
 from demoreel.pipeline.runner import ProcessResult
 from demoreel.pipeline.summary import DmpSummary
+
+if TYPE_CHECKING:
+    from rich.console import Console
+    from rich.table import Table
+
+    from demoreel.pipeline.archive.table import TakeRow
+    from demoreel.pipeline.dmp.experiments import ExperimentsReport
+    from demoreel.pipeline.task.learn import TaskStats
+    from demoreel.pipeline.taskfile.contents import Task
 
 
 def _cm(x: float | None) -> str:
@@ -55,7 +66,7 @@ def stdout_width() -> int:
     return shutil.get_terminal_size((WIDTH, 24)).columns if sys.stdout.isatty() else WIDTH
 
 
-def console(wide: bool = False, file=None):
+def console(wide: bool = False, file: IO[str] | None = None) -> Console:
     """A rich console for stdout's tables: the terminal's width, else :data:`WIDTH`; a ``wide``
     table off a terminal gets what it needs."""
     from rich.console import Console
@@ -91,7 +102,7 @@ def _cleaning_cells(r: ProcessResult) -> dict[str, str]:
 _TAKE_MIN = 20
 
 
-def cleaning_table(results: list[ProcessResult], wide: bool = False):
+def cleaning_table(results: list[ProcessResult], wide: bool = False) -> Table:
     """The cleaning statistics, one row a take: the default columns fit 80 terminal columns,
     ``wide`` shows them all (records in and discarded, wrist std and thumb range per axis, the
     largest orientation step against the truth's)."""
@@ -129,6 +140,7 @@ _KIND_NAMES = {
     "report": ("report", "reports"),
     "summary": ("summary", "summaries"),
     "rrd": ("Rerun recording", "Rerun recordings"),
+    "task": ("task file", "task files"),
 }
 
 
@@ -158,7 +170,7 @@ def ik_line(name: str, ik: IkSummary) -> str:
             f", max residual {ik.max_position_residual_mm:.2f} mm {ik.max_orientation_residual_deg:.2f} deg,"
             f" max joint step {ik.max_joint_step_rad:.2f} rad"
         )
-    if ik.steps_over_velocity_limit is not None and ik.poses > 1:
+    if ik.steps_over_velocity_limit is not None and ik.max_speed_ratio is not None and ik.poses > 1:
         line += (
             f"; {ik.steps_over_velocity_limit} of {ik.poses - 1} steps over the velocity limit, fastest"
             f" {ik.worst_joint} {ik.worst_joint_speed_rad_s:.2f} rad/s ({100 * ik.max_speed_ratio:.0f}% of"
@@ -199,7 +211,7 @@ def plan_cell(st: PlanStatus) -> str:
     )
 
 
-def experiments_lines(report) -> list[str]:
+def experiments_lines(report: ExperimentsReport) -> list[str]:
     """The experiments report as text lines: the queries' table, the boundary and the goals."""
     from rich.console import Console
     from rich.table import Table
@@ -242,7 +254,7 @@ def experiments_lines(report) -> list[str]:
     return out
 
 
-def config_origins_line(rows) -> str:
+def config_origins_line(rows: Sequence[TakeRow]) -> str:
     """Which config an archive's takes got, one line: how many takes from each origin (a
     derived file's own path left out, so the takes that kept theirs count together); each
     take's own is its row's ``config_origin``."""
@@ -256,3 +268,23 @@ def config_origins_line(rows) -> str:
     )
     parts = [f"{n} take{'s' if n != 1 else ''} {origin}" for origin, n in origins.most_common()]
     return "config: " + ("; ".join(parts) if parts else "no takes")
+
+
+def task_lines(task: Task, stats: TaskStats | None = None) -> list[str]:
+    """A task's lines: what it was learned from, the model, and each outlier with its reason."""
+    m = task.model
+    p = m.promp
+    takes = task.takes
+    used = sum(t.used for t in takes)
+    flagged = [t for t in takes if t.outlier]
+    noise = " ".join(f"{1000 * math.sqrt(v):.0f}" for v in p.noise_var)
+    lines = [
+        f"task {m.label}: {len(takes)} takes, {len(flagged)} outlier{'s' if len(flagged) != 1 else ''}, learned from "
+        f"{used}; {p.basis_functions} basis functions per joint ({m.alignment} alignment), {p.duration_s:.2f} s, "
+        f"observation noise {noise} mrad",
+    ]
+    if stats is not None:
+        lines.append(f"  basis: {stats.basis.reason}")
+    for t in flagged:
+        lines.append(f"  outlier {t.name}: score {t.score:.1f} (< -{m.outlier_z:g}): {t.reason}")
+    return lines

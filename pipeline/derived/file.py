@@ -9,8 +9,9 @@ Reading checks the arrays (:func:`~demoreel.pipeline.derived.checks.check_derive
 from __future__ import annotations
 
 import contextlib
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
+from typing import TypeVar
 
 from demoreel.pipeline.contents import ROBOT_FRAME, Derived, PlanStatus
 from demoreel.pipeline.derived.checks import check_derived
@@ -51,6 +52,8 @@ from demoreel.schemas.errors import InputError
 from demoreel.schemas.reader import McapContents, read_mcap
 from demoreel.schemas.take import SKELETON_TOPIC
 from demoreel.schemas.writer import McapWriter
+
+_T = TypeVar("_T")
 
 
 def derived_path_for(take_path: str | Path, out_dir: str | Path | None = None) -> Path:
@@ -102,7 +105,7 @@ def write_derived(path: str | Path, derived: Derived) -> Path:
     return Path(path)
 
 
-def _payloads(contents: McapContents, topic: str, typename: str) -> list[bytes] | None:
+def channel_payloads(contents: McapContents, topic: str, typename: str) -> list[bytes] | None:
     ch = contents.channels.get(topic)
     if ch is None:
         return None
@@ -164,9 +167,9 @@ def decoding(path: str | Path) -> Iterator[None]:
 
 def _derived_of(contents: McapContents) -> Derived:
     path = contents.path
-    windows = _payloads(contents, WINDOWS_TOPIC, registry.WINDOW_STATS)
-    poses = _payloads(contents, POSE_TOPIC, registry.POSE_STAMPED)
-    hists = _payloads(contents, HISTOGRAMS_TOPIC, registry.HISTOGRAM_SET)
+    windows = channel_payloads(contents, WINDOWS_TOPIC, registry.WINDOW_STATS)
+    poses = channel_payloads(contents, POSE_TOPIC, registry.POSE_STAMPED)
+    hists = channel_payloads(contents, HISTOGRAMS_TOPIC, registry.HISTOGRAM_SET)
     if windows is None or poses is None or hists is None:
         if SKELETON_TOPIC in contents.channels:  # the take itself, given where its derived file goes
             made = derived_path_for(path)
@@ -177,14 +180,14 @@ def _derived_of(contents: McapContents) -> Derived:
     pose = codec.decode_pose_series(poses)
     if not poses:
         pose = PoseSeries(pose.stamp_ns, pose.position, pose.quat_xyzw, ROBOT_FRAME)
-    js = _payloads(contents, JOINT_STATES_TOPIC, registry.JOINT_STATE)
-    st = _payloads(contents, IK_STATUS_TOPIC, registry.IK_STATUS)
+    js = channel_payloads(contents, JOINT_STATES_TOPIC, registry.JOINT_STATE)
+    st = channel_payloads(contents, IK_STATUS_TOPIC, registry.IK_STATUS)
     plans = _per_plan(contents, "", registry.JOINT_TRAJECTORY, decode_plan)
     paths = _per_plan(contents, PATH_SUFFIX, registry.PATH, decode_path)
     status = _per_plan(contents, STATUS_SUFFIX, registry.DMP_PLAN_STATUS, decode_plan_status)
     models = {}
     for topic in (MODEL_TOPIC, CARTESIAN_MODEL_TOPIC):
-        payloads = _payloads(contents, topic, registry.DMP_MODEL)
+        payloads = channel_payloads(contents, topic, registry.DMP_MODEL)
         models[topic] = decode_model(payloads[0], path, topic) if payloads else None
     derived = Derived(
         windows=decode_windows(windows),
@@ -204,9 +207,9 @@ def _derived_of(contents: McapContents) -> Derived:
     return derived
 
 
-def _per_plan(contents: McapContents, suffix: str, typename: str, decode) -> dict:
+def _per_plan(contents: McapContents, suffix: str, typename: str, decode: Callable[[bytes], _T]) -> dict[str, _T]:
     """NAME -> the decoded first message of every ``/dmp/plan/NAME{suffix}`` channel of ``typename``."""
-    out = {}
+    out: dict[str, _T] = {}
     for topic, ch in sorted(contents.channels.items()):
         if not (topic.startswith(PLAN_PREFIX) and topic.endswith(suffix) and ch.typename == typename and ch.payloads):
             continue

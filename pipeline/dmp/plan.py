@@ -19,8 +19,9 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
+from typing import Any, Literal
 
 import numpy as np
 from scipy.spatial.transform import Rotation
@@ -45,6 +46,7 @@ from demoreel.schemas.arrays import PoseSeries
 from demoreel.schemas.errors import distinct
 
 AXES = {"n": 0, "o": 1, "a": 2}
+_IkMode = Literal["tracks", "sequential"]  # IkConfig.mode
 
 
 @dataclass(frozen=True)
@@ -95,20 +97,32 @@ class Planner:
     @functools.cached_property
     def cartesian_reproduction(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, cartesian.Schedules]:
         """(time, hand position (M, 3), hand rotation (M, 3, 3), schedules) of the endpoint DMP."""
+        if self.cartesian_model is None:
+            raise ValueError("a cartesian plan needs the endpoint DMP")
         t, p, R = cartesian.reproduction(self.cartesian_model, self.start_rotation)
         return t, p, R, cartesian.schedules(t, p, R)
 
     def targets(self, query: PlanQuery) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(start position, start hand rotation, goal position, goal hand rotation) of a query."""
-        turn = np.zeros(3)
-        turn[AXES[query.goal_rotate_axis]] = np.radians(query.goal_rotate_deg)
-        goal_rotation = self.goal_rotation @ Rotation.from_rotvec(turn).as_matrix()
-        return (
-            self.start_position_m + np.asarray(query.start_offset_m),
-            self.start_rotation,
-            self.goal_position_m + np.asarray(query.goal_offset_m),
-            goal_rotation,
+        return moved_endpoints(
+            self.start_position_m, self.start_rotation, self.goal_position_m, self.goal_rotation, query
         )
+
+
+def moved_endpoints(
+    start_m: np.ndarray, start_rotation: np.ndarray, goal_m: np.ndarray, goal_rotation: np.ndarray, query: PlanQuery
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """A query's start and goal poses: positions (3,) moved by its offsets, the goal's hand
+    rotation (3, 3) turned about its own axis; (start position, start rotation, goal position,
+    goal rotation)."""
+    turn = np.zeros(3)
+    turn[AXES[query.goal_rotate_axis]] = np.radians(query.goal_rotate_deg)
+    return (
+        start_m + np.asarray(query.start_offset_m),
+        start_rotation,
+        goal_m + np.asarray(query.goal_offset_m),
+        goal_rotation @ Rotation.from_rotvec(turn).as_matrix(),
+    )
 
 
 @dataclass(frozen=True)
@@ -125,7 +139,7 @@ def _quat(rotation: np.ndarray) -> np.ndarray:
     return Rotation.from_matrix(np.reshape(rotation, (-1, 3, 3))).as_quat()
 
 
-def plan_ik_config(ik: IkConfig, mode: str) -> IkConfig:
+def plan_ik_config(ik: IkConfig, mode: _IkMode) -> IkConfig:
     """The IK stage's config (tip, tool rotation, tolerances, iterations) in ``mode``."""
     return dataclasses.replace(ik, mode=mode)
 
@@ -152,7 +166,7 @@ def plan_batch(items: Sequence[tuple[Planner, PlanQuery, str]]) -> list[PlanOutc
     return [_finish(job) for job in jobs]
 
 
-def _solve(requests: list[tuple[_Job, object, tuple[np.ndarray, np.ndarray], np.ndarray]], mode: str) -> None:
+def _solve(requests: list[tuple[_Job, object, tuple[np.ndarray, np.ndarray], np.ndarray]], mode: _IkMode) -> None:
     """Solve ``(job, key, (positions, hand rotations), seed)`` requests, one batch per IK config;
     each result lands in ``job.results[key]``. ``mode`` ``tracks``: the multi-start's solution
     nearest the seed; ``sequential``: a chain from the seed."""
@@ -168,7 +182,7 @@ def _solve(requests: list[tuple[_Job, object, tuple[np.ndarray, np.ndarray], np.
             job.results[key] = result
 
 
-def _endpoint_requests(job: _Job):
+def _endpoint_requests(job: _Job) -> Iterator[tuple[str, tuple[np.ndarray, np.ndarray], np.ndarray]]:
     """(name, (position, hand rotation), seed) of the endpoints a query moves: ``start`` seeded
     with the demonstration's first joints, ``goal`` with its last."""
     q = job.query
@@ -194,6 +208,7 @@ def _path_request(job: _Job) -> tuple[tuple[np.ndarray, np.ndarray], np.ndarray]
     configurations (independent multi-starts jumped between branches)."""
     p, q = job.planner, job.query
     t, pos, rot, sched = p.cartesian_reproduction
+    assert p.cartesian_model is not None  # cartesian_reproduction needs it
     job.knots = cartesian.knot_indices(len(t), p.cartesian_model.dt_s, p.config.ik_step_s)
     turn = np.zeros((1, 3))
     turn[0, AXES[q.goal_rotate_axis]] = np.radians(q.goal_rotate_deg)
@@ -215,7 +230,7 @@ def _sub(sched: cartesian.Schedules, idx: np.ndarray) -> cartesian.Schedules:
     )
 
 
-def _status(job: _Job, status: str, **kw) -> PlanStatus:
+def _status(job: _Job, status: str, **kw: Any) -> PlanStatus:
     q = job.query
     return PlanStatus(
         name=q.name,
@@ -239,6 +254,7 @@ def _ik_failure(job: _Job) -> PlanOutcome | None:
         i = int(np.flatnonzero(~r.success)[0])
         end, reason = name, str(r.reason[i])
         if name == "path":
+            assert job.knots is not None  # set with the path's request
             t = job.planner.cartesian_reproduction[0][job.knots[i]]
             end = "start" if i == 0 else "goal" if i == len(r.success) - 1 else "path"
             detail = f"IK failed on the {end} pose at {t:.2f} s ({reason}); {int((~r.success).sum())} of {len(r.success)} path poses failed"
@@ -261,26 +277,44 @@ def _finish(job: _Job) -> PlanOutcome:
         t, position, velocity = _grid(_joint_rollout(job))
         reference = p.joint_reference
     plan = JointPlan(p.model.stamp_ns, p.model.names, t, np.ascontiguousarray(position), np.ascontiguousarray(velocity))
-    tip_p, tip_R = kinematics.forward_kinematics(p.chain, plan.positions)
-    path = PoseSeries(p.model.stamp_ns + np.round(t * 1e9).astype(np.int64), tip_p, _quat(tip_R), ROBOT_FRAME)
     _, _, goal_p, goal_R = p.targets(q)
-    pos_err, ang_err = kinematics.pose_residuals(tip_p[-1:], tip_R[-1:], goal_p[None], (goal_R @ p.tool)[None])
+    path, status, fields = measured(plan, p.chain, goal_p, goal_R @ p.tool, reference, joint_mse(plan, p.demo))
+    return PlanOutcome(plan, path, _status(job, status, **fields))
+
+
+def measured(
+    plan: JointPlan,
+    chain: kinematics.SerialChain,
+    goal_m: np.ndarray,
+    goal_tip_rotation: np.ndarray,
+    reference: np.ndarray,
+    joint_mse_rad2: float,
+) -> tuple[PoseSeries, str, dict]:
+    """A planned trajectory's endpoint path (stamped from ``plan.stamp_ns``), its status (``ok``
+    or ``limits-violated``) and the :class:`PlanStatus` fields that measure it: the final error
+    against the goal (position (3,), tip rotation (3, 3)), the largest joint speed, the
+    early-turn measure against ``reference`` (M, 3, 3) tip rotations, the velocity jumps and
+    the first limit violation; ``joint_mse_rad2`` as the caller measured it. A DMP plan's and
+    a task plan's alike."""
+    t = plan.time_from_start_s
+    velocity = np.zeros_like(plan.positions) if plan.velocities is None else plan.velocities
+    tip_p, tip_R = kinematics.forward_kinematics(chain, plan.positions)
+    path = PoseSeries(plan.stamp_ns + np.round(t * 1e9).astype(np.int64), tip_p, _quat(tip_R), ROBOT_FRAME)
+    pos_err, ang_err = kinematics.pose_residuals(tip_p[-1:], tip_R[-1:], goal_m[None], goal_tip_rotation[None])
     turn = early_turn(t, tip_p, tip_R, reference)
-    speed = np.abs(plan.velocities)
-    metrics = dict(
-        joint_mse_rad2=joint_mse(plan, p.demo),
+    speed = np.abs(velocity)
+    fields = dict(
+        joint_mse_rad2=joint_mse_rad2,
         final_position_error_m=float(pos_err[0]),
         final_orientation_error_deg=float(ang_err[0]),
         max_joint_speed_rad_s=float(speed.max()),
         translation_done_s=turn.translation_done_s,
         rho=turn.rho,
         rho_relative=turn.rho_relative,
-        max_velocity_jump_fraction=velocity_jump(plan.velocities) / max(float(speed.max()), 1e-12),
+        max_velocity_jump_fraction=velocity_jump(velocity) / max(float(speed.max()), 1e-12),
     )
-    v = first_violation(plan, p.chain)
-    if v is None:
-        return PlanOutcome(plan, path, _status(job, PLAN_OK, **metrics))
-    return PlanOutcome(plan, path, _status(job, PLAN_LIMITS_VIOLATED, **v, **metrics))
+    v = first_violation(plan, chain)
+    return path, (PLAN_OK if v is None else PLAN_LIMITS_VIOLATED), {**fields, **(v or {})}
 
 
 def velocity_jump(velocity: np.ndarray) -> float:
@@ -297,12 +331,16 @@ def velocity_jump(velocity: np.ndarray) -> float:
 def joint_mse(plan: JointPlan, demo: Demonstration) -> float:
     """Squared joint difference between a plan and the demonstration at its measured samples,
     mean over samples and joints, rad^2 (:func:`~demoreel.pipeline.dmp.learn.measured_mse`)."""
+    if plan.velocities is None:
+        raise ValueError("the joint MSE needs the plan's velocities")
     return measured_mse(plan.time_from_start_s, plan.positions, plan.velocities, demo)
 
 
 def first_violation(plan: JointPlan, chain: kinematics.SerialChain, tolerance: float = 1e-9) -> dict | None:
     """The earliest sample where a joint leaves its URDF position or velocity limit, as
     :class:`PlanStatus` fields (``violated_*`` and ``detail``), or None."""
+    if plan.velocities is None:
+        raise ValueError("the velocity limits need the plan's velocities")
     q, qd, t = plan.positions, plan.velocities, plan.time_from_start_s
     lo, hi, vmax = chain.limits_rad[:, 0], chain.limits_rad[:, 1], chain.velocity_limits_rad_s
     checks = (
@@ -311,12 +349,12 @@ def first_violation(plan: JointPlan, chain: kinematics.SerialChain, tolerance: f
         ("velocity", np.abs(qd) > vmax + tolerance, np.copysign(vmax, qd), qd),
     )
     first: tuple[str, int, int, float, float] | None = None
-    for kind, bad, limit, value in checks:
+    for kind, bad, limits, values in checks:
         rows = np.flatnonzero(bad.any(axis=1))
         if len(rows) and (first is None or rows[0] < first[1]):
             k = rows[0]
             j = int(np.flatnonzero(bad[k])[0])
-            first = (kind, k, j, float(value[k, j]), float(np.broadcast_to(limit, q.shape)[k, j]))
+            first = (kind, k, j, float(values[k, j]), float(np.broadcast_to(limits, q.shape)[k, j]))
     if first is None:
         return None
     kind, k, j, found, bound = first

@@ -16,9 +16,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from demoreel.pipeline.config import REPRODUCE, PipelineConfig, PlanQuery, config_from_dict
+from demoreel.pipeline.config import REPRODUCE, PipelineConfig, PlanQuery, config_from_dict, section_from_dict
 from demoreel.pipeline.contents import SOURCE_BUILTIN, SOURCE_COMMAND, SOURCE_CONFIG, Derived, PlanStatus
 from demoreel.pipeline.derived.provenance import provenance_config
+from demoreel.pipeline.derived.topics import CARTESIAN_MODEL_TOPIC, PLAN_PREFIX, STATUS_SUFFIX
 from demoreel.pipeline.dmp.cartesian import learn_cartesian
 from demoreel.pipeline.dmp.learn import DemonstrationError, DmpStats, joint_demonstration, learn_joints
 from demoreel.pipeline.dmp.plan import PlanOutcome, plan_batch, planner_of
@@ -43,6 +44,8 @@ def reproduce_query() -> PlanQuery:
 
 def learn_take(derived: Derived, config: PipelineConfig, label: str) -> tuple[Derived, DmpStats]:
     """``derived`` with its joint and endpoint DMPs; ``DemonstrationError`` without two solved poses."""
+    if derived.ik_joint_states is None:
+        raise DemonstrationError("no IK joints: a DMP needs at least two solved poses")
     chain = kinematics.baxter_right_arm(config.ik.tip)
     model, _, stats = learn_joints(
         derived.ik_joint_states, derived.ik_status, derived.windows, config.dmp, chain.limits_rad, label
@@ -59,8 +62,11 @@ def add_plans(
     the same name is replaced), all IK in one batch. ``derived`` must have its DMP models."""
     jobs = []
     for derived, queries in items:
-        demo = joint_demonstration(derived.ik_joint_states, derived.ik_status, derived.windows)
-        planner = planner_of(derived.dmp_model, derived.dmp_cartesian, demo, derived.pose, config.ik, config.dmp)
+        model, joints = derived.dmp_model, derived.ik_joint_states
+        if model is None or joints is None:
+            raise ValueError("no DMP model in the derived data (require_models)")
+        demo = joint_demonstration(joints, derived.ik_status, derived.windows)
+        planner = planner_of(model, derived.dmp_cartesian, demo, derived.pose, config.ik, config.dmp)
         jobs += [(planner, q, source) for q, source in queries]
     outcomes = iter(plan_batch(jobs))
     return [_with(derived, [next(outcomes) for _ in queries]) for derived, queries in items]
@@ -75,10 +81,12 @@ def _with(derived: Derived, outcomes: list[PlanOutcome]) -> Derived:
     for o in outcomes:
         name = o.status.name
         status[name] = o.status
-        for table, value in ((plans, o.plan), (paths, o.path)):
-            table.pop(name, None)
-            if value is not None:
-                table[name] = value
+        plans.pop(name, None)
+        paths.pop(name, None)
+        if o.plan is not None:
+            plans[name] = o.plan
+        if o.path is not None:
+            paths[name] = o.path
     return dataclasses.replace(derived, dmp_plans=plans or None, dmp_plan_paths=paths or None, dmp_plan_status=status)
 
 
@@ -111,13 +119,25 @@ def run_dmp(
     ]
 
 
-def recorded_queries(status: dict[str, PlanStatus] | None) -> list[PlanQuery]:
-    """The queries ``demoreel plan`` recorded (source ``command``), to plan again."""
+def recorded_queries(status: dict[str, PlanStatus] | None, where: str = "<derived file>") -> list[PlanQuery]:
+    """The queries ``demoreel plan`` recorded (source ``command``), to plan again, checked like a
+    ``[[dmp.plan]]`` table: ``InputError`` at ``where`` naming the status channel of one that is
+    not a query (a file written by others)."""
     return [
-        PlanQuery(
-            s.name, tuple(s.start_offset_m), tuple(s.goal_offset_m), s.goal_rotate_axis, s.goal_rotate_deg, s.mode
+        section_from_dict(
+            PlanQuery,
+            {
+                "name": s.name,
+                "start_offset_m": s.start_offset_m,
+                "goal_offset_m": s.goal_offset_m,
+                "goal_rotate_axis": s.goal_rotate_axis,
+                "goal_rotate_deg": s.goal_rotate_deg,
+                "mode": s.mode,
+            },
+            where,
+            PLAN_PREFIX + name + STATUS_SUFFIX,
         )
-        for s in (status or {}).values()
+        for name, s in (status or {}).items()
         if s.source == SOURCE_COMMAND
     ]
 
@@ -127,22 +147,27 @@ def derived_config(derived: Derived) -> PipelineConfig:
     return config_from_dict(provenance_config(derived), f"{derived.path}:provenance")
 
 
-def require_models(derived: Derived) -> None:
-    """``InputError`` unless the derived file has the DMP stage's output, saying what happened
-    when it was made: its IK did not run, solved too few poses (how many), or the stage was off."""
-    if derived.dmp_model is not None and derived.ik_joint_states is not None:
-        return
+def _why_no_model(derived: Derived) -> str:
+    """What happened when ``derived`` was made without a DMP model: its IK did not run, solved
+    too few poses (how many), or the stage was off."""
     path, st = derived.path or "", derived.ik_status
     solved = 0 if st is None else int(np.count_nonzero(st.success))
     if st is None:
-        why = "its [ik] stage did not run, and a DMP learns from the IK joints"
-    elif solved < 2:
-        why = (
+        return "its [ik] stage did not run, and a DMP learns from the IK joints"
+    if solved < 2:
+        return (
             f"its IK solved {solved} of {len(st.success)} poses, and a DMP needs at least two "
             f"(are the [clean] offsets right for this take? `demoreel config show {path}`)"
         )
-    elif (dmp := provenance_config(derived).get("dmp")) and isinstance(dmp, dict) and dmp.get("enabled") is False:
-        why = "its [dmp] stage was off ([dmp] enabled = false)"
-    else:
-        why = "process the take again"
-    raise InputError(path, "/dmp/model", f"no DMP model: {why}")
+    if (dmp := provenance_config(derived).get("dmp")) and isinstance(dmp, dict) and dmp.get("enabled") is False:
+        return "its [dmp] stage was off ([dmp] enabled = false)"
+    return "process the take again"
+
+
+def require_models(derived: Derived, *, cartesian: bool = False) -> None:
+    """``InputError`` unless the derived file has the DMP stage's output (and, for ``cartesian``
+    plans, its endpoint DMP), saying what happened when it was made (:func:`_why_no_model`)."""
+    if derived.dmp_model is None or derived.ik_joint_states is None:
+        raise InputError(derived.path or "", "/dmp/model", f"no DMP model: {_why_no_model(derived)}")
+    if cartesian and derived.dmp_cartesian is None:
+        raise InputError(derived.path or "", CARTESIAN_MODEL_TOPIC, "no endpoint DMP: a cartesian plan needs it")
