@@ -17,7 +17,7 @@ take nothing. One worker thread takes the frames off the queue and, for each:
 
 Everything goes to a :class:`Sink` (the Rerun recording of :mod:`demoreel.replay.rerun.live`,
 with the entity paths, timelines and blueprint of ``demoreel view``). This module imports
-neither rerun nor torch.
+no rerun.
 """
 
 from __future__ import annotations

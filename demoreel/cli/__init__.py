@@ -8,9 +8,9 @@ command, so ``--help`` and light commands (``info``, ``inspect``) never pay for 
 - :mod:`~demoreel.cli.synth`, :mod:`~demoreel.cli.import_`, :mod:`~demoreel.cli.record`,
   :mod:`~demoreel.cli.stream_synth`, :mod:`~demoreel.cli.recover`, :mod:`~demoreel.cli.info`:
   takes
-- :mod:`~demoreel.cli.process`, :mod:`~demoreel.cli.plan`, :mod:`~demoreel.cli.experiments`,
-  :mod:`~demoreel.cli.export`, :mod:`~demoreel.cli.reprocess`, :mod:`~demoreel.cli.learn`: derived
-  files, archives and tasks
+- :mod:`~demoreel.cli.process`, :mod:`~demoreel.cli.config`, :mod:`~demoreel.cli.plan`,
+  :mod:`~demoreel.cli.experiments`, :mod:`~demoreel.cli.export`, :mod:`~demoreel.cli.reprocess`,
+  :mod:`~demoreel.cli.learn`: derived files, archives and tasks
 - :mod:`~demoreel.cli.view`, :mod:`~demoreel.cli.inspect`, :mod:`~demoreel.cli.report`: replay
 - :mod:`~demoreel.cli.options` what several subcommands share: option types, the config and
   metadata options, the progress bar
@@ -19,9 +19,15 @@ command, so ``--help`` and light commands (``info``, ``inspect``) never pay for 
 
 from __future__ import annotations
 
+import contextlib
 import importlib
 import importlib.util
+import logging
+import os
+import warnings
+from collections.abc import Iterator
 from dataclasses import dataclass
+from typing import TextIO
 
 import click
 
@@ -71,6 +77,7 @@ COMMANDS = {
         "right-arm IK for every pose: /ik/joint_states, /ik/status ([ik] in the config), then learn DMPs and plan: "
         "/dmp/model, /dmp/plan/NAME ([dmp]).",
     ),
+    "config": Entry("demoreel.cli.config:config", "The stage config: the one a take gets, and the presets."),
     "plan": Entry(
         "demoreel.cli.plan:plan",
         "Plan a new start and goal from DERIVED's DMP and add it to DERIVED (rewritten atomically): "
@@ -144,10 +151,47 @@ def cli() -> None:
     """Record, clean, retarget (Baxter IK), learn (DMP) and replay arm demonstrations."""
 
 
+# The logger a library warning goes to; DEMOREEL_DEBUG=1 prints its lines on stderr.
+LOG = logging.getLogger("demoreel")
+
+
+@contextlib.contextmanager
+def warnings_as_debug_lines() -> Iterator[None]:
+    """Inside the block a warning a library raises (numpy, pandas, ...) is a debug line of
+    :data:`LOG`, not text printed beside the command's own output or its one error line; the
+    causes the commands know of are checked before they arise (a value float32 cannot hold)."""
+
+    def log(
+        message: Warning | str,
+        category: type[Warning],
+        filename: str,
+        lineno: int,
+        file: TextIO | None = None,
+        line: str | None = None,
+    ) -> None:
+        LOG.debug("%s:%s: %s: %s", filename, lineno, category.__name__, message)
+
+    if os.environ.get("DEMOREEL_DEBUG") and not LOG.handlers:
+        handler = logging.StreamHandler()
+        handler.setFormatter(logging.Formatter("demoreel debug: %(message)s"))
+        LOG.addHandler(handler)
+        LOG.setLevel(logging.DEBUG)
+    with warnings.catch_warnings():
+        warnings.simplefilter("default")  # each warning once per place, as Python shows them
+        warnings.showwarning = log
+        yield
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point: bad input, a bad option and a failed write (a full disk, a read-only
-    folder) are each one ``demoreel:`` line on stderr and exit status 2, never a traceback."""
+    folder) are each one ``demoreel:`` line on stderr and exit status 2, never a traceback;
+    a library's warning is a debug line (:func:`warnings_as_debug_lines`), never printed."""
     one_thread_environ()  # before a command imports numpy
+    with warnings_as_debug_lines():
+        return _main(argv)
+
+
+def _main(argv: list[str] | None) -> int:
     try:
         # without standalone mode click returns a command's `Exit(code)` instead of raising it
         status = cli.main(args=argv, prog_name="demoreel", standalone_mode=False)

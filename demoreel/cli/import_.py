@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from demoreel.cli.options import Bounded, meta_options
+from demoreel.cli.options import Bounded, echo_json, meta_options
 
 
 @click.command("import")
@@ -42,6 +42,7 @@ from demoreel.cli.options import Bounded, meta_options
     help="BVH: metres per file unit (0.01 for centimetres); from the map or guessed when not given",
 )
 @meta_options
+@click.option("--json", "as_json", is_flag=True, help="print what was written as JSON")
 def import_(
     file: Path,
     out: Path,
@@ -53,10 +54,11 @@ def import_(
     label: str | None,
     take_no: int | None,
     notes: str | None,
+    as_json: bool,
 ) -> None:
     """Import a Kinect CSV, NTU RGB+D .skeleton or BVH FILE as a take."""
     from demoreel.recorder.importers import bvh
-    from demoreel.recorder.importers.formats import import_take
+    from demoreel.recorder.importers.formats import guess_format, import_take
 
     bvh_map = None
     if map_name is not None:
@@ -66,6 +68,7 @@ def import_(
             bvh_map = bvh.load_map(map_name)
         else:
             raise click.UsageError(f"--map {map_name!r}: one of {', '.join(bvh.MAPS)} or a FILE.toml")
+    fmt = fmt or guess_format(file)
     path, frames = import_take(
         file,
         out,
@@ -80,4 +83,8 @@ def import_(
     )
     span = (frames.stamp_ns[-1] - frames.stamp_ns[0]) / 1e9
     tracked = int((frames.tracking_state != 0).any(axis=0).sum())
-    click.echo(f"{path}: {len(frames)} frames, {span:.2f} s, {tracked} joints with data")
+    if as_json:
+        doc = {"take": str(path), "source": str(file), "format": fmt, "frames": len(frames), "duration_s": span}
+        echo_json({**doc, "joints_with_data": tracked})
+    else:
+        click.echo(f"{path}: {len(frames)} frames, {span:.2f} s, {tracked} joints with data")

@@ -4,15 +4,13 @@ joint trajectories, every take's verdict), and the held-out evaluation; a thin l
 
 from __future__ import annotations
 
-import json
 import math
-import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import click
 
-from demoreel.cli.options import MAX_BATCH, Bounded, config_options, progress_bar
+from demoreel.cli.options import MAX_BATCH, Bounded, config_options, echo_json, progress_bar
 
 if TYPE_CHECKING:
     from demoreel.pipeline.archive.learn import LearnRun
@@ -134,6 +132,7 @@ def learn(
     out: Path,
     config_path: Path | None,
     preset: str | None,
+    overrides: tuple[str, ...],
     workers: int | None,
     scheduler: str | None,
     out_dir: Path | None,
@@ -151,11 +150,12 @@ def learn(
     from rich.console import Console
 
     from demoreel.pipeline.archive.learn import learn_archive
-    from demoreel.pipeline.config import load_config
+    from demoreel.pipeline.config import ConfigRequest, resolve_config
 
     if workers is not None and scheduler is not None:
         raise click.UsageError("--workers is for the local pool; a cluster's workers are its own")
-    config = load_config(config_path, preset)
+    # one config for every take of the task: the command line's (with --set), else the defaults
+    config = resolve_config(ConfigRequest.of(config_path, preset, overrides)).config
     err = Console(stderr=True)
     with progress_bar("learn", err) as bar:
         task = bar.add_task("takes", total=None)
@@ -174,8 +174,7 @@ def learn(
             on_rows=lambda rows, total: bar.update(task, total=total, advance=len(rows)),
         )
     if as_json:
-        json.dump(learn_json(run), sys.stdout, indent=2, allow_nan=False)
-        sys.stdout.write("\n")
+        echo_json(learn_json(run))
     else:
         for line in learn_lines(run):
             click.echo(line)

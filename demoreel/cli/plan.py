@@ -3,14 +3,13 @@ file's ProMP (conditioned on them and on via-points), and added to the file."""
 
 from __future__ import annotations
 
-import json
 import math
-import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import click
 
+from demoreel.cli.options import echo_json, status_spinner
 from demoreel.cli.text import status_line
 from demoreel.pipeline.config import PLAN_MODES, REPRODUCE, PlanQuery, section_from_dict
 from demoreel.schemas.errors import InputError
@@ -107,6 +106,8 @@ def plan(
     DERIVED may be a task file (`demoreel learn`): the task's distribution is conditioned on
     the new start and goal joints (and the --via points) and the conditioned mean, its band,
     path and status go into the task file as /task/plan/NAME."""
+    from rich.console import Console
+
     from demoreel.pipeline.contents import SOURCE_COMMAND
     from demoreel.pipeline.derived.file import read_derived, write_derived
     from demoreel.pipeline.dmp.experiments import status_json
@@ -122,21 +123,24 @@ def plan(
         return
     if via:
         raise click.BadParameter("via-points are for task files (demoreel learn)", param_hint="--via")
-    check_output(derived, DERIVED, replace=True, hint="give a derived file")
-    d = read_derived(derived)
-    require_models(d, cartesian=query.mode == "cartesian")
-    config = derived_config(d)
-    if name == REPRODUCE or name in {q.name for q in config.dmp.plan}:
-        raise click.BadParameter(
-            f"plan {name!r} comes from the config ([[dmp.plan]] or always planned)", param_hint="--name"
-        )
-    (new,) = add_plans([(d, [(query, SOURCE_COMMAND)])], config)
-    write_derived(derived, new)
+    with status_spinner("plan", Console(stderr=True)) as spinner:
+        task = spinner.add_task(f"reading {derived}")
+        d = read_derived(derived)  # first: a take given here is told to give its derived file
+        check_output(derived, DERIVED, replace=True, hint="give a derived file")
+        require_models(d, cartesian=query.mode == "cartesian")
+        config = derived_config(d)
+        if name == REPRODUCE or name in {q.name for q in config.dmp.plan}:
+            raise click.BadParameter(
+                f"plan {name!r} comes from the config ([[dmp.plan]] or always planned)", param_hint="--name"
+            )
+        spinner.update(task, description=f"{name}: planning ({mode} mode), the IK of its poses")
+        (new,) = add_plans([(d, [(query, SOURCE_COMMAND)])], config)
+        spinner.update(task, description=f"writing {derived}")
+        write_derived(derived, new)
     assert new.dmp_plan_status is not None  # add_plans recorded the plan's status
     st = new.dmp_plan_status[name]
     if as_json:
-        json.dump(status_json(st), sys.stdout, indent=2)
-        sys.stdout.write("\n")
+        echo_json(status_json(st))
     else:
         click.echo(status_line(st))
         click.echo(f"wrote {derived}")
@@ -167,8 +171,7 @@ def _plan_task(path: Path, query: PlanQuery, vias: tuple, as_json: bool) -> None
     (planned,) = plan_task(task, [(query, vias, SOURCE_COMMAND)], config.ik, config.dmp, config.task)
     write_task(path, with_plans(task, [planned]))
     if as_json:
-        json.dump(status_json(planned.status), sys.stdout, indent=2)
-        sys.stdout.write("\n")
+        echo_json(status_json(planned.status))
     else:
         click.echo(status_line(planned.status))
         click.echo(f"wrote {path}")

@@ -10,13 +10,13 @@ from typing import TYPE_CHECKING
 
 import click
 
-from demoreel.cli.options import Address, Bounded, config_options, meta_options
+from demoreel.cli.options import Address, Bounded, config_options, echo_json, meta_options, note, status_spinner
 
 if TYPE_CHECKING:
     from collections.abc import Callable
 
     from demoreel.pipeline.config import PipelineConfig
-    from demoreel.recorder.live import Received
+    from demoreel.recorder.live import LiveStatus, Received, RecordStats, SessionStats
     from demoreel.replay.live import LiveView
 
 # Seconds a take's live view may take to show its last data once the take is safe on disk.
@@ -85,6 +85,7 @@ CLOSE_S = 5.0
 @click.option(
     "--first", type=Bounded(1, 9999, kind=int), default=1, show_default=True, help="number of the first episode"
 )
+@click.option("--json", "as_json", is_flag=True, help="print what was recorded as JSON (stdout) at the end")
 @config_options
 @meta_options
 def record(
@@ -100,8 +101,10 @@ def record(
     episode_s: float,
     reset_s: float,
     first: int,
+    as_json: bool,
     config_path: Path | None,
     preset: str | None,
+    overrides: tuple[str, ...],
     subject: str | None,
     label: str | None,
     take_no: int | None,
@@ -113,6 +116,10 @@ def record(
     and Baxter's arm on its IK are shown live in Rerun (what `demoreel view` shows later).
     With --episodes, one take per episode; keys on the terminal: n (or Enter, right) ends
     the episode, r (or left) records the last one again, q (or Esc) stops.
+
+    On a terminal a status line shows the frames received, the frame rate, the share with the
+    right hand tracked and the drops, updated twice a second; elsewhere (a log) only the
+    start and end lines are written.
     """
     import signal
 
@@ -133,18 +140,19 @@ def record(
         part = out.with_name(out.name + ".part")
         check_output(out, TAKE)
         # a .part is what a killed recording left: its frames are only safe once recovered
-        check_output(part, TAKE, hint=f"run `demoreel recover {part}` on it first")
+        check_output(part, TAKE, hint=f"make it a take first: `demoreel recover {part} -o {out}`")
     stop: list[int] = []
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda signum, frame: stop.append(signum))
 
-    watch = _watcher(modes[0] if modes else None, connect_url, viewer_port, web_port, config_path, preset)
+    request = (config_path, preset, overrides)
+    watch = _watcher(modes[0] if modes else None, connect_url, viewer_port, web_port, request, label)
     try:
         if episodes is None:
-            _one_take(address, out, meta, max_jump_s, watch, stop)
+            _one_take(address, out, meta, max_jump_s, watch, stop, as_json)
         else:
             out.mkdir(parents=True, exist_ok=True)
-            _episodes(address, out, meta, max_jump_s, watch, stop, episodes, episode_s, reset_s, first)
+            _episodes(address, out, meta, max_jump_s, watch, stop, episodes, episode_s, reset_s, first, as_json)
     finally:
         if watch is not None:
             watch.close()
@@ -197,16 +205,19 @@ def _watcher(
     url: str | None,
     viewer_port: int,
     web_port: int,
-    config_path: Path | None,
-    preset: str | None,
+    request: tuple[Path | None, str | None, tuple[str, ...]],
+    label: str | None,
 ) -> _Watch | None:
+    """The live view of ``mode``, its config the one a take of ``label`` gets from ``request``
+    (``--config``, ``--preset``, ``--set``: :func:`~demoreel.pipeline.config.resolve_config`)."""
+    config_path, preset, overrides = request
     if mode is None:
-        if config_path is not None or preset is not None:
+        if config_path is not None or preset is not None or overrides:
             raise click.UsageError(
-                "--config and --preset set the live view's cleaning and IK: add --view, --connect or --web"
+                "--config, --preset and --set set the live view's cleaning and IK: add --view, --connect or --web"
             )
         return None
-    from demoreel.pipeline.config import load_config
+    from demoreel.pipeline.config import ConfigRequest, resolve_config
 
     if mode == "--connect" and not (
         url is not None
@@ -214,32 +225,66 @@ def _watcher(
         and url.rstrip("/").endswith("/proxy")
     ):
         raise click.UsageError(f"--connect {url!r}: expected rerun+http://HOST:PORT/proxy")
-    return _Watch(mode, url, viewer_port, web_port, load_config(config_path, preset))
+    config = resolve_config(ConfigRequest.of(config_path, preset, overrides), label=label or "")
+    return _Watch(mode, url, viewer_port, web_port, config.config)
+
+
+def _take_json(stats: RecordStats) -> dict:
+    """What ``--json`` prints of one take."""
+    return {
+        "take": str(stats.path),
+        "frames": stats.frames,
+        "duration_s": stats.span_s,
+        "tracked_fraction": stats.tracked_fraction,
+        "dropped": {
+            "malformed": stats.malformed,
+            "out_of_order": stats.out_of_order,
+            "time_jump": stats.time_jump,
+            "late_hello": stats.late_hello,
+        },
+        "reasons": dict(stats.reasons),
+    }
 
 
 def _one_take(
-    address: tuple[str, int], out: Path, meta: dict, max_jump_s: float, watch: _Watch | None, stop: list
+    address: tuple[str, int],
+    out: Path,
+    meta: dict,
+    max_jump_s: float,
+    watch: _Watch | None,
+    stop: list,
+    as_json: bool = False,
 ) -> None:
+    from rich.console import Console
+
     from demoreel.recorder.live import record_udp
 
     host, port = address
     part = out.with_name(out.name + ".part")
     on_frame = watch.start(out) if watch is not None else None
+    with status_spinner("recording", Console(stderr=True)) as spinner:
+        task = spinner.add_task("waiting for the first frame")
 
-    def listening(bound: tuple[str, int]) -> None:
-        _say(f"listening on {bound[0]}:{bound[1]}, writing {part}")
+        def listening(bound: tuple[str, int]) -> None:
+            note(spinner.console, f"demoreel record: listening on {bound[0]}:{bound[1]}, writing {part}")
 
-    stats = record_udp(
-        host,
-        port,
-        out,
-        meta,
-        should_stop=lambda: bool(stop),
-        on_listening=listening,
-        max_jump_s=max_jump_s,
-        on_frame=on_frame,
-    )
+        def status(now: LiveStatus) -> None:
+            spinner.update(task, description=now.line())
+
+        stats = record_udp(
+            host,
+            port,
+            out,
+            meta,
+            should_stop=lambda: bool(stop),
+            on_listening=listening,
+            max_jump_s=max_jump_s,
+            on_frame=on_frame,
+            on_status=status,
+        )
     _say(stats.summary())
+    if as_json:
+        echo_json(_take_json(stats))
 
 
 def _episodes(
@@ -253,6 +298,7 @@ def _episodes(
     episode_s: float,
     reset_s: float,
     first: int,
+    as_json: bool = False,
 ) -> None:
     from demoreel.recorder.live import EpisodeEvent, TerminalKeys, record_episodes
 
@@ -300,3 +346,14 @@ def _episodes(
     dropped = f"; {stats.between_episodes} frames between episodes not recorded" if stats.between_episodes else ""
     rejected = f", {len(stats.rejected)} moved to {out / '.rejected'}" if stats.rejected else ""
     _say(f"done: {len(stats.takes)} takes in {out}{rejected}{dropped}")
+    if as_json:
+        echo_json(_session_json(stats))
+
+
+def _session_json(stats: SessionStats) -> dict:
+    """What ``--json`` prints of a session of episodes."""
+    return {
+        "takes": [str(p) for p in stats.takes],
+        "rejected": [str(p) for p in stats.rejected],
+        "between_episodes": stats.between_episodes,
+    }

@@ -14,6 +14,8 @@ import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+import numpy as np
+
 from demoreel.pipeline.config import REPRODUCE, PipelineConfig, PlanQuery, config_of_provenance, section_from_dict
 from demoreel.pipeline.contents import SOURCE_BUILTIN, SOURCE_COMMAND, SOURCE_CONFIG, Derived, PlanStatus
 from demoreel.pipeline.derived.provenance import provenance_config
@@ -180,10 +182,27 @@ def derived_config(derived: Derived) -> PipelineConfig:
     return config_of_provenance(provenance_config(derived), f"{derived.path}:provenance")
 
 
+def _why_no_model(derived: Derived) -> str:
+    """What happened when ``derived`` was made without a DMP model: its IK did not run, solved
+    too few poses (how many), or the stage was off."""
+    path, st = derived.path or "", derived.ik_status
+    solved = 0 if st is None else int(np.count_nonzero(st.success))
+    if st is None:
+        return "its [ik] stage did not run, and a DMP learns from the IK joints"
+    if solved < 2:
+        return (
+            f"its IK solved {solved} of {len(st.success)} poses, and a DMP needs at least two "
+            f"(are the [clean] offsets right for this take? `demoreel config show {path}`)"
+        )
+    if (dmp := provenance_config(derived).get("dmp")) and isinstance(dmp, dict) and dmp.get("enabled") is False:
+        return "its [dmp] stage was off ([dmp] enabled = false)"
+    return "process the take again"
+
+
 def require_models(derived: Derived, *, cartesian: bool = False) -> None:
     """``InputError`` unless the derived file has the DMP stage's output (and, for ``cartesian``
-    plans, its endpoint DMP)."""
+    plans, its endpoint DMP), saying what happened when it was made (:func:`_why_no_model`)."""
     if derived.dmp_model is None or derived.ik_joint_states is None:
-        raise InputError(derived.path or "", "/dmp/model", "no DMP model: process the take with the [dmp] stage on")
+        raise InputError(derived.path or "", "/dmp/model", f"no DMP model: {_why_no_model(derived)}")
     if cartesian and derived.dmp_cartesian is None:
         raise InputError(derived.path or "", CARTESIAN_MODEL_TOPIC, "no endpoint DMP: a cartesian plan needs it")

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from collections.abc import Generator, Sequence
+from collections.abc import Callable, Generator, Sequence
 from dataclasses import dataclass
 from typing import cast
 
@@ -64,8 +64,13 @@ class IkStats:
     run: IkRunStats
 
 
-def drive(solvers: list[Generator[Request, Solved, IkResult]], descent: Descent) -> list[IkResult]:
-    """Run every take's solver to its end, all their pending requests in one row pool."""
+def drive(
+    solvers: list[Generator[Request, Solved, IkResult]],
+    descent: Descent,
+    on_solved: Callable[[int], None] | None = None,
+) -> list[IkResult]:
+    """Run every take's solver to its end, all their pending requests in one row pool;
+    ``on_solved(j)`` as take ``j``'s solver ends (takes end at different iterations)."""
     pool = descent.new_pool()
     results: list[IkResult | None] = [None] * len(solvers)
 
@@ -74,6 +79,8 @@ def drive(solvers: list[Generator[Request, Solved, IkResult]], descent: Descent)
             request = next(solvers[j]) if value is None else solvers[j].send(value)  # next: send(None)
         except StopIteration as stop:
             results[j] = stop.value
+            if on_solved is not None:
+                on_solved(j)
             return
         pool.add(j, request)
 
@@ -126,6 +133,7 @@ def solve_ik_batch(
     stamps_ns: Sequence[np.ndarray | None] | None = None,
     *,
     seeds_rad: Sequence[np.ndarray] | None = None,
+    on_solved: Callable[[int], None] | None = None,
 ) -> tuple[list[IkResult], list[IkStats]]:
     """:func:`solve_ik` for several takes at once, in one row pool.
 
@@ -133,7 +141,7 @@ def solve_ik_batch(
     one (7,) seed per take in place of ``config.first_seed`` (the DMP planner seeds a plan's
     start and goal with the demonstration's first and last joints). Each take is solved exactly
     as alone (its own random stream with the config's seed), and gets its own :class:`IkStats`;
-    their ``run`` is the whole batch's.
+    their ``run`` is the whole batch's. ``on_solved(i)`` is called as take ``i``'s solve ends.
     """
     t_cpu, t_wall = time.process_time(), time.perf_counter()
     descent = Descent(config)
@@ -154,7 +162,7 @@ def solve_ik_batch(
         if seeds_rad is not None:  # seven angles: clipped to the seven joints' (7, 2) limits
             seed = cast(_Seed, tuple(float(v) for v in np.clip(seeds_rad[i], *limits.T)))
         configs.append(config if seed is None else dataclasses.replace(config, first_seed=seed))
-    results = drive([solve_take(t, limits, c) for t, c in zip(takes, configs, strict=True)], descent)
+    results = drive([solve_take(t, limits, c) for t, c in zip(takes, configs, strict=True)], descent, on_solved)
     run = IkRunStats(
         cpu_s=time.process_time() - t_cpu,
         wall_s=time.perf_counter() - t_wall,

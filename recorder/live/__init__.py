@@ -10,7 +10,7 @@
 from demoreel.recorder.live.episodes import END, RERECORD, STOP, EpisodeEvent, SessionStats, record_episodes
 from demoreel.recorder.live.keys import TerminalKeys, key_command
 from demoreel.recorder.live.take import FLUSH_INTERVAL_S, MAX_JUMP_S, LiveTake, Received, RecordStats
-from demoreel.recorder.live.udp import record_udp, send_frames
+from demoreel.recorder.live.udp import LiveStatus, record_udp, send_frames
 from demoreel.recorder.live.wire import Frame, Hello, Malformed, frame_datagrams, parse_datagram
 
 __all__ = [
@@ -22,6 +22,7 @@ __all__ = [
     "EpisodeEvent",
     "Frame",
     "Hello",
+    "LiveStatus",
     "LiveTake",
     "Malformed",
     "Received",

@@ -56,6 +56,7 @@ def read_section(
     error: str | None = None,
     overview: bool = False,
     task: TaskVerdict | None = None,
+    on_step: Callable[[str], None] | None = None,
 ) -> Section:
     """One take's :class:`Section`, from its files. A take that cannot be read, a derived file
     that is missing, unreadable or made from another take: a report with its error (and,
@@ -66,8 +67,11 @@ def read_section(
     the caller already knows went wrong with the take (an archive run's failed row): the
     section says so, with whatever its files still show. ``overview``: the figures of an
     archive's page, rounded to what they show (:func:`~demoreel.replay.report.figures.overview`).
-    ``task``: the take's verdict in a task that lists it.
+    ``task``: the take's verdict in a task that lists it. ``on_step`` is told each step as it
+    starts: ``reading``, ``experiments``, ``figures``.
     """
+    step = on_step or (lambda name: None)
+    step("reading")
     derived = derived_path_for(take) if derived is None else derived
     view, read_error = None, None
     try:
@@ -92,10 +96,13 @@ def read_section(
     if view.derived.dmp_model is None:
         experiments = None
     elif experiments is None:
+        if run_experiments:
+            step("experiments")
         experiments = take_experiments(view) if run_experiments else "not asked for"
     rep = take_report(view, config, tracks, experiments, task)
     if error is not None:
         rep = dataclasses.replace(rep, error=error)
+    step("figures")
     return Section(rep, [shown(f) for f in take_figures(view, tracks, max_points, config, rep.experiments)])
 
 
@@ -170,6 +177,7 @@ def write_report(
     experiments: Mapping[Path, ExperimentsReport] | None = None,
     errors: Mapping[Path, str] | None = None,
     tasks: Sequence[Path] = (),
+    on_step: Callable[[Path | None, str], None] | None = None,
 ) -> list[TakeReport]:
     """Write the report of ``takes`` (take, derived file or None for the one beside it) to
     ``out``: one take's page, or an archive's (worst takes first) for several. Returns the
@@ -180,6 +188,8 @@ def write_report(
     experiments_max_takes`` takes. ``errors``: by take path, why an archive run failed it.
     ``tasks``: task files (``demoreel learn``): each gets its section before the takes', and
     every take a task lists shows its verdict (and is flagged when it is an outlier).
+    ``on_take`` gets each take's report as it is read, ``on_step(take, step)`` each step as it
+    starts (:func:`read_section`'s, then ``(None, "writing")``): progress bars.
     """
     max_points = config.max_points if len(takes) == 1 else config.archive_max_points
     run = len(takes) <= config.experiments_max_takes
@@ -204,6 +214,7 @@ def write_report(
             error=errors.get(take),
             overview=len(takes) > 1,
             task=verdict,
+            on_step=None if on_step is None else functools.partial(on_step, take),
         )
         sections.append(s)
         if on_take:
@@ -212,6 +223,8 @@ def write_report(
         sections.sort(key=lambda s: s.report.rank())
     distributions = archive_distributions([s.report for s in sections]) if len(sections) > 1 else None
     made_at = dt.datetime.now(dt.UTC).isoformat(timespec="seconds")
+    if on_step:
+        on_step(None, "writing")
     inputs = inputs_digest(takes, config, errors, tasks)
     task_parts = [(task, task_figures(task, config.max_points)) for task in read_tasks]
     write_text_atomic(Path(out), render(sections, distributions, made_at, inputs, task_parts))
