@@ -9,6 +9,7 @@ and the summary live in their own modules; this one only moves bytes.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -27,6 +28,7 @@ from demoreel.schemas.outputs import (
     check_distinct,
     check_output,
     check_writable,
+    locked,
     made_output_folder,
 )
 from demoreel.schemas.take import Take, read_take, sha256_file
@@ -92,15 +94,20 @@ def process_takes(
                     pending.append((take_path, out, take, digest))
             if not pending:
                 continue
-            # Queries `demoreel plan` recorded in the derived files about to be replaced are planned
-            # again on the new models, so a config change does not lose them.
-            recorded = [_recorded(out) for _, out, _, _ in pending]
-            ran = run_steps([t for _, _, t, _ in pending], config)
-            ran = _replan(ran, recorded, config)
-            for (take_path, out, take, digest), (derived, stats) in zip(pending, ran, strict=True):
-                derived = dataclasses.replace(derived, provenance=provenance(config, take_path, digest))
-                write_derived(out, derived)
-                done(ProcessResult(take_path, out, False, summarize(take, derived, config), stats))
+            with contextlib.ExitStack() as held:
+                # each derived file is ours from reading the queries in it to writing it: a
+                # `demoreel plan` meanwhile would add a query the write then lost
+                for _, out, _, _ in pending:
+                    held.enter_context(locked(out))
+                # Queries `demoreel plan` recorded in the derived files about to be replaced are planned
+                # again on the new models, so a config change does not lose them.
+                recorded = [_recorded(out) for _, out, _, _ in pending]
+                ran = run_steps([t for _, _, t, _ in pending], config)
+                ran = _replan(ran, recorded, config)
+                for (take_path, out, take, digest), (derived, stats) in zip(pending, ran, strict=True):
+                    derived = dataclasses.replace(derived, provenance=provenance(config, take_path, digest))
+                    write_derived(out, derived)
+                    done(ProcessResult(take_path, out, False, summarize(take, derived, config), stats))
         order = {p: i for i, p in enumerate(paths)}
         return sorted(results, key=lambda r: order[r.take])
 
@@ -111,8 +118,9 @@ def plan_outputs(
     """Each take's derived file (``derived_paths`` when given, else beside it or in
     ``out_dir``), checked before any work (the output policy of :mod:`demoreel.schemas.outputs`):
     never over an input or a file that is not a derived file (an existing derived file is
-    replaced: the provenance says whether it is up to date), never two takes onto one path, and
-    every folder writable now rather than after the IK."""
+    replaced: the provenance says whether it is up to date; but never one made from another
+    take), never two takes onto one path, and every folder writable now rather than after the
+    IK."""
     if derived_paths is not None:
         outs = [Path(p) for p in derived_paths]
         if len(outs) != len(paths):
@@ -120,8 +128,12 @@ def plan_outputs(
     else:
         outs = [derived_path_for(p, out_dir) for p in paths]  # out_dir: made by process_takes
     check_distinct(outs)
-    for out in outs:
-        check_output(out, DERIVED, inputs=paths, replace=True, hint="remove it or choose another -o")
+    for take, out in zip(paths, outs, strict=True):
+        # a derived file of another take there (same name, another folder) is never replaced
+        made_from = sha256_file(take) if out.is_file() else None
+        check_output(
+            out, DERIVED, inputs=paths, replace=True, made_from=made_from, hint="remove it or choose another -o"
+        )
     for folder in dict.fromkeys(out.parent for out in outs):
         check_writable(folder)
     return outs

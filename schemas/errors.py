@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import os
+import stat
 from pathlib import Path
 from typing import Any
 
@@ -35,19 +37,52 @@ def _line(text: str, limit: int) -> str:
     return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
+_NOT_FILES = (
+    (stat.S_ISDIR, "is a directory"),
+    (stat.S_ISFIFO, "is a FIFO (a named pipe)"),
+    (stat.S_ISCHR, "is a character device"),
+    (stat.S_ISBLK, "is a block device"),
+    (stat.S_ISSOCK, "is a socket"),
+)
+
+
+def not_a_file(path: str | Path) -> str | None:
+    """What ``path`` is when it exists and is not a regular file (links followed), in words,
+    e.g. ``"is a FIFO (a named pipe)"``; None for a regular file or nothing at all. Opening a
+    FIFO blocks until a writer comes and ``/dev/zero`` never ends: every reader and writer of
+    a path someone gave asks first."""
+    try:
+        mode = os.stat(path).st_mode
+    except (OSError, ValueError):  # missing, a dangling link, a name the system refuses
+        return None
+    if stat.S_ISREG(mode):
+        return None
+    return next((what for test, what in _NOT_FILES if test(mode)), "is not a regular file")
+
+
+def check_input_file(path: str | Path) -> Path:
+    """``path`` if it is a regular file; ``InputError`` when it is missing or anything else (a
+    folder, a FIFO, a device)."""
+    path = Path(path)
+    what = not_a_file(path)
+    if what is not None:
+        raise InputError(path, "", f"{what}, not a file")
+    if not path.exists():
+        raise InputError(path, "", "no such file")
+    return path
+
+
 def read_text_input(path: str | Path, *, empty_ok: bool = False) -> str:
     """The whole text of an input file, or an ``InputError`` saying why it has none.
 
     A UTF-8 byte-order mark is dropped (Windows tools, such as the Kinect SDK's samples, write one);
     a file that is empty or only whitespace is an error at line 1 unless ``empty_ok``.
     """
-    path = Path(path)
+    path = check_input_file(path)
     try:
         text = path.read_text(encoding="utf-8-sig")
     except FileNotFoundError:
         raise InputError(path, "", "no such file") from None
-    except IsADirectoryError:
-        raise InputError(path, "", "is a directory") from None
     except UnicodeDecodeError as err:
         raise InputError(path, f"byte {err.start}", "not a text file (not UTF-8)") from None
     except PermissionError:

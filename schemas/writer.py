@@ -2,7 +2,8 @@
 
 :class:`McapWriter` is crash-safe: it writes to a temporary name, renames on a clean close, and
 flushes the open chunk at least every ``flush_interval_s`` so a killed process loses at most
-that much.
+that much. Whatever stops it (an error, Ctrl-C, a SIGTERM raised as an exception), while it
+opens, writes or closes, the temporary file goes with it.
 """
 
 from __future__ import annotations
@@ -18,7 +19,8 @@ import numpy as np
 from mcap.writer import CompressionType, Writer
 
 from demoreel.schemas import registry
-from demoreel.schemas.atomic import remove_stale_temps, temp_path_for
+from demoreel.schemas.atomic import publish, remove_stale_temps, temp_path_for
+from demoreel.schemas.errors import InputError
 from demoreel.schemas.version import __version__
 
 CHUNK_SIZE = 1 << 20
@@ -31,8 +33,13 @@ class McapWriter:
     ----------
     path : final name; nothing appears there until :meth:`close` succeeds
     temp_path : where the bytes go meanwhile (default: a hidden sibling); a live recording uses
-        a visible ``NAME.mcap.part`` so ``demoreel recover`` can find it after a crash
+        a visible ``NAME.mcap.part`` so ``demoreel recover`` can find it after a crash. It is
+        created exclusively: a second writer of the same ``.part`` is refused
     flush_interval_s : the open chunk is closed and written at least this often
+    replace : whether the final rename may replace an existing file at ``path`` (derived
+        files); by default it refuses one (a take is never replaced), and a file that appeared
+        there while writing is an ``InputError``: the hidden temporary file is removed, a
+        given ``temp_path`` is kept, complete, for the user to rename or recover
 
     Use as a context manager: an exception inside removes the temporary file.
     """
@@ -44,26 +51,37 @@ class McapWriter:
         temp_path: str | Path | None = None,
         chunk_size: int = CHUNK_SIZE,
         flush_interval_s: float = 1.0,
+        replace: bool = False,
     ) -> None:
         self.path = Path(path)
-        if temp_path is None:
+        self.replace = replace
+        self._own_temp = temp_path is None
+        if self._own_temp:
             remove_stale_temps(self.path)
         self.temp_path = Path(temp_path) if temp_path else temp_path_for(self.path)
+        self.closed = False
         try:
-            self._file = open(self.temp_path, "wb")  # noqa: SIM115 (the writer owns it until close/abort)
+            self._file = open(self.temp_path, "xb")  # noqa: SIM115 (the writer owns it until close/abort)
+        except FileExistsError:
+            raise InputError(
+                self.temp_path, "", "exists: another command is writing it, or a killed one left it"
+            ) from None
         except OSError as err:
             raise OSError(err.errno, err.strerror, str(self.path)) from None
-        # data CRCs too: a damaged metadata, schema or channel record is then caught on reading
-        self._writer = Writer(
-            self._file, chunk_size=chunk_size, compression=CompressionType.ZSTD, enable_data_crcs=True
-        )
-        self._writer.start(profile="ros2", library=f"demoreel {__version__}")
+        try:
+            # data CRCs too: a damaged metadata, schema or channel record is then caught on reading
+            self._writer = Writer(
+                self._file, chunk_size=chunk_size, compression=CompressionType.ZSTD, enable_data_crcs=True
+            )
+            self._writer.start(profile="ros2", library=f"demoreel {__version__}")
+        except BaseException:  # a signal raised as an exception here too: nothing may stay behind
+            self.abort()
+            raise
         self._schemas: dict[str, int] = {}
         self._channels: dict[str, int] = {}
         self._sequence: dict[int, int] = defaultdict(int)
         self.flush_interval_s = flush_interval_s
         self._last_flush = time.monotonic()
-        self.closed = False
 
     def add_channel(self, topic: str, typename: str, definition: str | None = None) -> int:
         """Register ``topic`` with message type ``typename`` (once) and return its id.
@@ -95,7 +113,7 @@ class McapWriter:
                 sequence=seq,
             )
         except OSError as err:
-            raise OSError(err.errno, err.strerror, str(self.temp_path)) from None
+            raise OSError(err.errno, err.strerror, str(self._shown)) from None
         self.tick()
 
     def write_many(self, topic: str, payloads: Sequence[bytes], log_time_ns: Iterable[int]) -> None:
@@ -135,23 +153,51 @@ class McapWriter:
             self._file.flush()
             os.fsync(self._file.fileno())
         except OSError as err:
-            raise OSError(err.errno, err.strerror, str(self.temp_path)) from None
+            raise OSError(err.errno, err.strerror, str(self._shown)) from None
 
     def close(self) -> Path:
-        """Finish the file (summary, index) and rename it to its final name; on failure (a full
-        disk) nothing is left under either name and the OSError names the file."""
+        """Finish the file (summary, index) and rename it to its final name. A file that
+        appeared at ``path`` meanwhile is never replaced (unless ``replace``): an
+        ``InputError``. On any failure (that one, a full disk, Ctrl-C) the hidden temporary
+        file is removed; a given ``temp_path`` (a live recording's ``.part``) is kept for
+        ``demoreel recover``, and an OSError names it."""
         if not self.closed:
             try:
                 self._writer.finish()
                 self._file.flush()
                 os.fsync(self._file.fileno())
                 self._file.close()
-                os.replace(self.temp_path, self.path)
+                publish(self.temp_path, self.path, replace=self.replace)
+            except InputError as err:  # another command wrote `path` while this one ran
+                self._give_up()
+                if self._own_temp:
+                    raise
+                raise InputError(
+                    err.path, "", f"{err.what}; what was written is kept, whole, in {self.temp_path}"
+                ) from None
             except OSError as err:
-                self.abort()
-                raise OSError(err.errno, err.strerror, str(self.path)) from None
+                self._give_up()
+                raise OSError(err.errno, err.strerror, str(self._shown)) from None
+            except BaseException:  # Ctrl-C, or a worker's SIGTERM, during the fsync or the rename
+                self._give_up()
+                raise
             self.closed = True
         return self.path
+
+    @property
+    def _shown(self) -> Path:
+        """The file an error names: the output (its hidden temporary name means nothing to a
+        user), or a given ``temp_path`` (a ``.part`` the user may recover)."""
+        return self.path if self._own_temp else self.temp_path
+
+    def _give_up(self) -> None:
+        """After a failed close: the hidden temporary file goes; a given one is kept."""
+        if self._own_temp:
+            self.abort()
+            return
+        self.closed = True
+        with contextlib.suppress(OSError):
+            self._file.close()
 
     def abort(self) -> None:
         """Drop the file: nothing is left under either name."""

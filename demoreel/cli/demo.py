@@ -198,16 +198,33 @@ def run_demo(out: str | Path, *, echo: Echo = lambda line: None) -> dict:
     (name and wall seconds of each
     step, in order).
     """
+    from demoreel.schemas.outputs import made_output_folder
+
     out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise InputError(out, "", "is not a directory")
-    out.mkdir(parents=True, exist_ok=True)
     summary: dict = {"out": str(out), "takes": [], "steps": []}
-    for name, step in STEPS:
-        t0 = time.perf_counter()
-        step(out, summary, echo)
-        summary["steps"].append({"name": name, "seconds": round(time.perf_counter() - t0, 3)})
+    with made_output_folder(out):  # its parent must exist; a folder made here goes again on failure
+        check_outputs(out)
+        for name, step in STEPS:
+            t0 = time.perf_counter()
+            step(out, summary, echo)
+            summary["steps"].append({"name": name, "seconds": round(time.perf_counter() - t0, 3)})
     return summary
+
+
+def check_outputs(out: Path) -> None:
+    """Every file the demo writes into ``out``, checked before any work (the output policy):
+    its takes (a take there must be the demo's own, which :func:`make_takes` compares), derived
+    files, recordings and report (the demo's own earlier ones are replaced, nothing else)."""
+    from demoreel.schemas.outputs import DERIVED, REPORT, RRD, TAKE, check_output, file_kind
+
+    hint = "choose another --out"
+    for demo, _ in DEMO_TAKES:
+        take = out / f"{demo}.mcap"
+        if file_kind(take) != TAKE:  # a take there is compared with the demo's in make_takes
+            check_output(take, TAKE, hint=hint)
+        check_output(out / f"{demo}.derived.mcap", DERIVED, replace=True, hint=hint)
+        check_output(out / f"{demo}.rrd", RRD, replace=True, hint=hint)
+    check_output(out / "report.html", REPORT, replace=True, hint=hint)
 
 
 @click.command("demo")

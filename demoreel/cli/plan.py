@@ -71,19 +71,20 @@ def plan(
     from demoreel.pipeline.derived.file import read_derived, write_derived
     from demoreel.pipeline.dmp.experiments import status_json
     from demoreel.pipeline.dmp.stage import add_plans, derived_config, require_models
-    from demoreel.schemas.outputs import DERIVED, check_output
+    from demoreel.schemas.outputs import DERIVED, check_output, locked
 
     query = parse_query(name, start_offset, goal_offset, goal_rotate, mode)
     check_output(derived, DERIVED, replace=True, hint="give a derived file")
-    d = read_derived(derived)
-    require_models(d)
-    config = derived_config(d)
-    if name == REPRODUCE or name in {q.name for q in config.dmp.plan}:
-        raise click.BadParameter(
-            f"plan {name!r} comes from the config ([[dmp.plan]] or always planned)", param_hint="--name"
-        )
-    (new,) = add_plans([(d, [(query, SOURCE_COMMAND)])], config)
-    write_derived(derived, new)
+    with locked(derived):  # read, add, write: another plan (or process) meanwhile would be lost
+        d = read_derived(derived)
+        require_models(d)
+        config = derived_config(d)
+        if name == REPRODUCE or name in {q.name for q in config.dmp.plan}:
+            raise click.BadParameter(
+                f"plan {name!r} comes from the config ([[dmp.plan]] or always planned)", param_hint="--name"
+            )
+        (new,) = add_plans([(d, [(query, SOURCE_COMMAND)])], config)
+        write_derived(derived, new)
     st = new.dmp_plan_status[name]
     if as_json:
         json.dump(status_json(st), sys.stdout, indent=2)

@@ -10,7 +10,7 @@ import click
 
 from demoreel.cli.view import take_paths
 from demoreel.pipeline.derived.file import derived_path_for
-from demoreel.schemas.errors import InputError
+from demoreel.schemas.errors import InputError, check_input_file
 from demoreel.schemas.outputs import file_identity
 
 
@@ -35,7 +35,7 @@ def report_inputs(paths: tuple[Path, ...], derived_dir: Path | None = None) -> l
         elif not p.exists():
             raise InputError(p, "", "no such file")
         else:
-            takes.append(p)
+            takes.append(check_input_file(p))  # a FIFO or a device: refused now, never opened
     out: dict[tuple, Path] = {}  # one entry per file, however it was named
     for t in takes:
         if t.name.endswith(".derived.mcap"):  # a derived file stands for the take beside it

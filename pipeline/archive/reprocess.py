@@ -52,7 +52,7 @@ from demoreel.pipeline.config import PipelineConfig
 from demoreel.pipeline.derived import code_version, is_up_to_date
 from demoreel.schemas.atomic import remove_stale_temps
 from demoreel.schemas.errors import InputError
-from demoreel.schemas.outputs import DERIVED, REPORT, SUMMARY, check_output, made_output_folder
+from demoreel.schemas.outputs import DERIVED, REPORT, SUMMARY, check_output, locked, made_output_folder
 from demoreel.schemas.take import sha256_file
 
 if TYPE_CHECKING:
@@ -158,7 +158,7 @@ def _classify(
                     to_summarise.append((bt, t.take.stat().st_size))
                     continue
                 # its own take; any other take there is refused as a take (a look per take, not per pair)
-                check_output(t.derived, DERIVED, inputs=[t.take], replace=True)
+                check_output(t.derived, DERIVED, inputs=[t.take], replace=True, made_from=sha)
                 to_process.append((bt, t.take.stat().st_size))
                 continue
         except InputError as err:  # the derived path holds a take or another kind of file
@@ -246,25 +246,28 @@ def reprocess(
         for p in (parquet, csv_path):
             check_output(p, SUMMARY, inputs=take_paths, replace=True, hint="remove it or choose another --out")
         check_output(report, REPORT, inputs=take_paths, replace=True, hint="remove it or choose another --out")
-        previous = {} if force else _previous(parquet)
-        remove_stale_temps(*(t.derived for t in takes), parquet, csv_path, report)
-        emit = on_rows or (lambda rows, total: None)
+        # one run at a time on an archive: a second would read the summary this one is
+        # about to replace, and each would write it without the other's rows
+        with locked(parquet, "being reprocessed"):
+            previous = {} if force else _previous(parquet)
+            remove_stale_temps(*(t.derived for t in takes), parquet, csv_path, report)
+            emit = on_rows or (lambda rows, total: None)
 
-        rows, to_process, to_summarise = _classify(takes, previous, config, force)
-        emit(list(rows.values()), len(takes))
-        workers_used = 0
-        if to_process or to_summarise:
-            from demoreel.pipeline.archive.pool import DaskPool, LocalPool
+            rows, to_process, to_summarise = _classify(takes, previous, config, force)
+            emit(list(rows.values()), len(takes))
+            workers_used = 0
+            if to_process or to_summarise:
+                from demoreel.pipeline.archive.pool import DaskPool, LocalPool
 
-            with DaskPool(scheduler) if scheduler else LocalPool(workers or default_workers()) as pool:
-                workers_used = pool.workers
+                with DaskPool(scheduler) if scheduler else LocalPool(workers or default_workers()) as pool:
+                    workers_used = pool.workers
 
-                def ended(batch_rows: tuple[TakeRow, ...]) -> None:
-                    rows.update((r.take, r) for r in batch_rows)
-                    emit(batch_rows, len(takes))
+                    def ended(batch_rows: tuple[TakeRow, ...]) -> None:
+                        rows.update((r.take, r) for r in batch_rows)
+                        emit(batch_rows, len(takes))
 
-                _run_batches(pool, to_process, to_summarise, config, force, batch, ended)
-        ordered = tuple(rows[str(t.take)] for t in takes)
-        metadata = {"config": config.to_json(), "code_version": code_version()}
-        write_summary(ordered, parquet, csv_path, metadata)
-        return ArchiveRun(ordered, parquet, csv_path, time.perf_counter() - t0, workers_used, scheduler)
+                    _run_batches(pool, to_process, to_summarise, config, force, batch, ended)
+            ordered = tuple(rows[str(t.take)] for t in takes)
+            metadata = {"config": config.to_json(), "code_version": code_version()}
+            write_summary(ordered, parquet, csv_path, metadata)
+            return ArchiveRun(ordered, parquet, csv_path, time.perf_counter() - t0, workers_used, scheduler)

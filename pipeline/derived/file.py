@@ -65,7 +65,7 @@ def write_derived(path: str | Path, derived: Derived) -> Path:
     Log times are the messages' own stamps, so the file sorts on the take's timeline.
     """
     ws, pose = derived.windows, derived.pose
-    with McapWriter(path) as w:
+    with McapWriter(path, replace=True) as w:  # a derived file is replaced (the output policy)
         w.add_metadata(PROVENANCE, {k: str(v) for k, v in derived.provenance.items()})
         w.add_channel(WINDOWS_TOPIC, registry.WINDOW_STATS)
         w.write_many(WINDOWS_TOPIC, encode_windows(ws), ws.stamp_ns)

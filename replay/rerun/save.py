@@ -39,7 +39,7 @@ def save_rrd(view: TakeView, out: str | Path, options: ViewOptions = ViewOptions
     finally:  # drained on failure too: rerun warns about a stream dropped with data in it
         data = (streams[0].read(flush=True) if streams else None) or b""
     rec.disconnect()
-    with written_atomically(out) as tmp, open(tmp, "wb") as f:
+    with written_atomically(out, replace=True) as tmp, open(tmp, "wb") as f:
         f.write(data)
         f.flush()
         os.fsync(f.fileno())

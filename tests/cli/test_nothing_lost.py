@@ -9,6 +9,7 @@ import hashlib
 import json
 import os
 import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -171,8 +172,8 @@ def _frame(t: float, **over) -> bytes:
     "poison, why",
     [
         (b"[" * 100_000 + b"]" * 100_000, "nested too deeply"),
-        (b'{"ticks": ' + b"9" * 400 + b', "joints": []}', '"ticks" must be an integer within'),
-        (_frame(1e300), '"t" must be a number of seconds within'),
+        (b'{"ticks": ' + b"9" * 400 + b', "joints": []}', '"ticks" must be an integer from 0 to'),
+        (_frame(1e300), '"t" must be a number of seconds from 0 to'),
         (_frame(2.0, joints=[[1e39, 0.0, 0.0]] * 25), "not a finite number within 100 m"),
         (_frame(2.0, joints=[[float("inf"), 0.0, 0.0]] * 25).replace(b"Infinity", b"1e999"), "within 100 m"),
         (b'{"t": 2.0, "joints": [[0.1, 0.2, 2.0]], "body": ' + b"7" * 100 + b"}", ""),
@@ -286,3 +287,116 @@ def _no_ik(folder: Path) -> Path:
     cfg = folder / "no-ik.toml"
     cfg.write_text("[ik]\nenabled = false\n")
     return cfg
+
+
+# --- issue 18: races and rewrites under a lock ------------------------------------------------
+
+
+def test_synth_is_refused_while_a_recording_writes_its_part(tmp_path):
+    out = tmp_path / "live.mcap"
+    (tmp_path / "live.mcap.part").write_bytes(b"a recording in progress")
+    _one_line(run_cli("synth", "pour", "-o", out), "live.mcap.part is there", "demoreel recover")
+    assert not out.exists()
+
+
+def test_a_plan_is_refused_while_another_rewrites_the_file_and_names_who(processed, tmp_path):
+    from demoreel.schemas.outputs import locked
+
+    derived = tmp_path / "pick.derived.mcap"
+    derived.write_bytes(processed[1].read_bytes())
+    before = _sha(derived)
+    with locked(derived):  # another `plan` (or `process`) between its read and its write
+        line = _one_line(run_cli("plan", derived, "--name", "g2", "--goal-offset", "0,0.05,0"), "is being rewritten by")
+    assert f"PID {os.getpid()} on " in line and "since " in line and _sha(derived) == before
+
+
+@pytest.mark.slow
+def test_two_plans_at_once_lose_neither(processed, tmp_path):
+    from demoreel.pipeline.derived.file import read_plan_status
+
+    derived = tmp_path / "pick.derived.mcap"
+    derived.write_bytes(processed[1].read_bytes())
+    cmd = [sys.executable, "-m", "demoreel.cli", "plan", str(derived), "--goal-offset", "0,0.05,0", "--name"]
+    procs = {n: subprocess.Popen([*cmd, n], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for n in "ab"}
+    done = {n: (p.wait(timeout=300), p.communicate()[1]) for n, p in procs.items()}
+    planned = set(read_plan_status(derived))
+    for name, (code, err) in done.items():
+        # each one either is in the file, or was refused saying who held the file
+        assert (code == 0 and name in planned) or (code == 2 and "is being rewritten by" in err), (name, code, err)
+    assert any(code == 0 for code, _ in done.values())
+
+
+def test_a_second_reprocess_of_one_archive_is_refused(processed, tmp_path):
+    from demoreel.schemas.outputs import locked
+
+    archive = tmp_path / "archive"
+    archive.mkdir()
+    (archive / "pick.mcap").write_bytes(processed[0].read_bytes())
+    with locked(archive / "summary.parquet", "being reprocessed"):
+        _one_line(run_cli("reprocess", archive), "summary.parquet", "is being reprocessed by PID")
+    assert sorted(p.name for p in archive.iterdir()) == ["pick.mcap"]
+
+
+def test_process_never_replaces_the_derived_file_of_another_take(tmp_path):
+    # process -o DIR replaced a same-named derived file of another take and carried its plans over
+    (tmp_path / "a").mkdir()
+    (tmp_path / "b").mkdir()
+    a = write_synthetic(tmp_path / "a" / "x.mcap", "pick-place", seed=1, duration_s=3)
+    b = write_synthetic(tmp_path / "b" / "x.mcap", "pour", seed=1, duration_s=3)
+    out = tmp_path / "out"
+    run_cli("process", a, "-o", out, "--config", _no_ik(tmp_path), check=True)
+    before = _sha(out / "x.derived.mcap")
+    _one_line(run_cli("process", b, "-o", out, "--config", _no_ik(tmp_path)), "derived file of another take (x.mcap")
+    assert _sha(out / "x.derived.mcap") == before
+
+
+def test_demo_checks_every_output_before_any_work(tmp_path):
+    out = tmp_path / "demo"
+    out.mkdir()
+    (out / "report.html").write_text("<html>my own notes</html>")
+    _one_line(run_cli("demo", "--out", out), "report.html", "never overwritten")
+    assert sorted(p.name for p in out.iterdir()) == ["report.html"]  # nothing written first (it was 35 MB)
+    _one_line(run_cli("demo", "--out", tmp_path / "no" / "such"), "does not exist")
+    assert not (tmp_path / "no").exists()
+
+
+# --- issue 18: files that are not files ---------------------------------------------------------
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["synth", "pour", "-o", "{fifo}"],
+        ["import", "{fifo}", "-o", "x.mcap"],
+        ["import", "/dev/zero", "-o", "x.mcap"],
+        ["record", "--listen", "127.0.0.1:0", "-o", "{fifo}"],
+        ["recover", "{fifo}", "-o", "x.mcap"],
+        ["process", "{fifo}"],
+        ["process", "{take}", "--config", "{fifo}"],
+        ["plan", "{fifo}", "--name", "x"],
+        ["report", "{fifo}", "-o", "r.html"],
+        ["report", "{take}", "-o", "{fifo}"],
+        ["export", "baxter-csv", "{fifo}", "--plan", "p", "-o", "x.csv"],
+        ["view", "{take}", "--save", "{fifo}"],
+        ["stream-synth", "127.0.0.1:9", "--log", "{fifo}"],
+        ["info", "{fifo}"],
+        ["inspect", "{fifo}", "--at", "1"],
+    ],
+)
+def test_a_fifo_or_a_device_is_refused_up_front(take, tmp_path, args):
+    # every command hung on a FIFO, and `import /dev/zero` never ended
+    fifo = tmp_path / "pipe"
+    os.mkfifo(fifo)
+    argv = [a.format(fifo=fifo, take=take) for a in args]
+    proc = run_cli(*argv, cwd=tmp_path, timeout=120)
+    _one_line(proc, "FIFO" if "{fifo}" in " ".join(args) else "character device")
+
+
+@pytest.mark.slow
+def test_a_summary_path_that_is_a_fifo_is_refused(take, tmp_path):
+    archive = tmp_path / "archive"
+    archive.mkdir()
+    (archive / "t.mcap").write_bytes(take.read_bytes())
+    os.mkfifo(archive / "summary.parquet")
+    _one_line(run_cli("reprocess", archive, timeout=120), "summary.parquet", "FIFO")
