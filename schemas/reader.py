@@ -7,7 +7,9 @@ be broken is one ``InputError`` naming the file and the byte.
 
 from __future__ import annotations
 
+import contextlib
 import io
+import mmap
 import struct
 import zlib
 from collections import defaultdict
@@ -23,7 +25,7 @@ from mcap.reader import make_reader
 from mcap.records import Channel, Chunk, DataEnd, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader, breakup_chunk
 
-from demoreel.schemas.errors import InputError, untrusted_json
+from demoreel.schemas.errors import InputError, not_a_file, untrusted_json
 
 MAGIC = b"\x89MCAP0\r\n"
 
@@ -56,7 +58,10 @@ class McapContents:
 
 
 def check_magic(path: Path) -> None:
-    """Raise ``InputError`` unless ``path`` exists and starts like an MCAP file."""
+    """Raise ``InputError`` unless ``path`` is a regular file that starts like an MCAP file."""
+    what = not_a_file(path)
+    if what is not None:
+        raise InputError(path, "", f"{what}, not an MCAP file")
     try:
         with open(path, "rb") as f:
             head = f.read(len(MAGIC))
@@ -85,7 +90,7 @@ def _corrupt(path: Path, offset: int, what: str) -> InputError:
     return InputError(path, f"byte {offset}", f"truncated or corrupt MCAP: {what}; {_RECOVER}")
 
 
-def _check_crcs(path: Path, buf: bytes) -> int:
+def _check_crcs(path: Path, buf: bytes | mmap.mmap) -> int:
     """The file's framing and its summary and data-section CRCs (where the writer set them);
     returns where the data section ends (its data-end record).
 
@@ -118,7 +123,7 @@ def _check_crcs(path: Path, buf: bytes) -> int:
     return data_end
 
 
-def _first_bad_chunk(buf: bytes, data_end: int) -> int | None:
+def _first_bad_chunk(buf: bytes | mmap.mmap, data_end: int) -> int | None:
     """Offset of the first top-level record before ``data_end`` that is damaged: a length that
     runs past the data section, or a chunk whose contents fail their CRC."""
     pos = len(MAGIC)
@@ -160,7 +165,7 @@ _MSG_HEAD = struct.Struct("<HIQQ")  # channel, sequence, log and publish time
 _U64 = struct.Struct("<Q")
 
 
-def _chunk_messages(buf: bytes, at: int, ids: set[int], by_id: dict, times: dict) -> None:
+def _chunk_messages(buf: bytes | mmap.mmap, at: int, ids: set[int], by_id: dict, times: dict) -> None:
     """Every message of channels ``ids`` in the chunk record at byte ``at`` of ``buf``: its
     claimed size bounded, its CRC checked, its records parsed with ``struct`` straight from
     the decompressed bytes (about 5x faster than the mcap package's record objects, which is
@@ -186,7 +191,7 @@ def _chunk_messages(buf: bytes, at: int, ids: set[int], by_id: dict, times: dict
 
 
 def _records_messages(
-    records: bytes, start: int, end: int, ids: set[int], by_id: dict, times: dict, top_level: bool = False
+    records: bytes | mmap.mmap, start: int, end: int, ids: set[int], by_id: dict, times: dict, top_level: bool = False
 ) -> int:
     """Every message of channels ``ids`` among the records from ``start`` to ``end`` of
     ``records`` (a chunk's, or with ``top_level`` a file's data section, whose chunks are read
@@ -215,19 +220,30 @@ def read_mcap(path: str | Path, topics: Iterable[str] | None = None) -> McapCont
 
     Every read checks the file: its framing, the summary and data-section CRCs and the CRC of
     every chunk read. A truncated or corrupt file is an ``InputError`` naming the byte where
-    it goes wrong and pointing to ``demoreel recover``.
+    it goes wrong and pointing to ``demoreel recover``. The file is mapped, not read into
+    memory: what a read costs is the chunks it decompresses, whatever the file's size.
     """
     path = Path(path)
     check_magic(path)
     wanted = None if topics is None else set(topics)
     try:
-        buf = path.read_bytes()
+        with open(path, "rb") as f:
+            buf = mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ)
+            try:
+                return _read_mapped(path, f, buf, wanted)
+            finally:
+                with contextlib.suppress(BufferError):  # a view a traceback still holds: freed with it
+                    buf.close()
     except OSError as err:
         raise InputError(path, "", f"cannot be read ({err.strerror or err})") from None
+
+
+def _read_mapped(path: Path, f, buf: mmap.mmap, wanted: set[str] | None) -> McapContents:
+    """:func:`read_mcap` of the open file ``f`` mapped as ``buf``."""
     data_end = _check_crcs(path, buf)
     where = len(buf)
     try:
-        reader = make_reader(io.BytesIO(buf))
+        reader = make_reader(f)
         reader._record_size_limit = len(buf)  # a corrupt length cannot ask for more than the file
         summary = reader.get_summary()
         if summary is None:
@@ -277,10 +293,17 @@ class StreamedRecords:
 
     Attributes
     ----------
-    schemas, channels, messages, metadata : every complete record whose CRC holds, file order
+    schemas, channels, messages, metadata : every complete record whose CRC holds, file order,
+        and the messages salvaged from damaged or cut chunks (:attr:`salvaged`)
     error : why the stream stopped early, None when it reached the end
     valid_bytes : where the last complete record read ends: the rest was cut off
-    bad_chunks : offsets of chunks dropped because they failed their CRC or did not decode
+    bad_chunks : offsets of chunks that failed their CRC or did not decode
+    salvaged : per chunk kept in part (its offset), the messages kept from it: those that
+        still decompress, parse and fit the file's channels and the chunk's times. The chunk
+        a cut runs through gives its complete records (exact: a cut damages nothing before
+        it); a complete chunk failing its CRC only when asked (its bytes cannot be vouched
+        for: a flipped bit in compressed data changes values that still parse)
+    cut_chunk : the offset of the chunk the cut runs through, None when none does
     data_crc_ok : whether the data section's CRC held (None: the file has none, or no end)
     """
 
@@ -291,6 +314,8 @@ class StreamedRecords:
     error: str | None
     valid_bytes: int = 0
     bad_chunks: list[int] = field(default_factory=list)
+    salvaged: dict[int, int] = field(default_factory=dict)
+    cut_chunk: int | None = None
     data_crc_ok: bool | None = None
 
     @property
@@ -298,10 +323,23 @@ class StreamedRecords:
         """The whole file read back intact."""
         return self.error is None and not self.bad_chunks and self.data_crc_ok is not False
 
+    def _take(self, records: Iterable) -> None:
+        for r in records:
+            if isinstance(r, Schema):
+                self.schemas[r.id] = r
+            elif isinstance(r, Channel):
+                self.channels[r.id] = r
+            elif isinstance(r, Message):
+                self.messages.append(r)
+            elif isinstance(r, Metadata):
+                self.metadata.append(r)
 
-def stream_records(path: str | Path) -> StreamedRecords:
-    """Read every complete record of ``path`` in file order, stopping quietly at a broken tail
-    and dropping (and counting) chunks whose CRC fails."""
+
+def stream_records(path: str | Path, *, keep_damaged: bool = False) -> StreamedRecords:
+    """Read every complete record of ``path`` in file order, stopping quietly at a broken tail:
+    the chunk the cut runs through gives what still decompresses and parses
+    (:func:`salvage_chunk`); a chunk whose CRC fails is dropped and counted, or with
+    ``keep_damaged`` salvaged like it."""
     path = Path(path)
     check_magic(path)
     out = StreamedRecords({}, {}, [], [], None)
@@ -314,23 +352,121 @@ def stream_records(path: str | Path) -> StreamedRecords:
                         records = _chunk_records(record)
                     except Exception:
                         out.bad_chunks.append(start)
+                        if keep_damaged:
+                            _salvaged(out, start, record.compression, record.data, record)
                         continue
                 else:
                     records = [record]
-                for r in records:
-                    if isinstance(r, Schema):
-                        out.schemas[r.id] = r
-                    elif isinstance(r, Channel):
-                        out.channels[r.id] = r
-                    elif isinstance(r, Message):
-                        out.messages.append(r)
-                    elif isinstance(r, Metadata):
-                        out.metadata.append(r)
+                out._take(records)
                 if isinstance(record, DataEnd) and record.data_section_crc:
                     out.data_crc_ok = _data_crc_holds(path, start, record.data_section_crc)
         except Exception as err:  # the tail of a killed writer: keep what was complete
             out.error = f"{err.__class__.__name__}: {err}"
+            _salvage_cut(out, f, out.valid_bytes or len(MAGIC))
     return out
+
+
+_CHUNK_HEAD = struct.Struct("<QQQI")  # message start and end time, uncompressed size and crc
+
+
+def _salvage_cut(out: StreamedRecords, f, at: int) -> None:
+    """The messages of the chunk a cut runs through, at byte ``at`` of the open file ``f``: its
+    compressed prefix decompresses to exact records (a cut damages nothing before it)."""
+    f.seek(at)
+    head = f.read(9 + _CHUNK_HEAD.size + 4)
+    if len(head) < 9 + _CHUNK_HEAD.size + 4 or head[0] != Opcode.CHUNK:
+        return
+    start_ns, end_ns, size, _ = _CHUNK_HEAD.unpack_from(head, 9)
+    (name_len,) = struct.unpack_from("<I", head, 9 + _CHUNK_HEAD.size)
+    if name_len > 64:
+        return
+    name = f.read(name_len).decode("utf-8", "replace")
+    if len(f.read(8)) < 8:  # the records' length: what follows is the cut-off data
+        return
+    data = f.read(_MAX_CHUNK_BYTES)
+    bounds = Chunk(
+        compression=name,
+        data=data,
+        message_end_time=end_ns,
+        message_start_time=start_ns,
+        uncompressed_crc=0,
+        uncompressed_size=size,
+    )
+    out.bad_chunks.append(at)
+    out.cut_chunk = at
+    _salvaged(out, at, name, data, bounds)
+
+
+def _salvaged(out: StreamedRecords, at: int, compression: str, data: bytes, chunk: Chunk) -> None:
+    """Add what :func:`salvage_chunk` keeps of the chunk at byte ``at`` to ``out``."""
+    records = salvage_chunk(compression, data, chunk, out.channels)
+    kept = [r for r in records if isinstance(r, Message)]
+    if kept:
+        out.salvaged[at] = len(kept)
+    out._take(records)
+
+
+def salvage_chunk(compression: str, data: bytes, chunk: Chunk, channels: dict[int, Channel]) -> list:
+    """The records of a damaged or cut chunk's ``data`` that still decompress and parse, in
+    order, up to the first that does not: schemas, channels, and messages on a channel known
+    (from before or from the chunk) whose log time lies within the chunk's and follows the
+    one before it. Bounded like every chunk (:data:`_MAX_INFLATION`)."""
+    limit = min(_MAX_CHUNK_BYTES, _MAX_INFLATION * max(len(data), 1), max(chunk.uncompressed_size, 0))
+    raw = _decompress_prefix(compression, data, limit)
+    known = set(channels)
+    records: list = []
+    pos, last_time = 0, chunk.message_start_time
+    while pos + 9 <= len(raw):
+        opcode, (length,) = raw[pos], _U64.unpack_from(raw, pos + 1)
+        if pos + 9 + length > len(raw):
+            break
+        stream = ReadDataStream(io.BytesIO(raw[pos + 9 : pos + 9 + length]))
+        try:
+            record: Schema | Channel | Message
+            if opcode == Opcode.SCHEMA:
+                record = Schema.read(stream)
+            elif opcode == Opcode.CHANNEL:
+                record = channel = Channel.read(stream)
+                known.add(channel.id)
+            elif opcode == Opcode.MESSAGE:
+                record = message = Message.read(stream, length)
+                if message.channel_id not in known or not last_time <= message.log_time <= chunk.message_end_time:
+                    break
+                last_time = message.log_time
+            else:
+                break  # nothing else lives in a chunk: the bytes are no longer records
+        except Exception:
+            break
+        records.append(record)
+        pos += 9 + length
+    return records
+
+
+def _decompress_prefix(compression: str, data: bytes, limit: int) -> bytes:
+    """As much of ``data`` as decompresses, at most ``limit`` bytes: all of a cut stream's
+    complete blocks, a damaged stream's up to where its decoder gives up."""
+    if compression == "":
+        return bytes(data[:limit])
+    parts: list[bytes] = []
+    got = 0
+    try:
+        if compression == "zstd":
+            import zstandard
+
+            reader = zstandard.ZstdDecompressor().stream_reader(io.BytesIO(data))
+            while got < limit:
+                part = reader.read(min(1 << 16, limit - got))
+                if not part:
+                    break
+                parts.append(part)
+                got += len(part)
+        elif compression == "lz4":
+            import lz4.frame
+
+            parts.append(lz4.frame.LZ4FrameDecompressor().decompress(data, max_length=limit))
+    except Exception:  # the decoder gave up: what came before is kept
+        pass
+    return b"".join(parts)[:limit]
 
 
 def _data_crc_holds(path: Path, data_end: int, crc: int) -> bool:

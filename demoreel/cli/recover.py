@@ -12,9 +12,17 @@ import click
 @click.option(
     "-o", "--out", type=click.Path(dir_okay=False, path_type=Path), required=True, help="the recovered take to write"
 )
-def recover(take: Path, out: Path) -> None:
-    """Rewrite what a killed recorder left (TAKE.mcap or TAKE.mcap.part) as a complete take."""
+@click.option(
+    "--keep-damaged",
+    is_flag=True,
+    help="also keep the messages of chunks failing their CRC that still decompress and parse (unverified: "
+    "a flipped bit changes values that still parse)",
+)
+def recover(take: Path, out: Path, keep_damaged: bool) -> None:
+    """Rewrite what a killed recorder left (TAKE.mcap or TAKE.mcap.part), or a damaged take, as
+    a complete take: every complete chunk, and what of the chunk a cut runs through still
+    decompresses and parses."""
     from demoreel.recorder.recover import recover as run_recovery
 
-    result = run_recovery(take, out)
+    result = run_recovery(take, out, keep_damaged=keep_damaged)
     click.echo(result.summary())
