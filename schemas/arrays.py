@@ -14,6 +14,10 @@ NS = 1_000_000_000  # nanoseconds per second: every stamp is an integer count of
 # Stamps are written as builtin_interfaces/Time, whose seconds are an int32: device times run
 # from 0 to 2**31 - 1 s (68 years of sensor uptime).
 MAX_STAMP_NS = (2**31 - 1) * NS
+# Consecutive frames of one take are at most this far apart: `record` drops a frame further
+# ahead (--max-jump), the importers refuse one, the cleaning refuses a take with a longer gap
+# ("split the take"). Bounding the gaps bounds the windows a take can ask for by its frames.
+MAX_GAP_S = 60.0
 # A tracker joint further than this from the camera (or a value float32 cannot hold) is not a
 # position: the one bound the importers, the live recorder and the take reader share.
 MAX_POSITION_M = 100.0
@@ -23,6 +27,14 @@ def within_position_bound(values_m: np.ndarray) -> np.ndarray:
     """(...) bool: where ``values_m`` (metres) is a finite number within ``MAX_POSITION_M``."""
     with np.errstate(invalid="ignore"):
         return np.abs(np.asarray(values_m, np.float64)) <= MAX_POSITION_M
+
+
+def first_body(body_id: np.ndarray) -> np.ndarray:
+    """(N,) bool: the frames of the body of the first frame. A take holds one person: a
+    tracker that follows several (Kinect v2 tracks six) sends each its own id, and every
+    reader keeps the first frame's and drops (and counts) the others' frames."""
+    body_id = np.asarray(body_id)
+    return body_id == body_id[0] if len(body_id) else np.zeros(0, bool)
 
 
 UNIT_QUAT_TOLERANCE = 1e-3  # |norm - 1| a stored quaternion may be off by and still be a rotation
@@ -63,6 +75,17 @@ class SkeletonFrames:
 
     def __len__(self) -> int:
         return len(self.stamp_ns)
+
+    def subset(self, keep: np.ndarray) -> SkeletonFrames:
+        """The frames where the (N,) bool ``keep`` is true."""
+        return SkeletonFrames(
+            self.stamp_ns[keep],
+            self.body_id[keep],
+            self.positions[keep],
+            self.tracking_state[keep],
+            self.layout,
+            self.frame_id,
+        )
 
 
 @dataclass(frozen=True)

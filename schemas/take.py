@@ -20,17 +20,30 @@ from pathlib import Path
 import numpy as np
 
 from demoreel.schemas import codec, registry
-from demoreel.schemas.arrays import MAX_POSITION_M, PoseSeries, SkeletonFrames, valid_poses, within_position_bound
-from demoreel.schemas.errors import InputError, untrusted_json
+from demoreel.schemas.arrays import (
+    MAX_POSITION_M,
+    MAX_STAMP_NS,
+    NS,
+    PoseSeries,
+    SkeletonFrames,
+    valid_poses,
+    within_position_bound,
+)
+from demoreel.schemas.errors import InputError, check_input_file, untrusted_json
 from demoreel.schemas.layouts import INFERRED, NOT_TRACKED, RIGHT_ARM_JOINTS, TRACKED
 from demoreel.schemas.reader import McapContents, read_mcap
 from demoreel.schemas.writer import McapWriter
 
 SKELETON_TOPIC = "/skeleton"
+ROBOT_BASE_FRAME = "base"  # the ground truth's frame: Baxter's base
 # Consecutive frames further apart than this are a gap worth a warning (Kinect v2: 33 ms).
 GAP_S = 0.2
 GROUND_TRUTH_TOPIC = "/ground_truth/pose"
 MAX_FRAME_RATE = 1000.0  # Hz: a take's ``frame_rate`` is in (0, this]
+# Chunks of a take written at once (importers, synth, recover): a bit flipped on disk costs
+# the frames of one chunk, about 5 s of a Kinect take, for 1% more bytes and 8% more read
+# time than 1 MiB chunks (bench/bench_chunks.py).
+TAKE_CHUNK_SIZE = 64 << 10
 
 
 @dataclass(frozen=True)
@@ -86,6 +99,16 @@ class TakeMeta:
         return {int: "an integer", float: "a finite number"}.get(typing.get_type_hints(cls)[name], "UTF-8 text")
 
     @classmethod
+    def options(cls, values: Mapping[str, object]) -> dict[str, str | int | float]:
+        """The fields a command line gives (None values left out), converted; ``InputError``
+        naming the option (``--subject``) whose value the record cannot hold, checked before
+        anything is written (a Latin-1 byte in a UTF-8 argv arrives as a lone surrogate)."""
+        fields, bad = cls.coerce({k: v for k, v in values.items() if v is not None})
+        if bad:
+            raise InputError("command line", f"--{bad[0]}", f"must be {cls.expected(bad[0])}")
+        return fields
+
+    @classmethod
     def from_record(cls, record: Mapping[str, str]) -> TakeMeta:
         """The record as a file stores it; ``ValueError`` naming a field that does not convert."""
         fields, bad = cls.coerce(record)
@@ -105,7 +128,7 @@ class Take:
     joint_names : the layout's joint names, index order
     log_time_ns : (N,) int64, MCAP log time of each frame
     meta : the ``take`` record
-    ground_truth : ``/ground_truth/pose`` (robot frame) or None
+    ground_truth : ``/ground_truth/pose`` (robot frame ``base``, spanning the frames) or None
     generator : synthetic generator parameters or None
     metadata : every metadata record, raw
     """
@@ -144,7 +167,7 @@ def write_take(
     ``log_time_ns`` defaults to the device stamps.
     """
     log_time = frames.stamp_ns if log_time_ns is None else np.asarray(log_time_ns, np.int64)
-    with McapWriter(path) as w:
+    with McapWriter(path, chunk_size=TAKE_CHUNK_SIZE) as w:
         w.add_metadata("take", meta.to_record())
         w.add_metadata(f"layout.{frames.layout}", {"joints": json.dumps(list(joint_names))})
         if generator is not None:
@@ -172,6 +195,7 @@ def take_from_contents(contents: McapContents) -> Take:
             SKELETON_TOPIC,
             f"encoded as {sk.message_encoding!r} with a {sk.schema_encoding!r} schema, not cdr/ros2msg",
         )
+    check_definition(path, SKELETON_TOPIC, sk.typename, sk.definition)
     if not sk.payloads:
         raise InputError(path, SKELETON_TOPIC, "the take has no frames")
     try:
@@ -181,7 +205,7 @@ def take_from_contents(contents: McapContents) -> Take:
     _check_frames(path, frames)
     names = _layout_names(contents, frames)
     gt = contents.channels.get(GROUND_TRUTH_TOPIC)
-    ground_truth = _ground_truth(path, gt) if gt and gt.payloads else None
+    ground_truth = _ground_truth(path, gt, frames.stamp_ns) if gt and gt.payloads else None
     try:
         generator = contents.json_metadata("generator", "params")
     except ValueError:
@@ -204,9 +228,27 @@ def take_from_contents(contents: McapContents) -> Take:
     )
 
 
+def check_definition(path: str | Path, topic: str, typename: str, definition: str) -> None:
+    """``InputError`` unless ``definition`` is this version's text of ``typename``: the
+    messages are decoded with this version's layout, and another definition's fields differ."""
+    if definition != registry.definition(typename):
+        raise InputError(
+            path,
+            topic,
+            f"{typename} was written with another definition than this demoreel's: not a file it can read",
+        )
+
+
 def _check_increasing(path: Path, where: str, stamp_ns: np.ndarray) -> None:
-    """Device times strictly increase: every recorder and importer writes them so, and the
-    stages (windows, slerp of the ground truth) rely on it."""
+    """Device times strictly increase from 0 or later: every recorder and importer writes them
+    so, and the stages (windows, slerp of the ground truth, the derived file's log times)
+    rely on it."""
+    before = np.flatnonzero((stamp_ns < 0) | (stamp_ns > MAX_STAMP_NS))
+    if len(before):
+        i = int(before[0])
+        raise InputError(
+            path, f"{where} {i}", f"its time {stamp_ns[i] / NS:.9f} s is outside 0 to {MAX_STAMP_NS // NS} s"
+        )
     back = np.flatnonzero(np.diff(stamp_ns) <= 0)
     if len(back):
         i = int(back[0]) + 1
@@ -251,15 +293,32 @@ def _layout_names(contents: McapContents, frames: SkeletonFrames) -> tuple[str, 
     return tuple(names)
 
 
-def _ground_truth(path: Path, channel) -> PoseSeries:
-    """``/ground_truth/pose`` decoded and checked: finite positions within bound, unit quaternions."""
+def _ground_truth(path: Path, channel, frame_stamp_ns: np.ndarray) -> PoseSeries:
+    """``/ground_truth/pose`` decoded and checked: finite positions within bound, unit
+    quaternions, the robot frame ``base``, and a pose at the stamp of every frame
+    (``frame_stamp_ns``) from the first to where the truth ends (a truth of another take would
+    measure an "accuracy" of nothing)."""
     if channel.typename != registry.POSE_STAMPED:
         raise InputError(path, GROUND_TRUTH_TOPIC, f"has type {channel.typename}, expected {registry.POSE_STAMPED}")
+    check_definition(path, GROUND_TRUTH_TOPIC, channel.typename, channel.definition)
     try:
         gt = codec.decode_pose_series(channel.payloads)
     except ValueError as err:
         raise InputError(path, GROUND_TRUTH_TOPIC, str(err)) from None
     _check_increasing(path, f"{GROUND_TRUTH_TOPIC} message", gt.stamp_ns)
+    if gt.frame_id != ROBOT_BASE_FRAME:
+        raise InputError(path, GROUND_TRUTH_TOPIC, f"in frame {gt.frame_id!r}, not the robot's {ROBOT_BASE_FRAME!r}")
+    # the truth is sampled at the frames' own stamps (the generator's, before it drops frames):
+    # another take's truth is not, whatever its span; one cut short (a recovered take) still is
+    first = int(frame_stamp_ns[0])
+    inside = frame_stamp_ns[(frame_stamp_ns >= gt.stamp_ns[0]) & (frame_stamp_ns <= gt.stamp_ns[-1])]
+    if not gt.stamp_ns[0] <= first <= gt.stamp_ns[-1] or not np.isin(inside, gt.stamp_ns).all():
+        raise InputError(
+            path,
+            GROUND_TRUTH_TOPIC,
+            f"its poses ({gt.stamp_ns[0] / NS:.3f} to {gt.stamp_ns[-1] / NS:.3f} s) are not at the stamps of the "
+            f"take's frames ({first / NS:.3f} to {frame_stamp_ns[-1] / NS:.3f} s): the ground truth of another take",
+        )
     bad = ~valid_poses(gt.position, gt.quat_xyzw)
     if bad.any():
         raise InputError(
@@ -307,7 +366,9 @@ def frame_gaps(stamp_s: np.ndarray, gap_s: float = GAP_S) -> list[dict]:
 
 
 def sha256_file(path: str | Path) -> str:
-    """Hex sha256 of a file's bytes (provenance of derived files)."""
+    """Hex sha256 of a file's bytes (provenance of derived files); ``InputError`` for anything
+    but a regular file."""
+    check_input_file(path)
     h = hashlib.sha256()
     with open(path, "rb") as f:
         for block in iter(lambda: f.read(1 << 20), b""):
