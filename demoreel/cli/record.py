@@ -28,24 +28,31 @@ from demoreel.cli.options import Address, Bounded, meta_options
 @click.option(
     "--max-jump",
     "max_jump_s",
-    type=Bounded(0, 86400, lo_open=True),
+    type=Bounded(0, 60, lo_open=True),
     default=60.0,
     show_default=True,
-    help="drop a frame stamped more than this many seconds after the previous one",
+    help="drop a frame stamped more than this many seconds away from the frames around it (at most 60: "
+    "the longest gap a take holds)",
+)
+@click.option(
+    "--body",
+    type=Bounded(0, 2**64 - 1, kind=int),
+    default=None,
+    help="record this tracker body id only (default: the first frame's body)",
 )
 @meta_options
-def record(address: tuple[str, int], out: Path, max_jump_s: float, subject, label, take_no, notes) -> None:
+def record(
+    address: tuple[str, int], out: Path, max_jump_s: float, body: int | None, subject, label, take_no, notes
+) -> None:
     """Record frames sent over UDP (one JSON object per datagram) until Ctrl-C or SIGTERM."""
     import signal
 
     from demoreel.recorder.live import record_udp
-    from demoreel.schemas.outputs import TAKE, check_output
+    from demoreel.schemas.outputs import TAKE, check_output, part_path_for
 
     host, port = address
-    part = out.with_name(out.name + ".part")
-    check_output(out, TAKE)
-    # a .part is what a killed recording left: its frames are only safe once recovered
-    check_output(part, TAKE, hint=f"run `demoreel recover {part}` on it first")
+    part = part_path_for(out)
+    check_output(out, TAKE)  # and its .part: what a killed recording left is only safe once recovered
     stop = []
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda signum, frame: stop.append(signum))
@@ -61,5 +68,6 @@ def record(address: tuple[str, int], out: Path, max_jump_s: float, subject, labe
         should_stop=lambda: bool(stop),
         on_listening=listening,
         max_jump_s=max_jump_s,
+        body=body,
     )
     click.echo(f"demoreel record: {stats.summary()}", err=True)

@@ -28,12 +28,14 @@ def record_udp(
     should_stop: Callable[[], bool] = lambda: False,
     on_listening: Callable[[tuple[str, int]], None] | None = None,
     max_jump_s: float = MAX_JUMP_S,
+    body: int | None = None,
 ) -> RecordStats:
     """Receive frames on ``host:port`` into the take ``path`` until ``should_stop()``.
 
     ``on_listening`` gets the bound address (port 0 asks the OS for one); a frame stamped more
-    than ``max_jump_s`` after the previous one is dropped. Returns the stats once the take is
-    closed and renamed.
+    than ``max_jump_s`` away from the frames around it is dropped; ``body``: the tracker body
+    to record (default the first frame's). Returns the stats once the take is closed and
+    renamed; ``InputError`` when no frame came (no take is written).
     """
     sock = socket.socket(socket.AF_INET6 if ":" in host else socket.AF_INET, socket.SOCK_DGRAM)
     try:
@@ -44,7 +46,7 @@ def record_udp(
             raise InputError(f"{host}:{port}", "", f"cannot listen: {err.strerror or err}") from None
         sock.settimeout(POLL_S)
         bound = sock.getsockname()[:2]
-        take = LiveTake(path, meta, source=f"udp {bound[0]}:{bound[1]}", max_jump_s=max_jump_s)
+        take = LiveTake(path, meta, source=f"udp {bound[0]}:{bound[1]}", max_jump_s=max_jump_s, body=body)
         try:
             if on_listening is not None:
                 on_listening(bound)

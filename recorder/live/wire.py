@@ -29,11 +29,6 @@ from demoreel.schemas.arrays import MAX_POSITION_M, MAX_STAMP_NS, NS, SkeletonFr
 from demoreel.schemas.layouts import KINECT_V2, LAYOUTS, NOT_TRACKED, TRACKED
 from demoreel.schemas.take import TakeMeta
 
-FLUSH_INTERVAL_S = 0.5  # half the 1 s budget, so a kill -9 never costs a frame older than 1 s
-POLL_S = 0.2  # socket timeout: the flush timer fires even when no datagram arrives
-MAX_DATAGRAM = 65_507
-# A frame stamped further than this after the previous one is a sender's error, not a pause.
-MAX_JUMP_S = 60.0
 _META_KEYS = {f.name for f in dataclasses.fields(TakeMeta)} - {"source", "recorded_at"}
 
 
@@ -103,13 +98,13 @@ def _parse(data: bytes) -> Hello | Frame:
         raise Malformed('a frame needs exactly one of "t" (seconds) and "ticks" (100 ns)')
     if "ticks" in obj:
         ticks = obj["ticks"]
-        if not isinstance(ticks, int) or isinstance(ticks, bool) or not abs(ticks * 100) <= MAX_STAMP_NS:
-            raise Malformed(f'"ticks" must be an integer within +-{MAX_STAMP_NS // 100}')
+        if not isinstance(ticks, int) or isinstance(ticks, bool) or not 0 <= ticks * 100 <= MAX_STAMP_NS:
+            raise Malformed(f'"ticks" must be an integer from 0 to {MAX_STAMP_NS // 100}')
         stamp_ns = ticks * 100
     else:
         t = obj["t"]
-        if not isinstance(t, (int, float)) or isinstance(t, bool) or not abs(t) <= MAX_STAMP_NS / NS:
-            raise Malformed(f'"t" must be a number of seconds within +-{MAX_STAMP_NS // NS}')
+        if not isinstance(t, (int, float)) or isinstance(t, bool) or not 0 <= t <= MAX_STAMP_NS / NS:
+            raise Malformed(f'"t" must be a number of seconds from 0 to {MAX_STAMP_NS // NS}')
         stamp_ns = round(t * NS)
     body = obj.get("body", 0)
     if not isinstance(body, int) or isinstance(body, bool) or not 0 <= body < 2**64:

@@ -11,6 +11,7 @@ import json
 import tempfile
 from pathlib import Path
 
+import numpy as np
 from helpers.fuzz import JSON_VALUES, fuzz_settings
 from hypothesis import given
 from hypothesis import strategies as hs
@@ -78,7 +79,10 @@ def test_no_datagram_ends_a_recording_and_the_take_holds_every_frame_counted(dat
             t += 0.033
         stats = lt.close()
         assert path.exists() and not (Path(d) / "t.mcap.part").exists()
-        assert stats.frames >= n and stats.frames + stats.malformed + stats.out_of_order <= 2 * n + 3
+        # every real frame is kept, unless random frames of another body came three times
+        # before the real body's third (the take's body: the first to send three)
+        kept_all = stats.frames >= n or (stats.body_id != 0 and stats.other_body >= n - 2)
+        assert kept_all and stats.frames + stats.malformed + stats.out_of_order <= 2 * n + 3
         assert "\n" not in stats.summary()
         try:
             take = read_take(path)
@@ -86,3 +90,51 @@ def test_no_datagram_ends_a_recording_and_the_take_holds_every_frame_counted(dat
             raise AssertionError(f"the recording does not read back: {err}") from None
         assert len(take.skeleton) == stats.frames
         assert take.meta.subject == "fuzz"
+
+
+@hs.composite
+def session(draw) -> tuple[list[tuple[float, int]], int, int]:
+    """A sender's session: runs of 30 Hz frames whose device time starts anew (a restart,
+    backwards or far ahead), single stray frames at random times inside the runs, and frames
+    of a bystander (another body) once the recording has its body. Returns the datagrams as
+    (time, body) in arrival order, the real frames among them and the strays."""
+    grams: list[tuple[float, int]] = []
+    real = strays = 0
+    last = None
+    for _ in range(draw(hs.integers(1, 4))):
+        n = draw(hs.integers(8, 30))
+        if last is None:
+            start = draw(hs.floats(0, 1e6))
+        else:  # a new time base: well before the last frame, or far past the longest gap
+            start = draw(hs.floats(0, max(last - 1.0, 0.0)) | hs.floats(last + 61.0, last + 1e7))
+            if not (start < last - 1.0 or start > last + 61.0):
+                start = last + 61.0
+        for i in range(n):
+            t = start + i / 30
+            grams.append((t, 0))
+            real += 1
+            middle = 3 <= i < n - 3 and i % 3 == 0
+            if middle and draw(hs.integers(0, 4)) == 0:
+                grams.append((draw(hs.floats(0, 2e9)), 0))  # one bad clock reading
+                strays += 1
+            if (len(grams) > 6 or last is not None) and draw(hs.integers(0, 6)) == 0:
+                grams.append((t + 0.001, 5))  # a bystander
+        last = start + (n - 1) / 30
+    return grams, real, strays
+
+
+@fuzz_settings(100)
+@given(s=session())
+def test_strays_restarts_and_bystanders_cost_only_themselves(s):
+    grams, real, strays = s
+    with tempfile.TemporaryDirectory() as d:
+        lt = live.LiveTake(Path(d) / "t.mcap", {})
+        for i, (t, body) in enumerate(grams):
+            lt.receive(json.dumps({**_good(t), "body": body}).encode(), 10**9 + i * 33_000_000)
+        stats = lt.close()
+        take = read_take(Path(d) / "t.mcap")
+    # every real frame is kept (a stray that happens to fit between two real frames may be too)
+    assert real <= stats.frames <= real + strays and stats.body_id == 0
+    assert stats.other_body == sum(b == 5 for _, b in grams)
+    assert len(take.skeleton) == stats.frames and np.all(np.diff(take.skeleton.stamp_ns) > 0)
+    assert "\n" not in stats.summary()

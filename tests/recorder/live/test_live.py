@@ -15,6 +15,7 @@ from helpers.takes import make_frames, rosbags_messages
 
 from demoreel.recorder import live
 from demoreel.recorder.synthetic import synthesize
+from demoreel.schemas.errors import InputError
 from demoreel.schemas.take import read_take
 
 # --- wire format ---------------------------------------------------------------------------
@@ -146,3 +147,100 @@ def test_record_refuses_to_overwrite_and_bad_address(tmp_path, cli):
     assert (tmp_path / "x.mcap.part").read_bytes() == b"left by a crash"
     proc = cli("record", "--listen", "nonsense", "-o", tmp_path / "y.mcap")
     assert proc.returncode == 2 and "HOST:PORT" in proc.stderr and not (tmp_path / "y.mcap.part").exists()
+
+
+# --- device times decided with the frames around them; one body --------------------------
+
+
+def _frame(t: float, body: int = 0) -> bytes:
+    return json.dumps({"t": t, "body": body, "joints": [[0.1, 0.2, 2.0]] * 25}).encode()
+
+
+def _recorded(tmp_path, grams: list[bytes], **kw) -> tuple[live.RecordStats, np.ndarray]:
+    lt = live.LiveTake(tmp_path / "t.mcap", {}, **kw)
+    for i, g in enumerate(grams):
+        lt.receive(g, 1_000_000_000 + i * 33_000_000)
+    stats = lt.close()
+    return stats, read_take(tmp_path / "t.mcap").skeleton.stamp_ns
+
+
+def test_one_stray_first_datagram_does_not_empty_the_recording(tmp_path):
+    # the case: a first datagram at 2e9 s, then 88 good frames from 1.1 s; the take
+    # held 1 frame and the 88 were dropped as "device time did not increase"
+    good = [1.1 + i / 30 for i in range(88)]
+    stats, stamps = _recorded(tmp_path, [_frame(2e9)] + [_frame(t) for t in good])
+    assert stats.frames == 88 and stats.time_jump == 1 and stats.out_of_order == 0
+    np.testing.assert_array_equal(stamps, np.round(np.array(good) * 1e9).astype(np.int64))
+    assert "1 frames whose device time jumped implausibly far ahead of the frames around them" in stats.summary()
+
+
+@pytest.mark.parametrize("stray", [0.5, 3.0, 40.0, 1e5])
+def test_a_stray_in_the_middle_is_the_one_dropped(tmp_path, stray):
+    good = [1.0 + i / 30 for i in range(20)]
+    grams = [_frame(t) for t in good[:10]] + [_frame(stray)] + [_frame(t) for t in good[10:]]
+    stats, stamps = _recorded(tmp_path, grams)
+    assert stats.frames == 20 and stats.time_jump + stats.out_of_order == 1
+    np.testing.assert_array_equal(stamps, np.round(np.array(good) * 1e9).astype(np.int64))
+
+
+def test_a_sender_that_restarts_costs_nothing_and_the_stop_line_says_so(tmp_path):
+    before = [500.0 + i / 30 for i in range(30)]
+    after = [0.2 + i / 30 for i in range(30)]  # its clock started again from 0
+    stats, stamps = _recorded(tmp_path, [_frame(t) for t in before + after])
+    assert stats.frames == 60 and stats.restarts == 1 and stats.out_of_order == 0
+    assert np.all(np.diff(stamps) > 0)
+    # the later frames follow on by their receive times (33 ms apart), their own spacing kept
+    assert np.diff(stamps)[29] == 33_000_000
+    np.testing.assert_array_equal(np.diff(stamps)[30:], np.diff(np.round(np.array(after) * 1e9).astype(np.int64)))
+    assert "the sender's clock changed 1 time(s)" in stats.summary()
+
+
+def test_frames_of_a_second_body_are_dropped_and_counted(tmp_path):
+    grams = []
+    for i in range(30):  # two people, interleaved: body 7 first
+        grams += [_frame(1.0 + i / 30, body=7), _frame(1.0 + i / 30 + 0.001, body=9)]
+    stats, _ = _recorded(tmp_path, grams)
+    assert (stats.frames, stats.body_id, stats.other_body, stats.other_body_ids) == (30, 7, 30, [9])
+    assert "30 frames of other bodies than body 7 (ids 9)" in stats.summary()
+    (tmp_path / "asked").mkdir()
+    stats, _ = _recorded(tmp_path / "asked", grams, body=9)
+    assert (stats.frames, stats.body_id) == (30, 9)
+
+
+def test_a_single_stray_frame_of_another_body_does_not_choose_the_body(tmp_path):
+    stats, _ = _recorded(tmp_path, [_frame(1.0, body=3)] + [_frame(1.0 + i / 30) for i in range(1, 20)])
+    assert (stats.frames, stats.body_id, stats.other_body) == (19, 0, 1)
+
+
+def test_a_recording_without_a_frame_fails_and_leaves_no_file(tmp_path):
+    lt = live.LiveTake(tmp_path / "t.mcap", {})
+    lt.receive(b"not json", 1)
+    with pytest.raises(InputError, match=r"no frame was received \(dropped 1 malformed datagrams"):
+        lt.close()
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_record_with_no_frame_says_so_and_exits_non_zero(tmp_path):
+    out = tmp_path / "quiet.mcap"
+    proc, _ = start_recorder(out)
+    threading.Event().wait(0.5)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode == 2 and "Traceback" not in err
+    assert err.strip().splitlines()[-1] == f"demoreel: {out}: no frame was received; no take written"
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_take_written_at_the_recordings_name_meanwhile_is_kept_and_so_is_the_recording(tmp_path):
+    # `record -o live.mcap` replaced, when it stopped, a take `synth` wrote there meanwhile
+    out = tmp_path / "live.mcap"
+    lt = live.LiveTake(out, {})
+    for i in range(10):
+        lt.receive(_frame(1.0 + i / 30), 1 + i)
+    theirs = synthesize("pour", seed=1, duration_s=2).write(tmp_path / "theirs.mcap")
+    theirs.rename(out)  # its checks passed before the recording started
+    before = out.read_bytes()
+    with pytest.raises(InputError, match=r"appeared while this command ran.*kept, whole, in .*live\.mcap\.part"):
+        lt.close()
+    assert out.read_bytes() == before
+    assert len(read_take(tmp_path / "live.mcap.part").skeleton) == 10  # complete: rename or recover it
