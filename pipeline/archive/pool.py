@@ -57,7 +57,12 @@ class _Stop(BaseException):
     """Raised in a worker by SIGTERM: unwinds (temporary files are removed) and ends it."""
 
 
+_stopping = False  # in a worker: SIGTERM came (whatever it interrupts then fails quietly)
+
+
 def _raise_stop(signum, frame) -> None:
+    global _stopping
+    _stopping = True
     raise _Stop
 
 
@@ -88,8 +93,16 @@ def _worker_main(conn, parent_pid: int) -> None:
             except Exception as err:
                 reply = ("raised", f"{err.__class__.__name__}: {err}")
             conn.send(reply)
-    except (_Stop, EOFError, OSError):
+    except (EOFError, OSError):  # the parent closed its end: done
         return
+    except BaseException:
+        # SIGTERM (from the parent, or from the kernel as the parent died) may interrupt any
+        # code, an import inside unpickling a task included, which then raises another error
+        # than _Stop: the with blocks have dropped what was being written, so the worker goes
+        # without a word (no traceback on the user's terminal) and without its exit handlers
+        if _stopping or os.getppid() != parent_pid:
+            os._exit(0)
+        raise
 
 
 @contextlib.contextmanager
@@ -235,9 +248,17 @@ def _on_dask_worker(fn: Callable[[Any], Any], task: Any) -> Any:
     return fn(task)
 
 
-def _refused(address: str) -> None:
-    """``InputError`` at once when nothing listens at a TCP address (a wrong port); the client
-    would retry until its timeout."""
+# How long a scheduler has to answer a connection with its handshake: a Dask scheduler
+# sends it at once; a server that waits for a request (HTTP) or an address nothing answers
+# at would otherwise hold the client until its own timeouts, and a tracebacks of its own.
+PROBE_S = 5.0
+_MAX_HANDSHAKE = 1 << 20  # bytes a scheduler's handshake takes at most (it is a few hundred)
+
+
+def probe_scheduler(address: str, timeout_s: float = PROBE_S) -> None:
+    """``InputError`` at once unless a Dask scheduler listens at a ``tcp://`` address: the
+    connection is refused or not answered, nothing comes back within ``timeout_s`` (an HTTP
+    server waits for a request), or what comes back is not the length of a Dask handshake."""
     from distributed.comm import parse_address
     from distributed.comm.addressing import parse_host_port
 
@@ -249,11 +270,23 @@ def _refused(address: str) -> None:
     if scheme != "tcp":
         return
     try:
-        socket.create_connection((host, port), timeout=2.0).close()
+        with socket.create_connection((host, port), timeout=timeout_s) as sock:
+            head = b""
+            while len(head) < 8:
+                part = sock.recv(8 - len(head))
+                if not part:
+                    break
+                head += part
     except ConnectionRefusedError:
         raise InputError(address, "", "no Dask scheduler answers there (connection refused)") from None
-    except OSError:
-        pass  # unreachable or slow: the client's own timeout says so
+    except TimeoutError:
+        raise InputError(
+            address, "", f"no Dask scheduler answers there (nothing within {timeout_s:g} s of connecting)"
+        ) from None
+    except OSError as err:
+        raise InputError(address, "", f"no Dask scheduler answers there ({err.strerror or err})") from None
+    if len(head) < 8 or not 0 < int.from_bytes(head, "little") <= _MAX_HANDSHAKE:
+        raise InputError(address, "", "what answers there does not speak Dask's protocol (not a Dask scheduler)")
 
 
 class DaskPool:
@@ -267,10 +300,10 @@ class DaskPool:
     def __init__(self, address: str, timeout_s: float = 10.0) -> None:
         from distributed import Client
 
-        _refused(address)
+        probe_scheduler(address)
         try:
             self.client = Client(address, timeout=f"{timeout_s}s", set_as_default=False)
-        except (OSError, TimeoutError, ValueError) as err:
+        except Exception as err:  # whatever the client raises for a peer that is not a scheduler
             raise InputError(address, "", f"no Dask scheduler answers there ({err.__class__.__name__})") from None
         try:
             self.client.wait_for_workers(1, timeout=timeout_s)

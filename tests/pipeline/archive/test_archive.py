@@ -501,7 +501,8 @@ def test_a_killed_run_leaves_no_partial_file_and_the_next_resumes(tmp_path, how)
         assert not list(root.glob(".*.tmp-*"))  # the workers dropped what they were writing
     else:
         proc.kill()
-        proc.communicate(timeout=60)
+        _, err = proc.communicate(timeout=60)  # the workers share its stderr: they went quietly
+        assert "Traceback" not in err, err
     _, alive = psutil.wait_procs(workers, timeout=30)  # no orphan goes on writing
     assert not alive
     finished = derived_so_far(root)
@@ -651,3 +652,69 @@ def test_a_dask_workers_heap_does_not_map_every_array_anew():
     }
     assert faults["dask"] > 200 * 200  # every array faulted in anew
     assert faults["plain"] < 5_000, faults
+
+
+# --- issue 18: schedulers that do not answer --------------------------------------------------
+
+
+def _serve(reply: bytes | None):
+    """A TCP server on a free loopback port that sends ``reply`` to each connection (None:
+    nothing, as an HTTP server waits for a request); returns its address and a stop."""
+    import socket
+
+    server = socket.create_server(("127.0.0.1", 0))
+    stop = threading.Event()
+    kept = []
+
+    def accept() -> None:
+        server.settimeout(0.2)
+        while not stop.is_set():
+            try:
+                conn, _ = server.accept()
+            except TimeoutError:
+                continue
+            kept.append(conn)
+            if reply is not None:
+                conn.sendall(reply)
+
+    thread = threading.Thread(target=accept, daemon=True)
+    thread.start()
+
+    def close() -> None:
+        stop.set()
+        thread.join()
+        for c in kept:
+            c.close()
+        server.close()
+
+    return f"tcp://127.0.0.1:{server.getsockname()[1]}", close
+
+
+@pytest.mark.parametrize(
+    "reply, what",
+    [(None, "nothing within 0.5 s of connecting"), (b"HTTP/1.1 400 Bad Request\r\n\r\n", "does not speak Dask")],
+)
+def test_a_scheduler_address_that_answers_no_dask_is_one_line_at_once(reply, what):
+    # a TimeoutError traceback after 20 s, or a hang on an HTTP server
+    from demoreel.pipeline.archive.pool import probe_scheduler
+
+    address, close = _serve(reply)
+    try:
+        with pytest.raises(InputError, match=what) as err:
+            probe_scheduler(address, timeout_s=0.5)
+        assert err.value.path == address
+    finally:
+        close()
+
+
+@pytest.mark.slow
+def test_reprocess_on_an_http_server_is_one_line(tmp_path):
+    root = write_archive(tmp_path / "arch", good=("t.mcap",), broken=False, seconds=3)
+    address, close = _serve(None)
+    try:
+        proc = reprocess_cli(root, "--scheduler", address)
+    finally:
+        close()
+    assert proc.returncode == 2 and proc.stderr.strip().splitlines() == [
+        f"demoreel: {address}: no Dask scheduler answers there (nothing within 5 s of connecting)"
+    ]
