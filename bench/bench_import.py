@@ -105,11 +105,11 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         csv_path, ntu_path, n = write_files(args.minutes, Path(tmp))
         mb = csv_path.stat().st_size / 1e6, ntu_path.stat().st_size / 1e6
-        t_vec, frames = best(lambda: kinect_csv.read_kinect_csv(csv_path), args.repeat)
+        t_vec, frames = best(lambda: kinect_csv.read_kinect_csv(csv_path)[0], args.repeat)
         t_loop, (stamps, pos) = best(lambda: loop_csv(csv_path), args.repeat)
         np.testing.assert_array_equal(frames.stamp_ns, stamps)
         np.testing.assert_array_equal(frames.positions, pos)
-        n_vec, nframes = best(lambda: ntu.read_ntu(ntu_path), args.repeat)
+        n_vec, nframes = best(lambda: ntu.read_ntu(ntu_path)[0], args.repeat)
         n_loop, npos = best(lambda: loop_ntu(ntu_path), args.repeat)
         np.testing.assert_array_equal(nframes.positions, npos)
     print(f"{n} frames ({args.minutes:g} min at 30 Hz); CSV {mb[0]:.1f} MB, NTU {mb[1]:.1f} MB; best of {args.repeat}")

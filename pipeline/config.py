@@ -175,6 +175,8 @@ class ReportConfig:
     max_discarded_fraction: _Fraction = 0.3  # mean discarded fraction over windows with records
     max_windows_without_pose_fraction: _Fraction = 0.2
     min_tracked_fraction: _Fraction = 0.7  # hand and thumb Tracked, fraction of frames
+    # Frames of other bodies than the take's (the first frame's): a take follows one person.
+    max_other_body_frames: Annotated[int, Range(0, 1_000_000)] = 0
     max_gap_s: Annotated[float, Range(0.0, 3600.0)] = 0.5  # longest time between frames
     max_wrist_std_m: Annotated[float, Range(0.0, 1.0)] = 0.025  # 95th percentile over windows, any axis
     max_ik_failed_fraction: _Fraction = 0.0
@@ -339,6 +341,8 @@ def _read_toml(path: Path) -> dict:
         return tomllib.loads(read_text_input(path, empty_ok=True))
     except tomllib.TOMLDecodeError as err:
         raise InputError(path, "", f"invalid TOML: {err}") from None
+    except RecursionError:  # arrays or tables nested past the parser's recursion limit
+        raise InputError(path, "", "invalid TOML: nested too deeply") from None
 
 
 def config_from_dict(data: dict, where: str = "<config>") -> PipelineConfig:
@@ -358,6 +362,15 @@ def load_config(path: str | Path | None = None, preset: str | None = None) -> Pi
     if preset is not None and "preset" not in data:
         data["preset"] = preset
     return config_from_dict(data, str(path) if path else "<defaults>")
+
+
+def range_of(cls: type, key: str) -> Range:
+    """The :class:`Range` of numeric key ``key`` of config dataclass ``cls``: what a value read
+    from a file (a derived file's DMP model) is bounded by, written once, in the annotation."""
+    tp = typing.get_type_hints(cls, include_extras=True)[key]
+    if typing.get_origin(tp) in (types.UnionType, typing.Union):  # e.g. a number or "critical"
+        tp = next(a for a in typing.get_args(tp) if typing.get_origin(a) is Annotated)
+    return next(b for b in typing.get_args(tp)[1:] if isinstance(b, Range))
 
 
 def key_ranges(cls: type) -> dict[str, str]:

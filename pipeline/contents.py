@@ -172,6 +172,12 @@ class DmpModel:
         return max(1, round(self.tau_s / self.dt_s))
 
 
+# A plan has at most this many samples (16 min 40 s at the default dt_s of 10 ms): what
+# learning and planning allocate grows with them, so a demonstration longer than this many
+# steps gets no DMP (the stage says so) and a model asking for more is refused on reading.
+MAX_PLAN_STEPS = 100_000
+
+
 # A plan's outcome (demoreel_msgs/DmpPlanStatus): planned and within the limits, an endpoint
 # the IK could not solve, or a trajectory leaving the URDF's position or velocity limits.
 PLAN_OK, PLAN_IK_FAILED, PLAN_LIMITS_VIOLATED = "ok", "ik-failed", "limits-violated"

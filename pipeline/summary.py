@@ -20,6 +20,7 @@ from demoreel.pipeline.contents import AXES, PLAN_OK, POINTS, Derived, Histogram
 from demoreel.pipeline.dmp.learn import joint_demonstration
 from demoreel.pipeline.ik.summary import IkSummary, ik_summary
 from demoreel.pipeline.robot import kinematics
+from demoreel.schemas.arrays import first_body
 from demoreel.schemas.take import GAP_S, Take, frame_gaps, tracking_fractions
 
 # The tracked points of POINTS as Kinect v2 joints.
@@ -56,6 +57,8 @@ class TakeFacts:
     ----------
     label, subject, source : the ``take`` metadata record's
     frames : frames in ``/skeleton``
+    bodies : distinct tracker bodies among them (a take follows one: the first frame's)
+    other_body_frames : frames of the other bodies, which the cleaning drops
     duration_s : device time from the first frame to the last, seconds
     tracked : fraction of frames Tracked, per point ``wrist``, ``hand``, ``thumb`` (None when
         the layout lacks the joint)
@@ -67,6 +70,8 @@ class TakeFacts:
     subject: str
     source: str
     frames: int
+    bodies: int
+    other_body_frames: int
     duration_s: float
     tracked: Mapping[str, float | None]
     gaps: int
@@ -81,6 +86,8 @@ class TakeFacts:
             subject=take.meta.subject,
             source=take.meta.source,
             frames=len(take.skeleton),
+            bodies=len(np.unique(take.skeleton.body_id)),
+            other_body_frames=int((~first_body(take.skeleton.body_id)).sum()),
             duration_s=float(t[-1]) if len(t) else 0.0,
             tracked={p: fractions[j]["tracked"] if j in fractions else None for p, j in _POINT_JOINTS.items()},
             gaps=len(frame_gaps(t, GAP_S)),
@@ -136,6 +143,18 @@ _PLAN_FIELDS = (
     "status", "mode", "source", "detail", "joint_mse_rad2", "final_position_error_m", "final_orientation_error_deg",
     "max_joint_speed_rad_s", "translation_done_s", "rho", "rho_relative", "max_velocity_jump_fraction",
 )  # fmt: skip
+
+
+def json_safe(value):
+    """``value`` (nested dicts, lists, numbers) with every non-finite float as None: NaN and
+    infinity are not JSON, and "no value" is what they mean here."""
+    if isinstance(value, dict):
+        return {k: json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_safe(v) for v in value]
+    if isinstance(value, float) and not np.isfinite(value):
+        return None
+    return value
 
 
 def _finite(x: float) -> float | None:
@@ -232,7 +251,7 @@ class TakeSummary:
             out["ik"] = self.ik.to_json()
         if self.dmp is not None:
             out["dmp"] = self.dmp.to_json()
-        return out
+        return json_safe(out)
 
     def row(self) -> dict[str, str | int | float | bool | None]:
         """One flat row, in :data:`COLUMNS` order; None where a value does not apply."""
@@ -242,6 +261,8 @@ class TakeSummary:
             "subject": f.subject,
             "source": f.source,
             "frames": f.frames,
+            "bodies": f.bodies,
+            "other_body_frames": f.other_body_frames,
             "duration_s": f.duration_s,
             **{f"{p}_tracked_fraction": f.tracked[p] for p in POINTS},
             "gaps": f.gaps,
@@ -301,6 +322,8 @@ def _columns() -> tuple[str, ...]:
         "subject",
         "source",
         "frames",
+        "bodies",
+        "other_body_frames",
         "duration_s",
         *(f"{p}_tracked_fraction" for p in POINTS),
         "gaps",

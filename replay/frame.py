@@ -9,7 +9,7 @@ import math
 
 import numpy as np
 
-from demoreel.pipeline.clean.windows import COSINE, KEPT, TRACKING_STATE, UNDEFINED, VERDICTS
+from demoreel.pipeline.clean.windows import COSINE, KEPT, OTHER_BODY, TRACKING_STATE, UNDEFINED, VERDICTS
 from demoreel.pipeline.contents import POINTS
 from demoreel.replay.take_view import TakeView, frame_index
 from demoreel.schemas.errors import InputError
@@ -68,6 +68,8 @@ def frame_report(view: TakeView, at_s: float) -> dict:
             if view.clean.reject_inferred
             else "NotTracked (reject_not_tracked)"
         ),
+        OTHER_BODY: f"a frame of body {int(sk.body_id[i])}, not the take's body {int(sk.body_id[0])} (the first "
+        "frame's): the cleaning drops it",
     }[v]
     report: dict = {
         "take": str(take.path),

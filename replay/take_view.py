@@ -23,13 +23,14 @@ from demoreel.pipeline.clean import frames
 from demoreel.pipeline.clean import windows as clean
 from demoreel.pipeline.config import CleanConfig, PipelineConfig, config_from_dict
 from demoreel.pipeline.contents import Derived
+from demoreel.pipeline.derived.checks import check_derived_of
 from demoreel.pipeline.derived.file import derived_path_for, read_derived
 from demoreel.pipeline.derived.provenance import provenance_config
 from demoreel.pipeline.robot import baxter
-from demoreel.schemas.arrays import PoseSeries
+from demoreel.schemas.arrays import PoseSeries, first_body
 from demoreel.schemas.errors import InputError, untrusted_json
 from demoreel.schemas.layouts import REQUIRED_JOINTS
-from demoreel.schemas.take import Take, read_take, sha256_file
+from demoreel.schemas.take import Take, read_take
 
 
 @dataclass(frozen=True)
@@ -45,7 +46,8 @@ class TakeView:
         eq. 3.6), before the per-demonstration offsets
     cosine : (N,) float64, cos(WT, WH) of each record, NaN where undefined
     verdict : (N,) uint8, why each record was discarded or kept: the cleaning stage's codes
-        ``KEPT``, ``COSINE``, ``UNDEFINED`` or ``TRACKING_STATE`` (:mod:`demoreel.pipeline.clean.windows`)
+        ``KEPT``, ``COSINE``, ``UNDEFINED``, ``TRACKING_STATE`` or ``OTHER_BODY`` (a frame of
+        another body than the take's, :mod:`demoreel.pipeline.clean.windows`)
     window : (N,) int64, each record's window index
     plan_paths : NAME -> the plan's endpoint path (frame ``base``), when the file has one
     """
@@ -120,16 +122,6 @@ def arm_order(names: Sequence[str], q: np.ndarray, path, topic: str) -> np.ndarr
     return q[:, [list(names).index(n) for n in baxter.RIGHT_ARM_JOINTS]]
 
 
-def _check_made_from(derived: Derived, take: Take) -> None:
-    """A derived file whose provenance names another take is not this take's: refuse it."""
-    claimed = derived.provenance.get("input_sha256")
-    if claimed and claimed != sha256_file(take.path):
-        made_from = derived.provenance.get("input", "another take")
-        raise InputError(
-            derived.path, "provenance", f"made from {made_from} (sha256 {claimed[:12]}...), not from {take.path.name}"
-        )
-
-
 def load_view(take_path: str | Path, derived_path: str | Path | None = None, *, find_derived: bool = True) -> TakeView:
     """Load a take and its derived file.
 
@@ -148,7 +140,7 @@ def load_view(take_path: str | Path, derived_path: str | Path | None = None, *, 
         derived_path = beside if beside.exists() else None
     derived = read_derived(derived_path) if derived_path is not None else None
     if derived is not None:
-        _check_made_from(derived, take)
+        check_derived_of(derived, take)
     cfg = derived_config(derived).clean
     sk = take.skeleton
     sb = take.joint_index("SpineBase")
@@ -156,6 +148,7 @@ def load_view(take_path: str | Path, derived_path: str | Path | None = None, *, 
     robot = frames.camera_to_robot(sk.positions, origin[:, None, :])
     arm, _ = frames.arm_in_robot_frame(sk, take.joint_names, cfg.origin)
     verdict, cosine = clean.record_verdicts(arm, cfg)  # the cleaning stage's own rules
+    verdict[~first_body(sk.body_id)] = clean.OTHER_BODY  # the cleaning drops them first
     window = clean.window_index(sk.stamp_ns, cfg.window_s)
     return TakeView(
         take=take,

@@ -4,6 +4,7 @@ the take-metadata and config options, and the progress bar."""
 
 from __future__ import annotations
 
+import ipaddress
 import math
 from pathlib import Path
 
@@ -34,7 +35,11 @@ class Bounded(click.ParamType):
 
 
 class Address(click.ParamType):
-    """``HOST:PORT`` (IPv6 hosts in brackets) -> ``(host, port)``; port 0 only where ``any_port``."""
+    """``HOST:PORT`` -> ``(host, port)``: a host name, an IPv4 address or an IPv6 address in
+    brackets (``[::1]:5005``), and an ASCII port; port 0 only where ``any_port``. An empty
+    host (``[]:0``, ``:5005``), an unbracketed or unclosed IPv6 address, and digits of other
+    scripts (``１２``) are refused: each would otherwise name another address than the one
+    meant."""
 
     name = "HOST:PORT"
 
@@ -44,11 +49,30 @@ class Address(click.ParamType):
     def convert(self, value, param, ctx):
         if isinstance(value, tuple):
             return value
-        host, sep, port = str(value).rpartition(":")
+        text = str(value)
         lowest = 0 if self.any_port else 1
-        if not sep or not host or not port.isdigit() or not lowest <= int(port) <= 65535:
-            self.fail(f"{value!r} is not HOST:PORT (port {lowest}-65535)", param, ctx)
-        return host.strip("[]"), int(port)
+        host, port = _split_address(text)
+        if host is None or not (port.isascii() and port.isdigit()) or not lowest <= int(port) <= 65535:
+            self.fail(f"{text!r} is not HOST:PORT (an ASCII port {lowest}-65535; IPv6 hosts in brackets)", param, ctx)
+        return host, int(port)
+
+
+_HOST_CHARS = frozenset("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789.-_")
+
+
+def _split_address(text: str) -> tuple[str | None, str]:
+    """(host, port text) of ``HOST:PORT``; host None when it is not a host."""
+    if text.startswith("["):
+        inner, sep, port = text[1:].partition("]:")
+        try:
+            ipaddress.IPv6Address(inner.split("%")[0])
+        except ValueError:
+            return None, port
+        return (inner if sep else None), port
+    host, sep, port = text.rpartition(":")
+    if not sep or not host or not set(host) <= _HOST_CHARS or host.startswith(("-", ".")):
+        return None, port
+    return host, port
 
 
 # Takes in one batched IK solve at most: its buffers grow with the batch's poses.

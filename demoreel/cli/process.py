@@ -63,7 +63,7 @@ def process(
             {"take": str(r.take), "derived": str(r.derived), "skipped": r.skipped, **r.summary.to_json()}
             for r in results
         ]
-        json.dump(doc, sys.stdout, indent=2)
+        json.dump(doc, sys.stdout, indent=2, allow_nan=False)
         sys.stdout.write("\n")
     else:
         Console(width=None if sys.stdout.isatty() else 160).print(cleaning_table(results))

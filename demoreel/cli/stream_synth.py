@@ -18,10 +18,10 @@ from demoreel.cli.options import Address, Bounded
 )
 @click.option(
     "--speed",
-    type=Bounded(0, 1000, lo_open=True),
+    type=Bounded(0.001, 1000),
     default=1.0,
     show_default=True,
-    help="playback speed: 2 sends twice as fast as real time",
+    help="playback speed, 0.001 to 1000: 2 sends twice as fast as real time",
 )
 @click.option("--noise", type=click.Choice(["kinect", "none"]), default="kinect", show_default=True)
 @click.option(

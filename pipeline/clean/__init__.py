@@ -30,6 +30,7 @@ from demoreel.pipeline.clean.stage import CleanOutput, CleanTakeStats, clean_tak
 from demoreel.pipeline.clean.windows import (
     COSINE,
     KEPT,
+    OTHER_BODY,
     TRACKING_STATE,
     UNDEFINED,
     VERDICTS,
@@ -44,6 +45,7 @@ from demoreel.pipeline.clean.windows import (
 __all__ = [
     "COSINE",
     "KEPT",
+    "OTHER_BODY",
     "TRACKING_STATE",
     "UNDEFINED",
     "VERDICTS",

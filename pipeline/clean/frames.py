@@ -35,7 +35,8 @@ class FrameStats:
 
     Attributes
     ----------
-    records : frames in the take
+    records : frames of the take's body (the first frame's)
+    other_body : frames of other bodies, dropped before stage 1 (a take follows one person)
     not_tracked : records whose least-tracked joint of SpineBase, wrist, hand and thumb is NotTracked
     inferred : records whose least-tracked of those joints is Inferred
     non_finite : records where one of those points has no finite robot-frame position
@@ -45,6 +46,7 @@ class FrameStats:
     not_tracked: int
     inferred: int
     non_finite: int
+    other_body: int = 0
 
 
 class TakeError(ValueError):

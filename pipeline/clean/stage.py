@@ -10,7 +10,7 @@ from demoreel.pipeline.clean import frames, orientation, smooth
 from demoreel.pipeline.clean import windows as clean
 from demoreel.pipeline.config import CleanConfig
 from demoreel.pipeline.contents import ROBOT_FRAME, Histogram, WindowStats
-from demoreel.schemas.arrays import PoseSeries, SkeletonFrames
+from demoreel.schemas.arrays import PoseSeries, SkeletonFrames, first_body
 
 
 @dataclass(frozen=True)
@@ -36,7 +36,8 @@ def clean_take(
     skeleton: SkeletonFrames, joint_names: tuple[str, ...], config: CleanConfig
 ) -> tuple[CleanOutput, CleanTakeStats]:
     """Stages 1-6 on arrays: robot frame, windows, cosine filter, medians, orientation,
-    offsets and smoothing.
+    offsets and smoothing, of the frames of the take's one body (the first frame's; frames of
+    other bodies are dropped and counted, ``FrameStats.other_body``).
 
     Parameters
     ----------
@@ -49,7 +50,11 @@ def clean_take(
     The output and its statistics; ``demoreel.pipeline.clean.frames.TakeError`` for a take the
     stages cannot use.
     """
+    one = first_body(skeleton.body_id)  # a take follows one person: the first frame's body
+    if not one.all():
+        skeleton = skeleton.subset(one)
     arm, s_frames = frames.arm_in_robot_frame(skeleton, joint_names, config.origin)
+    s_frames = dataclasses.replace(s_frames, other_body=int((~one).sum()))
     win, s_clean = clean.clean_windows(arm, config)
     kept = win.kept
     points = clean.window_means(kept, win) if config.orientation_source == "points" else win.median_m

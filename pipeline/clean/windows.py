@@ -1,7 +1,9 @@
 """Stages 2-4: windows, the cosine filter, and per-window medians and statistics.
 
 Records are grouped by device time into windows ``[t0 + k*w, t0 + (k+1)*w)``, t0 the first
-frame's stamp (DESIGN.md step 2). A record is discarded when cos(WT, WH) > ``cosine_max``,
+frame's stamp (DESIGN.md step 2), every window from the first record's to the last's; a take
+with more than ``MAX_GAP_S`` (60 s) between two frames is refused, so the windows a take can
+ask for are bounded by its records. A record is discarded when cos(WT, WH) > ``cosine_max``,
 when W, H or T is non-finite, when WH or WT has zero length (step 3), or, with
 ``reject_not_tracked`` (``reject_inferred``), when a joint it uses (SpineBase, W, H, T) is
 NotTracked (NotTracked or Inferred). Per window and coordinate, the median,
@@ -21,11 +23,13 @@ import numpy as np
 from demoreel.pipeline.clean.frames import ArmRecords, TakeError
 from demoreel.pipeline.config import CleanConfig
 from demoreel.pipeline.contents import AXES, POINTS, Histogram, WindowStats
+from demoreel.schemas.arrays import MAX_GAP_S, NS
 from demoreel.schemas.layouts import INFERRED, NOT_TRACKED
 
-# Why a record was discarded, or not: one code per record (:func:`record_verdicts`).
-KEPT, COSINE, UNDEFINED, TRACKING_STATE = 0, 1, 2, 3
-VERDICTS: tuple[str, ...] = ("kept", "cosine", "undefined", "tracking_state")
+# Why a record was discarded, or not: one code per record (:func:`record_verdicts`); a frame
+# of another body than the take's (:func:`demoreel.schemas.take.first_body`) is no record.
+KEPT, COSINE, UNDEFINED, TRACKING_STATE, OTHER_BODY = 0, 1, 2, 3, 4
+VERDICTS: tuple[str, ...] = ("kept", "cosine", "undefined", "tracking_state", "other_body")
 
 
 @dataclass(frozen=True)
@@ -119,6 +123,17 @@ def assign_windows(stamp_ns: np.ndarray, window_s: float) -> Windows:
     if (rel < 0).any():
         bad = int(np.flatnonzero(rel < 0)[0])
         raise TakeError(f"frame {bad}", "device time precedes the first frame's")
+    # every window from the first record's to the last's is a message, empty ones included:
+    # bounding the gaps bounds the windows by the records (at most MAX_GAP_S / window_s + 1 each)
+    long = np.flatnonzero(np.diff(st) > round(MAX_GAP_S * NS))
+    if len(long):
+        i = int(long[0])
+        gap = (int(st[i + 1]) - int(st[i])) / NS
+        raise TakeError(
+            f"frame {i + 1}",
+            f"a gap of {duration_text(gap)} at {(int(st[i]) - t0) / NS:.3f} s (more than {MAX_GAP_S:g} s between "
+            "frames): the take holds two recordings; split it",
+        )
     # The span of N frames is N frame periods: 15 frames at 30 Hz fill one 0.5 s window
     # (half a period of slack for stamps rounded to the ns).
     period = (int(st[-1]) - t0) // (len(st) - 1) if len(st) > 1 else 0  # mean frame period
@@ -127,6 +142,17 @@ def assign_windows(stamp_ns: np.ndarray, window_s: float) -> Windows:
         raise TakeError("/skeleton", f"the take spans {span / 1e9:.3f} s, shorter than one window ({window_s} s)")
     index = window_index(st, window_s)
     return Windows(index, t0, window_ns, int(index.max()) + 1)
+
+
+def duration_text(seconds: float) -> str:
+    """A duration in words: ``75.2 s``, ``12 min 5 s``, ``2 h 59 min``, ``41 days``."""
+    if seconds < 600:
+        return f"{seconds:.1f} s"
+    if seconds < 3600:
+        return f"{int(seconds // 60)} min {int(seconds % 60)} s"
+    if seconds < 4 * 86_400:
+        return f"{int(seconds // 3600)} h {int(seconds % 3600 // 60)} min"
+    return f"{seconds / 86_400:.0f} days"
 
 
 def cosine_keep(points_m: np.ndarray, cosine_max: float) -> tuple[np.ndarray, np.ndarray]:
@@ -193,15 +219,10 @@ def grouped_stats(group: np.ndarray, values: np.ndarray, n_groups: int) -> tuple
     """
     m, c = values.shape
     count = np.bincount(group, minlength=n_groups)
-    empty = count == 0
     if m == 0:
         nan = np.full((n_groups, c), np.nan)
         return nan, nan.copy(), nan.copy(), count
-    # a padded block: row (column, g) holds group g's values, then padding, sorted along the
-    # contiguous last axis
     start = np.cumsum(count) - count
-    rank = np.arange(m) - start[group]
-    width = max(int(count.max()), 1)
     vt = np.ascontiguousarray(values.T)  # (C, M): no copy for clean_windows' input
     # sums over each group's run of rows (group is sorted); two passes for a stable std
     nonempty = np.flatnonzero(count)
@@ -209,23 +230,42 @@ def grouped_stats(group: np.ndarray, values: np.ndarray, n_groups: int) -> tuple
     mean_run = np.add.reduceat(vt, runs, axis=1) / n_run
     dev = vt - np.repeat(mean_run, n_run, axis=1)
     dev *= dev
-    std = np.zeros((c, n_groups))
+    std = np.full((c, n_groups), np.nan)
     std[:, nonempty] = np.sqrt(np.add.reduceat(dev, runs, axis=1) / n_run)
-    # +inf padding sorts last: min first, max at count-1, the median in the middle
-    block = np.full((c, n_groups, width), np.inf)
-    block[:, group, rank] = vt
-    block.sort(axis=2)
-    flat = block.reshape(-1)
-    base = np.arange(c * n_groups) * width
-    n = np.tile(count, c)
-    at = lambda pos: flat[base + pos].reshape(c, n_groups)
-    lo, hi, last = at(np.maximum(n - 1, 0) // 2), at(n // 2), at(np.maximum(n - 1, 0))
-    median = 0.5 * (lo + hi)
-    with np.errstate(invalid="ignore"):  # inf - inf in empty groups, set to NaN below
-        rng = last - block[:, :, 0]
-    for arr in (median, rng, std):
-        arr[:, empty] = np.nan
+    lo, hi, first, last = _order_statistics(vt, group, start, count, nonempty)
+    median, rng = (np.full((c, n_groups), np.nan) for _ in range(2))
+    median[:, nonempty] = 0.5 * (lo + hi)
+    rng[:, nonempty] = last - first
     return median.T, rng.T, std.T, count
+
+
+def _order_statistics(
+    vt: np.ndarray, group: np.ndarray, start: np.ndarray, count: np.ndarray, nonempty: np.ndarray
+) -> tuple[np.ndarray, ...]:
+    """Per column and non-empty group (``vt`` (C, M), groups sorted): the two middle values
+    (the lower and upper median), the minimum and the maximum, each (C, G).
+
+    A padded block (non-empty groups x the largest group, +inf padding sorting last) sorted
+    along its contiguous last axis, when it is at most a few times the values' size, as it is
+    for a tracker's takes; else, for a file packing thousands of records into a few windows,
+    one stable sort of each column by group and value: the memory stays proportional to the
+    records either way, and both pick the same elements."""
+    c, m = vt.shape
+    n = count[nonempty]
+    width = int(n.max())
+    if len(nonempty) * width <= 4 * m + 1024:
+        dense = np.full(len(count), -1)
+        dense[nonempty] = np.arange(len(nonempty))
+        rank = np.arange(m) - start[group]
+        block = np.full((c, len(nonempty), width), np.inf)
+        block[:, dense[group], rank] = vt
+        block.sort(axis=2)
+        at = lambda pos: np.take_along_axis(block, np.broadcast_to(pos[None, :, None], (c, len(n), 1)), 2)[..., 0]
+        return at((n - 1) // 2), at(n // 2), block[:, :, 0], at(n - 1)
+    order = np.lexsort((vt, np.broadcast_to(group, vt.shape)), axis=-1)
+    ranked = np.take_along_axis(vt, order, axis=1)
+    s = start[nonempty]
+    return ranked[:, s + (n - 1) // 2], ranked[:, s + n // 2], ranked[:, s], ranked[:, s + n - 1]
 
 
 def clean_windows(arm: ArmRecords, config: CleanConfig) -> tuple[WindowedArm, CleanStats]:

@@ -15,13 +15,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from demoreel.pipeline.config import DmpConfig
-from demoreel.pipeline.contents import DmpModel, IkStatus, JointStates, WindowStats
+from demoreel.pipeline.contents import MAX_PLAN_STEPS, DmpModel, IkStatus, JointStates, WindowStats
 from demoreel.pipeline.dmp import primitive as dmp
 from demoreel.schemas.arrays import NS
 
 
 class DemonstrationError(ValueError):
-    """The IK output has too little to learn from (fewer than two solved poses)."""
+    """The IK output has too little to learn from (fewer than two solved poses), or a
+    demonstration too long for its plans' sample time (``MAX_PLAN_STEPS``)."""
 
 
 @dataclass(frozen=True)
@@ -113,6 +114,11 @@ def learn(demo: Demonstration, config: DmpConfig, *, label: str = "") -> tuple[D
     k, d, alpha = gains(config)
     tau = float(demo.time_s[-1])
     steps = max(1, round(tau / config.dt_s))
+    if steps > MAX_PLAN_STEPS:  # what the fit allocates grows with the steps
+        raise DemonstrationError(
+            f"the demonstration lasts {tau:.1f} s: at [dmp] dt_s = {config.dt_s:g} s its plans would take {steps} "
+            f"steps, more than {MAX_PLAN_STEPS}"
+        )
     setup = dmp.FitSetup(k, d, alpha, steps, config.basis_overlap, config.end_at_rest)
     if config.basis_functions:
         choice = dmp.BasisChoice(config.basis_functions, "config", f"{config.basis_functions} from the config")

@@ -3,24 +3,25 @@
 from __future__ import annotations
 
 import dataclasses
+from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
 
 import numpy as np
 
 from demoreel.recorder.importers import kinect_csv, ntu
-from demoreel.schemas.arrays import SkeletonFrames
-from demoreel.schemas.errors import InputError
+from demoreel.schemas.arrays import MAX_GAP_S, SkeletonFrames
+from demoreel.schemas.errors import InputError, check_input_file
 from demoreel.schemas.layouts import KINECT_V2_JOINTS
 from demoreel.schemas.outputs import TAKE, check_output
-from demoreel.schemas.take import TakeMeta, write_take
+from demoreel.schemas.take import MAX_FRAME_RATE, TakeMeta, write_take
 
 FORMATS = ("kinect-csv", "ntu")
 
 
 def guess_format(path: str | Path) -> str:
     """``"kinect-csv"`` or ``"ntu"`` from the first bytes of the file; ``InputError`` if neither."""
-    path = Path(path)
+    path = check_input_file(path)
     try:
         with open(path, "rb") as f:
             head = f.read(4096)
@@ -42,21 +43,41 @@ def guess_format(path: str | Path) -> str:
     )
 
 
-def read_frames(path: str | Path, fmt: str | None = None, *, body: int = 0) -> SkeletonFrames:
-    """Frames of a Kinect CSV or NTU file (format guessed when ``fmt`` is None)."""
+@dataclass(frozen=True)
+class Imported:
+    """What an importer read: the frames of the one body it imports, and the frames (rows,
+    body entries) of the file's other bodies, dropped."""
+
+    frames: SkeletonFrames
+    other_body_frames: int
+
+
+def read_frames(path: str | Path, fmt: str | None = None, *, body: int = 0, max_jump_s: float = MAX_GAP_S) -> Imported:
+    """Frames of a Kinect CSV or NTU file (format guessed when ``fmt`` is None): of body
+    ``body`` (the N-th to appear), consecutive frames at most ``max_jump_s`` apart."""
     fmt = fmt or guess_format(path)
     if fmt == "kinect-csv":
-        return kinect_csv.read_kinect_csv(path)
+        return Imported(*kinect_csv.read_kinect_csv(path, body=body, max_jump_s=max_jump_s))
     if fmt == "ntu":
-        return ntu.read_ntu(path, body=body)
+        return Imported(*ntu.read_ntu(path, body=body, max_jump_s=max_jump_s))
     raise ValueError(f"unknown format {fmt!r}; one of {FORMATS}")
 
 
-def _frame_rate(frames: SkeletonFrames) -> float:
-    """Frames per second from the median step (robust to the gaps of dropped frames)."""
+def _frame_rate(path: Path, frames: SkeletonFrames) -> float:
+    """Frames per second from the median step (robust to the gaps of dropped frames);
+    ``InputError`` past the ``MAX_FRAME_RATE`` a take's record may hold (no tracker gives it,
+    and the take written would not read back)."""
     if len(frames) < 2:
         return ntu.FRAME_RATE
-    return round(1e9 / float(np.median(np.diff(frames.stamp_ns))), 3)
+    rate = round(1e9 / float(np.median(np.diff(frames.stamp_ns))), 3)
+    if not 0 < rate <= MAX_FRAME_RATE:
+        raise InputError(
+            path,
+            "",
+            f"its frames come {rate:g} times a second (the median step): not a tracker's rate, "
+            f"at most {MAX_FRAME_RATE:g} Hz",
+        )
+    return rate
 
 
 def import_take(
@@ -65,30 +86,37 @@ def import_take(
     fmt: str | None = None,
     *,
     body: int = 0,
+    max_jump_s: float = MAX_GAP_S,
     **meta: str | int | None,
-) -> tuple[Path, SkeletonFrames]:
+) -> tuple[Path, Imported]:
     """Import ``path`` as the new take ``out`` (written atomically; nothing is left on failure;
     an existing ``out`` is an error, never overwritten).
 
     ``meta`` overrides fields of :class:`~demoreel.schemas.take.TakeMeta` (``subject``, ``label``,
-    ``take``, ``notes``); ``None`` values are ignored. NTU file names fill in subject (performer),
-    label (action) and take (replication) unless given.
+    ``take``, ``notes``); ``None`` values are ignored, a value the record cannot hold is an
+    ``InputError`` before anything is read. NTU file names fill in subject (performer), label
+    (action) and take (replication) unless given. ``body``: which body to import, the N-th to
+    appear (the others are dropped and counted); ``max_jump_s``: a longer step between frames
+    is refused.
     """
     path = Path(path)
+    given = TakeMeta.options(meta)
+    unknown = set(meta) - {f.name for f in dataclasses.fields(TakeMeta)}
+    if unknown:
+        raise TypeError(f"unknown take metadata {sorted(unknown)}")
     out = check_output(out, TAKE, inputs=[path])
+    check_input_file(path)
     fmt = fmt or guess_format(path)
-    frames = read_frames(path, fmt, body=body)
+    imported = read_frames(path, fmt, body=body, max_jump_s=max_jump_s)
+    frames = imported.frames
     mtime = datetime.fromtimestamp(path.stat().st_mtime, UTC)
     fields = {
         "source": f"{fmt} {path.name}",
         "device": "kinect_v2",
-        "frame_rate": ntu.FRAME_RATE if fmt == "ntu" else _frame_rate(frames),
+        "frame_rate": ntu.FRAME_RATE if fmt == "ntu" else _frame_rate(path, frames),
         "recorded_at": mtime.isoformat(timespec="seconds"),
         **(ntu.meta_from_name(path) if fmt == "ntu" else {}),
-        **{k: v for k, v in meta.items() if v is not None},
+        **given,
     }
-    unknown = set(fields) - {f.name for f in dataclasses.fields(TakeMeta)}
-    if unknown:
-        raise TypeError(f"unknown take metadata {sorted(unknown)}")
-    write_take(out, frames, KINECT_V2_JOINTS, TakeMeta(**fields))
-    return out, frames
+    write_take(out, frames, KINECT_V2_JOINTS, TakeMeta(**fields))  # type: ignore[arg-type]
+    return out, imported

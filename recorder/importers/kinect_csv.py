@@ -8,6 +8,10 @@ optional ``body_id`` column. Joint names are Kinect v2 ``JointType`` names, matc
 case-insensitively; any subset that holds SpineBase, WristRight, HandRight and ThumbRight.
 Other columns are ignored.
 
+One body is imported (a take follows one person): the N-th distinct ``body_id`` in order of
+appearance, the first by default; the other bodies' rows are dropped and counted. Its device
+times increase, from 0, by at most ``max_jump_s`` (60 s) from row to row.
+
 The file is read in one vectorised pass (pandas); only when something is wrong is the first bad
 cell located, so the error names its line and column.
 """
@@ -23,7 +27,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from demoreel.schemas.arrays import MAX_POSITION_M, MAX_STAMP_NS, NS, SkeletonFrames, within_position_bound
+from demoreel.schemas.arrays import MAX_GAP_S, MAX_POSITION_M, MAX_STAMP_NS, NS, SkeletonFrames, within_position_bound
 from demoreel.schemas.errors import InputError, read_text_input
 from demoreel.schemas.layouts import (
     KINECT_V2,
@@ -122,18 +126,28 @@ def parse_header(path: Path, line: str) -> CsvColumns:
 
 
 class _Problems:
-    """The earliest bad cell found so far, by (row, column): the one the error names."""
+    """The earliest bad cell found so far, by (line, column): the one the error names.
 
-    def __init__(self) -> None:
+    ``line_of`` maps a row of the table being checked to its line in the file (the rows of
+    one body are a subset of the file's)."""
+
+    def __init__(self, line_of: np.ndarray) -> None:
         self.first: tuple[int, int, str] | None = None
+        self.line_of = line_of
 
     def add(self, bad: np.ndarray, col: int, message) -> None:
         """``bad`` is a (N,) mask over rows; ``message(row)`` describes the first bad row."""
         rows = np.flatnonzero(bad)
         if len(rows):
-            cand = (int(rows[0]), col, "")
-            if self.first is None or cand[:2] < self.first[:2]:
-                self.first = (cand[0], col, message(cand[0]))
+            cand = (int(self.line_of[rows[0]]), col)
+            if self.first is None or cand < self.first[:2]:
+                self.first = (*cand, message(int(rows[0])))
+
+    def raise_first(self, path: Path) -> None:
+        """``InputError`` at the first problem's line."""
+        if self.first is not None:
+            line, _, what = self.first
+            raise InputError(path, f"line {line}", what)
 
 
 def _numeric(frame: pd.DataFrame, col: int, problems: _Problems, names) -> np.ndarray:
@@ -174,15 +188,20 @@ def _read_table(path: Path) -> tuple[CsvColumns, pd.DataFrame, np.ndarray]:
     return cols, table.iloc[:n], ~filled[:n]
 
 
-def _stamps(table: pd.DataFrame, cols: CsvColumns, problems: _Problems) -> np.ndarray:
-    """(N,) int64 device time in ns; missing, fractional-tick and non-increasing stamps are problems."""
+def _stamps(
+    table: pd.DataFrame, cols: CsvColumns, problems: _Problems, line_of: np.ndarray, max_jump_s: float
+) -> np.ndarray:
+    """(N,) int64 device time in ns; missing, negative, fractional-tick and non-increasing
+    stamps, and a step longer than ``max_jump_s``, are problems (``line_of``: each row's line)."""
     c, name = cols.time, cols.names[cols.time]
     t = _numeric(table, c, problems, cols.names)
     problems.add(~np.isfinite(t), c, lambda r: f"column {name}: no time stamp")
     per_unit = 100 if cols.time_is_ticks else NS
     limit = MAX_STAMP_NS / per_unit
-    problems.add(np.abs(t) > limit, c, lambda r: f"column {name}: {t[r]:g} is beyond the +-{limit:g} a stamp can hold")
-    t_ok = np.clip(np.nan_to_num(t), -limit, limit)  # the problems above are reported; no overflow here
+    problems.add(
+        (t < 0) | (t > limit), c, lambda r: f"column {name}: {t[r]:g} is outside the 0 to {limit:g} a stamp can hold"
+    )
+    t_ok = np.clip(np.nan_to_num(t), 0, limit)  # the problems above are reported; no overflow here
     if cols.time_is_ticks:
         problems.add(
             np.isfinite(t) & (t != np.round(t)), c, lambda r: f"column {name}: {t[r]!r} ticks is not a whole number"
@@ -192,11 +211,65 @@ def _stamps(table: pd.DataFrame, cols: CsvColumns, problems: _Problems) -> np.nd
         stamp_ns = np.round(t_ok * 1e9).astype(np.int64)
     step = np.diff(stamp_ns)
     unit = "ticks" if cols.time_is_ticks else "s"
-    problems.add(np.r_[False, step == 0], c, lambda r: f"duplicate time stamp {t[r]:g} {unit} (also on line {r + 1})")
     problems.add(
-        np.r_[False, step < 0], c, lambda r: f"time stamp {t[r]:g} {unit} goes back (line {r + 1} has {t[r - 1]:g})"
+        np.r_[False, step == 0],
+        c,
+        lambda r: f"duplicate time stamp {t[r]:g} {unit} (also on line {int(line_of[r - 1])})",
+    )
+    problems.add(
+        np.r_[False, step < 0],
+        c,
+        lambda r: f"time stamp {t[r]:g} {unit} goes back (line {int(line_of[r - 1])} has {t[r - 1]:g})",
+    )
+    problems.add(
+        np.r_[False, step > round(max_jump_s * NS)],
+        c,
+        lambda r: (
+            f"time stamp {t[r]:g} {unit} is {step[r - 1] / NS:g} s after line {int(line_of[r - 1])}'s, more than "
+            f"--max-jump {max_jump_s:g} s: not one take (a tracker gives no such time)"
+        ),
     )
     return stamp_ns
+
+
+def _bodies(table: pd.DataFrame, cols: CsvColumns, problems: _Problems, body: int) -> tuple[np.ndarray, np.ndarray]:
+    """(N,) uint64 body id of each row and the (N,) bool rows of body ``body`` (the N-th
+    distinct id in order of appearance); without a body column, all rows are body 0."""
+    n = len(table)
+    if cols.body is None:
+        ids = np.zeros(n, np.uint64)
+    else:
+        # exact: float64 drops the low bits of 64-bit ids, and an id past 64 bits does not fit
+        text = table[cols.body].astype(str).str.strip().to_numpy()
+        distinct, inverse = np.unique(text, return_inverse=True)
+        values = [_body_id(x) for x in distinct]  # a handful of distinct ids, not one per row
+        bad = np.array([v is None for v in values])[inverse]
+        problems.add(bad, cols.body, lambda r: f"column {cols.names[cols.body]}: {text[r]!r} is not a body id")
+        ids = np.array([0 if v is None else v for v in values], np.uint64)[inverse]
+    order = list(dict.fromkeys(ids.tolist()))
+    if problems.first is None and not body < len(order):
+        raise InputError(
+            "command line",
+            "--body",
+            f"no body {body}: the file has {len(order)} (numbered from 0 in order of appearance)",
+        )
+    keep = ids == np.uint64(order[body]) if body < len(order) else np.ones(n, bool)
+    return ids, keep
+
+
+def _body_id(text: str) -> int | None:
+    """An unsigned 64-bit body id written as ``text`` (``7``, ``7.0``), None when it is not one."""
+    try:
+        value = int(text)
+    except ValueError:
+        try:
+            f = float(text)
+        except ValueError:
+            return None
+        if not (np.isfinite(f) and f == np.round(f)) or abs(f) >= 2.0**64:
+            return None
+        value = int(f)
+    return value if 0 <= value < 2**64 else None
 
 
 def _joints(table: pd.DataFrame, cols: CsvColumns, problems: _Problems) -> tuple[np.ndarray, np.ndarray]:
@@ -238,45 +311,45 @@ def _joints(table: pd.DataFrame, cols: CsvColumns, problems: _Problems) -> tuple
     return positions, states
 
 
-def read_kinect_csv(path: str | Path) -> SkeletonFrames:
-    """Read a Kinect CSV into frames of the full Kinect v2 layout.
+def read_kinect_csv(path: str | Path, *, body: int = 0, max_jump_s: float = MAX_GAP_S) -> tuple[SkeletonFrames, int]:
+    """Read a Kinect CSV into frames of the full Kinect v2 layout, of one body.
+
+    Parameters
+    ----------
+    body : which body: the N-th distinct ``body_id`` in order of appearance (0, the first)
+    max_jump_s : the longest step between the body's consecutive rows
 
     Returns
     -------
     SkeletonFrames with N frames of the 25 Kinect v2 joints: ``positions`` (N, 25, 3) float32
     in metres, camera frame; joints absent from the file are NaN with state 0 NotTracked.
-    ``stamp_ns`` from the time column; ``body_id`` from ``body_id`` (else 0).
+    ``stamp_ns`` from the time column; ``body_id`` from ``body_id`` (else 0). And the number of
+    rows of other bodies, dropped.
 
     Raises
     ------
     InputError naming the line (and column) of the first problem: empty file, bad header,
     text or NaN where a number is needed, a state other than 0/1/2, a time stamp that does not
-    increase.
+    increase or jumps more than ``max_jump_s``.
     """
     path = Path(path)
     cols, table, blank = _read_table(path)
-    problems = _Problems()
+    problems = _Problems(np.arange(len(table)) + 2)
     problems.add(blank, -1, lambda r: "empty line")
-    stamp_ns = _stamps(table, cols, problems)
+    ids, keep = _bodies(table, cols, problems, body)
+    if not keep.all():
+        table = table.iloc[keep]
+        problems.line_of = problems.line_of[keep]
+    line_of = problems.line_of
+    stamp_ns = _stamps(table, cols, problems, line_of, max_jump_s)
     positions, states = _joints(table, cols, problems)
-    body = np.zeros(len(table), np.uint64)
-    if cols.body is not None:
-        b = _numeric(table, cols.body, problems, cols.names)
-        problems.add(
-            ~(np.isfinite(b) & (b >= 0) & (b == np.round(b))),
-            cols.body,
-            lambda r: f"column {cols.names[cols.body]}: {b[r]!r} is not a body id",
-        )
-        if problems.first is None:  # re-read exactly: float64 drops the low bits of 64-bit ids
-            body = table[cols.body].astype("uint64").to_numpy()
-    if problems.first is not None:
-        row, _, what = problems.first
-        raise InputError(path, f"line {row + 2}", what)
-    return SkeletonFrames(
+    problems.raise_first(path)
+    frames = SkeletonFrames(
         stamp_ns=stamp_ns,
-        body_id=body,
+        body_id=ids[keep],
         positions=positions,
         tracking_state=states,
         layout=KINECT_V2,
         frame_id=KINECT_V2_CAMERA_FRAME,
     )
+    return frames, int((~keep).sum())

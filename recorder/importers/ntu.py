@@ -5,8 +5,10 @@ body a line ``bodyID clippedEdges handLeftConfidence handLeftState handRightConf
 handRightState isRestricted leanX leanY trackingState``, the joint count (25) and one line per
 joint ``x y z depthX depthY colorX colorY orientW orientX orientY orientZ trackingState``.
 
-One body is imported: the N-th distinct ``bodyID`` in order of first appearance. Frame k is
-stamped ``k / 30`` s; frames without that body are skipped, so their absence shows as a gap.
+One body is imported (a take follows one person): the N-th distinct ``bodyID`` in order of
+first appearance; the other bodies' entries are dropped and counted. Frame k is stamped
+``k / 30`` s; frames without that body are skipped, so their absence shows as a gap, of at
+most ``max_jump_s`` (60 s).
 """
 
 from __future__ import annotations
@@ -19,7 +21,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from demoreel.schemas.arrays import MAX_POSITION_M, NS, SkeletonFrames, within_position_bound
+from demoreel.schemas.arrays import MAX_GAP_S, MAX_POSITION_M, NS, SkeletonFrames, within_position_bound
 from demoreel.schemas.errors import InputError, read_text_input
 from demoreel.schemas.layouts import KINECT_V2, KINECT_V2_CAMERA_FRAME, KINECT_V2_JOINTS, NOT_TRACKED
 
@@ -83,12 +85,12 @@ def scan_bodies(path: Path, lines: list[str]) -> NtuBodies:
             if i >= len(lines):
                 raise InputError(path, f"line {i + 1}", f"frame {f}: file ends before body {b} (truncated)")
             info = lines[i].split()
-            if len(info) != BODY_FIELDS or not info[0].isdigit():
+            if len(info) != BODY_FIELDS or not (info[0].isascii() and info[0].isdigit()) or int(info[0]) >= 2**64:
                 raise InputError(
                     path,
                     f"line {i + 1}",
                     f"frame {f}: body {b}: expected "
-                    f"{BODY_FIELDS} body fields starting with the bodyID, got "
+                    f"{BODY_FIELDS} body fields starting with the bodyID (an unsigned 64-bit integer), got "
                     f"{lines[i].strip()[:60]!r}",
                 )
             n_joints = _int(path, lines, i + 1, "joint count", f)
@@ -164,18 +166,19 @@ def _is_number(text: str) -> bool:
     return True
 
 
-def read_ntu(path: str | Path, body: int = 0) -> SkeletonFrames:
+def read_ntu(path: str | Path, body: int = 0, *, max_jump_s: float = MAX_GAP_S) -> tuple[SkeletonFrames, int]:
     """Read one body of an NTU ``.skeleton`` file.
 
     Parameters
     ----------
     body : which body, 0 = the first bodyID to appear in the file
+    max_jump_s : the longest the body may be absent between two of its frames
 
     Returns
     -------
     SkeletonFrames of the frames where that body is present: ``stamp_ns`` = frame index / 30 Hz,
     ``positions`` (N, 25, 3) float32 metres in the camera frame, ``tracking_state`` (N, 25),
-    ``body_id`` the NTU bodyID.
+    ``body_id`` the NTU bodyID; and the number of body entries of the other bodies, dropped.
     """
     path = Path(path)
     text = read_text_input(path)
@@ -195,6 +198,15 @@ def read_ntu(path: str | Path, body: int = 0) -> SkeletonFrames:
     if np.any(np.diff(frame) == 0):
         dup = int(frame[np.flatnonzero(np.diff(frame) == 0)[0]])
         raise InputError(path, f"frame {dup}", f"bodyID {distinct[body]} appears twice")
+    away = np.flatnonzero(np.diff(frame) > max_jump_s * FRAME_RATE)
+    if len(away):
+        k = int(frame[away[0] + 1])
+        gap = (k - int(frame[away[0]])) / FRAME_RATE
+        raise InputError(
+            path,
+            f"frame {k}",
+            f"bodyID {distinct[body]} is back after {gap:g} s, more than --max-jump {max_jump_s:g} s: not one take",
+        )
     values = _joint_values(path, lines, bodies.first_line[pick], frame)
     positions = values[:, :, :3]
     state = values[:, :, 3]
@@ -213,7 +225,7 @@ def read_ntu(path: str | Path, body: int = 0) -> SkeletonFrames:
         else:
             what = "non-finite position of a tracked joint"
         raise InputError(path, f"line {line}", f"frame {frame[e]}: joint {KINECT_V2_JOINTS[j]}: {what}")
-    return SkeletonFrames(
+    frames = SkeletonFrames(
         stamp_ns=frame * NS // int(FRAME_RATE),
         body_id=bodies.body_id[pick],
         positions=positions.astype(np.float32),
@@ -221,6 +233,7 @@ def read_ntu(path: str | Path, body: int = 0) -> SkeletonFrames:
         layout=KINECT_V2,
         frame_id=KINECT_V2_CAMERA_FRAME,
     )
+    return frames, len(bodies.body_id) - len(pick)
 
 
 def meta_from_name(path: str | Path) -> dict[str, str | int]:

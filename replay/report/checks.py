@@ -58,6 +58,9 @@ RULES: tuple[Rule, ...] = (
     ),
     Rule("hand tracked", "min_tracked_fraction", lambda s: s.facts.tracked["hand"], "min"),
     Rule("thumb tracked", "min_tracked_fraction", lambda s: s.facts.tracked["thumb"], "min"),
+    Rule(
+        "frames of other bodies (dropped)", "max_other_body_frames", lambda s: s.facts.other_body_frames, unit="count"
+    ),
     Rule("longest gap between frames", "max_gap_s", lambda s: s.facts.longest_gap_s, unit="s"),
     Rule("wrist std, 95th percentile of windows", "max_wrist_std_m", _wrist_std_p95, unit="m"),
     Rule("IK poses failed", "max_ik_failed_fraction", lambda s: None if s.ik is None else 1.0 - s.ik.success_rate),

@@ -36,7 +36,7 @@ from demoreel.replay.report.page import INPUTS_META, Section, render
 def write_text_atomic(path: Path, text: str) -> Path:
     """Write ``text`` to ``.NAME.tmp-PID`` beside ``path``, then rename it over ``path``;
     nothing is left behind on failure (:func:`~demoreel.schemas.atomic.written_atomically`)."""
-    with written_atomically(path) as tmp, open(tmp, "w", encoding="utf-8") as f:
+    with written_atomically(path, replace=True) as tmp, open(tmp, "w", encoding="utf-8") as f:
         f.write(text)
     return path
 
@@ -79,17 +79,22 @@ def read_section(
     except InputError as err:
         return Section(failed_report(take, derived, error or str(err)), ())
     shown = figures_overview if overview else (lambda f: f)
-    if read_error is not None:
-        return Section(failed_report(take, derived, error or read_error), [shown(raw_coordinates(view, max_points))])
-    tracks = plan_tracks(view)
-    if view.derived.dmp_model is None:
-        experiments = None
-    elif experiments is None:
-        experiments = take_experiments(view) if run_experiments else "not asked for"
-    rep = take_report(view, config, tracks, experiments)
-    if error is not None:
-        rep = dataclasses.replace(rep, error=error)
-    return Section(rep, [shown(f) for f in take_figures(view, tracks, max_points, config, rep.experiments)])
+    if read_error is None:
+        try:
+            tracks = plan_tracks(view)
+            if view.derived.dmp_model is None:
+                experiments = None
+            elif experiments is None:
+                experiments = take_experiments(view) if run_experiments else "not asked for"
+            rep = take_report(view, config, tracks, experiments)
+            if error is not None:
+                rep = dataclasses.replace(rep, error=error)
+            return Section(rep, [shown(f) for f in take_figures(view, tracks, max_points, config, rep.experiments)])
+        except TakeError as err:  # one bad file is its section's error, never the report's
+            read_error = str(InputError(derived, err.where, err.what))
+        except InputError as err:
+            read_error = str(err)
+    return Section(failed_report(take, derived, error or read_error), [shown(raw_coordinates(view, max_points))])
 
 
 @functools.cache

@@ -3,7 +3,7 @@ the plans went, formatted from the take's :class:`~demoreel.pipeline.summary.Tak
 
 from __future__ import annotations
 
-from demoreel.pipeline.clean.windows import COSINE, KEPT
+from demoreel.pipeline.clean.windows import COSINE, KEPT, OTHER_BODY
 from demoreel.pipeline.contents import AXES
 from demoreel.pipeline.summary import TakeSummary, summarize
 from demoreel.replay.take_view import TakeView, derived_config
@@ -31,6 +31,9 @@ def summary_markdown(view: TakeView) -> str:
         f"- cosine filter (cos > {view.clean.cosine_max}): {int((view.verdict == COSINE).sum())} "
         f"records discarded, {int((~kept).sum())} in all ({100 * (1 - kept.mean()):.1f} %)",
     ]
+    others = int((view.verdict == OTHER_BODY).sum())
+    if others:
+        lines.append(f"- {others} frames of other bodies than the take's (the first frame's) dropped")
     if d is None:
         lines.append("- no derived file: run `demoreel process` on the take")
         return "\n".join(lines) + "\n"

@@ -4,6 +4,7 @@ kept here as the smallest file that shows it."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -366,3 +367,285 @@ def test_a_file_without_chunk_indexes_is_read_and_its_chunks_checked(processed, 
         path.write_bytes(bytes(bad))
         with pytest.raises(InputError, match="CRC"):
             read_mcap(path)
+
+
+# --- issue 18: tracebacks -----------------------------------------------------------------
+
+
+@pytest.mark.parametrize("command", ["process", "report", "reprocess"])
+def test_a_config_nested_five_thousand_deep_is_one_line(processed, tmp_path, capsys, monkeypatch, command):
+    deep = tmp_path / "deep.toml"
+    deep.write_text("a = " + "[" * 5000 + "]" * 5000 + "\n")
+    monkeypatch.chdir(tmp_path)
+    args = {
+        "process": ["process", processed[0], "-o", tmp_path / "out", "--config", deep],
+        "report": ["report", processed[0], "-o", tmp_path / "r.html", "--config", deep],
+        "reprocess": ["reprocess", processed[0].parent, "--out", tmp_path / "out", "--config", deep],
+    }[command]
+    _one_line(capsys, args, "deep.toml", "nested too deeply")
+
+
+def test_a_command_line_value_that_is_not_utf8_is_one_line(tmp_path, capsys):
+    src = tmp_path / "in.csv"
+    src.write_text("timestamp,SpineBase_x,SpineBase_y,SpineBase_z\n0.0,1,2,3\n")
+    # a Latin-1 byte string in a UTF-8 argv: Python hands it over as lone surrogates
+    _one_line(capsys, ["import", src, "-o", tmp_path / "t.mcap", "--subject", "\udcff\udcfe"], "--subject", "UTF-8")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["in.csv"]
+
+
+@pytest.mark.parametrize(
+    "args, what",
+    [
+        (["stream-synth", "127.0.0.1:5005", "--speed", "1e-300"], "is not in [0.001, 1000]"),
+        (["record", "--listen", "[]:0", "-o", "x.mcap"], "is not HOST:PORT"),
+        (["record", "--listen", "[::1:0", "-o", "x.mcap"], "is not HOST:PORT"),
+        (["record", "--listen", "127.0.0.1:\uff11\uff12", "-o", "x.mcap"], "an ASCII port"),
+        (["stream-synth", ":5005"], "is not HOST:PORT"),
+        (["record", "--listen", "127.0.0.1:0", "-o", "x.mcap", "--max-jump", "61"], "is not in (0, 60]"),
+        (["import", "x.csv", "-o", "x.mcap", "--max-jump", "86400"], "is not in (0, 60]"),
+    ],
+)
+def test_options_that_would_overflow_or_name_another_address_are_refused(tmp_path, capsys, monkeypatch, args, what):
+    monkeypatch.chdir(tmp_path)
+    _one_line(capsys, args, what)
+    assert list(tmp_path.iterdir()) == []
+
+
+# --- issue 18: work and memory bounded by the file ------------------------------------------
+
+
+def _take_at(stamps_ns, tmp_path: Path, name: str = "t.mcap") -> Path:
+    from helpers.takes import make_frames
+
+    from demoreel.schemas.layouts import KINECT_V2_JOINTS
+    from demoreel.schemas.take import TakeMeta, write_take
+
+    frames = make_frames(len(stamps_ns))
+    frames = dataclasses.replace(frames, stamp_ns=np.asarray(stamps_ns, np.int64))
+    return write_take(tmp_path / name, frames, KINECT_V2_JOINTS, TakeMeta())
+
+
+def test_a_gap_of_three_hours_is_one_located_line_not_a_dense_grid(tmp_path, capsys):
+    stamps = np.r_[np.arange(40) * 33_333_333, 3 * 3600 * 10**9 + np.arange(40) * 33_333_333]
+    take = _take_at(stamps + 10**9, tmp_path)
+    line = _one_line(capsys, ["process", take], "t.mcap:frame 40", "a gap of 2 h 59 min at 1.300 s", "split it")
+    assert "more than 60 s between frames" in line
+
+
+def test_windows_cost_what_the_records_cost(tmp_path):
+    # 300 records packed into one window, then 300 more each 59 s apart: the padded block of
+    # every window times the fullest one asked for 9 x 18,000 x 300 float64 (390 MB)
+    import tracemalloc
+
+    from demoreel.pipeline.clean.frames import arm_in_robot_frame
+    from demoreel.pipeline.clean.windows import clean_windows
+    from demoreel.schemas.layouts import KINECT_V2_JOINTS
+
+    stamps = np.r_[np.arange(300) * 1000, 10**9 + np.arange(300) * 59 * 10**9]
+    take = read_take(_take_at(stamps, tmp_path))
+    arm, _ = arm_in_robot_frame(take.skeleton, KINECT_V2_JOINTS)
+    tracemalloc.start()
+    win, stats = clean_windows(arm, load_config().clean)
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    assert stats.windows == win.windows.count > 35_000 and peak < 100 << 20
+
+
+@pytest.mark.parametrize("stamp", [-1.5, -(2**31)])
+def test_a_negative_device_time_is_refused_where_the_take_is_read(processed, tmp_path, stamp):
+    # `process` wrote it as a derived file's log time: struct.error
+    contents = read_mcap(processed[0])
+    first = codec.decode(registry.SKELETON, contents.channels["/skeleton"].payloads[0])
+    first.header.stamp = codec.stamp_msg(round(stamp * 1e9))
+    payloads = [codec.encode(registry.SKELETON, first), *contents.channels["/skeleton"].payloads[1:]]
+    bad = rewrite_mcap(contents, tmp_path / "t.mcap", payloads={"/skeleton": payloads})
+    with pytest.raises(InputError) as err:
+        read_take(bad)
+    assert err.value.where == "/skeleton frame 0" and "is outside 0 to" in err.value.what
+
+
+def _model_changed(**values):
+    return _decoded_changed(registry.DMP_MODEL, lambda m: [setattr(m, k, v) for k, v in values.items()])
+
+
+@pytest.mark.parametrize(
+    "values, what",
+    [
+        ({"tau": 1e9}, "lie outside the windows"),
+        ({"dt": 1e-9}, "dt_s 1e-09 is not in [0.001, 0.5]"),
+        ({"k_gain": 1e300}, "k_gain 1e+300 is not in [1, 10000]"),
+        ({"d_gain": -3.0}, "d_gain -3 is not in [0, 1000]"),
+        ({"alpha": 1e6}, "alpha 1e+06 is not -ln(phase_at_tau)"),
+    ],
+)
+def test_a_dmp_model_is_bounded_like_the_config_before_planning_allocates(processed, tmp_path, capsys, values, what):
+    # `plan` and `experiments` allocated 18 GB, failed an SVD or raised ValueError
+    derived = processed[1]
+    bad = _derived_with(derived, tmp_path / "pick.derived.mcap", "/dmp/model", _model_changed(**values))
+    with pytest.raises(InputError) as err:
+        read_derived(bad)
+    assert err.value.where == "/dmp/model" and what in err.value.what, err.value
+    _one_line(capsys, ["plan", bad, "--name", "x", "--goal-offset", "0,0.1,0"], "/dmp/model", what)
+    _one_line(capsys, ["experiments", bad], "/dmp/model", what)
+
+
+def test_a_demonstration_too_long_for_its_plans_gets_no_dmp(processed):
+    from demoreel.pipeline.dmp.learn import DemonstrationError, joint_demonstration, learn
+
+    d = read_derived(processed[1])
+    demo = joint_demonstration(d.ik_joint_states, d.ik_status, d.windows)
+    config = dataclasses.replace(load_config().dmp, dt_s=demo.time_s[-1] / 100_001)
+    with pytest.raises(DemonstrationError, match="more than 100000"):
+        learn(demo, config)
+
+
+# --- issue 18: inconsistent derived files ----------------------------------------------------
+
+
+def _histograms_changed(change):
+    from demoreel.pipeline.derived.codec import decode_histograms, encode_histograms
+
+    def edit(payloads: list[bytes]) -> list[bytes]:
+        hists = decode_histograms(payloads[0])
+        change(hists)
+        msg = codec.decode(registry.HISTOGRAM_SET, payloads[0])
+        return [encode_histograms(hists, codec.stamp_ns_of(msg.header.stamp), msg.windows)]
+
+    return edit
+
+
+def _set_edge(hists, name, at, value):
+    hists[name].bin_edges[at] = value
+
+
+def _add_count(hists, name):
+    hists[name].counts[0] += 1
+
+
+@pytest.mark.parametrize(
+    "change, what",
+    [
+        (lambda h: _set_edge(h, "discarded_fraction", 3, np.nan), "bin edges that are not finite and increasing"),
+        (lambda h: _set_edge(h, "std/wrist/x", 1, 5.0), "bin edges that are not finite and increasing"),
+        (lambda h: _add_count(h, "range/hand/z"), "counts"),
+        (lambda h: _add_count(h, "discarded_fraction"), "counts"),
+    ],
+)
+def test_histograms_that_do_not_fit_the_windows_are_refused(processed, tmp_path, change, what):
+    bad = _derived_with(processed[1], tmp_path / "pick.derived.mcap", "/clean/histograms", _histograms_changed(change))
+    with pytest.raises(InputError) as err:
+        read_derived(bad)
+    assert err.value.where.startswith("/clean/histograms ") and what in err.value.what
+
+
+def test_a_provenance_whose_window_length_differs_from_the_windows_is_refused(processed, tmp_path):
+    contents = read_mcap(processed[1])
+    config = json.loads(contents.metadata["provenance"]["config"])
+    config["clean"]["window_s"] = 0.25
+    bad = _with_metadata(processed[1], tmp_path / "pick.derived.mcap", "provenance", config=json.dumps(config))
+    with pytest.raises(InputError, match=r"windows of 0.5 s, but the provenance config's window_s is 0.25 s"):
+        read_derived(bad)
+
+
+def test_a_derived_file_without_its_takes_sha256_is_refused(processed, tmp_path, capsys):
+    take, derived = processed
+    contents = read_mcap(derived)
+    prov = {k: v for k, v in contents.metadata["provenance"].items() if k != "input_sha256"}
+    bad = rewrite_mcap(contents, tmp_path / "pick.derived.mcap", metadata={**contents.metadata, "provenance": prov})
+    _one_line(capsys, ["inspect", take, "--at", "1", "--derived", bad], "provenance", "names no input_sha256")
+    _one_line(capsys, ["inspect", take, "--at", "1", "--derived", bad, "--json"], "names no input_sha256")
+
+
+def test_a_derived_file_on_a_shifted_time_base_is_refused(processed, tmp_path, capsys):
+    # every derived number would sit beside the wrong frames in inspect, report and view
+    take, derived = processed
+    contents = read_mcap(take)
+    shifted = []
+    for p in contents.channels["/skeleton"].payloads:
+        m = codec.decode(registry.SKELETON, p)
+        m.header.stamp = codec.stamp_msg(codec.stamp_ns_of(m.header.stamp) + 5 * 10**9)
+        shifted.append(codec.encode(registry.SKELETON, m))
+    gt = []
+    for p in contents.channels["/ground_truth/pose"].payloads:
+        m = codec.decode(registry.POSE_STAMPED, p)
+        m.header.stamp = codec.stamp_msg(codec.stamp_ns_of(m.header.stamp) + 5 * 10**9)
+        gt.append(codec.encode(registry.POSE_STAMPED, m))
+    moved = rewrite_mcap(contents, tmp_path / "pick.mcap", payloads={"/skeleton": shifted, "/ground_truth/pose": gt})
+    _with_metadata(derived, tmp_path / "pick.derived.mcap", "provenance", input_sha256=sha256_file(moved))
+    _one_line(capsys, ["inspect", moved, "--at", "1"], "/clean/windows", "not its time base")
+    assert main(["report", str(moved), "-o", str(tmp_path / "r.html")]) == 1  # its row says why
+
+
+# --- issue 18: what a take holds ---------------------------------------------------------------
+
+
+def test_a_skeleton_channel_of_another_definition_is_refused(processed, tmp_path):
+    contents = read_mcap(processed[0])
+    sk = contents.channels["/skeleton"]
+    contents.channels["/skeleton"] = dataclasses.replace(sk, definition=sk.definition + "\nuint8 extra\n")
+    bad = rewrite_mcap(contents, tmp_path / "t.mcap")
+    with pytest.raises(InputError) as err:
+        read_take(bad)
+    assert err.value.where == "/skeleton" and "another definition" in err.value.what
+
+
+def test_a_ground_truth_of_another_take_is_refused(processed, tmp_path):
+    from demoreel.recorder.synthetic import synthesize
+
+    # a pour's truth inside a pick-place take gave a 16 cm / 89 deg "accuracy"
+    pour = synthesize("pour", seed=4, duration_s=6).ground_truth
+    contents = read_mcap(processed[0])
+    bad = rewrite_mcap(contents, tmp_path / "t.mcap", payloads={"/ground_truth/pose": codec.encode_pose_series(pour)})
+    with pytest.raises(InputError) as err:
+        read_take(bad)
+    assert err.value.where == "/ground_truth/pose" and "the ground truth of another take" in err.value.what
+
+
+# --- issue 18: one bad file is one error row -----------------------------------------------------
+
+
+def _plan_lacking_a_joint(payloads: list[bytes]) -> list[bytes]:
+    from demoreel.pipeline.derived.codec import decode_plan, encode_plan
+
+    plan = decode_plan(payloads[0])
+    short = dataclasses.replace(
+        plan, joint_names=plan.joint_names[:-1], positions=plan.positions[:, :-1], velocities=None
+    )
+    return [encode_plan(short)]
+
+
+def _joint_states_lacking_a_joint(payloads: list[bytes]) -> list[bytes]:
+    from demoreel.pipeline.derived.codec import decode_joint_states, encode_joint_states
+
+    js = decode_joint_states(payloads)
+    return encode_joint_states(dataclasses.replace(js, name=js.name[:-1], position=js.position[:, :-1]))
+
+
+@pytest.mark.parametrize(
+    "topic, change",
+    [("/dmp/plan/reproduce", _plan_lacking_a_joint), ("/ik/joint_states", _joint_states_lacking_a_joint)],
+)
+def test_a_derived_file_lacking_a_joint_is_its_rows_error(processed, tmp_path, capsys, topic, change):
+    take = tmp_path / "pick.mcap"
+    take.write_bytes(processed[0].read_bytes())
+    _derived_with(processed[1], tmp_path / "pick.derived.mcap", topic, change)
+    other = tmp_path / "other.mcap"
+    other.write_bytes(processed[0].read_bytes())
+    # one take: exit 1 with its error row (it was 2); two: the archive page is written
+    assert main(["report", str(take), "-o", str(tmp_path / "one.html")]) == 1
+    assert "not Baxter's right-arm joints" in capsys.readouterr().err
+    assert main(["report", str(take), str(other), "-o", str(tmp_path / "two.html")]) == 1
+    assert (tmp_path / "one.html").is_file() and (tmp_path / "two.html").is_file()
+
+
+def test_process_json_is_json(processed, tmp_path, capsys):
+    take = tmp_path / "pick.mcap"
+    take.write_bytes(processed[0].read_bytes())
+    (tmp_path / "no-ik.toml").write_text("[ik]\nenabled = false\n")
+    assert main(["process", str(take), "--config", str(tmp_path / "no-ik.toml"), "--json"]) == 0
+
+    def refuse(name: str):
+        raise AssertionError(f"{name} is not JSON")
+
+    doc = json.loads(capsys.readouterr().out, parse_constant=refuse)
+    assert doc[0]["windows"] > 0

@@ -21,7 +21,7 @@ from demoreel.pipeline.robot import baxter, kinematics
 from demoreel.recorder.synthetic import write_synthetic
 from demoreel.schemas import codec, registry
 from demoreel.schemas.arrays import PoseSeries
-from demoreel.schemas.take import read_take
+from demoreel.schemas.take import read_take, sha256_file
 from demoreel.schemas.writer import McapWriter
 
 PLAN = "goal_left"
@@ -123,10 +123,16 @@ def make_derived(take_path: Path, *, path_plan: bool = True, config: str = "{}",
         PATH_PLAN: JointPlan(t0, baxter.RIGHT_ARM_JOINTS, tfs, qp),
     }
     d = Derived(
-        ws, PoseSeries(centre, pos, quat, "base"), {}, {"code_version": "test", "config": config}, js, ik, plans
+        ws,
+        PoseSeries(centre, pos, quat, "base"),
+        {},
+        {"code_version": "test", "config": config, "input": take_path.name, "input_sha256": sha256_file(take_path)},
+        js,
+        ik,
+        plans,
     )
     out = derived_path_for(take_path)
-    with McapWriter(out) as wr:
+    with McapWriter(out, replace=True) as wr:
         wr.add_metadata("provenance", d.provenance)
         for topic, typ, payloads, times in (
             ("/clean/windows", registry.WINDOW_STATS, encode_windows(ws), ws.stamp_ns),

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from demoreel.pipeline.clean.windows import COSINE, KEPT, TRACKING_STATE, UNDEFINED
+from demoreel.pipeline.clean.windows import COSINE, KEPT, OTHER_BODY, TRACKING_STATE, UNDEFINED
 from demoreel.pipeline.contents import AXES, POINTS
 from demoreel.replay.report.figures import parts
 from demoreel.replay.report.figures.parts import (
@@ -52,7 +52,8 @@ def raw_coordinates(view: TakeView, max_points: int) -> Figure:
             )
     width = (t[-1] - t[0]) / max(max_points, 1) if len(t) > 1 else 1.0
     marks_note = ""
-    for row, code in enumerate((COSINE, UNDEFINED, TRACKING_STATE)):
+    codes = (COSINE, UNDEFINED, TRACKING_STATE) + ((OTHER_BODY,) if (view.verdict == OTHER_BODY).any() else ())
+    for row, code in enumerate(codes):
         tm = t[view.verdict == code]
         if len(tm) > max_points:  # one mark per display bin
             tm = (np.unique(np.floor(tm / width)) + 0.5) * width
@@ -72,7 +73,7 @@ def raw_coordinates(view: TakeView, max_points: int) -> Figure:
             }
         )
     axes = parts.axes(4, ["wrist (m)", "hand (m)", "thumb (m)", "discarded"], heights=[1, 1, 1, 0.45])
-    axes["yaxis4"].update({"range": [-0.5, 2.5], "showticklabels": False, "zeroline": False})
+    axes["yaxis4"].update({"range": [-0.5, len(codes) - 0.5], "showticklabels": False, "zeroline": False})
     kept = int((view.verdict == KEPT).sum())
     title = f"Raw coordinates of wrist, hand and thumb (robot frame, from SpineBase); {len(t) - kept} of {len(t)} records discarded (Figure 5.1)"
     return Figure(

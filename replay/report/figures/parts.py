@@ -9,7 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from demoreel.pipeline.clean.accuracy import truth_at
-from demoreel.pipeline.clean.windows import COSINE, TRACKING_STATE, UNDEFINED
+from demoreel.pipeline.clean.windows import COSINE, OTHER_BODY, TRACKING_STATE, UNDEFINED
 from demoreel.replay.take_view import TakeView
 
 AXIS_COLOURS = ("#d62728", "#2ca02c", "#1f77b4")  # x, y, z as in the viewer: red, green, blue
@@ -24,10 +24,15 @@ POINT_COLOURS = ("#e6a700", "#0097b8", "#c4008f")  # wrist, hand, thumb (the vie
 PLAN_COLOURS = ("#ff7f0e", "#9467bd", "#17becf", "#bcbd22", "#e377c2", "#8c564b")
 
 
-VERDICT_COLOURS = {COSINE: "#d62728", UNDEFINED: "#7f7f7f", TRACKING_STATE: "#ff7f0e"}
+VERDICT_COLOURS = {COSINE: "#d62728", UNDEFINED: "#7f7f7f", TRACKING_STATE: "#ff7f0e", OTHER_BODY: "#8c564b"}
 
 
-VERDICT_LABELS = {COSINE: "cosine rule", UNDEFINED: "undefined (non-finite point)", TRACKING_STATE: "tracking state"}
+VERDICT_LABELS = {
+    COSINE: "cosine rule",
+    UNDEFINED: "undefined (non-finite point)",
+    TRACKING_STATE: "tracking state",
+    OTHER_BODY: "another body",
+}
 
 
 ROW_PX = 170

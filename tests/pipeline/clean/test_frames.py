@@ -46,7 +46,13 @@ def test_arm_uses_each_frames_spine_base_or_the_median():
     i = KINECT_V2_JOINTS.index
     want = camera_to_robot(fr.positions[:, i("ThumbRight")], fr.positions[:, i("SpineBase")])
     np.testing.assert_array_equal(arm.points_robot_m[:, 2], want)
-    assert dataclasses.asdict(stats) == {"records": 5, "not_tracked": 0, "inferred": 0, "non_finite": 0}
+    assert dataclasses.asdict(stats) == {
+        "records": 5,
+        "not_tracked": 0,
+        "inferred": 0,
+        "non_finite": 0,
+        "other_body": 0,
+    }
     med, _ = arm_in_robot_frame(fr, KINECT_V2_JOINTS, "median")
     centre = np.median(fr.positions[:, 0].astype(np.float64), axis=0)
     np.testing.assert_allclose(med.points_robot_m[:, 0], camera_to_robot(fr.positions[:, i("WristRight")], centre))

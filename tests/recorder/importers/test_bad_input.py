@@ -104,10 +104,21 @@ CSV_CASES = {
         "line 4",
         "column ThumbRight_state: no tracking state",
     ),
+    "negative time": (_csv(_row("-0.5"), *GOOD_ROWS[1:]), "line 2", "outside the 0 to"),
+    "a jump to the epoch": (
+        _csv(*GOOD_ROWS[:5], _row("1700000000.0")),
+        "line 7",
+        "more than --max-jump 60 s: not one take",
+    ),
+    "body id past 64 bits": (
+        _csv(*[r + (",2e64" if k == 3 else ",5") for k, r in enumerate(GOOD_ROWS)], header=HEADER + ",body_id"),
+        "line 5",
+        "column body_id: '2e64' is not a body id",
+    ),
     "body id text": (
         _csv(*[r + (",x" if k == 3 else ",5") for k, r in enumerate(GOOD_ROWS)], header=HEADER + ",body_id"),
         "line 5",
-        "column body_id: 'x' is not a number",
+        "column body_id: 'x' is not a body id",
     ),
 }
 
@@ -172,6 +183,16 @@ NTU_CASES = {
     "bad joint count": (lambda t: _replace_line(t, 4, "20"), "line 4", "20 joints, Kinect v2 has 25"),
     "bad frame count": (lambda t: _replace_line(t, 1, "three"), "line 1", "frame count 'three'"),
     "trailing text": (lambda t: t + "\n1\n", "line 114", "text after the last of 3 frames"),
+    "body id past 64 bits": (
+        lambda t: _replace_line(t, 3, "18446744073709551616 0 1 2 1 2 0 0.01 -0.02 2"),
+        "line 3",
+        "the bodyID (an unsigned 64-bit integer)",
+    ),
+    "body id in other digits": (
+        lambda t: _replace_line(t, 3, "\uff15 0 1 2 1 2 0 0.01 -0.02 2"),
+        "line 3",
+        "the bodyID (an unsigned 64-bit integer)",
+    ),
 }
 
 

@@ -56,7 +56,7 @@ def test_csv_time_ticks_are_exact_and_ignored_columns_pass(tmp_path):
     ticks = 5_000_000_000_000 + np.cumsum(rng.integers(330_000, 340_000, 50))
     pos = rng.normal(size=(50, 4, 3)).astype(np.float32)
     csv = write_csv(tmp_path / "t.csv", ticks.tolist(), pos, np.full((50, 4), 2), joints, time_col="time_ticks")
-    frames = kinect_csv.read_kinect_csv(csv)
+    frames, _ = kinect_csv.read_kinect_csv(csv)
     np.testing.assert_array_equal(frames.stamp_ns, ticks * 100)
     np.testing.assert_array_equal(frames.positions[:, [J[j] for j in joints]], pos)
 
@@ -80,17 +80,36 @@ def test_ntu_round_trip_body_selection_and_gaps(tmp_path):
     truth = write_ntu(path, per_frame, rng)
     for body, bid in ((0, a), (1, b)):
         frames_idx, pos, st = truth[bid]
-        got = ntu.read_ntu(path, body=body)
+        got, _ = ntu.read_ntu(path, body=body)
         np.testing.assert_array_equal(got.stamp_ns, frames_idx * 1_000_000_000 // 30)
         np.testing.assert_array_equal(got.positions, pos)
         np.testing.assert_array_equal(got.tracking_state, st)
         assert (got.body_id == bid).all()
-    gap = np.diff(ntu.read_ntu(path).stamp_ns).max()  # body 0 is absent from frames 8-11
+    gap = np.diff(ntu.read_ntu(path)[0].stamp_ns).max()  # body 0 is absent from frames 8-11
     assert gap == 12 * 1_000_000_000 // 30 - 7 * 1_000_000_000 // 30
     out, _ = importers.import_take(path, tmp_path / "n.mcap", body=1)
     take = read_take(out)
     assert len(take.skeleton) == 13 and take.skeleton.body_id[0] == b
     assert (take.meta.subject, take.meta.label, take.meta.take) == ("P003", "A013", 2)
+
+
+def test_a_csv_of_two_people_imports_one_and_counts_the_other(tmp_path):
+    # the frames alternated between two body ids and were imported as one person moving
+    rng = np.random.default_rng(11)
+    joints = ("SpineBase", "WristRight", "HandRight", "ThumbRight")
+    n = 20
+    stamps = np.repeat(np.arange(n) / 30, 2)  # both bodies in every frame, at one time
+    pos = rng.normal([0, 0, 2], 0.2, (2 * n, 4, 3)).astype(np.float32)
+    body = np.tile([72057594037927999, 72057594037928000], n)
+    csv = write_csv(tmp_path / "two.csv", stamps.tolist(), pos, np.full((2 * n, 4), 2), joints, extra=["body_id"])
+    lines = csv.read_text().splitlines()
+    csv.write_text("\n".join([lines[0]] + [f"{row},{b}" for row, b in zip(lines[1:], body, strict=True)]) + "\n")
+    for which, offset in ((0, 0), (1, 1)):
+        out, imported = importers.import_take(csv, tmp_path / f"b{which}.mcap", body=which)
+        got = read_take(out).skeleton
+        assert imported.other_body_frames == n and len(got) == n
+        assert (got.body_id == body[offset]).all()
+        np.testing.assert_array_equal(got.positions[:, [J[j] for j in joints]], pos[offset::2])
 
 
 def test_format_guess(tmp_path):
@@ -130,7 +149,7 @@ def test_the_documented_example_csv_imports(tmp_path):
     readme = (ROOT / "docs" / "formats" / "kinect-csv.md").read_text()
     example = readme.split("```csv\n", 1)[1].split("```", 1)[0]
     (tmp_path / "ex.csv").write_text(example)
-    frames = kinect_csv.read_kinect_csv(tmp_path / "ex.csv")
+    frames, _ = kinect_csv.read_kinect_csv(tmp_path / "ex.csv")
     assert len(frames) == 2 and frames.stamp_ns[1] == 12_033_300_000
     assert frames.positions[0, J["WristRight"], 2] == np.float32(1.902)
     assert frames.tracking_state[1, J["ThumbRight"]] == 0 and np.isnan(frames.positions[1, J["ThumbRight"]]).all()
@@ -146,8 +165,8 @@ def test_windows_line_endings(tmp_path):
     write_csv(tmp_path / "a.csv", [0.0, 0.1, 0.2], pos, np.full((3, 4), 2), joints)
     for name in ("a.skeleton", "a.csv"):
         (tmp_path / f"crlf-{name}").write_bytes((tmp_path / name).read_bytes().replace(b"\n", b"\r\n"))
-    np.testing.assert_array_equal(importers.read_frames(tmp_path / "crlf-a.skeleton").positions, truth[1][1])
-    back = importers.read_frames(tmp_path / "crlf-a.csv")
+    np.testing.assert_array_equal(importers.read_frames(tmp_path / "crlf-a.skeleton").frames.positions, truth[1][1])
+    back = importers.read_frames(tmp_path / "crlf-a.csv").frames
     np.testing.assert_array_equal(back.positions[:, [J[j] for j in joints]], pos)
     np.testing.assert_array_equal(back.stamp_ns, [0, 100_000_000, 200_000_000])
 
@@ -160,7 +179,7 @@ def test_ntu_irregular_spacing_and_untracked_nan_take_the_careful_path(tmp_path)
     fields = lines[10].split()  # frame 0, WristLeft: not tracked, no position
     lines[10] = " ".join(["nan"] * 3 + fields[3:11] + ["0"])
     (tmp_path / "b.skeleton").write_text("\n".join(lines))
-    got = ntu.read_ntu(tmp_path / "b.skeleton")
+    got, _ = ntu.read_ntu(tmp_path / "b.skeleton")
     expect = truth[4][1].copy()
     expect[0, J["WristLeft"]] = np.nan
     np.testing.assert_array_equal(got.positions, expect)
