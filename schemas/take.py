@@ -41,8 +41,8 @@ GAP_S = 0.2
 GROUND_TRUTH_TOPIC = "/ground_truth/pose"
 MAX_FRAME_RATE = 1000.0  # Hz: a take's ``frame_rate`` is in (0, this]
 # Chunks of a take written at once (importers, synth, recover): a bit flipped on disk costs
-# the frames of one chunk, about 5 s of a Kinect take, for 1% more bytes and 8% more read
-# time than 1 MiB chunks (bench/bench_chunks.py).
+# the frames of one chunk, about 5 s of a Kinect take, for about 1% more bytes than 1 MiB
+# chunks and no slower a read (bench/bench_chunks.py).
 TAKE_CHUNK_SIZE = 64 << 10
 
 
