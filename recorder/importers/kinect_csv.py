@@ -175,6 +175,9 @@ def _read_table(path: Path) -> tuple[CsvColumns, pd.DataFrame, np.ndarray]:
             skip_blank_lines=False,
             skipinitialspace=True,
             low_memory=False,
+            # body ids as written: parsed as float64 they lose the low bits of 64-bit ids,
+            # and an error would quote pandas' rendering ('2e+64') instead of the file's text
+            dtype=None if cols.body is None else {cols.body: str},
         )
     except pd.errors.ParserError as err:
         m = re.search(r"Expected (\d+) fields in line (\d+), saw (\d+)", str(err))
