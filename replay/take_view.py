@@ -87,6 +87,7 @@ def derived_config(derived: Derived | None) -> PipelineConfig:
     config = _config_of_json(derived.provenance["config"])
     if config is None:
         provenance_config(derived)  # raises the InputError that names the file
+    assert config is not None  # provenance_config refuses exactly the text _config_of_json does
     return config
 
 
@@ -113,12 +114,12 @@ def _config_of_json(text: str) -> PipelineConfig | None:
             return PipelineConfig()
 
 
-def arm_order(names: Sequence[str], q: np.ndarray, path, topic: str) -> np.ndarray:
+def arm_order(names: Sequence[str], q: np.ndarray, path: str | Path | None, topic: str) -> np.ndarray:
     """Columns of ``q`` (M, J) in ``baxter.RIGHT_ARM_JOINTS`` order; ``InputError`` naming
     ``path`` and ``topic`` if one is missing."""
     missing = [n for n in baxter.RIGHT_ARM_JOINTS if n not in names]
     if missing:
-        raise InputError(path, topic, f"lacks the joint(s) {', '.join(missing)}")
+        raise InputError(path or "", topic, f"lacks the joint(s) {', '.join(missing)}")
     return q[:, [list(names).index(n) for n in baxter.RIGHT_ARM_JOINTS]]
 
 

@@ -16,12 +16,13 @@ from collections import defaultdict
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any, BinaryIO
 
 import numpy as np
 from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
 from mcap.opcode import Opcode
-from mcap.reader import make_reader
+from mcap.reader import SeekingReader
 from mcap.records import Channel, Chunk, DataEnd, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader, breakup_chunk
 
@@ -51,7 +52,7 @@ class McapContents:
     channels: dict[str, ChannelData]
     metadata: dict[str, dict[str, str]]
 
-    def json_metadata(self, name: str, key: str, default=None):
+    def json_metadata(self, name: str, key: str, default: Any = None) -> Any:
         """A metadata value that holds JSON, decoded; ``ValueError`` when it is not JSON."""
         raw = self.metadata.get(name, {}).get(key)
         return default if raw is None else untrusted_json(raw)
@@ -238,13 +239,14 @@ def read_mcap(path: str | Path, topics: Iterable[str] | None = None) -> McapCont
         raise InputError(path, "", f"cannot be read ({err.strerror or err})") from None
 
 
-def _read_mapped(path: Path, f, buf: mmap.mmap, wanted: set[str] | None) -> McapContents:
+def _read_mapped(path: Path, f: BinaryIO, buf: mmap.mmap, wanted: set[str] | None) -> McapContents:
     """:func:`read_mcap` of the open file ``f`` mapped as ``buf``."""
     data_end = _check_crcs(path, buf)
     where = len(buf)
     try:
-        reader = make_reader(f)
-        reader._record_size_limit = len(buf)  # a corrupt length cannot ask for more than the file
+        # make_reader's choice for a seekable stream, on the open file (the map is only for
+        # the CRCs); a corrupt length cannot ask for more than the file
+        reader = SeekingReader(f, record_size_limit=len(buf))
         summary = reader.get_summary()
         if summary is None:
             raise McapError("no summary section")
@@ -369,7 +371,7 @@ def stream_records(path: str | Path, *, keep_damaged: bool = False) -> StreamedR
 _CHUNK_HEAD = struct.Struct("<QQQI")  # message start and end time, uncompressed size and crc
 
 
-def _salvage_cut(out: StreamedRecords, f, at: int) -> None:
+def _salvage_cut(out: StreamedRecords, f: BinaryIO, at: int) -> None:
     """The messages of the chunk a cut runs through, at byte ``at`` of the open file ``f``: its
     compressed prefix decompresses to exact records (a cut damages nothing before it)."""
     f.seek(at)

@@ -5,12 +5,20 @@ from __future__ import annotations
 
 import io
 import math
+from typing import TYPE_CHECKING
 
 from demoreel.pipeline.clean.accuracy import Accuracy
 from demoreel.pipeline.contents import PlanStatus
 from demoreel.pipeline.ik.summary import IkSummary
 from demoreel.pipeline.runner import ProcessResult
 from demoreel.pipeline.summary import DmpSummary
+
+if TYPE_CHECKING:
+    from rich.table import Table
+
+    from demoreel.pipeline.dmp.experiments import ExperimentsReport
+    from demoreel.pipeline.task.learn import TaskStats
+    from demoreel.pipeline.taskfile.contents import Task
 
 
 def _cm(x: float | None) -> str:
@@ -24,7 +32,7 @@ def _step(acc: Accuracy | None) -> str:
     return f"{acc.max_orientation_step_deg:.1f} ({acc.truth_max_orientation_step_deg:.1f})"
 
 
-def cleaning_table(results: list[ProcessResult]):
+def cleaning_table(results: list[ProcessResult]) -> Table:
     from rich.table import Table
 
     table = Table(title="cleaning", title_justify="left")
@@ -87,7 +95,7 @@ def ik_line(name: str, ik: IkSummary) -> str:
             f", max residual {ik.max_position_residual_mm:.2f} mm {ik.max_orientation_residual_deg:.2f} deg,"
             f" max joint step {ik.max_joint_step_rad:.2f} rad"
         )
-    if ik.steps_over_velocity_limit is not None and ik.poses > 1:
+    if ik.steps_over_velocity_limit is not None and ik.max_speed_ratio is not None and ik.poses > 1:
         line += (
             f"; {ik.steps_over_velocity_limit} of {ik.poses - 1} steps over the velocity limit, fastest"
             f" {ik.worst_joint} {ik.worst_joint_speed_rad_s:.2f} rad/s ({100 * ik.max_speed_ratio:.0f}% of"
@@ -128,7 +136,7 @@ def plan_cell(st: PlanStatus) -> str:
     )
 
 
-def experiments_lines(report) -> list[str]:
+def experiments_lines(report: ExperimentsReport) -> list[str]:
     """The experiments report as text lines: the queries' table, the boundary and the goals."""
     from rich.console import Console
     from rich.table import Table
@@ -168,3 +176,23 @@ def experiments_lines(report) -> list[str]:
             f"velocity jumps <= 5% of the peak {g.continuity}/{g.queries}"
         )
     return out
+
+
+def task_lines(task: Task, stats: TaskStats | None = None) -> list[str]:
+    """A task's lines: what it was learned from, the model, and each outlier with its reason."""
+    m = task.model
+    p = m.promp
+    takes = task.takes
+    used = sum(t.used for t in takes)
+    flagged = [t for t in takes if t.outlier]
+    noise = " ".join(f"{1000 * math.sqrt(v):.0f}" for v in p.noise_var)
+    lines = [
+        f"task {m.label}: {len(takes)} takes, {len(flagged)} outlier{'s' if len(flagged) != 1 else ''}, learned from "
+        f"{used}; {p.basis_functions} basis functions per joint ({m.alignment} alignment), {p.duration_s:.2f} s, "
+        f"observation noise {noise} mrad",
+    ]
+    if stats is not None:
+        lines.append(f"  basis: {stats.basis.reason}")
+    for t in flagged:
+        lines.append(f"  outlier {t.name}: score {t.score:.1f} (< -{m.outlier_z:g}): {t.reason}")
+    return lines

@@ -1,5 +1,5 @@
 """Stage 5: the hand's orientation from wrist W, hand H and thumb T (thesis eq. 3.11-3.15),
-and (beyond the thesis, DESIGN.md step 6b) its outliers and its smoothing on SO(3).
+and (beyond the thesis, docs/method.md step 6b) its outliers and its smoothing on SO(3).
 
     a = WH / |WH|,   n = (a x WT) / |a x WT|,   o = (a x n) / |a x n|,   R = [n o a]
 
@@ -444,7 +444,9 @@ def gaussian_so3(quat_xyzw: np.ndarray, index: np.ndarray, sigma_windows: float,
     return hemisphere_continuous(_gaussian(hemisphere_continuous(quat_xyzw), index, sigma_windows, weight)[0])
 
 
-def _gaussian(q: np.ndarray, index: np.ndarray, sigma_windows: float, weight: np.ndarray):
+def _gaussian(
+    q: np.ndarray, index: np.ndarray, sigma_windows: float, weight: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """:func:`gaussian_so3` of hemisphere-continuous ``q`` (signs of the output as they come),
     and the standard error (M,) of each estimate in the units of ``weight ** -0.5``, when a
     window of weight w has variance 1 / w (NaN where no weight)."""

@@ -7,6 +7,7 @@ runs it); :func:`check_derived_of` that it is the derived file of a given take.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -116,7 +117,7 @@ def check_derived(d: Derived, path: str | Path) -> None:
             )
 
 
-def _check_joints(names, path: str | Path, topic: str) -> None:
+def _check_joints(names: Sequence[str], path: str | Path, topic: str) -> None:
     """Joint values name exactly Baxter's right-arm joints (any order): the summary, the
     report, the viewer and the export index them by these names."""
     if sorted(names) != sorted(RIGHT_ARM_JOINTS):

@@ -9,8 +9,9 @@ Reading checks the arrays (:func:`~demoreel.pipeline.derived.checks.check_derive
 from __future__ import annotations
 
 import contextlib
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
+from typing import TypeVar
 
 from demoreel.pipeline.contents import ROBOT_FRAME, Derived, PlanStatus
 from demoreel.pipeline.derived.checks import check_derived
@@ -50,6 +51,8 @@ from demoreel.schemas.arrays import PoseSeries
 from demoreel.schemas.errors import InputError
 from demoreel.schemas.reader import McapContents, read_mcap
 from demoreel.schemas.writer import McapWriter
+
+_T = TypeVar("_T")
 
 
 def derived_path_for(take_path: str | Path, out_dir: str | Path | None = None) -> Path:
@@ -101,13 +104,13 @@ def write_derived(path: str | Path, derived: Derived) -> Path:
     return Path(path)
 
 
-def _payloads(contents: McapContents, topic: str, typename: str) -> list[bytes] | None:
+def channel_payloads(contents: McapContents, topic: str, typename: str) -> list[bytes] | None:
     ch = contents.channels.get(topic)
     if ch is None:
         return None
     if ch.typename != typename:
         raise InputError(contents.path, topic, f"has type {ch.typename}, expected {typename}")
-    if ch.definition != registry.definition(typename):
+    if not registry.same_definition(ch.definition, typename):
         # the messages are decoded with this version's definition; another one's fields differ
         raise InputError(
             contents.path,
@@ -163,22 +166,22 @@ def decoding(path: str | Path) -> Iterator[None]:
 
 def _derived_of(contents: McapContents) -> Derived:
     path = contents.path
-    windows = _payloads(contents, WINDOWS_TOPIC, registry.WINDOW_STATS)
-    poses = _payloads(contents, POSE_TOPIC, registry.POSE_STAMPED)
-    hists = _payloads(contents, HISTOGRAMS_TOPIC, registry.HISTOGRAM_SET)
+    windows = channel_payloads(contents, WINDOWS_TOPIC, registry.WINDOW_STATS)
+    poses = channel_payloads(contents, POSE_TOPIC, registry.POSE_STAMPED)
+    hists = channel_payloads(contents, HISTOGRAMS_TOPIC, registry.HISTOGRAM_SET)
     if windows is None or poses is None or hists is None:
         raise InputError(path, "", f"not a derived file: needs {WINDOWS_TOPIC}, {POSE_TOPIC} and {HISTOGRAMS_TOPIC}")
     pose = codec.decode_pose_series(poses)
     if not poses:
         pose = PoseSeries(pose.stamp_ns, pose.position, pose.quat_xyzw, ROBOT_FRAME)
-    js = _payloads(contents, JOINT_STATES_TOPIC, registry.JOINT_STATE)
-    st = _payloads(contents, IK_STATUS_TOPIC, registry.IK_STATUS)
+    js = channel_payloads(contents, JOINT_STATES_TOPIC, registry.JOINT_STATE)
+    st = channel_payloads(contents, IK_STATUS_TOPIC, registry.IK_STATUS)
     plans = _per_plan(contents, "", registry.JOINT_TRAJECTORY, decode_plan)
     paths = _per_plan(contents, PATH_SUFFIX, registry.PATH, decode_path)
     status = _per_plan(contents, STATUS_SUFFIX, registry.DMP_PLAN_STATUS, decode_plan_status)
     models = {}
     for topic in (MODEL_TOPIC, CARTESIAN_MODEL_TOPIC):
-        payloads = _payloads(contents, topic, registry.DMP_MODEL)
+        payloads = channel_payloads(contents, topic, registry.DMP_MODEL)
         models[topic] = decode_model(payloads[0], path, topic) if payloads else None
     derived = Derived(
         windows=decode_windows(windows),
@@ -198,9 +201,9 @@ def _derived_of(contents: McapContents) -> Derived:
     return derived
 
 
-def _per_plan(contents: McapContents, suffix: str, typename: str, decode) -> dict:
+def _per_plan(contents: McapContents, suffix: str, typename: str, decode: Callable[[bytes], _T]) -> dict[str, _T]:
     """NAME -> the decoded first message of every ``/dmp/plan/NAME{suffix}`` channel of ``typename``."""
-    out = {}
+    out: dict[str, _T] = {}
     for topic, ch in sorted(contents.channels.items()):
         if not (topic.startswith(PLAN_PREFIX) and topic.endswith(suffix) and ch.typename == typename and ch.payloads):
             continue

@@ -1,4 +1,4 @@
-"""Dynamic Movement Primitives in the Pastor et al. 2009 form (DESIGN.md step 8, thesis eq. 3.20-3.25).
+"""Dynamic Movement Primitives in the Pastor et al. 2009 form (docs/method.md step 8, thesis eq. 3.20-3.25).
 
 One DMP per dimension (a joint, or a Cartesian coordinate), all driven by one phase:
 
@@ -145,7 +145,7 @@ class Responses:
 
 
 def _drives(
-    k_gain: float, d_gain: float, alpha: float, tau_s: float, steps: int, forcing: np.ndarray | None
+    k_gain: float, d_gain: float, alpha: float, tau_s: float, steps: int, forcing: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """E and the per-step drives of a unit goal (M, 2), a unit start (M, 2) and of ``forcing``,
     a callable's values f at the quadrature times (M, Q, N) -> (M, N, 2)."""
@@ -157,7 +157,7 @@ def _drives(
     shaped = np.einsum("q,qi,mq->mi", wq, P, s) * (k_gain / tau_s)  # of K s / tau
     goal = unit[None, :] - shaped  # K (g - x) ... - K g s: the goal's part
     start = shaped  # + K x0 s
-    f = None if forcing is None else np.einsum("q,qi,mqn->mni", wq, P, forcing) * (k_gain / tau_s)
+    f = np.einsum("q,qi,mqn->mni", wq, P, forcing) * (k_gain / tau_s)
     return E, goal, start, f
 
 
@@ -364,10 +364,17 @@ def choose_basis_count(t_s: np.ndarray, x: np.ndarray, setup: FitSetup) -> Basis
             if test.any():
                 errs.append(fit_weights(t_s, x, setup, count, ~test, design).mse)
         scores.append((count, float(np.mean(errs)) if errs else 0.0))
+    return smallest_within(scores)
+
+
+def smallest_within(scores: list[tuple[int, float]], folds: int = _CV_FOLDS) -> BasisChoice:
+    """The rule every basis count chosen from the data follows: of the cross-validated
+    ``(count, error)`` pairs, in increasing count, the smallest count whose error is within 10%
+    of the best's (the DMP stage's and the task's ProMP)."""
     best_count, best = min(scores, key=lambda cs: cs[1])
     count, err = next((c, e) for c, e in scores if e <= best * (1 + _CV_TOLERANCE))
     reason = (
-        f"{count} basis functions: the smallest whose left-out error ({err:.2e}, {_CV_FOLDS}-fold) is within "
-        f"{100 * _CV_TOLERANCE:.0f}% of the best ({best:.2e} at {best_count}); tried 2-{top}"
+        f"{count} basis functions: the smallest whose left-out error ({err:.2e}, {folds}-fold) is within "
+        f"{100 * _CV_TOLERANCE:.0f}% of the best ({best:.2e} at {best_count}); tried {scores[0][0]}-{scores[-1][0]}"
     )
     return BasisChoice(count, "data", reason, tuple(scores))

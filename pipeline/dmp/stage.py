@@ -1,4 +1,4 @@
-"""The ``[dmp]`` stage (DESIGN.md steps 8-9): learn a take's DMPs, plan its queries, add them.
+"""The ``[dmp]`` stage (docs/method.md, steps 8-9): learn a take's DMPs, plan its queries, add them.
 
 :func:`learn_take` learns the joint DMP from ``/ik/joint_states`` (and the endpoint DMP of the
 ``cartesian`` mode from ``/clean/pose``); :func:`add_plans` plans queries for any number of
@@ -14,9 +14,10 @@ import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from demoreel.pipeline.config import REPRODUCE, PipelineConfig, PlanQuery, config_from_dict
+from demoreel.pipeline.config import REPRODUCE, PipelineConfig, PlanQuery, config_from_dict, section_from_dict
 from demoreel.pipeline.contents import SOURCE_BUILTIN, SOURCE_COMMAND, SOURCE_CONFIG, Derived, PlanStatus
 from demoreel.pipeline.derived.provenance import provenance_config
+from demoreel.pipeline.derived.topics import CARTESIAN_MODEL_TOPIC, PLAN_PREFIX, STATUS_SUFFIX
 from demoreel.pipeline.dmp.cartesian import learn_cartesian
 from demoreel.pipeline.dmp.learn import DemonstrationError, DmpStats, joint_demonstration, learn_joints
 from demoreel.pipeline.dmp.plan import PlanOutcome, plan_batch, planner_of
@@ -41,6 +42,8 @@ def reproduce_query() -> PlanQuery:
 
 def learn_take(derived: Derived, config: PipelineConfig, label: str) -> tuple[Derived, DmpStats]:
     """``derived`` with its joint and endpoint DMPs; ``DemonstrationError`` without two solved poses."""
+    if derived.ik_joint_states is None:
+        raise DemonstrationError("no IK joints: a DMP needs at least two solved poses")
     chain = kinematics.baxter_right_arm(config.ik.tip)
     model, _, stats = learn_joints(
         derived.ik_joint_states, derived.ik_status, derived.windows, config.dmp, chain.limits_rad, label
@@ -57,8 +60,11 @@ def add_plans(
     the same name is replaced), all IK in one batch. ``derived`` must have its DMP models."""
     jobs = []
     for derived, queries in items:
-        demo = joint_demonstration(derived.ik_joint_states, derived.ik_status, derived.windows)
-        planner = planner_of(derived.dmp_model, derived.dmp_cartesian, demo, derived.pose, config.ik, config.dmp)
+        model, joints = derived.dmp_model, derived.ik_joint_states
+        if model is None or joints is None:
+            raise ValueError("no DMP model in the derived data (require_models)")
+        demo = joint_demonstration(joints, derived.ik_status, derived.windows)
+        planner = planner_of(model, derived.dmp_cartesian, demo, derived.pose, config.ik, config.dmp)
         jobs += [(planner, q, source) for q, source in queries]
     outcomes = iter(plan_batch(jobs))
     return [_with(derived, [next(outcomes) for _ in queries]) for derived, queries in items]
@@ -73,10 +79,12 @@ def _with(derived: Derived, outcomes: list[PlanOutcome]) -> Derived:
     for o in outcomes:
         name = o.status.name
         status[name] = o.status
-        for table, value in ((plans, o.plan), (paths, o.path)):
-            table.pop(name, None)
-            if value is not None:
-                table[name] = value
+        plans.pop(name, None)
+        paths.pop(name, None)
+        if o.plan is not None:
+            plans[name] = o.plan
+        if o.path is not None:
+            paths[name] = o.path
     return dataclasses.replace(derived, dmp_plans=plans or None, dmp_plan_paths=paths or None, dmp_plan_status=status)
 
 
@@ -109,13 +117,25 @@ def run_dmp(
     ]
 
 
-def recorded_queries(status: dict[str, PlanStatus] | None) -> list[PlanQuery]:
-    """The queries ``demoreel plan`` recorded (source ``command``), to plan again."""
+def recorded_queries(status: dict[str, PlanStatus] | None, where: str = "<derived file>") -> list[PlanQuery]:
+    """The queries ``demoreel plan`` recorded (source ``command``), to plan again, checked like a
+    ``[[dmp.plan]]`` table: ``InputError`` at ``where`` naming the status channel of one that is
+    not a query (a file written by others)."""
     return [
-        PlanQuery(
-            s.name, tuple(s.start_offset_m), tuple(s.goal_offset_m), s.goal_rotate_axis, s.goal_rotate_deg, s.mode
+        section_from_dict(
+            PlanQuery,
+            {
+                "name": s.name,
+                "start_offset_m": s.start_offset_m,
+                "goal_offset_m": s.goal_offset_m,
+                "goal_rotate_axis": s.goal_rotate_axis,
+                "goal_rotate_deg": s.goal_rotate_deg,
+                "mode": s.mode,
+            },
+            where,
+            PLAN_PREFIX + name + STATUS_SUFFIX,
         )
-        for s in (status or {}).values()
+        for name, s in (status or {}).items()
         if s.source == SOURCE_COMMAND
     ]
 
@@ -125,7 +145,10 @@ def derived_config(derived: Derived) -> PipelineConfig:
     return config_from_dict(provenance_config(derived), f"{derived.path}:provenance")
 
 
-def require_models(derived: Derived) -> None:
-    """``InputError`` unless the derived file has the DMP stage's output."""
+def require_models(derived: Derived, *, cartesian: bool = False) -> None:
+    """``InputError`` unless the derived file has the DMP stage's output (and, for ``cartesian``
+    plans, its endpoint DMP)."""
     if derived.dmp_model is None or derived.ik_joint_states is None:
         raise InputError(derived.path or "", "/dmp/model", "no DMP model: process the take with the [dmp] stage on")
+    if cartesian and derived.dmp_cartesian is None:
+        raise InputError(derived.path or "", CARTESIAN_MODEL_TOPIC, "no endpoint DMP: a cartesian plan needs it")

@@ -3,24 +3,27 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from demoreel.recorder.importers import kinect_csv, ntu
+from demoreel.recorder.importers import bvh, kinect_csv, ntu
 from demoreel.schemas.arrays import MAX_GAP_S, SkeletonFrames
 from demoreel.schemas.errors import InputError, check_input_file
 from demoreel.schemas.layouts import KINECT_V2_JOINTS
 from demoreel.schemas.outputs import TAKE, check_output
 from demoreel.schemas.take import MAX_FRAME_RATE, TakeMeta, write_take
 
-FORMATS = ("kinect-csv", "ntu")
+FORMATS = ("kinect-csv", "ntu", "bvh")
 
 
 def guess_format(path: str | Path) -> str:
-    """``"kinect-csv"`` or ``"ntu"`` from the first bytes of the file; ``InputError`` if neither."""
+    """``"kinect-csv"``, ``"ntu"`` or ``"bvh"`` from the first bytes of the file; ``InputError``
+    if none."""
     path = check_input_file(path)
     try:
         with open(path, "rb") as f:
@@ -36,10 +39,12 @@ def guess_format(path: str | Path) -> str:
         return "kinect-csv"
     if ntu.looks_like_ntu(text):
         return "ntu"
+    if text.lstrip("\ufeff").lstrip().upper().startswith("HIERARCHY"):
+        return "bvh"
     raise InputError(
         path,
         "line 1",
-        "neither a Kinect CSV (header with a time and joint columns) nor an NTU .skeleton file; pass --format",
+        "not a Kinect CSV (header with a time and joint columns), an NTU .skeleton file or a BVH file; pass --format",
     )
 
 
@@ -53,9 +58,13 @@ class Imported:
 
 
 def read_frames(path: str | Path, fmt: str | None = None, *, body: int = 0, max_jump_s: float = MAX_GAP_S) -> Imported:
-    """Frames of a Kinect CSV or NTU file (format guessed when ``fmt`` is None): of body
-    ``body`` (the N-th to appear), consecutive frames at most ``max_jump_s`` apart."""
+    """Frames of a Kinect CSV, NTU or BVH file (format guessed when ``fmt`` is None; a BVH
+    file, one body, with its naming and units guessed,
+    :func:`~demoreel.recorder.importers.bvh.read_bvh_take`): of body ``body`` (the N-th to
+    appear), consecutive frames at most ``max_jump_s`` apart."""
     fmt = fmt or guess_format(path)
+    if fmt == "bvh":
+        return Imported(bvh.read_bvh_take(path).frames, 0)
     if fmt == "kinect-csv":
         return Imported(*kinect_csv.read_kinect_csv(path, body=body, max_jump_s=max_jump_s))
     if fmt == "ntu":
@@ -87,6 +96,8 @@ def import_take(
     *,
     body: int = 0,
     max_jump_s: float = MAX_GAP_S,
+    bvh_map: bvh.BvhMap | None = None,
+    scale: float | None = None,
     **meta: str | int | None,
 ) -> tuple[Path, Imported]:
     """Import ``path`` as the new take ``out`` (written atomically; nothing is left on failure;
@@ -97,7 +108,9 @@ def import_take(
     ``InputError`` before anything is read. NTU file names fill in subject (performer), label
     (action) and take (replication) unless given. ``body``: which body to import, the N-th to
     appear (the others are dropped and counted); ``max_jump_s``: a longer step between frames
-    is refused.
+    is refused. A BVH file is read with ``bvh_map`` (guessed when None) and ``scale`` (metres
+    per file unit; from the map or guessed when None), and its take records both, and the
+    file's sha256, in the ``import`` metadata.
     """
     path = Path(path)
     given = TakeMeta.options(meta)
@@ -107,16 +120,33 @@ def import_take(
     out = check_output(out, TAKE, inputs=[path])
     check_input_file(path)
     fmt = fmt or guess_format(path)
-    imported = read_frames(path, fmt, body=body, max_jump_s=max_jump_s)
+    records = None
+    if fmt == "bvh":
+        got = bvh.read_bvh_take(path, bvh_map, scale=scale)
+        imported = Imported(got.frames, 0)
+        records = {
+            "import": {
+                "format": "bvh",
+                "file": path.name,
+                "sha256": got.sha256,
+                "map": got.map.name,
+                "joints": json.dumps(got.joints, sort_keys=True),
+                "unit": got.unit[0],
+                "unit_m": repr(got.unit[1]),
+                "frame_time_s": repr(got.frame_time_s),
+            }
+        }
+    else:
+        imported = read_frames(path, fmt, body=body, max_jump_s=max_jump_s)
     frames = imported.frames
     mtime = datetime.fromtimestamp(path.stat().st_mtime, UTC)
-    fields = {
+    fields: dict[str, Any] = {
         "source": f"{fmt} {path.name}",
-        "device": "kinect_v2",
+        "device": "bvh" if fmt == "bvh" else "kinect_v2",
         "frame_rate": ntu.FRAME_RATE if fmt == "ntu" else _frame_rate(path, frames),
         "recorded_at": mtime.isoformat(timespec="seconds"),
         **(ntu.meta_from_name(path) if fmt == "ntu" else {}),
         **given,
     }
-    write_take(out, frames, KINECT_V2_JOINTS, TakeMeta(**fields))  # type: ignore[arg-type]
+    write_take(out, frames, KINECT_V2_JOINTS, TakeMeta(**fields), records=records)
     return out, imported

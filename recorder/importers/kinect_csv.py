@@ -21,7 +21,9 @@ from __future__ import annotations
 import csv
 import io
 import re
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -135,7 +137,7 @@ class _Problems:
         self.first: tuple[int, int, str] | None = None
         self.line_of = line_of
 
-    def add(self, bad: np.ndarray, col: int, message) -> None:
+    def add(self, bad: np.ndarray, col: int, message: Callable[[int], str]) -> None:
         """``bad`` is a (N,) mask over rows; ``message(row)`` describes the first bad row."""
         rows = np.flatnonzero(bad)
         if len(rows):
@@ -150,7 +152,7 @@ class _Problems:
             raise InputError(path, f"line {line}", what)
 
 
-def _numeric(frame: pd.DataFrame, col: int, problems: _Problems, names) -> np.ndarray:
+def _numeric(frame: pd.DataFrame, col: int, problems: _Problems, names: Sequence[str]) -> np.ndarray:
     """Column ``col`` as float64 (NaN where empty); text cells are reported as problems."""
     raw = frame[col]
     if raw.dtype.kind in "fiub":
@@ -247,7 +249,8 @@ def _bodies(table: pd.DataFrame, cols: CsvColumns, problems: _Problems, body: in
         distinct, inverse = np.unique(text, return_inverse=True)
         values = [_body_id(x) for x in distinct]  # a handful of distinct ids, not one per row
         bad = np.array([v is None for v in values])[inverse]
-        problems.add(bad, cols.body, lambda r: f"column {cols.names[cols.body]}: {text[r]!r} is not a body id")
+        name = cols.names[cols.body]
+        problems.add(bad, cols.body, lambda r: f"column {name}: {text[r]!r} is not a body id")
         ids = np.array([0 if v is None else v for v in values], np.uint64)[inverse]
     order = list(dict.fromkeys(ids.tolist()))
     if problems.first is None and not body < len(order):
@@ -295,7 +298,7 @@ def _joints(table: pd.DataFrame, cols: CsvColumns, problems: _Problems) -> tuple
     for j, c in cols.state.items():
         s = _numeric(table, c, problems, names)
         ok = np.isin(s, (0, 1, 2))
-        problems.add(~ok, c, lambda r, s=s, c=c: bad_state(r, s, c))
+        problems.add(~ok, c, partial(bad_state, s=s, c=c))
         states[:, j] = np.where(ok, s, NOT_TRACKED).astype(np.uint8)
     for j, xyz in cols.xyz.items():
         if j not in cols.state:
@@ -308,7 +311,7 @@ def _joints(table: pd.DataFrame, cols: CsvColumns, problems: _Problems) -> tuple
             problems.add(
                 (~np.isfinite(v) & tracked) | (~np.isnan(v) & ~within_position_bound(v)),
                 c,
-                lambda r, v=v, c=c, j=j: bad_position(r, v, c, j),
+                partial(bad_position, v=v, c=c, j=j),
             )
             positions[:, j, axis] = v
     return positions, states

@@ -23,6 +23,11 @@ whose device time does not fit is told from one after which the times changed:
 - when the next ``LOOKAHEAD`` frames agree with the frame and none of them follows the last
   one written, the sender's clock changed (a restart): the frames from here on are shifted
   to go on after the last one written, by their receive times, and the stop line says so.
+
+Whoever wants to watch (the live view, a test) passes ``on_frame``: it is called with each
+frame once it is written (:class:`Received`), and knows nothing of how the take is stored; it
+must return at once (the live view puts the frame on a bounded queue). An observer that raises
+is counted and detached: the recording goes on, written exactly as without one.
 """
 
 from __future__ import annotations
@@ -31,6 +36,7 @@ import dataclasses
 import json
 import time
 from collections import Counter, deque
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
@@ -55,6 +61,16 @@ LOOKAHEAD = 2
 _META_KEYS = {f.name for f in dataclasses.fields(TakeMeta)} - {"source", "recorded_at"}
 _SHOWN_BODIES = 5  # other bodies' ids the stop line names
 _CANDIDATES = 6  # bodies a tracker follows at once (Kinect v2): frames of more, before the choice, are others'
+
+
+@dataclass(frozen=True)
+class Received:
+    """A frame as the take recorded it: ``frame``, its receive wall-clock ``recv_ns`` (the
+    log time written) and ``index``, its position among the take's frames."""
+
+    frame: Frame
+    recv_ns: int
+    index: int
 
 
 @dataclass
@@ -88,6 +104,8 @@ class RecordStats:
     restarts: int = 0
     shift_ns: int = 0
     late_hello: int = 0
+    observer_errors: int = 0
+    observer_error: str = ""
     reasons: Counter = field(default_factory=Counter)
     first_stamp_ns: int | None = None
     last_stamp_ns: int | None = None
@@ -114,13 +132,16 @@ class RecordStats:
         return "dropped " + ", ".join(dropped) + (f" ({why})" if why else "")
 
     def summary(self) -> str:
-        span = 0.0 if self.first_stamp_ns is None else (self.last_stamp_ns - self.first_stamp_ns) / 1e9
+        first, last = self.first_stamp_ns, self.last_stamp_ns  # set together, by the first frame
+        span = 0.0 if first is None or last is None else (last - first) / 1e9
         text = f"{self.path}: {self.frames} frames, {span:.2f} s"
         if self.restarts:
             text += (
                 f"; the sender's clock changed {self.restarts} time(s) under a run of frames (a restart): the frames "
                 f"after it are shifted by {self.shift_ns / NS:+.3f} s in all, to follow on by their receive times"
             )
+        if self.observer_errors:
+            text += f"; the frame observer failed and was detached ({self.observer_error})"
         dropped = self.dropped()
         return text + (f"; {dropped}" if dropped else "")
 
@@ -146,6 +167,8 @@ class LiveTake:
     source : what the frames come from, for the ``take`` record
     max_jump_s : a frame further than this ahead of the frames around it does not fit
     body : the tracker body id to record; None: the first to send ``LOOKAHEAD + 1`` frames
+    on_frame : called with each frame written (:class:`Received`); must return at once
+    hello : a sender's hello already received (the episodes of a session share the first)
     """
 
     def __init__(
@@ -156,13 +179,15 @@ class LiveTake:
         source: str = "udp",
         max_jump_s: float = MAX_JUMP_S,
         body: int | None = None,
+        on_frame: Callable[[Received], None] | None = None,
+        hello: dict | None = None,
     ) -> None:
         self.path = Path(path)
         self.part_path = part_path_for(self.path)
         # checked now: a value the file cannot hold would stop the recording at its first frame
         self._meta_cli = TakeMeta.options(meta or {})
         self._writer = McapWriter(self.path, temp_path=self.part_path, flush_interval_s=FLUSH_INTERVAL_S)
-        self._meta_hello: dict = {}
+        self.hello: dict = dict(hello or {})  # what the sender's hello said, coerced
         self._source = source
         self._layout: str | None = None
         self._last_log_ns = 0
@@ -171,6 +196,7 @@ class LiveTake:
         self._candidates: dict[int, list[_Pending]] = {}  # per body, its frames before one is chosen
         self.max_jump_ns = round(max_jump_s * NS)
         self.stats = RecordStats(self.path, body_id=body)
+        self.on_frame = on_frame
 
     def _start(self, layout: str) -> None:
         """Write the take and layout records and the channel: before the first frame."""
@@ -179,7 +205,7 @@ class LiveTake:
             "device": "kinect_v2",
             "frame_rate": 30.0,
             "recorded_at": datetime.now(UTC).isoformat(timespec="milliseconds"),
-            **self._meta_hello,
+            **self.hello,
             **self._meta_cli,
         }
         meta = TakeMeta(**{k: v for k, v in fields.items() if k in _META_KEYS | {"source", "recorded_at"}})
@@ -201,7 +227,7 @@ class LiveTake:
             return
         if isinstance(item, Hello):
             if self._layout is None:
-                self._meta_hello.update(TakeMeta.coerce(item.meta)[0])  # a wrong value is dropped, not fatal
+                self.hello.update(TakeMeta.coerce(item.meta)[0])  # a wrong value is dropped, not fatal
             else:
                 self._drop("late_hello", "hello after the first frame")
             return
@@ -308,6 +334,15 @@ class LiveTake:
         self.stats.last_stamp_ns = stamp_ns
         if self.stats.first_stamp_ns is None:
             self.stats.first_stamp_ns = stamp_ns
+        if self.on_frame is not None:
+            try:
+                # as written: a restart's shift is in the device time the observer sees too
+                written = item if stamp_ns == item.stamp_ns else dataclasses.replace(item, stamp_ns=stamp_ns)
+                self.on_frame(Received(written, self._last_log_ns, self.stats.frames - 1))
+            except Exception as err:  # a watcher's failure must never cost the take a frame
+                self.stats.observer_errors += 1
+                self.stats.observer_error = f"{err.__class__.__name__}: {err}"
+                self.on_frame = None
 
     def tick(self) -> None:
         """Decide frames that have waited ``FLUSH_INTERVAL_S`` for the frames after them (a
@@ -320,22 +355,34 @@ class LiveTake:
             self._decide()
         self._writer.tick()
 
-    def flush(self) -> None:
-        """Write out the pending frames and the open chunk now (before giving up on a failed
-        recording)."""
+    def settle(self) -> int:
+        """Decide every frame still waiting for the frames after it (the sender stopped);
+        returns the frames written."""
         self._choose()
         while self._pending:
             self._decide()
+        return self.stats.frames
+
+    def flush(self) -> None:
+        """Write out the pending frames and the open chunk now (before giving up on a failed
+        recording)."""
+        self.settle()
         self._writer.flush()
+
+    def discard(self) -> RecordStats:
+        """Drop a take that received no frame (an episode stopped before it began): nothing is
+        left under either name. A take with frames (pending ones decided first) is never
+        discarded: ``ValueError``."""
+        if self.settle():
+            raise ValueError(f"{self.path} has {self.stats.frames} frames: close it, never discard it")
+        self._writer.abort()
+        return self.stats
 
     def close(self) -> RecordStats:
         """Finish the file and rename ``.part`` to the take's name. ``InputError`` when no
         frame was written (the ``.part`` is removed: nothing was received to keep) or when a
         file appeared at the take's name meanwhile (the ``.part`` is kept, whole)."""
-        self._choose()
-        while self._pending:
-            self._decide()
-        if not self.stats.frames:
+        if not self.settle():
             self._writer.abort()
             dropped = self.stats.dropped()
             raise InputError(

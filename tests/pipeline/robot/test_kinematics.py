@@ -21,7 +21,7 @@ def test_chain_has_the_seven_right_arm_joints_and_urdf_limits():
 
 def test_velocity_limits_come_from_the_urdf():
     chain = kinematics.baxter_right_arm("right_wrist")
-    # DESIGN.md: 1.5 rad/s for s0-e1, 4.0 rad/s for w0-w2, as the URDF's <limit velocity> says
+    # 1.5 rad/s for s0-e1, 4.0 rad/s for w0-w2, as the URDF's <limit velocity> says
     assert chain.velocity_limits_rad_s.tolist() == [1.5, 1.5, 1.5, 1.5, 4.0, 4.0, 4.0]
     assert not hasattr(baxter, "RIGHT_ARM_VELOCITY_LIMITS_RAD_S")  # read, not hard-coded
     urdf = """<robot name="r">
@@ -120,6 +120,20 @@ def test_within_limits_and_bad_chains():
         kinematics.parse_chain(baxter.urdf_text(), "right_wrist", "left_wrist")
     with pytest.raises(ValueError, match="tip must be"):
         kinematics.baxter_right_arm("left_gripper")
+
+
+@pytest.mark.parametrize(
+    ("joint", "message"),
+    [
+        ('<joint name="j1" type="fixed"><parent link="a"/></joint>', "joint 'j1' <child> has no link"),
+        ('<joint name="j1" type="fixed"><parent/><child link="b"/></joint>', "joint 'j1' <parent> has no link"),
+        ('<joint type="revolute"><parent link="a"/><child link="b"/></joint>', "moving joint has no name"),
+    ],
+)
+def test_malformed_urdf_joints_are_value_errors(joint, message):
+    urdf = f'<robot name="r"><link name="a"/><link name="b"/>{joint}</robot>'
+    with pytest.raises(ValueError, match=message):
+        kinematics.parse_chain(urdf, "a", "b")
 
 
 def test_z_axis_shortcut_matches_rodrigues():
