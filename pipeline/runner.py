@@ -45,6 +45,7 @@ from demoreel.schemas.outputs import (
     check_output,
     check_writable,
     file_kind,
+    locked,
     made_output_folder,
 )
 from demoreel.schemas.reader import read_mcap
@@ -219,12 +220,19 @@ def process_takes(
                     done(ProcessResult(take_path, out, True, summary, {}, chosen))
                 else:
                     pending.append(_Pending(take_path, out, take, digest, chosen))
-            groups: dict[str, list[_Pending]] = {}
-            for p in pending:  # the takes of one config run together
-                groups.setdefault(p.config.config.sha256(), []).append(p)
-            for group in groups.values():
-                for p, result in zip(group, _run_group(group, news), strict=True):
-                    done(_write(p, *result, force))
+            if not pending:
+                continue
+            with contextlib.ExitStack() as held:
+                # each derived file is ours from reading the queries in it to writing it: a
+                # `demoreel plan` meanwhile would add a query the write then lost
+                for p in pending:
+                    held.enter_context(locked(p.out))
+                groups: dict[str, list[_Pending]] = {}
+                for p in pending:  # the takes of one config run together
+                    groups.setdefault(p.config.config.sha256(), []).append(p)
+                for group in groups.values():
+                    for p, result in zip(group, _run_group(group, news), strict=True):
+                        done(_write(p, *result, force))
         order = {p: i for i, p in enumerate(paths)}
         return sorted(results, key=lambda r: order[r.take])
 
@@ -264,8 +272,9 @@ def plan_outputs(
     """Each take's derived file (``derived_paths`` when given, else beside it or in
     ``out_dir``), checked before any work (the output policy of :mod:`demoreel.schemas.outputs`):
     never over an input or a file that is not a derived file (an existing derived file is
-    replaced: the provenance says whether it is up to date), never two takes onto one path, and
-    every folder writable now rather than after the IK."""
+    replaced: the provenance says whether it is up to date; but never one made from another
+    take), never two takes onto one path, and every folder writable now rather than after the
+    IK."""
     if derived_paths is not None:
         outs = [Path(p) for p in derived_paths]
         if len(outs) != len(paths):
@@ -273,8 +282,12 @@ def plan_outputs(
     else:
         outs = [derived_path_for(p, out_dir) for p in paths]  # out_dir: made by process_takes
     check_distinct(outs)
-    for out in outs:
-        check_output(out, DERIVED, inputs=paths, replace=True, hint="remove it or choose another -o")
+    for take, out in zip(paths, outs, strict=True):
+        # a derived file of another take there (same name, another folder) is never replaced
+        made_from = sha256_file(take) if out.is_file() else None
+        check_output(
+            out, DERIVED, inputs=paths, replace=True, made_from=made_from, hint="remove it or choose another -o"
+        )
     for folder in dict.fromkeys(out.parent for out in outs):
         check_writable(folder)
     return outs

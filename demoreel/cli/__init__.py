@@ -66,7 +66,7 @@ COMMANDS = {
     ),
     "recover": Entry(
         "demoreel.cli.recover:recover",
-        "Rewrite what a killed recorder left (TAKE.mcap or TAKE.mcap.part) as a complete take.",
+        "Rewrite what a killed recorder left (TAKE.mcap or TAKE.mcap.part), or a damaged take, as a complete take.",
     ),
     "info": Entry(
         "demoreel.cli.info:info", "Channels, duration, layout, metadata, right-arm tracking and frame gaps of FILE."

@@ -26,7 +26,16 @@ from demoreel.cli.options import Bounded, echo_json, meta_options
     type=Bounded(0, 1000, kind=int),
     default=0,
     show_default=True,
-    help="NTU: which body, numbered from 0 in order of appearance",
+    help="which body to import, numbered from 0 in order of appearance (a take follows one person; "
+    "the other bodies' frames are dropped and counted)",
+)
+@click.option(
+    "--max-jump",
+    "max_jump_s",
+    type=Bounded(0, 60, lo_open=True),
+    default=60.0,
+    show_default=True,
+    help="refuse a file whose body's consecutive frames are further apart than this many seconds",
 )
 @click.option(
     "--map",
@@ -48,6 +57,7 @@ def import_(
     out: Path,
     fmt: str | None,
     body: int,
+    max_jump_s: float,
     map_name: str | None,
     scale: float | None,
     subject: str | None,
@@ -69,11 +79,12 @@ def import_(
         else:
             raise click.UsageError(f"--map {map_name!r}: one of {', '.join(bvh.MAPS)} or a FILE.toml")
     fmt = fmt or guess_format(file)
-    path, frames = import_take(
+    path, imported = import_take(
         file,
         out,
         fmt,
         body=body,
+        max_jump_s=max_jump_s,
         bvh_map=bvh_map,
         scale=scale,
         subject=subject,
@@ -81,10 +92,13 @@ def import_(
         take=take_no,
         notes=notes,
     )
+    frames = imported.frames
     span = (frames.stamp_ns[-1] - frames.stamp_ns[0]) / 1e9
     tracked = int((frames.tracking_state != 0).any(axis=0).sum())
+    others = imported.other_body_frames
     if as_json:
         doc = {"take": str(path), "source": str(file), "format": fmt, "frames": len(frames), "duration_s": span}
-        echo_json({**doc, "joints_with_data": tracked})
+        echo_json({**doc, "joints_with_data": tracked, "other_body_frames": others})
     else:
-        click.echo(f"{path}: {len(frames)} frames, {span:.2f} s, {tracked} joints with data")
+        dropped = f"; body {int(frames.body_id[0])} kept, {others} frames of other bodies dropped" if others else ""
+        click.echo(f"{path}: {len(frames)} frames, {span:.2f} s, {tracked} joints with data{dropped}")

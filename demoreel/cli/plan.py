@@ -112,7 +112,7 @@ def plan(
     from demoreel.pipeline.derived.file import read_derived, write_derived
     from demoreel.pipeline.dmp.experiments import status_json
     from demoreel.pipeline.dmp.stage import add_plans, derived_config, require_models
-    from demoreel.schemas.outputs import DERIVED, check_output
+    from demoreel.schemas.outputs import DERIVED, check_output, locked
 
     query = parse_query(name, start_offset, goal_offset, goal_rotate, mode)
     via = tuple(parse_via(v) for v in vias)
@@ -123,10 +123,11 @@ def plan(
         return
     if via:
         raise click.BadParameter("via-points are for task files (demoreel learn)", param_hint="--via")
-    with status_spinner("plan", Console(stderr=True)) as spinner:
+    check_output(derived, DERIVED, replace=True, hint="give a derived file")
+    with status_spinner("plan", Console(stderr=True)) as spinner, locked(derived):
+        # read, add, write under the lock: another plan (or process) meanwhile would be lost
         task = spinner.add_task(f"reading {derived}")
-        d = read_derived(derived)  # first: a take given here is told to give its derived file
-        check_output(derived, DERIVED, replace=True, hint="give a derived file")
+        d = read_derived(derived)
         require_models(d, cartesian=query.mode == "cartesian")
         config = derived_config(d)
         if name == REPRODUCE or name in {q.name for q in config.dmp.plan}:
@@ -148,15 +149,22 @@ def plan(
 
 def _plan_task(path: Path, query: PlanQuery, vias: tuple, as_json: bool) -> None:
     """``plan`` on a task file: conditioned, recorded in the file (rewritten atomically)."""
+    from demoreel.schemas.outputs import TASK, check_output, locked
+
+    check_output(path, TASK, replace=True, hint="give a task file")
+    with locked(path):  # read, add, write: another plan meanwhile would be lost
+        _plan_task_locked(path, query, vias, as_json)
+
+
+def _plan_task_locked(path: Path, query: PlanQuery, vias: tuple, as_json: bool) -> None:
+    """:func:`_plan_task` with the task file's lock held."""
     from demoreel.pipeline.config import config_from_dict
     from demoreel.pipeline.contents import SOURCE_COMMAND
     from demoreel.pipeline.dmp.experiments import status_json
     from demoreel.pipeline.task.plan import plan_task, with_plans
     from demoreel.pipeline.taskfile.file import read_task, write_task
     from demoreel.schemas.errors import untrusted_json
-    from demoreel.schemas.outputs import TASK, check_output
 
-    check_output(path, TASK, replace=True, hint="give a task file")
     task = read_task(path)
     try:
         config = config_from_dict(

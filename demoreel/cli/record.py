@@ -42,10 +42,17 @@ CLOSE_S = 5.0
 @click.option(
     "--max-jump",
     "max_jump_s",
-    type=Bounded(0, 86400, lo_open=True),
+    type=Bounded(0, 60, lo_open=True),
     default=60.0,
     show_default=True,
-    help="drop a frame stamped more than this many seconds after the previous one",
+    help="drop a frame stamped more than this many seconds away from the frames around it (at most 60: "
+    "the longest gap a take holds)",
+)
+@click.option(
+    "--body",
+    type=Bounded(0, 2**64 - 1, kind=int),
+    default=None,
+    help="record this tracker body id only (default: the first frame's body)",
 )
 @click.option("--view", is_flag=True, help="watch live: spawn a Rerun viewer (or use the one on --viewer-port)")
 @click.option(
@@ -92,6 +99,7 @@ def record(
     address: tuple[str, int],
     out: Path,
     max_jump_s: float,
+    body: int | None,
     view: bool,
     connect_url: str | None,
     web: bool,
@@ -137,10 +145,7 @@ def record(
         if out.exists() and not out.is_dir():
             raise click.UsageError(f"-o {out}: with --episodes, -o is a folder")
     else:
-        part = out.with_name(out.name + ".part")
-        check_output(out, TAKE)
-        # a .part is what a killed recording left: its frames are only safe once recovered
-        check_output(part, TAKE, hint=f"make it a take first: `demoreel recover {part} -o {out}`")
+        check_output(out, TAKE)  # and its .part: what a killed recording left is only safe once recovered
     stop: list[int] = []
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda signum, frame: stop.append(signum))
@@ -149,10 +154,10 @@ def record(
     watch = _watcher(modes[0] if modes else None, connect_url, viewer_port, web_port, request, label)
     try:
         if episodes is None:
-            _one_take(address, out, meta, max_jump_s, watch, stop, as_json)
+            _one_take(address, out, meta, max_jump_s, body, watch, stop, as_json)
         else:
             out.mkdir(parents=True, exist_ok=True)
-            _episodes(address, out, meta, max_jump_s, watch, stop, episodes, episode_s, reset_s, first, as_json)
+            _episodes(address, out, meta, max_jump_s, body, watch, stop, episodes, episode_s, reset_s, first, as_json)
     finally:
         if watch is not None:
             watch.close()
@@ -251,6 +256,7 @@ def _one_take(
     out: Path,
     meta: dict,
     max_jump_s: float,
+    body: int | None,
     watch: _Watch | None,
     stop: list,
     as_json: bool = False,
@@ -258,9 +264,10 @@ def _one_take(
     from rich.console import Console
 
     from demoreel.recorder.live import record_udp
+    from demoreel.schemas.outputs import part_path_for
 
     host, port = address
-    part = out.with_name(out.name + ".part")
+    part = part_path_for(out)
     on_frame = watch.start(out) if watch is not None else None
     with status_spinner("recording", Console(stderr=True)) as spinner:
         task = spinner.add_task("waiting for the first frame")
@@ -279,6 +286,7 @@ def _one_take(
             should_stop=lambda: bool(stop),
             on_listening=listening,
             max_jump_s=max_jump_s,
+            body=body,
             on_frame=on_frame,
             on_status=status,
         )
@@ -292,6 +300,7 @@ def _episodes(
     out: Path,
     meta: dict,
     max_jump_s: float,
+    body: int | None,
     watch: _Watch | None,
     stop: list,
     count: int,
@@ -342,6 +351,7 @@ def _episodes(
             observer=(lambda path, n: watch.start(path)) if watch is not None else (lambda path, n: None),
             max_jump_s=max_jump_s,
             first=first,
+            body=body,
         )
     dropped = f"; {stats.between_episodes} frames between episodes not recorded" if stats.between_episodes else ""
     rejected = f", {len(stats.rejected)} moved to {out / '.rejected'}" if stats.rejected else ""

@@ -10,7 +10,7 @@ import click
 
 from demoreel.cli.options import echo_json, progress_bar
 from demoreel.cli.view import take_paths
-from demoreel.schemas.errors import InputError
+from demoreel.schemas.errors import InputError, check_input_file
 
 
 def _has_glob(p: Path) -> bool:
@@ -47,7 +47,7 @@ def report_inputs(paths: tuple[Path, ...], derived_dir: Path | None = None) -> l
         elif not p.exists():
             raise InputError(p, "", "no such file")
         else:
-            takes.append(p)
+            takes.append(check_input_file(p))  # a FIFO or a device: refused now, never opened
     out: dict[tuple, Path] = {}  # one entry per file, however it was named
     for t in takes:
         if t.name.endswith(".derived.mcap"):  # a derived file stands for the take beside it

@@ -63,7 +63,7 @@ from demoreel.pipeline.taskfile.contents import TaskVerdict
 from demoreel.pipeline.taskfile.file import read_task_verdicts
 from demoreel.schemas.atomic import remove_stale_temps
 from demoreel.schemas.errors import InputError
-from demoreel.schemas.outputs import DERIVED, REPORT, SUMMARY, check_output, made_output_folder
+from demoreel.schemas.outputs import DERIVED, REPORT, SUMMARY, check_output, locked, made_output_folder
 from demoreel.schemas.take import sha256_file
 
 if TYPE_CHECKING:
@@ -227,7 +227,7 @@ def _classify(
                     to_summarise.append((bt, t.take.stat().st_size))
                     continue
                 # its own take; any other take there is refused as a take (a look per take, not per pair)
-                check_output(t.derived, DERIVED, inputs=[t.take], replace=True)
+                check_output(t.derived, DERIVED, inputs=[t.take], replace=True, made_from=sha)
                 to_process.append((bt, t.take.stat().st_size))
                 continue
         except InputError as err:  # the derived path holds a take or another kind of file
@@ -366,28 +366,33 @@ def reprocess(
         for p in (parquet, csv_path):
             check_output(p, SUMMARY, inputs=take_paths, replace=True, hint="remove it or choose another --out")
         check_output(report, REPORT, inputs=take_paths, replace=True, hint="remove it or choose another --out")
-        previous = {} if force else _previous(parquet)
-        remove_stale_temps(*(t.derived for t in takes), parquet, csv_path, report)
-        rows, workers_used = derive(
-            takes,
-            config,
-            previous=previous,
-            workers=workers,
-            scheduler=scheduler,
-            force=force,
-            batch=batch,
-            on_rows=on_rows,
-            on_progress=on_progress,
-        )
-        tasks = tuple(find_tasks(inputs))
-        ordered = with_verdicts(tuple(rows[str(t.take)] for t in takes), task_verdicts(tasks))
-        given = config if isinstance(config, PipelineConfig) else config.base_config() if config.given else None
-        metadata = {"config": "" if given is None else given.to_json(), "code_version": code_version()}
-        written = not _unchanged(previous, ordered, csv_path)
-        if written:
-            write_summary(ordered, parquet, csv_path, metadata)
-        wall_s = time.perf_counter() - t0
-        return ArchiveRun(ordered, parquet, csv_path, wall_s, workers_used, scheduler, tasks, written, found.skipped)
+        # one run at a time on an archive: a second would read the summary this one is
+        # about to replace, and each would write it without the other's rows
+        with locked(parquet, "being reprocessed"):
+            previous = {} if force else _previous(parquet)
+            remove_stale_temps(*(t.derived for t in takes), parquet, csv_path, report)
+            rows, workers_used = derive(
+                takes,
+                config,
+                previous=previous,
+                workers=workers,
+                scheduler=scheduler,
+                force=force,
+                batch=batch,
+                on_rows=on_rows,
+                on_progress=on_progress,
+            )
+            tasks = tuple(find_tasks(inputs))
+            ordered = with_verdicts(tuple(rows[str(t.take)] for t in takes), task_verdicts(tasks))
+            given = config if isinstance(config, PipelineConfig) else config.base_config() if config.given else None
+            metadata = {"config": "" if given is None else given.to_json(), "code_version": code_version()}
+            written = not _unchanged(previous, ordered, csv_path)
+            if written:
+                write_summary(ordered, parquet, csv_path, metadata)
+            wall_s = time.perf_counter() - t0
+            return ArchiveRun(
+                ordered, parquet, csv_path, wall_s, workers_used, scheduler, tasks, written, found.skipped
+            )
 
 
 def task_verdicts(tasks: Sequence[Path]) -> dict[str, TaskVerdict]:

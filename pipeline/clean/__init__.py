@@ -32,6 +32,7 @@ from demoreel.pipeline.clean.stage import CleanOutput, CleanTakeStats, clean_tak
 from demoreel.pipeline.clean.windows import (
     COSINE,
     KEPT,
+    OTHER_BODY,
     TRACKING_STATE,
     UNDEFINED,
     VERDICTS,
@@ -46,6 +47,7 @@ from demoreel.pipeline.clean.windows import (
 __all__ = [
     "COSINE",
     "KEPT",
+    "OTHER_BODY",
     "TRACKING_STATE",
     "UNDEFINED",
     "VERDICTS",

@@ -78,7 +78,7 @@ def task_provenance(config: PipelineConfig, label: str, takes: Sequence[tuple[Pa
 
 def write_task(path: str | Path, task: Task) -> Path:
     """Write ``task`` atomically (temporary name, then rename); returns the path."""
-    with McapWriter(path) as w:
+    with McapWriter(path, replace=True) as w:  # a task file is replaced (the output policy)
         w.add_metadata(PROVENANCE, {k: str(v) for k, v in task.provenance.items()})
         w.add_channel(MODEL_TOPIC, registry.PROMP)
         w.write(MODEL_TOPIC, encode_model(task.model), 0)

@@ -92,12 +92,14 @@ def record_episodes(
     observer: Callable[[Path, int], Callable[[Received], None] | None] = lambda p, n: None,
     max_jump_s: float = MAX_JUMP_S,
     first: int = 1,
+    body: int | None = None,
 ) -> SessionStats:
     """Record episodes ``first .. first + count - 1`` into ``out_dir`` (see the module).
 
     ``observer(path, number)`` gives each episode's ``on_frame`` hook (the live view), called
     before the episode starts; ``on_event`` hears what happens. Every take's name is checked
-    before anything is recorded (never over a take or another run's ``.part``).
+    before anything is recorded (never over a take or another run's ``.part``). ``body``: the
+    tracker body every episode records (default each episode's first, :class:`LiveTake`).
     """
     out_dir = Path(out_dir)
     last = first + count - 1
@@ -162,6 +164,7 @@ def record_episodes(
                 {**(meta or {}), "label": label, "take": n},
                 source=f"udp {bound[0]}:{bound[1]}",
                 max_jump_s=max_jump_s,
+                body=body,
                 on_frame=observer(path, n),
                 hello=hello,
             )
@@ -172,7 +175,7 @@ def record_episodes(
                 take.flush()  # keep the .part for `demoreel recover`
                 raise
             hello = take.hello
-            if not take.stats.frames:
+            if not take.settle():  # the frames still waiting for the ones after them decided
                 # no frame came (or it was ended first): no take; the number is recorded again
                 take.discard()
                 on_event(EpisodeEvent("empty", n, path))

@@ -88,20 +88,25 @@ def record_udp(
     should_stop: Callable[[], bool] = lambda: False,
     on_listening: Callable[[tuple[str, int]], None] | None = None,
     max_jump_s: float = MAX_JUMP_S,
+    body: int | None = None,
     on_frame: Callable[[Received], None] | None = None,
     on_status: Callable[[LiveStatus], None] | None = None,
 ) -> RecordStats:
     """Receive frames on ``host:port`` into the take ``path`` until ``should_stop()``.
 
     ``on_listening`` gets the bound address (port 0 asks the OS for one); a frame stamped more
-    than ``max_jump_s`` after the previous one is dropped; ``on_frame`` sees each frame written
+    than ``max_jump_s`` away from the frames around it is dropped; ``body``: the tracker body
+    to record (default the first frame's); ``on_frame`` sees each frame written
     (:class:`~demoreel.recorder.live.take.LiveTake`); ``on_status`` a :class:`LiveStatus`
     every :data:`STATUS_S`, whether frames arrive or not (a live display). Returns the stats
-    once the take is closed and renamed.
+    once the take is closed and renamed; ``InputError`` when no frame came (no take is
+    written).
     """
     sock, bound = bind_udp(host, port)
     try:
-        take = LiveTake(path, meta, source=f"udp {bound[0]}:{bound[1]}", max_jump_s=max_jump_s, on_frame=on_frame)
+        take = LiveTake(
+            path, meta, source=f"udp {bound[0]}:{bound[1]}", max_jump_s=max_jump_s, body=body, on_frame=on_frame
+        )
         status = _Status(take.stats, on_status) if on_status is not None else None
         try:
             if on_listening is not None:
@@ -117,6 +122,7 @@ def record_udp(
                 except InterruptedError:
                     continue
                 take.receive(data, time.time_ns())
+            _drain(sock, take)
         except KeyboardInterrupt:
             pass  # Ctrl-C in a library caller: a clean close, like the CLI's signal handlers
         except BaseException:
@@ -127,6 +133,19 @@ def record_udp(
         return take.close()
     finally:
         sock.close()
+
+
+def _drain(sock: socket.socket, take: LiveTake) -> None:
+    """Take in the datagrams already received when the recording is told to stop: a stop
+    that comes while the recorder is behind (a slow disk, a live view starting) must not cost
+    the frames the sender has already sent."""
+    sock.settimeout(0.0)
+    while True:
+        try:
+            data = sock.recv(MAX_DATAGRAM)
+        except (BlockingIOError, InterruptedError):
+            return
+        take.receive(data, time.time_ns())
 
 
 def send_frames(

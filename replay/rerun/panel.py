@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 
-from demoreel.pipeline.clean.windows import COSINE, KEPT
+from demoreel.pipeline.clean.windows import COSINE, KEPT, OTHER_BODY
 from demoreel.pipeline.contents import AXES
 from demoreel.pipeline.summary import Distribution, TakeSummary, summarize
 from demoreel.replay.take_view import TakeView, derived_config
@@ -33,6 +33,9 @@ def summary_markdown(view: TakeView) -> str:
         f"- cosine filter (cos > {view.clean.cosine_max}): {int((view.verdict == COSINE).sum())} "
         f"records discarded, {int((~kept).sum())} in all ({100 * (1 - kept.mean()):.1f} %)",
     ]
+    others = int((view.verdict == OTHER_BODY).sum())
+    if others:
+        lines.append(f"- {others} frames of other bodies than the take's (the first frame's) dropped")
     if d is None:
         lines.append("- no derived file: run `demoreel process` on the take")
         return "\n".join(lines) + "\n"

@@ -11,7 +11,7 @@ import numpy as np
 import numpy.typing as npt
 
 from demoreel.pipeline.clean.accuracy import truth_at
-from demoreel.pipeline.clean.windows import COSINE, TRACKING_STATE, UNDEFINED
+from demoreel.pipeline.clean.windows import COSINE, OTHER_BODY, TRACKING_STATE, UNDEFINED
 from demoreel.pipeline.contents import Histogram
 from demoreel.replay.take_view import TakeView
 
@@ -31,10 +31,15 @@ PLAN_DASHES = ("solid", "dash", "dashdot", "longdash", "longdashdot")  # never "
 LIMIT_COLOUR, LIMIT_DASH = "#7f7f7f", "dot"
 
 
-VERDICT_COLOURS = {COSINE: "#d62728", UNDEFINED: "#7f7f7f", TRACKING_STATE: "#ff7f0e"}
+VERDICT_COLOURS = {COSINE: "#d62728", UNDEFINED: "#7f7f7f", TRACKING_STATE: "#ff7f0e", OTHER_BODY: "#8c564b"}
 
 
-VERDICT_LABELS = {COSINE: "cosine rule", UNDEFINED: "undefined (non-finite point)", TRACKING_STATE: "tracking state"}
+VERDICT_LABELS = {
+    COSINE: "cosine rule",
+    UNDEFINED: "undefined (non-finite point)",
+    TRACKING_STATE: "tracking state",
+    OTHER_BODY: "another body",
+}
 
 
 ROW_PX = 170

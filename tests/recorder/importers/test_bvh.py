@@ -137,7 +137,8 @@ def test_a_skeleton_with_hands_uses_its_own_hand_and_thumb():
 def test_take_records_the_files_sha256_and_the_map(tmp_path):
     import hashlib
 
-    out, frames = import_take(MOCAPBANK, tmp_path / "m.mcap", label="dance")
+    out, imported = import_take(MOCAPBANK, tmp_path / "m.mcap", label="dance")
+    frames = imported.frames
     take = read_take(out)
     rec = take.metadata["import"]
     assert rec["sha256"] == hashlib.sha256(MOCAPBANK.read_bytes()).hexdigest()
