@@ -176,8 +176,8 @@ def test_an_address_is_a_host_and_an_ascii_port_or_a_usage_error(text):
         host, port = Address(any_port=True).convert(text, None, None)
     except click.BadParameter:
         return
-    assert host and 0 <= port <= 65535 and text.rpartition(":")[2].isascii()
-    assert text.endswith(f":{port}") or text.endswith(f":{int(text.rpartition(':')[2])}")
+    digits = text.rpartition(":")[2]
+    assert host and 0 <= port <= 65535 and digits.isascii() and int(digits) == port  # "00" is port 0
 
 
 # --- paths that are not files ------------------------------------------------------------------
