@@ -62,7 +62,8 @@ def _write(path: Path, report: ExperimentsReport) -> None:
     """Keep ``report`` at ``path``; a cache that cannot be written is no error, only slower."""
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        with written_atomically(path) as tmp, open(tmp, "w", encoding="utf-8") as f:
+        # another report may have cached the same experiments meanwhile: equal, so replaced
+        with written_atomically(path, replace=True) as tmp, open(tmp, "w", encoding="utf-8") as f:
             json.dump(report.to_json(), f, allow_nan=False)
         entries = sorted(path.parent.glob("*.json"), key=lambda p: p.stat().st_mtime_ns, reverse=True)
         for old in entries[KEEP:]:
