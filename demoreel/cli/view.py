@@ -25,6 +25,8 @@ if TYPE_CHECKING:
 
     from demoreel.pipeline.taskfile.contents import Task
     from demoreel.replay.rerun import ViewOptions
+    from demoreel.replay.rerun.save import Build
+    from demoreel.replay.take_view import TakeView
 
 
 def take_paths(paths: tuple[Path, ...]) -> list[Path]:
@@ -54,8 +56,8 @@ def take_paths(paths: tuple[Path, ...]) -> list[Path]:
     "--save",
     "save",
     type=click.Path(path_type=Path),
-    help="Write OUT.rrd (blueprint embedded) instead of showing; with several takes, a folder "
-    "that gets NAME.rrd per take.",
+    help="Write OUT.rrd (blueprint embedded) instead of showing; with several takes, OUT.rrd holds "
+    "each as its own recording, and a folder (any other path) gets NAME.rrd per take.",
 )
 @click.option("--web", is_flag=True, help="Serve the web viewer (and its gRPC server) until Ctrl-C.")
 @click.option(
@@ -174,15 +176,20 @@ def _read_task(path: Path) -> Task:
 def _save(
     paths: list[Path], derived: Path | None, save: Path, options: ViewOptions, tasks: Sequence[Path] = ()
 ) -> None:
-    """``view --save``: one ``.rrd`` per take or task, at ``save`` or (several, or an existing
-    folder) as NAME.rrd inside the folder ``save``; a folder made here goes again on failure."""
+    """``view --save``: a path ending in ``.rrd`` (or any path, for one take) is one file holding
+    every take and task as its own recording; any other path, or an existing folder, is a
+    folder of ``NAME.rrd``, one per take or task; a folder made here goes again on failure."""
+    items = [*paths, *tasks]
+    if not save.is_dir() and (len(items) == 1 or save.suffix == ".rrd"):
+        _save_one_file(paths, derived, save, options, tasks)
+        return
     from demoreel.replay.rerun.save import save_recording, save_rrd, viewer_command
     from demoreel.replay.take_view import load_view
     from demoreel.schemas.outputs import RRD, check_distinct, check_output, made_output_folder
 
-    items = [*paths, *tasks]
-    with made_output_folder(save if len(items) > 1 or save.is_dir() else None) as folder:
-        outs = [folder / f"{p.name.removesuffix('.mcap')}.rrd" for p in items] if folder else [save]
+    with made_output_folder(save) as folder:
+        assert folder is not None
+        outs = [folder / f"{p.name.removesuffix('.mcap')}.rrd" for p in items]
         check_distinct(outs)
         for out in outs:
             check_output(out, RRD, inputs=items, replace=True, hint="choose another --save")
@@ -194,6 +201,30 @@ def _save(
             task = _read_task(p)
             save_recording(functools.partial(_task_recording, task), out, [p])
             click.echo(f"wrote {out}  (open it: {viewer_command()} {out})")
+
+
+def _take_recording(
+    view: TakeView, options: ViewOptions, sink: Callable[[rr.RecordingStream, rrb.Blueprint], None] | None
+) -> rr.RecordingStream:
+    from demoreel.replay.rerun.recording import build_recording
+
+    return build_recording(view, options, sink=sink)
+
+
+def _save_one_file(
+    paths: list[Path], derived: Path | None, save: Path, options: ViewOptions, tasks: Sequence[Path]
+) -> None:
+    """``view --save X.rrd``: every take and task in the one file ``X.rrd``."""
+    from demoreel.replay.rerun.save import save_recordings, viewer_command
+    from demoreel.replay.take_view import load_view
+
+    views = [load_view(p, derived) for p in paths]
+    builds: list[Build] = [functools.partial(_take_recording, v, options) for v in views]
+    builds += [functools.partial(_task_recording, _read_task(p)) for p in tasks]
+    inputs = [*paths, *tasks] + [v.derived.path for v in views if v.derived is not None and v.derived.path]
+    save_recordings(builds, save, inputs)
+    n = len(builds)
+    click.echo(f"wrote {save}: {n} recording{'s' if n != 1 else ''}  (open it: {viewer_command()} {save})")
 
 
 def _need_a_display() -> None:

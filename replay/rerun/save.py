@@ -4,7 +4,9 @@ how to start the viewer that opens it."""
 from __future__ import annotations
 
 import os
+import subprocess
 import sys
+import tempfile
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -30,15 +32,51 @@ def save_rrd(view: TakeView, out: str | Path, options: ViewOptions = ViewOptions
     return save_recording(lambda sink: build_recording(view, options, sink=sink, **kw), out, inputs)
 
 
-def save_recording(
-    build: Callable[[Callable[[rr.RecordingStream, rrb.Blueprint], None]], rr.RecordingStream],
-    out: str | Path,
-    inputs: Sequence[Path],
-) -> Path:
+Build = Callable[[Callable[[rr.RecordingStream, rrb.Blueprint], None]], rr.RecordingStream]
+
+
+def save_recording(build: Build, out: str | Path, inputs: Sequence[Path]) -> Path:
     """Write the recording ``build(sink)`` makes to ``out`` (see :func:`save_rrd`): a take's or a
     task's (:func:`demoreel.replay.rerun.task.build_task_recording`)."""
+    return save_recordings([build], out, inputs)
+
+
+def save_recordings(builds: Sequence[Build], out: str | Path, inputs: Sequence[Path]) -> Path:
+    """Write every recording of ``builds`` to the one file ``out``, each its own recording with
+    its blueprint, opened side by side in the viewer. Several are merged by ``rerun rrd
+    merge`` (an ``.rrd`` ends with an index of its chunks: streams cannot simply be joined)."""
     out = Path(out)
     check_output(out, RRD, inputs=inputs, replace=True, hint="choose another --save")
+    with written_atomically(out, replace=True) as tmp:
+        if len(builds) == 1:
+            _write_synced(tmp, _encoded(builds[0]))
+        else:
+            _merged(builds, tmp)
+    return out
+
+
+def _write_synced(path: Path, data: bytes) -> None:
+    with open(path, "wb") as f:
+        f.write(data)
+        f.flush()
+        os.fsync(f.fileno())
+
+
+def _merged(builds: Sequence[Build], out: Path) -> None:
+    """The recordings of ``builds`` merged into the one file ``out`` by the Rerun CLI."""
+    with tempfile.TemporaryDirectory(dir=out.parent, prefix=".rrd-parts-") as parts:
+        files = [Path(parts) / f"{i}.rrd" for i in range(len(builds))]
+        for build, f in zip(builds, files, strict=True):
+            _write_synced(f, _encoded(build))
+        cmd = [viewer_command(), "rrd", "merge", *map(str, files), "-o", str(out)]
+        proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
+        if proc.returncode != 0:
+            last = (proc.stderr.strip().splitlines() or ["no message"])[-1]
+            raise OSError(f"{out}: rerun rrd merge failed: {last}")
+
+
+def _encoded(build: Build) -> bytes:
+    """The bytes of the recording ``build(sink)`` makes, encoded in memory."""
     streams: list[rr.BinaryStream] = []
 
     def to_memory(rec: rr.RecordingStream, bp: rrb.Blueprint) -> None:
@@ -53,11 +91,7 @@ def save_recording(
     finally:  # drained on failure too: rerun warns about a stream dropped with data in it
         data = (streams[0].read(flush=True) if streams else None) or b""
     rec.disconnect()
-    with written_atomically(out, replace=True) as tmp, open(tmp, "wb") as f:
-        f.write(data)
-        f.flush()
-        os.fsync(f.fileno())
-    return out
+    return data
 
 
 def viewer_command() -> str:

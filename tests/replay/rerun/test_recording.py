@@ -247,6 +247,26 @@ def test_view_a_folder_makes_one_recording_per_take(take, tmp_path, cli):
     assert len(ids) == 2
 
 
+@pytest.mark.slow
+def test_view_a_folder_saved_as_one_rrd_holds_every_take_as_its_own_recording(tmp_path, cli):
+    from rerun.chunk import RrdReader
+
+    folder = tmp_path / "session"
+    folder.mkdir()
+    for name, demo in (("a", "pick-place"), ("b", "pour")):
+        write_synthetic(folder / f"{name}.mcap", demo, seed=2, duration_s=4.0)
+    one = tmp_path / "session.rrd"
+    proc = cli("view", folder, "--save", one)
+    assert proc.returncode == 0, proc.stderr
+    assert one.is_file() and "2 recordings" in proc.stdout  # a file, not a folder named session.rrd
+    verify(one)
+    reader = RrdReader(one)
+    recs = reader.recordings()
+    assert len({r.recording_id for r in recs}) == 2 and len(reader.blueprints()) >= 1
+    for rec in recs:  # each take's skeleton in its own recording
+        assert any(c.entity_path == "/skeleton/joints" for c in reader.stream(store=rec))
+
+
 @pytest.mark.parametrize(
     "args, message",
     [
