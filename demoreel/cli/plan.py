@@ -12,7 +12,7 @@ import click
 from demoreel.cli.options import echo_json, status_spinner
 from demoreel.cli.text import status_line
 from demoreel.pipeline.config import PLAN_MODES, REPRODUCE, PlanQuery, section_from_dict
-from demoreel.schemas.errors import InputError
+from demoreel.schemas.errors import InputError, check_input_file
 
 if TYPE_CHECKING:
     from demoreel.pipeline.task.plan import Via
@@ -123,11 +123,12 @@ def plan(
         return
     if via:
         raise click.BadParameter("via-points are for task files (demoreel learn)", param_hint="--via")
-    check_output(derived, DERIVED, replace=True, hint="give a derived file")
+    check_input_file(derived)  # a FIFO or a device: refused now, never opened
     with status_spinner("plan", Console(stderr=True)) as spinner, locked(derived):
         # read, add, write under the lock: another plan (or process) meanwhile would be lost
         task = spinner.add_task(f"reading {derived}")
-        d = read_derived(derived)
+        d = read_derived(derived)  # first: a take given here is told to give its derived file
+        check_output(derived, DERIVED, replace=True, hint="give a derived file")
         require_models(d, cartesian=query.mode == "cartesian")
         config = derived_config(d)
         if name == REPRODUCE or name in {q.name for q in config.dmp.plan}:

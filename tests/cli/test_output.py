@@ -80,6 +80,7 @@ def test_every_command_that_prints_results_has_json(processed, tmp_path):
         "frames": 30,
         "duration_s": pytest.approx(0.957),
         "joints_with_data": 25,
+        "other_body_frames": 0,
     }
     exported = doc("export", "baxter-csv", derived, "--plan", "reproduce", "-o", tmp_path / "r.csv")
     rows = (tmp_path / "r.csv").read_text().splitlines()
