@@ -8,6 +8,7 @@ are ``InputError``s that name the key; missing keys take the documented defaults
 from __future__ import annotations
 
 import dataclasses
+import functools
 import hashlib
 import json
 import math
@@ -18,7 +19,7 @@ import typing
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any, Literal, cast
 
 from demoreel.schemas.errors import InputError, read_text_input
 
@@ -339,11 +340,19 @@ def _coerce(value: Any, tp: Any, where: str, key: str) -> Any:
     raise TypeError(f"unsupported config annotation {tp!r}")
 
 
+@functools.cache
+def _type_hints(cls: type) -> dict[str, Any]:
+    """``cls``'s resolved annotations, extras kept, made once per class: ``get_type_hints``
+    evaluates every annotation's text each call, and an archive's rerun builds a config per
+    take (0.5 s of 200 takes' checks went there). Read only, never changed."""
+    return typing.get_type_hints(cls, include_extras=True)
+
+
 def section_from_dict(cls: type, data: Any, where: str, prefix: str) -> Any:
     """Build config dataclass ``cls`` from a TOML table, naming any bad key ``prefix.key``."""
     if not isinstance(data, dict):
         raise InputError(where, prefix, "must be a table")
-    hints = typing.get_type_hints(cls, include_extras=True)
+    hints = _type_hints(cls)
     names = {f.name for f in dataclasses.fields(cls)}
     for key in data:
         if (prefix, key) in RETIRED_KEYS:
@@ -597,7 +606,23 @@ def resolve_config(
     else the preset named like the take's ``label``; else the defaults. ``request``'s
     overrides apply on top of any of them. A recorded config that no longer loads (another
     version of demoreel) is passed over, and the origin says so.
+
+    A command line's config is the same for every take: it is resolved once per ``request``
+    (an archive's rerun asks for it per take, and each fresh config hashed its JSON again).
     """
+    if not request.given:
+        return _resolve(request, recorded, recorded_in, label)
+    resolved = request.__dict__.get("_resolved")
+    if resolved is None:
+        resolved = _resolve(request, None, "", "")
+        object.__setattr__(request, "_resolved", resolved)  # not a field: equality and replace() ignore it
+    return cast(ResolvedConfig, resolved)
+
+
+def _resolve(
+    request: ConfigRequest, recorded: Mapping[str, Any] | None, recorded_in: str, label: str
+) -> ResolvedConfig:
+    """:func:`resolve_config` without the cache."""
     note = ""
     layers: tuple[Layer, ...]
     if request.given:
@@ -663,7 +688,7 @@ def config_toml(resolved: ResolvedConfig, title: str = "") -> str:
 def range_of(cls: type, key: str) -> Range:
     """The :class:`Range` of numeric key ``key`` of config dataclass ``cls``: what a value read
     from a file (a derived file's DMP model) is bounded by, written once, in the annotation."""
-    tp = typing.get_type_hints(cls, include_extras=True)[key]
+    tp = _type_hints(cls)[key]
     if typing.get_origin(tp) in (types.UnionType, typing.Union):  # e.g. a number or "critical"
         tp = next(a for a in typing.get_args(tp) if typing.get_origin(a) is Annotated)
     return next(b for b in typing.get_args(tp)[1:] if isinstance(b, Range))
@@ -673,7 +698,7 @@ def key_ranges(cls: type) -> dict[str, str]:
     """Each numeric key of config dataclass ``cls`` and its documented range, e.g.
     ``{"window_s": "[0.05, 60]", "offsets": "[-5, 5] each"}`` (the tables of docs/configuration.md list them)."""
     out = {}
-    for name, tp in typing.get_type_hints(cls, include_extras=True).items():
+    for name, tp in _type_hints(cls).items():
         if typing.get_origin(tp) in (types.UnionType, typing.Union):  # e.g. a number or "critical"
             tp = next((a for a in typing.get_args(tp) if typing.get_origin(a) is Annotated), tp)
         each = typing.get_origin(tp) is tuple
