@@ -170,6 +170,13 @@ def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.stack([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
+# Up to this many rows the walk's cost is its op count, above it the arrays' length: few rows
+# go through the joints' turned rows made in one go (:meth:`ChainWalk._few`), many through
+# one expression per joint that makes no temporaries beyond (3, 4, M) (a plan's 6,000-pose FK
+# was 2x slower the other way). Both give the same bits.
+_FEW_ROWS = 256
+
+
 class ChainWalk:
     """A serial chain walked from root to tip for many configurations at once, rows last.
 
@@ -177,13 +184,13 @@ class ChainWalk:
     configurations together: R (3, 3, M), the frame's axes; p (3, M), its origin. A joint
     about z (every Baxter joint) turns by mixing the two first rows of the next origin's
     (3, 4) [rotation | translation]: ``R Rz(q) T = x (c T0 - s T1) + y (s T0 + c T1) + z T2``
-    with x, y, z the columns of R. The turned rows ``c T0 - s T1`` and ``s T0 + c T1`` depend
-    on q alone, so they are made for every joint in three array ops before the walk, which
-    then costs four per joint whatever M is (the walk's cost on the IK's few-row steps is the
-    ops' count, not their length). Other axes go through Rodrigues' formula. Runs in
-    ``dtype`` (float64 for the FK, float32 for the IK's descent); every row's result is the
-    same whatever the rows beside it, and the same bits as the plain expression above
-    (``a - b s`` is ``a + (-b) s`` exactly, and each sum adds x, y, z in that order).
+    with x, y, z the columns of R, about 20 array ops per joint whatever M is. On few rows
+    (the IK's steps: a cartesian plan's chain is one row per take) the op count is the cost:
+    there the turned rows ``c T0 - s T1`` and ``s T0 + c T1``, which depend on q alone, are
+    made for every joint in three ops before the walk, which then needs four per joint, the
+    same bits (``a - b s`` is ``a + (-b) s`` exactly, and each sum adds x, y, z in that
+    order). Other axes go through Rodrigues' formula. Runs in ``dtype`` (float64 for the FK,
+    float32 for the IK's descent); every row's result is the same whatever the rows beside it.
     """
 
     def __init__(self, chain: SerialChain, dtype: type = np.float64) -> None:
@@ -191,11 +198,13 @@ class ChainWalk:
         self.dtype = dtype
         self.R0: np.ndarray = T[0, :, :3, None].astype(dtype)  # (3, 3, 1)
         self.p0: np.ndarray = T[0, :, 3, None].astype(dtype)  # (3, 1)
+        self.rows: list[tuple[np.ndarray, ...]] = [
+            tuple(T[i, k, :, None].astype(dtype) for k in range(3)) for i in range(1, len(T))
+        ]  # (4, 1) each
         after = T[1:]  # (N, 3, 4): the origin after each joint
         # (N, 2, 4, 1) each: the turned rows are A c + B s, A = (T0, T1), B = (-T1, T0)
         self.cos_rows: np.ndarray = after[:, :2, :, None].astype(dtype)
         self.sin_rows: np.ndarray = np.stack([-after[:, 1], after[:, 0]], axis=1)[..., None].astype(dtype)
-        self.z_rows: list[np.ndarray] = [after[i, 2, :, None].astype(dtype) for i in range(len(after))]  # (4, 1)
         self.next = [T[i].astype(dtype) for i in range(1, len(T))]
         self.axes = chain.axes
         self.about_z = (chain.axes[:, 0] == 0.0) & (chain.axes[:, 1] == 0.0)
@@ -209,24 +218,44 @@ class ChainWalk:
         ``frames`` also each joint's axis z (3, N, M) and the step d (3, N, M) from its origin
         to the next one's (the tip's after the last joint), in the root frame."""
         q: np.ndarray = np.asarray(q_rad, self.dtype)
+        if q.shape[1] <= _FEW_ROWS:
+            return self._few(q, frames)
+        m = q.shape[1]
+        C, S = np.cos(q * self.sign), np.sin(q * self.sign)
+        R = np.broadcast_to(self.R0, (3, 3, m))
+        p = self.p0
+        n = len(q) if frames else 0  # the frames are filled only when asked for
+        z: np.ndarray = np.empty((3, n, m), self.dtype)
+        d: np.ndarray = np.empty((3, n, m), self.dtype)
+        for i, (T0, T1, T2) in enumerate(self.rows):
+            if self._about_z[i]:
+                c, s = C[i], S[i]
+                out = R[:, 0, None] * (T0 * c - T1 * s) + R[:, 1, None] * (T0 * s + T1 * c) + R[:, 2, None] * T2
+                axis = R[:, 2]
+            else:
+                out, axis = self._turn_other(R, q, i)
+            if frames:
+                z[:, i] = axis
+                d[:, i] = out[:, 3]
+            p = p + out[:, 3]
+            R = out[:, :3]
+        return p, R, (z if frames else None), (d if frames else None)
+
+    def _few(self, q: np.ndarray, frames: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, np.ndarray | None]:
+        """:meth:`__call__` on few rows: every joint's turned rows first, then four ops a joint."""
         m = q.shape[1]
         C, S = np.cos(q * self.sign), np.sin(q * self.sign)
         turned_rows = self.cos_rows * C[:, None, None] + self.sin_rows * S[:, None, None]  # (N, 2, 4, M)
         R = np.broadcast_to(self.R0, (3, 3, m))
         p = self.p0
         zs, ds = [], []
-        for i, T2 in enumerate(self.z_rows):
+        for i, (_, _, T2) in enumerate(self.rows):
             if self._about_z[i]:
                 xy = R[:, :2, None] * turned_rows[i]  # (3, 2, 4, M)
                 out = xy[:, 0] + xy[:, 1] + R[:, 2, None] * T2
                 axis = R[:, 2]
             else:
-                turned: np.ndarray = np.moveaxis(_axis_rotations(self.axes[i], q[i].astype(np.float64)), 0, -1).astype(
-                    self.dtype
-                )
-                spun = matmul3(R, turned)
-                out = matmul3(spun, self.next[i])
-                axis = spun[:, 2]
+                out, axis = self._turn_other(R, q, i)
             if frames:
                 zs.append(axis)
                 ds.append(out[:, 3])
@@ -235,6 +264,15 @@ class ChainWalk:
         if not frames:
             return p, R, None, None
         return p, R, np.stack(zs, axis=1), np.stack(ds, axis=1)
+
+    def _turn_other(self, R: np.ndarray, q: np.ndarray, i: int) -> tuple[np.ndarray, np.ndarray]:
+        """Joint i about an axis other than z (Rodrigues): the next frame (3, 4, M) and the
+        joint's axis (3, M)."""
+        turned: np.ndarray = np.moveaxis(_axis_rotations(self.axes[i], q[i].astype(np.float64)), 0, -1).astype(
+            self.dtype
+        )
+        spun = matmul3(R, turned)
+        return matmul3(spun, self.next[i]), spun[:, 2]
 
 
 def forward_kinematics(chain: SerialChain, q_rad: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -67,6 +67,21 @@ def test_a_row_does_not_depend_on_the_rows_beside_it():
     assert np.array_equal(p1[0], p[123]) and np.array_equal(R1[0], R[123])
 
 
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+def test_few_and_many_rows_walk_to_the_same_bits(dtype):
+    # few rows (the IK's steps) and many (a plan's FK) take two routes through the joints:
+    # every output, the frames too, must be the same bits for a row either way
+    walk = kinematics.ChainWalk(kinematics.baxter_right_arm(), dtype)
+    q = np.random.default_rng(5).uniform(-3, 3, (7, kinematics._FEW_ROWS + 44)).astype(dtype)
+    many = walk(q, frames=True)
+    few = [walk(q[:, i : i + 5], frames=True) for i in range(0, q.shape[1], 5)]
+    for k, whole in enumerate(many):
+        assert whole is not None
+        parts = [f[k] for f in few]
+        assert all(part is not None for part in parts)
+        assert np.array_equal(whole, np.concatenate(parts, axis=-1)), k
+
+
 def test_hand_and_gripper_offsets_along_z():
     q = np.random.default_rng(1).uniform(-1, 1, (50, 7))
     pw, Rw = kinematics.forward_kinematics(kinematics.baxter_right_arm("right_wrist"), q)
