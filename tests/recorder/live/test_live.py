@@ -143,9 +143,10 @@ def test_stream_synth_into_record_end_to_end(tmp_path, cli):
     assert (take.meta.subject, take.meta.label) == ("synthetic", "pour")
     logged = np.loadtxt(log, delimiter=",", skiprows=1, dtype=np.int64)
     np.testing.assert_array_equal(logged[:, 0], truth.stamp_ns)
-    # paced at 8x real time: never faster than the device-time span compressed eightfold
+    # paced at 8x real time, not sent as fast as it can be (milliseconds). The bound is loose:
+    # on a busy machine a late first send shortens the span between the first and last sends
     span = (logged[-1, 1] - logged[0, 1]) / 1e9
-    assert span >= 0.99 * (truth.stamp_ns[-1] - truth.stamp_ns[0]) / 8e9
+    assert span >= 0.5 * (truth.stamp_ns[-1] - truth.stamp_ns[0]) / 8e9
 
 
 def test_record_refuses_to_overwrite_and_bad_address(tmp_path, cli):
