@@ -638,6 +638,24 @@ def test_a_derived_file_lacking_a_joint_is_its_rows_error(processed, tmp_path, c
     assert (tmp_path / "one.html").is_file() and (tmp_path / "two.html").is_file()
 
 
+def test_reprocess_of_an_archive_with_a_derived_file_lacking_a_joint_writes_its_report(processed, tmp_path, capsys):
+    archive = tmp_path / "archive"
+    archive.mkdir()
+    take = archive / "pick.mcap"
+    take.write_bytes(processed[0].read_bytes())
+    _derived_with(processed[1], archive / "pick.derived.mcap", "/ik/joint_states", _joint_states_lacking_a_joint)
+    (archive / "other.mcap").write_bytes(processed[0].read_bytes())
+    out = archive  # the derived files beside their takes: the bad one is up to date, and read
+    # the bad file is its take's error row: the other take is processed, the summary and the
+    # report are written, and the exit status says a take failed (1), not that the run did (2)
+    assert main(["reprocess", str(archive), "--workers", "1"]) == 1
+    err = capsys.readouterr().err
+    assert "pick" in err and "Traceback" not in err
+    assert (out / "report.html").is_file() and (out / "summary.csv").is_file()
+    rows = (out / "summary.csv").read_text().splitlines()
+    assert len(rows) == 3  # the header and both takes
+
+
 def test_process_json_is_json(processed, tmp_path, capsys):
     take = tmp_path / "pick.mcap"
     take.write_bytes(processed[0].read_bytes())
