@@ -286,7 +286,13 @@ def plan_outputs(
         # a derived file of another take there (same name, another folder) is never replaced
         made_from = sha256_file(take) if out.is_file() else None
         check_output(
-            out, DERIVED, inputs=paths, replace=True, made_from=made_from, hint="remove it or choose another -o"
+            out,
+            DERIVED,
+            inputs=paths,
+            replace=True,
+            made_from=made_from,
+            take=take,
+            hint="remove it or choose another -o",
         )
     for folder in dict.fromkeys(out.parent for out in outs):
         check_writable(folder)

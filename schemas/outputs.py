@@ -189,6 +189,7 @@ def check_output(
     inputs: Iterable[str | Path] = (),
     replace: bool = False,
     made_from: str | None = None,
+    take: str | Path | None = None,
     hint: str = "remove it or choose another -o",
 ) -> Path:
     """``path`` if a command may write a ``kind`` file there, else an ``InputError`` saying why.
@@ -196,7 +197,9 @@ def check_output(
     ``inputs``: the files the command reads (never written over); ``replace``: whether an
     existing file of the same kind may be replaced; ``made_from``: for a derived file, the
     sha256 of the take it is made from (an existing derived file of another take is never
-    replaced); ``hint``: what the user can do instead.
+    replaced), and ``take`` its path: a derived file beside its take, under the take's name,
+    is that take's even when its bytes changed (recorded again), and is replaced; ``hint``:
+    what the user can do instead.
     """
     path = Path(path)
     if any(same_file(path, i) for i in inputs):
@@ -223,7 +226,8 @@ def check_output(
     if not replace or existing != kind:
         what = "" if existing == kind else f" and is not a {kind} file"
         raise InputError(path, "", f"exists{what}; it is never overwritten ({hint})")
-    if kind == DERIVED and made_from is not None:
+    beside = take is not None and Path(take).parent.resolve() == path.parent.resolve()
+    if kind == DERIVED and made_from is not None and not beside:
         _check_same_take(path, made_from, hint)
     return path
 

@@ -227,7 +227,7 @@ def _classify(
                     to_summarise.append((bt, t.take.stat().st_size))
                     continue
                 # its own take; any other take there is refused as a take (a look per take, not per pair)
-                check_output(t.derived, DERIVED, inputs=[t.take], replace=True, made_from=sha)
+                check_output(t.derived, DERIVED, inputs=[t.take], replace=True, made_from=sha, take=t.take)
                 to_process.append((bt, t.take.stat().st_size))
                 continue
         except InputError as err:  # the derived path holds a take or another kind of file
