@@ -105,9 +105,7 @@ def record_episodes(
     last = first + count - 1
     for n in range(first, last + 1):
         path = episode_path(out_dir, label, n)
-        check_output(path, TAKE)
-        part = path.with_name(path.name + ".part")
-        check_output(part, TAKE, hint=f"run `demoreel recover {part}` on it first")
+        check_output(path, TAKE)  # and its .part: another run's, or what a killed one left
     stats = SessionStats()
     sock, bound = bind_udp(host, port)
     stopped = False
@@ -132,6 +130,8 @@ def record_episodes(
             cmd = command()
             if should_stop():
                 stopped = True
+                if into is not None:  # what the sender sent before the stop belongs to the episode
+                    drain(into)
                 return STOP
             if cmd is not None:
                 if into is not None:  # what arrived before the key belongs to the episode
