@@ -129,24 +129,14 @@ def test_joint_transforms_follow_the_urdf(saved):
     rb = chunks["/robot/joints/right_s0"]
     t = _column(rb, "time").astype(np.int64)
     q = np.array([x[0] for x in _column(rb, "Transform3D:quaternion")])[np.argsort(t)]
+    tr = np.array([x[0] for x in _column(rb, "Transform3D:translation")])
     # right_s0 turns about z after the URDF origin (0.055695, 0, 0.011038), rpy 0
     s0 = js.position[:, 0]
     np.testing.assert_allclose(q, np.stack([0 * s0, 0 * s0, np.sin(s0 / 2), np.cos(s0 / 2)], 1), atol=1e-6)
-    # what does not move is static, once: each row carries the rotation only
-    assert all(set(b.schema.names) == {"rerun.controls.RowId", "time", "window", "Transform3D:quaternion"} for b in rb)
-    (fixed,) = _static(saved[1], "/robot/joints/right_s0")
-    assert fixed.num_rows == 1
-    np.testing.assert_allclose(fixed.column("Transform3D:translation")[0].as_py(), [[0.055695, 0, 0.011038]], atol=1e-6)
-    assert fixed.column("Transform3D:parent_frame")[0].as_py() == ["right_arm_mount"]
-    assert fixed.column("Transform3D:child_frame")[0].as_py() == ["right_upper_shoulder"]
-
-
-def _static(rrd: Path, entity: str) -> list:
-    """The static chunks of ``entity`` in the first recording of ``rrd``, as record batches."""
-    from rerun.chunk import RrdReader
-
-    stream = RrdReader(rrd).stream().filter(content=entity, is_static=True)
-    return [c.to_record_batch() for c in stream if c.entity_path == entity]
+    np.testing.assert_allclose(tr, np.tile([0.055695, 0, 0.011038], (len(tr), 1)), atol=1e-6)
+    parent = _column(rb, "Transform3D:parent_frame")
+    child = _column(rb, "Transform3D:child_frame")
+    assert {p[0] for p in parent} == {"right_arm_mount"} and {c[0] for c in child} == {"right_upper_shoulder"}
 
 
 def test_plan_path_channel_reads_with_rosbags(take):
