@@ -79,12 +79,18 @@ class ViewOptions:
     plan : the DMP plan that drives the ghost arm, or None for no ghost
     trail_s : length of the cleaned pose's trail
     block_s : seconds of data per ``send_columns`` call
+    plan_hz : about how many of a plan's waypoints a second its series, its tip and the ghost
+        arm show (:func:`thinned`; the endpoint path keeps them all), or None for every one. A
+        DMP plan is integrated at 100 Hz: at 30 Hz, the skeleton's rate, its smooth curves
+        look the same, and its rows (each carries a 16-byte row id, a time and a value) are
+        most of a recording
     """
 
     person_offset_m: tuple[float, float, float] = (0.0, -1.3, 0.0)
     plan: str | None = None
     trail_s: float = 2.0
     block_s: float = 180.0
+    plan_hz: float | None = 30.0
 
 
 def _send(
@@ -157,6 +163,17 @@ def _series(
     """One scalar series, its style and its rows; NaN values become gaps."""
     _series_style(rec, path, name, color, width)
     _series_values(rec, path, time_s, values, block=block, frames=frames)
+
+
+def thinned(time_s: np.ndarray, hz: float | None) -> np.ndarray:
+    """Indices of the rows of ``time_s`` (N,) s, ascending, that show it at about ``hz`` rows a
+    second: the first row of each ``1/hz`` interval, and the last row; all N for None."""
+    n = len(time_s)
+    if hz is None or n < 3:
+        return np.arange(n)
+    bins = np.floor((np.asarray(time_s, np.float64) - time_s[0]) * hz)
+    first = np.flatnonzero(np.diff(bins, prepend=bins[0] - 1) != 0)
+    return np.union1d(first, [n - 1])
 
 
 def _rows(time_s: np.ndarray, block_s: float) -> int:
@@ -535,10 +552,16 @@ def _plan_tip(view: TakeView) -> str:
 
 
 def _log_plan_endpoint(
-    rec: rr.RecordingStream, name: str, xyz: np.ndarray, time_s: np.ndarray, rgb: tuple[int, ...]
+    rec: rr.RecordingStream,
+    name: str,
+    xyz: np.ndarray,
+    time_s: np.ndarray,
+    rgb: tuple[int, ...],
+    shown: np.ndarray | None = None,
 ) -> None:
     """A plan's endpoint path ``xyz`` (N, 3) in ``base``, ``/plan/NAME/path``, and its tip moving
-    along it at ``time_s`` (N,), ``/plan/NAME/tip`` (a take's plans and a task's)."""
+    along it at ``time_s`` (N,), ``/plan/NAME/tip`` (a take's plans and a task's), at the rows
+    ``shown`` of it only (indices; default all)."""
     rec.log(
         f"/plan/{name}/path",
         rr.CoordinateFrame("base"),
@@ -548,7 +571,9 @@ def _log_plan_endpoint(
     rec.log(
         f"/plan/{name}/tip", rr.CoordinateFrame("base"), rr.Points3D.from_fields(colors=[rgb], radii=0.025), static=True
     )
-    _send(rec, f"/plan/{name}/tip", time_s, lambda sl: rr.Points3D.columns(positions=xyz[sl]))
+    k = np.arange(len(time_s)) if shown is None else shown
+    tip, tip_t = xyz[k], time_s[k]
+    _send(rec, f"/plan/{name}/tip", tip_t, lambda sl: rr.Points3D.columns(positions=tip[sl]))
 
 
 def _log_plans(rec: rr.RecordingStream, view: TakeView, opt: ViewOptions, assets: robot.RobotAssets) -> None:
@@ -563,19 +588,21 @@ def _log_plans(rec: rr.RecordingStream, view: TakeView, opt: ViewOptions, assets
         # A plan's header stamp says where it starts in the take's time base; one stamped
         # before the take (e.g. 0) starts with the take.
         start = max(float(view.seconds(plan.stamp_ns)), 0.0)
-        t = start + plan.time_from_start_s
+        t_all = start + plan.time_from_start_s
+        k = thinned(t_all, opt.plan_hz)
+        t, q = t_all[k], q[k]
         for i, jn in enumerate(baxter.RIGHT_ARM_JOINTS):
             _series(rec, f"/series/joints/{jn}/plan/{name}", t, q[:, i], f"{jn} plan {name}", JOINT_RGB[i], width=1.0)
         path = view.plan_paths.get(name)
         if path is not None and len(path):
             xyz = path.position
             # one pose per waypoint: the waypoints' times; otherwise the poses' own stamps
-            pt = t if len(xyz) == len(t) else np.maximum(view.seconds(path.stamp_ns), 0.0)
+            pt = t_all if len(xyz) == len(t_all) else np.maximum(view.seconds(path.stamp_ns), 0.0)
         else:  # no stored path: the plan's tip by forward kinematics
             chain = chain or kinematics.baxter_right_arm(_plan_tip(view))
             xyz, _ = kinematics.forward_kinematics(chain, q)
             pt = t
-        _log_plan_endpoint(rec, name, xyz, pt, PLAN_RGB[n_plan % len(PLAN_RGB)])
+        _log_plan_endpoint(rec, name, xyz, pt, PLAN_RGB[n_plan % len(PLAN_RGB)], thinned(pt, opt.plan_hz))
         if opt.plan == name:
             ghost = rr.urdf.UrdfTree.from_file_path(
                 assets.ghost_urdf,

@@ -352,3 +352,48 @@ def test_demo_step_saves_a_recording_per_take(tmp_path):
         assert any(f"rerun {rrd}" in line and "open it with" in line for line in lines)
     _, _, rows, _ = read_rrd(Path(summary["takes"][0]["rrd"]))
     assert "/plan_arm/joints/right_s0" in rows  # the processed take's first plan drives the ghost
+
+
+def test_a_plan_is_shown_at_about_30_hz_with_its_ends():
+    """A DMP plan integrated at 100 Hz is shown at about 30 Hz: its first and last waypoints
+    kept, no gap over one interval, and its smooth curve within 0.3 mrad (0.02°) of every waypoint."""
+    from demoreel.replay.rerun.recording import thinned
+
+    t = 2.0 + 0.01 * np.arange(1301)  # 13 s from 2 s into the take
+    k = thinned(t, 30.0)
+    assert k[0] == 0 and k[-1] == 1300 and np.all(np.diff(k) > 0)
+    assert len(k) == 391  # one per 1/30 s interval, and the last
+    assert np.diff(t[k]).max() <= 1 / 30 + 0.01 + 1e-9
+    q = 0.8 * np.sin(2 * np.pi * t / 13.0) + 0.3 * np.sin(2 * np.pi * t / 4.0)  # ~0.8 rad/s at most
+    assert np.abs(np.interp(t, t[k], q[k]) - q).max() < 3e-4
+    np.testing.assert_array_equal(thinned(t, None), np.arange(1301))
+    np.testing.assert_array_equal(thinned(t[:2], 30.0), [0, 1])
+
+
+def test_each_mesh_is_logged_once_per_entity_that_draws_it(saved):
+    """The recording carries every visual mesh of the converted URDFs (the robot's and the
+    ghost arm's) once, static, as the shipped GLB: none per time step, none twice."""
+    import hashlib
+    import xml.etree.ElementTree as ET
+
+    from rerun.chunk import RrdReader
+
+    from demoreel.replay.rerun import robot
+
+    assets = robot.robot_assets()
+    blobs: dict[str, list[str]] = {}
+    for c in RrdReader(saved[1]).stream().filter(components="Asset3D:blob"):
+        assert c.is_static, c.entity_path
+        for b in c.to_record_batch().column("Asset3D:blob").to_pylist():
+            blobs.setdefault(c.entity_path, []).append(hashlib.sha256(bytes(b[0])).hexdigest())
+    assert all(len(v) == 1 for v in blobs.values()), {k: len(v) for k, v in blobs.items() if len(v) > 1}
+
+    def shipped(urdf: Path) -> list[str]:
+        meshes = [m.get("filename") for m in ET.parse(urdf).getroot().iterfind("link/visual/geometry/mesh")]
+        return sorted(hashlib.sha256((urdf.parent / f).read_bytes()).hexdigest() for f in meshes)
+
+    def logged(prefix: str) -> list[str]:
+        return sorted(h for e, v in blobs.items() if e.startswith(prefix) for h in v)
+
+    assert logged("/robot/") == shipped(assets.urdf)
+    assert logged("/plan_arm/") == shipped(assets.ghost_urdf)
