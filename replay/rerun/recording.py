@@ -32,6 +32,7 @@ from __future__ import annotations
 import uuid
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import rerun as rr
@@ -39,7 +40,7 @@ import rerun.blueprint as rrb
 
 from demoreel.pipeline.clean.windows import KEPT
 from demoreel.pipeline.contents import AXES, POINTS, WindowStats
-from demoreel.pipeline.robot import baxter
+from demoreel.pipeline.robot import baxter, rotations
 from demoreel.replay.rerun import robot
 from demoreel.replay.rerun.blueprint import FRAME, TIME, WINDOW, blueprint
 from demoreel.replay.rerun.panel import summary_markdown
@@ -188,9 +189,52 @@ def _rows(time_s: np.ndarray, block_s: float) -> int:
 
 
 def _log_robot(rec: rr.RecordingStream, assets: robot.RobotAssets) -> list:
+    """Baxter's URDF, each gripper's two fingers drawn from one mesh (:func:`robot.shared_meshes`);
+    the right arm's joints."""
     tree = rr.urdf.UrdfTree.from_file_path(assets.urdf, "robot", static_transform_entity_path="/robot/tf_static")
-    tree.log_urdf_to_recording(rec)
-    return robot.arm_joints(tree)
+    joints = robot.arm_joints(tree)
+    chunks = list(tree.stream())
+    visuals, parents = _urdf_parts(chunks)
+    shared = robot.shared_meshes(visuals, parents, {j.child_link for j in joints})
+    dropped = {e for others in shared.values() for e, _ in others}
+
+    def kept(c: rr.chunk.Chunk) -> bool:  # the twins go, and the keepers' single poses
+        poses = "InstancePoses3D:translations" in c.to_record_batch().schema.names
+        return c.entity_path not in dropped and not (c.entity_path in shared and poses)
+
+    rec.send_chunks([c for c in chunks if kept(c)])
+    for entity, others in shared.items():
+        poses = np.stack([visuals[entity].origin] + [m for _, m in others])
+        quat = rotations.quat_xyzw_from_rotation(poses[:, :3, :3])
+        rec.log(entity, rr.InstancePoses3D(translations=poses[:, :3, 3], quaternions=quat), static=True)
+    return joints
+
+
+def _urdf_parts(chunks: list) -> tuple[dict[str, robot.Visual], dict[str, tuple[str, np.ndarray]]]:
+    """From a URDF tree's chunks: each visual entity's frame, mesh and origin, and each child
+    frame's parent and (4, 4) pose in it."""
+    rows: dict[str, dict[str, Any]] = {}  # a row of pyarrow values: lists of lists
+    parents: dict[str, tuple[str, np.ndarray]] = {}
+    for c in chunks:
+        for row in c.to_record_batch().to_pylist():
+            if "Transform3D:child_frame" in row:
+                t, q = row["Transform3D:translation"], row["Transform3D:quaternion"]
+                parents[row["Transform3D:child_frame"][0]] = (
+                    row["Transform3D:parent_frame"][0],
+                    robot.matrix(t[0], q[0]),
+                )
+            else:
+                rows.setdefault(c.entity_path, {}).update(row)
+    visuals = {
+        e: robot.Visual(
+            r["CoordinateFrame:frame"][0],
+            bytes(r["Asset3D:blob"][0]),
+            robot.matrix(r["InstancePoses3D:translations"][0], r["InstancePoses3D:quaternions"][0]),
+        )
+        for e, r in rows.items()
+        if {"Asset3D:blob", "CoordinateFrame:frame", "InstancePoses3D:translations"} <= r.keys()
+    }
+    return visuals, parents
 
 
 def _log_arm(

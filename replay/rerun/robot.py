@@ -11,6 +11,9 @@ what it collides with.
 
 A second "ghost" URDF holds only the right arm, its meshes (shipped too) one translucent
 colour, every frame prefixed ``ghost/``: it shows a DMP plan's arm next to the IK arm.
+
+A Rerun entity draws only the mesh it holds, so twins cost their bytes twice, except where
+one entity can draw both as instances: :func:`shared_meshes` finds those (a gripper's fingers).
 """
 
 from __future__ import annotations
@@ -27,7 +30,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from demoreel.pipeline.robot import baxter
+from demoreel.pipeline.robot import baxter, rotations
 
 if TYPE_CHECKING:
     import rerun as rr
@@ -180,3 +183,66 @@ def joint_columns(joints: list[rr.urdf.UrdfJoint], q_rad: np.ndarray) -> list[rr
     hi = np.array([j.limit_upper for j in joints])
     q = np.clip(q, lo, hi)
     return [j.compute_transform_columns(q[:, i].tolist(), clamp=False) for i, j in enumerate(joints)]
+
+
+@dataclass(frozen=True)
+class Visual:
+    """One visual mesh of a logged URDF tree.
+
+    Attributes
+    ----------
+    frame : the link frame it is drawn in
+    blob : the mesh's bytes (a GLB)
+    origin : (4, 4) its pose in ``frame`` (the URDF's visual origin)
+    """
+
+    frame: str
+    blob: bytes
+    origin: np.ndarray
+
+
+def matrix(xyz: np.ndarray, quat_xyzw: np.ndarray) -> np.ndarray:
+    """(4, 4) the rigid transform of translation ``xyz`` (3,) and rotation ``quat_xyzw`` (4,)."""
+    m = np.eye(4)
+    m[:3, :3] = rotations.rotation_from_quat_xyzw(np.asarray(quat_xyzw, np.float64))
+    m[:3, 3] = xyz
+    return m
+
+
+def _rigid_root(frame: str, parents: dict[str, tuple[str, np.ndarray]], moving: set[str]) -> tuple[str, np.ndarray]:
+    """The frame that ``frame`` hangs rigidly from (the first moving one, or the tree's root
+    going up) and ``frame``'s (4, 4) pose in it."""
+    pose = np.eye(4)
+    while frame not in moving and frame in parents:
+        parent, tf = parents[frame]
+        pose, frame = tf @ pose, parent
+    return frame, pose
+
+
+def shared_meshes(
+    visuals: dict[str, Visual], parents: dict[str, tuple[str, np.ndarray]], moving: set[str]
+) -> dict[str, list[tuple[str, np.ndarray]]]:
+    """Visuals that one entity can draw as instances of another's mesh: the same bytes, rigidly
+    attached to each other (no joint that moves between them).
+
+    Parameters
+    ----------
+    visuals : each visual entity's frame, mesh and origin
+    parents : each child frame's parent and (4, 4) pose in it (the tree's static transforms)
+    moving : the child frames of the joints the recording moves
+
+    Returns
+    -------
+    For each entity that keeps its mesh, the entities it stands in for, each with its mesh's
+    (4, 4) pose in the keeping entity's frame. Entities of neither kind are left out.
+    """
+    kept: dict[tuple[bytes, str], str] = {}
+    out: dict[str, list[tuple[str, np.ndarray]]] = {}
+    for entity in sorted(visuals):
+        v = visuals[entity]
+        root, pose = _rigid_root(v.frame, parents, moving)
+        first = kept.setdefault((v.blob, root), entity)
+        if first != entity:
+            _, first_pose = _rigid_root(visuals[first].frame, parents, moving)
+            out.setdefault(first, []).append((entity, np.linalg.inv(first_pose) @ pose @ v.origin))
+    return out

@@ -54,7 +54,7 @@ def test_run_demo_summary_and_a_foreign_take_is_never_overwritten(tmp_path):
     assert text.count("Experiments: the thesis's generalisation queries") == 2 and "experiments_max_takes" not in text
     for t, line in zip(summary["takes"], lines[-3:-1], strict=True):  # the recordings step: an .rrd per demo
         assert line.startswith(f"recording {t['rrd']}: open it with") and Path(t["rrd"]).stat().st_size > 0
-    # the pour with its 5 plans and the ghost arm: at most 3 MB (meshes 1.3 MB, plans at 30 Hz)
+    # the pour with its 5 plans and the ghost arm: at most 3 MB (2.91 MB: meshes 1.25 MB, plans at 30 Hz)
     assert Path(summary["takes"][1]["rrd"]).stat().st_size <= 3_000_000
     ik_lines = [line for line in lines if line.startswith("  ik ")]
     for t, line in zip(summary["takes"], ik_lines, strict=True):  # the ik step: every pose of both demos solved

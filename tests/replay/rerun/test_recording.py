@@ -372,7 +372,8 @@ def test_a_plan_is_shown_at_about_30_hz_with_its_ends():
 
 def test_each_mesh_is_logged_once_per_entity_that_draws_it(saved):
     """The recording carries every visual mesh of the converted URDFs (the robot's and the
-    ghost arm's) once, static, as the shipped GLB: none per time step, none twice."""
+    ghost arm's) once, static, as the shipped GLB: none per time step, none twice; a gripper's
+    two fingers are one mesh drawn twice."""
     import hashlib
     import xml.etree.ElementTree as ET
 
@@ -395,5 +396,43 @@ def test_each_mesh_is_logged_once_per_entity_that_draws_it(saved):
     def logged(prefix: str) -> list[str]:
         return sorted(h for e, v in blobs.items() if e.startswith(prefix) for h in v)
 
-    assert logged("/robot/") == shipped(assets.urdf)
+    robot_meshes = shipped(assets.urdf)
+    assert set(logged("/robot/")) == set(robot_meshes) and len(logged("/robot/")) == len(robot_meshes) - 4
     assert logged("/plan_arm/") == shipped(assets.ghost_urdf)
+    for gripper in ("l_gripper", "r_gripper"):
+        for part in ("finger", "finger_tip"):
+            kept = f"/robot/baxter/visual_geometries/{gripper}_l_{part}/visual_0"
+            assert kept in blobs and kept.replace("_l_", "_r_") not in blobs
+            (poses,) = [b for b in _static(saved[1], kept) if "InstancePoses3D:translations" in b.schema.names]
+            assert len(poses.column("InstancePoses3D:translations")[0].as_py()) == 2  # both fingers
+
+
+def _static(rrd: Path, entity: str) -> list:
+    """The static chunks of ``entity`` in the first recording of ``rrd``, as record batches."""
+    from rerun.chunk import RrdReader
+
+    stream = RrdReader(rrd).stream().filter(content=entity, is_static=True)
+    return [c.to_record_batch() for c in stream if c.entity_path == entity]
+
+
+def test_shared_meshes_are_rigidly_attached_twins():
+    """Two links with the same mesh under one rigid parent share it, with the twin's pose in the
+    keeper's frame; a twin behind a moving joint does not."""
+    from demoreel.replay.rerun import robot
+
+    def at(x: float) -> np.ndarray:
+        return robot.matrix(np.array([x, 0.0, 0.0]), np.array([0.0, 0.0, 0.0, 1.0]))
+
+    parents = {"a": ("hand", at(0.1)), "b": ("hand", at(0.3)), "hand": ("arm", at(1.0)), "c": ("arm", at(2.0))}
+    half_turn = robot.matrix(np.zeros(3), np.array([0.0, 0.0, 1.0, 0.0]))
+    visuals = {
+        "/a": robot.Visual("a", b"finger", np.eye(4)),
+        "/b": robot.Visual("b", b"finger", half_turn),
+        "/c": robot.Visual("c", b"finger", np.eye(4)),
+    }
+    shared = robot.shared_meshes(visuals, parents, moving={"hand"})
+    assert list(shared) == ["/a"] and [e for e, _ in shared["/a"]] == ["/b"]
+    np.testing.assert_allclose(shared["/a"][0][1], at(0.2) @ half_turn, atol=1e-12)
+    rigid = robot.shared_meshes(visuals, parents, moving=set())  # nothing moves: all three are one
+    assert [e for e, _ in rigid["/a"]] == ["/b", "/c"]
+    np.testing.assert_allclose(rigid["/a"][1][1], at(0.9), atol=1e-12)
