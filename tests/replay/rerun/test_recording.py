@@ -300,7 +300,7 @@ def test_joint_states_without_an_arm_joint_are_bad_input(tmp_path, cli):
     assert proc.returncode == 2, proc.stderr
     assert (
         proc.stderr.strip()
-        == f"demoreel: {tmp_path / 'six.derived.mcap'}:/ik/joint_states: lacks the joint(s) right_w2"
+        == f"demoreel: {tmp_path / 'six.derived.mcap'}:/ik/joint_states: not Baxter's right-arm joints: lacks right_w2"
     )
     assert not (tmp_path / "x.rrd").exists() and not list(tmp_path.glob(".x.rrd*"))
 
