@@ -32,6 +32,7 @@ from __future__ import annotations
 import uuid
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import rerun as rr
@@ -39,7 +40,7 @@ import rerun.blueprint as rrb
 
 from demoreel.pipeline.clean.windows import KEPT
 from demoreel.pipeline.contents import AXES, POINTS, WindowStats
-from demoreel.pipeline.robot import baxter
+from demoreel.pipeline.robot import baxter, rotations
 from demoreel.replay.rerun import robot
 from demoreel.replay.rerun.blueprint import FRAME, TIME, WINDOW, blueprint
 from demoreel.replay.rerun.panel import summary_markdown
@@ -79,12 +80,18 @@ class ViewOptions:
     plan : the DMP plan that drives the ghost arm, or None for no ghost
     trail_s : length of the cleaned pose's trail
     block_s : seconds of data per ``send_columns`` call
+    plan_hz : about how many of a plan's waypoints a second its series, its tip and the ghost
+        arm show (:func:`thinned`; the endpoint path keeps them all), or None for every one. A
+        DMP plan is integrated at 100 Hz: at 30 Hz, the skeleton's rate, its smooth curves
+        look the same, and its rows (each carries a 16-byte row id, a time and a value) are
+        most of a recording
     """
 
     person_offset_m: tuple[float, float, float] = (0.0, -1.3, 0.0)
     plan: str | None = None
     trail_s: float = 2.0
     block_s: float = 180.0
+    plan_hz: float | None = 30.0
 
 
 def _send(
@@ -159,6 +166,17 @@ def _series(
     _series_values(rec, path, time_s, values, block=block, frames=frames)
 
 
+def thinned(time_s: np.ndarray, hz: float | None) -> np.ndarray:
+    """Indices of the rows of ``time_s`` (N,) s, ascending, that show it at about ``hz`` rows a
+    second: the first row of each ``1/hz`` interval, and the last row; all N for None."""
+    n = len(time_s)
+    if hz is None or n < 3:
+        return np.arange(n)
+    bins = np.floor((np.asarray(time_s, np.float64) - time_s[0]) * hz)
+    first = np.flatnonzero(np.diff(bins, prepend=bins[0] - 1) != 0)
+    return np.union1d(first, [n - 1])
+
+
 def _rows(time_s: np.ndarray, block_s: float) -> int:
     """Rows that span about ``block_s`` seconds of ``time_s`` (one ``send_columns`` block)."""
     if len(time_s) < 2:
@@ -171,9 +189,52 @@ def _rows(time_s: np.ndarray, block_s: float) -> int:
 
 
 def _log_robot(rec: rr.RecordingStream, assets: robot.RobotAssets) -> list:
+    """Baxter's URDF, each gripper's two fingers drawn from one mesh (:func:`robot.shared_meshes`);
+    the right arm's joints."""
     tree = rr.urdf.UrdfTree.from_file_path(assets.urdf, "robot", static_transform_entity_path="/robot/tf_static")
-    tree.log_urdf_to_recording(rec)
-    return robot.arm_joints(tree)
+    joints = robot.arm_joints(tree)
+    chunks = list(tree.stream())
+    visuals, parents = _urdf_parts(chunks)
+    shared = robot.shared_meshes(visuals, parents, {j.child_link for j in joints})
+    dropped = {e for others in shared.values() for e, _ in others}
+
+    def kept(c: rr.chunk.Chunk) -> bool:  # the twins go, and the keepers' single poses
+        poses = "InstancePoses3D:translations" in c.to_record_batch().schema.names
+        return c.entity_path not in dropped and not (c.entity_path in shared and poses)
+
+    rec.send_chunks([c for c in chunks if kept(c)])
+    for entity, others in shared.items():
+        poses = np.stack([visuals[entity].origin] + [m for _, m in others])
+        quat = rotations.quat_xyzw_from_rotation(poses[:, :3, :3])
+        rec.log(entity, rr.InstancePoses3D(translations=poses[:, :3, 3], quaternions=quat), static=True)
+    return joints
+
+
+def _urdf_parts(chunks: list) -> tuple[dict[str, robot.Visual], dict[str, tuple[str, np.ndarray]]]:
+    """From a URDF tree's chunks: each visual entity's frame, mesh and origin, and each child
+    frame's parent and (4, 4) pose in it."""
+    rows: dict[str, dict[str, Any]] = {}  # a row of pyarrow values: lists of lists
+    parents: dict[str, tuple[str, np.ndarray]] = {}
+    for c in chunks:
+        for row in c.to_record_batch().to_pylist():
+            if "Transform3D:child_frame" in row:
+                t, q = row["Transform3D:translation"], row["Transform3D:quaternion"]
+                parents[row["Transform3D:child_frame"][0]] = (
+                    row["Transform3D:parent_frame"][0],
+                    robot.matrix(t[0], q[0]),
+                )
+            else:
+                rows.setdefault(c.entity_path, {}).update(row)
+    visuals = {
+        e: robot.Visual(
+            r["CoordinateFrame:frame"][0],
+            bytes(r["Asset3D:blob"][0]),
+            robot.matrix(r["InstancePoses3D:translations"][0], r["InstancePoses3D:quaternions"][0]),
+        )
+        for e, r in rows.items()
+        if {"Asset3D:blob", "CoordinateFrame:frame", "InstancePoses3D:translations"} <= r.keys()
+    }
+    return visuals, parents
 
 
 def _log_arm(
@@ -535,10 +596,16 @@ def _plan_tip(view: TakeView) -> str:
 
 
 def _log_plan_endpoint(
-    rec: rr.RecordingStream, name: str, xyz: np.ndarray, time_s: np.ndarray, rgb: tuple[int, ...]
+    rec: rr.RecordingStream,
+    name: str,
+    xyz: np.ndarray,
+    time_s: np.ndarray,
+    rgb: tuple[int, ...],
+    shown: np.ndarray | None = None,
 ) -> None:
     """A plan's endpoint path ``xyz`` (N, 3) in ``base``, ``/plan/NAME/path``, and its tip moving
-    along it at ``time_s`` (N,), ``/plan/NAME/tip`` (a take's plans and a task's)."""
+    along it at ``time_s`` (N,), ``/plan/NAME/tip`` (a take's plans and a task's), at the rows
+    ``shown`` of it only (indices; default all)."""
     rec.log(
         f"/plan/{name}/path",
         rr.CoordinateFrame("base"),
@@ -548,7 +615,9 @@ def _log_plan_endpoint(
     rec.log(
         f"/plan/{name}/tip", rr.CoordinateFrame("base"), rr.Points3D.from_fields(colors=[rgb], radii=0.025), static=True
     )
-    _send(rec, f"/plan/{name}/tip", time_s, lambda sl: rr.Points3D.columns(positions=xyz[sl]))
+    k = np.arange(len(time_s)) if shown is None else shown
+    tip, tip_t = xyz[k], time_s[k]
+    _send(rec, f"/plan/{name}/tip", tip_t, lambda sl: rr.Points3D.columns(positions=tip[sl]))
 
 
 def _log_plans(rec: rr.RecordingStream, view: TakeView, opt: ViewOptions, assets: robot.RobotAssets) -> None:
@@ -563,19 +632,21 @@ def _log_plans(rec: rr.RecordingStream, view: TakeView, opt: ViewOptions, assets
         # A plan's header stamp says where it starts in the take's time base; one stamped
         # before the take (e.g. 0) starts with the take.
         start = max(float(view.seconds(plan.stamp_ns)), 0.0)
-        t = start + plan.time_from_start_s
+        t_all = start + plan.time_from_start_s
+        k = thinned(t_all, opt.plan_hz)
+        t, q = t_all[k], q[k]
         for i, jn in enumerate(baxter.RIGHT_ARM_JOINTS):
             _series(rec, f"/series/joints/{jn}/plan/{name}", t, q[:, i], f"{jn} plan {name}", JOINT_RGB[i], width=1.0)
         path = view.plan_paths.get(name)
         if path is not None and len(path):
             xyz = path.position
             # one pose per waypoint: the waypoints' times; otherwise the poses' own stamps
-            pt = t if len(xyz) == len(t) else np.maximum(view.seconds(path.stamp_ns), 0.0)
+            pt = t_all if len(xyz) == len(t_all) else np.maximum(view.seconds(path.stamp_ns), 0.0)
         else:  # no stored path: the plan's tip by forward kinematics
             chain = chain or kinematics.baxter_right_arm(_plan_tip(view))
             xyz, _ = kinematics.forward_kinematics(chain, q)
             pt = t
-        _log_plan_endpoint(rec, name, xyz, pt, PLAN_RGB[n_plan % len(PLAN_RGB)])
+        _log_plan_endpoint(rec, name, xyz, pt, PLAN_RGB[n_plan % len(PLAN_RGB)], thinned(pt, opt.plan_hz))
         if opt.plan == name:
             ghost = rr.urdf.UrdfTree.from_file_path(
                 assets.ghost_urdf,
