@@ -120,8 +120,14 @@ def test_long_commands_show_what_they_do_on_a_terminal(processed, tmp_path):
         (("plan", copy, "--name", "up", "--goal-offset", "0,0,0.05"), ("up: planning (joint mode)",)),
     ):
         leader, follower = pty.openpty()
+        # a cache of its own: another test's report of this take would have cached its experiments
+        env = {**os.environ, "DEMOREEL_CACHE": str(tmp_path / f"cache-{args[0]}")}
         proc = subprocess.Popen(
-            [sys.executable, "-m", "demoreel.cli", *map(str, args)], cwd=ROOT, stdout=subprocess.PIPE, stderr=follower
+            [sys.executable, "-m", "demoreel.cli", *map(str, args)],
+            cwd=ROOT,
+            stdout=subprocess.PIPE,
+            stderr=follower,
+            env=env,
         )
         os.close(follower)
         seen = b""
