@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING
 
 import click
 
-from demoreel.cli.options import MAX_BATCH, Bounded, config_options, echo_json, progress_bar
+from demoreel.cli.options import ARCHIVE_BATCH, MAX_BATCH, Bounded, config_options, echo_json, progress_bar
 
 if TYPE_CHECKING:
     from demoreel.pipeline.archive.learn import LearnRun
@@ -109,7 +109,7 @@ def learn_lines(run: LearnRun) -> list[str]:
 @click.option("--force", is_flag=True, help="Process every take again, even those whose derived file is up to date.")
 @click.option(
     "--batch",
-    default=50,
+    default=ARCHIVE_BATCH,
     show_default=True,
     type=Bounded(1, MAX_BATCH, kind=int),
     help="At most this many takes per task.",

@@ -87,6 +87,9 @@ def _split_address(text: str) -> tuple[str | None, str]:
 
 # Takes in one batched IK solve at most: its buffers grow with the batch's poses.
 MAX_BATCH = 1000
+# The archive's default batch (pipeline.archive.DEFAULT_BATCH, which a test compares it with),
+# for the archive commands' --batch: importing the archive to read it would cost --help a second.
+ARCHIVE_BATCH = 50
 
 
 def config_options(command: _F) -> _F:

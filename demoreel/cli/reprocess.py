@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING
 
 import click
 
-from demoreel.cli.options import MAX_BATCH, Bounded, config_options, echo_json, note, progress_bar
+from demoreel.cli.options import ARCHIVE_BATCH, MAX_BATCH, Bounded, config_options, echo_json, note, progress_bar
 
 if TYPE_CHECKING:
     from demoreel.pipeline.archive import ArchiveRun
@@ -17,9 +17,6 @@ if TYPE_CHECKING:
 
 # Local worker processes at most: each is a Python process of about 150 MB.
 MAX_WORKERS = 256
-# What --batch's help says the archive's default is (pipeline.archive.DEFAULT_BATCH, which a
-# test compares it with): importing the archive to read it would cost --help a second.
-BATCH_HELP_DEFAULT = 50
 
 
 def run_json(run: ArchiveRun, report: ArchiveReport) -> dict:
@@ -67,7 +64,7 @@ def run_json(run: ArchiveRun, report: ArchiveReport) -> dict:
 @click.option(
     "--batch",
     type=Bounded(1, MAX_BATCH, kind=int),
-    help=f"At most this many takes per task: their IK is one batched solve.  [default: {BATCH_HELP_DEFAULT}]",
+    help=f"At most this many takes per task: their IK is one batched solve.  [default: {ARCHIVE_BATCH}]",
 )
 def reprocess_cmd(
     inputs: tuple[str, ...],

@@ -49,10 +49,10 @@ def test_each_commands_one_line_help_is_where_its_docstring_starts():
 
 
 def test_the_batch_default_reprocess_help_states_is_the_archives():
-    from demoreel.cli.reprocess import BATCH_HELP_DEFAULT
+    from demoreel.cli.options import ARCHIVE_BATCH
     from demoreel.pipeline.archive import DEFAULT_BATCH
 
-    assert BATCH_HELP_DEFAULT == DEFAULT_BATCH
+    assert ARCHIVE_BATCH == DEFAULT_BATCH
 
 
 def test_the_command_list_imports_no_command(tmp_path):
