@@ -147,9 +147,16 @@ def status_spinner(name: str, console: Console) -> Progress:
     """One line of work without a count on ``console``: a spinner, NAME, what it is doing now
     (the task's description) and the time so far; none when ``console`` is not a terminal, as
     :func:`progress_bar`."""
-    from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
+    from rich.progress import Progress, SpinnerColumn, TaskID, TextColumn, TimeElapsedColumn
 
-    return Progress(
+    class StepLine(Progress):
+        """Draws each new step at once: a step shorter than the refresh interval (a plan's IK
+        of a few poses) would otherwise never be seen."""
+
+        def update(self, task_id: TaskID, **fields: Any) -> None:
+            super().update(task_id, **{**fields, "refresh": True})
+
+    return StepLine(
         SpinnerColumn(),
         TextColumn(f"[bold]{name}"),
         TextColumn("{task.description}", markup=False),
